@@ -1,0 +1,227 @@
+"""One flight of the seed's rocket, to impact: the entry point of the simulator.
+
+``fly`` integrates one trajectory and returns a ``FlightSummary`` (what the report prints); it is a
+pure function of ``FlightParams`` and a static ``SolverConfig``, so it jits, vmaps and
+differentiates. ``fly_batch`` vmaps it over any chosen subset of the parameters. ``fly_history``
+returns the full per-step history for plots and files.
+"""
+
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import frames, integrator
+from .constants import OMEGA_EARTH_RAD_S, R_EARTH_M
+from .dynamics import air_velocity, rhs, vehicle_from_params
+from .params import FlightParams, SolverConfig
+
+DEG = jnp.pi / 180.0
+
+
+class FlightSummary(NamedTuple):
+    """What one flight reports. Earth-fixed quantities in the rotating frame. Scalars unless noted."""
+
+    status: jax.Array  # int32, integrator.STATUS_NAMES
+    flight_time_s: jax.Array
+    landing_lat_deg: jax.Array
+    landing_lon_deg: jax.Array  # (-180, 180]
+    range_km: jax.Array  # great circle on the sphere, launch point to landing point
+    apogee_km: jax.Array  # maximum altitude
+    apogee_time_s: jax.Array
+    max_speed_mps: jax.Array  # maximum inertial speed
+    max_speed_time_s: jax.Array
+    max_q_pa: jax.Array  # maximum dynamic pressure
+    max_q_time_s: jax.Array
+    burnout_time_s: jax.Array
+    r_eci_land_m: jax.Array  # (3,)
+    v_eci_land_mps: jax.Array  # (3,)
+    r_eci_burnout_m: jax.Array  # (3,)
+    v_eci_burnout_mps: jax.Array  # (3,)
+    n_steps: jax.Array  # int32, RK4 steps taken
+
+
+def as_params(p, dtype=None):
+    """``FlightParams`` with every leaf a JAX array (float64 when x64 is on)."""
+    dtype = dtype or jnp.result_type(float)
+    return FlightParams(*(jnp.asarray(v, dtype) for v in p))
+
+
+def initial_state(p):
+    """ECI state at lift-off from the launch site, speed, azimuth and elevation (seed section 2).
+
+    Returns:
+      6-tuple (x, y, z, vx, vy, vz) in ECI [m, m/s].
+    """
+    lat, lon = p.latitude_deg * DEG, p.longitude_deg * DEG
+    r_ecef = frames.lla_to_ecef(lat, lon, p.altitude_m)
+    v_enu = frames.topocentric_vector(p.speed_mps, p.azimuth_deg * DEG, p.elevation_deg * DEG)
+    v_ecef = frames.enu_to_ecef_matrix(lat, lon) @ v_enu
+    r_eci, v_eci = frames.ecef_to_eci(p.gmst0_deg * DEG, r_ecef, v_ecef)
+    return tuple(r_eci) + tuple(v_eci)
+
+
+def sidereal_angle_rad(p, t_s):
+    """Rotating-frame sidereal angle at time ``t_s`` after launch [rad]."""
+    return p.gmst0_deg * DEG + OMEGA_EARTH_RAD_S * t_s
+
+
+def _launch_ecef(p):
+    return frames.lla_to_ecef(p.latitude_deg * DEG, p.longitude_deg * DEG, p.altitude_m)
+
+
+def landing_in_frame(p, r_eci_land_m, t_land_s, theta_out_rad=None):
+    """(lat [deg], lon [deg], range [km]) of a landing ECI position.
+
+    ``theta_out_rad=None`` is the true rotating frame (the sidereal angle advances to ``t_land_s``).
+    A fixed ``theta_out_rad`` is the seed report's frozen output frame: launch and landing points
+    both rotated by that one angle (the report's GAST of the launch epoch).
+    """
+    if theta_out_rad is None:
+        r_ecef = frames.eci_to_ecef(sidereal_angle_rad(p, t_land_s), r_eci_land_m)
+        r0 = _launch_ecef(p)
+    else:
+        r_ecef = frames.eci_to_ecef(theta_out_rad, r_eci_land_m)
+        r0_eci = jnp.stack(initial_state(p)[:3])
+        r0 = frames.eci_to_ecef(theta_out_rad, r0_eci)
+    lat, lon, _ = frames.ecef_to_lla(r_ecef)
+    rng = R_EARTH_M * frames.central_angle_rad(r0, r_ecef) / 1e3
+    return lat / DEG, lon / DEG, rng
+
+
+def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None):
+    """Fly one trajectory to impact (or the horizon) and summarise it.
+
+    Args:
+      p: ``FlightParams`` (scalar leaves).
+      cfg: ``SolverConfig``, static.
+      early_exit: stop as soon as the flight ends (``while_loop``; jit, vmap, jvp/jacfwd). Use
+        ``early_exit=False`` under ``jax.grad``/``jax.vjp``: reverse mode needs the fixed-length
+        ``lax.scan``.
+      n_max: static iteration budget (default from ``cfg.max_flight_time_s``).
+    Returns:
+      ``FlightSummary``.
+    """
+    veh = vehicle_from_params(p)
+    c, _ = integrator.run(initial_state(p), veh, cfg, early_exit=early_exit, n_max=n_max)
+    c, t_land, r_land, v_land = integrator.finish(c, veh, cfg)
+    r_land = jnp.stack(r_land)
+    lat, lon, rng = landing_in_frame(p, r_land, t_land)
+    e = c.ext
+    return FlightSummary(
+        status=c.status,
+        flight_time_s=t_land,
+        landing_lat_deg=lat,
+        landing_lon_deg=lon,
+        range_km=rng,
+        apogee_km=e.apogee_m / 1e3,
+        apogee_time_s=e.apogee_time_s,
+        max_speed_mps=e.max_speed_mps,
+        max_speed_time_s=e.max_speed_time_s,
+        max_q_pa=e.max_q_pa,
+        max_q_time_s=e.max_q_time_s,
+        burnout_time_s=veh.burnout_time_s,
+        r_eci_land_m=r_land,
+        v_eci_land_mps=jnp.stack(v_land),
+        r_eci_burnout_m=jnp.stack(c.burnout_y[:3]),
+        v_eci_burnout_mps=jnp.stack(c.burnout_y[3:]),
+        n_steps=c.n_steps,
+    )
+
+
+fly_jit = jax.jit(fly, static_argnames=("cfg", "early_exit", "n_max"))
+
+
+def batch_axes(names):
+    """``in_axes`` tree for ``vmap``: 0 on the named ``FlightParams`` leaves, None elsewhere."""
+    unknown = set(names) - set(FlightParams._fields)
+    if unknown:
+        raise ValueError(f"not a FlightParams field: {sorted(unknown)}")
+    return FlightParams(*(0 if f in names else None for f in FlightParams._fields))
+
+
+@partial(jax.jit, static_argnames=("names", "cfg", "early_exit"))
+def _fly_batch(p, names, cfg, early_exit):
+    return jax.vmap(partial(fly, cfg=cfg, early_exit=early_exit), in_axes=(batch_axes(names),))(p)
+
+
+def fly_batch(base, batched, cfg=SolverConfig(), *, early_exit=True):
+    """Fly many trajectories at once: ``vmap`` over the leaves named in ``batched``.
+
+    Args:
+      base: ``FlightParams`` giving the unbatched values.
+      batched: mapping of field name -> (n,) array of values; the other fields come from ``base``.
+      cfg: ``SolverConfig``.
+    Returns:
+      ``FlightSummary`` whose leaves have a leading (n,) axis.
+    """
+    base = as_params(base)
+    names = tuple(sorted(batched))
+    p = base._replace(**{k: jnp.asarray(v, base.cd.dtype) for k, v in batched.items()})
+    return _fly_batch(p, names, cfg, early_exit)
+
+
+class FlightHistory(NamedTuple):
+    """Per-step history of one flight (NumPy arrays of length n, launch to landing)."""
+
+    t_s: np.ndarray
+    r_eci_m: np.ndarray  # (n, 3)
+    v_eci_mps: np.ndarray  # (n, 3)
+    layer: np.ndarray
+    powered: np.ndarray  # bool: thrust on during the step that ends here (and at t = 0)
+    alt_m: np.ndarray
+    q_pa: np.ndarray
+    theta_rad: np.ndarray  # rotating-frame sidereal angle at each t
+
+
+@partial(jax.jit, static_argnames=("cfg", "n_max"))
+def _history(p, cfg, n_max):
+    veh = vehicle_from_params(p)
+    y0 = initial_state(p)
+    c, hist = integrator.run(y0, veh, cfg, history=True, n_max=n_max)
+    c_fin, t_land, r_land, v_land = integrator.finish(c, veh, cfg)
+    t, y, layer, powered, status, n_steps = hist
+
+    def q_of(ti, yi, li, pi):
+        _, (alt, rho, _, u) = rhs(ti, yi, li, pi, veh)
+        return alt, 0.5 * rho * u * u
+
+    alt, q = jax.vmap(q_of)(t, y, layer, powered)
+    _, (alt0, rho0, _, u0) = rhs(0.0, y0, c.layer * 0 + integrator.layer_of(
+        jnp.sqrt(y0[0] ** 2 + y0[1] ** 2 + y0[2] ** 2) - R_EARTH_M), True, veh)
+    return (t, y, layer, powered, n_steps, alt, q, y0, alt0, 0.5 * rho0 * u0 * u0,
+            t_land, jnp.stack(r_land), jnp.stack(v_land), c_fin.n_steps)
+
+
+def fly_history(p, cfg=SolverConfig(), n_max=None):
+    """Full history of one flight, with the landing point (on h = 0) as its last sample.
+
+    Returns:
+      ``FlightHistory`` of NumPy arrays.
+    """
+    p = as_params(p)
+    n_max = integrator.max_steps(cfg) if n_max is None else n_max
+    (t, y, layer, powered, n_steps, alt, q, y0, alt0, q0, t_land, r_land, v_land,
+     n_done) = jax.device_get(_history(p, cfg, n_max))
+    n = int(n_done)
+    t = np.concatenate([[0.0], t[:n - 1], [t_land]])
+    r = np.concatenate([np.array(y0[:3])[None], np.stack(y[:3], -1)[:n - 1], r_land[None]])
+    v = np.concatenate([np.array(y0[3:])[None], np.stack(y[3:], -1)[:n - 1], v_land[None]])
+    layer = np.concatenate([[layer[0]], layer[:n]])
+    powered = np.concatenate([[True], powered[:n]])
+    alt = np.concatenate([[alt0], alt[:n - 1], [0.0]])
+    q = np.concatenate([[q0], q[:n]])
+    theta = np.asarray(p.gmst0_deg) * np.pi / 180 + OMEGA_EARTH_RAD_S * t
+    return FlightHistory(t, r, v, layer, powered, alt, q, theta)
+
+
+def status_name(code):
+    """Name of an integer status code ("landed", "no_impact", ...)."""
+    return integrator.STATUS_NAMES[int(code)]
+
+
+__all__ = ["FlightSummary", "FlightHistory", "fly", "fly_jit", "fly_batch", "fly_history",
+           "initial_state", "landing_in_frame", "batch_axes", "as_params", "status_name",
+           "air_velocity"]

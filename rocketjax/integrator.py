@@ -1,0 +1,310 @@
+"""Fixed-step RK4 with located events, one RK4 step per iteration, in ``lax.scan``/``while_loop``.
+
+Written for one trajectory; vmap it at the outside. The step grid:
+
+* powered flight: ``powered_steps`` steps graded as t_k = t_b (k / n)^p, so burnout t_b lies on the
+  grid exactly and the first steps resolve the turn-over at lift-off;
+* coast: steps of ``coast_step_s``;
+* events: before each step the time to the next layer boundary (11 km, 25 km, up or down) or to the
+  ground is predicted from the state and its derivative (the quadratic h + h' tau + h'' tau^2/2,
+  solved by Newton); a step that would cross is cut to end on it. The atmosphere layer and the
+  thrust switch are carried as modes in the state and change only at step ends, so no RK4 stage
+  ever sees the other side of a discontinuity, and an aim that falls a little short or long only
+  extends one smooth layer formula over that sliver. Impact ends the flight; the landing state is
+  moved onto h = 0 by a last linear correction.
+
+Extrema (apogee, inertial speed, dynamic pressure) are tracked between steps: for each step
+interval a cubic Hermite interpolant through the values and time derivatives at both ends is
+maximised, so their values and times are refined rather than taken at step points.
+
+Failures are values: ``status`` is FLYING (0) while the flight goes on, then LANDED, NO_IMPACT (the
+horizon came first), IMPACT_POWERED (hit the ground before burnout) or NONFINITE (the state stopped
+being finite; the last finite state is kept).
+"""
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from .atmosphere import LAYER_BOUNDS_M, layer_of
+from .constants import OMEGA_EARTH_RAD_S, R_EARTH_M
+from .dynamics import air_velocity, rhs
+
+FLYING, LANDED, NO_IMPACT, IMPACT_POWERED, NONFINITE = 0, 1, 2, 3, 4
+STATUS_NAMES = {FLYING: "flying", LANDED: "landed", NO_IMPACT: "no_impact",
+                IMPACT_POWERED: "impact_powered", NONFINITE: "nonfinite"}
+
+EVENT_TOL_M = 1e-3  # an aimed step ending this close to its level counts as on it [m]
+EVENT_SLACK_STEPS = 48  # iterations reserved for event steps beyond the schedule
+BLOCK_STEPS = 64  # early-exit granularity of the while-loop driver
+
+
+class Extrema(NamedTuple):
+    apogee_m: float
+    apogee_time_s: float
+    max_speed_mps: float
+    max_speed_time_s: float
+    max_q_pa: float
+    max_q_time_s: float
+
+
+class Point(NamedTuple):
+    """Values and time derivatives at a step point, for the Hermite refinement."""
+
+    t: float
+    h: float
+    hdot: float
+    s: float
+    sdot: float
+    q: float
+    qdot: float
+
+
+class Carry(NamedTuple):
+    t: float  # [s]
+    y: tuple  # (x, y, z, vx, vy, vz) ECI [m, m/s]
+    layer: jax.Array  # int32 atmosphere mode
+    k: jax.Array  # int32 powered steps done; powered while k < powered_steps
+    status: jax.Array  # int32
+    n_steps: jax.Array  # int32 RK4 steps taken
+    smooth: jax.Array  # bool: no mode change at the last step end
+    prev: Point
+    ext: Extrema
+    burnout_y: tuple
+
+
+def max_steps(cfg):
+    """Static scan length that covers ``cfg.max_flight_time_s`` with room for events."""
+    return int(cfg.powered_steps + math.ceil(cfg.max_flight_time_s / cfg.coast_step_s)
+               + EVENT_SLACK_STEPS)
+
+
+def _add(y, k, c):
+    return tuple(yi + c * ki for yi, ki in zip(y, k))
+
+
+def _safe(x, eps=1e-300):
+    return jnp.where(jnp.abs(x) > eps, x, 1.0)
+
+
+def _point(t, y, dy, aux):
+    """Altitude, inertial speed, dynamic pressure and their time derivatives at a step point."""
+    x, yy, z, vx, vy, vz = y
+    ax, ay, az = dy[3], dy[4], dy[5]
+    alt, rho, drho, u = aux
+    r = alt + R_EARTH_M
+    hdot = (x * vx + yy * vy + z * vz) / r
+    s = jnp.sqrt(vx * vx + vy * vy + vz * vz)
+    sdot = (vx * ax + vy * ay + vz * az) / s
+    ux, uy, uz = air_velocity(y)
+    # d(v_rel)/dt = a - omega x v
+    arx, ary, arz = ax + OMEGA_EARTH_RAD_S * vy, ay - OMEGA_EARTH_RAD_S * vx, az
+    q = 0.5 * rho * u * u
+    qdot = 0.5 * drho * hdot * u * u + rho * (ux * arx + uy * ary + uz * arz)
+    return Point(t, alt, hdot, s, sdot, q, qdot)
+
+
+def _hermite_max(t0, f0, d0, t1, f1, d1, smooth):
+    """Interior maximum of the cubic Hermite interpolant on [t0, t1] (value, time).
+
+    Only where the slope goes from positive to negative and the interval is smooth; else -inf.
+    """
+    dt = t1 - t0
+    m0, m1 = d0 * dt, d1 * dt
+    a = 6.0 * (f0 - f1) + 3.0 * (m0 + m1)
+    b = 6.0 * (f1 - f0) - 4.0 * m0 - 2.0 * m1
+    has = smooth & (m0 > 0) & (m1 < 0) & (dt > 0)
+    s = jnp.where(has, m0 / _safe(m0 - m1), 0.5)
+    for _ in range(4):  # Newton on p'(s) = a s^2 + b s + m0, from the secant guess
+        dp = (a * s + b) * s + m0
+        ddp = 2.0 * a * s + b
+        s = jnp.clip(s - jnp.where(has, dp / _safe(ddp), 0.0), 0.0, 1.0)
+    s2, s3 = s * s, s * s * s
+    val = ((2 * s3 - 3 * s2 + 1) * f0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * f1
+           + (s3 - s2) * m1)
+    return jnp.where(has, val, -jnp.inf), t0 + s * dt
+
+
+def _update_extrema(ext, prev, cur, smooth, active):
+    """Fold the interval prev->cur (Hermite interior maximum) and the point cur into ``ext``."""
+    def fold(best, best_t, f0, d0, f1, d1, smooth_q):
+        v_in, t_in = _hermite_max(prev.t, f0, d0, cur.t, f1, d1, smooth_q)
+        cand, cand_t = jnp.where(v_in > f1, v_in, f1), jnp.where(v_in > f1, t_in, cur.t)
+        take = active & (cand > best)
+        return jnp.where(take, cand, best), jnp.where(take, cand_t, best_t)
+
+    apo, apo_t = fold(ext.apogee_m, ext.apogee_time_s, prev.h, prev.hdot, cur.h, cur.hdot, True)
+    vm, vm_t = fold(ext.max_speed_mps, ext.max_speed_time_s, prev.s, prev.sdot, cur.s, cur.sdot,
+                    smooth)
+    qm, qm_t = fold(ext.max_q_pa, ext.max_q_time_s, prev.q, prev.qdot, cur.q, cur.qdot, smooth)
+    return Extrema(apo, apo_t, vm, vm_t, qm, qm_t)
+
+
+def _time_to_level(d, v, a, dt):
+    """First tau in (0, dt] with v tau + a tau^2 / 2 = d (a crossing predicted within the step)."""
+    disp = v * dt + 0.5 * a * dt * dt
+    tau = jnp.clip(dt * d / _safe(disp), 0.0, dt)
+    for _ in range(4):
+        g = v * tau + 0.5 * a * tau * tau - d
+        tau = jnp.clip(tau - g / _safe(v + a * tau), 0.0, dt)
+    return tau
+
+
+def _rk4(t, y, k1, dt, layer, powered, veh):
+    k2 = rhs(t + 0.5 * dt, _add(y, k1, 0.5 * dt), layer, powered, veh)[0]
+    k3 = rhs(t + 0.5 * dt, _add(y, k2, 0.5 * dt), layer, powered, veh)[0]
+    k4 = rhs(t + dt, _add(y, k3, dt), layer, powered, veh)[0]
+    return tuple(yi + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d)
+                 for yi, a, b, c, d in zip(y, k1, k2, k3, k4))
+
+
+def _bounds(layer):
+    lo = jnp.where(layer == 0, LAYER_BOUNDS_M[0][0],
+                   jnp.where(layer == 1, LAYER_BOUNDS_M[1][0], LAYER_BOUNDS_M[2][0]))
+    hi = jnp.where(layer == 0, LAYER_BOUNDS_M[0][1],
+                   jnp.where(layer == 1, LAYER_BOUNDS_M[1][1], jnp.inf))
+    return lo, hi
+
+
+def step(c, veh, cfg):
+    """One RK4 step (cut on an event when one is predicted inside it). A no-op once landed."""
+    active = c.status == FLYING
+    n_pow = cfg.powered_steps
+    powered = c.k < n_pow
+    k1, aux = rhs(c.t, c.y, c.layer, powered, veh)
+    cur = _point(c.t, c.y, k1, aux)
+    ext = _update_extrema(c.ext, c.prev, cur, c.smooth, active)
+
+    # The scheduled step.
+    frac = jnp.minimum(c.k + 1, n_pow).astype(c.t.dtype) / n_pow
+    t_target = jnp.where(powered, veh.burnout_time_s * frac ** cfg.grading_exponent,
+                         c.t + cfg.coast_step_s)
+    dt_sched = t_target - c.t
+
+    # Event prediction from h, h', h'' at the step start.
+    x, yy, z, vx, vy, vz = c.y
+    r = cur.h + R_EARTH_M
+    hddot = (x * k1[3] + yy * k1[4] + z * k1[5]) / r + (cur.s * cur.s - cur.hdot * cur.hdot) / r
+    lo, hi = _bounds(c.layer)
+    h_pred = cur.h + cur.hdot * dt_sched + 0.5 * hddot * dt_sched * dt_sched
+    ev_lo = (h_pred < lo) & ((cur.h > lo) | (cur.hdot < 0))
+    ev_hi = (h_pred > hi) & ((cur.h < hi) | (cur.hdot > 0))
+    event = (ev_lo | ev_hi) & cfg.locate_events
+    level = jnp.where(ev_lo, lo, jnp.where(ev_hi, hi, 0.0))
+    tau = _time_to_level(level - cur.h, cur.hdot, hddot, dt_sched)
+    dt = jnp.where(event, tau, dt_sched)
+
+    y_new = _rk4(c.t, c.y, k1, dt, c.layer, powered, veh)
+    t_new = jnp.where(event, c.t + dt, t_target)
+    k_new = jnp.where(powered & ~event, c.k + 1, c.k)
+
+    xn, yn, zn = y_new[0], y_new[1], y_new[2]
+    h_new = jnp.sqrt(xn * xn + yn * yn + zn * zn) - R_EARTH_M
+    tol = EVENT_TOL_M
+    go_up = jnp.where(event & ev_hi, h_new > hi - tol, h_new > hi + tol)
+    go_down = jnp.where(event & ev_lo, h_new < lo + tol, h_new < lo - tol)
+    hit_ground = (c.layer == 0) & (h_new < jnp.where(event & ev_lo, tol, 0.0))
+    layer_new = jnp.where(c.layer == 0, c.layer + go_up,
+                          c.layer + go_up.astype(jnp.int32) - go_down.astype(jnp.int32))
+    layer_new = layer_new.astype(jnp.int32)
+
+    finite = jnp.all(jnp.array([jnp.isfinite(v) for v in y_new]))
+    status = jnp.where(hit_ground, jnp.where(powered, IMPACT_POWERED, LANDED), FLYING)
+    status = jnp.where((status == FLYING) & (t_new >= cfg.max_flight_time_s), NO_IMPACT, status)
+    status = jnp.where(finite, status, NONFINITE)
+    move = active & finite
+    burn = powered & (k_new >= n_pow)
+
+    def sel(new, old):
+        return jnp.where(move, new, old)
+
+    return Carry(
+        t=sel(t_new, c.t),
+        y=tuple(sel(a, b) for a, b in zip(y_new, c.y)),
+        layer=sel(layer_new, c.layer),
+        k=sel(k_new, c.k),
+        status=jnp.where(active, status, c.status).astype(jnp.int32),
+        n_steps=c.n_steps + active.astype(jnp.int32),
+        smooth=sel((layer_new == c.layer) & ~burn, c.smooth),
+        prev=Point(*(jnp.where(active, a, b) for a, b in zip(cur, c.prev))),
+        ext=ext,
+        burnout_y=tuple(jnp.where(move & burn, a, b) for a, b in zip(y_new, c.burnout_y)),
+    )
+
+
+def initial_carry(y0, veh, cfg):
+    """Carry at lift-off for the ECI state ``y0`` (6-tuple)."""
+    dtype = jnp.result_type(*y0)
+    y0 = tuple(jnp.asarray(v, dtype) for v in y0)
+    t0 = jnp.zeros((), dtype)
+    h0 = jnp.sqrt(y0[0] ** 2 + y0[1] ** 2 + y0[2] ** 2) - R_EARTH_M
+    layer0 = layer_of(h0)
+    k0 = jnp.where(veh.burnout_time_s > 0, 0, cfg.powered_steps).astype(jnp.int32)
+    k1, aux = rhs(t0, y0, layer0, k0 < cfg.powered_steps, veh)
+    p0 = _point(t0, y0, k1, aux)
+    ext = Extrema(p0.h, t0, p0.s, t0, p0.q, t0)
+    return Carry(t=t0, y=y0, layer=layer0, k=k0, status=jnp.asarray(FLYING, jnp.int32),
+                 n_steps=jnp.asarray(0, jnp.int32), smooth=jnp.asarray(True), prev=p0, ext=ext,
+                 burnout_y=y0)
+
+
+def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None):
+    """Integrate to impact or the horizon.
+
+    Args:
+      y0: initial ECI state, 6-tuple [m, m/s].
+      veh: ``dynamics.Vehicle``.
+      cfg: ``params.SolverConfig`` (static).
+      early_exit: stop as soon as the flight (under vmap: every flight) has ended, in blocks of
+        ``BLOCK_STEPS`` (a ``while_loop``; forward-mode differentiable). False runs the full
+        static length in ``lax.scan``, which reverse mode (``jax.grad``) needs.
+      history: also return per-step (t, y, layer, powered, status) arrays of length ``n_max``.
+      n_max: static number of iterations; default ``max_steps(cfg)``.
+    Returns:
+      (final Carry, history or None).
+    """
+    n_max = max_steps(cfg) if n_max is None else int(n_max)
+    c0 = initial_carry(y0, veh, cfg)
+
+    def body(c, _):
+        c = step(c, veh, cfg)
+        out = None
+        if history:
+            out = (c.t, c.y, c.layer, c.k < cfg.powered_steps, c.status, c.n_steps)
+        return c, out
+
+    if history or not early_exit:
+        return lax.scan(body, c0, None, length=n_max)
+
+    n_blocks = -(-n_max // BLOCK_STEPS)
+
+    def cond(state):
+        i, c = state
+        return (i < n_blocks) & (c.status == FLYING)
+
+    def block(state):
+        i, c = state
+        c, _ = lax.scan(body, c, None, length=BLOCK_STEPS)
+        return i + 1, c
+
+    _, c = lax.while_loop(cond, block, (jnp.asarray(0), c0))
+    return c, None
+
+
+def finish(c, veh, cfg):
+    """Close the last interval of the extrema and put the landing state on h = 0.
+
+    Returns (carry with final extrema, t_land, r_land (3-tuple), v_land (3-tuple)).
+    """
+    powered = c.k < cfg.powered_steps
+    k1, aux = rhs(c.t, c.y, c.layer, powered, veh)
+    cur = _point(c.t, c.y, k1, aux)
+    ext = _update_extrema(c.ext, c.prev, cur, c.smooth, True)
+    impact = (c.status == LANDED) | (c.status == IMPACT_POWERED)
+    dt = jnp.where(impact & (cur.hdot < 0), -cur.h / _safe(cur.hdot), 0.0)
+    r_land = tuple(c.y[i] + dt * c.y[i + 3] for i in range(3))
+    v_land = tuple(c.y[i + 3] + dt * k1[i + 3] for i in range(3))
+    return c._replace(ext=ext), c.t + dt, r_land, v_land
