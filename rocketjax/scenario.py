@@ -1,0 +1,734 @@
+"""Scenario files: read, validate and hold the inputs of a rocketjax run.
+
+A scenario is a TOML file (read with the standard library's ``tomllib``) with the sections
+``[vehicle]``, ``[launch]``, ``[ground_station]``, ``[dispersion]`` (with an optional subtable
+``[dispersion.correlation]``) and ``[solver]``; see ``INTERFACE.md``. Every section and every key is
+optional: a missing one takes the seed report's example value (``rocketjax.params.SEED_*``), so the
+empty file (or no file at all, :func:`default_scenario`) reproduces the report's flight.
+
+Everything else is bad input and raises :class:`ScenarioError`, whose message is one line naming
+the file and the offending ``[section] key``:
+
+* an unknown section or key (with a ``difflib`` suggestion where one is close);
+* a wrong type (a string, a boolean, a table or an array where a number is expected; a float where
+  an integer is expected);
+* a non-finite number (``nan``, ``inf``);
+* a value outside its physical range, and ``fuel_mass_kg >= initial_mass_kg``;
+* a bad epoch (not a full date and time, or outside the years 1901..2099 that the Julian-day
+  formula covers);
+* a bad dispersion (an undispersable key, a malformed distribution, a correlation that is out of
+  ``[-1, 1]``, names an undispersed key, or makes the correlation matrix not positive definite);
+* malformed TOML, a missing or unreadable file.
+
+The result is a frozen :class:`Scenario`; :meth:`Scenario.params` turns it into the
+``FlightParams`` pytree the simulator takes, :meth:`Scenario.replace` derives validated variants
+(for sweeps and targeting), and :meth:`Scenario.to_dict` writes it back as a TOML-like dict that
+:func:`scenario_from_dict` reads to an equal scenario.
+"""
+
+from __future__ import annotations
+
+import datetime
+import difflib
+import math
+import numbers
+import os
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from .params import (
+    LAUNCH_KEYS,
+    NUMERIC_KEYS,
+    SEED_GROUND_STATION,
+    SEED_LAUNCH,
+    SEED_VEHICLE,
+    VEHICLE_KEYS,
+    FlightParams,
+    SolverConfig,
+)
+
+__all__ = [
+    "ScenarioError",
+    "DispersionEntry",
+    "DispersionSpec",
+    "Scenario",
+    "DEFAULT_DISPERSION",
+    "NUMERIC_RANGES",
+    "SOLVER_RANGES",
+    "default_scenario",
+    "load_scenario",
+    "scenario_from_dict",
+]
+
+SECTIONS = ("vehicle", "launch", "ground_station", "dispersion", "solver")
+GROUND_STATION_KEYS = ("latitude_deg", "longitude_deg", "altitude_m")
+EPOCH_YEAR_RANGE = (1901, 2099)  # validity of the seed report's Julian-day formula
+
+# The INTERFACE.md example, taken when the [dispersion] section is missing: one-sigma values.
+DEFAULT_DISPERSION = {"azimuth_deg": 0.05, "elevation_deg": 0.01, "cd": 0.003}
+
+
+@dataclass(frozen=True)
+class _Range:
+    """An interval of allowed values; ``None`` for an open end at infinity."""
+
+    low: float | None
+    high: float | None
+    low_closed: bool = True
+    high_closed: bool = True
+
+    def contains(self, x: float) -> bool:
+        if self.low is not None and (x < self.low or (x == self.low and not self.low_closed)):
+            return False
+        if self.high is not None and (x > self.high or (x == self.high and not self.high_closed)):
+            return False
+        return True
+
+    def describe(self) -> str:
+        """E.g. ``in [0, 180]``, ``in (0, 20000)``, ``> 0``, ``>= 0``."""
+        if self.high is None:
+            return f"{'>=' if self.low_closed else '>'} {_fmt(self.low)}"
+        if self.low is None:
+            return f"{'<=' if self.high_closed else '<'} {_fmt(self.high)}"
+        lb = "[" if self.low_closed else "("
+        rb = "]" if self.high_closed else ")"
+        return f"in {lb}{_fmt(self.low)}, {_fmt(self.high)}{rb}"
+
+
+# Physical ranges of the numeric [vehicle] and [launch] keys (and [ground_station], same names).
+# fuel_mass_kg has the further constraint fuel_mass_kg < initial_mass_kg.
+NUMERIC_RANGES: Mapping[str, _Range] = MappingProxyType(
+    {
+        "cd": _Range(0.0, 100.0),
+        "reference_area_m2": _Range(0.0, None, low_closed=False),
+        "exhaust_velocity_mps": _Range(0.0, None, low_closed=False),
+        "initial_mass_kg": _Range(0.0, None, low_closed=False),
+        "fuel_mass_kg": _Range(0.0, None),
+        "mass_flow_kgps": _Range(0.0, None, low_closed=False),
+        "latitude_deg": _Range(-90.0, 90.0),
+        "longitude_deg": _Range(-180.0, 360.0),
+        # The flight ends at h = 0, so a start below the surface is meaningless; 1000 km caps it.
+        "altitude_m": _Range(0.0, 1.0e6, high_closed=False),
+        # The thrust points along the air-relative velocity, undefined at zero speed.
+        "speed_mps": _Range(0.0, 20000.0, low_closed=False, high_closed=False),
+        "azimuth_deg": _Range(0.0, 360.0),
+        "elevation_deg": _Range(0.0, 180.0),
+    }
+)
+
+# [solver] keys: (type, range). The keys are exactly the fields of params.SolverConfig.
+SOLVER_RANGES: Mapping[str, tuple[type, _Range | None]] = MappingProxyType(
+    {
+        "powered_steps": (int, _Range(10, 100000)),
+        "grading_exponent": (float, _Range(1.0, 6.0)),
+        "coast_step_s": (float, _Range(0.0, 60.0, low_closed=False)),
+        "max_flight_time_s": (float, _Range(0.0, 1.0e6, low_closed=False)),
+        "locate_events": (bool, None),
+    }
+)
+assert tuple(SOLVER_RANGES) == SolverConfig._fields
+
+
+class ScenarioError(ValueError):
+    """Bad scenario input. ``str(err)`` is one line naming the file and/or ``[section] key``.
+
+    Attributes:
+        source: The file path (or ``"<default>"``, ``"<dict>"``) the input came from.
+        detail: The message without the ``source:`` prefix.
+    """
+
+    def __init__(self, source: str, detail: str):
+        self.source = str(source)
+        self.detail = " ".join(str(detail).split())  # one line, whatever the cause said
+        super().__init__(f"{self.source}: {self.detail}")
+
+
+# --------------------------------------------------------------------------------------------
+# Dataclasses
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DispersionEntry:
+    """The distribution of one dispersed key.
+
+    Attributes:
+        name: A numeric ``[vehicle]`` or ``[launch]`` key.
+        kind: ``"normal"`` (the nominal value plus a zero-mean normal perturbation of standard
+            deviation ``sigma``) or ``"uniform"`` (the value flown drawn uniformly from
+            ``[low, high]``: absolute values, not offsets from the nominal).
+        sigma: One-sigma of the normal perturbation (``kind == "normal"``), else ``None``.
+        low: Lower bound of the uniform distribution (``kind == "uniform"``), else ``None``.
+        high: Upper bound of the uniform distribution (``kind == "uniform"``), else ``None``.
+    """
+
+    name: str
+    kind: str
+    sigma: float | None = None
+    low: float | None = None
+    high: float | None = None
+
+
+@dataclass(frozen=True)
+class DispersionSpec:
+    """The ``[dispersion]`` section: per-key distributions and their correlations.
+
+    Attributes:
+        entries: One entry per dispersed key, in the order of ``params.NUMERIC_KEYS``.
+        correlation: ``(a, b, rho)`` triples; ``a`` precedes ``b`` in ``entries``, sorted by
+            position. Pairs not listed are uncorrelated.
+    """
+
+    entries: tuple[DispersionEntry, ...] = ()
+    correlation: tuple[tuple[str, str, float], ...] = ()
+
+    def names(self) -> tuple[str, ...]:
+        """The dispersed keys, in ``entries`` order."""
+        return tuple(e.name for e in self.entries)
+
+    def correlation_matrix(self) -> np.ndarray:
+        """The (k, k) correlation matrix in ``entries`` order: identity plus the listed rho's."""
+        names = self.names()
+        index = {n: i for i, n in enumerate(names)}
+        c = np.eye(len(names))
+        for a, b, rho in self.correlation:
+            c[index[a], index[b]] = c[index[b], index[a]] = rho
+        return c
+
+    def entry(self, name: str) -> DispersionEntry:
+        """The entry of a dispersed key (``KeyError`` if it is not dispersed)."""
+        for e in self.entries:
+            if e.name == name:
+                return e
+        raise KeyError(name)
+
+
+def _frozen_mapping(d: Mapping[str, Any]) -> Mapping[str, Any]:
+    return MappingProxyType(dict(d))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario. Build it with :func:`load_scenario` or :func:`scenario_from_dict`.
+
+    Attributes:
+        vehicle: The numeric ``[vehicle]`` keys (``params.VEHICLE_KEYS``), python floats.
+        launch: The numeric ``[launch]`` keys (``params.LAUNCH_KEYS``), python floats; the epoch
+            is held apart in ``epoch``.
+        epoch: The launch epoch, naive UTC.
+        ground_station: ``latitude_deg``, ``longitude_deg``, ``altitude_m`` of the tracking
+            station, python floats.
+        dispersion: The ``[dispersion]`` section.
+        solver: The ``[solver]`` section.
+        source: Where it came from: the file path, ``"<default>"`` or ``"<dict>"``. Not part of
+            equality (a scenario read back from its ``to_dict()`` equals the original).
+    """
+
+    vehicle: Mapping[str, float]
+    launch: Mapping[str, float]
+    epoch: datetime.datetime
+    ground_station: Mapping[str, float]
+    dispersion: DispersionSpec
+    solver: SolverConfig
+    source: str = field(default="<default>", compare=False)
+
+    def __post_init__(self):
+        for name in ("vehicle", "launch", "ground_station"):
+            object.__setattr__(self, name, _frozen_mapping(getattr(self, name)))
+
+    def __reduce__(self):
+        # MappingProxyType does not pickle; rebuild from plain dicts (for pickle and deepcopy).
+        return (
+            type(self),
+            (
+                dict(self.vehicle),
+                dict(self.launch),
+                self.epoch,
+                dict(self.ground_station),
+                self.dispersion,
+                self.solver,
+                self.source,
+            ),
+        )
+
+    def __hash__(self) -> int:
+        return hash(
+            (
+                tuple(self.vehicle.items()),
+                tuple(self.launch.items()),
+                self.epoch,
+                tuple(self.ground_station.items()),
+                self.dispersion,
+                self.solver,
+            )
+        )
+
+    def params(self) -> FlightParams:
+        """The inputs of the nominal flight, python floats.
+
+        ``gmst0_deg`` is the sidereal angle of ``epoch``, from ``rocketjax.timescales``.
+
+        Returns:
+            FlightParams: Every numeric ``[vehicle]`` and ``[launch]`` key plus ``gmst0_deg``.
+        """
+        from . import timescales  # lazy: keeps scenario validation free of the time module
+
+        gmst0 = float(timescales.gmst_deg(timescales.julian_day(self.epoch)))
+        values = {**self.vehicle, **self.launch}
+        return FlightParams(**{k: float(values[k]) for k in NUMERIC_KEYS}, gmst0_deg=gmst0)
+
+    def replace(self, **numeric_overrides: float) -> Scenario:
+        """A new scenario with some numeric ``[vehicle]``/``[launch]`` keys changed.
+
+        The result is validated as a file would be (ranges, ``fuel_mass_kg < initial_mass_kg``);
+        everything else, the source included, is kept.
+
+        Args:
+            **numeric_overrides: New values by scenario name, e.g. ``azimuth_deg=45.0``.
+
+        Returns:
+            Scenario: The changed scenario.
+
+        Raises:
+            ScenarioError: An override names no numeric key or is invalid.
+        """
+        data = self.to_dict()
+        for key, value in numeric_overrides.items():
+            if key in VEHICLE_KEYS:
+                data["vehicle"][key] = value
+            elif key in LAUNCH_KEYS:
+                data["launch"][key] = value
+            else:
+                extra = " (the epoch is not a numeric key)" if key == "epoch" else ""
+                raise ScenarioError(
+                    self.source,
+                    f"replace(): unknown numeric key {key}{_suggest(key, NUMERIC_KEYS)}{extra}",
+                )
+        return scenario_from_dict(data, source=self.source)
+
+    def to_dict(self) -> dict:
+        """Everything as a TOML-like dict (for ``summary.json`` and reproducibility).
+
+        The epoch is written as an ISO-8601 string; a normal dispersion as its sigma, a uniform
+        one as ``{"uniform": [low, high]}``; correlations under ``dispersion.correlation`` as
+        ``"a,b": rho`` (omitted when there are none). ``scenario_from_dict(s.to_dict()) == s``.
+
+        Returns:
+            dict: Fresh nested dicts of plain python values (JSON- and TOML-serialisable).
+        """
+        dispersion: dict[str, Any] = {}
+        for e in self.dispersion.entries:
+            if e.kind == "normal":
+                dispersion[e.name] = e.sigma
+            else:
+                dispersion[e.name] = {"uniform": [e.low, e.high]}
+        if self.dispersion.correlation:
+            dispersion["correlation"] = {f"{a},{b}": rho for a, b, rho in self.dispersion.correlation}
+        return {
+            "vehicle": dict(self.vehicle),
+            "launch": {"epoch": self.epoch.isoformat(), **self.launch},
+            "ground_station": dict(self.ground_station),
+            "dispersion": dispersion,
+            "solver": dict(self.solver._asdict()),
+        }
+
+
+# --------------------------------------------------------------------------------------------
+# Construction
+# --------------------------------------------------------------------------------------------
+
+
+def default_scenario() -> Scenario:
+    """The embedded default: the seed report's example.
+
+    ``params.SEED_VEHICLE``, ``SEED_LAUNCH``, ``SEED_GROUND_STATION``, the default dispersion
+    (:data:`DEFAULT_DISPERSION`) and ``SolverConfig()``.
+    """
+    return scenario_from_dict({}, source="<default>")
+
+
+def load_scenario(path: str | os.PathLike | None) -> Scenario:
+    """Read and validate a scenario file.
+
+    Args:
+        path: A TOML file, or ``None`` for :func:`default_scenario`.
+
+    Returns:
+        Scenario: The validated scenario, ``source`` the path as given.
+
+    Raises:
+        ScenarioError: A missing or unreadable file, malformed TOML, or any invalid content.
+    """
+    if path is None:
+        return default_scenario()
+    source = os.fspath(path)
+    try:
+        with open(source, "rb") as f:
+            raw = f.read()
+    except FileNotFoundError:
+        raise ScenarioError(source, "no such file") from None
+    except IsADirectoryError:
+        raise ScenarioError(source, "is a directory, not a scenario file") from None
+    except OSError as exc:
+        raise ScenarioError(source, f"cannot read: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(source, f"malformed TOML: not UTF-8 ({exc.reason} at byte {exc.start})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(source, f"malformed TOML: {exc}") from None
+    return scenario_from_dict(data, source=source)
+
+
+def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scenario:
+    """Validate a TOML-like dict (as ``tomllib`` gives, or :meth:`Scenario.to_dict` writes).
+
+    The same rules as for a file; for the Python API. ``data`` is not modified.
+
+    Args:
+        data: ``{section: {key: value}}``; every section and key optional.
+        source: Named in error messages and kept as ``Scenario.source``.
+
+    Returns:
+        Scenario: The validated scenario.
+
+    Raises:
+        ScenarioError: Any invalid content.
+    """
+    if not isinstance(data, Mapping):
+        raise ScenarioError(source, f"a scenario must be a table, got {_describe(data)}")
+    for name in data:
+        if name not in SECTIONS:
+            raise ScenarioError(source, f"unknown section [{name}]{_suggest(name, SECTIONS, '[{}]')}")
+        if not isinstance(data[name], Mapping):
+            raise ScenarioError(source, f"[{name}] must be a table, got {_describe(data[name])}")
+
+    vehicle_in = data.get("vehicle", {})
+    launch_in = data.get("launch", {})
+    station_in = data.get("ground_station", {})
+    solver_in = data.get("solver", {})
+
+    _check_keys(source, "vehicle", vehicle_in, VEHICLE_KEYS)
+    _check_keys(source, "launch", launch_in, ("epoch",) + LAUNCH_KEYS)
+    _check_keys(source, "ground_station", station_in, GROUND_STATION_KEYS)
+    _check_keys(source, "solver", solver_in, SolverConfig._fields)
+
+    vehicle = {
+        k: _number(source, "vehicle", k, vehicle_in.get(k, SEED_VEHICLE[k]), NUMERIC_RANGES[k])
+        for k in VEHICLE_KEYS
+    }
+    if not vehicle["fuel_mass_kg"] < vehicle["initial_mass_kg"]:
+        raise ScenarioError(
+            source,
+            f"[vehicle] fuel_mass_kg = {_fmt(vehicle['fuel_mass_kg'])} must be less than "
+            f"initial_mass_kg = {_fmt(vehicle['initial_mass_kg'])}",
+        )
+    launch = {
+        k: _number(source, "launch", k, launch_in.get(k, SEED_LAUNCH[k]), NUMERIC_RANGES[k])
+        for k in LAUNCH_KEYS
+    }
+    epoch = _epoch(source, launch_in.get("epoch", SEED_LAUNCH["epoch"]))
+    station = {
+        k: _number(
+            source, "ground_station", k, station_in.get(k, SEED_GROUND_STATION[k]), NUMERIC_RANGES[k]
+        )
+        for k in GROUND_STATION_KEYS
+    }
+    solver = _solver(source, solver_in)
+    if "dispersion" in data:
+        dispersion = _dispersion(source, data["dispersion"])
+    else:
+        dispersion = _dispersion(source, DEFAULT_DISPERSION)
+    return Scenario(
+        vehicle=vehicle,
+        launch=launch,
+        epoch=epoch,
+        ground_station=station,
+        dispersion=dispersion,
+        solver=solver,
+        source=str(source),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Validation helpers
+# --------------------------------------------------------------------------------------------
+
+
+def _fmt(x: Any) -> str:
+    """A number as the user would write it: 4500 for 4500.0, 1000000 for 1e6, repr otherwise."""
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, numbers.Integral):
+        return str(int(x))
+    if isinstance(x, numbers.Real):
+        x = float(x)
+        if math.isfinite(x) and x == int(x) and abs(x) < 1e16:
+            return str(int(x))
+        return repr(x)
+    return repr(x)
+
+
+def _describe(value: Any) -> str:
+    """A value with its TOML type name, for 'got ...' in messages."""
+    if isinstance(value, bool):
+        return f"boolean {_fmt(value)}"
+    if isinstance(value, str):
+        shown = value if len(value) <= 40 else value[:37] + "..."
+        return 'string "' + shown.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(value, Mapping):
+        return "table"
+    if isinstance(value, (list, tuple)):
+        return "array"
+    if isinstance(value, datetime.datetime):
+        return f"datetime {value.isoformat()}"
+    if isinstance(value, datetime.date):
+        return f"date {value.isoformat()}"
+    if isinstance(value, datetime.time):
+        return f"time {value.isoformat()}"
+    if isinstance(value, numbers.Integral):
+        return f"integer {_fmt(value)}"
+    if isinstance(value, numbers.Real):
+        return f"float {float(value)!r}"
+    if value is None:
+        return "nothing (None)"
+    return type(value).__name__
+
+
+def _suggest(name: str, candidates, template: str = "{}") -> str:
+    """`` (did you mean X?)`` for the closest candidate, or empty."""
+    candidates = list(candidates)
+    by_lower = {c.lower(): c for c in candidates}
+    close = difflib.get_close_matches(str(name).lower(), list(by_lower), n=1, cutoff=0.6)
+    return f" (did you mean {template.format(by_lower[close[0]])}?)" if close else ""
+
+
+def _check_keys(source: str, section: str, table: Mapping, allowed) -> None:
+    """Raise on the first key of ``table`` not in ``allowed``, with a suggestion."""
+    for key in table:
+        if key in allowed:
+            continue
+        hint = _suggest(key, allowed)
+        if not hint:
+            for other, keys in (
+                ("vehicle", VEHICLE_KEYS),
+                ("launch", ("epoch",) + LAUNCH_KEYS),
+                ("solver", SolverConfig._fields),
+            ):
+                if other != section and key in keys:
+                    hint = f" (it belongs in [{other}])"
+                    break
+        raise ScenarioError(source, f"unknown key [{section}] {key}{hint}")
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def _finite(source: str, where: str, value: Any, what: str = "a number") -> float:
+    """``value`` as a finite python float, or raise naming ``where``."""
+    if not _is_number(value):
+        raise ScenarioError(source, f"{where} must be {what}, got {_describe(value)}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ScenarioError(source, f"{where} must be finite, got {_fmt(x)}")
+    return x
+
+
+def _number(source: str, section: str, key: str, value: Any, allowed: _Range) -> float:
+    """A finite float in its physical range."""
+    where = f"[{section}] {key}"
+    x = _finite(source, where, value)
+    if not allowed.contains(x):
+        raise ScenarioError(source, f"{where} = {_fmt(value)} must be {allowed.describe()}")
+    return x
+
+
+def _epoch(source: str, value: Any) -> datetime.datetime:
+    """A TOML datetime or an ISO-8601 string, as naive UTC, years 1901..2099."""
+    where = "[launch] epoch"
+    if isinstance(value, datetime.datetime):
+        t = value
+    elif isinstance(value, datetime.date):
+        raise ScenarioError(
+            source, f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got {_describe(value)}"
+        )
+    elif isinstance(value, datetime.time):
+        raise ScenarioError(
+            source, f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got {_describe(value)}"
+        )
+    elif isinstance(value, str):
+        text = value.strip()
+        try:
+            datetime.date.fromisoformat(text)
+        except ValueError:
+            pass
+        else:
+            raise ScenarioError(
+                source, f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got {_describe(value)}"
+            )
+        try:
+            t = datetime.datetime.fromisoformat(text)
+        except ValueError:
+            raise ScenarioError(
+                source,
+                f"{where} must be an ISO-8601 date and time (e.g. 2021-01-11T09:15:30), got "
+                f"{_describe(value)}",
+            ) from None
+    else:
+        raise ScenarioError(
+            source, f"{where} must be a TOML datetime or an ISO-8601 string, got {_describe(value)}"
+        )
+    if t.utcoffset() is not None:
+        try:
+            t = t.astimezone(datetime.timezone.utc).replace(tzinfo=None)
+        except OverflowError:
+            raise ScenarioError(source, f"{where} = {value} is out of range") from None
+    else:
+        t = t.replace(tzinfo=None)
+    lo, hi = EPOCH_YEAR_RANGE
+    if not lo <= t.year <= hi:
+        raise ScenarioError(
+            source,
+            f"{where} = {t.isoformat()} (UTC) must lie in the years {lo}..{hi} "
+            "(the range of the Julian-day formula)",
+        )
+    return t
+
+
+def _solver(source: str, table: Mapping) -> SolverConfig:
+    """The ``[solver]`` section: SolverConfig defaults for missing keys."""
+    defaults = SolverConfig()
+    values = {}
+    for key, (kind, allowed) in SOLVER_RANGES.items():
+        where = f"[solver] {key}"
+        if key not in table:
+            values[key] = getattr(defaults, key)
+            continue
+        value = table[key]
+        if kind is bool:
+            if not isinstance(value, (bool, np.bool_)):
+                raise ScenarioError(source, f"{where} must be a boolean, got {_describe(value)}")
+            values[key] = bool(value)
+            continue
+        if kind is int:
+            if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)):
+                raise ScenarioError(source, f"{where} must be an integer, got {_describe(value)}")
+            x = int(value)
+        else:
+            x = _finite(source, where, value)
+        if not allowed.contains(x):
+            raise ScenarioError(source, f"{where} = {_fmt(value)} must be {allowed.describe()}")
+        values[key] = x
+    return SolverConfig(**values)
+
+
+def _dispersion(source: str, table: Mapping) -> DispersionSpec:
+    """The ``[dispersion]`` section (see :class:`DispersionEntry`)."""
+    for key in table:
+        if key == "correlation" or key in NUMERIC_KEYS:
+            continue
+        if key == "epoch":
+            raise ScenarioError(
+                source, "[dispersion] epoch cannot be dispersed (only numeric [vehicle] and [launch] keys)"
+            )
+        hint = _suggest(key, NUMERIC_KEYS + ("correlation",))
+        raise ScenarioError(source, f"unknown key [dispersion] {key}{hint}")
+
+    entries = []
+    for key in NUMERIC_KEYS:  # stable order
+        if key in table:
+            entries.append(_dispersion_entry(source, key, table[key]))
+    names = [e.name for e in entries]
+
+    correlation = []
+    corr_in = table.get("correlation", {})
+    if not isinstance(corr_in, Mapping):
+        raise ScenarioError(
+            source, f"[dispersion] correlation must be a table of \"a,b\" = rho, got {_describe(corr_in)}"
+        )
+    seen: dict[tuple[str, str], str] = {}
+    for pair, rho in corr_in.items():
+        where = f'[dispersion.correlation] "{pair}"'
+        parts = [p.strip() for p in str(pair).split(",")]
+        if len(parts) != 2 or not all(parts):
+            raise ScenarioError(source, f"{where}: a key must name two dispersed keys as \"a,b\"")
+        for p in parts:
+            if p not in names:
+                if p in NUMERIC_KEYS:
+                    raise ScenarioError(source, f"{where}: {p} is not dispersed (give it a [dispersion] entry)")
+                raise ScenarioError(
+                    source, f"{where}: unknown key {p}{_suggest(p, names or NUMERIC_KEYS)}"
+                )
+        a, b = parts
+        if a == b:
+            raise ScenarioError(source, f"{where}: a key cannot be correlated with itself")
+        x = _finite(source, where, rho)
+        if not -1.0 <= x <= 1.0:
+            raise ScenarioError(source, f"{where} = {_fmt(rho)} must be in [-1, 1]")
+        ia, ib = sorted((names.index(a), names.index(b)))
+        canon = (names[ia], names[ib])
+        if canon in seen:
+            raise ScenarioError(source, f'{where}: the pair is already given as "{seen[canon]}"')
+        seen[canon] = str(pair)
+        correlation.append((ia, ib, x))
+    correlation.sort()
+    spec = DispersionSpec(
+        entries=tuple(entries),
+        correlation=tuple((names[ia], names[ib], x) for ia, ib, x in correlation),
+    )
+    if spec.correlation:
+        try:
+            np.linalg.cholesky(spec.correlation_matrix())
+        except np.linalg.LinAlgError:
+            raise ScenarioError(source, "[dispersion.correlation] matrix is not positive definite") from None
+    return spec
+
+
+def _dispersion_entry(source: str, key: str, value: Any) -> DispersionEntry:
+    """One ``[dispersion]`` value: sigma, ``{normal = sigma}`` or ``{uniform = [low, high]}``."""
+    where = f"[dispersion] {key}"
+    usage = "a one-sigma number, { normal = sigma } or { uniform = [low, high] }"
+    if isinstance(value, Mapping):
+        if len(value) != 1 or next(iter(value)) not in ("normal", "uniform"):
+            keys = ", ".join(str(k) for k in value) or "nothing"
+            raise ScenarioError(source, f"{where} must be {usage}, got a table of {keys}")
+        kind, arg = next(iter(value.items()))
+        if kind == "normal":
+            return _normal(source, f"{where}.normal", key, arg)
+        if not isinstance(arg, (list, tuple)) or len(arg) != 2:
+            raise ScenarioError(
+                source, f"{where}.uniform must be an array [low, high], got {_describe(arg)}"
+            )
+        low = _finite(source, f"{where}.uniform low", arg[0])
+        high = _finite(source, f"{where}.uniform high", arg[1])
+        if not low < high:
+            raise ScenarioError(
+                source, f"{where}.uniform = [{_fmt(arg[0])}, {_fmt(arg[1])}] must have low < high"
+            )
+        allowed = NUMERIC_RANGES[key]
+        for bound, x in (("low", low), ("high", high)):
+            if not allowed.contains(x):
+                raise ScenarioError(
+                    source,
+                    f"{where}.uniform {bound} = {_fmt(x)} must be {allowed.describe()} "
+                    f"(uniform bounds are absolute values of {key})",
+                )
+        return DispersionEntry(name=key, kind="uniform", low=low, high=high)
+    if _is_number(value):
+        return _normal(source, where, key, value)
+    raise ScenarioError(source, f"{where} must be {usage}, got {_describe(value)}")
+
+
+def _normal(source: str, where: str, key: str, value: Any) -> DispersionEntry:
+    sigma = _finite(source, where, value, "a number (one-sigma)")
+    if sigma < 0.0:
+        raise ScenarioError(source, f"{where} = {_fmt(value)} must be >= 0 (a one-sigma)")
+    return DispersionEntry(name=key, kind="normal", sigma=sigma)
