@@ -261,7 +261,8 @@ def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None):
       early_exit: stop as soon as the flight (under vmap: every flight) has ended, in blocks of
         ``BLOCK_STEPS`` (a ``while_loop``; forward-mode differentiable). False runs the full
         static length in ``lax.scan``, which reverse mode (``jax.grad``) needs.
-      history: also return per-step (t, y, layer, powered, status) arrays of length ``n_max``.
+      history: also return per-step (t, y, layer, powered, status, n_steps) arrays of length
+        ``n_max``: the state after each step, and whether that step was powered.
       n_max: static number of iterations; default ``max_steps(cfg)``.
     Returns:
       (final Carry, history or None).
@@ -270,10 +271,11 @@ def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None):
     c0 = initial_carry(y0, veh, cfg)
 
     def body(c, _):
+        was_powered = c.k < cfg.powered_steps
         c = step(c, veh, cfg)
         out = None
         if history:
-            out = (c.t, c.y, c.layer, c.k < cfg.powered_steps, c.status, c.n_steps)
+            out = (c.t, c.y, c.layer, was_powered, c.status, c.n_steps)
         return c, out
 
     if history or not early_exit:
