@@ -50,6 +50,19 @@ def _pick(layer, values):
     return jnp.where(layer == 0, a, jnp.where(layer == 1, b, c))
 
 
+def layer_constants(layer):
+    """(A, B, N, T0, L) of ``layer`` for ``density_from_constants`` (select once, use often)."""
+    return tuple(_pick(layer, [lay[i] for lay in _LAYERS]) for i in range(5))
+
+
+def density_from_constants(alt_m, consts):
+    """(rho [kg/m^3], d rho / d h [kg/m^4]) from the constants of one layer."""
+    a, b, n, t0, lapse = consts
+    temp_k = t0 + lapse * alt_m
+    rho = jnp.exp(a + b * alt_m + n * jnp.log(temp_k))
+    return rho, rho * (b + n * lapse / temp_k)
+
+
 def density_in_layer(alt_m, layer):
     """Density [kg/m^3] from the formula of ``layer``, at any altitude (analytic extension).
 
@@ -59,10 +72,7 @@ def density_in_layer(alt_m, layer):
     Returns:
       (rho [kg/m^3], d rho / d h [kg/m^4]).
     """
-    a, b, n, t0, lapse = (_pick(layer, [lay[i] for lay in _LAYERS]) for i in range(5))
-    temp_k = t0 + lapse * alt_m
-    rho = jnp.exp(a + b * alt_m + n * jnp.log(temp_k))
-    return rho, rho * (b + n * lapse / temp_k)
+    return density_from_constants(alt_m, layer_constants(layer))
 
 
 def density(alt_m):

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from .atmosphere import density_in_layer
+from .atmosphere import density_from_constants, layer_constants
 from .constants import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
 
 
@@ -45,6 +45,45 @@ def air_velocity(y):
     return vx + OMEGA_EARTH_RAD_S * yy, vy - OMEGA_EARTH_RAD_S * x, vz
 
 
+class Mode(NamedTuple):
+    """What the right-hand side needs of the discrete modes, selected once per step."""
+
+    atm: tuple  # atmosphere.layer_constants of the current layer
+    thrust_n: float  # thrust while powered, else 0 [N]
+    mass0_kg: float  # mass = mass0_kg - mass_rate_kgps * t
+    mass_rate_kgps: float
+
+
+def mode(layer, powered, veh):
+    """``Mode`` for an atmosphere layer and the thrust switch."""
+    return Mode(
+        atm=layer_constants(layer),
+        thrust_n=jnp.where(powered, veh.thrust_n, 0.0),
+        mass0_kg=jnp.where(powered, veh.initial_mass_kg, veh.dry_mass_kg),
+        mass_rate_kgps=jnp.where(powered, veh.mass_flow_kgps, 0.0),
+    )
+
+
+def rhs_mode(t, y, m, veh):
+    """Time derivative of the state in the modes ``m`` (a ``Mode``).
+
+    Returns:
+      (dy/dt as a 6-tuple, aux) with aux = (alt_m, rho_kgpm3, drho_dh, air speed [m/s]).
+    """
+    x, yy, z, vx, vy, vz = y
+    r2 = x * x + yy * yy + z * z
+    r = jnp.sqrt(r2)
+    grav = -MU_EARTH_M3_S2 / (r2 * r)
+    ux, uy, uz = air_velocity(y)
+    u = jnp.sqrt(ux * ux + uy * uy + uz * uz)
+    alt = r - R_EARTH_M
+    rho, drho = density_from_constants(alt, m.atm)
+    mass = m.mass0_kg - m.mass_rate_kgps * t
+    coef = (m.thrust_n / u - veh.half_cd_area_m2 * rho * u) / mass
+    dy = (vx, vy, vz, grav * x + coef * ux, grav * yy + coef * uy, grav * z + coef * uz)
+    return dy, (alt, rho, drho, u)
+
+
 def rhs(t, y, layer, powered, veh):
     """Time derivative of the state, evaluating the atmosphere in ``layer`` and thrust iff ``powered``.
 
@@ -57,15 +96,4 @@ def rhs(t, y, layer, powered, veh):
     Returns:
       (dy/dt as a 6-tuple, aux) with aux = (alt_m, rho_kgpm3, drho_dh, air speed [m/s]).
     """
-    x, yy, z, vx, vy, vz = y
-    r2 = x * x + yy * yy + z * z
-    r = jnp.sqrt(r2)
-    grav = -MU_EARTH_M3_S2 / (r2 * r)
-    ux, uy, uz = air_velocity(y)
-    u = jnp.sqrt(ux * ux + uy * uy + uz * uz)
-    alt = r - R_EARTH_M
-    rho, drho = density_in_layer(alt, layer)
-    mass = jnp.where(powered, veh.initial_mass_kg - veh.mass_flow_kgps * t, veh.dry_mass_kg)
-    coef = (jnp.where(powered, veh.thrust_n, 0.0) / u - veh.half_cd_area_m2 * rho * u) / mass
-    dy = (vx, vy, vz, grav * x + coef * ux, grav * yy + coef * uy, grav * z + coef * uz)
-    return dy, (alt, rho, drho, u)
+    return rhs_mode(t, y, mode(layer, powered, veh), veh)

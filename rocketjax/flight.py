@@ -211,7 +211,8 @@ def fly_history(p, cfg=SolverConfig(), n_max=None):
     v = np.concatenate([np.array(y0[3:])[None], np.stack(y[3:], -1)[:n - 1], v_land[None]])
     layer = np.concatenate([[layer[0]], layer[:n]])
     powered = np.concatenate([[True], powered[:n]])
-    alt = np.concatenate([[alt0], alt[:n - 1], [0.0]])
+    alt_end = float(np.linalg.norm(r_land)) - R_EARTH_M  # 0 after a landing (h = 0 corrected)
+    alt = np.concatenate([[alt0], alt[:n - 1], [alt_end]])
     q = np.concatenate([[q0], q[:n]])
     theta = np.asarray(p.gmst0_deg) * np.pi / 180 + OMEGA_EARTH_RAD_S * t
     return FlightHistory(t, r, v, layer, powered, alt, q, theta)

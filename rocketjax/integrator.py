@@ -4,7 +4,8 @@ Written for one trajectory; vmap it at the outside. The step grid:
 
 * powered flight: ``powered_steps`` steps graded as t_k = t_b (k / n)^p, so burnout t_b lies on the
   grid exactly and the first steps resolve the turn-over at lift-off;
-* coast: steps of ``coast_step_s``;
+* coast: steps of ``coast_step_s``, or ``upper_coast_step_s`` where the step stays above
+  ``upper_altitude_m``;
 * events: before each step the time to the next layer boundary (11 km, 25 km, up or down) or to the
   ground is predicted from the state and its derivative (the quadratic h + h' tau + h'' tau^2/2,
   solved by Newton); a step that would cross is cut to end on it. The atmosphere layer and the
@@ -19,7 +20,7 @@ maximised, so their values and times are refined rather than taken at step point
 
 Failures are values: ``status`` is FLYING (0) while the flight goes on, then LANDED, NO_IMPACT (the
 horizon came first), IMPACT_POWERED (hit the ground before burnout) or NONFINITE (the state stopped
-being finite; the last finite state is kept).
+being finite: the flight stops there and its values are not to be used).
 """
 
 import math
@@ -31,7 +32,7 @@ from jax import lax
 
 from .atmosphere import LAYER_BOUNDS_M, layer_of
 from .constants import OMEGA_EARTH_RAD_S, R_EARTH_M
-from .dynamics import air_velocity, rhs
+from .dynamics import air_velocity, mode, rhs_mode
 
 FLYING, LANDED, NO_IMPACT, IMPACT_POWERED, NONFINITE = 0, 1, 2, 3, 4
 STATUS_NAMES = {FLYING: "flying", LANDED: "landed", NO_IMPACT: "no_impact",
@@ -73,7 +74,8 @@ class Carry(NamedTuple):
     smooth: jax.Array  # bool: no mode change at the last step end
     prev: Point
     ext: Extrema
-    burnout_y: tuple
+    burnout_y: tuple  # state at burnout, captured at the start of the step after it
+    burn_pending: jax.Array  # bool: the last step ended at burnout
 
 
 def max_steps(cfg):
@@ -118,7 +120,7 @@ def _hermite_max(t0, f0, d0, t1, f1, d1, smooth):
     b = 6.0 * (f1 - f0) - 4.0 * m0 - 2.0 * m1
     has = smooth & (m0 > 0) & (m1 < 0) & (dt > 0)
     s = jnp.where(has, m0 / _safe(m0 - m1), 0.5)
-    for _ in range(4):  # Newton on p'(s) = a s^2 + b s + m0, from the secant guess
+    for _ in range(2):  # Newton on p'(s) = a s^2 + b s + m0, from the secant guess
         dp = (a * s + b) * s + m0
         ddp = 2.0 * a * s + b
         s = jnp.clip(s - jnp.where(has, dp / _safe(ddp), 0.0), 0.0, 1.0)
@@ -153,10 +155,10 @@ def _time_to_level(d, v, a, dt):
     return tau
 
 
-def _rk4(t, y, k1, dt, layer, powered, veh):
-    k2 = rhs(t + 0.5 * dt, _add(y, k1, 0.5 * dt), layer, powered, veh)[0]
-    k3 = rhs(t + 0.5 * dt, _add(y, k2, 0.5 * dt), layer, powered, veh)[0]
-    k4 = rhs(t + dt, _add(y, k3, dt), layer, powered, veh)[0]
+def _rk4(t, y, k1, dt, m, veh):
+    k2 = rhs_mode(t + 0.5 * dt, _add(y, k1, 0.5 * dt), m, veh)[0]
+    k3 = rhs_mode(t + 0.5 * dt, _add(y, k2, 0.5 * dt), m, veh)[0]
+    k4 = rhs_mode(t + dt, _add(y, k3, dt), m, veh)[0]
     return tuple(yi + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d)
                  for yi, a, b, c, d in zip(y, k1, k2, k3, k4))
 
@@ -173,21 +175,30 @@ def step(c, veh, cfg):
     """One RK4 step (cut on an event when one is predicted inside it). A no-op once landed."""
     active = c.status == FLYING
     n_pow = cfg.powered_steps
+    # Capture the burnout state one iteration late, so the select reads only carry values.
+    burnout_y = tuple(jnp.where(c.burn_pending, a, b) for a, b in zip(c.y, c.burnout_y))
     powered = c.k < n_pow
-    k1, aux = rhs(c.t, c.y, c.layer, powered, veh)
+    m = mode(c.layer, powered, veh)
+    k1, aux = rhs_mode(c.t, c.y, m, veh)
     cur = _point(c.t, c.y, k1, aux)
     ext = _update_extrema(c.ext, c.prev, cur, c.smooth, active)
 
-    # The scheduled step.
-    frac = jnp.minimum(c.k + 1, n_pow).astype(c.t.dtype) / n_pow
-    t_target = jnp.where(powered, veh.burnout_time_s * frac ** cfg.grading_exponent,
-                         c.t + cfg.coast_step_s)
-    dt_sched = t_target - c.t
-
-    # Event prediction from h, h', h'' at the step start.
+    # h'' at the step start, for the event and schedule predictions h + h' tau + h'' tau^2 / 2.
     x, yy, z, vx, vy, vz = c.y
     r = cur.h + R_EARTH_M
     hddot = (x * k1[3] + yy * k1[4] + z * k1[5]) / r + (cur.s * cur.s - cur.hdot * cur.hdot) / r
+
+    # The scheduled step: graded while powered; in coast the long step where it stays high.
+    frac = jnp.minimum(c.k + 1, n_pow).astype(c.t.dtype) / n_pow
+    du = cfg.upper_coast_step_s
+    upper = ((cur.h > cfg.upper_altitude_m)
+             & (cur.h + cur.hdot * du + 0.5 * hddot * du * du > cfg.upper_altitude_m))
+    dt_coast = jnp.where(upper, du, cfg.coast_step_s)
+    t_target = jnp.where(powered, veh.burnout_time_s * frac ** cfg.grading_exponent,
+                         c.t + dt_coast)
+    t_target = jnp.minimum(t_target, cfg.max_flight_time_s)  # the horizon is a step end too
+    dt_sched = t_target - c.t
+
     lo, hi = _bounds(c.layer)
     h_pred = cur.h + cur.hdot * dt_sched + 0.5 * hddot * dt_sched * dt_sched
     ev_lo = (h_pred < lo) & ((cur.h > lo) | (cur.hdot < 0))
@@ -197,7 +208,7 @@ def step(c, veh, cfg):
     tau = _time_to_level(level - cur.h, cur.hdot, hddot, dt_sched)
     dt = jnp.where(event, tau, dt_sched)
 
-    y_new = _rk4(c.t, c.y, k1, dt, c.layer, powered, veh)
+    y_new = _rk4(c.t, c.y, k1, dt, m, veh)
     t_new = jnp.where(event, c.t + dt, t_target)
     k_new = jnp.where(powered & ~event, c.k + 1, c.k)
 
@@ -211,27 +222,30 @@ def step(c, veh, cfg):
                           c.layer + go_up.astype(jnp.int32) - go_down.astype(jnp.int32))
     layer_new = layer_new.astype(jnp.int32)
 
-    finite = jnp.all(jnp.array([jnp.isfinite(v) for v in y_new]))
+    # One reduction over the new state (finite iff every component is; no overflow at these scales).
+    finite = jnp.isfinite(sum(y_new))
     status = jnp.where(hit_ground, jnp.where(powered, IMPACT_POWERED, LANDED), FLYING)
     status = jnp.where((status == FLYING) & (t_new >= cfg.max_flight_time_s), NO_IMPACT, status)
     status = jnp.where(finite, status, NONFINITE)
-    move = active & finite
     burn = powered & (k_new >= n_pow)
 
+    # Each output is selected with ``active`` alone (a carry value), so XLA's fusions of the
+    # selects read only their own new and old arrays instead of re-deriving shared decisions.
     def sel(new, old):
-        return jnp.where(move, new, old)
+        return jnp.where(active, new, old)
 
     return Carry(
         t=sel(t_new, c.t),
         y=tuple(sel(a, b) for a, b in zip(y_new, c.y)),
         layer=sel(layer_new, c.layer),
         k=sel(k_new, c.k),
-        status=jnp.where(active, status, c.status).astype(jnp.int32),
+        status=sel(status, c.status).astype(jnp.int32),
         n_steps=c.n_steps + active.astype(jnp.int32),
         smooth=sel((layer_new == c.layer) & ~burn, c.smooth),
-        prev=Point(*(jnp.where(active, a, b) for a, b in zip(cur, c.prev))),
+        prev=Point(*(sel(a, b) for a, b in zip(cur, c.prev))),
         ext=ext,
-        burnout_y=tuple(jnp.where(move & burn, a, b) for a, b in zip(y_new, c.burnout_y)),
+        burnout_y=burnout_y,
+        burn_pending=active & burn,
     )
 
 
@@ -243,12 +257,12 @@ def initial_carry(y0, veh, cfg):
     h0 = jnp.sqrt(y0[0] ** 2 + y0[1] ** 2 + y0[2] ** 2) - R_EARTH_M
     layer0 = layer_of(h0)
     k0 = jnp.where(veh.burnout_time_s > 0, 0, cfg.powered_steps).astype(jnp.int32)
-    k1, aux = rhs(t0, y0, layer0, k0 < cfg.powered_steps, veh)
+    k1, aux = rhs_mode(t0, y0, mode(layer0, k0 < cfg.powered_steps, veh), veh)
     p0 = _point(t0, y0, k1, aux)
     ext = Extrema(p0.h, t0, p0.s, t0, p0.q, t0)
     return Carry(t=t0, y=y0, layer=layer0, k=k0, status=jnp.asarray(FLYING, jnp.int32),
                  n_steps=jnp.asarray(0, jnp.int32), smooth=jnp.asarray(True), prev=p0, ext=ext,
-                 burnout_y=y0)
+                 burnout_y=y0, burn_pending=jnp.asarray(False))
 
 
 def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None):
@@ -301,12 +315,13 @@ def finish(c, veh, cfg):
 
     Returns (carry with final extrema, t_land, r_land (3-tuple), v_land (3-tuple)).
     """
-    powered = c.k < cfg.powered_steps
-    k1, aux = rhs(c.t, c.y, c.layer, powered, veh)
+    k1, aux = rhs_mode(c.t, c.y, mode(c.layer, c.k < cfg.powered_steps, veh), veh)
     cur = _point(c.t, c.y, k1, aux)
     ext = _update_extrema(c.ext, c.prev, cur, c.smooth, True)
+    burnout_y = tuple(jnp.where(c.burn_pending, a, b) for a, b in zip(c.y, c.burnout_y))
     impact = (c.status == LANDED) | (c.status == IMPACT_POWERED)
     dt = jnp.where(impact & (cur.hdot < 0), -cur.h / _safe(cur.hdot), 0.0)
     r_land = tuple(c.y[i] + dt * c.y[i + 3] for i in range(3))
     v_land = tuple(c.y[i + 3] + dt * k1[i + 3] for i in range(3))
-    return c._replace(ext=ext), c.t + dt, r_land, v_land
+    c = c._replace(ext=ext, burnout_y=burnout_y, burn_pending=jnp.zeros_like(c.burn_pending))
+    return c, c.t + dt, r_land, v_land

@@ -69,12 +69,16 @@ class SolverConfig(NamedTuple):
     """Static settings of the fixed-step RK4 integrator (the scenario's ``[solver]`` section).
 
     Powered flight takes ``powered_steps`` steps graded as t_k = t_b (k / n)^grading_exponent, so
-    burnout lies on the grid; coast takes steps of ``coast_step_s``. Layer crossings and impact
-    are located (the step is cut on them) when ``locate_events`` is true.
+    burnout lies on the grid; coast takes steps of ``coast_step_s``, and of ``upper_coast_step_s``
+    where the whole step stays above ``upper_altitude_m`` (near-vacuum, near-Keplerian arcs).
+    Layer crossings and impact are located (the step is cut on them) when ``locate_events`` is
+    true.
     """
 
     powered_steps: int = 400
-    grading_exponent: float = 3.0
+    grading_exponent: float = 3.5
     coast_step_s: float = 1.0
+    upper_coast_step_s: float = 5.0
+    upper_altitude_m: float = 120000.0
     max_flight_time_s: float = 7200.0
     locate_events: bool = True

@@ -391,9 +391,12 @@ def test_solver_values(tmp_path):
     s = load_text(
         tmp_path,
         "[solver]\npowered_steps = 800\ngrading_exponent = 2\ncoast_step_s = 0.5\n"
+        "upper_coast_step_s = 4\nupper_altitude_m = 150000\n"
         "max_flight_time_s = 3600\nlocate_events = false\n",
     )
-    assert s.solver == SolverConfig(800, 2.0, 0.5, 3600.0, False)
+    assert s.solver == SolverConfig(powered_steps=800, grading_exponent=2.0, coast_step_s=0.5,
+                                    upper_coast_step_s=4.0, upper_altitude_m=150000.0,
+                                    max_flight_time_s=3600.0, locate_events=False)
     assert type(s.solver.powered_steps) is int and type(s.solver.grading_exponent) is float
     partial = load_text(tmp_path, "[solver]\ncoast_step_s = 2\n")
     assert partial.solver == SolverConfig()._replace(coast_step_s=2.0)
@@ -573,7 +576,7 @@ def test_to_dict_layout(tmp_path):
     assert d["dispersion"]["speed_mps"] == {"uniform": [8.0, 12.0]}
     assert d["dispersion"]["cd"] == 0.003
     assert d["dispersion"]["correlation"] == {"cd,speed_mps": -0.2, "azimuth_deg,elevation_deg": 0.3}
-    assert d["solver"] == SolverConfig(200, 3.0, 1.0, 7200.0, False)._asdict()
+    assert d["solver"] == SolverConfig(powered_steps=200, locate_events=False)._asdict()
     assert "correlation" not in default_scenario().to_dict()["dispersion"]
 
 
