@@ -1,0 +1,532 @@
+"""Figures of one flight, as in the seed report's section 7 and Appendix A.9 (matplotlib, PNG).
+
+Every function takes NumPy arrays (SI units unless the name says otherwise), writes one PNG to
+``path`` and returns ``path``. Figures are built on ``matplotlib.figure.Figure`` with the Agg
+canvas, never through pyplot's global state, so they work headless and from threads. The numerical
+core never imports this module.
+
+Deliberate departures from the report's MATLAB figures: the ground track has longitude on x and
+latitude on y with the axes labelled accordingly (the report swapped the labels), and it is zoomed
+to the track instead of always showing the whole world; the 3-D view adds a close-up panel.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.ticker import FuncFormatter, MultipleLocator  # noqa: E402
+
+from .constants import R_EARTH_M  # noqa: E402
+
+__all__ = [
+    "plot_eci_state",
+    "plot_kepler",
+    "plot_ground_track",
+    "plot_trajectory_3d",
+    "plot_tracking",
+    "plot_dynamic_pressure",
+    "plot_altitude",
+    "display_longitudes",
+]
+
+POWERED_COLOR = "tab:red"
+COAST_COLOR = "tab:blue"
+_DPI = 120
+
+
+def _figure(figsize):
+    fig = Figure(figsize=figsize, dpi=_DPI)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig, path):
+    path = os.fspath(path)
+    fig.savefig(path, dpi=_DPI)
+    return path
+
+
+def _mark_burnout(ax, burnout_t):
+    if burnout_t is not None and np.isfinite(burnout_t):
+        ax.axvline(burnout_t, color="0.5", lw=0.8, ls=":", zorder=0, label="burnout")
+
+
+def _break_jumps(x, y, jump):
+    """Insert NaN between consecutive samples whose ``y`` differs by more than ``jump``."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    if len(y) < 2:
+        return x, y
+    cut = np.flatnonzero(np.abs(np.diff(y)) > jump) + 1
+    return np.insert(x, cut, np.nan), np.insert(y, cut, np.nan)
+
+
+def _last_powered(powered):
+    idx = np.flatnonzero(np.asarray(powered, bool))
+    return int(idx[-1]) if idx.size else None
+
+
+def plot_eci_state(t, r_eci, v_eci, path, *, burnout_t=None):
+    """The report's 2x4 grid: |r|, r_x, r_y, r_z (km) and |v|, v_x, v_y, v_z (m/s) in ECI vs time.
+
+    Args:
+      t: (n,) time since launch [s].
+      r_eci: (n, 3) ECI position [m].
+      v_eci: (n, 3) ECI (inertial) velocity [m/s].
+      path: output PNG.
+      burnout_t: optional burnout time [s], drawn as a dotted line.
+    """
+    t = np.asarray(t, float)
+    r = np.asarray(r_eci, float) / 1e3
+    v = np.asarray(v_eci, float)
+    fig = _figure((16, 7.5))
+    axes = fig.subplots(2, 4)
+    series = [
+        (np.linalg.norm(r, axis=1), "|r| (km)"), (r[:, 0], "r_x (km)"), (r[:, 1], "r_y (km)"),
+        (r[:, 2], "r_z (km)"),
+        (np.linalg.norm(v, axis=1), "|v| (m/s)"), (v[:, 0], "v_x (m/s)"), (v[:, 1], "v_y (m/s)"),
+        (v[:, 2], "v_z (m/s)"),
+    ]
+    for ax, (y, label) in zip(axes.flat, series):
+        ax.plot(t, y, lw=1.2)
+        _mark_burnout(ax, burnout_t)
+        ax.set_xlabel("Time (s)")
+        ax.set_ylabel(label)
+        ax.set_title(label.split(" ")[0])
+        ax.grid(alpha=0.3)
+    fig.suptitle("Time vs position and velocity in ECI"
+                 + (" (dotted line: burnout)" if burnout_t is not None else ""))
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_kepler(t, elements, path, *, burnout_t=None):
+    """The report's 2x4 grid of classical elements vs time (``orbit.KeplerElements`` history).
+
+    Angular momentum [m^2/s], eccentricity, RAAN, inclination, argument of perigee, true anomaly
+    [deg], semi-major axis [km] and period [s] (only where finite, i.e. bound orbits).
+
+    Args:
+      t: (n,) time [s].
+      elements: ``KeplerElements`` (or any object with its field names) of (n,) arrays, SI/rad.
+      path: output PNG.
+      burnout_t: optional burnout time [s].
+    """
+    t = np.asarray(t, float)
+    el = {k: np.asarray(getattr(elements, k), float) for k in
+          ("h_m2ps", "e", "raan_rad", "inc_rad", "argp_rad", "true_anomaly_rad", "a_m", "period_s")}
+    period = np.where(np.isfinite(el["period_s"]), el["period_s"], np.nan)
+    panels = [
+        ("Angular momentum", "h (m$^2$/s)", el["h_m2ps"], None),
+        ("Eccentricity", "e (-)", el["e"], None),
+        ("Right ascension of the node", "RAAN (deg)", np.rad2deg(el["raan_rad"]), 180.0),
+        ("Inclination", "Inclination (deg)", np.rad2deg(el["inc_rad"]), None),
+        ("Argument of perigee", "Argument of perigee (deg)", np.rad2deg(el["argp_rad"]), 180.0),
+        ("True anomaly", "True anomaly (deg)", np.rad2deg(el["true_anomaly_rad"]), 180.0),
+        ("Semi-major axis", "a (km)", el["a_m"] / 1e3, None),
+        ("Period (bound orbits)", "Period (s)", period, None),
+    ]
+    fig = _figure((16, 7.5))
+    axes = fig.subplots(2, 4)
+    for ax, (title, label, y, wrap) in zip(axes.flat, panels):
+        x = t
+        if wrap is not None:  # angles in [0, 360): do not draw the wrap as a vertical line
+            x, y = _break_jumps(t, y, wrap)
+        if np.isfinite(y).any():
+            ax.plot(x, y, lw=1.2)
+        else:
+            ax.text(0.5, 0.5, "not finite (unbound)", ha="center", va="center",
+                    transform=ax.transAxes, color="0.4")
+        _mark_burnout(ax, burnout_t)
+        ax.set_xlim(t[0], t[-1])
+        ax.set_title(title)
+        ax.set_xlabel("Time (s)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    fig.suptitle("Time vs Kepler elements (two-body, osculating)"
+                 + (" (dotted line: burnout)" if burnout_t is not None else ""))
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def display_longitudes(lon_deg):
+    """Longitudes for display, shifted by a multiple of 360 so that a track stays continuous.
+
+    A track with no jump over 180 deg in (-180, 180] is returned as is. One that crosses the
+    antimeridian but not the Greenwich meridian is shown in [0, 360). One that does both (it
+    circles the globe) is returned in (-180, 180] and the caller breaks the line at the jumps.
+
+    Returns:
+      (lon_display_deg (n,), offset) with offset 0 or 360 (the window's lower edge is -180 or 0).
+    """
+    lon = np.asarray(lon_deg, float)
+    wrapped = (lon + 180.0) % 360.0 - 180.0
+    wrapped = np.where(wrapped == -180.0, 180.0, wrapped)
+    if len(lon) < 2 or np.all(np.abs(np.diff(wrapped)) <= 180.0):
+        return wrapped, 0
+    shifted = np.mod(wrapped, 360.0)
+    if np.all(np.abs(np.diff(shifted)) <= 180.0):
+        return shifted, 360
+    return wrapped, 0
+
+
+def _lon_label(x, _pos=None):
+    lon = (x + 180.0) % 360.0 - 180.0
+    if abs(lon) < 1e-9 or abs(abs(lon) - 180.0) < 1e-9:
+        return f"{abs(lon):g}°"
+    return f"{abs(lon):g}°{'E' if lon > 0 else 'W'}"
+
+
+def _lat_label(y, _pos=None):
+    if abs(y) < 1e-9:
+        return "0°"
+    return f"{abs(y):g}°{'N' if y > 0 else 'S'}"
+
+
+def _tick_step(span):
+    for step in (0.1, 0.2, 0.5, 1, 2, 5, 10, 15, 20, 30, 45, 60, 90):
+        if span / step <= 9:
+            return step
+    return 90
+
+
+def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, station=None,
+                      *, title="Ground track"):
+    """Ground track on a plain latitude/longitude grid: longitude on x, latitude on y [deg].
+
+    The powered part is red, the rest blue. The view is zoomed to the track (and the markers) plus a
+    margin; a track over the antimeridian is drawn in [0, 360) so it stays continuous, and one that
+    circles the globe is broken where it wraps.
+
+    Args:
+      lat: (n,) geocentric latitude [deg].
+      lon: (n,) longitude [deg], any wrapping.
+      powered_mask: (n,) bool, thrust on.
+      path: output PNG.
+      launch, landing, station: optional ``(lat_deg, lon_deg)`` markers.
+      title: figure title.
+    """
+    lat = np.asarray(lat, float)
+    lon_d, offset = display_longitudes(lon)
+    powered = np.asarray(powered_mask, bool)
+
+    def to_display(p):
+        la, lo = float(p[0]), float(p[1])
+        lo = (lo + 180.0) % 360.0 - 180.0
+        if offset:
+            lo = lo % 360.0
+        return la, lo
+
+    markers = []
+    if launch is not None:
+        markers.append(("launch", to_display(launch), dict(marker="^", color="green", ms=9)))
+    if landing is not None:
+        markers.append(("landing", to_display(landing), dict(marker="X", color="black", ms=9)))
+    if station is not None:
+        markers.append(("ground station", to_display(station),
+                        dict(marker="s", color="darkorange", ms=7, mfc="none", mew=1.5)))
+
+    # Zoom: the bounding box of the track and markers, a margin, a reasonable aspect ratio.
+    all_lat = np.concatenate([lat, [m[1][0] for m in markers]])
+    all_lon = np.concatenate([lon_d, [m[1][1] for m in markers]])
+    lat0, lat1 = np.nanmin(all_lat), np.nanmax(all_lat)
+    lon0, lon1 = np.nanmin(all_lon), np.nanmax(all_lon)
+    pad = max(0.12 * max(lat1 - lat0, lon1 - lon0), 1.0)
+    lat0, lat1, lon0, lon1 = lat0 - pad, lat1 + pad, lon0 - pad, lon1 + pad
+    lat_mid = 0.5 * (lat0 + lat1)
+    coslat = max(math.cos(math.radians(np.clip(lat_mid, -80.0, 80.0))), 0.17)
+    box_ratio = 1.6  # target width / height of the map, in ground distance
+    w, h = (lon1 - lon0) * coslat, lat1 - lat0
+    if w / h < box_ratio:
+        extra = (box_ratio * h / coslat - (lon1 - lon0)) / 2
+        lon0, lon1 = lon0 - extra, lon1 + extra
+    else:
+        extra = (w / box_ratio - h) / 2
+        lat0, lat1 = lat0 - extra, lat1 + extra
+    if lat1 - lat0 > 180.0:
+        lat0, lat1 = -90.0, 90.0
+    elif lat0 < -90.0:
+        lat0, lat1 = -90.0, lat1 - 90.0 - lat0
+    elif lat1 > 90.0:
+        lat0, lat1 = lat0 - (lat1 - 90.0), 90.0
+    if lon1 - lon0 >= 360.0:  # circles the globe: the whole window
+        lon0 = -180.0 if offset == 0 else 0.0
+        lon1 = lon0 + 360.0
+
+    fig = _figure((10, 6.6))
+    ax = fig.add_subplot()
+    la, lo = _break_jumps(lat, lon_d, 180.0)  # break where the longitude wraps
+    ax.plot(lo, la, color=COAST_COLOR, lw=1.6, label="coast")
+    k = _last_powered(powered)
+    if k is not None:
+        la, lo = _break_jumps(np.where(powered, lat, np.nan)[:k + 1], lon_d[:k + 1], 180.0)
+        ax.plot(lo, la, color=POWERED_COLOR, lw=2.4, label="powered")
+    for name, (la, lo), style in markers:
+        ax.plot([lo], [la], ls="none", label=name, zorder=5, **style)
+
+    ax.set_xlim(lon0, lon1)
+    ax.set_ylim(lat0, lat1)
+    ax.set_aspect(1.0 / coslat, adjustable="box")
+    step = _tick_step(max(lon1 - lon0, (lat1 - lat0) * 1.0))
+    ax.xaxis.set_major_locator(MultipleLocator(step))
+    ax.yaxis.set_major_locator(MultipleLocator(step))
+    ax.xaxis.set_major_formatter(FuncFormatter(_lon_label))
+    ax.yaxis.set_major_formatter(FuncFormatter(_lat_label))
+    ax.grid(True, color="0.8", lw=0.6)
+    ax.axhline(0.0, color="0.6", lw=0.8)  # equator
+    for lon_special in (-180.0, 0.0, 180.0, 360.0):
+        if lon0 < lon_special < lon1:
+            ax.axvline(lon_special, color="0.6", lw=0.8)
+    ax.set_xlabel("Longitude (deg)")
+    ax.set_ylabel("Latitude (deg, geocentric)")
+    ax.set_title(title)
+    ax.legend(loc="best", fontsize=9, framealpha=0.9)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _sphere(ax, radius_km, view_dir=None):
+    """A light surface plus a 15-degree graticule of the sphere; with ``view_dir`` (unit vector
+    towards the camera) only the graticule on the visible hemisphere is drawn."""
+    u = np.deg2rad(np.linspace(-180.0, 180.0, 73))
+    v = np.deg2rad(np.linspace(-90.0, 90.0, 37))
+    lon_g, lat_g = np.meshgrid(u, v)
+    ax.plot_surface(radius_km * np.cos(lat_g) * np.cos(lon_g),
+                    radius_km * np.cos(lat_g) * np.sin(lon_g), radius_km * np.sin(lat_g),
+                    color="lightsteelblue", alpha=0.3, linewidth=0, shade=False, zorder=0)
+    s = np.deg2rad(np.linspace(-180.0, 180.0, 361))
+
+    def line(lat, lon):
+        p = np.stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon),
+                      np.sin(lat) * np.ones_like(lon)], -1)
+        if view_dir is not None:
+            p[p @ np.asarray(view_dir) < 0.0] = np.nan
+        ax.plot(*(radius_km * p.T), color="slategray", lw=0.45, alpha=0.7, zorder=1)
+
+    for lat_line in np.arange(-75.0, 90.0, 15.0):  # parallels
+        line(np.deg2rad(lat_line), s)
+    for lon_line in np.arange(-180.0, 180.0, 15.0):  # meridians
+        line(s[90:271] * 1.0, np.deg2rad(lon_line) * np.ones(181))
+
+
+def _set_equal_3d(ax, center, half):
+    ax.set_xlim(center[0] - half, center[0] + half)
+    ax.set_ylim(center[1] - half, center[1] + half)
+    ax.set_zlim(center[2] - half, center[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+
+
+def _bisector(r_km):
+    """Unit vector halfway (in angle) between the first and last positions (or the first one)."""
+    a = r_km[0] / np.linalg.norm(r_km[0])
+    b = r_km[-1] / np.linalg.norm(r_km[-1])
+    m = a + b
+    return m / np.linalg.norm(m) if np.linalg.norm(m) > 1e-6 else a
+
+
+def _view_direction(r_km):
+    """Camera direction: mostly along the normal of the launch-landing plane (so the arc shows its
+    height above the limb), tilted 45 deg towards the launch-landing bisector."""
+    m_hat = _bisector(r_km)
+    n = np.cross(r_km[0], r_km[-1])
+    if np.linalg.norm(n) < 1e-6 * np.linalg.norm(r_km[0]) ** 2:
+        d = m_hat
+    else:
+        n = n / np.linalg.norm(n)
+        d = math.cos(math.radians(45.0)) * n + math.sin(math.radians(45.0)) * m_hat
+    d = d / np.linalg.norm(d)
+    return d
+
+
+def plot_trajectory_3d(r_ecef, powered_mask, path, *, title="Trajectory in ECEF"):
+    """The 3-D trajectory in ECEF [km] over the spherical Earth, equal scale on every axis.
+
+    Left: the whole Earth (as in the report, +-8000 km), viewed obliquely to the trajectory's
+    plane. Right: a true-scale side view in the launch-landing plane (the track projected on it,
+    the Earth's surface as the circle of radius R), zoomed to the track.
+
+    Args:
+      r_ecef: (n, 3) ECEF position [m].
+      powered_mask: (n,) bool, thrust on (drawn red).
+      path: output PNG.
+      title: figure title.
+    """
+    r = np.asarray(r_ecef, float) / 1e3
+    powered = np.asarray(powered_mask, bool)
+    k = _last_powered(powered)
+    re_km = R_EARTH_M / 1e3
+    d = _view_direction(r)
+    azim = math.degrees(math.atan2(d[1], d[0]))
+    elev = float(np.clip(math.degrees(math.asin(np.clip(d[2], -1.0, 1.0))), -30.0, 30.0))
+    d = np.array([math.cos(math.radians(elev)) * math.cos(math.radians(azim)),
+                  math.cos(math.radians(elev)) * math.sin(math.radians(azim)),
+                  math.sin(math.radians(elev))])
+
+    fig = _figure((15, 7))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    ax.computed_zorder = False  # draw in call order: Earth, then the track facing the viewer
+    _sphere(ax, re_km, d)
+    ax.plot(r[:, 0], r[:, 1], r[:, 2], color=COAST_COLOR, lw=2.0, zorder=3, label="coast")
+    if k is not None:
+        ax.plot(r[:k + 1, 0], r[:k + 1, 1], r[:k + 1, 2], color=POWERED_COLOR, lw=2.8,
+                zorder=4, label="powered")
+    ax.plot(*r[0], marker="^", color="green", ls="none", zorder=5, label="launch")
+    ax.plot(*r[-1], marker="X", color="black", ls="none", zorder=5, label="landing")
+    _set_equal_3d(ax, (0.0, 0.0, 0.0), 8000.0)
+    ax.view_init(elev=elev, azim=azim)
+    ax.set_xlabel("X (km)")
+    ax.set_ylabel("Y (km)")
+    ax.set_zlabel("Z (km)")
+    ax.tick_params(labelsize=8)
+    ax.set_title("ECEF, whole Earth")
+    ax.legend(loc="upper left", fontsize=8)
+
+    # Side view: in-plane axes e1 (to the middle of the track), e2 (along the track).
+    ax2 = fig.add_subplot(1, 2, 2)
+    e1 = _bisector(r)
+    chord = r[-1] - r[0]
+    e2 = chord - (chord @ e1) * e1
+    if np.linalg.norm(e2) < 1e-9:
+        e2 = np.cross(e1, [0.0, 0.0, 1.0]) if abs(e1[2]) < 0.9 else np.cross(e1, [1.0, 0.0, 0.0])
+    e2 = e2 / np.linalg.norm(e2)
+    x, y = r @ e2, r @ e1  # along-track, radial-ish
+
+    def surface(xv):
+        return np.sqrt(np.maximum(re_km**2 - np.minimum(np.abs(xv), re_km) ** 2, 0.0))
+
+    # Limits: the track plus margins, widened to a landscape box (the height stays true scale).
+    x0, x1 = float(x.min()), float(x.max())
+    x0, x1 = x0 - 0.05 * (x1 - x0), x1 + 0.05 * (x1 - x0)
+    for _ in range(4):
+        w = x1 - x0
+        y_top = float(y.max()) + 0.1 * max(w, float(y.max() - y.min()), 1.0)
+        y_bot = min(float(y.min()), float(surface(x0)), float(surface(x1))) - 0.05 * max(w, 1.0)
+        h = y_top - y_bot
+        if w < 1.6 * h:
+            x0, x1 = x0 - (1.6 * h - w) / 2, x1 + (1.6 * h - w) / 2
+        else:
+            break
+    xe = np.linspace(x0, x1, 400)
+    ax2.fill_between(xe, surface(xe), y_bot, color="lightsteelblue", alpha=0.5, lw=0,
+                     label="Earth (sphere)")
+    ax2.plot(xe, surface(xe), color="slategray", lw=0.8)
+    ax2.plot(x, y, color=COAST_COLOR, lw=1.8, label="coast")
+    if k is not None:
+        ax2.plot(x[:k + 1], y[:k + 1], color=POWERED_COLOR, lw=2.6, label="powered")
+    ax2.plot(x[0], y[0], "^", color="green", label="launch")
+    ax2.plot(x[-1], y[-1], "X", color="black", label="landing")
+    ax2.set_xlim(x0, x1)
+    ax2.set_ylim(y_bot, y_top)
+    ax2.set_aspect("equal", adjustable="box")
+    ax2.set_xlabel("Along the launch-landing plane (km)")
+    ax2.set_ylabel("From the centre, towards mid-track (km)")
+    ax2.set_title("Side view, true scale")
+    ax2.grid(alpha=0.3)
+    ax2.legend(loc="best", fontsize=8, ncol=3)
+    fig.suptitle(title)
+    fig.subplots_adjust(left=0.02, right=0.97, bottom=0.08, top=0.9, wspace=0.15)
+    return _save(fig, path)
+
+
+def plot_tracking(t, az_deg, el_deg, path, windows=None, *, title=None):
+    """Azimuth and elevation of the ground-station antenna vs time (2x1), visibility shaded.
+
+    Args:
+      t: (n,) time [s].
+      az_deg: (n,) azimuth, clockwise from north [deg], [0, 360).
+      el_deg: (n,) elevation above the local horizontal [deg].
+      path: output PNG.
+      windows: optional list of ``(rise_s, set_s)`` visibility windows, shaded on both panels.
+      title: figure title.
+    """
+    t = np.asarray(t, float)
+    fig = _figure((10, 7))
+    ax_az, ax_el = fig.subplots(2, 1, sharex=True)
+    x, y = _break_jumps(t, az_deg, 180.0)
+    ax_az.plot(x, y, lw=1.3)
+    ax_az.set_ylabel("Azimuth (deg)")
+    ax_az.set_ylim(0.0, 360.0)
+    ax_az.yaxis.set_major_locator(MultipleLocator(90))
+    ax_el.plot(t, el_deg, lw=1.3)
+    ax_el.axhline(0.0, color="k", lw=0.9, label="horizon (elevation 0)")
+    ax_el.set_ylabel("Elevation (deg)")
+    ax_el.set_xlabel("Time (s)")
+    for i, (rise, set_) in enumerate(windows or []):
+        for ax in (ax_az, ax_el):
+            ax.axvspan(rise, set_, color="tab:green", alpha=0.12, lw=0,
+                       label="visible" if (i == 0 and ax is ax_el) else None)
+    for ax in (ax_az, ax_el):
+        ax.grid(alpha=0.3)
+        ax.set_xlim(t[0], t[-1])
+    ax_el.legend(loc="best", fontsize=9)
+    fig.suptitle(title or "Azimuth and elevation of the tracking antenna")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_dynamic_pressure(t, q, path, max_q=None, *, burnout_t=None):
+    """Dynamic pressure vs time [kPa], with the maximum marked.
+
+    Args:
+      t: (n,) time [s].
+      q: (n,) dynamic pressure [Pa].
+      path: output PNG.
+      max_q: optional ``(t_s, q_pa)`` of the maximum.
+      burnout_t: optional burnout time [s].
+    """
+    t = np.asarray(t, float)
+    fig = _figure((9, 5.5))
+    ax = fig.add_subplot()
+    ax.plot(t, np.asarray(q, float) / 1e3, lw=1.3)
+    _mark_burnout(ax, burnout_t)
+    if max_q is not None:
+        tq, qq = float(max_q[0]), float(max_q[1])
+        ax.plot([tq], [qq / 1e3], "o", color="tab:red",
+                label=f"max q {qq / 1e3:.1f} kPa at {tq:.2f} s")
+    if max_q is not None or burnout_t is not None:
+        ax.legend(loc="upper center")
+    ax.set_xlim(t[0], t[-1])
+    ax.set_xlabel("Time (s)")
+    ax.set_ylabel("Dynamic pressure (kPa)")
+    ax.set_title("Dynamic pressure variation")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_altitude(t, alt, path, apogee=None, *, burnout_t=None):
+    """Altitude above the sphere vs time [km], with the apogee marked.
+
+    Args:
+      t: (n,) time [s].
+      alt: (n,) altitude [m].
+      path: output PNG.
+      apogee: optional ``(t_s, h_km)`` of the apogee (kilometres, as the report prints it).
+      burnout_t: optional burnout time [s].
+    """
+    t = np.asarray(t, float)
+    fig = _figure((9, 5.5))
+    ax = fig.add_subplot()
+    ax.plot(t, np.asarray(alt, float) / 1e3, lw=1.3)
+    _mark_burnout(ax, burnout_t)
+    if apogee is not None:
+        ta, ha = float(apogee[0]), float(apogee[1])
+        ax.plot([ta], [ha], "o", color="tab:red", label=f"apogee {ha:.1f} km at {ta:.2f} s")
+    if apogee is not None or burnout_t is not None:
+        ax.legend(loc="lower center")
+    ax.set_xlim(t[0], t[-1])
+    ax.set_ylim(bottom=0.0)
+    ax.set_xlabel("Time (s)")
+    ax.set_ylabel("Altitude (km)")
+    ax.set_title("Altitude variation")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -1,0 +1,254 @@
+"""``rocketjax nominal``: JSON document, text, files (PNG, CSV, KML, GeoJSON), CLI.
+
+The default scenario is flown once per module (``flight`` fixture) and its files written once.
+"""
+
+import csv
+import json
+import math
+import re
+import subprocess
+import sys
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+
+import rocketjax
+from rocketjax import cli, plots, report
+
+INTERFACE_KEYS = ("status", "flight_time_s", "apogee_km", "apogee_time_s", "max_speed_mps",
+                  "max_speed_time_s", "max_q_pa", "max_q_time_s", "landing_lat_deg",
+                  "landing_lon_deg", "range_km", "burnout_time_s")
+EXTRA_KEYS = ("frame", "burnout", "launch", "n_steps", "tracking", "kepler_coast")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+KML = "{http://www.opengis.net/kml/2.2}"
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return rocketjax.default_scenario()
+
+
+@pytest.fixture(scope="module")
+def flight(scenario):
+    return report.fly_nominal(scenario)
+
+
+@pytest.fixture(scope="module")
+def docs(scenario, flight):
+    return {fr: report.nominal_outputs(scenario, fr, flight=flight) for fr in report.FRAMES}
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory, scenario, flight, docs):
+    out = tmp_path_factory.mktemp("nominal")
+    paths = report.write_nominal_files(out, scenario, "rotating", flight=flight,
+                                       doc=docs["rotating"])
+    return out, paths
+
+
+def _numbers(x, prefix=""):
+    """(name, value) of every number in a nested document."""
+    if isinstance(x, dict):
+        for k, v in x.items():
+            yield from _numbers(v, f"{prefix}.{k}")
+    elif isinstance(x, (list, tuple)):
+        for i, v in enumerate(x):
+            yield from _numbers(v, f"{prefix}[{i}]")
+    elif isinstance(x, (int, float)) and not isinstance(x, bool):
+        yield prefix, x
+
+
+@pytest.mark.parametrize("frame", report.FRAMES)
+def test_keys_present_and_finite(docs, frame):
+    doc = docs[frame]
+    for k in INTERFACE_KEYS + EXTRA_KEYS:
+        assert k in doc, k
+    assert doc["status"] == "landed"
+    assert doc["frame"] == frame
+    assert isinstance(doc["n_steps"], int) and doc["n_steps"] > 100
+    for name, v in _numbers({k: doc[k] for k in INTERFACE_KEYS[1:]}):
+        assert isinstance(v, float) and math.isfinite(v), name
+    for section in ("burnout", "launch", "tracking", "kepler_coast"):
+        for name, v in _numbers(doc[section], section):
+            assert math.isfinite(v), name
+    assert doc["tracking"]["first_rise_s"] is not None
+    assert doc["launch"]["epoch"] == "2021-01-11T09:15:30"
+    json.dumps(doc, allow_nan=False)  # plain JSON values only
+
+
+def test_landing_in_both_frames(docs):
+    rot, seed = docs["rotating"], docs["seed"]
+    assert rot["landing_lon_deg"] == pytest.approx(87.34, abs=0.01)
+    assert seed["landing_lon_deg"] == pytest.approx(91.83, abs=0.01)
+    assert rot["landing_lat_deg"] == pytest.approx(21.595, abs=0.001)
+    assert seed["landing_lat_deg"] == pytest.approx(rot["landing_lat_deg"], abs=1e-9)
+    assert rot["range_km"] == pytest.approx(5835.5, abs=1.0)
+    assert seed["range_km"] == pytest.approx(6212.1, abs=1.0)
+    for a, b in ((rot, seed), (seed, rot)):  # each document names the other frame's values
+        o = a["other_frame"]
+        assert o["frame"] == b["frame"]
+        for k in ("landing_lat_deg", "landing_lon_deg", "range_km"):
+            assert o[k] == pytest.approx(b[k], abs=1e-9)
+    for k in ("flight_time_s", "apogee_km", "max_speed_mps", "max_q_pa"):  # frame-free
+        assert rot[k] == seed[k]
+
+
+def test_burnout_and_coast_orbit(docs):
+    b, k = docs["rotating"]["burnout"], docs["rotating"]["kepler_coast"]
+    assert b["time_s"] == pytest.approx(76.0)
+    assert b["speed_inertial_mps"] == pytest.approx(docs["rotating"]["max_speed_mps"], rel=1e-6)
+    assert 0 < b["altitude_km"] < 100 and 0 < b["flight_path_angle_air_deg"] < 60
+    assert b["speed_air_mps"] < b["speed_inertial_mps"]  # launched eastward
+    assert 0 < k["e"] < 1 and k["perigee_alt_km"] < 0  # suborbital
+    assert k["inc_deg"] == pytest.approx(41.06, abs=0.1)
+    assert k["apogee_alt_km"] == pytest.approx(docs["rotating"]["apogee_km"], rel=0.3)
+
+
+@pytest.mark.parametrize("frame", report.FRAMES)
+def test_track_ends_at_landing(flight, docs, frame):
+    v = report.frame_view(flight, frame)
+    assert v.lat_deg[-1] == pytest.approx(docs[frame]["landing_lat_deg"], abs=1e-7)
+    assert v.lon_deg[-1] == pytest.approx(docs[frame]["landing_lon_deg"], abs=1e-7)
+    if frame == "rotating":
+        assert v.lat_deg[0] == pytest.approx(41.0605, abs=1e-9)
+        assert v.lon_deg[0] == pytest.approx(29.0118, abs=1e-9)
+
+
+def test_text_reads_like_the_report(docs):
+    text = report.format_nominal(docs["rotating"])
+    for pattern in (r"Total flight time is \d+\.\d\d seconds",
+                    r"Maximum altitude of the orbit: \d+\.\d{4} km",
+                    r"Corresponding time: \d+\.\d\d seconds",
+                    r"The maximum velocity during flight: \d+\.\d{4} m/s",
+                    r"The maximum dynamic pressure during flight: \d+\.\d{4} Pa",
+                    r"Landing coordinates: 21\.59\d{4} N , 87\.34\d{4} E",
+                    r"Range of the flight: 5835\.\d{4} km", r"Burnout", r"Frame: rotating",
+                    r"--frame seed\): landing 21\.59\d{4} N , 91\.83\d{4} E"):
+        assert re.search(pattern, text), pattern
+    assert "91.83" in text and "Frame: seed" in report.format_nominal(docs["seed"])
+
+
+def test_files_written(files):
+    out, paths = files
+    names = sorted(p.name for p in paths)
+    assert names == sorted(report.FILE_NAMES)
+    for p in paths:
+        assert p.exists() and p.stat().st_size > 0, p
+        if p.suffix == ".png":
+            assert p.read_bytes()[:8] == PNG_MAGIC
+            assert p.stat().st_size > 10_000, p  # something was drawn
+
+
+def _read_csv(path):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    return rows[0], rows[1:]
+
+
+def test_csv_header_and_rows(files, flight):
+    out, _ = files
+    n = len(flight.history.t_s)
+    header, rows = _read_csv(out / "trajectory.csv")
+    assert tuple(header) == report.TRAJECTORY_COLUMNS
+    assert len(rows) == n and all(len(r) == len(header) for r in rows)
+    data = np.array(rows, float)
+    assert np.all(np.diff(data[:, 0]) >= 0)
+    assert data[0, header.index("powered")] == 1 and data[-1, header.index("powered")] == 0
+    assert data[-1, header.index("alt_m")] == 0.0
+    header, rows = _read_csv(out / "ground_track.csv")
+    assert tuple(header) == report.GROUND_TRACK_COLUMNS
+    assert len(rows) == n
+
+
+def test_kml(files, flight):
+    out, _ = files
+    root = ET.parse(out / "ground_track.kml").getroot()
+    assert root.tag == f"{KML}kml"
+    lines = root.findall(f".//{KML}Placemark/{KML}LineString")
+    assert len(lines) == 2  # powered and coast
+    counts = []
+    for ls in lines:
+        assert ls.find(f"{KML}altitudeMode").text == "absolute"
+        coords = ls.find(f"{KML}coordinates").text.split()
+        lon, lat, alt = np.array([c.split(",") for c in coords], float).T
+        assert np.all(np.abs(lon) <= 180) and np.all(np.abs(lat) <= 90) and np.all(alt >= 0)
+        counts.append(len(coords))
+    n = len(flight.history.t_s)
+    assert sum(counts) == n + 1  # the burnout sample ends one line and starts the other
+    assert counts[0] == int(np.sum(flight.history.powered))
+    styles = {s.get("id") for s in root.iter(f"{KML}Style")}
+    urls = {u.text.lstrip("#") for u in root.iter(f"{KML}styleUrl")}
+    assert urls <= styles and {"powered", "coast"} <= urls
+    points = root.findall(f".//{KML}Placemark/{KML}Point")
+    assert len(points) == 2
+
+
+def test_geojson(files, flight):
+    out, _ = files
+    doc = json.loads((out / "ground_track.geojson").read_text())
+    assert doc["type"] == "FeatureCollection"
+    feats = {f["properties"]["name"]: f for f in doc["features"]}
+    assert {"powered flight", "coast flight", "launch", "landing"} <= set(feats)
+    _, rows = _read_csv(out / "ground_track.csv")
+    gt = np.array(rows, float)  # t, lat, lon, alt, powered
+    lines = []
+    for name in ("powered flight", "coast flight"):
+        g = feats[name]["geometry"]
+        parts = [g["coordinates"]] if g["type"] == "LineString" else g["coordinates"]
+        coords = np.array([p for part in parts for p in part], float)
+        assert np.all(np.abs(coords[:, 0]) <= 180) and np.all(np.abs(coords[:, 1]) <= 90)
+        lines.append(coords)
+    k = len(lines[0])
+    assert k == int(gt[:, 4].sum())
+    # lon, lat order: matches the CSV's lon_deg, lat_deg columns.
+    np.testing.assert_allclose(lines[0][:, 0], gt[:k, 2], atol=1e-6)
+    np.testing.assert_allclose(lines[0][:, 1], gt[:k, 1], atol=1e-6)
+    np.testing.assert_allclose(lines[1][:, :2], gt[k - 1:, [2, 1]], atol=1e-6)
+    land = feats["landing"]["geometry"]["coordinates"]
+    assert land == pytest.approx([gt[-1, 2], gt[-1, 1]], abs=1e-6)
+
+
+def test_split_antimeridian():
+    lon = np.array([170.0, 175.0, -175.0, -170.0])
+    lat = np.array([10.0, 11.0, 13.0, 14.0])
+    parts = report.split_antimeridian(lon, lat, alt_m=[0.0, 1.0, 3.0, 4.0])
+    assert len(parts) == 2
+    assert parts[0][-1] == pytest.approx([180.0, 12.0, 2.0])
+    assert parts[1][0] == pytest.approx([-180.0, 12.0, 2.0])
+    assert [p[0] for p in parts[0][:-1]] == [170.0, 175.0]
+    west = report.split_antimeridian(lon[::-1], lat[::-1])  # westward crossing
+    assert west[0][-1] == pytest.approx([-180.0, 12.0])
+    assert west[1][0] == pytest.approx([180.0, 12.0])
+    assert len(report.split_antimeridian([10.0, 20.0, 30.0], [0.0, 1.0, 2.0])) == 1
+
+
+def test_ground_track_wrapping(tmp_path):
+    lon, off = plots.display_longitudes([170.0, 179.0, -179.0, -170.0])
+    assert off == 360 and np.all(np.abs(np.diff(lon)) < 180)
+    lon, off = plots.display_longitudes(np.linspace(-180, 540, 50))  # circles the globe
+    assert off == 0 and np.all(np.abs(lon) <= 180)
+    t = np.linspace(0, 1, 200)
+    for i, lons in enumerate((170 + 40 * t, np.linspace(0, 720, 200))):
+        p = plots.plot_ground_track(30 * np.sin(6 * t), (lons + 180) % 360 - 180, t < 0.2,
+                                    tmp_path / f"gt{i}.png", launch=(0.0, lons[0]),
+                                    landing=(30 * np.sin(6.0), lons[-1]))
+        assert open(p, "rb").read(8) == PNG_MAGIC
+
+
+def test_cli_json(capsys):
+    assert cli.main(["nominal", "--json", "--frame", "seed"]) == 0
+    doc = json.loads(capsys.readouterr().out)  # exactly one JSON document on stdout
+    assert set(INTERFACE_KEYS) <= set(doc) and doc["frame"] == "seed"
+    assert doc["landing_lon_deg"] == pytest.approx(91.83, abs=0.01)
+    assert cli.main(["nominal", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["frame"] == "rotating"
+    assert doc["landing_lon_deg"] == pytest.approx(87.34, abs=0.01)
+
+
+def test_core_does_not_import_matplotlib():
+    code = ("import sys, rocketjax, rocketjax.report, rocketjax.cli; "
+            "assert 'matplotlib' not in sys.modules, 'matplotlib imported'")
+    subprocess.run([sys.executable, "-c", code], check=True)
