@@ -1,0 +1,112 @@
+"""Landing error against RK4 step count: uniform steps, graded steps, graded steps with located
+events (the default scheme), on the seed's nominal flight against the reference path.
+
+    python3 studies/convergence.py [--out studies/out/convergence]
+
+Prints the table and the fitted order (slope of log error against log step count), and writes
+convergence.png and convergence.json.
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import jax
+import numpy as np
+
+import rocketjax as rj
+from rocketjax.constants import R_EARTH_M
+from rocketjax.reference import reference_flight
+
+
+def miss_m(lat0, lon0, lat1, lon1):
+    lat0, lon0, lat1, lon1 = map(np.radians, (lat0, lon0, lat1, lon1))
+    a = np.sin((lat1 - lat0) / 2) ** 2 + np.cos(lat0) * np.cos(lat1) * np.sin((lon1 - lon0) / 2) ** 2
+    return 2 * R_EARTH_M * np.arcsin(np.sqrt(np.minimum(a, 1.0)))
+
+
+def schemes(factor):
+    """Solver settings for each scheme at a resolution factor (1 = the default step count)."""
+    d = rj.SolverConfig()
+    uniform_dt = 76.0 / (d.powered_steps * factor)  # the same powered step count, uniform
+    return {
+        "uniform": rj.SolverConfig(powered_steps=int(d.powered_steps * factor), grading_exponent=1.0,
+                                   coast_step_s=d.coast_step_s / factor,
+                                   upper_coast_step_s=d.coast_step_s / factor,
+                                   locate_events=False, max_flight_time_s=3000.0),
+        "graded": d._replace(powered_steps=int(d.powered_steps * factor),
+                             coast_step_s=d.coast_step_s / factor,
+                             upper_coast_step_s=d.upper_coast_step_s / factor,
+                             locate_events=False, max_flight_time_s=3000.0),
+        "graded + events": d._replace(powered_steps=int(d.powered_steps * factor),
+                                      coast_step_s=d.coast_step_s / factor,
+                                      upper_coast_step_s=d.upper_coast_step_s / factor,
+                                      max_flight_time_s=3000.0),
+    }, uniform_dt
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="studies/out/convergence")
+    ap.add_argument("--factors", default="0.25,0.35,0.5,0.7,1,1.4,2,2.8,4")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    p = rj.default_scenario().params()
+    ref = reference_flight(p)
+    factors = [float(f) for f in args.factors.split(",")]
+    rows = {name: [] for name in schemes(1.0)[0]}
+    for f in factors:
+        cfgs, _ = schemes(f)
+        for name, cfg in cfgs.items():
+            s = jax.device_get(rj.fly_jit(rj.as_params(p), cfg))
+            err = miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
+                         s.landing_lon_deg)
+            rows[name].append(dict(factor=f, steps=int(s.n_steps), miss_m=float(err),
+                                   status=rj.status_name(s.status)))
+
+    print(f"{'scheme':16s} {'factor':>6s} {'steps':>7s} {'landing miss [m]':>18s}")
+    for name, rs in rows.items():
+        for r in rs:
+            print(f"{name:16s} {r['factor']:6.2f} {r['steps']:7d} {r['miss_m']:18.4f}")
+    orders = {}
+    for name, rs in rows.items():
+        # fit where the error is above the reference's own noise (~1 cm) and the flight landed
+        pts = [(r["steps"], r["miss_m"]) for r in rs if r["miss_m"] > 0.05 and r["status"] == "landed"]
+        if len(pts) >= 3:
+            n, e = np.log(np.array(pts)).T
+            orders[name] = float(-np.polyfit(n, e, 1)[0])
+    print("fitted order (slope of log miss vs log steps):",
+          ", ".join(f"{k}: {v:.2f}" for k, v in orders.items()))
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker
+
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for name, rs in rows.items():
+        ax.loglog([r["steps"] for r in rs], [max(r["miss_m"], 1e-3) for r in rs], "o-",
+                  label=f"{name} (order {orders.get(name, float('nan')):.1f})")
+    ev = rows["graded + events"]
+    n0, e0 = ev[0]["steps"], ev[0]["miss_m"]
+    nn = np.array([n0, ev[-1]["steps"]])
+    ax.loglog(nn, e0 * (nn / n0) ** -4.0, "k--", lw=0.8, label="slope -4")
+    ax.axhline(2.0, color="grey", lw=0.8, ls=":", label="2 m goal")
+    ticks = [200, 300, 500, 1000, 2000, 3000, 5000]
+    ax.set_xticks(ticks, [str(t) for t in ticks])
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.set_xlabel("RK4 steps for the nominal flight")
+    ax.set_ylabel("landing miss against the reference [m]")
+    ax.set_title("Seed nominal flight: fixed-step RK4 convergence")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "convergence.png", dpi=120)
+    (out / "convergence.json").write_text(json.dumps({"rows": rows, "orders": orders}, indent=2))
+    print(f"wrote {out / 'convergence.png'}")
+
+
+if __name__ == "__main__":
+    main()
