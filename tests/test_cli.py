@@ -1,0 +1,81 @@
+"""The command line's contract: exit status 2 and one stderr line naming the problem for bad
+input, one JSON document on stdout with --json."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from rocketjax.cli import main
+
+BAD = [
+    ("[vehicle]\ncd = -0.3\n", "cd"),
+    ("[launch]\nelevation_deg = 200\n", "elevation_deg"),
+    ("[launch]\nlatitude_deg = 91\n", "latitude_deg"),
+    ("[vehicle]\nfuel_mass_kg = 4500\n", "fuel_mass_kg"),
+    ("[vehicle]\nmass_flow_kgps = 0\n", "mass_flow_kgps"),
+    ("[vehicle]\nmass_flow_kgps = -5\n", "mass_flow_kgps"),
+    ("[vehicle]\ncdd = 0.3\n", "cdd"),
+    ("[rocket]\ncd = 0.3\n", "rocket"),
+    ("[launch]\nazimuth_deg = \"east\"\n", "azimuth_deg"),
+    ("[launch]\nspeed_mps = true\n", "speed_mps"),
+    ("[launch]\nepoch = \"yesterday\"\n", "epoch"),
+    ("[solver]\npowered_steps = 2.5\n", "powered_steps"),
+    ("[vehicle\ncd = 0.3\n", "TOML"),
+]
+
+
+@pytest.mark.parametrize("text,needle", BAD)
+def test_bad_scenario_exits_2_with_one_line(tmp_path, capsys, text, needle):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert main(["nominal", str(path)]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "bad.toml" in lines[0]
+    assert "Traceback" not in err
+
+
+def test_missing_file(capsys):
+    assert main(["nominal", "no/such/scenario.toml"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "no/such/scenario.toml" in err
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["nominal", "--frame", "ecef"], "--frame"),
+    (["footprint", "--samples", "-5"], "--samples"),
+    (["footprint", "--samples", "ten"], "--samples"),
+    (["launch"], "launch"),
+    (["target", "--lat", "nan", "--lon", "3"], "--lat"),
+])
+def test_bad_arguments_exit_2(capsys, argv, needle):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and needle in err
+
+
+def test_process_level_exit_status_and_no_traceback(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[vehicle]\nfuel_mass_kg = 5000\n")
+    r = subprocess.run([sys.executable, "-m", "rocketjax", "nominal", str(path), "--json"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert r.stdout == ""
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_out_dir_that_is_a_file(tmp_path, capsys):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    assert main(["nominal", "--out", str(f / "sub")]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+def test_json_is_one_document(capsys):
+    assert main(["nominal", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["status"] == "landed"
+    assert abs(doc["landing_lon_deg"] - 87.3408) < 1e-3
