@@ -1,0 +1,336 @@
+"""Exact derivatives of a flight's summary with respect to its scenario parameters.
+
+``jacobian`` differentiates ``flight.fly`` (fixed-step RK4 with located events) with ``jax.jacfwd``
+(``mode="fwd"``, the early-exit ``while_loop``) or in reverse mode (``mode="rev"``: ``jax.vjp``
+through the fixed-length ``lax.scan``, as ``jax.grad`` does). The chosen ``FlightParams`` leaves
+are split off as one vector, differentiated, and recombined with the others inside the
+differentiated function (the diffrax pattern), so the rest of the pytree is a constant.
+
+The derivative is that of the true flight, not of a frozen step pattern: burnout lies on the graded
+powered grid (t_k = t_b (k/n)^p with t_b = fuel / mass flow, so the grid moves with both), each
+located event step (layer crossing, impact) ends at a time computed from the state, and the landing
+state is moved onto h = 0 by a last correction, so event times carry their sensitivities.
+
+Landing longitude: the flight returns atan2(y, x) in (-180, 180]. Only its value jumps at the
+antimeridian; its derivative, (x dy - y dx) / (x^2 + y^2), is continuous there. ``summary_outputs``
+takes it as ``lon0 + wrap(lon - lon0)`` about its own gradient-stopped value: the same value and
+the same tangent, and a form that stays wrap-safe whatever branch the longitude is returned on.
+Finite differences of longitude must be unwrapped (the tests do).
+
+Units are those in the names: degrees for angles (per degree for angle inputs), km for range and
+apogee, s, Pa, m/s, kg, kg/s, m^2, m.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import integrator
+from .constants import R_EARTH_M
+from .flight import as_params, fly, fly_jit
+from .params import FlightParams, SolverConfig
+
+# Differentiable inputs, by scenario name (every numeric [launch] and [vehicle] key).
+INPUTS = (
+    "azimuth_deg",
+    "elevation_deg",
+    "speed_mps",
+    "initial_mass_kg",
+    "fuel_mass_kg",
+    "mass_flow_kgps",
+    "exhaust_velocity_mps",
+    "cd",
+    "reference_area_m2",
+    "latitude_deg",
+    "longitude_deg",
+    "altitude_m",
+)
+
+# Differentiable outputs, by FlightSummary / INTERFACE.md name.
+OUTPUTS = (
+    "landing_lat_deg",
+    "landing_lon_deg",
+    "range_km",
+    "flight_time_s",
+    "apogee_km",
+    "max_q_pa",
+    "max_speed_mps",
+)
+
+_UNIT_SUFFIXES = (("_kgps", "kg/s"), ("_mps", "m/s"), ("_kg", "kg"), ("_deg", "deg"),
+                  ("_km", "km"), ("_m2", "m^2"), ("_pa", "Pa"), ("_s", "s"), ("_m", "m"))
+
+ROUND_STEPS = 256  # reverse-mode scan lengths are rounded up to a multiple of this
+STEP_MARGIN = 64  # iterations added to a forward run's step count for the reverse scan
+
+
+def unit_of(name: str) -> str:
+    """The unit a scenario/summary name carries in its suffix ("1" for none, e.g. ``cd``)."""
+    for suffix, unit in _UNIT_SUFFIXES:
+        if name.endswith(suffix):
+            return unit
+    return "1"
+
+
+def _wrap180(x):
+    return (x + 180.0) % 360.0 - 180.0
+
+
+def summary_outputs(s, outputs=OUTPUTS):
+    """The named outputs of a ``FlightSummary`` as one (len(outputs),) vector.
+
+    ``landing_lon_deg`` is taken in its wrap-safe form (same value, no +-180 jump in the path).
+    """
+    vals = []
+    for name in outputs:
+        v = getattr(s, name)
+        if name == "landing_lon_deg":
+            v0 = jax.lax.stop_gradient(v)
+            v = v0 + _wrap180(v - v0)
+        vals.append(v)
+    return jnp.stack(vals)
+
+
+def _check_names(inputs, outputs):
+    bad_in = [k for k in inputs if k not in FlightParams._fields or k == "gmst0_deg"]
+    if bad_in:
+        raise ValueError(f"not a differentiable input: {bad_in}; choose from {INPUTS}")
+    bad_out = [k for k in outputs if k not in OUTPUTS]
+    if bad_out:
+        raise ValueError(f"not a differentiable output: {bad_out}; choose from {OUTPUTS}")
+
+
+def split(p, inputs):
+    """(x, rest): the ``inputs`` leaves of ``p`` as one (n,) vector, and ``p`` itself."""
+    return jnp.stack([jnp.asarray(getattr(p, k)) for k in inputs]), p
+
+
+def combine(x, rest, inputs):
+    """``rest`` with the ``inputs`` leaves replaced by the entries of ``x``."""
+    return rest._replace(**{k: x[i] for i, k in enumerate(inputs)})
+
+
+def _fn(x, rest, inputs, outputs, cfg, early_exit, n_max):
+    s = fly(combine(x, rest, inputs), cfg, early_exit=early_exit, n_max=n_max)
+    return summary_outputs(s, outputs)
+
+
+@partial(jax.jit, static_argnames=("inputs", "outputs", "cfg", "mode", "n_max"))
+def _jacobian(p, inputs, outputs, cfg, mode, n_max):
+    x, rest = split(p, inputs)
+    if mode == "fwd":
+        f = partial(_fn, rest=rest, inputs=inputs, outputs=outputs, cfg=cfg, early_exit=True,
+                    n_max=n_max)
+        return jax.jacfwd(f)(x)
+    f = partial(_fn, rest=rest, inputs=inputs, outputs=outputs, cfg=cfg, early_exit=False,
+                n_max=n_max)
+    # One reverse sweep per output row, run in sequence (lax.map) over the stored forward pass:
+    # the same numbers as jax.jacrev, which vmaps the sweep and compiles about twice as long.
+    y, vjp = jax.vjp(f, x)
+    return jax.lax.map(lambda ct: vjp(ct)[0], jnp.eye(y.shape[0], dtype=y.dtype))
+
+
+def reverse_steps(n_steps: int) -> int:
+    """Static scan length for reverse mode: ``n_steps`` plus a margin, rounded up to 256."""
+    n = int(n_steps) + STEP_MARGIN
+    return -(-n // ROUND_STEPS) * ROUND_STEPS
+
+
+def jacobian(params, cfg=SolverConfig(), inputs=INPUTS, outputs=OUTPUTS, mode="fwd", n_max=None):
+    """Jacobian of flight outputs with respect to flight inputs at one flight.
+
+    Args:
+      params: ``FlightParams`` (scalar leaves).
+      cfg: ``SolverConfig`` (static).
+      inputs: names of ``FlightParams`` leaves to differentiate (default ``INPUTS``).
+      outputs: names from ``OUTPUTS``.
+      mode: ``"fwd"`` (``jax.jacfwd`` through the early-exit loop) or ``"rev"``
+        (reverse mode, ``jax.vjp`` through the fixed-length scan, one sweep per output).
+      n_max: static iteration budget. For ``"rev"`` the default is a forward run's step count
+        plus a margin, rounded up to a multiple of 256 (``reverse_steps``; each distinct value
+        compiles anew, so pass one value for many flights); a given ``n_max`` shorter than the
+        flight raises ``ValueError``. For ``"fwd"`` the default is ``cfg``'s.
+    Returns:
+      (len(outputs), len(inputs)) float64 array: d output / d input in the named units.
+    """
+    inputs, outputs = tuple(inputs), tuple(outputs)
+    _check_names(inputs, outputs)
+    if mode not in ("fwd", "rev"):
+        raise ValueError(f"mode must be 'fwd' or 'rev', got {mode!r}")
+    p = as_params(params)
+    if mode == "rev":
+        n_steps = int(fly_jit(p, cfg).n_steps)
+        if n_max is None:
+            n_max = reverse_steps(n_steps)
+        elif int(n_max) < n_steps:
+            raise ValueError(f"n_max = {n_max} is too short for this flight ({n_steps} steps)")
+    return _jacobian(p, inputs, outputs, cfg, mode, None if n_max is None else int(n_max))
+
+
+# ---------------------------------------------------------------------------------------------
+# Landing-point variance budget
+# ---------------------------------------------------------------------------------------------
+
+
+def east_north_jacobian_km(jac, outputs, landing_lat_deg):
+    """(2, n) derivatives of the landing point in local east/north km from the lat/lon rows."""
+    outputs = tuple(outputs)
+    jac = np.asarray(jac)
+    dlat = jac[outputs.index("landing_lat_deg")]
+    dlon = jac[outputs.index("landing_lon_deg")]
+    k = R_EARTH_M / 1e3 * math.pi / 180.0  # km per degree of arc
+    return np.stack([k * math.cos(math.radians(landing_lat_deg)) * dlon, k * dlat])
+
+
+def input_covariance(dispersion, names):
+    """(k, k) covariance of the dispersed inputs ``names`` (normal sigma, uniform (b-a)^2/12)."""
+    sig = []
+    for name in names:
+        e = dispersion.entry(name)
+        sig.append(e.sigma if e.kind == "normal" else (e.high - e.low) / math.sqrt(12.0))
+    sig = np.asarray(sig, float)
+    corr = dispersion.correlation_matrix()
+    order = [dispersion.names().index(n) for n in names]
+    corr = corr[np.ix_(order, order)]
+    return sig[:, None] * corr * sig[None, :], sig
+
+
+def variance_budget(jac, inputs, outputs, landing_lat_deg, dispersion):
+    """Each dispersed input's share of the linearised landing-point variance.
+
+    Cov_en = J Sigma J^T with J the (2, k) east/north km Jacobian of the dispersed inputs. Input i
+    contributes c_i = sum_j (J_i . J_j) Sigma_ij (its own variance plus half of each correlated
+    pair's cross term), so the c_i sum to trace(Cov_en); share_i = c_i / trace.
+
+    Returns:
+      dict: ``cov_en_km2`` (2x2), ``sigma_east_km``, ``sigma_north_km``, ``total_variance_km2``,
+      and ``inputs``: a list of ``{name, sigma, east_km, north_km, variance_km2, share}``
+      (east_km/north_km: the landing shift of a one-sigma change of that input alone).
+    """
+    names = tuple(n for n in dispersion.names() if n in inputs)
+    cov_in, sig = input_covariance(dispersion, names)
+    jen = east_north_jacobian_km(jac, outputs, landing_lat_deg)
+    cols = [tuple(inputs).index(n) for n in names]
+    j = jen[:, cols]
+    cov_en = j @ cov_in @ j.T
+    total = float(np.trace(cov_en))
+    contrib = np.einsum("ai,ij,aj->i", j, cov_in, j)
+    rows = []
+    for i, name in enumerate(names):
+        rows.append({
+            "name": name,
+            "sigma": float(sig[i]),
+            "east_km": float(j[0, i] * sig[i]),
+            "north_km": float(j[1, i] * sig[i]),
+            "variance_km2": float(contrib[i]),
+            "share": float(contrib[i] / total) if total > 0 else math.nan,
+        })
+    return {
+        "cov_en_km2": cov_en.tolist(),
+        "sigma_east_km": math.sqrt(max(cov_en[0, 0], 0.0)),
+        "sigma_north_km": math.sqrt(max(cov_en[1, 1], 0.0)),
+        "total_variance_km2": total,
+        "inputs": rows,
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# The `rocketjax sensitivity` command
+# ---------------------------------------------------------------------------------------------
+
+
+def _fmt(v):
+    if not math.isfinite(v):
+        return "nan"
+    if v == 0.0:
+        return "0"
+    a = abs(v)
+    if 1e-3 <= a < 1e6:
+        return f"{v:.6g}"
+    return f"{v:.4e}"
+
+
+def format_table(jac, inputs, outputs, columns_per_block=6):
+    """Rows outputs, columns inputs, units in the headers, in blocks of a few columns."""
+    jac = np.asarray(jac)
+    row_labels = [f"{o} [{unit_of(o)}]" for o in outputs]
+    w0 = max(len(s) for s in row_labels) + 2
+    lines = []
+    for start in range(0, len(inputs), columns_per_block):
+        cols = list(range(start, min(start + columns_per_block, len(inputs))))
+        heads = [inputs[c] for c in cols]
+        units = [f"per {unit_of(inputs[c])}" for c in cols]
+        ws = [max(13, len(h) + 2, len(u) + 2) for h, u in zip(heads, units)]
+        lines.append("d output / d".ljust(w0) + "".join(h.rjust(w) for h, w in zip(heads, ws)))
+        lines.append("".ljust(w0) + "".join(u.rjust(w) for u, w in zip(units, ws)))
+        for r, label in enumerate(row_labels):
+            lines.append(label.ljust(w0) + "".join(_fmt(float(jac[r, c])).rjust(w)
+                                                   for c, w in zip(cols, ws)))
+        lines.append("")
+    return "\n".join(lines)
+
+
+def run_sensitivity(scenario, args):
+    """``rocketjax sensitivity``: the Jacobian at the scenario's nominal flight (and its budget)."""
+    from .cli import CommandResult
+
+    cfg = scenario.solver
+    p = as_params(scenario.params())
+    t0 = time.perf_counter()
+    s = jax.device_get(fly_jit(p, cfg))
+    status = integrator.STATUS_NAMES[int(s.status)]
+    jac = np.asarray(jacobian(p, cfg, INPUTS, OUTPUTS, mode="fwd"))
+    elapsed = time.perf_counter() - t0
+    nominal = {k: float(getattr(s, k)) for k in OUTPUTS}
+    doc = {
+        "status": status,
+        "inputs": list(INPUTS),
+        "outputs": list(OUTPUTS),
+        "input_units": [unit_of(k) for k in INPUTS],
+        "output_units": [unit_of(k) for k in OUTPUTS],
+        "jacobian": jac.tolist(),
+        "nominal": nominal,
+        "mode": "jacfwd",
+        "elapsed_s": elapsed,
+    }
+    text = [f"Sensitivity at the nominal flight ({status}; {scenario.source})",
+            "  landing {:.6f} N {:.6f} E, range {:.3f} km, flight time {:.2f} s".format(
+                nominal["landing_lat_deg"], nominal["landing_lon_deg"], nominal["range_km"],
+                nominal["flight_time_s"]),
+            "", "Jacobian (exact, jax.jacfwd through the located events):", ""]
+    if status != "landed":
+        text.insert(2, f"  note: the flight ends {status}, not landed: the landing rows are "
+                       "derivatives of its final state")
+    text.append(format_table(jac, INPUTS, OUTPUTS))
+    if scenario.dispersion.entries:
+        budget = variance_budget(jac, INPUTS, OUTPUTS, nominal["landing_lat_deg"],
+                                 scenario.dispersion)
+        doc["variance_budget"] = budget
+        text.append("Landing-point variance budget (linear, J Sigma J^T, east/north km):")
+        text.append(f"  sigma east {budget['sigma_east_km']:.4g} km, sigma north "
+                    f"{budget['sigma_north_km']:.4g} km, total variance "
+                    f"{budget['total_variance_km2']:.4g} km^2")
+        text.append(f"  {'input':<22}{'1-sigma':>12}{'east km':>12}{'north km':>12}"
+                    f"{'var km^2':>12}{'share':>9}")
+        for r in budget["inputs"]:
+            text.append(f"  {r['name']:<22}{_fmt(r['sigma']):>12}{_fmt(r['east_km']):>12}"
+                        f"{_fmt(r['north_km']):>12}{_fmt(r['variance_km2']):>12}"
+                        f"{100 * r['share']:>8.2f}%")
+    files = []
+    if getattr(args, "out", None) is not None:
+        from .cli import dumps
+        path = args.out / "sensitivity.json"
+        path.write_text(dumps(doc) + "\n")
+        files.append(str(path))
+    return CommandResult(json=doc, text="\n".join(text), files=files)
+
+
+__all__ = ["INPUTS", "OUTPUTS", "jacobian", "summary_outputs", "split", "combine",
+           "reverse_steps", "variance_budget", "east_north_jacobian_km", "input_covariance",
+           "format_table", "run_sensitivity", "unit_of"]

@@ -1,0 +1,778 @@
+"""Launch azimuth and elevation that land on a target, by trust-region Levenberg-Marquardt.
+
+The unknowns are x = (azimuth [deg], elevation [deg]); the residual is the landing point in local
+(east, north) metres about the target, in the azimuthal-equidistant map (its length is the
+great-circle miss on the sphere, and the map is smooth at the target). Every evaluation is one
+flight with its exact 2x2 Jacobian (``jax.jacfwd`` through ``flight.fly``, event times included).
+
+The seed case is extremely sensitive (FINDINGS.md section 3: 5570 km of range per degree of
+elevation, and a degree too much may put the vehicle in orbit), so each step is the
+Levenberg-Marquardt step on the boundary of a trust region in angle space, radius ``delta``
+degrees: the Gauss-Newton step when it fits, else the damped step ``-(J^T J + lambda I)^-1 J^T r``
+whose length is ``delta`` (lambda by bisection, closed form for 2x2). A trial is accepted when the
+vehicle lands and the miss falls; the radius grows after good agreement between predicted and
+actual reduction and shrinks after poor agreement, and a trial that does not land (orbit, a
+non-finite state) is a failed step that shrinks it.
+
+``solve_range`` solves the elevation alone for a great-circle range along the scenario's azimuth
+(1-D Newton, safeguarded by a bracket and bisection). For a range below the maximum along that
+azimuth two solutions usually exist: the depressed one (below the elevation of maximum range,
+where d range / d elevation > 0) and the lofted one (above it, d range / d elevation < 0). The
+branch of a solution is read off the sign of d range / d elevation there; ``branch=`` asks for one
+side explicitly, starting on that side of the maximum-range elevation (found by maximising range
+over elevation with its gradient: a bracketed secant search for d range / d elevation = 0).
+
+``solve_targets`` solves many targets at once: the same iteration, ``vmap``-ed over targets inside
+one jitted loop of at most ``max_iter`` iterations, with a per-target status.
+
+A target that cannot be reached ends with status ``"unreachable"`` and the closest landing point
+found (never an exception).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .constants import R_EARTH_M
+from .flight import as_params, fly
+from .integrator import IMPACT_POWERED, LANDED
+from .params import SolverConfig
+
+DEG = math.pi / 180.0
+
+EL_MIN_DEG = 1e-3  # lowest elevation tried [deg]
+EL_MAX_DEG = 90.0  # highest elevation tried [deg] (beyond the vertical the azimuth flips)
+DELTA0_DEG = 1.0  # initial trust radius [deg]
+DELTA_MAX_DEG = 45.0  # largest trust radius [deg]
+DELTA_MIN_DEG = 1e-10  # a radius below this ends the search (no progress possible) [deg]
+
+
+class TargetResult(NamedTuple):
+    """Outcome of one targeting solve. Angles in degrees, distances in metres."""
+
+    status: str  # "converged" | "unreachable"
+    azimuth_deg: float  # the solution (or the closest found), in [0, 360)
+    elevation_deg: float
+    landing_lat_deg: float  # where rocketjax's flight lands with those angles
+    landing_lon_deg: float
+    miss_m: float  # great-circle miss (``solve_range``: |range - target range|)
+    iterations: int  # trial flights after the first one
+    history: tuple  # miss at the start and after each iteration [m]
+    branch: str | None  # "lofted" | "depressed" (sign of d range / d elevation at the solution)
+    range_km: float = math.nan  # range of the solution's flight
+    max_range_elevation_deg: float | None = None  # when it was computed (branch=, unreachable)
+    trials: tuple = ()  # per iteration: (azimuth_deg, elevation_deg, trial miss_m, accepted)
+    evaluations: int = 0  # all flights flown (with their Jacobians), searches included
+
+
+# ---------------------------------------------------------------------------------------------
+# One evaluation: landing residual about the target and its Jacobian wrt (azimuth, elevation)
+# ---------------------------------------------------------------------------------------------
+
+
+def _unit(lat_deg, lon_deg):
+    la, lo = lat_deg * DEG, lon_deg * DEG
+    return jnp.stack([jnp.cos(la) * jnp.cos(lo), jnp.cos(la) * jnp.sin(lo), jnp.sin(la)])
+
+
+def residual_en_m(lat_deg, lon_deg, target_lat_deg, target_lon_deg):
+    """Azimuthal-equidistant (east, north) [m] of a point about the target; norm = miss.
+
+    Smooth at the target and everywhere but its antipode: (e, n) = R c / sin(c) (u . east,
+    u . north), c the central angle.
+    """
+    u = _unit(lat_deg, lon_deg)
+    la, lo = target_lat_deg * DEG, target_lon_deg * DEG
+    east = jnp.stack([-jnp.sin(lo), jnp.cos(lo), 0.0 * lo])
+    north = jnp.stack([-jnp.sin(la) * jnp.cos(lo), -jnp.sin(la) * jnp.sin(lo), jnp.cos(la)])
+    up = _unit(target_lat_deg, target_lon_deg)
+    e, n, cu = u @ east, u @ north, u @ up
+    s2 = e * e + n * n
+    small = s2 < 1e-24
+    s = jnp.sqrt(jnp.where(small, 1.0, s2))
+    scale = jnp.where(small, 1.0 + s2 / 6.0, jnp.arctan2(s, cu) / s)
+    return R_EARTH_M * scale * jnp.stack([e, n])
+
+
+def _landed(status):
+    return (status == LANDED) | (status == IMPACT_POWERED)
+
+
+class _Eval(NamedTuple):
+    ok: jax.Array  # bool: landed and finite
+    r: jax.Array  # (2,) residual east/north [m]
+    jac: jax.Array  # (2, 2) d r / d (azimuth, elevation) [m/deg]
+    range_km: jax.Array
+    drange: jax.Array  # (2,) d range / d (azimuth, elevation) [km/deg]
+    lat: jax.Array
+    lon: jax.Array
+
+
+def _evaluate(p, x, target, cfg):
+    """One flight at angles x = (az, el) [deg] with the Jacobian of (r_e, r_n, range)."""
+    def f(xx):
+        s = fly(p._replace(azimuth_deg=xx[0], elevation_deg=xx[1]), cfg)
+        r = residual_en_m(s.landing_lat_deg, s.landing_lon_deg, target[0], target[1])
+        out = jnp.concatenate([r, s.range_km[None]])
+        return out, (out, s.status, s.landing_lat_deg, s.landing_lon_deg)
+
+    jac, (out, status, lat, lon) = jax.jacfwd(f, has_aux=True)(x)
+    ok = _landed(status) & jnp.all(jnp.isfinite(out)) & jnp.all(jnp.isfinite(jac))
+    return _Eval(ok, out[:2], jac[:2], out[2], jac[2], lat, lon)
+
+
+_evaluate_jit = jax.jit(_evaluate, static_argnames=("cfg",))
+
+
+# ---------------------------------------------------------------------------------------------
+# The trust-region Levenberg-Marquardt iteration (pure jnp: jitted alone, or vmapped in a loop)
+# ---------------------------------------------------------------------------------------------
+
+
+class _State(NamedTuple):
+    x: jax.Array  # (2,) accepted (az, el) [deg]
+    ev: _Eval  # evaluation at x
+    miss: jax.Array  # |r| [m]
+    delta: jax.Array  # trust radius [deg]
+    done: jax.Array  # bool: converged
+    stuck: jax.Array  # bool: the radius collapsed
+    n_iter: jax.Array  # int32, iterations taken while not done
+
+
+def _wrap360(a):
+    return jnp.mod(a, 360.0)
+
+
+def _wrap180(a):
+    return jnp.mod(a + 180.0, 360.0) - 180.0
+
+
+def _lm_step(jac, r, delta):
+    """The step dx minimising |r + J dx| subject to |dx| <= delta (LM on the boundary)."""
+    jtj = jac.T @ jac
+    g = jac.T @ r
+    evals, q = jnp.linalg.eigh(jtj)
+    w = q.T @ g
+    scale = jnp.maximum(evals[-1], 1e-300)
+
+    def norm2(lam):
+        return jnp.sum(w * w / (evals + lam) ** 2)
+
+    lam_floor = scale * 1e-14  # keeps a singular J^T J solvable (unreachable targets)
+    inside = norm2(lam_floor) <= delta * delta
+
+    def bisect(i, bounds):
+        lo, hi = bounds
+        mid = 0.5 * (lo + hi)
+        big = norm2(scale * 10.0 ** mid) > delta * delta
+        return jnp.where(big, mid, lo), jnp.where(big, hi, mid)
+
+    lo, hi = jax.lax.fori_loop(0, 64, bisect, (jnp.asarray(-14.0), jnp.asarray(12.0)))
+    lam = jnp.where(inside, lam_floor, scale * 10.0 ** hi)
+    dx = -(q @ (w / (evals + lam)))
+    return dx
+
+
+def _propose(state, el_bounds):
+    """Trial angles from the current state: (x_trial, dx actually taken)."""
+    dx = _lm_step(state.ev.jac, state.ev.r, state.delta)
+    az = _wrap360(state.x[0] + dx[0])
+    el = jnp.clip(state.x[1] + dx[1], el_bounds[0], el_bounds[1])
+    x_new = jnp.stack([az, el])
+    dx_eff = jnp.stack([_wrap180(az - state.x[0]), el - state.x[1]])
+    return x_new, dx_eff
+
+
+def _update(state, x_new, dx, ev_new, tol_m):
+    """Accept or reject a trial and adapt the trust radius."""
+    active = ~(state.done | state.stuck)
+    r, jac = state.ev.r, state.ev.jac
+    f0 = jnp.sum(r * r)
+    r_pred = r + jac @ dx
+    pred = f0 - jnp.sum(r_pred * r_pred)
+    f1 = jnp.sum(ev_new.r * ev_new.r)
+    ared = f0 - f1
+    rho = jnp.where(pred > 0, ared / jnp.where(pred > 0, pred, 1.0), -1.0)
+    accept = ev_new.ok & (ared > 0) & jnp.isfinite(f1) & (rho > 1e-4)
+    step = jnp.sqrt(jnp.sum(dx * dx))
+    delta = jnp.where(~accept | (rho < 0.25), 0.25 * step,
+                      jnp.where((rho > 0.75) & (step > 0.99 * state.delta),
+                                jnp.minimum(2.0 * state.delta, DELTA_MAX_DEG), state.delta))
+    take = active & accept
+    ev = jax.tree.map(lambda a, b: jnp.where(take, a, b), ev_new, state.ev)
+    x = jnp.where(take, x_new, state.x)
+    miss = jnp.sqrt(jnp.sum(ev.r * ev.r))
+    delta = jnp.where(active, delta, state.delta)
+    return _State(x=x, ev=ev, miss=miss, delta=delta,
+                  done=state.done | (miss < tol_m),
+                  stuck=state.stuck | (active & (delta < DELTA_MIN_DEG)),
+                  n_iter=state.n_iter + active.astype(jnp.int32)), jnp.sqrt(f1), accept
+
+
+def _init(x, ev, tol_m, delta0):
+    miss = jnp.sqrt(jnp.sum(ev.r * ev.r))
+    return _State(x=x, ev=ev, miss=miss, delta=jnp.asarray(delta0, miss.dtype),
+                  done=ev.ok & (miss < tol_m), stuck=~ev.ok, n_iter=jnp.asarray(0, jnp.int32))
+
+
+_propose_jit = jax.jit(_propose)
+_update_jit = jax.jit(_update)
+_init_jit = jax.jit(_init)
+
+
+def _branch_of(drange_del):
+    if not math.isfinite(drange_del):
+        return None
+    return "depressed" if drange_del > 0 else "lofted"
+
+
+def _start_angles(p):
+    return float(np.mod(float(p.azimuth_deg), 360.0)), float(p.elevation_deg)
+
+
+def _eval_host(p, az, el, target, cfg):
+    ev = _evaluate_jit(p, jnp.array([az, el], dtype=jnp.float64), jnp.asarray(target, jnp.float64),
+                       cfg)
+    return jax.device_get(ev)
+
+
+# ---------------------------------------------------------------------------------------------
+# Maximum-range elevation along an azimuth (gradient search)
+# ---------------------------------------------------------------------------------------------
+
+
+def max_range_elevation(params, cfg=SolverConfig(), azimuth_deg=None, *, start_deg=None,
+                        tol_deg=1e-7, max_eval=40):
+    """Elevation of maximum great-circle range along an azimuth: d range / d elevation = 0.
+
+    Brackets the sign change of the gradient (steps of 1 deg doubling from ``start_deg``), then
+    a bracketed secant (Illinois) search on the gradient. A trial that does not land counts as
+    lying beyond the maximum (the orbit window) and is handled by bisection.
+
+    Returns:
+      (elevation_deg, range_km, n_evaluations); elevation ``EL_MAX_DEG`` if range still grows
+      there.
+    """
+    p = as_params(params)
+    az = float(np.mod(float(p.azimuth_deg if azimuth_deg is None else azimuth_deg), 360.0))
+    e0 = float(p.elevation_deg if start_deg is None else start_deg)
+    e0 = min(max(e0, EL_MIN_DEG + 1e-3), EL_MAX_DEG - 1e-3)
+    dummy = (0.0, 0.0)
+    n = 0
+    cache = {}
+
+    def g_of(e):
+        nonlocal n
+        if e not in cache:
+            ev = _eval_host(p, az, e, dummy, cfg)
+            n += 1
+            cache[e] = (bool(ev.ok), float(ev.drange[1]), float(ev.range_km))
+        return cache[e]
+
+    ok0, g0, _ = g_of(e0)
+    # Bracket [a, b] with g(a) > 0 (range grows) and g(b) < 0 or b not landing.
+    if ok0 and g0 > 0:
+        a, b, step = e0, None, 1.0
+        while n < max_eval:
+            e = min(a + step, EL_MAX_DEG)
+            ok, g, _ = g_of(e)
+            if ok and g > 0:
+                a = e
+                if e >= EL_MAX_DEG:
+                    break
+                step *= 2.0
+            else:
+                b = e
+                break
+        if b is None:
+            return a, g_of(a)[2], n
+    else:
+        b, a, step = e0, None, 1.0
+        while n < max_eval:
+            e = max(b - step, EL_MIN_DEG)
+            ok, g, _ = g_of(e)
+            if ok and g > 0:
+                a = e
+                break
+            b = e
+            if e <= EL_MIN_DEG:
+                return e, g_of(e)[2] if ok else math.nan, n
+            step *= 2.0
+        if a is None:
+            return b, g_of(b)[2], n
+    # Illinois on g between a (g > 0) and b (g < 0 or not landing).
+    ga = g_of(a)[1]
+    okb, gb, _ = g_of(b)
+    side = 0
+    while n < max_eval and b - a > tol_deg:
+        if okb and gb < 0:
+            e = (a * gb - b * ga) / (gb - ga)
+            e = min(max(e, a + 0.01 * (b - a)), b - 0.01 * (b - a))
+        else:
+            e = 0.5 * (a + b)
+        ok, g, _ = g_of(e)
+        if ok and g > 0:
+            a, ga = e, g
+            if side == 1 and okb:
+                gb *= 0.5
+            side = 1
+        else:
+            b, okb, gb = e, ok, g
+            if side == -1:
+                ga *= 0.5
+            side = -1
+        if ok and abs(g) < 1e-9:
+            return e, g_of(e)[2], n
+    e = a if not (okb and gb < 0) else (a if abs(ga) < abs(gb) else b)
+    return e, g_of(e)[2], n
+
+
+def _branch_bounds(branch, el_max):
+    if branch == "lofted":
+        return (el_max, EL_MAX_DEG)
+    if branch == "depressed":
+        return (EL_MIN_DEG, el_max)
+    return (EL_MIN_DEG, EL_MAX_DEG)
+
+
+def _branch_start(el0, branch, el_max, bounds):
+    """The scenario's elevation if it lies on the requested side, else its mirror image."""
+    lo, hi = bounds
+    if lo < el0 < hi:
+        return el0
+    mirrored = 2.0 * el_max - el0
+    margin = 0.02 * (hi - lo)
+    return min(max(mirrored, lo + margin), hi - margin)
+
+
+def _check_branch(branch):
+    if branch not in (None, "lofted", "depressed"):
+        raise ValueError(f"branch must be 'lofted', 'depressed' or None, got {branch!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Single target
+# ---------------------------------------------------------------------------------------------
+
+
+def solve_target(params, cfg=SolverConfig(), target_lat_deg=0.0, target_lon_deg=0.0, *,
+                 tol_m=1.0, max_iter=10, branch=None, delta0_deg=DELTA0_DEG):
+    """Azimuth and elevation landing on (target_lat_deg, target_lon_deg), from the params' angles.
+
+    Args:
+      params: ``FlightParams``: the vehicle, site and the starting azimuth/elevation.
+      cfg: ``SolverConfig`` (static; the miss is measured with this flight).
+      target_lat_deg, target_lon_deg: the target [deg].
+      tol_m: converged when the great-circle miss is below this [m].
+      max_iter: most trial flights.
+      branch: None (the branch the iteration reaches from the start), ``"lofted"`` or
+        ``"depressed"`` (elevation kept on that side of the maximum-range elevation along the
+        starting azimuth, starting from the mirror image of the start elevation if needed).
+    Returns:
+      ``TargetResult``.
+    """
+    _check_branch(branch)
+    p = as_params(params)
+    target = (float(target_lat_deg), float(target_lon_deg))
+    az0, el0 = _start_angles(p)
+    el_max = None
+    n_eval = 0
+    bounds = (EL_MIN_DEG, EL_MAX_DEG)
+    if branch is not None:
+        el_max, _, n = max_range_elevation(p, cfg, az0)
+        n_eval += n
+        bounds = _branch_bounds(branch, el_max)
+        el0 = _branch_start(el0, branch, el_max, bounds)
+    el0 = min(max(el0, bounds[0]), bounds[1])
+    x0 = jnp.array([az0, el0], dtype=jnp.float64)
+    tgt = jnp.asarray(target, jnp.float64)
+    ev = _evaluate_jit(p, x0, tgt, cfg)
+    n_eval += 1
+    state = _init_jit(x0, ev, tol_m, delta0_deg)
+    eb = jnp.asarray(bounds, jnp.float64)
+    history = [float(state.miss)]
+    trials = []
+    for _ in range(int(max_iter)):
+        if bool(state.done) or bool(state.stuck):
+            break
+        x_new, dx = _propose_jit(state, eb)
+        ev_new = _evaluate_jit(p, x_new, tgt, cfg)
+        n_eval += 1
+        state, trial_miss, accepted = _update_jit(state, x_new, dx, ev_new, tol_m)
+        xn = np.asarray(x_new)
+        tm = float(trial_miss) if bool(ev_new.ok) else math.nan
+        trials.append((float(xn[0]), float(xn[1]), tm, bool(accepted)))
+        history.append(float(state.miss))
+    s = jax.device_get(state)
+    converged = bool(s.done)
+    return TargetResult(
+        status="converged" if converged else "unreachable",
+        azimuth_deg=float(s.x[0]),
+        elevation_deg=float(s.x[1]),
+        landing_lat_deg=float(s.ev.lat) if bool(s.ev.ok) else math.nan,
+        landing_lon_deg=float(s.ev.lon) if bool(s.ev.ok) else math.nan,
+        miss_m=float(s.miss) if bool(s.ev.ok) else math.nan,
+        iterations=len(trials),
+        history=tuple(history),
+        branch=_branch_of(float(s.ev.drange[1])) if bool(s.ev.ok) else None,
+        range_km=float(s.ev.range_km) if bool(s.ev.ok) else math.nan,
+        max_range_elevation_deg=el_max,
+        trials=tuple(trials),
+        evaluations=n_eval,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Range along the scenario's azimuth (elevation alone)
+# ---------------------------------------------------------------------------------------------
+
+
+def solve_range(params, cfg=SolverConfig(), range_km=1000.0, *, tol_m=1.0, max_iter=10,
+                branch=None):
+    """Elevation giving a great-circle range along the params' azimuth (1-D safeguarded Newton).
+
+    Newton on f(el) = range(el) - range_km with the exact d range / d elevation, inside a bracket
+    on the branch (depressed: f increasing, lofted: f decreasing); a Newton step that leaves the
+    bracket, a wrong-signed slope or a trial that does not land gives a bisection instead. With
+    ``branch=None`` the branch is the one the start elevation lies on; a ``branch=`` on the other
+    side starts from the mirror image about the maximum-range elevation. A range beyond the
+    maximum along the azimuth is unreachable: the maximum-range flight is the closest.
+
+    Returns:
+      ``TargetResult`` (``miss_m`` = |range - range_km| [m]).
+    """
+    _check_branch(branch)
+    p = as_params(params)
+    az, el = _start_angles(p)
+    dummy = (0.0, 0.0)
+    n_eval = 0
+    el_max = None
+    r_max = None
+    target_km = float(range_km)
+
+    def ev_at(e):
+        nonlocal n_eval
+        n_eval += 1
+        v = _eval_host(p, az, e, dummy, cfg)
+        ok = bool(v.ok)
+        return ok, float(v.range_km), float(v.drange[1]), float(v.lat), float(v.lon)
+
+    if branch is not None:
+        el_max, r_max, n = max_range_elevation(p, cfg, az)
+        n_eval += n
+        lo, hi = _branch_bounds(branch, el_max)
+        el = _branch_start(el, branch, el_max, (lo, hi))
+        sgn = 1.0 if branch == "depressed" else -1.0
+    else:
+        lo, hi = EL_MIN_DEG, EL_MAX_DEG
+    el_start = el
+    ok, rng, g, lat, lon = ev_at(el)
+    if branch is None:
+        sgn = 1.0 if (not ok or g > 0) else -1.0
+    best = None
+
+    def consider(e, ok, rng, g, lat, lon):
+        nonlocal best
+        if ok:
+            miss = abs(rng - target_km) * 1e3
+            if best is None or miss < best[0]:
+                best = (miss, e, rng, g, lat, lon)
+
+    consider(el, ok, rng, g, lat, lon)
+    history = [best[0] if best else math.nan]
+    trials = []
+    if r_max is not None and r_max < target_km:
+        # Beyond the maximum range on this azimuth: the maximum-range flight is the closest.
+        ok, rng, g, lat, lon = ev_at(el_max)
+        consider(el_max, ok, rng, g, lat, lon)
+        el = el_max
+    else:
+        cur = (el, ok, rng, g)
+        for _ in range(int(max_iter)):
+            if best is not None and best[0] < tol_m:
+                break
+            e, ok_e, rng_e, g_e = cur
+            # Update the bracket with the current point.
+            if not ok_e:
+                # Not landing: the orbit window lies beyond the maximum range; the root of this
+                # branch is on the side of smaller range.
+                if sgn > 0:
+                    hi = min(hi, e)
+                else:
+                    lo = max(lo, e)
+            else:
+                f = rng_e - target_km
+                if g_e * sgn <= 0:
+                    # The slope has the other branch's sign: on the depressed side, past the
+                    # maximum; on the lofted side, either below the maximum or past the range
+                    # minimum near the vertical (the landing swings behind the site), told
+                    # apart by the maximum-range elevation (or the start, which lies between).
+                    pivot = el_max if el_max is not None else el_start
+                    if sgn > 0 or e > pivot:
+                        hi = min(hi, e)
+                    else:
+                        lo = max(lo, e)
+                elif f * sgn > 0:
+                    hi = min(hi, e)
+                else:
+                    lo = max(lo, e)
+            newton_ok = ok_e and g_e * sgn > 0
+            e_new = e - (rng_e - target_km) / g_e if newton_ok else math.nan
+            if not (newton_ok and lo < e_new < hi):
+                e_new = 0.5 * (lo + hi)
+            ok_n, rng_n, g_n, lat_n, lon_n = ev_at(e_new)
+            consider(e_new, ok_n, rng_n, g_n, lat_n, lon_n)
+            trials.append((az, e_new, abs(rng_n - target_km) * 1e3 if ok_n else math.nan,
+                           bool(best is not None and best[1] == e_new)))
+            history.append(best[0] if best else math.nan)
+            cur = (e_new, ok_n, rng_n, g_n)
+        if not (best is not None and best[0] < tol_m) and el_max is None:
+            el_max, r_max, n = max_range_elevation(p, cfg, az, start_deg=el)
+            n_eval += n
+            if r_max < target_km:
+                ok, rng, g, lat, lon = ev_at(el_max)
+                consider(el_max, ok, rng, g, lat, lon)
+    converged = best is not None and best[0] < tol_m
+    if best is None:
+        return TargetResult("unreachable", az, el, math.nan, math.nan, math.nan, len(trials),
+                            tuple(history), None, math.nan, el_max, tuple(trials), n_eval)
+    miss, e, rng, g, lat, lon = best
+    return TargetResult(
+        status="converged" if converged else "unreachable",
+        azimuth_deg=az, elevation_deg=e, landing_lat_deg=lat, landing_lon_deg=lon, miss_m=miss,
+        iterations=len(trials), history=tuple(history), branch=_branch_of(g), range_km=rng,
+        max_range_elevation_deg=el_max, trials=tuple(trials), evaluations=n_eval)
+
+
+# ---------------------------------------------------------------------------------------------
+# Many targets at once
+# ---------------------------------------------------------------------------------------------
+
+
+class BatchTargetResult(NamedTuple):
+    """Outcome of ``solve_targets``: NumPy arrays of shape (n,) unless noted."""
+
+    status: np.ndarray  # str: "converged" | "unreachable"
+    azimuth_deg: np.ndarray
+    elevation_deg: np.ndarray
+    landing_lat_deg: np.ndarray
+    landing_lon_deg: np.ndarray
+    miss_m: np.ndarray
+    iterations: np.ndarray  # int: iterations taken until converged (or all of them)
+    history: np.ndarray  # (n, max_iter + 1) miss after each iteration [m]
+    branch: np.ndarray  # str: "lofted" | "depressed" | ""
+
+
+@partial(jax.jit, static_argnames=("cfg",))
+def _solve_batch(p, x0, targets, el_bounds, tol_m, max_iter, delta0, cfg):
+    """The loop of ``solve_target`` over a batch, with one (vmapped) flight evaluation per pass.
+
+    Pass 0 evaluates the start; pass k >= 1 evaluates the k-th trial and accepts or rejects it.
+    The loop ends after ``max_iter`` trials or once every target has converged (or stalled).
+    """
+    n = x0.shape[0]
+    evaluate = jax.vmap(_evaluate, in_axes=(None, 0, 0, None))
+    init = jax.vmap(_init, in_axes=(0, 0, None, None))
+    update = jax.vmap(_update, in_axes=(0, 0, 0, 0, None))
+    propose = jax.vmap(_propose, in_axes=(0, None))
+
+    # A placeholder state of the right structure (replaced at pass 0).
+    z = jnp.zeros((n,), x0.dtype)
+    ev_blank = _Eval(ok=jnp.zeros((n,), bool), r=jnp.zeros((n, 2), x0.dtype),
+                     jac=jnp.zeros((n, 2, 2), x0.dtype), range_km=z,
+                     drange=jnp.zeros((n, 2), x0.dtype), lat=z, lon=z)
+    state0 = init(x0, ev_blank, tol_m, delta0)
+    hist0 = jnp.full((n, _HIST_LEN), jnp.nan, x0.dtype)
+
+    def cond(carry):
+        i, st, _, _, _ = carry
+        return (i == 0) | ((i <= max_iter) & jnp.any(~(st.done | st.stuck)))
+
+    def body(carry):
+        i, st, hist, x_try, dx = carry
+        ev = evaluate(p, x_try, targets, cfg)
+        first = init(x_try, ev, tol_m, delta0)
+        later, _, _ = update(st, x_try, dx, ev, tol_m)
+        st = jax.tree.map(lambda a, b: jnp.where(i == 0, a, b), first, later)
+        hist = hist.at[:, i].set(st.miss)
+        x_try, dx = propose(st, el_bounds)
+        return i + 1, st, hist, x_try, dx
+
+    carry = (jnp.asarray(0), state0, hist0, x0, jnp.zeros_like(x0))
+    _, state, hist, _, _ = jax.lax.while_loop(cond, body, carry)
+    return state, hist
+
+
+_HIST_LEN = 65  # history columns held by the batched loop (max_iter <= 64)
+
+
+def solve_targets(params, cfg=SolverConfig(), lats=(), lons=(), *, tol_m=1.0, max_iter=10,
+                  branch=None, delta0_deg=DELTA0_DEG):
+    """Solve many targets at once: the iteration of ``solve_target``, vmapped, in one jit.
+
+    All targets start from the params' angles (or, with ``branch=``, from the same start as
+    ``solve_target``, with the elevation kept on that side of the maximum-range elevation along
+    the params' azimuth) and iterate together for at most ``max_iter`` iterations (the loop stops
+    early once every target has converged); each target stops moving once converged.
+
+    Args:
+      lats, lons: (n,) target latitudes and longitudes [deg].
+    Returns:
+      ``BatchTargetResult``.
+    """
+    _check_branch(branch)
+    if not 0 <= int(max_iter) < _HIST_LEN:
+        raise ValueError(f"max_iter must be in [0, {_HIST_LEN - 1}], got {max_iter}")
+    p = as_params(params)
+    lats = np.atleast_1d(np.asarray(lats, float))
+    lons = np.atleast_1d(np.asarray(lons, float))
+    if lats.shape != lons.shape or lats.ndim != 1:
+        raise ValueError("lats and lons must be 1-D arrays of the same length")
+    az0, el0 = _start_angles(p)
+    bounds = (EL_MIN_DEG, EL_MAX_DEG)
+    if branch is not None:
+        el_max, _, _ = max_range_elevation(p, cfg, az0)
+        bounds = _branch_bounds(branch, el_max)
+        el0 = _branch_start(el0, branch, el_max, bounds)
+    el0 = min(max(el0, bounds[0]), bounds[1])
+    n = lats.shape[0]
+    x0 = jnp.tile(jnp.array([az0, el0], jnp.float64), (n, 1))
+    targets = jnp.stack([jnp.asarray(lats), jnp.asarray(lons)], axis=1)
+    state, hist = _solve_batch(p, x0, targets, jnp.asarray(bounds, jnp.float64),
+                                  jnp.asarray(tol_m, jnp.float64),
+                                  jnp.asarray(int(max_iter), jnp.int32),
+                                  jnp.asarray(delta0_deg, jnp.float64), cfg)
+    s = jax.device_get(state)
+    hist = np.asarray(hist)[:, : int(max_iter) + 1]
+    ok = np.asarray(s.ev.ok)
+    done = np.asarray(s.done)
+    drange = np.asarray(s.ev.drange[:, 1])
+    branch_out = np.where(~ok, "", np.where(drange > 0, "depressed", "lofted"))
+    return BatchTargetResult(
+        status=np.where(done, "converged", "unreachable"),
+        azimuth_deg=np.asarray(s.x[:, 0]),
+        elevation_deg=np.asarray(s.x[:, 1]),
+        landing_lat_deg=np.where(ok, np.asarray(s.ev.lat), np.nan),
+        landing_lon_deg=np.where(ok, np.asarray(s.ev.lon), np.nan),
+        miss_m=np.where(ok, np.asarray(s.miss), np.nan),
+        iterations=np.asarray(s.n_iter),
+        history=hist,
+        branch=branch_out,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# The `rocketjax target` command
+# ---------------------------------------------------------------------------------------------
+
+
+def _result_doc(res, target):
+    doc = {
+        "status": res.status,
+        "azimuth_deg": res.azimuth_deg,
+        "elevation_deg": res.elevation_deg,
+        "landing_lat_deg": res.landing_lat_deg,
+        "landing_lon_deg": res.landing_lon_deg,
+        "miss_m": res.miss_m,
+        "iterations": res.iterations,
+        "branch": res.branch,
+        "history": list(res.history),
+        "range_km": res.range_km,
+        "max_range_elevation_deg": res.max_range_elevation_deg,
+        "evaluations": res.evaluations,
+        "trials": [{"azimuth_deg": a, "elevation_deg": e, "miss_m": m, "accepted": acc}
+                   for a, e, m, acc in res.trials],
+    }
+    doc.update(target)
+    return doc
+
+
+def _fmt_miss(m):
+    if not math.isfinite(m):
+        return "no landing"
+    if m >= 1e4:
+        return f"{m / 1e3:.3f} km"
+    return f"{m:.4g} m"
+
+
+def _fmt_latlon(lat, lon):
+    if not (math.isfinite(lat) and math.isfinite(lon)):
+        return "nowhere (no landing)"
+    return (f"{abs(lat):.6f} {'N' if lat >= 0 else 'S'} "
+            f"{abs(lon):.6f} {'E' if lon >= 0 else 'W'}")
+
+
+def run_target(scenario, args):
+    """``rocketjax target``: solve the launch angles for ``--lat/--lon`` or ``--range-km``."""
+    from .cli import EXIT_OK, EXIT_UNREACHABLE, CommandResult, UsageError
+
+    lat, lon, rng = args.lat, args.lon, args.range_km
+    if rng is not None and (lat is not None or lon is not None):
+        raise UsageError("target: give either --lat/--lon or --range-km, not both")
+    if rng is None:
+        if lat is None or lon is None:
+            raise UsageError("target: --lat and --lon go together (or give --range-km)")
+        if not -90.0 <= lat <= 90.0:
+            raise UsageError(f"target: --lat must be in [-90, 90], got {lat:g}")
+        if not -180.0 <= lon <= 360.0:
+            raise UsageError(f"target: --lon must be in [-180, 360], got {lon:g}")
+    elif rng <= 0:
+        raise UsageError(f"target: --range-km must be positive, got {rng:g}")
+    tol_m = float(getattr(args, "tol_m", 1.0))
+    if not tol_m > 0:
+        raise UsageError(f"target: --tol-m must be positive, got {tol_m:g}")
+    max_iter = int(getattr(args, "max_iter", 10))
+    branch = getattr(args, "branch", None)
+    cfg = scenario.solver
+    p = scenario.params()
+    t0 = time.perf_counter()
+    if rng is None:
+        lon_w = ((lon + 180.0) % 360.0) - 180.0
+        res = solve_target(p, cfg, lat, lon_w, tol_m=tol_m, max_iter=max_iter, branch=branch)
+        target = {"target_lat_deg": lat, "target_lon_deg": lon_w}
+        what = f"target {_fmt_latlon(lat, lon_w)}"
+    else:
+        res = solve_range(p, cfg, rng, tol_m=tol_m, max_iter=max_iter, branch=branch)
+        target = {"target_range_km": rng}
+        what = f"range {rng:.3f} km along azimuth {float(p.azimuth_deg):.4f} deg"
+    elapsed = time.perf_counter() - t0
+    doc = _result_doc(res, target)
+    doc["elapsed_s"] = elapsed
+
+    lines = [f"Targeting {what} ({scenario.source})",
+             f"  start: azimuth {float(p.azimuth_deg):.6f} deg, elevation "
+             f"{float(p.elevation_deg):.6f} deg, miss {_fmt_miss(res.history[0])}"]
+    for k, (a, e, m, acc) in enumerate(res.trials, 1):
+        lines.append(f"  iteration {k:2d}: azimuth {a:11.6f}  elevation {e:10.6f}  trial miss "
+                     f"{_fmt_miss(m):>14}  {'accepted' if acc else 'rejected'}; "
+                     f"miss {_fmt_miss(res.history[k])}")
+    lines.append(f"{res.status}: azimuth {res.azimuth_deg:.8f} deg, elevation "
+                 f"{res.elevation_deg:.8f} deg ({res.branch or 'no'} branch)")
+    lines.append(f"  lands at {_fmt_latlon(res.landing_lat_deg, res.landing_lon_deg)}, range "
+                 f"{res.range_km:.3f} km, miss {_fmt_miss(res.miss_m)} after {res.iterations} "
+                 f"iterations ({res.evaluations} flights, {elapsed:.2f} s)")
+    if res.max_range_elevation_deg is not None:
+        lines.append(f"  maximum-range elevation along this azimuth: "
+                     f"{res.max_range_elevation_deg:.6f} deg")
+    if res.status != "converged":
+        lines.append("  the target is unreachable from this scenario: the closest landing found "
+                     "is shown")
+    code = EXIT_OK if res.status == "converged" else EXIT_UNREACHABLE
+    files = []
+    if getattr(args, "out", None) is not None:
+        from .cli import dumps
+        path = args.out / "target.json"
+        path.write_text(dumps(doc) + "\n")
+        files.append(str(path))
+    return CommandResult(json=doc, text="\n".join(lines), exit_code=code, files=files)
+
+
+__all__ = ["TargetResult", "BatchTargetResult", "solve_target", "solve_range", "solve_targets",
+           "max_range_elevation", "residual_en_m", "run_target"]

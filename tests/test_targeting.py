@@ -1,0 +1,205 @@
+"""Launch-angle targeting (rocketjax.targeting) on the seed case, with the default SolverConfig.
+
+Every solution is re-flown through the independent reference path (DOP853 at rtol 1e-13) and must
+land within 5 m of its target. Each target is solved once per module (fixtures); the flight
+kernel with its 2x2 Jacobian compiles once for the whole file, the batched solver once.
+"""
+
+import contextlib
+import io
+import json
+import math
+
+import numpy as np
+import pytest
+
+import rocketjax as rj
+from rocketjax import cli, targeting
+from rocketjax.constants import R_EARTH_M
+from rocketjax.reference import reference_flight
+
+SCEN = rj.default_scenario()
+BASE = SCEN.params()  # azimuth 90, elevation 60
+CFG = SCEN.solver
+
+
+def gc_m(lat0, lon0, lat1, lon1):
+    lat0, lon0, lat1, lon1 = map(math.radians, (lat0, lon0, lat1, lon1))
+    a = (math.sin((lat1 - lat0) / 2) ** 2
+         + math.cos(lat0) * math.cos(lat1) * math.sin((lon1 - lon0) / 2) ** 2)
+    return 2 * R_EARTH_M * math.asin(math.sqrt(a))
+
+
+def destination(lat, lon, bearing_deg, dist_km):
+    la, lo, b = map(math.radians, (lat, lon, bearing_deg))
+    c = dist_km * 1e3 / R_EARTH_M
+    la2 = math.asin(math.sin(la) * math.cos(c) + math.cos(la) * math.sin(c) * math.cos(b))
+    lo2 = lo + math.atan2(math.sin(b) * math.sin(c) * math.cos(la),
+                          math.cos(c) - math.sin(la) * math.sin(la2))
+    return math.degrees(la2), (math.degrees(lo2) + 180.0) % 360.0 - 180.0
+
+
+def bearing_deg(lat0, lon0, lat1, lon1):
+    la0, lo0, la1, lo1 = map(math.radians, (lat0, lon0, lat1, lon1))
+    y = math.sin(lo1 - lo0) * math.cos(la1)
+    x = math.cos(la0) * math.sin(la1) - math.sin(la0) * math.cos(la1) * math.cos(lo1 - lo0)
+    return math.degrees(math.atan2(y, x))
+
+
+def landing_of(**kw):
+    s = rj.fly_jit(rj.as_params(BASE._replace(**kw)), CFG)
+    return float(s.landing_lat_deg), float(s.landing_lon_deg)
+
+
+@pytest.fixture(scope="module")
+def targets():
+    nominal = landing_of()
+    back = bearing_deg(*nominal, BASE.latitude_deg, BASE.longitude_deg)
+    return {
+        # A degree of elevation and two of azimuth away: 3,970 km from the nominal landing.
+        "el59_az92": landing_of(elevation_deg=59.0, azimuth_deg=92.0),
+        # 1000 km short of the nominal landing, along the ground track back toward the site.
+        "1000km_short": destination(*nominal, back, 1000.0),
+        # 1500 km south of the nominal landing (12 deg of azimuth).
+        "1500km_south": destination(*nominal, 180.0, 1500.0),
+    }
+
+
+@pytest.fixture(scope="module")
+def solved(targets):
+    return {name: targeting.solve_target(BASE, CFG, *tg) for name, tg in targets.items()}
+
+
+def check_with_reference(res, lat, lon, tol_m=5.0):
+    ref = reference_flight(BASE._replace(azimuth_deg=res.azimuth_deg,
+                                         elevation_deg=res.elevation_deg))
+    assert ref["status"] == "landed"
+    miss = gc_m(ref["landing_lat_deg"], ref["landing_lon_deg"], lat, lon)
+    assert miss < tol_m, miss
+    return miss
+
+
+@pytest.mark.parametrize("name", ["el59_az92", "1000km_short", "1500km_south"])
+def test_solves_target_below_one_metre(name, targets, solved):
+    res = solved[name]
+    assert res.status == "converged", res
+    assert res.iterations <= 10
+    assert res.miss_m < 1.0
+    assert len(res.history) == res.iterations + 1 and res.history[-1] == res.miss_m
+    assert res.history[0] > 1e5  # each starts hundreds of km or more away
+    assert 0.0 <= res.azimuth_deg < 360.0 and 0.0 < res.elevation_deg <= 90.0
+    assert res.branch == "depressed"  # from the scenario's 60 deg, below the 64.17 deg maximum
+    # rocketjax's own landing point is the one reported, and it is on the target
+    assert gc_m(res.landing_lat_deg, res.landing_lon_deg, *targets[name]) < 1.0
+    check_with_reference(res, *targets[name])
+
+
+def test_recovers_the_angles_that_made_the_target(solved):
+    res = solved["el59_az92"]
+    # A degree of elevation below the start: the seed case's 5570 km/deg sensitivity.
+    assert abs(res.elevation_deg - 59.0) < 1e-5
+    assert abs(res.azimuth_deg - 92.0) < 1e-4
+
+
+def test_lofted_branch_finds_the_other_solution(targets, solved):
+    tg = targets["el59_az92"]
+    lofted = targeting.solve_target(BASE, CFG, *tg, branch="lofted")
+    assert lofted.status == "converged" and lofted.miss_m < 1.0 and lofted.iterations <= 10
+    assert lofted.branch == "lofted"
+    el_max = lofted.max_range_elevation_deg
+    assert 64.0 < el_max < 64.4  # maximum range along azimuth 90 (18,900 km)
+    assert lofted.elevation_deg > el_max > solved["el59_az92"].elevation_deg
+    check_with_reference(lofted, *tg)
+
+
+@pytest.fixture(scope="module")
+def range_solutions():
+    r = 4835.469  # 1000 km short of the nominal 5835.469 km
+    return r, {b: targeting.solve_range(BASE, CFG, r, branch=b) for b in (None, "lofted")}
+
+
+def test_range_target_and_both_branches(range_solutions):
+    r, sols = range_solutions
+    dep, lof = sols[None], sols["lofted"]
+    for res in (dep, lof):
+        assert res.status == "converged" and res.iterations <= 10
+        assert res.miss_m < 1.0
+        assert res.azimuth_deg == 90.0
+        ref = reference_flight(BASE._replace(elevation_deg=res.elevation_deg))
+        assert abs(ref["range_km"] - r) * 1e3 < 5.0
+    assert dep.branch == "depressed" and 59.5 < dep.elevation_deg < 60.0
+    assert lof.branch == "lofted" and lof.elevation_deg > 80.0
+    dep2 = targeting.solve_range(BASE, CFG, r, branch="depressed")
+    assert abs(dep2.elevation_deg - dep.elevation_deg) < 1e-6
+
+
+def _cli(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = cli.main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_cli_target_json(targets):
+    lat, lon = targets["1000km_short"]
+    code, out, err = _cli(["target", "--lat", repr(lat), "--lon", repr(lon), "--json"])
+    assert code == 0, err
+    doc = json.loads(out)
+    for key in ("status", "azimuth_deg", "elevation_deg", "landing_lat_deg", "landing_lon_deg",
+                "miss_m", "iterations", "branch", "history"):
+        assert key in doc
+    assert doc["status"] == "converged" and doc["miss_m"] < 1.0
+    assert len(doc["history"]) == doc["iterations"] + 1
+
+
+def test_cli_text_shows_iterations(targets):
+    code, out, err = _cli(["target", "--range-km", "4835.469"])
+    assert code == 0, err
+    assert "iteration  1:" in out and "converged" in out and "depressed" in out
+
+
+@pytest.mark.parametrize("argv", [
+    ["target", "--lat", "-41.0605", "--lon", "-150.9882", "--json"],  # the launch site's antipode
+    ["target", "--range-km", "30000", "--json"],  # beyond half the circumference
+])
+def test_unreachable_exits_3_with_closest_point(argv):
+    code, out, err = _cli(argv)
+    assert code == cli.EXIT_UNREACHABLE == 3
+    assert "Traceback" not in err and err == ""
+    doc = json.loads(out)
+    assert doc["status"] == "unreachable"
+    assert math.isfinite(doc["landing_lat_deg"]) and math.isfinite(doc["landing_lon_deg"])
+    assert doc["miss_m"] > 1e5
+    if "--range-km" in argv:
+        # the closest is the maximum range along the azimuth: 18,900 km
+        assert 18800 < doc["range_km"] < 19000
+        assert abs(doc["elevation_deg"] - doc["max_range_elevation_deg"]) < 1e-6
+
+
+@pytest.mark.parametrize("argv", [
+    ["target", "--lat", "10"],
+    ["target", "--lon", "10"],
+    ["target", "--lat", "10", "--lon", "20", "--range-km", "100"],
+    ["target", "--lat", "95", "--lon", "20"],
+    ["target", "--range-km", "-5"],
+])
+def test_bad_arguments_exit_2(argv):
+    code, out, err = _cli(argv)
+    assert code == 2
+    assert out == "" and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_batched_matches_single(targets, solved):
+    names = list(targets)
+    lats, lons = np.array([targets[n] for n in names]).T
+    batch = targeting.solve_targets(BASE, CFG, lats, lons)
+    for k, name in enumerate(names):
+        single = solved[name]
+        assert batch.status[k] == single.status == "converged"
+        assert batch.iterations[k] == single.iterations
+        assert abs(batch.azimuth_deg[k] - single.azimuth_deg) < 1e-9
+        assert abs(batch.elevation_deg[k] - single.elevation_deg) < 1e-9
+        assert batch.miss_m[k] < 1.0
+        assert batch.branch[k] == single.branch
+        np.testing.assert_allclose(batch.history[k, :single.iterations + 1], single.history,
+                                   rtol=1e-6, atol=1e-3)
