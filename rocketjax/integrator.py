@@ -20,7 +20,8 @@ maximised, so their values and times are refined rather than taken at step point
 
 Failures are values: ``status`` is FLYING (0) while the flight goes on, then LANDED, NO_IMPACT (the
 horizon came first), IMPACT_POWERED (hit the ground before burnout) or NONFINITE (the state stopped
-being finite: the flight stops there and its values are not to be used).
+being finite: the flight stops there and its values are not to be used) or STEP_LIMIT (the
+iteration budget ran out first; only pathological inputs do this).
 """
 
 import math
@@ -34,9 +35,11 @@ from .atmosphere import LAYER_BOUNDS_M, layer_of
 from .constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from .dynamics import air_velocity, mode, rhs_mode
 
-FLYING, LANDED, NO_IMPACT, IMPACT_POWERED, NONFINITE = 0, 1, 2, 3, 4
+FLYING, LANDED, NO_IMPACT, IMPACT_POWERED, NONFINITE, STEP_LIMIT = 0, 1, 2, 3, 4, 5
 STATUS_NAMES = {FLYING: "flying", LANDED: "landed", NO_IMPACT: "no_impact",
-                IMPACT_POWERED: "impact_powered", NONFINITE: "nonfinite"}
+                IMPACT_POWERED: "impact_powered", NONFINITE: "nonfinite",
+                STEP_LIMIT: "step_limit"}
+MAX_AIMS = 4  # consecutive event-cut steps after which the scheduled step is taken instead
 
 EVENT_TOL_M = 1e-3  # an aimed step ending this close to its level counts as on it [m]
 EVENT_SLACK_STEPS = 48  # iterations reserved for event steps beyond the schedule
@@ -72,6 +75,7 @@ class Carry(NamedTuple):
     status: jax.Array  # int32
     n_steps: jax.Array  # int32 RK4 steps taken
     smooth: jax.Array  # bool: no mode change at the last step end
+    aims: jax.Array  # int32 consecutive event-cut steps (a guard against Zeno stepping)
     prev: Point
     ext: Extrema
     burnout_y: tuple  # state at burnout, captured at the start of the step after it
@@ -203,7 +207,7 @@ def step(c, veh, cfg):
     h_pred = cur.h + cur.hdot * dt_sched + 0.5 * hddot * dt_sched * dt_sched
     ev_lo = (h_pred < lo) & ((cur.h > lo) | (cur.hdot < 0))
     ev_hi = (h_pred > hi) & ((cur.h < hi) | (cur.hdot > 0))
-    event = (ev_lo | ev_hi) & cfg.locate_events
+    event = (ev_lo | ev_hi) & cfg.locate_events & (c.aims < MAX_AIMS)
     level = jnp.where(ev_lo, lo, jnp.where(ev_hi, hi, 0.0))
     tau = _time_to_level(level - cur.h, cur.hdot, hddot, dt_sched)
     dt = jnp.where(event, tau, dt_sched)
@@ -241,6 +245,7 @@ def step(c, veh, cfg):
         k=sel(k_new, c.k),
         status=sel(status, c.status).astype(jnp.int32),
         n_steps=c.n_steps + active.astype(jnp.int32),
+        aims=sel(jnp.where(event, c.aims + 1, 0), c.aims).astype(jnp.int32),
         smooth=sel((layer_new == c.layer) & ~burn, c.smooth),
         prev=Point(*(sel(a, b) for a, b in zip(cur, c.prev))),
         ext=ext,
@@ -261,7 +266,8 @@ def initial_carry(y0, veh, cfg):
     p0 = _point(t0, y0, k1, aux)
     ext = Extrema(p0.h, t0, p0.s, t0, p0.q, t0)
     return Carry(t=t0, y=y0, layer=layer0, k=k0, status=jnp.asarray(FLYING, jnp.int32),
-                 n_steps=jnp.asarray(0, jnp.int32), smooth=jnp.asarray(True), prev=p0, ext=ext,
+                 n_steps=jnp.asarray(0, jnp.int32), smooth=jnp.asarray(True),
+                 aims=jnp.asarray(0, jnp.int32), prev=p0, ext=ext,
                  burnout_y=y0, burn_pending=jnp.asarray(False))
 
 
@@ -323,5 +329,7 @@ def finish(c, veh, cfg):
     dt = jnp.where(impact & (cur.hdot < 0), -cur.h / _safe(cur.hdot), 0.0)
     r_land = tuple(c.y[i] + dt * c.y[i + 3] for i in range(3))
     v_land = tuple(c.y[i + 3] + dt * k1[i + 3] for i in range(3))
-    c = c._replace(ext=ext, burnout_y=burnout_y, burn_pending=jnp.zeros_like(c.burn_pending))
+    status = jnp.where(c.status == FLYING, STEP_LIMIT, c.status).astype(jnp.int32)
+    c = c._replace(ext=ext, burnout_y=burnout_y, burn_pending=jnp.zeros_like(c.burn_pending),
+                   status=status)
     return c, c.t + dt, r_land, v_land

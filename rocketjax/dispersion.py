@@ -1,0 +1,204 @@
+"""Dispersed inputs for Monte Carlo runs: per-sample draws, validity, and the input covariance.
+
+The model is the scenario's ``[dispersion]`` section (``scenario.DispersionSpec``): each dispersed
+key is normal (the nominal value plus ``sigma * z``) or uniform (``low + (high - low) * Phi(z)``,
+absolute bounds), and correlations act through a Gaussian copula: ``z = L eps`` with ``eps`` i.i.d.
+standard normal and ``L`` the Cholesky factor of ``DispersionSpec.correlation_matrix()``.
+
+Reproducibility: sample ``i`` depends only on ``(seed, i)``. Its standard normals come from the key
+``jax.random.fold_in(jax.random.PRNGKey(seed), i)``, and the draws are always computed by one
+compiled function of fixed shape, in aligned blocks of ``SAMPLE_BLOCK`` samples (sample ``i`` is
+row ``i % SAMPLE_BLOCK`` of block ``i // SAMPLE_BLOCK``). So the values are bit-identical whatever
+the chunking of a run or the number of devices that fly it. Adding or removing a dispersed key
+changes every sample (the normals are drawn as one vector per sample).
+
+Periodic angles are wrapped, not rejected: an ``azimuth_deg`` outside [0, 360] is taken modulo 360,
+a ``longitude_deg`` outside [-180, 360] is wrapped into [-180, 180). The wrapped value is the value
+flown and the one written to ``samples.csv``.
+
+Samples that leave a key's physical range (``scenario.NUMERIC_RANGES``: a negative ``cd``, a
+non-positive mass flow, an elevation outside [0, 180], ...) or have ``fuel_mass_kg >=
+initial_mass_kg`` are not dropped: :func:`valid_mask` flags them, the runner does not fly them
+(their batch lanes fly the nominal values and the results are discarded), their outputs are NaN
+and their status is :data:`INVALID_INPUT` ("invalid_input"). They keep their row in
+``samples.csv`` with the sampled (unflown) values.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.scipy.special import ndtr
+
+from . import integrator
+from .params import FlightParams
+from .scenario import NUMERIC_RANGES, DispersionSpec
+
+__all__ = [
+    "INVALID_INPUT",
+    "STATUS_NAMES",
+    "SAMPLE_BLOCK",
+    "sample_inputs",
+    "valid_mask",
+    "input_mean",
+    "input_covariance",
+    "copula_correlation",
+]
+
+INVALID_INPUT = -1  # status of a sample whose drawn inputs are outside their physical range
+STATUS_NAMES = {**integrator.STATUS_NAMES, INVALID_INPUT: "invalid_input"}
+
+SAMPLE_BLOCK = 1024  # draws are computed in aligned blocks of this many samples (fixed shape)
+
+
+def _wrap_codes(names):
+    """Per key: 0 no wrapping, 1 azimuth (mod 360), 2 longitude (into [-180, 180))."""
+    return tuple(1 if n == "azimuth_deg" else 2 if n == "longitude_deg" else 0 for n in names)
+
+
+@lru_cache(maxsize=None)
+def _block_fn(kinds, wraps):
+    """Jitted (seed key, block index, loc, scale, chol) -> (SAMPLE_BLOCK, k) values flown."""
+    k = len(kinds)
+
+    def draw(key, block, loc, scale, chol):
+        idx = block * SAMPLE_BLOCK + jnp.arange(SAMPLE_BLOCK, dtype=jnp.uint32)
+
+        def one(i):
+            return jax.random.normal(jax.random.fold_in(key, i), (k,), dtype=jnp.float64)
+
+        eps = jax.vmap(one)(idx)  # (B, k)
+        z = eps @ chol.T  # row i: L eps_i
+        cols = []
+        for j, (kind, wrap) in enumerate(zip(kinds, wraps)):
+            if kind == "normal":
+                x = loc[j] + scale[j] * z[:, j]
+            else:  # uniform: loc = low, scale = high - low
+                x = loc[j] + scale[j] * ndtr(z[:, j])
+            if wrap == 1:
+                x = jnp.where((x < 0.0) | (x > 360.0), jnp.mod(x, 360.0), x)
+            elif wrap == 2:
+                x = jnp.where((x < -180.0) | (x > 360.0), jnp.mod(x + 180.0, 360.0) - 180.0, x)
+            cols.append(x)
+        return jnp.stack(cols, axis=1)
+
+    return jax.jit(draw)
+
+
+def _spec_arrays(spec: DispersionSpec, base: FlightParams):
+    loc, scale = [], []
+    for e in spec.entries:
+        if e.kind == "normal":
+            loc.append(float(getattr(base, e.name)))
+            scale.append(float(e.sigma))
+        else:
+            loc.append(float(e.low))
+            scale.append(float(e.high) - float(e.low))
+    chol = np.linalg.cholesky(spec.correlation_matrix()) if spec.entries else np.zeros((0, 0))
+    return np.array(loc, np.float64), np.array(scale, np.float64), np.asarray(chol, np.float64)
+
+
+def sample_inputs(spec: DispersionSpec, base: FlightParams, key_seed: int, start: int,
+                  count: int) -> dict[str, np.ndarray]:
+    """Values flown of every dispersed key for samples ``start .. start + count - 1``.
+
+    Args:
+      spec: the scenario's dispersion.
+      base: nominal ``FlightParams`` (the means of the normal entries).
+      key_seed: the run's seed (``jax.random.PRNGKey(key_seed)``), a non-negative int.
+      start: first sample index (>= 0).
+      count: number of samples (>= 0).
+    Returns:
+      dict name -> (count,) float64 NumPy array, in ``spec.entries`` order; absolute values, angles
+      wrapped (module docstring). Values may be outside their physical range (see
+      :func:`valid_mask`).
+    """
+    start, count = int(start), int(count)
+    if start < 0 or count < 0:
+        raise ValueError("start and count must be non-negative")
+    if start + count > 2**32:
+        raise ValueError("sample indices must be below 2**32")
+    names = spec.names()
+    if count == 0:
+        return {n: np.zeros(0, np.float64) for n in names}
+    if not names:
+        return {}
+    kinds = tuple(e.kind for e in spec.entries)
+    fn = _block_fn(kinds, _wrap_codes(names))
+    loc, scale, chol = _spec_arrays(spec, base)
+    key = jax.random.PRNGKey(key_seed)
+    b0, b1 = start // SAMPLE_BLOCK, (start + count - 1) // SAMPLE_BLOCK
+    blocks = [np.asarray(fn(key, np.uint32(b), loc, scale, chol)) for b in range(b0, b1 + 1)]
+    vals = np.concatenate(blocks, axis=0)
+    off = start - b0 * SAMPLE_BLOCK
+    vals = vals[off:off + count]
+    return {n: np.ascontiguousarray(vals[:, j]) for j, n in enumerate(names)}
+
+
+def valid_mask(values: dict[str, np.ndarray], base: FlightParams) -> np.ndarray:
+    """True where a sample's inputs are all finite and inside their physical ranges.
+
+    Checks every key in ``values`` against ``scenario.NUMERIC_RANGES`` and, when either mass is in
+    ``values``, ``fuel_mass_kg < initial_mass_kg``. Keys not in ``values`` take ``base``.
+
+    Returns:
+      (n,) bool array (n from the first array of ``values``; ``values`` must not be empty).
+    """
+    n = len(next(iter(values.values())))
+    ok = np.ones(n, bool)
+    for name, x in values.items():
+        x = np.asarray(x, np.float64)
+        ok &= np.isfinite(x)
+        rng = NUMERIC_RANGES[name]
+        with np.errstate(invalid="ignore"):
+            if rng.low is not None:
+                ok &= (x >= rng.low) if rng.low_closed else (x > rng.low)
+            if rng.high is not None:
+                ok &= (x <= rng.high) if rng.high_closed else (x < rng.high)
+    if "fuel_mass_kg" in values or "initial_mass_kg" in values:
+        fuel = np.asarray(values.get("fuel_mass_kg", base.fuel_mass_kg), np.float64)
+        m0 = np.asarray(values.get("initial_mass_kg", base.initial_mass_kg), np.float64)
+        with np.errstate(invalid="ignore"):
+            ok &= fuel < m0
+    return ok
+
+
+def input_mean(spec: DispersionSpec, base: FlightParams) -> dict[str, float]:
+    """The mean of each dispersed input: the nominal value (normal) or the midpoint (uniform)."""
+    return {e.name: float(getattr(base, e.name)) if e.kind == "normal"
+            else 0.5 * (float(e.low) + float(e.high)) for e in spec.entries}
+
+
+def copula_correlation(kind_a: str, kind_b: str, rho: float) -> float:
+    """Pearson correlation of two inputs whose latent Gaussian-copula correlation is ``rho``.
+
+    normal-normal: rho; normal-uniform: rho sqrt(3 / pi); uniform-uniform: (6 / pi) asin(rho / 2).
+    """
+    if kind_a == "normal" and kind_b == "normal":
+        return float(rho)
+    if kind_a == "uniform" and kind_b == "uniform":
+        return 6.0 / math.pi * math.asin(rho / 2.0)
+    return float(rho) * math.sqrt(3.0 / math.pi)
+
+
+def input_covariance(spec: DispersionSpec) -> np.ndarray:
+    """Covariance of the dispersed inputs, Sigma = D C D, in ``spec.entries`` order (units^2).
+
+    D holds the standard deviations (``sigma``; a uniform's ``(high - low) / sqrt(12)``). C is the
+    Pearson correlation matrix the copula actually produces (:func:`copula_correlation`): equal to
+    the scenario's correlation for normal pairs, slightly smaller in magnitude when a uniform is
+    involved.
+    """
+    entries = spec.entries
+    d = np.array([e.sigma if e.kind == "normal" else (e.high - e.low) / math.sqrt(12.0)
+                  for e in entries], np.float64)
+    c = np.eye(len(entries))
+    index = {e.name: i for i, e in enumerate(entries)}
+    for a, b, rho in spec.correlation:
+        i, j = index[a], index[b]
+        c[i, j] = c[j, i] = copula_correlation(entries[i].kind, entries[j].kind, rho)
+    return d[:, None] * c * d[None, :]
