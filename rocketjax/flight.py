@@ -91,7 +91,7 @@ def landing_in_frame(p, r_eci_land_m, t_land_s, theta_out_rad=None):
     return lat / DEG, lon / DEG, rng
 
 
-def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None):
+def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True):
     """Fly one trajectory to impact (or the horizon) and summarise it.
 
     Args:
@@ -101,15 +101,18 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None):
         ``early_exit=False`` under ``jax.grad``/``jax.vjp``: reverse mode needs the fixed-length
         ``lax.scan``.
       n_max: static iteration budget (default from ``cfg.max_flight_time_s``).
+      extrema: static; False skips the maxima (apogee, max speed, max q and their times are then
+        NaN): cheaper landing-point-only flights, e.g. for targeting and landing Jacobians.
     Returns:
       ``FlightSummary``.
     """
     veh = vehicle_from_params(p)
-    c, _ = integrator.run(initial_state(p), veh, cfg, early_exit=early_exit, n_max=n_max)
-    c, t_land, r_land, v_land = integrator.finish(c, veh, cfg)
+    c, _ = integrator.run(initial_state(p), veh, cfg, early_exit=early_exit, n_max=n_max,
+                          extrema=extrema)
+    c, t_land, r_land, v_land = integrator.finish(c, veh, cfg, extrema)
     r_land = jnp.stack(r_land)
     lat, lon, rng = landing_in_frame(p, r_land, t_land)
-    e = c.ext
+    e = c.ext if extrema else integrator.Extrema(*(jnp.full_like(v, jnp.nan) for v in c.ext))
     return FlightSummary(
         status=c.status,
         flight_time_s=t_land,
@@ -131,7 +134,7 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None):
     )
 
 
-fly_jit = jax.jit(fly, static_argnames=("cfg", "early_exit", "n_max"))
+fly_jit = jax.jit(fly, static_argnames=("cfg", "early_exit", "n_max", "extrema"))
 
 
 def batch_axes(names):
@@ -142,12 +145,13 @@ def batch_axes(names):
     return FlightParams(*(0 if f in names else None for f in FlightParams._fields))
 
 
-@partial(jax.jit, static_argnames=("names", "cfg", "early_exit"))
-def _fly_batch(p, names, cfg, early_exit):
-    return jax.vmap(partial(fly, cfg=cfg, early_exit=early_exit), in_axes=(batch_axes(names),))(p)
+@partial(jax.jit, static_argnames=("names", "cfg", "early_exit", "extrema"))
+def _fly_batch(p, names, cfg, early_exit, extrema=True):
+    return jax.vmap(partial(fly, cfg=cfg, early_exit=early_exit, extrema=extrema),
+                    in_axes=(batch_axes(names),))(p)
 
 
-def fly_batch(base, batched, cfg=SolverConfig(), *, early_exit=True):
+def fly_batch(base, batched, cfg=SolverConfig(), *, early_exit=True, extrema=True):
     """Fly many trajectories at once: ``vmap`` over the leaves named in ``batched``.
 
     Args:
@@ -160,7 +164,7 @@ def fly_batch(base, batched, cfg=SolverConfig(), *, early_exit=True):
     base = as_params(base)
     names = tuple(sorted(batched))
     p = base._replace(**{k: jnp.asarray(v, base.cd.dtype) for k, v in batched.items()})
-    return _fly_batch(p, names, cfg, early_exit)
+    return _fly_batch(p, names, cfg, early_exit, extrema)
 
 
 class FlightHistory(NamedTuple):

@@ -58,7 +58,7 @@ from . import dispersion
 from .constants import R_EARTH_M
 from .dispersion import INVALID_INPUT, STATUS_NAMES
 from .flight import as_params, batch_axes, fly
-from .integrator import FLYING, LANDED, NO_IMPACT, NONFINITE
+from .integrator import FLYING, IMPACT_POWERED, LANDED
 from .params import LAUNCH_KEYS, VEHICLE_KEYS, FlightParams, SolverConfig
 
 __all__ = [
@@ -384,8 +384,7 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
             return item
         i, s, c, inputs, valid, out = item
         res = {k: v[:c] for k, v in BatchFlyer.fetch(out).items()}
-        gone = ((res["status"] == NO_IMPACT) | (res["status"] == NONFINITE)
-                | (res["status"] == FLYING))
+        gone = ~np.isin(res["status"], (LANDED, IMPACT_POWERED))
         if gone.any():  # no landing point: the state at the horizon is not one
             for k in ("landing_lat_deg", "landing_lon_deg", "range_km"):
                 res[k] = np.where(gone, np.nan, res[k])

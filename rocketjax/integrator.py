@@ -175,8 +175,13 @@ def _bounds(layer):
     return lo, hi
 
 
-def step(c, veh, cfg):
-    """One RK4 step (cut on an event when one is predicted inside it). A no-op once landed."""
+def step(c, veh, cfg, extrema=True):
+    """One RK4 step (cut on an event when one is predicted inside it). A no-op once landed.
+
+    ``extrema=False`` (static) skips the tracking of apogee, speed and dynamic pressure maxima:
+    the carry's ``ext`` then stays at its launch values (for landing-point-only uses such as
+    targeting, where it saves the work and, under ``jacfwd``, the tangents of the extrema).
+    """
     active = c.status == FLYING
     n_pow = cfg.powered_steps
     # Capture the burnout state one iteration late, so the select reads only carry values.
@@ -185,7 +190,7 @@ def step(c, veh, cfg):
     m = mode(c.layer, powered, veh)
     k1, aux = rhs_mode(c.t, c.y, m, veh)
     cur = _point(c.t, c.y, k1, aux)
-    ext = _update_extrema(c.ext, c.prev, cur, c.smooth, active)
+    ext = _update_extrema(c.ext, c.prev, cur, c.smooth, active) if extrema else c.ext
 
     # h'' at the step start, for the event and schedule predictions h + h' tau + h'' tau^2 / 2.
     x, yy, z, vx, vy, vz = c.y
@@ -247,7 +252,7 @@ def step(c, veh, cfg):
         n_steps=c.n_steps + active.astype(jnp.int32),
         aims=sel(jnp.where(event, c.aims + 1, 0), c.aims).astype(jnp.int32),
         smooth=sel((layer_new == c.layer) & ~burn, c.smooth),
-        prev=Point(*(sel(a, b) for a, b in zip(cur, c.prev))),
+        prev=Point(*(sel(a, b) for a, b in zip(cur, c.prev))) if extrema else c.prev,
         ext=ext,
         burnout_y=burnout_y,
         burn_pending=active & burn,
@@ -271,7 +276,7 @@ def initial_carry(y0, veh, cfg):
                  burnout_y=y0, burn_pending=jnp.asarray(False))
 
 
-def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None):
+def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None, extrema=True):
     """Integrate to impact or the horizon.
 
     Args:
@@ -284,6 +289,7 @@ def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None):
       history: also return per-step (t, y, layer, powered, status, n_steps) arrays of length
         ``n_max``: the state after each step, and whether that step was powered.
       n_max: static number of iterations; default ``max_steps(cfg)``.
+      extrema: track the maxima (see ``step``).
     Returns:
       (final Carry, history or None).
     """
@@ -292,7 +298,7 @@ def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None):
 
     def body(c, _):
         was_powered = c.k < cfg.powered_steps
-        c = step(c, veh, cfg)
+        c = step(c, veh, cfg, extrema)
         out = None
         if history:
             out = (c.t, c.y, c.layer, was_powered, c.status, c.n_steps)
@@ -316,14 +322,14 @@ def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None):
     return c, None
 
 
-def finish(c, veh, cfg):
+def finish(c, veh, cfg, extrema=True):
     """Close the last interval of the extrema and put the landing state on h = 0.
 
     Returns (carry with final extrema, t_land, r_land (3-tuple), v_land (3-tuple)).
     """
     k1, aux = rhs_mode(c.t, c.y, mode(c.layer, c.k < cfg.powered_steps, veh), veh)
     cur = _point(c.t, c.y, k1, aux)
-    ext = _update_extrema(c.ext, c.prev, cur, c.smooth, True)
+    ext = _update_extrema(c.ext, c.prev, cur, c.smooth, True) if extrema else c.ext
     burnout_y = tuple(jnp.where(c.burn_pending, a, b) for a, b in zip(c.y, c.burnout_y))
     impact = (c.status == LANDED) | (c.status == IMPACT_POWERED)
     dt = jnp.where(impact & (cur.hdot < 0), -cur.h / _safe(cur.hdot), 0.0)
