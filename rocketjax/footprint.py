@@ -420,6 +420,25 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
         stats.loop_s += time.perf_counter() - t_loop - compile_s
 
 
+def collect_chunks(chunks, writer=None) -> dict:
+    """Concatenate the outputs of finished chunks, streaming each to ``writer`` (a
+    ``SamplesCsv``, closed at the end, aborted if the run stops on an exception)."""
+    parts = {k: [] for k in OUTPUT_FIELDS}
+    try:
+        for ch in chunks:
+            for k in OUTPUT_FIELDS:
+                parts[k].append(ch.outputs[k])
+            if writer is not None:
+                writer.write(ch)
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
+    if writer is not None:
+        writer.close()
+    return {k: np.concatenate(v) if v else np.zeros(0) for k, v in parts.items()}
+
+
 def sample_names(spec) -> tuple:
     """The batched leaves of a Monte Carlo run: the dispersed keys (``cd`` when there are none)."""
     return spec.names() or ("cd",)
@@ -1281,24 +1300,13 @@ def run_footprint(scenario, args):
             store, chunk, record = _prepare_store(out, scenario, n, seed, chunk_arg, resume,
                                                   devices)
         writer = SamplesCsv(out / "samples.csv", scenario.params()) if out is not None else None
-        parts = {k: [] for k in OUTPUT_FIELDS}
-        try:
-            for ch in run_samples(scenario, n, seed, chunk, cfg=cfg, store=store,
-                                  progress=progress, stats=stats, devices=devices):
-                for k in OUTPUT_FIELDS:
-                    parts[k].append(ch.outputs[k])
-                if writer is not None:
-                    writer.write(ch)
-        except BaseException:
-            if writer is not None:
-                writer.abort()
-            raise
+        outputs = collect_chunks(run_samples(scenario, n, seed, chunk, cfg=cfg, store=store,
+                                             progress=progress, stats=stats, devices=devices),
+                                 writer)
         if writer is not None:
-            writer.close()
             files.append("samples.csv")
             record["complete"] = True
             _atomic_write_text(out / "run.json", json.dumps(record, indent=2) + "\n")
-        outputs = {k: np.concatenate(v) for k, v in parts.items()}
         mc = mc_statistics(outputs)
     else:
         mc = mc_statistics({k: np.zeros(0, np.int32 if k == "status" else np.float64)

@@ -80,3 +80,15 @@ def central_angle_rad(r1, r2):
     """Angle between two position vectors, accurate at all separations (atan2 form). (...)."""
     c = jnp.cross(r1, r2)
     return jnp.arctan2(jnp.linalg.norm(c, axis=-1), jnp.sum(r1 * r2, axis=-1))
+
+
+def safe_norm(x):
+    """Euclidean norm over the last axis with a zero (not NaN) gradient at the origin."""
+    s = jnp.sum(x * x, axis=-1)
+    pos = s > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, s, 1.0)), 0.0)
+
+
+def guarded_atan2(y, x, ok):
+    """``arctan2(y, x)`` where ``ok``, else 0; the double ``where`` keeps gradients finite."""
+    return jnp.where(ok, jnp.arctan2(jnp.where(ok, y, 0.0), jnp.where(ok, x, 1.0)), 0.0)

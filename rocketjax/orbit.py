@@ -29,6 +29,8 @@ import jax
 import jax.numpy as jnp
 
 from .constants import MU_EARTH_M3_S2
+from .frames import guarded_atan2 as _guarded_atan2
+from .frames import safe_norm as _safe_norm
 
 ECC_TOL = 1e-10  # eccentricity at or below which the orbit is circular (Curtis's eps)
 INC_TOL = 1e-10  # |sin(inc)| at or below which the orbit is equatorial (prograde or retrograde)
@@ -47,18 +49,6 @@ class KeplerElements(NamedTuple):
     true_anomaly_rad: jax.Array  # true anomaly [rad], [0, 2pi); argument of latitude if circular
     a_m: jax.Array  # semi-major axis [m]; negative if hyperbolic
     period_s: jax.Array  # orbital period [s]; +inf if unbound (e >= 1)
-
-
-def _safe_norm(x):
-    """Euclidean norm over the last axis with a zero (not NaN) gradient at the origin."""
-    s = jnp.sum(x * x, axis=-1)
-    pos = s > 0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, s, 1.0)), 0.0)
-
-
-def _guarded_atan2(y, x, ok):
-    """``arctan2(y, x)`` where ``ok``, else 0; double where keeps gradients finite."""
-    return jnp.where(ok, jnp.arctan2(jnp.where(ok, y, 0.0), jnp.where(ok, x, 1.0)), 0.0)
 
 
 def _wrap_2pi(angle_rad):

@@ -19,7 +19,7 @@ import jax
 import numpy as np
 
 from . import footprint
-from .footprint import OUTPUT_FIELDS, SamplesCsv, default_chunk, run_batches, status_counts
+from .footprint import SamplesCsv, default_chunk, run_batches, status_counts
 from .integrator import LANDED
 from .params import NUMERIC_KEYS
 from .scenario import NUMERIC_RANGES
@@ -142,23 +142,13 @@ def run_sweep(scenario, args):
 
     stats = footprint.RunStats()
     writer = SamplesCsv(out / "samples.csv", base) if out is not None else None
-    parts = {k: [] for k in OUTPUT_FIELDS}
-    try:
-        for ch in run_batches(base, names, lambda s, c: {k: v[s:s + c] for k, v in values.items()},
-                              n, chunk, cfg, progress=getattr(args, "progress", None),
-                              stats=stats, devices=devices):
-            for k in OUTPUT_FIELDS:
-                parts[k].append(ch.outputs[k])
-            if writer is not None:
-                writer.write(ch)
-    except BaseException:
-        if writer is not None:
-            writer.abort()
-        raise
-    outputs = {k: np.concatenate(v) for k, v in parts.items()}
+    outputs = footprint.collect_chunks(
+        run_batches(base, names, lambda s, c: {k: v[s:s + c] for k, v in values.items()},
+                    n, chunk, cfg, progress=getattr(args, "progress", None), stats=stats,
+                    devices=devices),
+        writer)
     files = []
     if writer is not None:
-        writer.close()
         files.append("samples.csv")
         plot_sweep(out / "sweep.png", values, outputs, scenario)
         files.append("sweep.png")

@@ -19,6 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .frames import enu_to_ecef_matrix, lla_to_ecef
+from .frames import guarded_atan2 as _guarded_atan2
+from .frames import safe_norm as _safe_norm
 
 
 class LookAngles(NamedTuple):
@@ -27,18 +29,6 @@ class LookAngles(NamedTuple):
     azimuth_deg: jax.Array  # [0, 360), clockwise from north; 0 at the zenith
     elevation_deg: jax.Array  # [-90, 90] above the local horizontal plane
     slant_range_m: jax.Array  # station-to-point distance [m]
-
-
-def _safe_norm(x):
-    """Euclidean norm over the last axis with a zero (not NaN) gradient at the origin."""
-    s = jnp.sum(x * x, axis=-1)
-    pos = s > 0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, s, 1.0)), 0.0)
-
-
-def _guarded_atan2(y, x, ok):
-    """``arctan2(y, x)`` where ``ok``, else 0; double where keeps gradients finite."""
-    return jnp.where(ok, jnp.arctan2(jnp.where(ok, y, 0.0), jnp.where(ok, x, 1.0)), 0.0)
 
 
 def station_ecef(lat_deg, lon_deg, alt_m=0.0):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import rocketjax as rj
-from rocketjax import atmosphere, integrator
+from rocketjax import atmosphere
 from rocketjax.constants import MU_EARTH_M3_S2, R_EARTH_M
 from rocketjax.params import FlightParams
 from rocketjax.reference import reference_flight
