@@ -26,9 +26,12 @@ from .flight import (  # noqa: E402
     landing_in_frame,
     status_name,
 )
+from .footprint import mc_statistics, run_samples  # noqa: E402
 from .integrator import STATUS_NAMES  # noqa: E402
 from .params import FlightParams, SolverConfig  # noqa: E402
 from .scenario import Scenario, ScenarioError, default_scenario, load_scenario, scenario_from_dict  # noqa: E402
+from .sensitivity import jacobian  # noqa: E402
+from .targeting import solve_range, solve_target, solve_targets  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -48,8 +51,14 @@ __all__ = [
     "fly_history",
     "fly_jit",
     "initial_state",
+    "jacobian",
     "landing_in_frame",
     "load_scenario",
+    "mc_statistics",
+    "run_samples",
     "scenario_from_dict",
+    "solve_range",
+    "solve_target",
+    "solve_targets",
     "status_name",
 ]
