@@ -162,6 +162,9 @@ class RunStats:
         return self.n_flown / self.loop_s if self.n_flown and self.loop_s > 0 else None
 
 
+LANES_PER_DEVICE = 1024  # the one compiled batch per device (see run_batches)
+
+
 def padded_batch(chunk: int, n_devices: int) -> int:
     """Compiled batch of a chunk: rounded up to ``n_devices * LANE_QUANTUM`` lanes.
 
@@ -175,9 +178,12 @@ def padded_batch(chunk: int, n_devices: int) -> int:
 
 
 def default_chunk(n: int, devices=None) -> int:
-    """Automatic chunk size: 1,024 flights per CPU device (32,768 per accelerator), at most n."""
+    """Automatic chunk size: 4 compiled batches (4 x 1,024 flights) per device, at most n.
+
+    The chunk is the unit of resuming and of the progress bar; it flies as batches of
+    ``LANES_PER_DEVICE`` per device, so it does not change the results."""
     devices = list(devices or jax.devices())
-    per = 1024 if devices[0].platform == "cpu" else 32768
+    per = 4 * LANES_PER_DEVICE
     return max(1, min(int(n), per * len(devices)))
 
 
@@ -338,11 +344,14 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
     nd = len(devices)
     n, chunk = int(n), int(chunk)
     chunk = max(1, min(chunk, n)) if n else max(1, chunk)
-    batch = padded_batch(chunk, nd)
+    # Every chunk flies as batches of exactly LANES_PER_DEVICE lanes per device, whatever its
+    # size: XLA compiles other batch sizes differently (remainder loops, multi-threaded loop
+    # splits) and that changes the last bits of some flights, so one compiled shape is what
+    # keeps results identical whatever --chunk or the device count.
+    batch = LANES_PER_DEVICE * nd
     if pad_to is not None:
-        if pad_to < chunk or pad_to % (nd * LANE_QUANTUM):
-            raise ValueError("pad_to must be >= chunk and a multiple of the device count times "
-                             "LANE_QUANTUM")
+        if pad_to % (nd * LANE_QUANTUM):
+            raise ValueError("pad_to must be a multiple of the device count times LANE_QUANTUM")
         batch = int(pad_to)
     stats = stats if stats is not None else RunStats()
     stats.chunk, stats.batch, stats.n_devices = chunk, batch, nd
@@ -366,9 +375,10 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
                 return got
         inputs = {k: np.asarray(v, np.float64) for k, v in values_fn(s, c).items()}
         valid = dispersion.valid_mask(inputs, base)
+        n_sub = -(-c // batch)
         flown = {}
         for k in names:
-            x = np.full(batch, base_vals[k])
+            x = np.full(n_sub * batch, base_vals[k])
             x[:c] = np.where(valid, inputs[k], base_vals[k])
             flown[k] = x
         if flyer is None:
@@ -376,14 +386,17 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
             if fresh:
                 compile_s += flyer.compile_s
                 stats.compile_s += flyer.compile_s
-        return (i, s, c, inputs, valid, flyer.dispatch(base, flown))
+        outs = [flyer.dispatch(base, {k: v[j * batch:(j + 1) * batch] for k, v in flown.items()})
+                for j in range(n_sub)]
+        return (i, s, c, inputs, valid, outs)
 
     def finish_chunk(item):
         if isinstance(item, Chunk):
             stats.n_loaded += item.count
             return item
-        i, s, c, inputs, valid, out = item
-        res = {k: v[:c] for k, v in BatchFlyer.fetch(out).items()}
+        i, s, c, inputs, valid, outs = item
+        got = [BatchFlyer.fetch(o) for o in outs]
+        res = {k: np.concatenate([g[k] for g in got])[:c] for k in got[0]}
         gone = ~np.isin(res["status"], (LANDED, IMPACT_POWERED))
         if gone.any():  # no landing point: the state at the horizon is not one
             for k in ("landing_lat_deg", "landing_lon_deg", "range_km"):
@@ -1174,7 +1187,7 @@ def _nominal(scenario, cfg, devices, batch=None):
     """The nominal flight, through the batch function of the Monte Carlo run (no new compile)."""
     base = scenario.params()
     names = sample_names(scenario.dispersion)
-    batch = padded_batch(1, len(devices)) if batch is None else batch
+    batch = LANES_PER_DEVICE * len(devices) if batch is None else batch
     out = fly_rows(base, {k: np.array([float(getattr(base, k))]) for k in names}, cfg,
                    chunk=1, devices=devices, pad_to=batch)
     st = int(out["status"][0])
