@@ -421,3 +421,17 @@ def test_sampled_rows_refly_through_reference(seed_case_mc):
                + math.cos(la) * math.cos(la0) * math.sin(0.5 * (lo - lo0)) ** 2)
         miss_m = 2 * 6378136.6 * math.asin(math.sqrt(hav))
         assert miss_m < 5.0, (r["sample"], miss_m)
+
+
+def test_chunks_larger_than_the_compiled_batch_are_identical():
+    """A chunk above the compiled batch flies as several batches of the one compiled shape, so
+    its flights are bit-identical to small-chunk runs (large compiled batches were not)."""
+    sc = default_scenario()
+    cfg = sc.solver._replace(powered_steps=100, coast_step_s=4.0)
+    n = footprint.LANES_PER_DEVICE + 300
+    runs = []
+    for chunk in (n, 500):
+        chs = list(footprint.run_samples(sc, n, 3, chunk, cfg=cfg, progress=False))
+        runs.append({k: np.concatenate([c.outputs[k] for c in chs]) for k in chs[0].outputs})
+    for k in runs[0]:
+        np.testing.assert_array_equal(runs[0][k], runs[1][k])
