@@ -472,6 +472,29 @@ def plot_tracking(t, az_deg, el_deg, path, windows=None, *, title=None):
     return _save(fig, path)
 
 
+def _time_series(t, y, path, *, mark, mark_label, ylabel, title, legend_loc, burnout_t,
+                 ylim_bottom=None):
+    """One quantity against time, with an optional marked point and the burnout line."""
+    t = np.asarray(t, float)
+    fig = _figure((9, 5.5))
+    ax = fig.add_subplot()
+    ax.plot(t, np.asarray(y, float), lw=1.3)
+    _mark_burnout(ax, burnout_t)
+    if mark is not None:
+        ax.plot([mark[0]], [mark[1]], "o", color="tab:red", label=mark_label)
+    if mark is not None or burnout_t is not None:
+        ax.legend(loc=legend_loc)
+    ax.set_xlim(t[0], t[-1])
+    if ylim_bottom is not None:
+        ax.set_ylim(bottom=ylim_bottom)
+    ax.set_xlabel("Time (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def plot_dynamic_pressure(t, q, path, max_q=None, *, burnout_t=None):
     """Dynamic pressure vs time [kPa], with the maximum marked.
 
@@ -482,24 +505,13 @@ def plot_dynamic_pressure(t, q, path, max_q=None, *, burnout_t=None):
       max_q: optional ``(t_s, q_pa)`` of the maximum.
       burnout_t: optional burnout time [s].
     """
-    t = np.asarray(t, float)
-    fig = _figure((9, 5.5))
-    ax = fig.add_subplot()
-    ax.plot(t, np.asarray(q, float) / 1e3, lw=1.3)
-    _mark_burnout(ax, burnout_t)
+    mark = label = None
     if max_q is not None:
         tq, qq = float(max_q[0]), float(max_q[1])
-        ax.plot([tq], [qq / 1e3], "o", color="tab:red",
-                label=f"max q {qq / 1e3:.1f} kPa at {tq:.2f} s")
-    if max_q is not None or burnout_t is not None:
-        ax.legend(loc="upper center")
-    ax.set_xlim(t[0], t[-1])
-    ax.set_xlabel("Time (s)")
-    ax.set_ylabel("Dynamic pressure (kPa)")
-    ax.set_title("Dynamic pressure variation")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return _save(fig, path)
+        mark, label = (tq, qq / 1e3), f"max q {qq / 1e3:.1f} kPa at {tq:.2f} s"
+    return _time_series(t, np.asarray(q, float) / 1e3, path, mark=mark, mark_label=label,
+                        ylabel="Dynamic pressure (kPa)", title="Dynamic pressure variation",
+                        legend_loc="upper center", burnout_t=burnout_t)
 
 
 def plot_altitude(t, alt, path, apogee=None, *, burnout_t=None):
@@ -512,21 +524,10 @@ def plot_altitude(t, alt, path, apogee=None, *, burnout_t=None):
       apogee: optional ``(t_s, h_km)`` of the apogee (kilometres, as the report prints it).
       burnout_t: optional burnout time [s].
     """
-    t = np.asarray(t, float)
-    fig = _figure((9, 5.5))
-    ax = fig.add_subplot()
-    ax.plot(t, np.asarray(alt, float) / 1e3, lw=1.3)
-    _mark_burnout(ax, burnout_t)
+    mark = label = None
     if apogee is not None:
         ta, ha = float(apogee[0]), float(apogee[1])
-        ax.plot([ta], [ha], "o", color="tab:red", label=f"apogee {ha:.1f} km at {ta:.2f} s")
-    if apogee is not None or burnout_t is not None:
-        ax.legend(loc="lower center")
-    ax.set_xlim(t[0], t[-1])
-    ax.set_ylim(bottom=0.0)
-    ax.set_xlabel("Time (s)")
-    ax.set_ylabel("Altitude (km)")
-    ax.set_title("Altitude variation")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return _save(fig, path)
+        mark, label = (ta, ha), f"apogee {ha:.1f} km at {ta:.2f} s"
+    return _time_series(t, np.asarray(alt, float) / 1e3, path, mark=mark, mark_label=label,
+                        ylabel="Altitude (km)", title="Altitude variation",
+                        legend_loc="lower center", burnout_t=burnout_t, ylim_bottom=0.0)
