@@ -136,6 +136,56 @@ def _jacobian(p, inputs, outputs, cfg, mode, n_max):
     return jax.lax.map(lambda ct: vjp(ct)[0], jnp.eye(y.shape[0], dtype=y.dtype))
 
 
+_EXTREMA_OUTPUTS = ("apogee_km", "max_q_pa", "max_speed_mps")
+
+
+@partial(jax.jit, static_argnames=("names", "wrt", "outputs", "cfg"))
+def _batch_jacobian(p, names, wrt, outputs, cfg):
+    extrema = any(o in _EXTREMA_OUTPUTS for o in outputs)
+
+    def flights(q):  # (n,) leaves of ``names`` -> (n, len(outputs))
+        axes = FlightParams(*(0 if f in names else None for f in FlightParams._fields))
+        one = partial(fly, cfg=cfg, extrema=extrema)
+        return jax.vmap(lambda qq: summary_outputs(one(qq), outputs), in_axes=(axes,))(q)
+
+    n = getattr(p, names[0]).shape[0]
+
+    def push(e):  # e: one-hot (len(wrt),); tangent of every flight along its own input
+        tangent = FlightParams(*(
+            (e[wrt.index(f)] if f in wrt else 0.0) * jnp.ones((n,)) if f in names
+            else jnp.zeros(()) for f in FlightParams._fields))
+        return jax.jvp(flights, (p,), (tangent,))[1]
+
+    # Tangent-major: vmap over the input directions outside the flight batch, so the batch stays
+    # the minor (vectorised) axis of every tangent array; vmap(jacfwd(fly)) puts the directions
+    # minor instead and runs about 3x slower.
+    return jnp.moveaxis(jax.vmap(push)(jnp.eye(len(wrt))), 0, -1)
+
+
+def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
+                   outputs=("landing_lat_deg", "landing_lon_deg"), cfg=SolverConfig()):
+    """Per-flight Jacobians of a batch of flights, by forward mode.
+
+    Args:
+      base: ``FlightParams`` of the unbatched values.
+      batched: name -> (n,) values, as for ``fly_batch``; every name in ``wrt`` must be batched.
+      wrt: the inputs to differentiate with respect to.
+      outputs: ``FlightSummary`` outputs (see ``OUTPUTS``); the extrema are tracked only when one
+        of them is asked for.
+    Returns:
+      (n, len(outputs), len(wrt)) array in the named units.
+    """
+    wrt, outputs = tuple(wrt), tuple(outputs)
+    _check_names(wrt, outputs)
+    missing = [k for k in wrt if k not in batched]
+    if missing:
+        raise ValueError(f"batch_jacobian: every input in wrt must be batched; missing {missing}")
+    base = as_params(base)
+    names = tuple(sorted(batched))
+    p = base._replace(**{k: jnp.asarray(v, base.cd.dtype) for k, v in batched.items()})
+    return _batch_jacobian(p, names, wrt, outputs, cfg)
+
+
 def reverse_steps(n_steps: int) -> int:
     """Static scan length for reverse mode: ``n_steps`` plus a margin, rounded up to 256."""
     n = int(n_steps) + STEP_MARGIN
@@ -331,6 +381,6 @@ def run_sensitivity(scenario, args):
     return CommandResult(json=doc, text="\n".join(text), files=files)
 
 
-__all__ = ["INPUTS", "OUTPUTS", "jacobian", "summary_outputs", "split", "combine",
+__all__ = ["INPUTS", "OUTPUTS", "jacobian", "batch_jacobian", "summary_outputs", "split", "combine",
            "reverse_steps", "variance_budget", "east_north_jacobian_km", "input_covariance",
            "format_table", "run_sensitivity", "unit_of"]

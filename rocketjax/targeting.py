@@ -118,7 +118,7 @@ class _Eval(NamedTuple):
 def _evaluate(p, x, target, cfg):
     """One flight at angles x = (az, el) [deg] with the Jacobian of (r_e, r_n, range)."""
     def f(xx):
-        s = fly(p._replace(azimuth_deg=xx[0], elevation_deg=xx[1]), cfg)
+        s = fly(p._replace(azimuth_deg=xx[0], elevation_deg=xx[1]), cfg, extrema=False)
         r = residual_en_m(s.landing_lat_deg, s.landing_lon_deg, target[0], target[1])
         out = jnp.concatenate([r, s.range_km[None]])
         return out, (out, s.status, s.landing_lat_deg, s.landing_lon_deg)
@@ -126,6 +126,31 @@ def _evaluate(p, x, target, cfg):
     jac, (out, status, lat, lon) = jax.jacfwd(f, has_aux=True)(x)
     ok = _landed(status) & jnp.all(jnp.isfinite(out)) & jnp.all(jnp.isfinite(jac))
     return _Eval(ok, out[:2], jac[:2], out[2], jac[2], lat, lon)
+
+
+def _evaluate_many(p, x, targets, cfg):
+    """``_evaluate`` for a batch, x and targets (n, 2): the same values, tangent-major.
+
+    The two input directions are vmapped outside the flight batch (as in
+    ``sensitivity.batch_jacobian``), about 3x faster than ``vmap(_evaluate)``.
+    """
+    def f(xx):
+        def one(xi, ti):
+            s = fly(p._replace(azimuth_deg=xi[0], elevation_deg=xi[1]), cfg, extrema=False)
+            r = residual_en_m(s.landing_lat_deg, s.landing_lon_deg, ti[0], ti[1])
+            return (jnp.concatenate([r, s.range_km[None]]),
+                    (s.status, s.landing_lat_deg, s.landing_lon_deg))
+        return jax.vmap(one)(xx, targets)
+
+    def push(e):
+        return jax.jvp(f, (x,), (jnp.broadcast_to(e, x.shape),), has_aux=True)
+
+    out, tangents, (status, lat, lon) = jax.vmap(push)(jnp.eye(2, dtype=x.dtype))
+    out, status, lat, lon = out[0], status[0], lat[0], lon[0]  # not batched: computed once
+    jac = jnp.moveaxis(tangents, 0, -1)  # (n, 3, 2)
+    ok = (_landed(status) & jnp.all(jnp.isfinite(out), axis=1)
+          & jnp.all(jnp.isfinite(jac), axis=(1, 2)))
+    return _Eval(ok, out[:, :2], jac[:, :2], out[:, 2], jac[:, 2], lat, lon)
 
 
 _evaluate_jit = jax.jit(_evaluate, static_argnames=("cfg",))
@@ -578,7 +603,7 @@ def _solve_batch(p, x0, targets, el_bounds, tol_m, max_iter, delta0, cfg):
     The loop ends after ``max_iter`` trials or once every target has converged (or stalled).
     """
     n = x0.shape[0]
-    evaluate = jax.vmap(_evaluate, in_axes=(None, 0, 0, None))
+    evaluate = _evaluate_many
     init = jax.vmap(_init, in_axes=(0, 0, None, None))
     update = jax.vmap(_update, in_axes=(0, 0, 0, 0, None))
     propose = jax.vmap(_propose, in_axes=(0, None))

@@ -305,13 +305,21 @@ def bench_gradient(base, cfg, sizes, reps, forward):
         return {"wall_s": best, "times_s": times, "compile_s": comp,
                 "ratio_to_forward": best / fwd}, np.asarray(j)
 
+    from rocketjax.sensitivity import batch_jacobian
+
+    def tangent_major(x):  # the library's batch Jacobian (directions vmapped outside the batch)
+        return batch_jacobian(base, {"azimuth_deg": x[:, 0], "elevation_deg": x[:, 1]}, cfg=cfg)
+
     out = {}
     for n in sizes:
         x = jnp.stack([jnp.full(n, float(base.azimuth_deg)), jnp.asarray(elevations(n))], -1)
         fwd = forward[n]["wall_s"]
         with_ext, j1 = timed(make(True), x, fwd)
         no_ext, j2 = timed(make(False), x, fwd)
+        tm, j3 = timed(jax.jit(tangent_major), x, fwd)
         out[n] = {"forward_wall_s": fwd, "extrema": with_ext, "no_extrema": no_ext,
+                  "batch_jacobian": tm,
+                  "max_abs_diff_batch_jacobian": float(np.max(np.abs(j3 - j1))),
                   "max_abs_diff": float(np.max(np.abs(j2 - j1))),
                   # rows (lat, lon), columns (azimuth, elevation), deg/deg, batch mean
                   "mean_jacobian": j1.mean(axis=0).tolist()}
@@ -720,15 +728,21 @@ def render(res):
               "(extrema tracked, the default) at the same N in the same process. Extrema off = "
               "`fly(..., extrema=False)` inside the differentiated function (landing point only). "
               "Compile time from `jit(...).lower(x).compile()`.", "",
-              "| N | forward [s] | jacfwd [s] | ratio | jacfwd, extrema off [s] | ratio | compile "
-              "[s] (on / off) | max abs diff [deg/deg] | mean d(lat,lon)/d(az,el) [deg/deg] |",
-              "|---:|---:|---:|---:|---:|---:|---|---:|---|"]
+              "`rocketjax.sensitivity.batch_jacobian` = the same Jacobian with the two input "
+              "directions vmapped outside the flight batch (tangent-major), landing only.", "",
+              "| N | forward [s] | jacfwd [s] | ratio | jacfwd, extrema off [s] | ratio | "
+              "batch_jacobian [s] | ratio | compile [s] (on / off / batch_jacobian) | max abs "
+              "diff [deg/deg] | mean d(lat,lon)/d(az,el) [deg/deg] |",
+              "|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---|"]
     for n, r in g.items():
         j, a, b = r["mean_jacobian"], r["extrema"], r["no_extrema"]
+        c = r.get("batch_jacobian") or {"wall_s": float("nan"), "ratio_to_forward": float("nan"),
+                                        "compile_s": float("nan")}
         lines.append(f"| {int(n):,} | {r['forward_wall_s']:.3f} | {a['wall_s']:.3f} | "
                      f"{a['ratio_to_forward']:.2f} | {b['wall_s']:.3f} | "
-                     f"{b['ratio_to_forward']:.2f} | {a['compile_s']:.1f} / {b['compile_s']:.1f} "
-                     f"| {r['max_abs_diff']:.1e} | "
+                     f"{b['ratio_to_forward']:.2f} | {c['wall_s']:.3f} | "
+                     f"{c['ratio_to_forward']:.2f} | {a['compile_s']:.1f} / {b['compile_s']:.1f} / "
+                     f"{c['compile_s']:.1f} | {max(r['max_abs_diff'], r.get('max_abs_diff_batch_jacobian', 0.0)):.1e} | "
                      f"[[{j[0][0]:.3f}, {j[0][1]:.3f}], [{j[1][0]:.3f}, {j[1][1]:.3f}]] |")
     mem = res["memory"]
     lines += ["", f"## Peak resident memory against N (footprint runner, "

@@ -254,3 +254,24 @@ def test_cli_text_table():
     assert code == 0
     assert "range_km [km]" in out and "elevation_deg" in out and "per deg" in out
     assert "variance budget" in out
+
+
+def test_batch_jacobian_matches_vmap_of_jacfwd():
+    """The tangent-major batch Jacobian equals vmap(jacfwd) flight by flight."""
+    from rocketjax.sensitivity import batch_jacobian
+
+    cfg = rj.SolverConfig(powered_steps=100, coast_step_s=4.0)
+    base = rj.as_params(rj.default_scenario().params())
+    az = np.array([89.0, 90.0, 91.5, 90.2])
+    el = np.array([59.9, 60.0, 60.05, 59.7])
+    outputs = ("landing_lat_deg", "landing_lon_deg", "range_km", "apogee_km")
+    jb = np.asarray(batch_jacobian(base, {"azimuth_deg": az, "elevation_deg": el},
+                                   outputs=outputs, cfg=cfg))
+
+    def one(x):
+        s = rj.fly(base._replace(azimuth_deg=x[0], elevation_deg=x[1]), cfg)
+        return jnp.stack([getattr(s, o) for o in outputs])
+
+    jv = np.asarray(jax.jit(jax.vmap(jax.jacfwd(one)))(jnp.stack([az, el], 1)))
+    assert jb.shape == (4, len(outputs), 2)
+    np.testing.assert_allclose(jb, jv, rtol=1e-9, atol=1e-12)
