@@ -30,7 +30,7 @@ from .footprint import mc_statistics, run_samples  # noqa: E402
 from .integrator import STATUS_NAMES  # noqa: E402
 from .params import FlightParams, SolverConfig  # noqa: E402
 from .scenario import Scenario, ScenarioError, default_scenario, load_scenario, scenario_from_dict  # noqa: E402
-from .sensitivity import jacobian  # noqa: E402
+from .sensitivity import batch_jacobian, jacobian  # noqa: E402
 from .targeting import solve_range, solve_target, solve_targets  # noqa: E402
 
 __version__ = "0.1.0"
@@ -45,6 +45,7 @@ __all__ = [
     "SolverConfig",
     "as_params",
     "batch_axes",
+    "batch_jacobian",
     "default_scenario",
     "fly",
     "fly_batch",
