@@ -15,7 +15,8 @@ import numpy as np
 
 from . import frames, integrator
 from .constants import OMEGA_EARTH_RAD_S, R_EARTH_M
-from .dynamics import air_velocity, rhs, vehicle_from_params
+from .atmosphere import layer_of
+from .dynamics import rhs, vehicle_from_params
 from .params import FlightParams, SolverConfig
 
 DEG = jnp.pi / 180.0
@@ -193,9 +194,9 @@ def _history(p, cfg, n_max):
         return alt, 0.5 * rho * u * u
 
     alt, q = jax.vmap(q_of)(t, y, layer, powered)
-    _, (alt0, rho0, _, u0) = rhs(0.0, y0, c.layer * 0 + integrator.layer_of(
-        jnp.sqrt(y0[0] ** 2 + y0[1] ** 2 + y0[2] ** 2) - R_EARTH_M), True, veh)
-    return (t, y, layer, powered, n_steps, alt, q, y0, alt0, 0.5 * rho0 * u0 * u0,
+    alt0 = jnp.sqrt(y0[0] ** 2 + y0[1] ** 2 + y0[2] ** 2) - R_EARTH_M
+    _, q0 = q_of(0.0, y0, layer_of(alt0), True)
+    return (t, y, layer, powered, n_steps, alt, q, y0, alt0, q0,
             t_land, jnp.stack(r_land), jnp.stack(v_land), c_fin.n_steps)
 
 
@@ -228,5 +229,4 @@ def status_name(code):
 
 
 __all__ = ["FlightSummary", "FlightHistory", "fly", "fly_jit", "fly_batch", "fly_history",
-           "initial_state", "landing_in_frame", "batch_axes", "as_params", "status_name",
-           "air_velocity"]
+           "initial_state", "landing_in_frame", "batch_axes", "as_params", "status_name"]
