@@ -175,6 +175,11 @@ def _bounds(layer):
     return lo, hi
 
 
+def _captured_burnout(c):
+    """``c.burnout_y`` with the current state taken in when the last step ended at burnout."""
+    return tuple(jnp.where(c.burn_pending, a, b) for a, b in zip(c.y, c.burnout_y))
+
+
 def step(c, veh, cfg, extrema=True):
     """One RK4 step (cut on an event when one is predicted inside it). A no-op once landed.
 
@@ -185,7 +190,7 @@ def step(c, veh, cfg, extrema=True):
     active = c.status == FLYING
     n_pow = cfg.powered_steps
     # Capture the burnout state one iteration late, so the select reads only carry values.
-    burnout_y = tuple(jnp.where(c.burn_pending, a, b) for a, b in zip(c.y, c.burnout_y))
+    burnout_y = _captured_burnout(c)
     powered = c.k < n_pow
     m = mode(c.layer, powered, veh)
     k1, aux = rhs_mode(c.t, c.y, m, veh)
@@ -330,7 +335,7 @@ def finish(c, veh, cfg, extrema=True):
     k1, aux = rhs_mode(c.t, c.y, mode(c.layer, c.k < cfg.powered_steps, veh), veh)
     cur = _point(c.t, c.y, k1, aux)
     ext = _update_extrema(c.ext, c.prev, cur, c.smooth, True) if extrema else c.ext
-    burnout_y = tuple(jnp.where(c.burn_pending, a, b) for a, b in zip(c.y, c.burnout_y))
+    burnout_y = _captured_burnout(c)
     impact = (c.status == LANDED) | (c.status == IMPACT_POWERED)
     dt = jnp.where(impact & (cur.hdot < 0), -cur.h / _safe(cur.hdot), 0.0)
     r_land = tuple(c.y[i] + dt * c.y[i + 3] for i in range(3))
