@@ -30,6 +30,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import integrator
 from .constants import R_EARTH_M
@@ -139,8 +140,12 @@ def _jacobian(p, inputs, outputs, cfg, mode, n_max):
 _EXTREMA_OUTPUTS = ("apogee_km", "max_q_pa", "max_speed_mps")
 
 
-@partial(jax.jit, static_argnames=("names", "wrt", "outputs", "cfg"))
+JAC_LANES_PER_DEVICE = 1024  # lanes per device of one compiled Jacobian block (batch_jacobian)
+JAC_LANE_QUANTUM = 64  # a short batch is padded to a multiple of this per device
+
+
 def _batch_jacobian(p, names, wrt, outputs, cfg):
+    """(n, len(outputs), len(wrt)) Jacobians of the flights ``p`` (leaves ``names`` are (n,))."""
     extrema = any(o in _EXTREMA_OUTPUTS for o in outputs)
 
     def flights(q):  # (n,) leaves of ``names`` -> (n, len(outputs))
@@ -157,14 +162,50 @@ def _batch_jacobian(p, names, wrt, outputs, cfg):
         return jax.jvp(flights, (p,), (tangent,))[1]
 
     # Tangent-major: vmap over the input directions outside the flight batch, so the batch stays
-    # the minor (vectorised) axis of every tangent array; vmap(jacfwd(fly)) puts the directions
-    # minor instead and runs about 3x slower.
+    # the minor (vectorised) axis of every tangent array and the primal flight, which does not
+    # depend on the direction, is computed once; vmap(jacfwd(fly)) puts the directions minor
+    # instead and runs about 3x slower.
     return jnp.moveaxis(jax.vmap(push)(jnp.eye(len(wrt))), 0, -1)
 
 
+_JAC_BLOCKS: dict = {}
+
+
+def _jacobian_block(names, wrt, outputs, cfg, block, devices):
+    """The jitted Jacobian of one block of ``block`` flights, sharded over ``devices`` (cached)."""
+    key = (names, wrt, outputs, cfg, block, tuple(d.id for d in devices), devices[0].platform)
+    fn = _JAC_BLOCKS.get(key)
+    if fn is None:
+        mesh = Mesh(np.array(devices), ("batch",))
+        shard, repl = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
+
+        def f(base, vals):
+            return _batch_jacobian(base._replace(**dict(zip(names, vals))), names, wrt, outputs,
+                                   cfg)
+
+        fn = _JAC_BLOCKS[key] = (jax.jit(f, in_shardings=(repl, shard), out_shardings=shard),
+                                 shard, repl)
+    return fn
+
+
+def jacobian_block_size(n: int, n_devices: int) -> int:
+    """Flights per compiled block of ``batch_jacobian``: ``JAC_LANES_PER_DEVICE`` per device, or
+    for a short batch ``n`` rounded up to ``JAC_LANE_QUANTUM`` lanes per device."""
+    per = -(-max(int(n), 1) // n_devices)
+    per = min(JAC_LANES_PER_DEVICE, -(-per // JAC_LANE_QUANTUM) * JAC_LANE_QUANTUM)
+    return per * n_devices
+
+
 def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
-                   outputs=("landing_lat_deg", "landing_lon_deg"), cfg=SolverConfig()):
+                   outputs=("landing_lat_deg", "landing_lon_deg"), cfg=SolverConfig(), *,
+                   devices=None):
     """Per-flight Jacobians of a batch of flights, by forward mode.
+
+    The flights go through one compiled block of ``jacobian_block_size`` flights
+    (``JAC_LANES_PER_DEVICE`` = 1,024 per device; the last block padded with the base flight),
+    each block sharded over ``devices``, the blocks dispatched asynchronously. Blocks of 1,024
+    lanes keep the tangent arrays of one step in the core's L2 cache: one vmap over 4,096 flights
+    costs about 1.6x as much per flight.
 
     Args:
       base: ``FlightParams`` of the unbatched values.
@@ -172,8 +213,10 @@ def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
       wrt: the inputs to differentiate with respect to.
       outputs: ``FlightSummary`` outputs (see ``OUTPUTS``); the extrema are tracked only when one
         of them is asked for.
+      devices: the devices to shard each block over; default ``jax.devices()`` (on the command
+        line, one CPU device per core).
     Returns:
-      (n, len(outputs), len(wrt)) array in the named units.
+      (n, len(outputs), len(wrt)) NumPy array in the named units.
     """
     wrt, outputs = tuple(wrt), tuple(outputs)
     _check_names(wrt, outputs)
@@ -182,8 +225,29 @@ def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
         raise ValueError(f"batch_jacobian: every input in wrt must be batched; missing {missing}")
     base = as_params(base)
     names = tuple(sorted(batched))
-    p = base._replace(**{k: jnp.asarray(v, base.cd.dtype) for k, v in batched.items()})
-    return _batch_jacobian(p, names, wrt, outputs, cfg)
+    vals = {k: np.asarray(v, np.float64).reshape(-1) for k, v in batched.items()}
+    sizes = {v.shape[0] for v in vals.values()}
+    if len(sizes) != 1:
+        raise ValueError(f"batch_jacobian: batched inputs differ in length: "
+                         f"{ {k: v.shape[0] for k, v in vals.items()} }")
+    n = sizes.pop()
+    devices = list(devices or jax.devices())
+    block = jacobian_block_size(n, len(devices))
+    fn, shard, repl = _jacobian_block(names, wrt, outputs, cfg, block, devices)
+    base_host = FlightParams(*(np.float64(v) for v in base))
+    base_dev = jax.device_put(base_host, repl)
+    outs = []
+    for s in range(0, n, block):
+        c = min(block, n - s)
+        blk = []
+        for k in names:
+            x = np.full(block, np.float64(getattr(base_host, k)))
+            x[:c] = vals[k][s:s + c]
+            blk.append(jax.device_put(x, shard))
+        outs.append((c, fn(base_dev, tuple(blk))))  # dispatched; runs while the next is built
+    if not outs:
+        return np.zeros((0, len(outputs), len(wrt)))
+    return np.concatenate([np.asarray(o)[:c] for c, o in outs])
 
 
 def reverse_steps(n_steps: int) -> int:

@@ -256,22 +256,55 @@ def test_cli_text_table():
     assert "variance budget" in out
 
 
-def test_batch_jacobian_matches_vmap_of_jacfwd():
+_BJ_CFG = rj.SolverConfig(powered_steps=100, coast_step_s=4.0)
+_BJ_OUTPUTS = ("landing_lat_deg", "landing_lon_deg", "range_km", "apogee_km")
+_BJ_AZ = np.array([89.0, 90.0, 91.5, 90.2])
+_BJ_EL = np.array([59.9, 60.0, 60.05, 59.7])
+
+
+@pytest.fixture(scope="module")
+def vmap_jacfwd_4():
+    """vmap(jacfwd) of four flights (the per-flight truth for batch_jacobian)."""
+    base = rj.as_params(rj.default_scenario().params())
+
+    def one(x):
+        s = rj.fly(base._replace(azimuth_deg=x[0], elevation_deg=x[1]), _BJ_CFG)
+        return jnp.stack([getattr(s, o) for o in _BJ_OUTPUTS])
+
+    return base, np.asarray(jax.jit(jax.vmap(jax.jacfwd(one)))(jnp.stack([_BJ_AZ, _BJ_EL], 1)))
+
+
+def test_batch_jacobian_matches_vmap_of_jacfwd(vmap_jacfwd_4):
     """The tangent-major batch Jacobian equals vmap(jacfwd) flight by flight."""
     from rocketjax.sensitivity import batch_jacobian
 
-    cfg = rj.SolverConfig(powered_steps=100, coast_step_s=4.0)
-    base = rj.as_params(rj.default_scenario().params())
-    az = np.array([89.0, 90.0, 91.5, 90.2])
-    el = np.array([59.9, 60.0, 60.05, 59.7])
-    outputs = ("landing_lat_deg", "landing_lon_deg", "range_km", "apogee_km")
-    jb = np.asarray(batch_jacobian(base, {"azimuth_deg": az, "elevation_deg": el},
-                                   outputs=outputs, cfg=cfg))
-
-    def one(x):
-        s = rj.fly(base._replace(azimuth_deg=x[0], elevation_deg=x[1]), cfg)
-        return jnp.stack([getattr(s, o) for o in outputs])
-
-    jv = np.asarray(jax.jit(jax.vmap(jax.jacfwd(one)))(jnp.stack([az, el], 1)))
-    assert jb.shape == (4, len(outputs), 2)
+    base, jv = vmap_jacfwd_4
+    jb = batch_jacobian(base, {"azimuth_deg": _BJ_AZ, "elevation_deg": _BJ_EL},
+                        outputs=_BJ_OUTPUTS, cfg=_BJ_CFG)
+    assert isinstance(jb, np.ndarray) and jb.shape == (4, len(_BJ_OUTPUTS), 2)
     np.testing.assert_allclose(jb, jv, rtol=1e-9, atol=1e-12)
+
+
+def test_batch_jacobian_blocks(vmap_jacfwd_4, monkeypatch):
+    """Several compiled blocks (the last one padded) give each flight its own Jacobian."""
+    from rocketjax import sensitivity
+
+    monkeypatch.setattr(sensitivity, "JAC_LANES_PER_DEVICE", 64)
+    assert sensitivity.jacobian_block_size(130, 1) == 64
+    assert sensitivity.jacobian_block_size(5, 1) == 64
+    assert sensitivity.jacobian_block_size(130, 2) == 128
+    base, jv = vmap_jacfwd_4
+    n, idx = 130, np.array([0, 63, 64, 129])  # first, last of block 0; first of 1; last real of 2
+    az, el = np.full(n, float(base.azimuth_deg)), np.full(n, float(base.elevation_deg))
+    az[idx], el[idx] = _BJ_AZ, _BJ_EL
+    jb = sensitivity.batch_jacobian(base, {"azimuth_deg": az, "elevation_deg": el},
+                                    outputs=_BJ_OUTPUTS, cfg=_BJ_CFG)
+    assert jb.shape == (n, len(_BJ_OUTPUTS), 2)
+    np.testing.assert_allclose(jb[idx], jv, rtol=1e-9, atol=1e-12)
+    rest = np.setdiff1d(np.arange(n), idx)  # every other lane flies the base case
+    np.testing.assert_allclose(jb[rest], np.broadcast_to(jb[rest[0]], jb[rest].shape), rtol=0,
+                               atol=1e-12)
+    assert sensitivity.batch_jacobian(base, {"azimuth_deg": az[:0], "elevation_deg": el[:0]},
+                                      cfg=_BJ_CFG).shape == (0, 2, 2)
+    with pytest.raises(ValueError, match="differ in length"):
+        sensitivity.batch_jacobian(base, {"azimuth_deg": az, "elevation_deg": el[:3]}, cfg=_BJ_CFG)
