@@ -24,10 +24,12 @@ One run, the same flights for every method: the default scenario with the elevat
   refinement);
 * the same RK4 scheme as rocketjax, vectorised over the batch in NumPy (``studies/numpy_rk4.py``;
   one core, no extrema tracking);
-* gradient cost (one CPU device): ``jit(vmap(jacfwd(f)))`` of the landing (lat, lon) with respect
-  to (azimuth, elevation), with ``fly`` tracking the extrema (the default) and with
-  ``fly(..., extrema=False)``, as ratios to the forward ``fly_batch`` (extrema on) of the same size
-  in the same process;
+* gradient cost, in both configurations: ``rocketjax.sensitivity.batch_jacobian`` of the landing
+  (lat, lon) with respect to (azimuth, elevation) (forward mode, tangent-major, 1,024-lane blocks
+  sharded over the devices) as a ratio to the forward footprint runner of the same N in the same
+  process; and on one device the naive ``jit(vmap(jacfwd(f)))`` in one call, with ``fly`` tracking
+  the extrema (the default) and with ``fly(..., extrema=False)``, as ratios to the forward
+  ``fly_batch`` (extrema on) of the same size;
 * memory: peak resident set size against N for the footprint runner on all cores (fresh process
   per N, up to 1,000,000 when it is predicted to take under ~4 minutes);
 * ratios of throughput.
@@ -286,10 +288,41 @@ def bench_fly_batch(base, cfg, sizes, reps):
     return out
 
 
-def bench_gradient(base, cfg, sizes, reps, forward):
+def _jac_inputs(base, n):
+    return {"azimuth_deg": np.full(n, float(base.azimuth_deg)), "elevation_deg": elevations(n)}
+
+
+def bench_batch_jacobian(base, cfg, sizes, reps, runner):
+    """``rocketjax.sensitivity.batch_jacobian`` of the landing (lat, lon) w.r.t. (azimuth,
+    elevation) (1,024-lane blocks sharded over this process's devices, as the runner), with ratios
+    to ``runner[n]['wall_s']`` (the forward footprint runner, extrema tracked, same N, same
+    process). Returns (records, {n: Jacobians})."""
+    from rocketjax.sensitivity import batch_jacobian, jacobian_block_size
+
+    out, arrays = {}, {}
+    for n in sizes:
+        x = _jac_inputs(base, n)
+        t0 = time.perf_counter()
+        batch_jacobian(base, x, cfg=cfg)
+        first = time.perf_counter() - t0
+        best, times, j = best_of(lambda: batch_jacobian(base, x, cfg=cfg), reps)
+        fwd = runner[n]["wall_s"]
+        nd = len(jax.devices())
+        out[n] = {"wall_s": best, "times_s": times, "flights_per_s": n / best,
+                  "first_call_s": first, "compile_s": max(first - best, 0.0),
+                  "forward_wall_s": fwd, "ratio_to_forward": best / fwd,
+                  "block": jacobian_block_size(n, nd), "n_devices": nd,
+                  "all_finite": bool(np.all(np.isfinite(j))),
+                  "mean_jacobian": j.mean(axis=0).tolist()}
+        arrays[n] = j
+    return out, arrays
+
+
+def bench_gradient(base, cfg, sizes, reps, forward, library=None):
     """``jit(vmap(jacfwd(f)))`` of the landing (lat, lon) w.r.t. (azimuth, elevation), with ``fly``
     tracking the extrema and with ``extrema=False``; ratios to ``forward[n]['wall_s']`` (the
-    ``fly_batch`` of the same N in this process)."""
+    ``fly_batch`` of the same N in this process). ``library``: {n: batch_jacobian arrays} to
+    compare with."""
     def make(extrema):
         def f(x):
             p = rj.as_params(base)._replace(azimuth_deg=x[0], elevation_deg=x[1])
@@ -305,24 +338,19 @@ def bench_gradient(base, cfg, sizes, reps, forward):
         return {"wall_s": best, "times_s": times, "compile_s": comp,
                 "ratio_to_forward": best / fwd}, np.asarray(j)
 
-    from rocketjax.sensitivity import batch_jacobian
-
-    def tangent_major(x):  # the library's batch Jacobian (directions vmapped outside the batch)
-        return batch_jacobian(base, {"azimuth_deg": x[:, 0], "elevation_deg": x[:, 1]}, cfg=cfg)
-
     out = {}
     for n in sizes:
-        x = jnp.stack([jnp.full(n, float(base.azimuth_deg)), jnp.asarray(elevations(n))], -1)
+        xi = _jac_inputs(base, n)
+        x = jnp.stack([jnp.asarray(xi["azimuth_deg"]), jnp.asarray(xi["elevation_deg"])], -1)
         fwd = forward[n]["wall_s"]
         with_ext, j1 = timed(make(True), x, fwd)
         no_ext, j2 = timed(make(False), x, fwd)
-        tm, j3 = timed(jax.jit(tangent_major), x, fwd)
         out[n] = {"forward_wall_s": fwd, "extrema": with_ext, "no_extrema": no_ext,
-                  "batch_jacobian": tm,
-                  "max_abs_diff_batch_jacobian": float(np.max(np.abs(j3 - j1))),
                   "max_abs_diff": float(np.max(np.abs(j2 - j1))),
                   # rows (lat, lon), columns (azimuth, elevation), deg/deg, batch mean
                   "mean_jacobian": j1.mean(axis=0).tolist()}
+        if library and n in library:
+            out[n]["max_abs_diff_batch_jacobian"] = float(np.max(np.abs(library[n] - j1)))
     return out
 
 
@@ -349,10 +377,13 @@ def rj_worker(spec_path):
         out["runner"] = bench_runner(base, cfg, spec["runner_sizes"], reps, out["first_call"])
         say(f"fly_batch at {spec['fly_sizes']}", who)
         out["fly_batch"] = bench_fly_batch(base, cfg, spec["fly_sizes"], reps)
+        say(f"batch_jacobian at {spec['jac_sizes']}", who)
+        out["batch_jacobian"], jacs = bench_batch_jacobian(base, cfg, spec["jac_sizes"],
+                                                           spec["grad_reps"], out["runner"])
         if spec["grad_sizes"]:
-            say(f"gradient at {spec['grad_sizes']}", who)
+            say(f"vmap(jacfwd) at {spec['grad_sizes']}", who)
             out["gradient"] = bench_gradient(base, cfg, spec["grad_sizes"], spec["grad_reps"],
-                                             out["fly_batch"])
+                                             out["fly_batch"], jacs)
     Path(spec["out"]).write_text(json.dumps(out, indent=2, default=str) + "\n")
 
 
@@ -369,7 +400,7 @@ def run_worker(label, n_devices, spec, tmp):
     if p.returncode != 0:
         raise RuntimeError(f"worker {label} {spec['role']} exited with {p.returncode}")
     res = json.loads(Path(spec["out"]).read_text())
-    for part in ("runner", "fly_batch", "gradient"):  # JSON made the sizes strings
+    for part in ("runner", "fly_batch", "gradient", "batch_jacobian"):  # JSON: sizes str
         if part in res:
             res[part] = {int(k): v for k, v in res[part].items()}
     res["process_wall_s"] = wall
@@ -385,10 +416,11 @@ def bench_rocketjax(ref, quick, reps):
     persistent cache directory."""
     configs = {"single": 1, "all": n_cores()}
     if quick:
-        fly_sizes, runner_sizes, grad_sizes = [1000], [HEADLINE_N], [1000]
+        fly_sizes, runner_sizes, grad_sizes = [1000], [1000, HEADLINE_N], [1000]
+        jac_sizes = [1000, HEADLINE_N]
     else:
         fly_sizes = runner_sizes = [1000, 10_000, 100_000]
-        grad_sizes = [1000, 10_000]
+        grad_sizes = jac_sizes = [1000, 10_000]
     out = {"configs": {}}
     with tempfile.TemporaryDirectory(prefix="rj_bench_") as tmp:
         for label, nd in configs.items():
@@ -397,7 +429,7 @@ def bench_rocketjax(ref, quick, reps):
             spec = {"role": "bench", "cache_dir": str(cache), "headline_n": HEADLINE_N,
                     "reps": reps, "grad_reps": 1 if quick else reps,
                     "ref_lat": ref["landing_lat_deg"], "ref_lon": ref["landing_lon_deg"],
-                    "fly_sizes": fly_sizes, "runner_sizes": runner_sizes,
+                    "fly_sizes": fly_sizes, "runner_sizes": runner_sizes, "jac_sizes": jac_sizes,
                     "grad_sizes": grad_sizes if label == "single" else []}
             say(f"rocketjax, {nd} CPU device(s): benchmark process")
             r = run_worker(label, nd, spec, tmp)
@@ -606,6 +638,10 @@ def compute_ratios(res):
         if m in one["runner"]:
             r[f"rocketjax runner, {nd} devices / 1 device at {m:,}"] = (
                 allc["runner"][m]["flights_per_s"] / one["runner"][m]["flights_per_s"])
+    for label, c in (("1 device", one), (f"{nd} devices", allc)):
+        for m, bj in sorted((c.get("batch_jacobian") or {}).items()):
+            r[f"cost: batch_jacobian (az, el) / forward runner, {label}, at {m:,}"] = (
+                bj["ratio_to_forward"])
     return r
 
 
@@ -721,29 +757,41 @@ def render(res):
                      f"| {f2['wall_s']:.2f} | {f2['compile_s']:.2f} | {f2['cache_hits']} / "
                      f"{f2['cache_misses']} | {c['second_process']['process_wall_s']:.1f} | "
                      f"{c['cache_dir_mib']:.1f} | {fbc} |")
-    g = cf["single"].get("gradient") or {}
-    lines += ["", "## Gradient: jit(vmap(jacfwd)) of landing (lat, lon) w.r.t. (azimuth, "
+    lines += ["", "## Gradient cost: Jacobian of the landing (lat, lon) w.r.t. (azimuth, "
               "elevation)", "",
-              "One CPU device. Ratio = Jacobian wall / forward wall, forward = `fly_batch` "
-              "(extrema tracked, the default) at the same N in the same process. Extrema off = "
-              "`fly(..., extrema=False)` inside the differentiated function (landing point only). "
-              "Compile time from `jit(...).lower(x).compile()`.", "",
-              "`rocketjax.sensitivity.batch_jacobian` = the same Jacobian with the two input "
-              "directions vmapped outside the flight batch (tangent-major), landing only.", "",
-              "| N | forward [s] | jacfwd [s] | ratio | jacfwd, extrema off [s] | ratio | "
-              "batch_jacobian [s] | ratio | compile [s] (on / off / batch_jacobian) | max abs "
-              "diff [deg/deg] | mean d(lat,lon)/d(az,el) [deg/deg] |",
-              "|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---|"]
+              "`rocketjax.sensitivity.batch_jacobian` (forward mode, the two input directions "
+              "vmapped outside the flight batch, landing point only; 1,024-lane compiled blocks "
+              "sharded over the process's devices, as the footprint runner). Ratio = Jacobian "
+              "wall / forward wall, forward = the footprint runner (extrema tracked, the default) "
+              "at the same N on the same devices in the same process.", "",
+              "| configuration | N | forward runner [s] | batch_jacobian [s] | ratio | "
+              "Jacobians/s | compile [s] | mean d(lat,lon)/d(az,el) [deg/deg] |",
+              "|---|---:|---:|---:|---:|---:|---:|---|"]
+    for label in ("single", "all"):
+        c = cf[label]
+        for n, r in sorted((c.get("batch_jacobian") or {}).items()):
+            j = r["mean_jacobian"]
+            lines.append(f"| {dev_label(c['n_devices'])} | {int(n):,} | {r['forward_wall_s']:.3f} "
+                         f"| {r['wall_s']:.3f} | {r['ratio_to_forward']:.2f} | "
+                         f"{r['flights_per_s']:,.0f} | {r['compile_s']:.1f} | "
+                         f"[[{j[0][0]:.3f}, {j[0][1]:.3f}], [{j[1][0]:.3f}, {j[1][1]:.3f}]] |")
+    g = cf["single"].get("gradient") or {}
+    lines += ["", "Naive form for comparison, one CPU device: `jit(vmap(jacfwd(f)))` over the "
+              "whole batch in one call. Ratio to `fly_batch` (one call, extrema tracked) at the "
+              "same N in the same process. Extrema off = `fly(..., extrema=False)` inside the "
+              "differentiated function (landing point only). Compile time from "
+              "`jit(...).lower(x).compile()`. Max abs diff: largest difference between the "
+              "Jacobians of jacfwd with and without extrema and batch_jacobian.", "",
+              "| N | fly_batch [s] | jacfwd [s] | ratio | jacfwd, extrema off [s] | ratio | "
+              "compile [s] (on / off) | max abs diff [deg/deg] |",
+              "|---:|---:|---:|---:|---:|---:|---|---:|"]
     for n, r in g.items():
-        j, a, b = r["mean_jacobian"], r["extrema"], r["no_extrema"]
-        c = r.get("batch_jacobian") or {"wall_s": float("nan"), "ratio_to_forward": float("nan"),
-                                        "compile_s": float("nan")}
+        a, b = r["extrema"], r["no_extrema"]
+        diff = max(r["max_abs_diff"], r.get("max_abs_diff_batch_jacobian", 0.0))
         lines.append(f"| {int(n):,} | {r['forward_wall_s']:.3f} | {a['wall_s']:.3f} | "
                      f"{a['ratio_to_forward']:.2f} | {b['wall_s']:.3f} | "
-                     f"{b['ratio_to_forward']:.2f} | {c['wall_s']:.3f} | "
-                     f"{c['ratio_to_forward']:.2f} | {a['compile_s']:.1f} / {b['compile_s']:.1f} / "
-                     f"{c['compile_s']:.1f} | {max(r['max_abs_diff'], r.get('max_abs_diff_batch_jacobian', 0.0)):.1e} | "
-                     f"[[{j[0][0]:.3f}, {j[0][1]:.3f}], [{j[1][0]:.3f}, {j[1][1]:.3f}]] |")
+                     f"{b['ratio_to_forward']:.2f} | {a['compile_s']:.1f} / {b['compile_s']:.1f} | "
+                     f"{diff:.1e} |")
     mem = res["memory"]
     lines += ["", f"## Peak resident memory against N (footprint runner, "
               f"{dev_label(mem['n_devices'])}; fresh process per N)", "",
