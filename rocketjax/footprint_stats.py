@@ -1,0 +1,339 @@
+"""Landing footprints, statistics: Monte Carlo statistics and the linear-covariance footprint.
+
+Statistics (:func:`mc_statistics`), on the landed samples only:
+
+* mean landing point: the normalised mean of the landing unit vectors;
+* local east/north coordinates [km] about it: the azimuthal equidistant projection (east = R c sin
+  b, north = R c cos b for central angle c and bearing b from the mean), exact distances from the
+  centre at any footprint size; ``cov_en_km2`` is the sample covariance (ddof 1) of those;
+* ellipses for 1, 2, 3 sigma: semi-axes k sqrt(eigenvalue) with 2-D chi-square probability
+  1 - exp(-k^2 / 2) (0.393469, 0.864665, 0.988891); orientation of the major axis clockwise from
+  north in [0, 180);
+* ``cep50_km``, ``r90_km``, ``r95_km``: empirical 50/90/95 % quantiles of the great-circle miss
+  distance from the mean landing point;
+* bootstrap 95 % intervals of the 1-sigma semi-axes (200 resamples, fixed seed);
+* 5/50/95 % percentiles of apogee, maximum dynamic pressure, flight time and range.
+
+Linear covariance (:func:`linear_footprint`): the Jacobian J (2 x k) of (east, north) [km] of the
+landing point with respect to the k dispersed inputs, by ``jax.jacfwd`` of ``fly`` at the mean
+inputs (the nominal values; a uniform's midpoint), in the tangent plane of that landing point
+(where it coincides with the azimuthal equidistant projection to first order); the input
+covariance Sigma = D C D (``dispersion.input_covariance``); Sigma_landing = J Sigma J^T. The
+per-input variance budget splits trace(Sigma_landing) = sum_ij Sigma_ij (J_i . J_j) by input: input
+i gets its own term Sigma_ii |J_i|^2 plus half of every cross term with another input (the pair's
+two symmetric terms are split evenly), so the shares sum to 1 and a negatively correlated pair can
+give a negative share.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from functools import lru_cache
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import dispersion
+from .constants import R_EARTH_M
+from .dispersion import STATUS_NAMES
+from .flight import as_params, fly
+from .integrator import FLYING, LANDED
+from .params import SolverConfig
+
+__all__ = [
+    "SIGMAS",
+    "CHI2_PROBABILITIES",
+    "BOOTSTRAP_RESAMPLES",
+    "BOOTSTRAP_SEED",
+    "PERCENTILES",
+    "status_counts",
+    "mean_point",
+    "to_east_north_km",
+    "from_east_north_km",
+    "ellipse_axes",
+    "ellipses",
+    "radial_quantiles",
+    "gaussian_radial_quantiles",
+    "bootstrap_axes",
+    "mc_statistics",
+    "variance_budget",
+    "linear_footprint",
+    "linear_vs_mc",
+]
+
+SIGMAS = (1, 2, 3)
+# 2-D chi-square: P(r^2 <= k^2) = 1 - exp(-k^2 / 2)
+CHI2_PROBABILITIES = {k: round(1.0 - math.exp(-0.5 * k * k), 6) for k in SIGMAS}
+BOOTSTRAP_RESAMPLES = 200
+BOOTSTRAP_SEED = 20240611
+PERCENTILES = (5, 50, 95)
+DEG = math.pi / 180.0
+R_EARTH_KM = R_EARTH_M / 1e3
+
+
+def status_counts(status: np.ndarray) -> dict[str, int]:
+    """Count of every final status name, zeros included ("flying" never ends a flight: a flight
+    that uses up the integrator's iteration budget ends as "step_limit")."""
+    status = np.asarray(status)
+    return {name: int(np.count_nonzero(status == code)) for code, name in STATUS_NAMES.items()
+            if code != FLYING}
+
+
+def mean_point(lat_deg, lon_deg) -> tuple[float, float]:
+    """Mean point on the sphere: the normalised mean of the unit vectors (lat, lon) [deg]."""
+    lat, lon = np.asarray(lat_deg) * DEG, np.asarray(lon_deg) * DEG
+    x = np.mean(np.cos(lat) * np.cos(lon))
+    y = np.mean(np.cos(lat) * np.sin(lon))
+    z = np.mean(np.sin(lat))
+    lat0 = math.degrees(math.atan2(z, math.hypot(x, y)))
+    return float(lat0), float(math.degrees(math.atan2(y, x)))
+
+
+def to_east_north_km(lat_deg, lon_deg, lat0_deg, lon0_deg):
+    """Azimuthal equidistant (east, north) [km] of points about the centre (lat0, lon0)."""
+    la, lo = np.asarray(lat_deg) * DEG, np.asarray(lon_deg) * DEG
+    la0, lo0 = lat0_deg * DEG, lon0_deg * DEG
+    dlo = lo - lo0
+    # central angle by atan2 of |cross| and dot of the unit vectors (accurate at all distances)
+    sx = np.cos(la) * np.sin(dlo)
+    sy = math.cos(la0) * np.sin(la) - math.sin(la0) * np.cos(la) * np.cos(dlo)
+    cz = math.sin(la0) * np.sin(la) + math.cos(la0) * np.cos(la) * np.cos(dlo)
+    c = np.arctan2(np.hypot(sx, sy), cz)
+    b = np.arctan2(sx, sy)  # bearing clockwise from north
+    return R_EARTH_KM * c * np.sin(b), R_EARTH_KM * c * np.cos(b)
+
+
+def from_east_north_km(east_km, north_km, lat0_deg, lon0_deg):
+    """Inverse of :func:`to_east_north_km`: (lat, lon) [deg], lon in (-180, 180]."""
+    e, n = np.asarray(east_km, np.float64), np.asarray(north_km, np.float64)
+    c = np.hypot(e, n) / R_EARTH_KM
+    b = np.arctan2(e, n)
+    la0, lo0 = lat0_deg * DEG, lon0_deg * DEG
+    sin_la = math.sin(la0) * np.cos(c) + math.cos(la0) * np.sin(c) * np.cos(b)
+    la = np.arcsin(np.clip(sin_la, -1.0, 1.0))
+    lo = lo0 + np.arctan2(np.sin(b) * np.sin(c) * math.cos(la0),
+                          np.cos(c) - math.sin(la0) * np.sin(la))
+    lo = (lo + math.pi) % (2 * math.pi) - math.pi
+    return la / DEG, lo / DEG
+
+
+def ellipse_axes(cov) -> tuple[float, float, float]:
+    """(1-sigma semi-major [km], semi-minor [km], orientation [deg]) of a 2x2 (east, north) cov.
+
+    Orientation: the major axis, clockwise from north, in [0, 180).
+    """
+    cov = np.asarray(cov, np.float64)
+    w, v = np.linalg.eigh(0.5 * (cov + cov.T))
+    w = np.clip(w, 0.0, None)
+    e, n = v[0, 1], v[1, 1]  # eigenvector of the largest eigenvalue
+    orient = math.degrees(math.atan2(e, n)) % 180.0
+    if orient >= 180.0 - 1e-12:
+        orient = 0.0
+    return float(math.sqrt(w[1])), float(math.sqrt(w[0])), float(orient)
+
+
+def ellipses(cov) -> list[dict]:
+    """The 1, 2, 3-sigma ellipses of a 2x2 (east, north) covariance [km^2]."""
+    a, b, o = ellipse_axes(cov)
+    return [{"sigma": k, "probability": CHI2_PROBABILITIES[k], "semi_major_km": k * a,
+             "semi_minor_km": k * b, "orientation_deg": o} for k in SIGMAS]
+
+
+def radial_quantiles(east_km, north_km) -> dict:
+    """Empirical ``cep50_km``, ``r90_km``, ``r95_km`` of the distances from the origin."""
+    r = np.hypot(np.asarray(east_km), np.asarray(north_km))
+    q = np.quantile(r, [0.5, 0.9, 0.95])
+    return {"cep50_km": float(q[0]), "r90_km": float(q[1]), "r95_km": float(q[2])}
+
+
+def gaussian_radial_quantiles(cov, probs=(0.5, 0.9, 0.95)) -> list[float]:
+    """Radii [km] holding the probabilities ``probs`` of a zero-mean 2-D Gaussian of ``cov``.
+
+    P(|x| <= R) = 1/(2 pi sqrt(det)) * integral over theta of (1 - exp(-R^2 q / 2)) / q, with
+    q(theta) = u^T cov^-1 u (spectral trapezoid rule), solved for R by bisection. A degenerate
+    (rank-1) covariance uses the 1-D normal.
+    """
+    a, b, _ = ellipse_axes(cov)
+    if a == 0.0:
+        return [0.0 for _ in probs]
+    if b < 1e-9 * a:
+        from scipy.special import ndtri
+        return [float(a * ndtri(0.5 * (1.0 + p))) for p in probs]
+    th = np.linspace(0.0, 2 * math.pi, 1024, endpoint=False)
+    q = (np.cos(th) / a) ** 2 + (np.sin(th) / b) ** 2
+
+    def prob(r):
+        return float(np.mean((1.0 - np.exp(-0.5 * r * r * q)) / q) / (a * b))
+
+    out = []
+    for p in probs:
+        lo, hi = 0.0, 10.0 * a
+        for _ in range(100):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if prob(mid) < p else (lo, mid)
+        out.append(0.5 * (lo + hi))
+    return out
+
+
+def bootstrap_axes(east_km, north_km, n_resamples: int = BOOTSTRAP_RESAMPLES,
+                   seed: int = BOOTSTRAP_SEED) -> dict:
+    """Bootstrap 95 % intervals of the 1-sigma semi-axes (percentile method, fixed seed)."""
+    e, n = np.asarray(east_km, np.float64), np.asarray(north_km, np.float64)
+    m = len(e)
+    rng = np.random.default_rng(seed)
+    e0, n0 = e - e.mean(), n - n.mean()  # centred: the moment formula below stays accurate
+    x = np.stack([e0, n0, e0 * e0, n0 * n0, e0 * n0], axis=0)  # (5, m)
+    majors, minors = np.empty(n_resamples), np.empty(n_resamples)
+    s = m / (m - 1.0)
+    for j in range(n_resamples):
+        w = np.bincount(rng.integers(0, m, m), minlength=m).astype(np.float64)
+        me, mn, mee, mnn, men = x @ w / m  # resampled first and second moments
+        cov = np.array([[mee - me * me, men - me * mn], [men - me * mn, mnn - mn * mn]]) * s
+        majors[j], minors[j], _ = ellipse_axes(cov)
+    return {"n_resamples": int(n_resamples), "seed": int(seed),
+            "semi_major_km_95": [float(x) for x in np.percentile(majors, [2.5, 97.5])],
+            "semi_minor_km_95": [float(x) for x in np.percentile(minors, [2.5, 97.5])]}
+
+
+def _percentiles(x) -> dict:
+    x = np.asarray(x, np.float64)
+    x = x[np.isfinite(x)]
+    if not len(x):
+        return {str(p): None for p in PERCENTILES}
+    return {str(p): float(v) for p, v in zip(PERCENTILES, np.percentile(x, PERCENTILES))}
+
+
+def mc_statistics(outputs: dict, *, bootstrap: bool = True) -> dict:
+    """Footprint statistics of the landed samples (module docstring).
+
+    Args:
+      outputs: ``OUTPUT_FIELDS`` name -> (n,) arrays (status and the landing/summary values).
+    Returns:
+      dict of the INTERFACE.md keys (``mean_lat_deg`` ... ``r95_km``; None when fewer than 3
+      samples landed) plus ``percentiles`` and ``bootstrap``; and private ``_east_km``,
+      ``_north_km`` arrays of the landed points (for plots).
+    """
+    status = np.asarray(outputs["status"])
+    landed = status == LANDED
+    doc: dict = {"n_samples": int(len(status)), "n_landed": int(landed.sum()),
+                 "status_counts": status_counts(status)}
+    lat = np.asarray(outputs["landing_lat_deg"])[landed]
+    lon = np.asarray(outputs["landing_lon_deg"])[landed]
+    if landed.sum() < 3:
+        doc.update(mean_lat_deg=None, mean_lon_deg=None, cov_en_km2=None, ellipses=None,
+                   cep50_km=None, r90_km=None, r95_km=None, percentiles=None, bootstrap=None)
+        return doc
+    lat0, lon0 = mean_point(lat, lon)
+    e, n = to_east_north_km(lat, lon, lat0, lon0)
+    cov = np.cov(np.stack([e, n]), ddof=1)
+    doc.update(mean_lat_deg=lat0, mean_lon_deg=lon0, cov_en_km2=cov.tolist(),
+               ellipses=ellipses(cov))
+    doc.update(radial_quantiles(e, n))
+    doc["percentiles"] = {k: _percentiles(np.asarray(outputs[k])[landed])
+                          for k in ("apogee_km", "max_q_pa", "flight_time_s", "range_km")}
+    doc["bootstrap"] = bootstrap_axes(e, n) if bootstrap else None
+    doc["_east_km"], doc["_north_km"] = e, n
+    return doc
+
+
+@lru_cache(maxsize=None)
+def _landing_jacobian_fn(names: tuple, cfg: SolverConfig):
+    def f(x, base):
+        p = base._replace(**{k: x[i] for i, k in enumerate(names)})
+        s = fly(p, cfg, early_exit=True)
+        return jnp.stack([s.landing_lat_deg, s.landing_lon_deg]), s
+
+    return jax.jit(jax.jacfwd(f, has_aux=True))
+
+
+def variance_budget(jac_en, sigma, names) -> list[dict]:
+    """Per-input share of trace(J Sigma J^T); cross terms split evenly (module docstring).
+
+    Returns a list of ``{input, share, variance_km2, sigma_alone_km}`` in input order:
+    ``variance_km2`` the input's part of the trace, ``sigma_alone_km`` the landing one-sigma
+    (root trace) that the input alone would cause.
+    """
+    jac_en, sigma = np.asarray(jac_en), np.asarray(sigma)
+    g = jac_en.T @ jac_en  # (k, k): J_i . J_j
+    parts = np.sum(sigma * g, axis=1)  # row i: sum_j Sigma_ij J_i.J_j
+    total = float(parts.sum())
+    return [{"input": name, "share": float(parts[i] / total) if total > 0 else None,
+             "variance_km2": float(parts[i]),
+             "sigma_alone_km": float(math.sqrt(max(sigma[i, i] * g[i, i], 0.0)))}
+            for i, name in enumerate(names)]
+
+
+def linear_footprint(scenario, cfg: SolverConfig | None = None) -> dict:
+    """Linear-covariance footprint: one forward-mode Jacobian at the mean inputs.
+
+    Returns:
+      dict with ``status`` (of the mean-input flight), ``mean_lat_deg``, ``mean_lon_deg`` (its
+      landing point), ``cov_en_km2``, ``ellipses``, ``cep50_km``/``r90_km``/``r95_km`` (of the
+      Gaussian), ``inputs``, ``input_mean``, ``input_covariance``, ``jacobian_en_km`` (2 x k, km
+      per input unit; rows east, north), ``variance_budget``, ``compile_s``. When the flight does
+      not land, only ``status`` and ``error``.
+    """
+    spec = scenario.dispersion
+    cfg = scenario.solver if cfg is None else cfg
+    names = spec.names()
+    if not names:
+        return {"status": None, "error": "no dispersed inputs"}
+    mean = dispersion.input_mean(spec, scenario.params())
+    base = as_params(scenario.params()._replace(**mean))
+    x0 = jnp.array([mean[k] for k in names], jnp.float64)
+    t0 = time.perf_counter()
+    fn = _landing_jacobian_fn(tuple(names), cfg)
+    jac, s = fn(x0, base)
+    jac = np.asarray(jac)
+    dt = time.perf_counter() - t0
+    st = int(s.status)
+    if st != LANDED or not np.all(np.isfinite(jac)):
+        return {"status": STATUS_NAMES[st], "error": "the mean-input flight did not land; "
+                "no linear footprint"}
+    lat0, lon0 = float(s.landing_lat_deg), float(s.landing_lon_deg)
+    k_n = R_EARTH_KM * DEG  # km per degree of latitude
+    j_en = np.stack([jac[1] * k_n * math.cos(lat0 * DEG), jac[0] * k_n])
+    sig = dispersion.input_covariance(spec)
+    cov = j_en @ sig @ j_en.T
+    cep = gaussian_radial_quantiles(cov)
+    return {
+        "status": STATUS_NAMES[st],
+        "mean_lat_deg": lat0,
+        "mean_lon_deg": lon0,
+        "range_km": float(s.range_km),
+        "flight_time_s": float(s.flight_time_s),
+        "apogee_km": float(s.apogee_km),
+        "cov_en_km2": cov.tolist(),
+        "ellipses": ellipses(cov),
+        "cep50_km": cep[0],
+        "r90_km": cep[1],
+        "r95_km": cep[2],
+        "inputs": list(names),
+        "input_mean": [mean[k] for k in names],
+        "input_covariance": sig.tolist(),
+        "jacobian_en_km": j_en.tolist(),
+        "variance_budget": variance_budget(j_en, sig, names),
+        "seconds": dt,
+    }
+
+
+def linear_vs_mc(lin: dict, mc: dict) -> dict:
+    """Differences of the linear footprint to the Monte Carlo one (relative semi-axes, angles)."""
+    if not lin.get("ellipses") or not mc.get("ellipses"):
+        return None
+    a_l, b_l = lin["ellipses"][0]["semi_major_km"], lin["ellipses"][0]["semi_minor_km"]
+    a_m, b_m = mc["ellipses"][0]["semi_major_km"], mc["ellipses"][0]["semi_minor_km"]
+    d_o = (lin["ellipses"][0]["orientation_deg"] - mc["ellipses"][0]["orientation_deg"] + 90.0) \
+        % 180.0 - 90.0
+    e, n = to_east_north_km(lin["mean_lat_deg"], lin["mean_lon_deg"], mc["mean_lat_deg"],
+                            mc["mean_lon_deg"])
+    return {
+        "semi_major_rel": a_l / a_m - 1.0 if a_m > 0 else None,
+        "semi_minor_rel": b_l / b_m - 1.0 if b_m > 0 else None,
+        "orientation_deg": d_o,
+        "cep50_rel": lin["cep50_km"] / mc["cep50_km"] - 1.0 if mc["cep50_km"] else None,
+        "centre_offset_en_km": [float(e), float(n)],
+        "centre_offset_in_sigma": float(math.hypot(e, n) / a_m) if a_m > 0 else None,
+    }

@@ -1,0 +1,514 @@
+"""Landing footprints, running: Monte Carlo flights in chunked, sharded batches.
+
+Running. :func:`run_batches` flies a stream of input chunks through one compiled, sharded batch
+function (``fly`` vmapped over the chosen leaves, summary mode only): the chunk size is fixed for a
+run and the last chunk is padded, so there is one compilation; each chunk is split over
+``jax.devices()`` with ``NamedSharding(Mesh(devices, ('batch',)), PartitionSpec('batch'))``.
+Memory is bounded by the chunk: only the per-sample summary values are kept. Each device's share
+of the batch is a multiple of ``LANE_QUANTUM`` lanes (:func:`padded_batch`), so results are
+bit-identical whatever the chunk size or device count. :func:`run_samples` feeds it the draws of
+``rocketjax.dispersion`` (sample i depends only on (seed, i)). With a :class:`ChunkStore` every
+finished chunk is written atomically to ``DIR/chunks/chunk_XXXXXX.npz`` and skipped when resumed.
+
+``samples.csv`` (:class:`SamplesCsv`, :func:`read_samples_csv`): one row per sample, the columns
+``CSV_COLUMNS``.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import sys
+import time
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+from typing import Callable, Iterator, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from . import dispersion
+from .dispersion import INVALID_INPUT, STATUS_NAMES
+from .flight import batch_axes, fly
+from .integrator import IMPACT_POWERED, LANDED
+from .params import LAUNCH_KEYS, VEHICLE_KEYS, FlightParams, SolverConfig
+
+__all__ = [
+    "OUTPUT_FIELDS",
+    "CSV_INPUT_COLUMNS",
+    "CSV_OUTPUT_COLUMNS",
+    "CSV_COLUMNS",
+    "LANES_PER_DEVICE",
+    "LANE_QUANTUM",
+    "Chunk",
+    "RunStats",
+    "ChunkStore",
+    "BatchFlyer",
+    "padded_batch",
+    "default_chunk",
+    "get_flyer",
+    "run_batches",
+    "collect_chunks",
+    "sample_names",
+    "run_samples",
+    "fly_rows",
+    "SamplesCsv",
+    "read_samples_csv",
+]
+
+OUTPUT_FIELDS = (
+    "status",
+    "landing_lat_deg",
+    "landing_lon_deg",
+    "range_km",
+    "flight_time_s",
+    "apogee_km",
+    "apogee_time_s",
+    "max_q_pa",
+    "max_q_time_s",
+    "max_speed_mps",
+    "max_speed_time_s",
+    "burnout_time_s",
+    "n_steps",
+)
+CSV_INPUT_COLUMNS = LAUNCH_KEYS + VEHICLE_KEYS
+CSV_OUTPUT_COLUMNS = ("landing_lat_deg", "landing_lon_deg", "range_km", "flight_time_s",
+                      "apogee_km", "max_q_pa", "max_speed_mps")
+CSV_COLUMNS = ("sample",) + CSV_INPUT_COLUMNS + ("status",) + CSV_OUTPUT_COLUMNS
+LANE_QUANTUM = 64  # lanes per device: a multiple of this (bit-identical results; padded_batch)
+
+
+class Chunk(NamedTuple):
+    """One finished chunk: samples ``start .. start + count - 1``.
+
+    ``inputs``: name -> (count,) values flown of the batched keys (invalid samples: the values
+    drawn, not flown). ``outputs``: ``OUTPUT_FIELDS`` name -> (count,) NumPy arrays (``status``
+    int32 with ``dispersion.INVALID_INPUT`` for invalid inputs, whose other outputs are NaN).
+    """
+
+    index: int
+    start: int
+    count: int
+    inputs: dict
+    outputs: dict
+    from_store: bool = False
+
+
+@dataclass
+class RunStats:
+    """Timings of a run, filled in by :func:`run_batches`."""
+
+    compile_s: float = 0.0  # lowering + compilation of the batch function (0 when cached)
+    loop_s: float = 0.0  # wall time of the chunk loop, compilation excluded
+    n_flown: int = 0  # samples flown in this process (not loaded from the store)
+    n_loaded: int = 0  # samples loaded from finished chunks
+    n_chunks: int = 0
+    chunk: int = 0
+    batch: int = 0  # compiled batch size (chunk rounded to the device count)
+    n_devices: int = 1
+
+    @property
+    def flights_per_s(self) -> float | None:
+        return self.n_flown / self.loop_s if self.n_flown and self.loop_s > 0 else None
+
+
+LANES_PER_DEVICE = 1024  # the one compiled batch per device (see run_batches)
+
+
+def padded_batch(chunk: int, n_devices: int) -> int:
+    """Compiled batch of a chunk: rounded up to ``n_devices * LANE_QUANTUM`` lanes.
+
+    Every device then holds a multiple of ``LANE_QUANTUM`` lanes, so every lane goes through the
+    same (vectorised) machine code whatever the chunk size or device count: XLA's CPU code takes
+    another path (a scalar remainder loop, with e.g. a different ``atan2``) for lanes past the last
+    full SIMD block, which changed the last bits of a range when a device held only 4 lanes.
+    """
+    q = n_devices * LANE_QUANTUM
+    return -(-int(chunk) // q) * q
+
+
+def default_chunk(n: int, devices=None) -> int:
+    """Automatic chunk size: 4 compiled batches (4 x 1,024 flights) per device, at most n.
+
+    The chunk is the unit of resuming and of the progress bar; it flies as batches of
+    ``LANES_PER_DEVICE`` per device, so it does not change the results."""
+    devices = list(devices or jax.devices())
+    per = 4 * LANES_PER_DEVICE
+    return max(1, min(int(n), per * len(devices)))
+
+
+def _kernel(base, vals, names, cfg):
+    p = base._replace(**dict(zip(names, vals)))
+    s = jax.vmap(partial(fly, cfg=cfg, early_exit=True), in_axes=(batch_axes(names),))(p)
+    return tuple(getattr(s, f) for f in OUTPUT_FIELDS)
+
+
+class BatchFlyer:
+    """``fly`` over a batch of ``batch`` flights in which the leaves ``names`` vary, compiled once.
+
+    The batch axis is sharded over ``devices`` (``batch`` must be a multiple of their number).
+    Use :func:`get_flyer` to share compiled instances.
+    """
+
+    def __init__(self, names: tuple, cfg: SolverConfig, batch: int, devices=None):
+        self.names, self.cfg, self.batch = tuple(names), cfg, int(batch)
+        self.devices = list(devices or jax.devices())
+        if self.batch % len(self.devices):
+            raise ValueError("batch must be a multiple of the device count")
+        mesh = Mesh(np.array(self.devices), ("batch",))
+        self.sharding = NamedSharding(mesh, PartitionSpec("batch"))
+        repl = NamedSharding(mesh, PartitionSpec())
+        fn = jax.jit(partial(_kernel, names=self.names, cfg=cfg),
+                     in_shardings=(repl, self.sharding), out_shardings=self.sharding)
+        f64 = jnp.float64
+        base_spec = FlightParams(*(jax.ShapeDtypeStruct((), f64, sharding=repl)
+                                   for _ in FlightParams._fields))
+        vals_spec = tuple(jax.ShapeDtypeStruct((self.batch,), f64, sharding=self.sharding)
+                          for _ in self.names)
+        t0 = time.perf_counter()
+        self._compiled = fn.lower(base_spec, vals_spec).compile()
+        self.compile_s = time.perf_counter() - t0
+        self._repl = repl
+
+    def dispatch(self, base: FlightParams, values: dict):
+        """Start the batch (asynchronously). ``values``: name -> (batch,) float64 arrays."""
+        arrs = []
+        for n in self.names:
+            host = np.ascontiguousarray(values[n], np.float64)
+            arrs.append(jax.make_array_from_callback((self.batch,), self.sharding,
+                                                     lambda idx, h=host: h[idx]))
+        base_arr = FlightParams(*(jax.make_array_from_callback(
+            (), self._repl, lambda idx, v=np.float64(v): np.asarray(v)) for v in base))
+        return self._compiled(base_arr, tuple(arrs))
+
+    @staticmethod
+    def fetch(out) -> dict:
+        """NumPy copies of a dispatched batch's outputs (gathered over hosts when needed)."""
+        res = {}
+        for name, x in zip(OUTPUT_FIELDS, out):
+            if x.is_fully_addressable:
+                res[name] = np.asarray(x)
+            else:  # multi-host (jax.distributed): gather the global array on every process
+                from jax.experimental import multihost_utils
+                res[name] = np.asarray(multihost_utils.process_allgather(x, tiled=True))
+        return res
+
+
+_FLYERS: dict = {}
+
+
+def get_flyer(names, cfg, batch, devices=None) -> tuple[BatchFlyer, bool]:
+    """A compiled :class:`BatchFlyer`, shared per (names, cfg, batch, devices). (flyer, fresh)."""
+    devices = list(devices or jax.devices())
+    key = (tuple(names), cfg, int(batch), tuple(d.id for d in devices), devices[0].platform)
+    if key in _FLYERS:
+        return _FLYERS[key], False
+    fl = BatchFlyer(names, cfg, batch, devices)
+    _FLYERS[key] = fl
+    return fl, True
+
+
+class ChunkStore:
+    """Finished chunks of a run, one ``.npz`` per chunk under ``DIR/chunks`` (atomic writes)."""
+
+    def __init__(self, out_dir: Path | str):
+        self.dir = Path(out_dir) / "chunks"
+        self.dir.mkdir(parents=True, exist_ok=True)
+
+    def path(self, index: int) -> Path:
+        return self.dir / f"chunk_{index:06d}.npz"
+
+    def clear(self) -> None:
+        """Remove every chunk file (and temporary leftovers) of an earlier run."""
+        for pattern in ("chunk_*.npz", ".chunk_*.npz.tmp*"):
+            for p in self.dir.glob(pattern):
+                p.unlink()
+
+    def save(self, chunk: Chunk) -> None:
+        tmp = self.dir / f".chunk_{chunk.index:06d}.npz.tmp{os.getpid()}"
+        arrays = {"start": np.int64(chunk.start), "count": np.int64(chunk.count),
+                  "names": np.array(sorted(chunk.inputs), dtype="U64")}
+        arrays.update({"in_" + k: v for k, v in chunk.inputs.items()})
+        arrays.update({"out_" + k: v for k, v in chunk.outputs.items()})
+        with open(tmp, "wb") as f:
+            np.savez(f, **arrays)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, self.path(chunk.index))
+
+    def load(self, index: int, start: int, count: int, names) -> Chunk | None:
+        """The stored chunk if it exists and matches (start, count, names), else None."""
+        p = self.path(index)
+        if not p.exists():
+            return None
+        try:
+            with np.load(p) as z:
+                if (int(z["start"]) != start or int(z["count"]) != count
+                        or list(z["names"]) != sorted(names)):
+                    return None
+                inputs = {k: z["in_" + k] for k in names}
+                outputs = {k: z["out_" + k] for k in OUTPUT_FIELDS}
+        except Exception:  # a truncated or foreign file: fly the chunk again
+            return None
+        return Chunk(index, start, count, inputs, outputs, from_store=True)
+
+
+def _progress(total, enabled):
+    from tqdm import tqdm
+
+    if enabled is None:
+        enabled = sys.stderr.isatty()
+    return tqdm(total=total, disable=not enabled, file=sys.stderr, unit="flight",
+                dynamic_ncols=True, leave=False)
+
+
+def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int], dict], n: int,
+                chunk: int, cfg: SolverConfig, *, store: ChunkStore | None = None,
+                progress: bool | None = None, stats: RunStats | None = None,
+                devices=None, pad_to: int | None = None) -> Iterator[Chunk]:
+    """Fly ``n`` flights in chunks of ``chunk``, yielding each finished :class:`Chunk` in order.
+
+    Args:
+      base: the unbatched parameters.
+      names: the batched ``FlightParams`` leaves (at least one).
+      values_fn: ``(start, count) -> {name: (count,) values}``; must be a pure function of its
+        arguments (resumed runs call it only for the chunks they fly).
+      n: number of flights; ``chunk``: flights per chunk (the compiled batch is
+        :func:`padded_batch`; short chunks are padded with the nominal).
+      cfg: static solver settings.
+      store: finished chunks are saved there, and loaded instead of flown when present.
+      progress: tqdm bar on stderr; None: only when stderr is a terminal.
+      stats: a :class:`RunStats` to fill in.
+      pad_to: compile for this batch size instead (>= the chunk; a multiple of the device count
+        times ``LANE_QUANTUM``), e.g. to reuse the compiled function of another run.
+
+    Samples with status no_impact, nonfinite or step_limit (iteration budget used up) get NaN landing
+    latitude, longitude and range (the state at the horizon is no landing point). Invalid inputs
+    (``dispersion.valid_mask``) are not flown: their lanes fly the nominal, their status becomes
+    ``INVALID_INPUT`` and every other output NaN (``n_steps`` 0).
+    """
+    names = tuple(names)
+    if not names:
+        raise ValueError("run_batches needs at least one batched leaf")
+    devices = list(devices or jax.devices())
+    nd = len(devices)
+    n, chunk = int(n), int(chunk)
+    chunk = max(1, min(chunk, n)) if n else max(1, chunk)
+    # Every chunk flies as batches of exactly LANES_PER_DEVICE lanes per device, whatever its
+    # size: XLA compiles other batch sizes differently (remainder loops, multi-threaded loop
+    # splits) and that changes the last bits of some flights, so one compiled shape is what
+    # keeps results identical whatever --chunk or the device count.
+    batch = LANES_PER_DEVICE * nd
+    if pad_to is not None:
+        if pad_to % (nd * LANE_QUANTUM):
+            raise ValueError("pad_to must be a multiple of the device count times LANE_QUANTUM")
+        batch = int(pad_to)
+    stats = stats if stats is not None else RunStats()
+    stats.chunk, stats.batch, stats.n_devices = chunk, batch, nd
+    n_chunks = -(-n // chunk) if n else 0
+    base = FlightParams(*(float(v) for v in base))
+    base_vals = {k: float(getattr(base, k)) for k in names}
+
+    t_loop = time.perf_counter()
+    compile_s = 0.0
+    flyer = None
+    bar = _progress(n, progress)
+    pending = None  # (index, start, count, inputs, valid, device outputs)
+
+    def start_chunk(i):
+        nonlocal flyer, compile_s
+        s = i * chunk
+        c = min(chunk, n - s)
+        if store is not None:
+            got = store.load(i, s, c, names)
+            if got is not None:
+                return got
+        inputs = {k: np.asarray(v, np.float64) for k, v in values_fn(s, c).items()}
+        valid = dispersion.valid_mask(inputs, base)
+        n_sub = -(-c // batch)
+        flown = {}
+        for k in names:
+            x = np.full(n_sub * batch, base_vals[k])
+            x[:c] = np.where(valid, inputs[k], base_vals[k])
+            flown[k] = x
+        if flyer is None:
+            flyer, fresh = get_flyer(names, cfg, batch, devices)
+            if fresh:
+                compile_s += flyer.compile_s
+                stats.compile_s += flyer.compile_s
+        outs = [flyer.dispatch(base, {k: v[j * batch:(j + 1) * batch] for k, v in flown.items()})
+                for j in range(n_sub)]
+        return (i, s, c, inputs, valid, outs)
+
+    def finish_chunk(item):
+        if isinstance(item, Chunk):
+            stats.n_loaded += item.count
+            return item
+        i, s, c, inputs, valid, outs = item
+        got = [BatchFlyer.fetch(o) for o in outs]
+        res = {k: np.concatenate([g[k] for g in got])[:c] for k in got[0]}
+        gone = ~np.isin(res["status"], (LANDED, IMPACT_POWERED))
+        if gone.any():  # no landing point: the state at the horizon is not one
+            for k in ("landing_lat_deg", "landing_lon_deg", "range_km"):
+                res[k] = np.where(gone, np.nan, res[k])
+        bad = ~valid
+        if bad.any():
+            for k, v in res.items():
+                v = v.copy()
+                if k == "status":
+                    v[bad] = INVALID_INPUT
+                elif k == "n_steps":
+                    v[bad] = 0
+                else:
+                    v[bad] = np.nan
+                res[k] = v
+        ch = Chunk(i, s, c, inputs, res)
+        if store is not None:
+            store.save(ch)
+        stats.n_flown += c
+        return ch
+
+    try:
+        if n_chunks:
+            pending = start_chunk(0)
+        for i in range(n_chunks):
+            nxt = start_chunk(i + 1) if i + 1 < n_chunks else None
+            ch = finish_chunk(pending)
+            pending = nxt
+            stats.n_chunks += 1
+            bar.update(ch.count)
+            yield ch
+    finally:
+        bar.close()
+        stats.loop_s += time.perf_counter() - t_loop - compile_s
+
+
+def collect_chunks(chunks, writer=None) -> dict:
+    """Concatenate the outputs of finished chunks, streaming each to ``writer`` (a
+    ``SamplesCsv``, closed at the end, aborted if the run stops on an exception)."""
+    parts = {k: [] for k in OUTPUT_FIELDS}
+    try:
+        for ch in chunks:
+            for k in OUTPUT_FIELDS:
+                parts[k].append(ch.outputs[k])
+            if writer is not None:
+                writer.write(ch)
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
+    if writer is not None:
+        writer.close()
+    return {k: np.concatenate(v) if v else np.zeros(0) for k, v in parts.items()}
+
+
+def sample_names(spec) -> tuple:
+    """The batched leaves of a Monte Carlo run: the dispersed keys (``cd`` when there are none)."""
+    return spec.names() or ("cd",)
+
+
+def run_samples(scenario, n: int, seed: int, chunk: int | None = None, *,
+                cfg: SolverConfig | None = None, store: ChunkStore | None = None,
+                progress: bool | None = None, stats: RunStats | None = None,
+                devices=None) -> Iterator[Chunk]:
+    """Monte Carlo flights of ``scenario`` under its dispersion, chunk by chunk (see module doc).
+
+    Args:
+      scenario: a ``Scenario``.
+      n: number of samples; ``seed``: the run's seed; ``chunk``: flights per chunk (None: auto).
+      cfg: solver settings (default ``scenario.solver``).
+    Yields:
+      :class:`Chunk` with ``inputs`` the values flown of every dispersed key.
+    """
+    spec = scenario.dispersion
+    base = scenario.params()
+    cfg = scenario.solver if cfg is None else cfg
+    names = sample_names(spec)
+    chunk = default_chunk(n, devices) if chunk is None else chunk
+
+    if spec.entries:
+        def values_fn(s, c):
+            return dispersion.sample_inputs(spec, base, seed, s, c)
+
+        # compile the sampler outside the timed loop (its compile counts as compilation)
+        stats = stats if stats is not None else RunStats()
+        t0 = time.perf_counter()
+        dispersion.sample_inputs(spec, base, seed, 0, 1)
+        stats.compile_s += time.perf_counter() - t0
+    else:
+        def values_fn(s, c):
+            return {"cd": np.full(c, float(base.cd))}
+    return run_batches(base, names, values_fn, n, chunk, cfg, store=store, progress=progress,
+                       stats=stats, devices=devices)
+
+
+def fly_rows(base: FlightParams, rows: dict, cfg: SolverConfig, chunk: int = 1024,
+             devices=None, pad_to: int | None = None) -> dict:
+    """Fly a handful of explicit rows (name -> (m,) values) through the batch machinery.
+
+    Returns the concatenated ``OUTPUT_FIELDS`` arrays.
+    """
+    names = tuple(rows)
+    m = len(next(iter(rows.values())))
+    parts = list(run_batches(base, names, lambda s, c: {k: np.asarray(v)[s:s + c]
+                                                        for k, v in rows.items()},
+                             m, min(chunk, m), cfg, progress=False, devices=devices,
+                             pad_to=pad_to))
+    return {k: np.concatenate([p.outputs[k] for p in parts]) for k in OUTPUT_FIELDS}
+
+
+# ---------------------------------------------------------------------------------------------
+# samples.csv
+# ---------------------------------------------------------------------------------------------
+
+
+class SamplesCsv:
+    """Streaming writer of ``samples.csv`` (``CSV_COLUMNS``); values as ``repr(float)``.
+
+    Written to a temporary file and moved into place by :meth:`close` (so an interrupted run never
+    leaves a partial ``samples.csv``); :meth:`abort` removes the temporary file.
+    """
+
+    def __init__(self, path: Path | str, base: FlightParams):
+        self.path = Path(path)
+        self.tmp = self.path.with_name(f".{self.path.name}.tmp{os.getpid()}")
+        self._f = open(self.tmp, "w", newline="")
+        self._f.write(",".join(CSV_COLUMNS) + "\n")
+        self._base = {k: repr(float(getattr(base, k))) for k in CSV_INPUT_COLUMNS}
+
+    def write(self, chunk: Chunk) -> None:
+        c = chunk.count
+        cols = [[str(i) for i in range(chunk.start, chunk.start + c)]]
+        for k in CSV_INPUT_COLUMNS:
+            if k in chunk.inputs:
+                cols.append(list(map(repr, np.asarray(chunk.inputs[k], np.float64).tolist())))
+            else:
+                cols.append([self._base[k]] * c)
+        cols.append([STATUS_NAMES.get(s, f"status_{s}") for s in chunk.outputs["status"].tolist()])
+        for k in CSV_OUTPUT_COLUMNS:
+            cols.append(list(map(repr, np.asarray(chunk.outputs[k], np.float64).tolist())))
+        self._f.write("".join(",".join(r) + "\n" for r in zip(*cols)))
+
+    def close(self) -> None:
+        self._f.close()
+        os.replace(self.tmp, self.path)
+
+    def abort(self) -> None:
+        self._f.close()
+        try:
+            self.tmp.unlink()
+        except FileNotFoundError:
+            pass
+
+
+def read_samples_csv(path) -> list[dict]:
+    """Rows of a ``samples.csv`` as dicts (floats exact; ``sample`` int; ``status`` str)."""
+    rows = []
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            rows.append({k: (int(v) if k == "sample" else v if k == "status" else float(v))
+                         for k, v in r.items()})
+    return rows
