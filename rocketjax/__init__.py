@@ -26,9 +26,10 @@ from .flight import (  # noqa: E402
     landing_in_frame,
     status_name,
 )
-from .footprint import mc_statistics, run_samples  # noqa: E402
+from .footprint_stats import mc_statistics  # noqa: E402
 from .integrator import STATUS_NAMES  # noqa: E402
 from .params import FlightParams, SolverConfig  # noqa: E402
+from .runner import run_samples  # noqa: E402
 from .scenario import Scenario, ScenarioError, default_scenario, load_scenario, scenario_from_dict  # noqa: E402
 from .sensitivity import batch_jacobian, jacobian  # noqa: E402
 from .targeting import solve_range, solve_target, solve_targets  # noqa: E402

@@ -3,7 +3,7 @@
 ``rocketjax sweep [SCENARIO] --grid KEY=START:STOP:COUNT [--grid ...]`` (INTERFACE.md). Each grid is
 ``numpy.linspace(START, STOP, COUNT)`` over a numeric ``[launch]``/``[vehicle]`` key; with two grids
 every combination is flown, the first key varying slowest (sample ``i = i1 * COUNT2 + i2``). The
-flights go through the footprint's chunked batch runner (``footprint.run_batches``), so the same
+flights go through the footprint's chunked batch runner (``runner.run_batches``), so the same
 compiled function, sharding and memory bound apply. A grid value outside the key's physical range
 is bad input; a combination that is invalid only jointly (``fuel_mass_kg >= initial_mass_kg``) keeps
 its row with status "invalid_input".
@@ -18,8 +18,9 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from . import footprint
-from .footprint import SamplesCsv, default_chunk, run_batches, status_counts
+from .footprint_files import is_wide, set_map_axes
+from .footprint_stats import status_counts
+from .runner import RunStats, SamplesCsv, collect_chunks, default_chunk, run_batches
 from .integrator import LANDED
 from .params import NUMERIC_KEYS
 from .scenario import NUMERIC_RANGES
@@ -88,7 +89,7 @@ def plot_sweep(path, values: dict, outputs: dict, scenario) -> None:
     keys = list(values)
     lat, lon = outputs["landing_lat_deg"][landed], outputs["landing_lon_deg"][landed]
     site = (scenario.launch["latitude_deg"], scenario.launch["longitude_deg"])
-    wide = footprint.is_wide(lat, lon)
+    wide = is_wide(lat, lon)
     site_lon = site[1] if site[1] <= 180 else site[1] - 360
     near = landed.any() and (lat.min() - 2 <= site[0] <= lat.max() + 2
                              and lon.min() - 2 <= site_lon <= lon.max() + 2)
@@ -105,7 +106,7 @@ def plot_sweep(path, values: dict, outputs: dict, scenario) -> None:
             ax.legend(loc="upper right", fontsize=8)
         lat_c = float(np.mean(lat)) if landed.any() else site[0]
         ax.set_title(f"landing points coloured by {k}")
-        footprint.set_map_axes(ax, lat, lon, lat_c)
+        set_map_axes(ax, lat, lon, lat_c)
     n, nl = len(landed), int(landed.sum())
     fig.suptitle(f"Sweep over {' x '.join(keys)}: {nl:,} of {n:,} flights landed")
     fig.tight_layout()
@@ -140,9 +141,9 @@ def run_sweep(scenario, args):
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
 
-    stats = footprint.RunStats()
+    stats = RunStats()
     writer = SamplesCsv(out / "samples.csv", base) if out is not None else None
-    outputs = footprint.collect_chunks(
+    outputs = collect_chunks(
         run_batches(base, names, lambda s, c: {k: v[s:s + c] for k, v in values.items()},
                     n, chunk, cfg, progress=getattr(args, "progress", None), stats=stats,
                     devices=devices),

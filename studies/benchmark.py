@@ -10,7 +10,7 @@ One run, the same flights for every method: the default scenario with the elevat
   when JAX starts): one CPU device (``XLA_FLAGS`` without a device count), and one host device per
   core (``--xla_force_host_platform_device_count=<cores>``, what ``rocketjax footprint`` sets up).
   In each, at 1,000, 10,000 and 100,000 flights: ``fly_batch`` (one vmap call; it runs on one
-  device, it does not shard) and the footprint runner ``rocketjax.footprint.run_batches`` (default
+  device, it does not shard) and the footprint runner ``rocketjax.runner.run_batches`` (default
   chunk, every chunk sharded over all devices): flights per second, nanoseconds per right-hand-side
   evaluation (wall / (4 * sum of RK4 steps), so with several devices it is wall clock, not per
   core), compile time, nominal landing error against ``reference_flight`` at rtol 1e-13;
@@ -65,7 +65,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import rocketjax as rj  # noqa: E402
-from rocketjax.footprint import RunStats, default_chunk, run_batches  # noqa: E402
+from rocketjax.runner import RunStats, default_chunk, run_batches  # noqa: E402
 from rocketjax.reference import _integrate, reference_flight  # noqa: E402
 
 import numpy_rk4  # noqa: E402
@@ -104,7 +104,7 @@ def worker_env(n_devices: int, base_env=None) -> dict:
 
 
 def run_chunked(base, elev, cfg, chunk=None, stats=None):
-    """Fly ``elev`` through ``footprint.run_batches`` (summary mode, ``chunk`` None: the runner's
+    """Fly ``elev`` through ``runner.run_batches`` (summary mode, ``chunk`` None: the runner's
     default chunk, sharded over ``jax.devices()``); every summary kept as NumPy. (outputs, how)."""
     n = len(elev)
     chunk = default_chunk(n) if chunk is None else chunk
