@@ -4,7 +4,7 @@
 chunk store of a resumable run (:func:`scenario_hash`), flies the Monte Carlo samples and the
 nominal, computes the statistics and the linear footprint, writes the files and the text report.
 
-The machinery lives in three modules; every name this module had is still importable from it:
+The machinery lives in three modules; every public name this module had is still importable from it:
 
 * ``rocketjax.runner``: the chunked, sharded batch running (``run_batches``, ``run_samples``,
   ``BatchFlyer``, ``ChunkStore``, ``RunStats``, ``LANES_PER_DEVICE`` ...) and ``samples.csv``

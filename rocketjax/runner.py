@@ -1,6 +1,6 @@
 """Landing footprints, running: Monte Carlo flights in chunked, sharded batches.
 
-Running. :func:`run_batches` flies a stream of input chunks through one compiled, sharded batch
+:func:`run_batches` flies a stream of input chunks through one compiled, sharded batch
 function (``fly`` vmapped over the chosen leaves, summary mode only): the chunk size is fixed for a
 run and the last chunk is padded, so there is one compilation; each chunk is split over
 ``jax.devices()`` with ``NamedSharding(Mesh(devices, ('batch',)), PartitionSpec('batch'))``.
