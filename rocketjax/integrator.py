@@ -123,11 +123,18 @@ def _hermite_max(t0, f0, d0, t1, f1, d1, smooth):
     a = 6.0 * (f0 - f1) + 3.0 * (m0 + m1)
     b = 6.0 * (f1 - f0) - 4.0 * m0 - 2.0 * m1
     has = smooth & (m0 > 0) & (m1 < 0) & (dt > 0)
-    s = jnp.where(has, m0 / _safe(m0 - m1), 0.5)
-    for _ in range(2):  # Newton on p'(s) = a s^2 + b s + m0, from the secant guess
+
+    def newton(s, a, b, m0):  # Newton on p'(s) = a s^2 + b s + m0
         dp = (a * s + b) * s + m0
         ddp = 2.0 * a * s + b
-        s = jnp.clip(s - jnp.where(has, dp / _safe(ddp), 0.0), 0.0, 1.0)
+        return jnp.clip(s - jnp.where(has, dp / _safe(ddp), 0.0), 0.0, 1.0)
+
+    # From the secant guess, the first iteration on gradient-stopped coefficients and the last on
+    # the live ones: the same values, and (the root being converged) the implicit-function
+    # tangent ds = -dp'/p'' instead of the tangent of every iteration (see _time_to_level).
+    a_, b_, m0_ = (lax.stop_gradient(v) for v in (a, b, m0))
+    s = newton(jnp.where(has, m0_ / _safe(m0_ - lax.stop_gradient(m1)), 0.5), a_, b_, m0_)
+    s = newton(s, a, b, m0)
     s2, s3 = s * s, s * s * s
     val = ((2 * s3 - 3 * s2 + 1) * f0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * f1
            + (s3 - s2) * m1)
@@ -150,13 +157,23 @@ def _update_extrema(ext, prev, cur, smooth, active):
 
 
 def _time_to_level(d, v, a, dt):
-    """First tau in (0, dt] with v tau + a tau^2 / 2 = d (a crossing predicted within the step)."""
-    disp = v * dt + 0.5 * a * dt * dt
-    tau = jnp.clip(dt * d / _safe(disp), 0.0, dt)
-    for _ in range(4):
+    """First tau in (0, dt] with v tau + a tau^2 / 2 = d (a crossing predicted within the step).
+
+    Four Newton iterations from the secant guess: the first three on gradient-stopped values, the
+    last on the live ones. The values are those of four plain iterations; the tangent is that of
+    the last step alone, -dg / g' at the (converged) root, i.e. the implicit-function derivative
+    of the crossing time, instead of the tangent carried through every iteration (which made the
+    event logic most of a forward-mode Jacobian's cost).
+    """
+    def newton(tau, d, v, a, dt):
         g = v * tau + 0.5 * a * tau * tau - d
-        tau = jnp.clip(tau - g / _safe(v + a * tau), 0.0, dt)
-    return tau
+        return jnp.clip(tau - g / _safe(v + a * tau), 0.0, dt)
+
+    d_, v_, a_, dt_ = (lax.stop_gradient(x) for x in (d, v, a, dt))
+    tau = jnp.clip(dt_ * d_ / _safe(v_ * dt_ + 0.5 * a_ * dt_ * dt_), 0.0, dt_)
+    for _ in range(3):
+        tau = newton(tau, d_, v_, a_, dt_)
+    return newton(tau, d, v, a, dt)
 
 
 def _rk4(t, y, k1, dt, m, veh):

@@ -148,18 +148,19 @@ def _batch_jacobian(p, names, wrt, outputs, cfg):
     """(n, len(outputs), len(wrt)) Jacobians of the flights ``p`` (leaves ``names`` are (n,))."""
     extrema = any(o in _EXTREMA_OUTPUTS for o in outputs)
 
-    def flights(q):  # (n,) leaves of ``names`` -> (n, len(outputs))
+    def flights(xs):  # the (n,) values of ``wrt`` -> (n, len(outputs))
+        q = p._replace(**dict(zip(wrt, xs)))
         axes = FlightParams(*(0 if f in names else None for f in FlightParams._fields))
         one = partial(fly, cfg=cfg, extrema=extrema)
         return jax.vmap(lambda qq: summary_outputs(one(qq), outputs), in_axes=(axes,))(q)
 
-    n = getattr(p, names[0]).shape[0]
+    xs = tuple(getattr(p, f) for f in wrt)
 
     def push(e):  # e: one-hot (len(wrt),); tangent of every flight along its own input
-        tangent = FlightParams(*(
-            (e[wrt.index(f)] if f in wrt else 0.0) * jnp.ones((n,)) if f in names
-            else jnp.zeros(()) for f in FlightParams._fields))
-        return jax.jvp(flights, (p,), (tangent,))[1]
+        # Only the ``wrt`` leaves carry tangents: the other parameters stay constants, so no
+        # tangent arithmetic is spent on them (explicit zero tangents would be computed).
+        return jax.jvp(flights, (xs,), (tuple(e[i] * jnp.ones_like(x) for i, x in
+                                              enumerate(xs)),))[1]
 
     # Tangent-major: vmap over the input directions outside the flight batch, so the batch stays
     # the minor (vectorised) axis of every tangent array and the primal flight, which does not
