@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .cpu import use_all_cpu_cores
+
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNREACHABLE = 0, 2, 3
 
 
@@ -144,22 +146,6 @@ def _dispatch(command):
     return fn
 
 
-def _use_all_cpu_cores():
-    """One XLA host device per CPU core, so the footprint runner's sharded chunks fly on every
-    core (XLA runs one CPU execution at a time per device). It must be set before JAX creates its
-    backend; an explicit device count in ``XLA_FLAGS`` wins, and ``ROCKETJAX_CPU_DEVICES=1``
-    turns it off. Results do not depend on the device count."""
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_force_host_platform_device_count" in flags:
-        return
-    try:
-        n = int(os.environ.get("ROCKETJAX_CPU_DEVICES", "0")) or len(os.sched_getaffinity(0))
-    except (ValueError, AttributeError):
-        n = os.cpu_count() or 1
-    if n > 1:
-        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}".strip()
-
-
 def _enable_compilation_cache():
     """JAX's persistent compilation cache, so a second run starts without recompiling."""
     import jax
@@ -176,7 +162,7 @@ def _enable_compilation_cache():
 
 
 def main(argv=None) -> int:
-    _use_all_cpu_cores()
+    use_all_cpu_cores()
     from .scenario import ScenarioError, load_scenario
 
     try:

@@ -14,6 +14,9 @@ One run, the same flights for every method: the default scenario with the elevat
   chunk, every chunk sharded over all devices): flights per second, nanoseconds per right-hand-side
   evaluation (wall / (4 * sum of RK4 steps), so with several devices it is wall clock, not per
   core), compile time, nominal landing error against ``reference_flight`` at rtol 1e-13;
+* the kernel's speed per core: one device, the worker pinned to one CPU (``sched_setaffinity``;
+  unpinned, XLA spreads independent parts of one device's step over both cores at a loss), the
+  runner and batch_jacobian at 10,000;
 * compilation and JAX's persistent compilation cache: both worker processes of a configuration
   share a fresh ``jax_compilation_cache_dir``; the first process's first runner call (10,000
   flights) compiles cold, and a second process times the same first call (a cache hit loads the
@@ -67,6 +70,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import rocketjax as rj  # noqa: E402
+from rocketjax.cpu import DEVICE_FLAG, cpu_cores  # noqa: E402
 from rocketjax.runner import RunStats, default_chunk, run_batches  # noqa: E402
 from rocketjax.reference import _integrate, reference_flight  # noqa: E402
 
@@ -78,16 +82,12 @@ HEADLINE_N = 10_000
 RTOL_CANDIDATES = (1e-9, 3e-10, 1e-10, 3e-11, 1e-11)
 LANDING_TOL_M = 2.0
 MEMORY_BUDGET_S = 240.0  # run N = 1,000,000 only if it is predicted to take less than this
-DEVICE_FLAG = "--xla_force_host_platform_device_count"
 RESULTS_MD = HERE / "benchmark_results.md"
 
 
 def n_cores() -> int:
     """CPU cores this process may run on (as ``rocketjax.cli`` counts them)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:
-        return os.cpu_count() or 1
+    return cpu_cores()
 
 
 def worker_env(n_devices: int, base_env=None) -> dict:
@@ -358,6 +358,8 @@ def rj_worker(spec_path):
     """One rocketjax worker process (its device count comes from its environment)."""
     spec = json.loads(Path(spec_path).read_text())
     who = f"[{spec['label']} {spec['role']}]"
+    if spec.get("pin_cpu") is not None:  # before the backend starts its threads
+        os.sched_setaffinity(0, {int(spec["pin_cpu"])})
     enable_cache(spec["cache_dir"])
     events = CacheEvents()
     cfg = rj.SolverConfig()
@@ -367,12 +369,21 @@ def rj_worker(spec_path):
            "xla_flags": os.environ.get("XLA_FLAGS")}
     say(f"{len(devs)} device(s); first runner call, {spec['headline_n']:,} flights", who)
     out["first_call"] = runner_first_call(base, cfg, spec["headline_n"], events)
-    if spec["role"] == "bench":
-        reps = spec["reps"]
+    if spec["role"] in ("bench", "pinned"):
         s = jax.device_get(rj.fly_jit(rj.as_params(base), cfg))
         out["nominal_landing_error_m"] = miss_m(spec["ref_lat"], spec["ref_lon"],
                                                 s.landing_lat_deg, s.landing_lon_deg)
         out["nominal_n_steps"] = int(s.n_steps)
+    if spec["role"] == "pinned":
+        out["cpus"] = sorted(os.sched_getaffinity(0))
+        say(f"footprint runner at {spec['runner_sizes']}, pinned to CPU {out['cpus']}", who)
+        out["runner"] = bench_runner(base, cfg, spec["runner_sizes"], spec["reps"],
+                                     out["first_call"])
+        say(f"batch_jacobian at {spec['jac_sizes']}", who)
+        out["batch_jacobian"], _ = bench_batch_jacobian(base, cfg, spec["jac_sizes"],
+                                                        spec["grad_reps"], out["runner"])
+    if spec["role"] == "bench":
+        reps = spec["reps"]
         say(f"footprint runner at {spec['runner_sizes']}", who)
         out["runner"] = bench_runner(base, cfg, spec["runner_sizes"], reps, out["first_call"])
         say(f"fly_batch at {spec['fly_sizes']}", who)
@@ -438,6 +449,19 @@ def bench_rocketjax(ref, quick, reps):
             r["second_process"] = run_worker(label, nd, dict(spec, role="cache"), tmp)
             r["requested_devices"] = nd
             out["configs"][label] = r
+        if n_cores() > 1 and hasattr(os, "sched_setaffinity"):
+            # The kernel's speed per core: one device, the process pinned to one CPU (unpinned,
+            # XLA runs independent parts of one device's step on the other core too, which
+            # costs more than it gains here).
+            cache = Path(tmp) / "cache_core"
+            cache.mkdir()
+            spec = {"role": "pinned", "cache_dir": str(cache), "headline_n": HEADLINE_N,
+                    "reps": reps, "grad_reps": 1 if quick else reps,
+                    "pin_cpu": min(os.sched_getaffinity(0)), "runner_sizes": [HEADLINE_N],
+                    "ref_lat": ref["landing_lat_deg"], "ref_lon": ref["landing_lon_deg"],
+                    "jac_sizes": [HEADLINE_N]}
+            say("rocketjax, 1 CPU device pinned to one core")
+            out["pinned"] = run_worker("core", 1, spec, tmp)
     return out
 
 
@@ -638,7 +662,14 @@ def compute_ratios(res):
         if m in one["runner"]:
             r[f"rocketjax runner, {nd} devices / 1 device at {m:,}"] = (
                 allc["runner"][m]["flights_per_s"] / one["runner"][m]["flights_per_s"])
-    for label, c in (("1 device", one), (f"{nd} devices", allc)):
+    pin = res["rocketjax"].get("pinned")
+    if pin and n in pin["runner"]:
+        r[f"rocketjax runner, 1 device pinned to one core ({n:,}) / SciPy reference_flight loop"] = (
+            pin["runner"][n]["flights_per_s"] / sp["flights_per_s"])
+        r[f"rocketjax runner, {nd} devices / 1 device pinned to one core at {n:,}"] = (
+            allc["runner"][n]["flights_per_s"] / pin["runner"][n]["flights_per_s"])
+    for label, c in (("1 device", one), (f"{nd} devices", allc),
+                     ("1 device pinned to one core", pin or {})):
         for m, bj in sorted((c.get("batch_jacobian") or {}).items()):
             r[f"cost: batch_jacobian (az, el) / forward runner, {label}, at {m:,}"] = (
                 bj["ratio_to_forward"])
@@ -736,6 +767,19 @@ def render(res):
     for meth, n, d, fps, ns, err, note in throughput_rows(res):
         lines.append(f"| {meth} | {n:,} | {'-' if d is None else d} | {fmt(fps)} | {fmt(ns, 1)} "
                      f"| {err:.2f} | {note} |")
+    pin = res["rocketjax"].get("pinned")
+    if pin:
+        lines += ["", f"### One core: 1 CPU device, the process pinned to CPU {pin['cpus']}", "",
+                  "Unpinned, XLA also runs independent parts of one device's step on the other "
+                  "core, which costs more than it gains for this kernel (compare the 1-device rows "
+                  "above); pinned, the ns per RHS evaluation is per core.", "",
+                  "| N | flights/s | ns per RHS eval | batch_jacobian [s] | ratio to forward | "
+                  "nominal landing error [m] |", "|---:|---:|---:|---:|---:|---:|"]
+        for n, r in sorted(pin["runner"].items()):
+            bj = pin.get("batch_jacobian", {}).get(n)
+            lines.append(f"| {n:,} | {r['flights_per_s']:,.0f} | {r['ns_per_rhs']:.1f} | "
+                         + (f"{bj['wall_s']:.3f} | {bj['ratio_to_forward']:.2f}" if bj else "- | -")
+                         + f" | {pin['nominal_landing_error_m']:.2f} |")
     lines += ["", "## Ratios (throughput)", ""]
     for k, v in res["ratios"].items():
         lines.append(f"- {k}: {v:,.2f}x" if v < 10 else f"- {k}: {v:,.0f}x")
@@ -864,13 +908,14 @@ def main(argv=None):
     res["loadavg_end"] = list(os.getloadavg())
     res["total_wall_s"] = time.perf_counter() - t_start
 
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    # The measurements first, so that a failure to render loses nothing (--render-only JSON).
+    (out / "benchmark.json").write_text(json.dumps(res, indent=2, default=str) + "\n")
     md = render(res)
     print()
     print(md)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     (out / "benchmark.md").write_text(md)
-    (out / "benchmark.json").write_text(json.dumps(res, indent=2, default=str) + "\n")
     written = [out / "benchmark.md", out / "benchmark.json"]
     results = args.results if args.results is not None else ("" if quick else str(RESULTS_MD))
     if results:
