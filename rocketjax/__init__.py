@@ -26,7 +26,7 @@ from .flight import (  # noqa: E402
     landing_in_frame,
     status_name,
 )
-from .cpu import use_all_cpu_cores  # noqa: E402
+from .cpu import configure_cpu  # noqa: E402
 from .footprint_stats import mc_statistics  # noqa: E402
 from .integrator import STATUS_NAMES  # noqa: E402
 from .params import FlightParams, SolverConfig  # noqa: E402
@@ -48,7 +48,7 @@ __all__ = [
     "as_params",
     "batch_axes",
     "batch_jacobian",
-    "use_all_cpu_cores",
+    "configure_cpu",
     "default_scenario",
     "fly",
     "fly_batch",

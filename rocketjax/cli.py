@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cpu import use_all_cpu_cores
+from .cpu import configure_cpu
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNREACHABLE = 0, 2, 3
 
@@ -162,7 +162,7 @@ def _enable_compilation_cache():
 
 
 def main(argv=None) -> int:
-    use_all_cpu_cores()
+    configure_cpu()
     from .scenario import ScenarioError, load_scenario
 
     try:

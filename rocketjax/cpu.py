@@ -1,10 +1,15 @@
-"""One XLA host device per CPU core, for the sharded batch functions.
+"""XLA's CPU backend set up for rocketjax: one host device per core, 512-bit vectors on AVX-512.
 
-XLA runs one CPU execution at a time per device, so ``run_batches`` / ``run_samples`` /
-``batch_jacobian``, which shard every compiled block over ``jax.devices()``, use every core only
-when there is one host device per core. The device count is read once, when JAX creates its CPU
-backend (the first computation), from ``XLA_FLAGS``; ``use_all_cpu_cores`` sets it there. The
-command line calls it first thing. Results do not depend on the device count.
+* Devices. XLA runs one CPU execution at a time per device, so ``run_batches`` / ``run_samples`` /
+  ``batch_jacobian``, which shard every compiled block over ``jax.devices()``, use every core only
+  when there is one host device per core.
+* Vector width. XLA's CPU code generator prefers 256-bit vectors by default; on a CPU with AVX-512
+  asking for 512-bit ones makes the flight kernel about 9 % faster and its forward-mode Jacobians
+  about 30 % faster (one pinned core, 1,024 lanes, jax 0.10.2; results bit-identical in the tests).
+
+Both are read once, when JAX creates its CPU backend (the first computation), from ``XLA_FLAGS``:
+``configure_cpu`` writes them there. The command line calls it first thing. Results do not depend
+on the device count.
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ from __future__ import annotations
 import os
 
 DEVICE_FLAG = "--xla_force_host_platform_device_count"
+VECTOR_FLAG = "--xla_cpu_prefer_vector_width"
 
 
 def cpu_cores() -> int:
@@ -20,6 +26,18 @@ def cpu_cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:
         return os.cpu_count() or 1
+
+
+def has_avx512() -> bool:
+    """Whether the CPU has AVX-512F (Linux ``/proc/cpuinfo``; False where it cannot tell)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("flags"):
+                    return "avx512f" in line.split()
+    except OSError:
+        pass
+    return False
 
 
 def _backend_started() -> bool:
@@ -31,38 +49,61 @@ def _backend_started() -> bool:
     return bool(started and started())
 
 
-def use_all_cpu_cores(n: int | None = None) -> int:
-    """Ask for ``n`` (default: one per usable core) XLA host devices; returns the count asked for.
+def _flag_value(flags: str, flag: str) -> str | None:
+    for tok in flags.split():
+        if tok.startswith(flag + "="):
+            return tok.split("=", 1)[1]
+    return None
 
-    Call it before the first JAX computation of the process. An explicit device count already in
-    ``XLA_FLAGS`` wins (and is returned), and ``ROCKETJAX_CPU_DEVICES`` (a number) overrides the
-    default ``n``.
 
+def _env_int(name: str) -> int:
+    try:
+        return int(os.environ.get(name, "0"))
+    except ValueError:
+        return 0
+
+
+def configure_cpu(devices: int | None = None, vector_width: int | None = None) -> dict:
+    """Ask XLA for ``devices`` CPU host devices and ``vector_width``-bit vectors.
+
+    Call it before the first JAX computation of the process. Defaults: one device per usable
+    core (``ROCKETJAX_CPU_DEVICES`` overrides), and 512-bit vectors where the CPU has AVX-512
+    (``ROCKETJAX_VECTOR_WIDTH`` overrides; 0 or 256 leaves XLA's default). A value already in
+    ``XLA_FLAGS`` wins and is what is returned.
+
+    Returns:
+      {"devices": the device count asked for, "vector_width": bits, or None for XLA's default}.
     Raises:
       RuntimeError: JAX's backend has already started with another device count.
     """
     flags = os.environ.get("XLA_FLAGS", "")
-    for tok in flags.split():
-        if tok.startswith(DEVICE_FLAG + "="):
-            try:
-                return int(tok.split("=", 1)[1])
-            except ValueError:
-                return 1
-    if n is None:
-        try:
-            n = int(os.environ.get("ROCKETJAX_CPU_DEVICES", "0")) or cpu_cores()
-        except ValueError:
-            n = cpu_cores()
-    n = max(1, int(n))
+    add = []
+    have = _flag_value(flags, DEVICE_FLAG)
+    if have is not None:
+        n = int(have) if have.isdigit() else 1
+    else:
+        n = devices if devices is not None else (_env_int("ROCKETJAX_CPU_DEVICES") or cpu_cores())
+        n = max(1, int(n))
+        if n > 1:
+            add.append(f"{DEVICE_FLAG}={n}")
+    width = _flag_value(flags, VECTOR_FLAG)
+    if width is not None:
+        w = int(width) if width.isdigit() else None
+    else:
+        w = vector_width if vector_width is not None else (
+            _env_int("ROCKETJAX_VECTOR_WIDTH") or (512 if has_avx512() else 0))
+        w = int(w) if w and int(w) != 256 else None
+        if w:
+            add.append(f"{VECTOR_FLAG}={w}")
     if _backend_started():
         import jax
 
-        have = len(jax.devices("cpu"))
-        if have != n:
+        count = len(jax.devices("cpu"))
+        if count != n:
             raise RuntimeError(
-                f"use_all_cpu_cores: JAX has already started with {have} CPU device(s); call it "
+                f"configure_cpu: JAX has already started with {count} CPU device(s); call it "
                 f"before the first computation (or set XLA_FLAGS={DEVICE_FLAG}={n})")
-        return n
-    if n > 1:
-        os.environ["XLA_FLAGS"] = f"{flags} {DEVICE_FLAG}={n}".strip()
-    return n
+        return {"devices": n, "vector_width": w if width is not None else None}
+    if add:
+        os.environ["XLA_FLAGS"] = " ".join([flags] + add).strip()
+    return {"devices": n, "vector_width": w}

@@ -14,9 +14,11 @@ One run, the same flights for every method: the default scenario with the elevat
   chunk, every chunk sharded over all devices): flights per second, nanoseconds per right-hand-side
   evaluation (wall / (4 * sum of RK4 steps), so with several devices it is wall clock, not per
   core), compile time, nominal landing error against ``reference_flight`` at rtol 1e-13;
+* every rocketjax worker calls ``rocketjax.configure_cpu()`` first, as the command line does
+  (one device per core where asked, 512-bit XLA vectors on AVX-512);
 * the kernel's speed per core: one device, the worker pinned to one CPU (``sched_setaffinity``;
   unpinned, XLA spreads independent parts of one device's step over both cores at a loss), the
-  runner and batch_jacobian at 10,000;
+  runner and batch_jacobian at 10,000, and the same with XLA's default 256-bit vectors;
 * compilation and JAX's persistent compilation cache: both worker processes of a configuration
   share a fresh ``jax_compilation_cache_dir``; the first process's first runner call (10,000
   flights) compiles cold, and a second process times the same first call (a cache hit loads the
@@ -70,7 +72,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import rocketjax as rj  # noqa: E402
-from rocketjax.cpu import DEVICE_FLAG, cpu_cores  # noqa: E402
+from rocketjax.cpu import DEVICE_FLAG, configure_cpu, cpu_cores, has_avx512  # noqa: E402
 from rocketjax.runner import RunStats, default_chunk, run_batches  # noqa: E402
 from rocketjax.reference import _integrate, reference_flight  # noqa: E402
 
@@ -405,8 +407,11 @@ def run_worker(label, n_devices, spec, tmp):
     spec = dict(spec, label=label, out=str(path.with_suffix(".out.json")))
     path.write_text(json.dumps(spec))
     cmd = [sys.executable, str(Path(__file__).resolve()), "--rj-worker", str(path)]
+    env = worker_env(n_devices)
+    if spec.get("vector_width"):
+        env["ROCKETJAX_VECTOR_WIDTH"] = str(spec["vector_width"])
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, env=worker_env(n_devices), cwd=ROOT)
+    p = subprocess.run(cmd, env=env, cwd=ROOT)
     wall = time.perf_counter() - t0
     if p.returncode != 0:
         raise RuntimeError(f"worker {label} {spec['role']} exited with {p.returncode}")
@@ -462,6 +467,12 @@ def bench_rocketjax(ref, quick, reps):
                     "jac_sizes": [HEADLINE_N]}
             say("rocketjax, 1 CPU device pinned to one core")
             out["pinned"] = run_worker("core", 1, spec, tmp)
+            if has_avx512():  # the same with XLA's default 256-bit vectors, side by side
+                cache = Path(tmp) / "cache_core256"
+                cache.mkdir()
+                say("rocketjax, 1 CPU device pinned to one core, 256-bit vectors")
+                out["pinned_256"] = run_worker("core256", 1, dict(
+                    spec, cache_dir=str(cache), vector_width=256), tmp)
     return out
 
 
@@ -663,6 +674,13 @@ def compute_ratios(res):
             r[f"rocketjax runner, {nd} devices / 1 device at {m:,}"] = (
                 allc["runner"][m]["flights_per_s"] / one["runner"][m]["flights_per_s"])
     pin = res["rocketjax"].get("pinned")
+    p256 = res["rocketjax"].get("pinned_256")
+    if pin and p256 and n in p256["runner"]:
+        r[f"one pinned core, 512-bit / 256-bit XLA vectors, runner at {n:,}"] = (
+            pin["runner"][n]["flights_per_s"] / p256["runner"][n]["flights_per_s"])
+        if n in p256.get("batch_jacobian", {}):
+            r[f"one pinned core, 256-bit / 512-bit XLA vectors, batch_jacobian time at {n:,}"] = (
+                p256["batch_jacobian"][n]["wall_s"] / pin["batch_jacobian"][n]["wall_s"])
     if pin and n in pin["runner"]:
         r[f"rocketjax runner, 1 device pinned to one core ({n:,}) / SciPy reference_flight loop"] = (
             pin["runner"][n]["flights_per_s"] / sp["flights_per_s"])
@@ -734,7 +752,9 @@ def render(res):
              "the first call (compilation) excluded",
              f"- rocketjax configurations, each in fresh processes: 1 CPU device (`XLA_FLAGS` "
              f"without a device count) and {nd} host devices, one per core "
-             f"(`{DEVICE_FLAG}={nd}`, what `rocketjax footprint` sets up)",
+             f"(`{DEVICE_FLAG}={nd}`, what `rocketjax footprint` sets up); every worker "
+             "calls `rocketjax.configure_cpu()` first, as the command line does (512-bit XLA "
+             "vectors on AVX-512)",
              f"- case: default scenario, elevation 60 deg + 0.001 deg N(0,1) (seed {SEED}), "
              f"default SolverConfig {dict(res['solver_config'])}",
              f"- reference: reference_flight rtol 1e-13, landing {res['reference']['lat']:.7f} N "
@@ -772,14 +792,25 @@ def render(res):
         lines += ["", f"### One core: 1 CPU device, the process pinned to CPU {pin['cpus']}", "",
                   "Unpinned, XLA also runs independent parts of one device's step on the other "
                   "core, which costs more than it gains for this kernel (compare the 1-device rows "
-                  "above); pinned, the ns per RHS evaluation is per core.", "",
-                  "| N | flights/s | ns per RHS eval | batch_jacobian [s] | ratio to forward | "
-                  "nominal landing error [m] |", "|---:|---:|---:|---:|---:|---:|"]
-        for n, r in sorted(pin["runner"].items()):
-            bj = pin.get("batch_jacobian", {}).get(n)
-            lines.append(f"| {n:,} | {r['flights_per_s']:,.0f} | {r['ns_per_rhs']:.1f} | "
-                         + (f"{bj['wall_s']:.3f} | {bj['ratio_to_forward']:.2f}" if bj else "- | -")
-                         + f" | {pin['nominal_landing_error_m']:.2f} |")
+                  "above); pinned, the ns per RHS evaluation is per core. Every rocketjax worker "
+                  "sets XLA up as the command line does (`rocketjax.configure_cpu`: 512-bit "
+                  "vectors on AVX-512); the second row, where present, keeps XLA's default 256-bit "
+                  "vectors.", "",
+                  "| XLA_FLAGS | N | flights/s | ns per RHS eval | batch_jacobian [s] | ratio to "
+                  "forward | nominal landing error [m] | landings identical to the row above |",
+                  "|---|---:|---:|---:|---:|---:|---:|---|"]
+        rows = [pin] + ([res["rocketjax"]["pinned_256"]] if "pinned_256" in res["rocketjax"]
+                        else [])
+        for k, pr in enumerate(rows):
+            for n, r in sorted(pr["runner"].items()):
+                bj = pr.get("batch_jacobian", {}).get(n)
+                same = "-" if k == 0 else (
+                    "yes" if r["landing_digest"] == rows[0]["runner"][n]["landing_digest"] else "NO")
+                lines.append(f"| `{pr.get('xla_flags') or ''}` | {n:,} | {r['flights_per_s']:,.0f} "
+                             f"| {r['ns_per_rhs']:.1f} | "
+                             + (f"{bj['wall_s']:.3f} | {bj['ratio_to_forward']:.2f}" if bj
+                                else "- | -")
+                             + f" | {pr['nominal_landing_error_m']:.2f} | {same} |")
     lines += ["", "## Ratios (throughput)", ""]
     for k, v in res["ratios"].items():
         lines.append(f"- {k}: {v:,.2f}x" if v < 10 else f"- {k}: {v:,.0f}x")
@@ -875,6 +906,8 @@ def main(argv=None):
     ap.add_argument("--memory-worker", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--rj-worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.memory_worker is not None or args.rj_worker is not None:
+        configure_cpu()  # as the command line: the device count from the environment, vectors
     if args.memory_worker is not None:
         memory_worker(args.memory_worker)
         return 0

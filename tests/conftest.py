@@ -1,4 +1,10 @@
-import jax
+from rocketjax.cpu import configure_cpu
+
+# The XLA CPU setup of the command line (512-bit vectors on AVX-512), on one device: tests that
+# need several devices start their own processes.
+configure_cpu(devices=1)
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

@@ -1,4 +1,4 @@
-"""rocketjax.use_all_cpu_cores, and batch_jacobian sharded over several host devices."""
+"""rocketjax.configure_cpu, and batch_jacobian sharded over several host devices."""
 
 import json
 import os
@@ -17,13 +17,13 @@ EL = [59.9, 60.0, 60.05, 59.7, 60.3]
 CHILD = """
 import json, sys
 import rocketjax as rj
-asked = rj.use_all_cpu_cores(3)
+asked = rj.configure_cpu(3)["devices"]
 import jax
 from rocketjax.sensitivity import batch_jacobian
 base = rj.default_scenario().params()
 cfg = rj.SolverConfig(powered_steps=100, coast_step_s=4.0)
 j = batch_jacobian(base, {"azimuth_deg": AZ, "elevation_deg": EL}, cfg=cfg)
-print(json.dumps({"asked": asked, "devices": len(jax.devices()), "again": rj.use_all_cpu_cores(2),
+print(json.dumps({"asked": asked, "devices": len(jax.devices()), "again": rj.configure_cpu(2)["devices"],
                   "jac": j.tolist()}))
 """
 
@@ -49,21 +49,28 @@ def test_three_devices_and_the_same_jacobians():
 
 
 def test_explicit_flag_and_environment_win():
-    code = ("import rocketjax as rj, json; print(json.dumps(rj.use_all_cpu_cores(5)))")
-    assert _child(code, {"XLA_FLAGS": "--xla_force_host_platform_device_count=2"}) == 2
-    code = ("import rocketjax as rj, json, os; n = rj.use_all_cpu_cores(); "
-            "print(json.dumps([n, os.environ.get('XLA_FLAGS')]))")
-    assert _child(code, {"ROCKETJAX_CPU_DEVICES": "1"}) == [1, None]
-    assert _child(code, {"ROCKETJAX_CPU_DEVICES": "4"}) == [
-        4, "--xla_force_host_platform_device_count=4"]
+    code = ("import rocketjax as rj, json, os; c = rj.configure_cpu(**ARGS); "
+            "print(json.dumps([c, os.environ.get('XLA_FLAGS')]))")
+
+    def run(env, **kw):
+        return _child(code.replace("ARGS", repr(kw)), env)
+
+    dev, vec = "--xla_force_host_platform_device_count", "--xla_cpu_prefer_vector_width"
+    assert run({"XLA_FLAGS": f"{dev}=2 {vec}=256"}, devices=5, vector_width=512) == [
+        {"devices": 2, "vector_width": 256}, f"{dev}=2 {vec}=256"]
+    assert run({"ROCKETJAX_CPU_DEVICES": "1", "ROCKETJAX_VECTOR_WIDTH": "256"}) == [
+        {"devices": 1, "vector_width": None}, None]
+    assert run({"ROCKETJAX_CPU_DEVICES": "4", "ROCKETJAX_VECTOR_WIDTH": "512"}) == [
+        {"devices": 4, "vector_width": 512}, f"{dev}=4 {vec}=512"]
+    assert run({}, devices=1, vector_width=0) == [{"devices": 1, "vector_width": None}, None]
 
 
 def test_too_late_is_an_error():
     code = ("import rocketjax as rj, jax, json\n"
             "jax.devices()\n"
-            "assert rj.use_all_cpu_cores(1) == 1\n"
-            "try:\n    rj.use_all_cpu_cores(2); msg = 'no error'\n"
+            "assert rj.configure_cpu(1)['devices'] == 1\n"
+            "try:\n    rj.configure_cpu(2); msg = 'no error'\n"
             "except RuntimeError as e:\n    msg = str(e)\n"
             "print(json.dumps(msg))")
     msg = _child(code, {})
-    assert msg.startswith("use_all_cpu_cores: JAX has already started with 1 CPU device(s)")
+    assert msg.startswith("configure_cpu: JAX has already started with 1 CPU device(s)")
