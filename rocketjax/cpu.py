@@ -4,8 +4,9 @@
   ``batch_jacobian``, which shard every compiled block over ``jax.devices()``, use every core only
   when there is one host device per core.
 * Vector width. XLA's CPU code generator prefers 256-bit vectors by default; on a CPU with AVX-512
-  asking for 512-bit ones makes the flight kernel about 9 % faster and its forward-mode Jacobians
-  about 30 % faster (one pinned core, 1,024 lanes, jax 0.10.2; results bit-identical in the tests).
+  asking for 512-bit ones makes the flight kernel 5-10 % faster and its forward-mode Jacobians
+  20-30 % faster on the project's Xeon (one pinned core, 1,024 lanes, jax 0.10.2; side by side in
+  studies/benchmark.py, which also checks that the landings are bit-identical).
 
 Both are read once, when JAX creates its CPU backend (the first computation), from ``XLA_FLAGS``:
 ``configure_cpu`` writes them there. The command line calls it first thing. Results do not depend
