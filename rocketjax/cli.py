@@ -162,7 +162,7 @@ def _enable_compilation_cache():
 
 
 def main(argv=None) -> int:
-    configure_cpu()
+    configure_cpu(strict=False)  # in-process calls (tests, scripts) keep JAX's running setup
     from .scenario import ScenarioError, load_scenario
 
     try:

@@ -64,7 +64,8 @@ def _env_int(name: str) -> int:
         return 0
 
 
-def configure_cpu(devices: int | None = None, vector_width: int | None = None) -> dict:
+def configure_cpu(devices: int | None = None, vector_width: int | None = None, *,
+                  strict: bool = True) -> dict:
     """Ask XLA for ``devices`` CPU host devices and ``vector_width``-bit vectors.
 
     Call it before the first JAX computation of the process. Defaults: one device per usable
@@ -73,9 +74,11 @@ def configure_cpu(devices: int | None = None, vector_width: int | None = None) -
     ``XLA_FLAGS`` wins and is what is returned.
 
     Returns:
-      {"devices": the device count asked for, "vector_width": bits, or None for XLA's default}.
+      {"devices": the device count asked for (or, once JAX has started, the one it has),
+      "vector_width": bits, or None for XLA's default}.
     Raises:
-      RuntimeError: JAX's backend has already started with another device count.
+      RuntimeError: JAX's backend has already started with another device count (``strict``;
+        otherwise the running setup is kept, as the command line does when called in-process).
     """
     flags = os.environ.get("XLA_FLAGS", "")
     add = []
@@ -100,6 +103,8 @@ def configure_cpu(devices: int | None = None, vector_width: int | None = None) -
         import jax
 
         count = len(jax.devices("cpu"))
+        if count != n and not strict:
+            return {"devices": count, "vector_width": w if width is not None else None}
         if count != n:
             raise RuntimeError(
                 f"configure_cpu: JAX has already started with {count} CPU device(s); call it "

@@ -595,6 +595,9 @@ class BatchTargetResult(NamedTuple):
     branch: np.ndarray  # str: "lofted" | "depressed" | ""
 
 
+TARGET_BLOCK = 1024  # targets per compiled block of solve_targets
+
+
 @partial(jax.jit, static_argnames=("cfg",))
 def _solve_batch(p, x0, targets, el_bounds, tol_m, max_iter, delta0, cfg):
     """The loop of ``solve_target`` over a batch, with one (vmapped) flight evaluation per pass.
@@ -640,12 +643,13 @@ _HIST_LEN = 65  # history columns held by the batched loop (max_iter <= 64)
 
 def solve_targets(params, cfg=SolverConfig(), lats=(), lons=(), *, tol_m=1.0, max_iter=10,
                   branch=None, delta0_deg=DELTA0_DEG):
-    """Solve many targets at once: the iteration of ``solve_target``, vmapped, in one jit.
+    """Solve many targets at once: the iteration of ``solve_target``, vmapped, jitted.
 
     All targets start from the params' angles (or, with ``branch=``, from the same start as
     ``solve_target``, with the elevation kept on that side of the maximum-range elevation along
-    the params' azimuth) and iterate together for at most ``max_iter`` iterations (the loop stops
-    early once every target has converged); each target stops moving once converged.
+    the params' azimuth) and iterate together, in blocks of ``TARGET_BLOCK`` targets, for at most
+    ``max_iter`` iterations (a block's loop stops early once all its targets have converged); each
+    target stops moving once converged.
 
     Args:
       lats, lons: (n,) target latitudes and longitudes [deg].
@@ -668,14 +672,26 @@ def solve_targets(params, cfg=SolverConfig(), lats=(), lons=(), *, tol_m=1.0, ma
         el0 = _branch_start(el0, branch, el_max, bounds)
     el0 = min(max(el0, bounds[0]), bounds[1])
     n = lats.shape[0]
-    x0 = jnp.tile(jnp.array([az0, el0], jnp.float64), (n, 1))
-    targets = jnp.stack([jnp.asarray(lats), jnp.asarray(lons)], axis=1)
-    state, hist = _solve_batch(p, x0, targets, jnp.asarray(bounds, jnp.float64),
-                                  jnp.asarray(tol_m, jnp.float64),
-                                  jnp.asarray(int(max_iter), jnp.int32),
-                                  jnp.asarray(delta0_deg, jnp.float64), cfg)
-    s = jax.device_get(state)
-    hist = np.asarray(hist)[:, : int(max_iter) + 1]
+    if n == 0:
+        e = np.zeros(0)
+        return BatchTargetResult(np.zeros(0, "<U11"), e, e, e, e, e, np.zeros(0, int),
+                                 np.zeros((0, int(max_iter) + 1)), np.zeros(0, "<U9"))
+    # Blocks of at most TARGET_BLOCK targets (the last one padded by repeating its last target),
+    # dispatched asynchronously: each block stops when its own targets have converged, and the
+    # tangent arrays of one pass stay in cache (see sensitivity.batch_jacobian).
+    block = min(n, TARGET_BLOCK)
+    args = (jnp.asarray(bounds, jnp.float64), jnp.asarray(tol_m, jnp.float64),
+            jnp.asarray(int(max_iter), jnp.int32), jnp.asarray(delta0_deg, jnp.float64))
+    x0 = jnp.tile(jnp.array([az0, el0], jnp.float64), (block, 1))
+    runs = []
+    for start in range(0, n, block):
+        idx = np.minimum(np.arange(start, start + block), n - 1)
+        targets = jnp.asarray(np.stack([lats[idx], lons[idx]], axis=1))
+        runs.append((min(block, n - start), _solve_batch(p, x0, targets, *args, cfg)))
+    parts = [(c, jax.device_get(state), np.asarray(hist)) for c, (state, hist) in runs]
+    s = jax.tree.map(lambda *xs: np.concatenate([x[:c] for (c, _, _), x in zip(parts, xs)]),
+                     *[st for _, st, _ in parts])
+    hist = np.concatenate([h[:c] for c, _, h in parts])[:, : int(max_iter) + 1]
     ok = np.asarray(s.ev.ok)
     done = np.asarray(s.done)
     drange = np.asarray(s.ev.drange[:, 1])

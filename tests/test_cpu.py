@@ -71,6 +71,8 @@ def test_too_late_is_an_error():
             "assert rj.configure_cpu(1)['devices'] == 1\n"
             "try:\n    rj.configure_cpu(2); msg = 'no error'\n"
             "except RuntimeError as e:\n    msg = str(e)\n"
-            "print(json.dumps(msg))")
-    msg = _child(code, {})
+            "lenient = rj.configure_cpu(2, strict=False)['devices']\n"
+            "print(json.dumps([msg, lenient]))")
+    msg, lenient = _child(code, {})
     assert msg.startswith("configure_cpu: JAX has already started with 1 CPU device(s)")
+    assert lenient == 1  # the command line's in-process call keeps the running setup

@@ -203,3 +203,21 @@ def test_batched_matches_single(targets, solved):
         assert batch.branch[k] == single.branch
         np.testing.assert_allclose(batch.history[k, :single.iterations + 1], single.history,
                                    rtol=1e-6, atol=1e-3)
+
+
+def test_batched_in_blocks(targets, solved, monkeypatch):
+    """Blocks of 2 (the last one padded) give each target its own solution; no targets, none."""
+    monkeypatch.setattr(targeting, "TARGET_BLOCK", 2)
+    names = list(targets)
+    assert len(names) % 2 == 1  # so that the last block is padded
+    lats, lons = np.array([targets[n] for n in names]).T
+    batch = targeting.solve_targets(BASE, CFG, lats, lons)
+    assert batch.history.shape == (len(names), 11)
+    for k, name in enumerate(names):
+        single = solved[name]
+        assert batch.status[k] == "converged" and batch.iterations[k] == single.iterations
+        assert abs(batch.azimuth_deg[k] - single.azimuth_deg) < 1e-9
+        assert abs(batch.elevation_deg[k] - single.elevation_deg) < 1e-9
+        assert batch.branch[k] == single.branch
+    empty = targeting.solve_targets(BASE, CFG, [], [])
+    assert empty.azimuth_deg.shape == (0,) and empty.history.shape == (0, 11)
