@@ -148,25 +148,35 @@ def _batch_jacobian(p, names, wrt, outputs, cfg):
     """(n, len(outputs), len(wrt)) Jacobians of the flights ``p`` (leaves ``names`` are (n,))."""
     extrema = any(o in _EXTREMA_OUTPUTS for o in outputs)
 
-    def flights(xs):  # the (n,) values of ``wrt`` -> (n, len(outputs))
+    def flights(xs):  # the (n,) values of ``wrt`` -> ((n, len(outputs)), status (n,))
         q = p._replace(**dict(zip(wrt, xs)))
         axes = FlightParams(*(0 if f in names else None for f in FlightParams._fields))
-        one = partial(fly, cfg=cfg, extrema=extrema)
-        return jax.vmap(lambda qq: summary_outputs(one(qq), outputs), in_axes=(axes,))(q)
+
+        def one(qq):
+            s = fly(qq, cfg, extrema=extrema)
+            return summary_outputs(s, outputs), s.status
+
+        return jax.vmap(one, in_axes=(axes,))(q)
 
     xs = tuple(getattr(p, f) for f in wrt)
 
     def push(e):  # e: one-hot (len(wrt),); tangent of every flight along its own input
         # Only the ``wrt`` leaves carry tangents: the other parameters stay constants, so no
         # tangent arithmetic is spent on them (explicit zero tangents would be computed).
-        return jax.jvp(flights, (xs,), (tuple(e[i] * jnp.ones_like(x) for i, x in
-                                              enumerate(xs)),))[1]
+        _, tangent, status = jax.jvp(flights, (xs,), (tuple(e[i] * jnp.ones_like(x) for i, x in
+                                                           enumerate(xs)),), has_aux=True)
+        return tangent, status
 
     # Tangent-major: vmap over the input directions outside the flight batch, so the batch stays
     # the minor (vectorised) axis of every tangent array and the primal flight, which does not
     # depend on the direction, is computed once; vmap(jacfwd(fly)) puts the directions minor
     # instead and runs about 3x slower.
-    return jnp.moveaxis(jax.vmap(push)(jnp.eye(len(wrt))), 0, -1)
+    tangents, status = jax.vmap(push)(jnp.eye(len(wrt)))
+    jac = jnp.moveaxis(tangents, 0, -1)
+    # A flight that did not come down (no_impact, nonfinite, step_limit) has no landing point:
+    # its row is NaN, as the runner's landing outputs are, not the derivative of a horizon state.
+    landed = (status[0] == integrator.LANDED) | (status[0] == integrator.IMPACT_POWERED)
+    return jnp.where(landed[:, None, None], jac, jnp.nan)
 
 
 _JAC_BLOCKS: dict = {}
@@ -217,7 +227,8 @@ def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
       devices: the devices to shard each block over; default ``jax.devices()`` (on the command
         line, one CPU device per core).
     Returns:
-      (n, len(outputs), len(wrt)) NumPy array in the named units.
+      (n, len(outputs), len(wrt)) NumPy array in the named units; NaN rows for the flights that
+      did not come down (status no_impact, nonfinite or step_limit).
     """
     wrt, outputs = tuple(wrt), tuple(outputs)
     _check_names(wrt, outputs)

@@ -308,3 +308,17 @@ def test_batch_jacobian_blocks(vmap_jacfwd_4, monkeypatch):
                                       cfg=_BJ_CFG).shape == (0, 2, 2)
     with pytest.raises(ValueError, match="differ in length"):
         sensitivity.batch_jacobian(base, {"azimuth_deg": az, "elevation_deg": el[:3]}, cfg=_BJ_CFG)
+
+
+def test_batch_jacobian_nan_for_flights_that_do_not_land():
+    """A flight still up at the horizon has no landing point: its Jacobian row is NaN."""
+    from rocketjax.sensitivity import batch_jacobian
+
+    cfg = _BJ_CFG._replace(max_flight_time_s=600.0)  # the seed flight lands at 1,075 s
+    base = rj.as_params(rj.default_scenario().params())
+    j = batch_jacobian(base, {"azimuth_deg": np.array([90.0, 90.0]),
+                              "elevation_deg": np.array([60.0, 20.0])}, cfg=cfg)
+    assert np.all(np.isnan(j[0]))  # no_impact
+    # at 20 deg the rocket comes down under thrust after 1.9 s: impact_powered has a landing
+    # point (as in the runner), so a finite Jacobian
+    assert np.all(np.isfinite(j[1])) and np.any(j[1] != 0.0)
