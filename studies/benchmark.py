@@ -297,24 +297,36 @@ def _jac_inputs(base, n):
 def bench_batch_jacobian(base, cfg, sizes, reps, runner):
     """``rocketjax.sensitivity.batch_jacobian`` of the landing (lat, lon) w.r.t. (azimuth,
     elevation) (1,024-lane blocks sharded over this process's devices, as the runner), with ratios
-    to ``runner[n]['wall_s']`` (the forward footprint runner, extrema tracked, same N, same
-    process). Returns (records, {n: Jacobians})."""
+    to the forward footprint runner (extrema tracked) of the same N: timed interleaved with it
+    (forward, Jacobian, forward, ...) so both see the same machine, and divided by the best
+    forward time seen (these runs or ``runner[n]``, the runner's records). Returns (records,
+    {n: Jacobians})."""
     from rocketjax.sensitivity import batch_jacobian, jacobian_block_size
 
     out, arrays = {}, {}
+    nd = len(jax.devices())
     for n in sizes:
         x = _jac_inputs(base, n)
+        elev = elevations(n)
         t0 = time.perf_counter()
         batch_jacobian(base, x, cfg=cfg)
         first = time.perf_counter() - t0
-        best, times, j = best_of(lambda: batch_jacobian(base, x, cfg=cfg), reps)
-        fwd = runner[n]["wall_s"]
-        nd = len(jax.devices())
-        out[n] = {"wall_s": best, "times_s": times, "flights_per_s": n / best,
+        fwd_times, jac_times, j = [], [], None
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            run_chunked(base, elev, cfg)
+            fwd_times.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            j = batch_jacobian(base, x, cfg=cfg)
+            jac_times.append(time.perf_counter() - t0)
+        # The forward cost: the best runner time seen at this N in this process (its throughput
+        # record and the runs interleaved here), so the ratio is never flattered by a slow forward.
+        best, fwd = min(jac_times), min(fwd_times + [runner[n]["wall_s"]])
+        out[n] = {"wall_s": best, "times_s": jac_times, "flights_per_s": n / best,
                   "first_call_s": first, "compile_s": max(first - best, 0.0),
-                  "forward_wall_s": fwd, "ratio_to_forward": best / fwd,
-                  "block": jacobian_block_size(n, nd), "n_devices": nd,
-                  "all_finite": bool(np.all(np.isfinite(j))),
+                  "forward_wall_s": fwd, "forward_times_s": fwd_times,
+                  "ratio_to_forward": best / fwd, "block": jacobian_block_size(n, nd),
+                  "n_devices": nd, "all_finite": bool(np.all(np.isfinite(j))),
                   "mean_jacobian": j.mean(axis=0).tolist()}
         arrays[n] = j
     return out, arrays
@@ -838,7 +850,9 @@ def render(res):
               "vmapped outside the flight batch, landing point only; 1,024-lane compiled blocks "
               "sharded over the process's devices, as the footprint runner). Ratio = Jacobian "
               "wall / forward wall, forward = the footprint runner (extrema tracked, the default) "
-              "at the same N on the same devices in the same process.", "",
+              "at the same N on the same devices in the same process: timed interleaved with the "
+              "Jacobian, and the best forward time seen (those runs or the throughput row's) is "
+              "the denominator.", "",
               "| configuration | N | forward runner [s] | batch_jacobian [s] | ratio | "
               "Jacobians/s | compile [s] | mean d(lat,lon)/d(az,el) [deg/deg] |",
               "|---|---:|---:|---:|---:|---:|---:|---|"]
