@@ -4,8 +4,8 @@
   ``batch_jacobian``, which shard every compiled block over ``jax.devices()``, use every core only
   when there is one host device per core.
 * Vector width. XLA's CPU code generator prefers 256-bit vectors by default; on a CPU with AVX-512
-  asking for 512-bit ones makes the flight kernel 5-10 % faster and its forward-mode Jacobians
-  20-30 % faster on the project's Xeon (one pinned core, 1,024 lanes, jax 0.10.2; side by side in
+  asking for 512-bit ones makes the flight kernel 6-15 % faster and its forward-mode Jacobians
+  23-41 % faster on the project's Xeon (one pinned core, 1,024 lanes, jax 0.10.2; side by side in
   studies/benchmark.py, which also checks that the landings are bit-identical).
 
 Both are read once, when JAX creates its CPU backend (the first computation), from ``XLA_FLAGS``:
