@@ -59,6 +59,7 @@ from .footprint_stats import (
     mean_point,
     radial_quantiles,
     status_counts,
+    surface_distance_km,
     to_east_north_km,
     variance_budget,
 )
@@ -122,6 +123,7 @@ _REEXPORTED = (
     CSV_COLUMNS, LANE_QUANTUM, LANES_PER_DEVICE, padded_batch, get_flyer, collect_chunks,
     sample_names, fly_rows, read_samples_csv,
     SIGMAS, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, PERCENTILES, DEG, R_EARTH_KM, linear_vs_mc,
+    surface_distance_km,
     MAX_KML_POINTS, MAX_PLOT_POINTS, write_geojson, write_kml, add_scale_bar, is_wide,
     set_map_axes, plot_footprint, plot_histograms,
 )

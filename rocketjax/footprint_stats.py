@@ -52,6 +52,7 @@ __all__ = [
     "mean_point",
     "to_east_north_km",
     "from_east_north_km",
+    "surface_distance_km",
     "ellipse_axes",
     "ellipses",
     "radial_quantiles",
@@ -103,6 +104,12 @@ def to_east_north_km(lat_deg, lon_deg, lat0_deg, lon0_deg):
     c = np.arctan2(np.hypot(sx, sy), cz)
     b = np.arctan2(sx, sy)  # bearing clockwise from north
     return R_EARTH_KM * c * np.sin(b), R_EARTH_KM * c * np.cos(b)
+
+
+def surface_distance_km(lat0_deg, lon0_deg, lat_deg, lon_deg):
+    """Great-circle distance [km] on the sphere from the point (lat0, lon0) to each (lat, lon)
+    [deg]: the radius of :func:`to_east_north_km`, accurate at all separations."""
+    return np.hypot(*to_east_north_km(lat_deg, lon_deg, lat0_deg, lon0_deg))
 
 
 def from_east_north_km(east_km, north_km, lat0_deg, lon0_deg):

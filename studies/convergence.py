@@ -15,14 +15,12 @@ import jax
 import numpy as np
 
 import rocketjax as rj
-from rocketjax.constants import R_EARTH_M
+from rocketjax.footprint_stats import surface_distance_km
 from rocketjax.reference import reference_flight
 
 
 def miss_m(lat0, lon0, lat1, lon1):
-    lat0, lon0, lat1, lon1 = map(np.radians, (lat0, lon0, lat1, lon1))
-    a = np.sin((lat1 - lat0) / 2) ** 2 + np.cos(lat0) * np.cos(lat1) * np.sin((lon1 - lon0) / 2) ** 2
-    return 2 * R_EARTH_M * np.arcsin(np.sqrt(np.minimum(a, 1.0)))
+    return 1e3 * float(surface_distance_km(lat0, lon0, lat1, lon1))
 
 
 def schemes(factor):

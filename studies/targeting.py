@@ -36,26 +36,8 @@ import numpy as np  # noqa: E402
 
 import rocketjax as rj  # noqa: E402
 from rocketjax import targeting  # noqa: E402
-from rocketjax.constants import R_EARTH_M  # noqa: E402
+from rocketjax.footprint_stats import from_east_north_km, surface_distance_km  # noqa: E402
 from rocketjax.reference import reference_flight  # noqa: E402
-
-
-def destination(lat, lon, east_km, north_km):
-    """Inverse azimuthal-equidistant map: the point (east, north) km from (lat, lon)."""
-    la, lo = math.radians(lat), math.radians(lon)
-    c = math.hypot(east_km, north_km) * 1e3 / R_EARTH_M
-    b = math.atan2(east_km, north_km)
-    la2 = math.asin(math.sin(la) * math.cos(c) + math.cos(la) * math.sin(c) * math.cos(b))
-    lo2 = lo + math.atan2(math.sin(b) * math.sin(c) * math.cos(la),
-                          math.cos(c) - math.sin(la) * math.sin(la2))
-    return math.degrees(la2), (math.degrees(lo2) + 180.0) % 360.0 - 180.0
-
-
-def gc_m(lat0, lon0, lat1, lon1):
-    la0, lo0, la1, lo1 = map(math.radians, (lat0, lon0, lat1, lon1))
-    a = (math.sin((la1 - la0) / 2) ** 2
-         + math.cos(la0) * math.cos(la1) * math.sin((lo1 - lo0) / 2) ** 2)
-    return 2 * R_EARTH_M * math.asin(math.sqrt(a))
 
 
 def best_of(fn, repeats):
@@ -119,8 +101,8 @@ def main(argv=None):
     nominal = (float(s.landing_lat_deg), float(s.landing_lon_deg))
     offsets = np.linspace(-args.half_width_km, args.half_width_km, args.n)
     grid = [(e, n) for n in offsets[::-1] for e in offsets]
-    pts = np.array([destination(*nominal, e, n) for e, n in grid])
-    lats, lons = pts[:, 0], pts[:, 1]
+    east, north = np.array(grid).T
+    lats, lons = from_east_north_km(east, north, *nominal)
 
     def batch():
         return targeting.solve_targets(p, cfg, lats, lons, max_iter=args.max_iter,
@@ -147,7 +129,8 @@ def main(argv=None):
             continue
         ref = reference_flight(p._replace(azimuth_deg=float(res.azimuth_deg[k]),
                                           elevation_deg=float(res.elevation_deg[k])))
-        ref_miss.append(gc_m(ref["landing_lat_deg"], ref["landing_lon_deg"], lats[k], lons[k]))
+        ref_miss.append(1e3 * float(surface_distance_km(ref["landing_lat_deg"], ref["landing_lon_deg"],
+                                                           lats[k], lons[k])))
     ref_miss = np.array(ref_miss)
 
     n = len(lats)

@@ -20,6 +20,7 @@ from rocketjax.footprint import (
     mc_statistics,
     mean_point,
     radial_quantiles,
+    surface_distance_km,
     to_east_north_km,
     variance_budget,
 )
@@ -102,6 +103,12 @@ def test_projection_round_trip_and_mean_point():
     gc = 6378.1366 * np.arccos(np.clip(np.sin(la) * np.sin(la0)
                                        + np.cos(la) * np.cos(la0) * np.cos(lo - lo0), -1, 1))
     assert np.allclose(d, gc, rtol=1e-6, atol=1e-4)
+    assert np.allclose(surface_distance_km(lat0, lon0, lat, lon), gc, rtol=1e-6, atol=1e-4)
+    # one degree of a meridian, a metre on the equator, and the antipode
+    r_km = 6378.1366
+    assert surface_distance_km(10.0, 20.0, 11.0, 20.0) == pytest.approx(r_km * math.pi / 180, rel=1e-12)
+    assert surface_distance_km(0.0, 0.0, 0.0, math.degrees(1e-3 / r_km)) == pytest.approx(1e-3, rel=1e-9)
+    assert surface_distance_km(30.0, 40.0, -30.0, -140.0) == pytest.approx(r_km * math.pi, rel=1e-12)
     # mean point of points symmetric about a pole-free centre, and across the antimeridian
     assert mean_point([10.0, -10.0], [179.0, -179.0]) == pytest.approx((0.0, 180.0), abs=1e-9) \
         or mean_point([10.0, -10.0], [179.0, -179.0]) == pytest.approx((0.0, -180.0), abs=1e-9)
