@@ -146,6 +146,15 @@ def _kernel(base, vals, names, cfg):
     return tuple(getattr(s, f) for f in OUTPUT_FIELDS)
 
 
+def sharded_batch_jit(fn, devices):
+    """``jax.jit(fn)`` for ``fn(base, vals) -> outputs`` whose batch axis (the leading axis of
+    ``vals`` and of every output) is split over ``devices`` and whose ``base`` is replicated.
+    Returns (jitted, batch sharding, replicated sharding)."""
+    mesh = Mesh(np.array(list(devices)), ("batch",))
+    shard, repl = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
+    return jax.jit(fn, in_shardings=(repl, shard), out_shardings=shard), shard, repl
+
+
 class BatchFlyer:
     """``fly`` over a batch of ``batch`` flights in which the leaves ``names`` vary, compiled once.
 
@@ -158,11 +167,8 @@ class BatchFlyer:
         self.devices = list(devices or jax.devices())
         if self.batch % len(self.devices):
             raise ValueError("batch must be a multiple of the device count")
-        mesh = Mesh(np.array(self.devices), ("batch",))
-        self.sharding = NamedSharding(mesh, PartitionSpec("batch"))
-        repl = NamedSharding(mesh, PartitionSpec())
-        fn = jax.jit(partial(_kernel, names=self.names, cfg=cfg),
-                     in_shardings=(repl, self.sharding), out_shardings=self.sharding)
+        fn, self.sharding, repl = sharded_batch_jit(partial(_kernel, names=self.names, cfg=cfg),
+                                                    self.devices)
         f64 = jnp.float64
         base_spec = FlightParams(*(jax.ShapeDtypeStruct((), f64, sharding=repl)
                                    for _ in FlightParams._fields))

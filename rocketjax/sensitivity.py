@@ -30,12 +30,12 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import integrator
 from .constants import R_EARTH_M
 from .flight import as_params, fly, fly_jit
 from .params import FlightParams, SolverConfig
+from .runner import sharded_batch_jit
 
 # Differentiable inputs, by scenario name (every numeric [launch] and [vehicle] key).
 INPUTS = (
@@ -187,15 +187,11 @@ def _jacobian_block(names, wrt, outputs, cfg, block, devices):
     key = (names, wrt, outputs, cfg, block, tuple(d.id for d in devices), devices[0].platform)
     fn = _JAC_BLOCKS.get(key)
     if fn is None:
-        mesh = Mesh(np.array(devices), ("batch",))
-        shard, repl = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
-
         def f(base, vals):
             return _batch_jacobian(base._replace(**dict(zip(names, vals))), names, wrt, outputs,
                                    cfg)
 
-        fn = _JAC_BLOCKS[key] = (jax.jit(f, in_shardings=(repl, shard), out_shardings=shard),
-                                 shard, repl)
+        fn = _JAC_BLOCKS[key] = sharded_batch_jit(f, devices)
     return fn
 
 
