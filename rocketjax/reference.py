@@ -71,12 +71,16 @@ def atmosphere_density_kgpm3(alt_m: float, layer: int) -> float:
     """
     if layer == 0:
         temp_c = 15.04 - 0.00649 * alt_m
+        if temp_c + 273.1 <= 0.0:  # the formula far past its layer (a trial stage): no air
+            return 0.0
         p_kpa = 101.29 * ((temp_c + 273.1) / 288.08) ** 5.256
     elif layer == 1:
         temp_c = -56.46
         p_kpa = 22.65 * math.exp(1.73 - 0.000157 * alt_m)
     else:
         temp_c = -131.21 + 0.00299 * alt_m
+        if temp_c + 273.1 <= 0.0:
+            return 0.0
         p_kpa = 2.488 * ((temp_c + 273.1) / 216.6) ** -11.388
     return p_kpa / (0.2869 * (temp_c + 273.1))
 
@@ -238,6 +242,28 @@ def _events_for(layer: int):
     return events, kinds
 
 
+LIFTOFF_STEPS = 40  # capped DOP853 steps per lift-off segment
+
+
+def _liftoff_grid(params: FlightParams, t_b: float) -> list[float]:
+    """Segment ends for the lift-off turn-over: geometric from the time scale u0 / a0 (launch
+    speed over the thrust acceleration) up to 30 s or burnout, each segment in capped steps.
+
+    With a low launch speed and a high thrust the air-relative velocity turns over within
+    fractions of a second (the flight-path angle changes as ln(1 + a t / u0)); DOP853's own step
+    control at the tightest tolerances still left mm/s at burnout there."""
+    if t_b <= 0.0:
+        return []
+    a0 = (float(params.mass_flow_kgps) * float(params.exhaust_velocity_mps)
+          / float(params.initial_mass_kg))
+    tau = max(float(params.speed_mps) / a0, 1e-7)
+    grid, t = [], tau
+    while t < min(t_b, 30.0):
+        grid.append(t)
+        t *= 4.0
+    return grid + [min(t_b, 30.0)]
+
+
 def _integrate(params: FlightParams, rtol: float, max_time_s: float):
     """Run the segmented flight. Returns (segments, status, apogee events, burnout state)."""
     r0, v0 = initial_state_eci(params)
@@ -251,6 +277,7 @@ def _integrate(params: FlightParams, rtol: float, max_time_s: float):
     apogees: list[tuple[float, np.ndarray]] = []
     burnout_state = None
     status = None
+    liftoff = _liftoff_grid(params, t_b)
     while status is None:
         powered = t < t_b
         t_end = min(t_b, max_time_s) if powered else max_time_s
@@ -258,8 +285,14 @@ def _integrate(params: FlightParams, rtol: float, max_time_s: float):
             status = "no_impact"
             break
         events, kinds = _events_for(layer)
+        max_step = math.inf
+        later = [tk for tk in liftoff if tk > t * (1 + 1e-12)]
+        if powered and later:  # the turn-over at lift-off: short segments of capped steps
+            t_end = min(t_end, later[0])
+            max_step = (later[0] - t) / LIFTOFF_STEPS
         sol = solve_ivp(_make_rhs(params, powered, layer), (t, t_end), y, method="DOP853",
-                        rtol=rtol, atol=atol, events=events, dense_output=True)
+                        rtol=rtol, atol=atol, events=events, dense_output=True,
+                        max_step=max_step)
         if sol.status < 0:
             raise RuntimeError(f"reference integration failed at t={t}: {sol.message}")
         segments.append(_Segment(sol, powered, layer))

@@ -10,6 +10,8 @@ import math
 import numpy as np
 import pytest
 
+from rocketjax import reference
+
 from rocketjax import timescales
 from rocketjax.constants import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
 from rocketjax.params import FlightParams
@@ -218,10 +220,12 @@ def test_no_impact_within_max_time():
 
 def test_short_hop_below_the_stratosphere():
     # a 2 s burn: never reaches 11 km, lands near the pad, one layer throughout
-    r = reference_flight(SEED._replace(fuel_mass_kg=100.0, elevation_deg=80.0))
+    p = SEED._replace(fuel_mass_kg=100.0, elevation_deg=80.0)
+    r = reference_flight(p)
     assert r["status"] == "landed"
     assert r["apogee_km"] < 11.0
-    assert r["n_segments"] == 2  # powered, then coast, no layer crossing
+    # powered (in its lift-off segments), then coast: no layer crossing
+    assert r["n_segments"] == len(reference._liftoff_grid(p, r["burnout_time_s"])) + 1
     assert r["range_km"] < 5.0
 
 
