@@ -97,3 +97,14 @@ def rhs(t, y, layer, powered, veh):
       (dy/dt as a 6-tuple, aux) with aux = (alt_m, rho_kgpm3, drho_dh, air speed [m/s]).
     """
     return rhs_mode(t, y, mode(layer, powered, veh), veh)
+
+
+def rotating_energy(y, aux):
+    """Energy per unit mass in the Earth-fixed rotating frame [J/kg]: |v_rel|^2 / 2 - mu / r -
+    (omega rho_axis)^2 / 2 (the Jacobi integral; constant in vacuum, falling under drag in still
+    air). ``aux`` is the right-hand side's (alt_m, rho, drho_dh, air speed)."""
+    x, yy = y[0], y[1]
+    alt, _, _, u = aux
+    r = alt + R_EARTH_M
+    w = OMEGA_EARTH_RAD_S
+    return 0.5 * u * u - MU_EARTH_M3_S2 / r - 0.5 * w * w * (x * x + yy * yy)

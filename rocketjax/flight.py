@@ -92,7 +92,7 @@ def landing_in_frame(p, r_eci_land_m, t_land_s, theta_out_rad=None):
     return lat / DEG, lon / DEG, rng
 
 
-def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True):
+def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, step_scale=1.0):
     """Fly one trajectory to impact (or the horizon) and summarise it.
 
     Args:
@@ -101,16 +101,22 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True):
       early_exit: stop as soon as the flight ends (``while_loop``; jit, vmap, jvp/jacfwd). Use
         ``early_exit=False`` under ``jax.grad``/``jax.vjp``: reverse mode needs the fixed-length
         ``lax.scan``.
-      n_max: static iteration budget (default from ``cfg.max_flight_time_s``).
+      n_max: static iteration budget (default ``integrator.max_steps(cfg, step_scale)`` for a
+        Python-number ``step_scale``, else the budget of half steps).
       extrema: static; False skips the maxima (apogee, max speed, max q and their times are then
         NaN): cheaper landing-point-only flights, e.g. for targeting and landing Jacobians.
+      step_scale: multiplies every step size (0.5: the same flight at half the steps, for the
+        error estimate); may be traced, so one compiled function serves both.
     Returns:
       ``FlightSummary``.
     """
     veh = vehicle_from_params(p)
+    if n_max is None:
+        concrete = isinstance(step_scale, (int, float))
+        n_max = integrator.max_steps(cfg, step_scale if concrete else 0.5)
     c, _ = integrator.run(initial_state(p), veh, cfg, early_exit=early_exit, n_max=n_max,
-                          extrema=extrema)
-    c, t_land, r_land, v_land = integrator.finish(c, veh, cfg, extrema)
+                          extrema=extrema, step_scale=step_scale)
+    c, t_land, r_land, v_land = integrator.finish(c, veh, cfg, extrema, step_scale)
     r_land = jnp.stack(r_land)
     lat, lon, rng = landing_in_frame(p, r_land, t_land)
     e = c.ext if extrema else integrator.Extrema(*(jnp.full_like(v, jnp.nan) for v in c.ext))
@@ -138,6 +144,77 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True):
 fly_jit = jax.jit(fly, static_argnames=("cfg", "early_exit", "n_max", "extrema"))
 
 
+# The accuracy goals a flight's error estimate is held against (landing point [m], flight time
+# [s], apogee [m]); a flight whose estimate exceeds any of them is reported INACCURATE.
+ACCURACY_GOALS = {"landing_m": 3.0, "flight_time_s": 0.01, "apogee_m": 2.0}
+RICHARDSON_RK4 = 16.0 / 15.0  # error of the full-step result from the half-step difference
+
+
+class ErrorEstimate(NamedTuple):
+    """The integrator's estimate of its own errors on one flight: the same flight at half the step
+    sizes, 16/15 of the difference (Richardson, fourth order). NaN where it does not apply."""
+
+    landing_m: jax.Array  # landing-point distance (NaN unless both flights hit the ground)
+    flight_time_s: jax.Array
+    apogee_m: jax.Array
+    max_speed_mps: jax.Array
+    max_q_pa: jax.Array
+
+
+def _surface_distance_m(lat0_deg, lon0_deg, lat1_deg, lon1_deg):
+    r0 = frames.lla_to_ecef(lat0_deg * DEG, lon0_deg * DEG, 0.0)
+    r1 = frames.lla_to_ecef(lat1_deg * DEG, lon1_deg * DEG, 0.0)
+    return R_EARTH_M * frames.central_angle_rad(r0, r1)
+
+
+def error_estimate(full, half):
+    """``ErrorEstimate`` of the flight ``full`` from the same flight at half the steps ``half``
+    (both ``FlightSummary``)."""
+    impact = ((full.status == integrator.LANDED) | (full.status == integrator.IMPACT_POWERED)) & (
+        full.status == half.status)
+    dist = _surface_distance_m(full.landing_lat_deg, full.landing_lon_deg, half.landing_lat_deg,
+                               half.landing_lon_deg)
+    k = RICHARDSON_RK4
+    return ErrorEstimate(
+        landing_m=jnp.where(impact, k * dist, jnp.nan),
+        flight_time_s=k * jnp.abs(full.flight_time_s - half.flight_time_s),
+        apogee_m=k * 1e3 * jnp.abs(full.apogee_km - half.apogee_km),
+        max_speed_mps=k * jnp.abs(full.max_speed_mps - half.max_speed_mps),
+        max_q_pa=k * jnp.abs(full.max_q_pa - half.max_q_pa),
+    )
+
+
+def judged_status(full, half, est):
+    """``full.status``, or INACCURATE where a trusted outcome (landed, impact_powered, no_impact)
+    misses an accuracy goal by the estimate, or the half-step flight ends otherwise."""
+    trusted = ((full.status == integrator.LANDED) | (full.status == integrator.IMPACT_POWERED)
+               | (full.status == integrator.NO_IMPACT))
+    g = ACCURACY_GOALS
+    miss = ((est.landing_m > g["landing_m"]) | (est.flight_time_s > g["flight_time_s"])
+            | (est.apogee_m > g["apogee_m"]) | (half.status != full.status))
+    return jnp.where(trusted & miss, integrator.INACCURATE, full.status).astype(jnp.int32)
+
+
+def fly_with_estimate(p, cfg=SolverConfig(), *, extrema=True, n_max=None):
+    """``fly`` with the integrator's own error estimate: the flight and the same flight at half
+    the step sizes, as one vmapped pair (a third more work than the half-step flight alone).
+
+    Returns:
+      (``FlightSummary`` of the full-step flight, whose status is INACCURATE where the estimate
+      misses ``ACCURACY_GOALS``; ``ErrorEstimate``).
+    """
+    n_max = integrator.max_steps(cfg, 0.5) if n_max is None else n_max
+    pair = jax.vmap(lambda sc: fly(p, cfg, extrema=extrema, step_scale=sc, n_max=n_max))(
+        jnp.array([1.0, 0.5], jnp.result_type(float)))
+    full = jax.tree_util.tree_map(lambda x: x[0], pair)
+    half = jax.tree_util.tree_map(lambda x: x[1], pair)
+    est = error_estimate(full, half)
+    return full._replace(status=judged_status(full, half, est)), est
+
+
+fly_with_estimate_jit = jax.jit(fly_with_estimate, static_argnames=("cfg", "extrema", "n_max"))
+
+
 def batch_axes(names):
     """``in_axes`` tree for ``vmap``: 0 on the named ``FlightParams`` leaves, None elsewhere."""
     unknown = set(names) - set(FlightParams._fields)
@@ -146,26 +223,33 @@ def batch_axes(names):
     return FlightParams(*(0 if f in names else None for f in FlightParams._fields))
 
 
-@partial(jax.jit, static_argnames=("names", "cfg", "early_exit", "extrema"))
-def _fly_batch(p, names, cfg, early_exit, extrema=True):
-    return jax.vmap(partial(fly, cfg=cfg, early_exit=early_exit, extrema=extrema),
-                    in_axes=(batch_axes(names),))(p)
+@partial(jax.jit, static_argnames=("names", "cfg", "early_exit", "extrema", "estimate"))
+def _fly_batch(p, names, cfg, early_exit, extrema=True, step_scale=1.0, estimate=False):
+    if estimate:
+        fn = partial(fly_with_estimate, cfg=cfg, extrema=extrema)
+    else:
+        fn = partial(fly, cfg=cfg, early_exit=early_exit, extrema=extrema, step_scale=step_scale)
+    return jax.vmap(fn, in_axes=(batch_axes(names),))(p)
 
 
-def fly_batch(base, batched, cfg=SolverConfig(), *, early_exit=True, extrema=True):
+def fly_batch(base, batched, cfg=SolverConfig(), *, early_exit=True, extrema=True,
+              step_scale=1.0, error_estimate=False):
     """Fly many trajectories at once: ``vmap`` over the leaves named in ``batched``.
 
     Args:
       base: ``FlightParams`` giving the unbatched values.
       batched: mapping of field name -> (n,) array of values; the other fields come from ``base``.
       cfg: ``SolverConfig``.
+      step_scale: multiplies every step size (see ``fly``).
+      error_estimate: also fly each at half the steps (``fly_with_estimate``).
     Returns:
-      ``FlightSummary`` whose leaves have a leading (n,) axis.
+      ``FlightSummary`` whose leaves have a leading (n,) axis; with ``error_estimate``, the pair
+      (``FlightSummary``, ``ErrorEstimate``).
     """
     base = as_params(base)
     names = tuple(sorted(batched))
     p = base._replace(**{k: jnp.asarray(v, base.cd.dtype) for k, v in batched.items()})
-    return _fly_batch(p, names, cfg, early_exit, extrema)
+    return _fly_batch(p, names, cfg, early_exit, extrema, step_scale, bool(error_estimate))
 
 
 class FlightHistory(NamedTuple):
@@ -228,5 +312,6 @@ def status_name(code):
     return integrator.STATUS_NAMES[int(code)]
 
 
-__all__ = ["FlightSummary", "FlightHistory", "fly", "fly_jit", "fly_batch", "fly_history",
+__all__ = ["FlightSummary", "FlightHistory", "ErrorEstimate", "ACCURACY_GOALS", "fly", "fly_jit",
+           "fly_with_estimate", "fly_with_estimate_jit", "fly_batch", "fly_history",
            "initial_state", "landing_in_frame", "batch_axes", "as_params", "status_name"]

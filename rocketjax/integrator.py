@@ -1,27 +1,38 @@
 """Fixed-step RK4 with located events, one RK4 step per iteration, in ``lax.scan``/``while_loop``.
 
-Written for one trajectory; vmap it at the outside. The step grid:
+Written for one trajectory; vmap it at the outside. Every step size is a deterministic function of
+the flight's own state (no rejected steps), so a batch stays in lockstep and every flight's result
+is the same whatever batch it flies in. The step is the shortest of:
 
-* powered flight: ``powered_steps`` steps graded as t_k = t_b (k / n)^p, so burnout t_b lies on the
-  grid exactly and the first steps resolve the turn-over at lift-off;
-* coast: steps of ``coast_step_s``, or ``upper_coast_step_s`` where the step stays above
+* the schedule: while powered, ``powered_steps`` grid points graded as t_k = t_b (k / n)^p, so
+  burnout t_b lies on the grid exactly and the first steps resolve the turn-over at lift-off; in
+  coast, ``coast_step_s``, or ``upper_coast_step_s`` where the step stays above
   ``upper_altitude_m``;
-* events: before each step the time to the next layer boundary (11 km, 25 km, up or down) or to the
-  ground is predicted from the state and its derivative (the quadratic h + h' tau + h'' tau^2/2,
-  solved by Newton); a step that would cross is cut to end on it. The atmosphere layer and the
-  thrust switch are carried as modes in the state and change only at step ends, so no RK4 stage
-  ever sees the other side of a discontinuity, and an aim that falls a little short or long only
-  extends one smooth layer formula over that sliver. Impact ends the flight; the landing state is
-  moved onto h = 0 by a last linear correction.
+* the time-scale cap (``_time_scale_step``): a fraction of the flight's shortest time scale, from
+  the drag relaxation rate rho u cd A / m, the rate at which the density changes along the climb or
+  sink, and (powered) the rate at which the propellant burns; it shrinks further where the drag
+  acceleration is large. A powered step cut short leaves its grid point to the next step;
+* the next event: before each step the time to the next layer boundary (11 km, 25 km, up or down)
+  or to the ground is predicted from h, h', h'' and h''' (the cubic solved by Newton) and a step
+  that would cross is cut to end on it. The atmosphere layer and the thrust switch are carried as
+  modes and change only at step ends, so no RK4 stage ever sees the other side of a discontinuity,
+  and an aim that falls a little short or long only extends one smooth layer formula over that
+  sliver. Impact ends the flight; the landing state is moved onto h = 0 by a last linear
+  correction.
+
+``step_scale`` multiplies every step size (0.5 halves them all, for the error estimate of
+``rocketjax.flight.fly_with_estimate``); it may be traced, so one compiled function serves both.
 
 Extrema (apogee, inertial speed, dynamic pressure) are tracked between steps: for each step
 interval a cubic Hermite interpolant through the values and time derivatives at both ends is
 maximised, so their values and times are refined rather than taken at step points.
 
 Failures are values: ``status`` is FLYING (0) while the flight goes on, then LANDED, NO_IMPACT (the
-horizon came first), IMPACT_POWERED (hit the ground before burnout) or NONFINITE (the state stopped
-being finite: the flight stops there and its values are not to be used) or STEP_LIMIT (the
-iteration budget ran out first; only pathological inputs do this).
+horizon came first), IMPACT_POWERED (hit the ground before burnout), NONFINITE (the state stopped
+being finite), STEP_LIMIT (the iteration budget ran out first) or INACCURATE (the integration
+failed its own check: in an unpowered coast through still air the rotating-frame energy rose; or,
+from ``fly_with_estimate``, the error estimate misses the accuracy goals). The flight stops there,
+and the values of the last three are not to be used.
 """
 
 import math
@@ -33,17 +44,28 @@ from jax import lax
 
 from .atmosphere import LAYER_BOUNDS_M, layer_of
 from .constants import OMEGA_EARTH_RAD_S, R_EARTH_M
-from .dynamics import air_velocity, mode, rhs_mode
+from .dynamics import air_velocity, mode, rhs_mode, rotating_energy
 
-FLYING, LANDED, NO_IMPACT, IMPACT_POWERED, NONFINITE, STEP_LIMIT = 0, 1, 2, 3, 4, 5
+FLYING, LANDED, NO_IMPACT, IMPACT_POWERED, NONFINITE, STEP_LIMIT, INACCURATE = range(7)
 STATUS_NAMES = {FLYING: "flying", LANDED: "landed", NO_IMPACT: "no_impact",
                 IMPACT_POWERED: "impact_powered", NONFINITE: "nonfinite",
-                STEP_LIMIT: "step_limit"}
+                STEP_LIMIT: "step_limit", INACCURATE: "inaccurate"}
 MAX_AIMS = 4  # consecutive event-cut steps after which the scheduled step is taken instead
 
 EVENT_TOL_M = 1e-3  # an aimed step ending this close to its level counts as on it [m]
 EVENT_SLACK_STEPS = 48  # iterations reserved for event steps beyond the schedule
+BUDGET_STEP_S = 1.0  # the iteration budget allows coast steps this short on average [s]
 BLOCK_STEPS = 64  # early-exit granularity of the while-loop driver
+NO_BURN_K = 2**30  # powered-step counter of a flight without a burn (never below the grid size)
+# Fractions of the drag relaxation, density-change and burn time scales that one step may span
+# (see _time_scale_step), and the drag acceleration above which steps shrink further [m/s^2].
+STEP_FRACTIONS = (0.125, 0.25, 0.05)
+DRAG_REF_MPS2 = 100.0
+# In an unpowered coast through still air the rotating-frame energy |v_rel|^2/2 - mu/r -
+# (omega rho_axis)^2/2 can only fall (drag does negative work, Coriolis none). A rise above its
+# lowest value since burnout by more than this means the integration has failed: the flight
+# stops with status INACCURATE [J/kg].
+ENERGY_GAIN_TOL_JPKG = 1.0
 
 
 class Extrema(NamedTuple):
@@ -80,12 +102,16 @@ class Carry(NamedTuple):
     ext: Extrema
     burnout_y: tuple  # state at burnout, captured at the start of the step after it
     burn_pending: jax.Array  # bool: the last step ended at burnout
+    energy_min: float  # lowest rotating-frame energy since burnout (inf while powered) [J/kg]
 
 
-def max_steps(cfg):
-    """Static scan length that covers ``cfg.max_flight_time_s`` with room for events."""
-    return int(cfg.powered_steps + math.ceil(cfg.max_flight_time_s / cfg.coast_step_s)
-               + EVENT_SLACK_STEPS)
+def max_steps(cfg, step_scale=1.0):
+    """Static iteration budget: the schedule of ``cfg`` refined by ``step_scale`` over
+    ``cfg.max_flight_time_s``, with room for event steps. Flights whose time-scale cap keeps the
+    steps shorter for long end with STEP_LIMIT when it runs out."""
+    step_s = min(cfg.coast_step_s, BUDGET_STEP_S) * step_scale
+    return int(math.ceil(cfg.powered_steps / step_scale)
+               + math.ceil(cfg.max_flight_time_s / step_s) + EVENT_SLACK_STEPS)
 
 
 def _add(y, k, c):
@@ -156,8 +182,9 @@ def _update_extrema(ext, prev, cur, smooth, active):
     return Extrema(apo, apo_t, vm, vm_t, qm, qm_t)
 
 
-def _time_to_level(d, v, a, dt):
-    """First tau in (0, dt] with v tau + a tau^2 / 2 = d (a crossing predicted within the step).
+def _time_to_level(d, v, a, j, dt):
+    """First tau in (0, dt] with v tau + a tau^2 / 2 + j tau^3 / 6 = d (a crossing predicted
+    within the step from the altitude's first three time derivatives).
 
     Four Newton iterations from the secant guess: the first three on gradient-stopped values, the
     last on the live ones. The values are those of four plain iterations; the tangent is that of
@@ -165,15 +192,40 @@ def _time_to_level(d, v, a, dt):
     of the crossing time, instead of the tangent carried through every iteration (which made the
     event logic most of a forward-mode Jacobian's cost).
     """
-    def newton(tau, d, v, a, dt):
-        g = v * tau + 0.5 * a * tau * tau - d
-        return jnp.clip(tau - g / _safe(v + a * tau), 0.0, dt)
+    def newton(tau, d, v, a, j, dt):
+        g = tau * (v + tau * (0.5 * a + tau * j / 6.0)) - d
+        return jnp.clip(tau - g / _safe(v + tau * (a + 0.5 * j * tau)), 0.0, dt)
 
-    d_, v_, a_, dt_ = (lax.stop_gradient(x) for x in (d, v, a, dt))
-    tau = jnp.clip(dt_ * d_ / _safe(v_ * dt_ + 0.5 * a_ * dt_ * dt_), 0.0, dt_)
+    d_, v_, a_, j_, dt_ = (lax.stop_gradient(x) for x in (d, v, a, j, dt))
+    g_end = dt_ * (v_ + dt_ * (0.5 * a_ + dt_ * j_ / 6.0))
+    tau = jnp.clip(dt_ * d_ / _safe(g_end), 0.0, dt_)
     for _ in range(3):
-        tau = newton(tau, d_, v_, a_, dt_)
-    return newton(tau, d, v, a, dt)
+        tau = newton(tau, d_, v_, a_, j_, dt_)
+    return newton(tau, d, v, a, j, dt)
+
+
+def _time_scale_step(t, cur, aux, m, veh, fraction):
+    """The largest step the flight's own time scales allow [s] (inf in vacuum without thrust).
+
+    The rates (1/s) are: the drag relaxation rate lambda = rho u cd A / m (how fast the drag
+    pulls the air speed to its equilibrium; RK4 is unstable beyond lambda dt = 2.785), the rate
+    at which the density changes along the climb or sink, |h'| |d ln rho / dh|, and the rate at
+    which the thrust acceleration grows as the propellant burns, mdot / m. Each over its own
+    fraction (``STEP_FRACTIONS``), summed; and where the drag acceleration D exceeds
+    ``DRAG_REF_MPS2`` the rate grows as (D / DRAG_REF_MPS2)^(1/4), so that the local error per
+    unit time (about D (rate dt)^4 for RK4) stays bounded as the drag grows. The step is
+    ``fraction`` over that rate. Gradient-stopped: the tangents are those of the frozen steps.
+    """
+    alt, rho, drho, u = (lax.stop_gradient(v) for v in aux)
+    mass = lax.stop_gradient(m.mass0_kg - m.mass_rate_kgps * t)
+    lam = 2.0 * veh.half_cd_area_m2 * rho * u / mass
+    dens = jnp.abs(lax.stop_gradient(cur.hdot) * drho) / jnp.where(rho > 0, rho, 1.0)
+    burn = lax.stop_gradient(m.mass_rate_kgps) / mass
+    f_drag, f_dens, f_burn = STEP_FRACTIONS
+    rate = lax.stop_gradient(lam / f_drag + dens / f_dens + burn / f_burn)
+    drag = 0.5 * lam * u
+    rate = rate * jnp.maximum(1.0, jnp.sqrt(jnp.sqrt(lax.stop_gradient(drag) / DRAG_REF_MPS2)))
+    return jnp.where(rate > 0, fraction / jnp.where(rate > 0, rate, 1.0), jnp.inf)
 
 
 def _rk4(t, y, k1, dt, m, veh):
@@ -197,7 +249,7 @@ def _captured_burnout(c):
     return tuple(jnp.where(c.burn_pending, a, b) for a, b in zip(c.y, c.burnout_y))
 
 
-def step(c, veh, cfg, extrema=True):
+def step(c, veh, cfg, extrema=True, step_scale=1.0):
     """One RK4 step (cut on an event when one is predicted inside it). A no-op once landed.
 
     ``extrema=False`` (static) skips the tracking of apogee, speed and dynamic pressure maxima:
@@ -208,40 +260,60 @@ def step(c, veh, cfg, extrema=True):
     n_pow = cfg.powered_steps
     # Capture the burnout state one iteration late, so the select reads only carry values.
     burnout_y = _captured_burnout(c)
-    powered = c.k < n_pow
+    powered = c.k < n_pow / step_scale
     m = mode(c.layer, powered, veh)
     k1, aux = rhs_mode(c.t, c.y, m, veh)
     cur = _point(c.t, c.y, k1, aux)
     ext = _update_extrema(c.ext, c.prev, cur, c.smooth, active) if extrema else c.ext
+    energy = rotating_energy(c.y, aux)
+    energy_rose = ~powered & (energy - c.energy_min > ENERGY_GAIN_TOL_JPKG)
 
     # h'' at the step start, for the event and schedule predictions h + h' tau + h'' tau^2 / 2.
     x, yy, z, vx, vy, vz = c.y
     r = cur.h + R_EARTH_M
     hddot = (x * k1[3] + yy * k1[4] + z * k1[5]) / r + (cur.s * cur.s - cur.hdot * cur.hdot) / r
+    # The third derivative, from h' at the last step start (the quadratic in time through h' and
+    # h'' here and h' there; zero across a mode change), for a cubic crossing prediction: the
+    # quadratic alone misplaced re-entry crossings by centimetres.
+    dt_last = c.t - c.prev.t
+    smooth_last = c.smooth & (dt_last > 0)
+    dtl = jnp.where(smooth_last, dt_last, 1.0)
+    hjerk = lax.stop_gradient(jnp.where(
+        smooth_last, 2.0 * (c.prev.hdot - cur.hdot + hddot * dtl) / (dtl * dtl), 0.0))
 
     # The scheduled step: graded while powered; in coast the long step where it stays high.
-    frac = jnp.minimum(c.k + 1, n_pow).astype(c.t.dtype) / n_pow
-    du = cfg.upper_coast_step_s
+    n_eff = n_pow / step_scale  # powered grid points (800 at half steps)
+    frac = jnp.minimum(c.k + 1, n_eff).astype(c.t.dtype) / n_eff
+    du = cfg.upper_coast_step_s * step_scale
     upper = ((cur.h > cfg.upper_altitude_m)
              & (cur.h + cur.hdot * du + 0.5 * hddot * du * du > cfg.upper_altitude_m))
-    dt_coast = jnp.where(upper, du, cfg.coast_step_s)
+    dt_coast = jnp.where(upper, du, cfg.coast_step_s * step_scale)
     t_target = jnp.where(powered, veh.burnout_time_s * frac ** cfg.grading_exponent,
                          c.t + dt_coast)
     t_target = jnp.minimum(t_target, cfg.max_flight_time_s)  # the horizon is a step end too
     dt_sched = t_target - c.t
 
+    # The flight's own time scales cap the step: the drag relaxation rate lambda = rho u cd A / m
+    # (how fast the drag pulls the air speed to its equilibrium; RK4 is unstable beyond
+    # lambda dt = 2.785) plus the rate at which the density changes along the climb or sink,
+    # |h'| |d ln rho / dh|. The cap is a function of the state alone, with its derivative
+    # stopped (the tangents are those of the frozen step sizes).
+    dt_cap = _time_scale_step(c.t, cur, aux, m, veh, cfg.time_scale_fraction * step_scale)
+    cut = dt_cap < dt_sched
+    dt_free = jnp.where(cut, dt_cap, dt_sched)
+
     lo, hi = _bounds(c.layer)
-    h_pred = cur.h + cur.hdot * dt_sched + 0.5 * hddot * dt_sched * dt_sched
+    h_pred = cur.h + dt_free * (cur.hdot + dt_free * (0.5 * hddot + dt_free * hjerk / 6.0))
     ev_lo = (h_pred < lo) & ((cur.h > lo) | (cur.hdot < 0))
     ev_hi = (h_pred > hi) & ((cur.h < hi) | (cur.hdot > 0))
     event = (ev_lo | ev_hi) & cfg.locate_events & (c.aims < MAX_AIMS)
     level = jnp.where(ev_lo, lo, jnp.where(ev_hi, hi, 0.0))
-    tau = _time_to_level(level - cur.h, cur.hdot, hddot, dt_sched)
-    dt = jnp.where(event, tau, dt_sched)
+    tau = _time_to_level(level - cur.h, cur.hdot, hddot, hjerk, dt_free)
+    dt = jnp.where(event, tau, dt_free)
 
     y_new = _rk4(c.t, c.y, k1, dt, m, veh)
-    t_new = jnp.where(event, c.t + dt, t_target)
-    k_new = jnp.where(powered & ~event, c.k + 1, c.k)
+    t_new = jnp.where(event | cut, c.t + dt, t_target)
+    k_new = jnp.where(powered & ~event & ~cut, c.k + 1, c.k)
 
     xn, yn, zn = y_new[0], y_new[1], y_new[2]
     h_new = jnp.sqrt(xn * xn + yn * yn + zn * zn) - R_EARTH_M
@@ -257,8 +329,9 @@ def step(c, veh, cfg, extrema=True):
     finite = jnp.isfinite(sum(y_new))
     status = jnp.where(hit_ground, jnp.where(powered, IMPACT_POWERED, LANDED), FLYING)
     status = jnp.where((status == FLYING) & (t_new >= cfg.max_flight_time_s), NO_IMPACT, status)
+    status = jnp.where(energy_rose, INACCURATE, status)
     status = jnp.where(finite, status, NONFINITE)
-    burn = powered & (k_new >= n_pow)
+    burn = powered & (k_new >= n_eff)
 
     # Each output is selected with ``active`` alone (a carry value), so XLA's fusions of the
     # selects read only their own new and old arrays instead of re-deriving shared decisions.
@@ -274,10 +347,13 @@ def step(c, veh, cfg, extrema=True):
         n_steps=c.n_steps + active.astype(jnp.int32),
         aims=sel(jnp.where(event, c.aims + 1, 0), c.aims).astype(jnp.int32),
         smooth=sel((layer_new == c.layer) & ~burn, c.smooth),
-        prev=Point(*(sel(a, b) for a, b in zip(cur, c.prev))) if extrema else c.prev,
+        prev=(Point(*(sel(a, b) for a, b in zip(cur, c.prev))) if extrema
+              else c.prev._replace(t=sel(cur.t, c.prev.t), hdot=sel(cur.hdot, c.prev.hdot))),
         ext=ext,
         burnout_y=burnout_y,
         burn_pending=active & burn,
+        energy_min=sel(jnp.where(powered, jnp.inf, jnp.minimum(c.energy_min, energy)),
+                       c.energy_min),
     )
 
 
@@ -288,17 +364,19 @@ def initial_carry(y0, veh, cfg):
     t0 = jnp.zeros((), dtype)
     h0 = jnp.sqrt(y0[0] ** 2 + y0[1] ** 2 + y0[2] ** 2) - R_EARTH_M
     layer0 = layer_of(h0)
-    k0 = jnp.where(veh.burnout_time_s > 0, 0, cfg.powered_steps).astype(jnp.int32)
-    k1, aux = rhs_mode(t0, y0, mode(layer0, k0 < cfg.powered_steps, veh), veh)
+    k0 = jnp.where(veh.burnout_time_s > 0, 0, NO_BURN_K).astype(jnp.int32)
+    k1, aux = rhs_mode(t0, y0, mode(layer0, k0 < NO_BURN_K, veh), veh)
     p0 = _point(t0, y0, k1, aux)
     ext = Extrema(p0.h, t0, p0.s, t0, p0.q, t0)
     return Carry(t=t0, y=y0, layer=layer0, k=k0, status=jnp.asarray(FLYING, jnp.int32),
                  n_steps=jnp.asarray(0, jnp.int32), smooth=jnp.asarray(True),
                  aims=jnp.asarray(0, jnp.int32), prev=p0, ext=ext,
-                 burnout_y=y0, burn_pending=jnp.asarray(False))
+                 burnout_y=y0, burn_pending=jnp.asarray(False),
+                 energy_min=jnp.asarray(jnp.inf, dtype))
 
 
-def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None, extrema=True):
+def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None, extrema=True,
+        step_scale=1.0):
     """Integrate to impact or the horizon.
 
     Args:
@@ -319,8 +397,8 @@ def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None, extrema=Tru
     c0 = initial_carry(y0, veh, cfg)
 
     def body(c, _):
-        was_powered = c.k < cfg.powered_steps
-        c = step(c, veh, cfg, extrema)
+        was_powered = c.k < cfg.powered_steps / step_scale
+        c = step(c, veh, cfg, extrema, step_scale)
         out = None
         if history:
             out = (c.t, c.y, c.layer, was_powered, c.status, c.n_steps)
@@ -344,20 +422,24 @@ def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None, extrema=Tru
     return c, None
 
 
-def finish(c, veh, cfg, extrema=True):
+def finish(c, veh, cfg, extrema=True, step_scale=1.0):
     """Close the last interval of the extrema and put the landing state on h = 0.
 
     Returns (carry with final extrema, t_land, r_land (3-tuple), v_land (3-tuple)).
     """
-    k1, aux = rhs_mode(c.t, c.y, mode(c.layer, c.k < cfg.powered_steps, veh), veh)
+    powered = c.k < cfg.powered_steps / step_scale
+    k1, aux = rhs_mode(c.t, c.y, mode(c.layer, powered, veh), veh)
     cur = _point(c.t, c.y, k1, aux)
     ext = _update_extrema(c.ext, c.prev, cur, c.smooth, True) if extrema else c.ext
     burnout_y = _captured_burnout(c)
+    # The energy check over the last step too (it ended on the ground or at the horizon).
+    rose = ~powered & (rotating_energy(c.y, aux) - c.energy_min > ENERGY_GAIN_TOL_JPKG)
     impact = (c.status == LANDED) | (c.status == IMPACT_POWERED)
     dt = jnp.where(impact & (cur.hdot < 0), -cur.h / _safe(cur.hdot), 0.0)
     r_land = tuple(c.y[i] + dt * c.y[i + 3] for i in range(3))
     v_land = tuple(c.y[i + 3] + dt * k1[i + 3] for i in range(3))
-    status = jnp.where(c.status == FLYING, STEP_LIMIT, c.status).astype(jnp.int32)
+    status = jnp.where(c.status == FLYING, STEP_LIMIT, c.status)
+    status = jnp.where(rose & (status != NONFINITE), INACCURATE, status)
     c = c._replace(ext=ext, burnout_y=burnout_y, burn_pending=jnp.zeros_like(c.burn_pending),
-                   status=status)
+                   status=status.astype(jnp.int32))
     return c, c.t + dt, r_land, v_land

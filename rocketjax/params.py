@@ -71,14 +71,17 @@ class SolverConfig(NamedTuple):
     Powered flight takes ``powered_steps`` steps graded as t_k = t_b (k / n)^grading_exponent, so
     burnout lies on the grid; coast takes steps of ``coast_step_s``, and of ``upper_coast_step_s``
     where the whole step stays above ``upper_altitude_m`` (near-vacuum, near-Keplerian arcs).
-    Layer crossings and impact are located (the step is cut on them) when ``locate_events`` is
-    true.
+    Every step is also capped by ``time_scale_fraction`` times the flight's own time-scale limit
+    (drag relaxation, density change along the path, propellant burn; see
+    ``rocketjax.integrator``). Layer crossings and impact are located (the step is cut on them)
+    when ``locate_events`` is true. ``max_flight_time_s`` is the horizon.
     """
 
     powered_steps: int = 400
     grading_exponent: float = 3.5
-    coast_step_s: float = 1.0
-    upper_coast_step_s: float = 5.0
+    coast_step_s: float = 2.0
+    upper_coast_step_s: float = 20.0
     upper_altitude_m: float = 120000.0
     max_flight_time_s: float = 7200.0
     locate_events: bool = True
+    time_scale_fraction: float = 1.0

@@ -124,13 +124,14 @@ NUMERIC_RANGES: Mapping[str, _Range] = MappingProxyType(
 # [solver] keys: (type, range). The keys are exactly the fields of params.SolverConfig.
 SOLVER_RANGES: Mapping[str, tuple[type, _Range | None]] = MappingProxyType(
     {
-        "powered_steps": (int, _Range(10, 100000)),
+        "powered_steps": (int, _Range(20, 100000)),
         "grading_exponent": (float, _Range(1.0, 6.0)),
-        "coast_step_s": (float, _Range(0.0, 60.0, low_closed=False)),
-        "upper_coast_step_s": (float, _Range(0.0, 600.0, low_closed=False)),
+        "coast_step_s": (float, _Range(0.0, 10.0, low_closed=False)),
+        "upper_coast_step_s": (float, _Range(0.0, 60.0, low_closed=False)),
         "upper_altitude_m": (float, _Range(25000.0, 1.0e8)),
         "max_flight_time_s": (float, _Range(0.0, 1.0e6, low_closed=False)),
         "locate_events": (bool, None),
+        "time_scale_fraction": (float, _Range(0.0, 2.0, low_closed=False)),
     }
 )
 assert tuple(SOLVER_RANGES) == SolverConfig._fields

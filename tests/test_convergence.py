@@ -11,12 +11,10 @@ from rocketjax.constants import R_EARTH_M
 @pytest.mark.slow
 def test_fourth_order_with_located_events(nominal_reference):
     p = rj.as_params(rj.default_scenario().params())
-    d = rj.SolverConfig()
+    cfg = rj.SolverConfig(max_flight_time_s=2000.0)
     steps, miss = [], []
-    for f in (0.35, 0.5, 0.7):
-        cfg = d._replace(powered_steps=int(d.powered_steps * f), coast_step_s=d.coast_step_s / f,
-                         upper_coast_step_s=d.upper_coast_step_s / f, max_flight_time_s=2000.0)
-        s = jax.device_get(rj.fly_jit(p, cfg))
+    for f in (0.35, 0.5, 0.7):  # every step (graded, coast, time-scale cap) longer by 1 / f
+        s = jax.device_get(rj.fly_jit(p, cfg, step_scale=1.0 / f))
         lat0, lon0 = np.radians([nominal_reference["landing_lat_deg"], nominal_reference["landing_lon_deg"]])
         lat1, lon1 = np.radians([s.landing_lat_deg, s.landing_lon_deg])
         a = (np.sin((lat1 - lat0) / 2) ** 2

@@ -137,9 +137,12 @@ def test_history_matches_summary():
     assert abs(h.alt_m[-1]) < 1e-6 and np.all(h.alt_m[1:-1] > -1e-3)
     assert np.all(np.diff(h.t_s) >= 0)
     np.testing.assert_allclose(h.r_eci_m[-1], s.r_eci_land_m, atol=1e-6)
-    # refined maxima are at least the step-point maxima, and close to them
+    # refined maxima are at least the step-point maxima, and close to them: the apogee lies
+    # within half a step of a step point, so at most g (dt / 2)^2 / 2 above it
+    i = int(np.argmax(h.alt_m))
+    dt = max(h.t_s[i + 1] - h.t_s[i], h.t_s[i] - h.t_s[i - 1])
     assert s.apogee_km * 1e3 >= h.alt_m.max() - 1e-6
-    assert s.apogee_km * 1e3 - h.alt_m.max() < 50.0
+    assert s.apogee_km * 1e3 - h.alt_m.max() < 0.5 * 9.81 * (dt / 2) ** 2
     assert s.max_q_pa >= h.q_pa.max() - 1e-6
     speeds = np.linalg.norm(h.v_eci_mps, axis=1)
     assert abs(s.max_speed_mps - speeds.max()) < 1e-6  # at burnout, a grid point

@@ -322,3 +322,27 @@ def test_batch_jacobian_nan_for_flights_that_do_not_land():
     # at 20 deg the rocket comes down under thrust after 1.9 s: impact_powered has a landing
     # point (as in the runner), so a finite Jacobian
     assert np.all(np.isfinite(j[1])) and np.any(j[1] != 0.0)
+
+
+# Off the seed's corner, where the time-scale cap sets the coast steps (their dependence on the
+# state is stopped in the tangents): a draggy light vehicle burning out low, and a short, hot burn
+# to 4 km/s a few km up.
+OFF_CORNER = {
+    "draggy": dict(initial_mass_kg=60.0, fuel_mass_kg=30.0, mass_flow_kgps=6.0,
+                   exhaust_velocity_mps=2500.0, cd=1.2, reference_area_m2=0.5, speed_mps=30.0,
+                   elevation_deg=70.0),
+    "hot": dict(initial_mass_kg=1000.0, fuel_mass_kg=800.0, mass_flow_kgps=250.0,
+                exhaust_velocity_mps=3000.0, cd=0.3, reference_area_m2=0.05, speed_mps=2.0,
+                elevation_deg=40.0),
+}
+
+
+@pytest.mark.parametrize("name", list(OFF_CORNER))
+def test_off_corner_against_reference_central_differences(name):
+    p = params_of(OFF_CORNER[name])
+    j = np.asarray(sensitivity.jacobian(p, CFG, mode="fwd"))
+    resolved, rel, noise = compare_to_reference(j, p)
+    assert resolved.sum() >= 70, resolved.sum()
+    bad = resolved & ~(rel <= 1e-2)
+    assert not bad.any(), [(OUTPUTS[i], INPUTS[k], rel[i, k]) for i, k in zip(*np.nonzero(bad))]
+    assert np.all((np.abs(j) <= noise) | resolved)

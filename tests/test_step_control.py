@@ -1,0 +1,177 @@
+"""The step control off the seed's corner: the time-scale cap, the energy check, the error estimate
+(the same flight at half the steps) and the statuses that say when a flight could not be
+integrated to the accuracy goals."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import rocketjax as rj
+from rocketjax import integrator
+from rocketjax.constants import R_EARTH_M
+from rocketjax.dynamics import vehicle_from_params
+from rocketjax.flight import ACCURACY_GOALS, fly_with_estimate_jit, initial_state
+from rocketjax.reference import reference_flight
+
+BASE = rj.default_scenario().params()
+CFG = rj.SolverConfig()
+NO_CAP = CFG._replace(time_scale_fraction=1e9)  # the time-scale cap never binds
+
+# Off the seed's corner: a draggy light vehicle burning out low (the drag relaxation rate reaches
+# several per second after burnout), and a short, hot burn to 4 km/s at a few km altitude.
+DRAGGY = BASE._replace(initial_mass_kg=60.0, fuel_mass_kg=30.0, mass_flow_kgps=6.0,
+                       exhaust_velocity_mps=2500.0, cd=1.2, reference_area_m2=0.5,
+                       speed_mps=30.0, elevation_deg=70.0)
+HOT = BASE._replace(initial_mass_kg=1000.0, fuel_mass_kg=800.0, mass_flow_kgps=250.0,
+                    exhaust_velocity_mps=3000.0, cd=0.3, reference_area_m2=0.05,
+                    speed_mps=2.0, elevation_deg=40.0)
+
+
+def miss_m(a_lat, a_lon, b_lat, b_lon):
+    a_lat, a_lon, b_lat, b_lon = map(np.radians, (a_lat, a_lon, b_lat, b_lon))
+    h = (np.sin((b_lat - a_lat) / 2) ** 2
+         + np.cos(a_lat) * np.cos(b_lat) * np.sin((b_lon - a_lon) / 2) ** 2)
+    return 2 * R_EARTH_M * np.arcsin(np.sqrt(h))
+
+
+@pytest.fixture(scope="module")
+def flights():
+    """Both off-corner flights with the default solver (with error estimates) and without the cap."""
+    names = ("DRAGGY", "HOT")
+    ps = (DRAGGY, HOT)
+    batched = {f: np.array([getattr(p, f) for p in ps]) for f in rj.FlightParams._fields}
+    s, est = jax.device_get(rj.fly_batch(BASE, batched, CFG, error_estimate=True))
+    raw = jax.device_get(rj.fly_batch(BASE, batched, CFG))
+    nocap = jax.device_get(rj.fly_batch(BASE, batched, NO_CAP))
+
+    def pick(tree, i):
+        return jax.tree_util.tree_map(lambda x: x[i], tree)
+
+    return {n: dict(est=pick(s, i), err=pick(est, i), raw=pick(raw, i), nocap=pick(nocap, i),
+                    ref=reference_flight(p))
+            for i, (n, p) in enumerate(zip(names, ps))}
+
+
+@pytest.mark.parametrize("name", ["DRAGGY", "HOT"])
+def test_off_corner_flights_meet_the_goals(flights, name):
+    f = flights[name]
+    s, ref = f["raw"], f["ref"]
+    assert rj.status_name(s.status) == ref["status"] == "landed"
+    assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
+                  s.landing_lon_deg) < ACCURACY_GOALS["landing_m"]
+    assert abs(s.flight_time_s - ref["flight_time_s"]) < ACCURACY_GOALS["flight_time_s"]
+    assert abs(s.apogee_km - ref["apogee_km"]) * 1e3 < ACCURACY_GOALS["apogee_m"]
+    assert abs(s.max_q_pa / ref["max_q_pa"] - 1) < 0.005
+    # the estimate keeps the status and is of the size of the real error
+    assert rj.status_name(f["est"].status) == "landed"
+    real = miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
+                  s.landing_lon_deg)
+    assert f["err"].landing_m < ACCURACY_GOALS["landing_m"]
+    assert f["err"].landing_m < 10 * real + 0.05
+
+
+@pytest.mark.parametrize("name", ["DRAGGY", "HOT"])
+def test_without_the_cap_the_same_flights_miss(flights, name):
+    """The cap is what makes them right: with the seed's fixed coast steps they are far off or
+    blow up."""
+    f = flights[name]
+    s, ref = f["nocap"], f["ref"]
+    miss = miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
+                  s.landing_lon_deg)
+    assert not (rj.status_name(s.status) == "landed" and miss < ACCURACY_GOALS["landing_m"])
+    assert f["raw"].n_steps > s.n_steps or rj.status_name(s.status) != "landed"
+
+
+def test_the_cap_binds_in_dense_air():
+    """Every coast step of the draggy flight is within its time-scale limit: lambda dt stays below
+    the cap's drag fraction (far inside RK4's stability limit of 2.785)."""
+    h = rj.fly_history(DRAGGY)
+    veh = vehicle_from_params(rj.as_params(DRAGGY))
+    dt = np.diff(h.t_s)
+    mid = slice(0, len(dt) - 1)  # the last interval is the landing correction
+    rho = np.array([float(rj.atmosphere.density(a)) for a in h.alt_m[:-1]])
+    r = h.r_eci_m[:-1]
+    v = h.v_eci_mps[:-1]
+    w = rj.constants.OMEGA_EARTH_RAD_S
+    u = np.linalg.norm(v - w * np.stack([-r[:, 1], r[:, 0], 0 * r[:, 0]], -1), axis=1)
+    coast = ~h.powered[1:]
+    mass = float(veh.dry_mass_kg)
+    lam = 2 * float(veh.half_cd_area_m2) * rho * u / mass
+    assert lam[coast].max() * 1.0 > 3.0  # the flight really has a stiff phase
+    frac = integrator.STEP_FRACTIONS[0]
+    assert np.all((lam * dt)[mid][coast[mid]] <= frac * (1 + 1e-9))
+
+
+def test_energy_check_flags_a_blow_up():
+    """Without the cap, a vehicle whose drag relaxation rate far exceeds RK4's stability limit on
+    1 s coast steps blows up: the energy check stops it as INACCURATE (never landed with
+    garbage)."""
+    p = rj.as_params(DRAGGY._replace(cd=1.5, reference_area_m2=3.0, initial_mass_kg=50.0,
+                                     fuel_mass_kg=40.0, mass_flow_kgps=20.0))
+    s = jax.device_get(rj.fly_jit(p, NO_CAP))
+    assert rj.status_name(s.status) in ("inaccurate", "nonfinite")
+    ok = jax.device_get(rj.fly_jit(p, CFG))
+    assert rj.status_name(ok.status) == "landed"
+    assert float(ok.max_speed_mps) < 1000.0
+
+
+def test_energy_never_rises_in_an_accurate_coast():
+    """Along the seed's coast (1000 s, through the atmosphere twice) the rotating-frame energy
+    never rises above its running minimum by more than a thousandth of the check's tolerance."""
+    h = rj.fly_history(BASE)
+    coast = ~h.powered
+    r, v = h.r_eci_m[coast], h.v_eci_mps[coast]
+    w = rj.constants.OMEGA_EARTH_RAD_S
+    u = v - w * np.stack([-r[:, 1], r[:, 0], 0 * r[:, 0]], -1)
+    e = (0.5 * np.sum(u * u, 1) - rj.constants.MU_EARTH_M3_S2 / np.linalg.norm(r, axis=1)
+         - 0.5 * w * w * (r[:, 0] ** 2 + r[:, 1] ** 2))
+    rise = e - np.minimum.accumulate(e)
+    assert rise.max() < 1e-3 * integrator.ENERGY_GAIN_TOL_JPKG
+    assert e[-1] < e[0] - 1e5  # the drag took energy
+
+
+def test_error_estimate_on_the_seed_flight(nominal_reference):
+    s, est = jax.device_get(fly_with_estimate_jit(rj.as_params(BASE), CFG))
+    ref = nominal_reference
+    real = miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
+                  s.landing_lon_deg)
+    assert rj.status_name(s.status) == "landed"
+    assert 0.5 * real < est.landing_m < 2.0 * real  # the estimate is of the size of the error
+    assert est.landing_m < ACCURACY_GOALS["landing_m"]
+    plain = jax.device_get(rj.fly_jit(rj.as_params(BASE), CFG))
+    assert s.n_steps == plain.n_steps  # the full-step half of the pair is the flight (vmapped
+    for k in ("landing_lat_deg", "landing_lon_deg", "flight_time_s", "apogee_km", "max_q_pa"):
+        np.testing.assert_allclose(getattr(s, k), getattr(plain, k), rtol=1e-11)  # code: ulps)
+
+
+@pytest.mark.parametrize("solver", [dict(powered_steps=25), dict(powered_steps=100),
+                                    dict(grading_exponent=1.0)])
+def test_coarse_solver_settings_are_flagged(solver, nominal_reference):
+    """Coarse [solver] settings land kilometres off; the estimate says so (INACCURATE) instead of
+    reporting them as landed."""
+    cfg = CFG._replace(**solver)
+    s, est = jax.device_get(fly_with_estimate_jit(rj.as_params(BASE), cfg))
+    ref = nominal_reference
+    real = miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
+                  s.landing_lon_deg)
+    assert real > 100.0
+    assert rj.status_name(s.status) == "inaccurate"
+    assert est.landing_m > ACCURACY_GOALS["landing_m"]
+
+
+def test_traced_step_scale_is_bit_identical():
+    """``step_scale = 1`` traced (the error estimate's compiled pair) flies exactly the default."""
+    p = rj.as_params(HOT)
+    a = jax.device_get(rj.fly_jit(p, CFG))
+    b = jax.device_get(rj.fly_jit(p, CFG, step_scale=jnp.float64(1.0)))
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_half_steps_halve_every_step():
+    """At ``step_scale = 0.5`` the seed's flight takes about twice the steps and lands closer."""
+    p = rj.as_params(BASE)
+    a = jax.device_get(rj.fly_jit(p, CFG))
+    b = jax.device_get(rj.fly(p, CFG, step_scale=0.5))
+    assert 1.9 < b.n_steps / a.n_steps < 2.1
