@@ -6,9 +6,14 @@ every quantity an ``(n,)`` array (one element per trajectory):
 * powered flight: ``powered_steps`` steps graded as t_k = t_b (k / n)^p (burnout on the grid);
   coast: steps of ``coast_step_s``, or ``upper_coast_step_s`` where the step is predicted (by the
   same quadratic) to stay above ``upper_altitude_m`` (when the ``SolverConfig`` has those fields);
-* events: before each step, h + h' tau + h'' tau^2 / 2 predicts whether the step would cross the
-  boundary of the current atmosphere layer (11 km, 25 km) or the ground; if so the step is cut at
-  the predicted crossing (the quadratic solved by Newton from a secant guess);
+* the time-scale cap: no step longer than 1 / (lambda / 0.125 + |h'| |d ln rho / dh| / 0.25 +
+  (mdot / m) / 0.05), the rate grown by (D / 100 m/s^2)^(1/4) where the drag acceleration D is
+  larger (lambda = rho u cd A / m); a powered step so cut leaves the grid point for the next step;
+* events: before each step, h + h' tau + h'' tau^2 / 2 + h''' tau^3 / 6 (h''' from the quadratic
+  in time through h' and h'' now and h' at the last step start; zero across a mode change)
+  predicts whether the step would cross the boundary of the current atmosphere layer (11 km,
+  25 km) or the ground; if so the step is cut at the predicted crossing (the cubic solved by
+  Newton from a secant guess);
 * the atmosphere layer and the thrust switch are modes that change only at step ends: a layer is
   left when the new altitude is past its boundary (by ``EVENT_TOL_M`` for a step aimed at it,
   beyond it by that tolerance otherwise), and the flight lands when the troposphere's new altitude
@@ -18,7 +23,8 @@ every quantity an ``(n,)`` array (one element per trajectory):
   horizon ``max_flight_time_s``, which is a step end, or stopped being finite);
 * the landing state is moved onto h = 0 by a last linear correction (t, r along h').
 
-No extrema are tracked: this returns the landing point, flight time, status and step count only.
+No extrema are tracked and the energy check of the JAX path is left out: this returns the landing
+point, flight time, status and step count only.
 
 The model (seed report): ECI point mass, gravity -mu r / |r|^3, thrust mdot c along the air-relative
 velocity v - omega x r while the fuel lasts (mass m0 - mdot t, then the dry mass), drag
@@ -71,8 +77,15 @@ class NumpyResult(NamedTuple):
 
 
 def _density(alt, layer):
-    return np.exp(_ATM_A[layer] + _ATM_B[layer] * alt
-                  + _ATM_N[layer] * np.log(_ATM_T0[layer] + _ATM_L[layer] * alt))
+    """(rho, d rho / dh) of the layer's formula at ``alt``."""
+    temp = _ATM_T0[layer] + _ATM_L[layer] * alt
+    rho = np.exp(_ATM_A[layer] + _ATM_B[layer] * alt + _ATM_N[layer] * np.log(temp))
+    return rho, rho * (_ATM_B[layer] + _ATM_N[layer] * _ATM_L[layer] / temp)
+
+
+# The time-scale cap (rocketjax.integrator): fractions of the drag relaxation, density-change and
+# burn time scales, and the drag acceleration above which the steps shrink further [m/s^2].
+_F_DRAG, _F_DENS, _F_BURN, _DRAG_REF = 0.125, 0.25, 0.05, 100.0
 
 
 def _safe(x, eps=1e-300):
@@ -89,7 +102,7 @@ class _Vehicle(NamedTuple):
 
 
 def _rhs(t, y, layer, powered, v):
-    """dy/dt of the six (n,) state arrays, plus the altitude (an (n,) array)."""
+    """dy/dt of the six (n,) state arrays, plus (alt, rho, d rho / dh, air speed, mass)."""
     x, yy, z, vx, vy, vz = y
     r2 = x * x + yy * yy + z * z
     r = np.sqrt(r2)
@@ -98,10 +111,11 @@ def _rhs(t, y, layer, powered, v):
     uy = vy - _W * x
     u = np.sqrt(ux * ux + uy * uy + vz * vz)
     alt = r - R_EARTH_M
-    rho = _density(alt, layer)
+    rho, drho = _density(alt, layer)
     mass = np.where(powered, v.m0 - v.mdot * t, v.m_dry)
     coef = (np.where(powered, v.thrust, 0.0) / u - v.half_cda * rho * u) / mass
-    return (vx, vy, vz, grav * x + coef * ux, grav * yy + coef * uy, grav * z + coef * vz), alt
+    return ((vx, vy, vz, grav * x + coef * ux, grav * yy + coef * uy, grav * z + coef * vz),
+            (alt, rho, drho, u, mass))
 
 
 def _rk4(t, y, k1, dt, layer, powered, v):
@@ -114,14 +128,26 @@ def _rk4(t, y, k1, dt, layer, powered, v):
                  for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4))
 
 
-def _time_to_level(d, hv, ha, dt):
-    """First tau in [0, dt] with hv tau + ha tau^2 / 2 = d: secant guess, then 4 Newton steps."""
-    disp = hv * dt + 0.5 * ha * dt * dt
+def _time_to_level(d, hv, ha, hj, dt):
+    """First tau in [0, dt] with hv tau + ha tau^2 / 2 + hj tau^3 / 6 = d: secant guess, then 4
+    Newton steps."""
+    disp = dt * (hv + dt * (0.5 * ha + dt * hj / 6.0))
     tau = np.clip(dt * d / _safe(disp), 0.0, dt)
     for _ in range(4):
-        g = hv * tau + 0.5 * ha * tau * tau - d
-        tau = np.clip(tau - g / _safe(hv + ha * tau), 0.0, dt)
+        g = tau * (hv + tau * (0.5 * ha + tau * hj / 6.0)) - d
+        tau = np.clip(tau - g / _safe(hv + tau * (ha + 0.5 * hj * tau)), 0.0, dt)
     return tau
+
+
+def _time_scale_step(aux, hdot, powered, v, fraction):
+    """The largest step the flight's time scales allow (inf in vacuum without thrust) [s]."""
+    _, rho, drho, u, mass = aux
+    lam = 2.0 * v.half_cda * rho * u / mass
+    dens = np.abs(hdot * drho) / np.where(rho > 0, rho, 1.0)
+    burn = np.where(powered, v.mdot, 0.0) / mass
+    rate = lam / _F_DRAG + dens / _F_DENS + burn / _F_BURN
+    rate = rate * np.maximum(1.0, (0.5 * lam * u / _DRAG_REF) ** 0.25)
+    return np.where(rate > 0, fraction / np.where(rate > 0, rate, 1.0), np.inf)
 
 
 def initial_state(p: FlightParams, n: int):
@@ -145,14 +171,15 @@ def initial_state(p: FlightParams, n: int):
     return (x, y, rz.copy(), vxi, vyi, vz.copy()), f
 
 
-def fly_numpy(p: FlightParams, cfg: SolverConfig = SolverConfig(), n: int | None = None):
+def fly_numpy(p: FlightParams, cfg: SolverConfig = SolverConfig(), n: int | None = None,
+              step_scale: float = 1.0):
     """Fly a batch of flights to impact (or the horizon) with the NumPy scheme.
 
     Args:
       p: ``FlightParams`` whose leaves are scalars or (n,) arrays (broadcast together).
-      cfg: ``SolverConfig`` (powered_steps, grading_exponent, coast_step_s, max_flight_time_s,
-        locate_events, and upper_coast_step_s / upper_altitude_m where present, are used).
+      cfg: ``SolverConfig`` (every field is used).
       n: batch size; default from the largest leaf.
+      step_scale: multiplies every step size, as in ``rocketjax.fly``.
     Returns:
       ``NumpyResult``.
     """
@@ -163,50 +190,60 @@ def fly_numpy(p: FlightParams, cfg: SolverConfig = SolverConfig(), n: int | None
                    mdot=f["mass_flow_kgps"], m_dry=f["initial_mass_kg"] - f["fuel_mass_kg"],
                    half_cda=0.5 * f["cd"] * f["reference_area_m2"],
                    t_b=f["fuel_mass_kg"] / f["mass_flow_kgps"])
-    n_pow = int(cfg.powered_steps)
-    expo, coast = float(cfg.grading_exponent), float(cfg.coast_step_s)
+    n_pow = cfg.powered_steps / step_scale
+    expo, coast = float(cfg.grading_exponent), float(cfg.coast_step_s) * step_scale
     t_max = float(cfg.max_flight_time_s)
-    # Optional long coast step where the whole step stays above an altitude (newer SolverConfig).
-    du = float(getattr(cfg, "upper_coast_step_s", coast))
-    upper_alt = float(getattr(cfg, "upper_altitude_m", np.inf))
+    du = float(cfg.upper_coast_step_s) * step_scale
+    upper_alt = float(cfg.upper_altitude_m)
+    fraction = float(cfg.time_scale_fraction) * step_scale
     t = np.zeros(n)
     h0 = np.sqrt(y[0] ** 2 + y[1] ** 2 + y[2] ** 2) - R_EARTH_M
     layer = (h0 >= TROPOPAUSE_M).astype(np.intp) + (h0 >= STRATOPAUSE_M)
-    k = np.where(veh.t_b > 0, 0, n_pow)
+    k = np.where(veh.t_b > 0, 0, 2**30)
     status = np.full(n, FLYING)
     n_steps = np.zeros(n, dtype=np.int64)
     tol = EVENT_TOL_M
+    smooth = np.ones(n, dtype=bool)  # no mode change at the last step end
+    t_last, hdot_last = np.zeros(n), np.zeros(n)
 
     with np.errstate(all="ignore"):
         while np.any(status == FLYING):
             active = status == FLYING
             powered = k < n_pow
-            k1, alt = _rhs(t, y, layer, powered, veh)
+            k1, aux = _rhs(t, y, layer, powered, veh)
+            alt = aux[0]
             x, yy, z, vx, vy, vz = y
             r = alt + R_EARTH_M
             hdot = (x * vx + yy * vy + z * vz) / r
             s2 = vx * vx + vy * vy + vz * vz
 
             hddot = (x * k1[3] + yy * k1[4] + z * k1[5]) / r + (s2 - hdot * hdot) / r
+            dt_last = t - t_last
+            ok = smooth & (dt_last > 0)
+            dtl = np.where(ok, dt_last, 1.0)
+            hjerk = np.where(ok, 2.0 * (hdot_last - hdot + hddot * dtl) / (dtl * dtl), 0.0)
 
             frac = np.minimum(k + 1, n_pow) / n_pow
             upper = (alt > upper_alt) & (alt + hdot * du + 0.5 * hddot * du * du > upper_alt)
             t_target = np.where(powered, veh.t_b * frac ** expo, t + np.where(upper, du, coast))
             t_target = np.minimum(t_target, t_max)  # the horizon is a step end too
             dt_sched = t_target - t
+            dt_cap = _time_scale_step(aux, hdot, powered, veh, fraction)
+            cut = dt_cap < dt_sched
+            dt_free = np.where(cut, dt_cap, dt_sched)
 
             lo, hi = _LO[layer], _HI[layer]
-            h_pred = alt + hdot * dt_sched + 0.5 * hddot * dt_sched * dt_sched
+            h_pred = alt + dt_free * (hdot + dt_free * (0.5 * hddot + dt_free * hjerk / 6.0))
             ev_lo = (h_pred < lo) & ((alt > lo) | (hdot < 0))
             ev_hi = (h_pred > hi) & ((alt < hi) | (hdot > 0))
             event = (ev_lo | ev_hi) & bool(cfg.locate_events)
             level = np.where(ev_lo, lo, np.where(ev_hi, hi, 0.0))
-            tau = _time_to_level(level - alt, hdot, hddot, dt_sched)
-            dt = np.where(event, tau, dt_sched)
+            tau = _time_to_level(level - alt, hdot, hddot, hjerk, dt_free)
+            dt = np.where(event, tau, dt_free)
 
             y_new = _rk4(t, y, k1, dt, layer, powered, veh)
-            t_new = np.where(event, t + dt, t_target)
-            k_new = np.where(powered & ~event, k + 1, k)
+            t_new = np.where(event | cut, t + dt, t_target)
+            k_new = np.where(powered & ~event & ~cut, k + 1, k)
 
             h_new = np.sqrt(y_new[0] ** 2 + y_new[1] ** 2 + y_new[2] ** 2) - R_EARTH_M
             go_up = np.where(event & ev_hi, h_new > hi - tol, h_new > hi + tol)
@@ -219,6 +256,10 @@ def fly_numpy(p: FlightParams, cfg: SolverConfig = SolverConfig(), n: int | None
             st = np.where((st == FLYING) & (t_new >= t_max), NO_IMPACT, st)
             st = np.where(finite, st, NONFINITE)
             move = active  # a non-finite flight stops too; its values are not to be used
+            burn = powered & (k_new >= n_pow)
+            smooth = np.where(move, (layer_new == layer) & ~burn, smooth)
+            t_last = np.where(move, t, t_last)
+            hdot_last = np.where(move, hdot, hdot_last)
             t = np.where(move, t_new, t)
             y = tuple(np.where(move, a, b) for a, b in zip(y_new, y))
             layer = np.where(move, layer_new, layer)
