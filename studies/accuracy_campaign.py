@@ -1,0 +1,238 @@
+"""Accuracy campaign: random vehicles and launches over the whole input range, rocketjax against
+the independent reference path.
+
+Draws random scenarios over wide, physical ranges (``RANGES`` below), flies them all with
+rocketjax's default solver in one batch and each with the SciPy reference (DOP853, restarted at
+every discontinuity), and sorts every flight into one of three classes:
+
+* ``within``: rocketjax reports a trustworthy status (``landed``, ``impact_powered`` or
+  ``no_impact``) equal to the reference's, and meets the accuracy goals (``TOLERANCES``: landing
+  point 3 m, flight time 0.01 s, apogee 2 m);
+* ``flagged``: rocketjax says it could not integrate the flight to the goals (a status other than
+  those three: ``inaccurate`` where its error estimate, the same flight at half the steps, or its
+  energy check says so, ``nonfinite``, ``step_limit``);
+* ``false``: a trustworthy status with a wrong status or values outside the goals. The goal is none.
+
+Prints the classes, the landing-miss median / 90th / 99th percentile / maximum, steps per flight and
+the time of each path, and writes every flight to ``studies/out/accuracy_campaign/flights.csv``.
+
+    python3 studies/accuracy_campaign.py [--n 500] [--seed 2] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime as _dt
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+# The input ranges of the campaign. Masses, burn times and areas log-uniform (they span decades),
+# the launch speed log-uniform from 0.1 m/s (any speed above 0 is accepted), the rest uniform.
+RANGES = {
+    "initial_mass_kg": ("log", 50.0, 20000.0),
+    "fuel_fraction": ("lin", 0.05, 0.92),
+    "burn_time_s": ("log", 2.0, 200.0),
+    "cd": ("lin", 0.0, 1.5),
+    "reference_area_m2": ("log", 0.01, 3.0),
+    "exhaust_velocity_mps": ("lin", 1500.0, 5000.0),
+    "speed_mps": ("log", 0.1, 300.0),
+    "elevation_deg": ("lin", 5.0, 90.0),
+    "azimuth_deg": ("lin", 0.0, 360.0),
+    "latitude_deg": ("asin", -90.0, 90.0),  # uniform over the sphere
+    "longitude_deg": ("lin", -180.0, 180.0),
+    "altitude_m": ("log", 0.001, 3000.0),
+    "epoch_year": ("lin", 1901.0, 2099.0),
+}
+TRUSTED = ("landed", "impact_powered", "no_impact")
+TOLERANCES = {"landing_m": 3.0, "flight_time_s": 0.01, "apogee_m": 2.0}
+
+
+def draw_scenarios(n: int, seed: int) -> list[dict]:
+    """``n`` random scenarios as ``scenario_from_dict`` dicts (``[vehicle]`` and ``[launch]``)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        u = {}
+        for k, (kind, lo, hi) in RANGES.items():
+            x = rng.uniform()
+            if kind == "log":
+                u[k] = math.exp(math.log(lo) + x * (math.log(hi) - math.log(lo)))
+            elif kind == "asin":
+                u[k] = math.degrees(math.asin(2.0 * x - 1.0))
+            else:
+                u[k] = lo + x * (hi - lo)
+        m0 = u["initial_mass_kg"]
+        fuel = m0 * u["fuel_fraction"]
+        year = int(u["epoch_year"])
+        start = _dt.datetime(year, 1, 1)
+        epoch = start + _dt.timedelta(seconds=float(rng.uniform(0.0, 365.0 * 86400.0 - 1.0)))
+        out.append({
+            "vehicle": {"cd": u["cd"], "reference_area_m2": u["reference_area_m2"],
+                        "exhaust_velocity_mps": u["exhaust_velocity_mps"],
+                        "initial_mass_kg": m0, "fuel_mass_kg": fuel,
+                        "mass_flow_kgps": fuel / u["burn_time_s"]},
+            "launch": {"epoch": epoch.replace(microsecond=0).isoformat(),
+                       "latitude_deg": u["latitude_deg"], "longitude_deg": u["longitude_deg"],
+                       "altitude_m": u["altitude_m"], "speed_mps": u["speed_mps"],
+                       "azimuth_deg": u["azimuth_deg"], "elevation_deg": u["elevation_deg"]},
+        })
+    return out
+
+
+def _reference_one(data: dict) -> dict:
+    from rocketjax.reference import reference_flight
+    from rocketjax.scenario import scenario_from_dict
+
+    t0 = time.perf_counter()
+    ref = reference_flight(scenario_from_dict(data).params())
+    keep = ("status", "landing_lat_deg", "landing_lon_deg", "flight_time_s", "apogee_km",
+            "max_q_pa", "max_speed_mps")
+    return {**{k: ref[k] for k in keep}, "elapsed_s": time.perf_counter() - t0}
+
+
+def reference_flights(scenarios: list[dict], workers: int = 1) -> list[dict]:
+    """The reference flight of every scenario (in ``workers`` processes)."""
+    if workers <= 1:
+        return [_reference_one(d) for d in scenarios]
+    import multiprocessing
+
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as ex:
+        return list(ex.map(_reference_one, scenarios, chunksize=4))
+
+
+def jax_flights(scenarios: list[dict], cfg=None) -> dict:
+    """rocketjax flights of every scenario in one batch, each with its error estimate (the same
+    flight at half the steps, ``fly_batch(..., error_estimate=True)``): a dict of NumPy arrays.
+    The status is ``inaccurate`` where the estimate misses the accuracy goals."""
+    import jax
+
+    import rocketjax as rj
+
+    params = [rj.scenario_from_dict(d).params() for d in scenarios]
+    cfg = cfg or rj.SolverConfig()
+    batched = {f: np.array([getattr(p, f) for p in params]) for f in rj.FlightParams._fields}
+    jax.block_until_ready(rj.fly_batch(params[0], batched, cfg, error_estimate=True))
+    t0 = time.perf_counter()
+    s, est = jax.device_get(rj.fly_batch(params[0], batched, cfg, error_estimate=True))
+    out = {k: np.asarray(v) for k, v in s._asdict().items()}
+    out["elapsed_s"] = time.perf_counter() - t0
+    out.update({"est_" + k: np.asarray(v) for k, v in est._asdict().items()})
+    return out
+
+
+def surface_distance_m(lat0, lon0, lat1, lon1, radius_m=6378136.6):
+    """Haversine distance on the sphere [m] (NumPy; NaN where an input is NaN)."""
+    lat0, lon0, lat1, lon1 = map(np.radians, (lat0, lon0, lat1, lon1))
+    a = (np.sin((lat1 - lat0) / 2) ** 2
+         + np.cos(lat0) * np.cos(lat1) * np.sin((lon1 - lon0) / 2) ** 2)
+    return 2 * radius_m * np.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))
+
+
+def classify(jx: dict, refs: list[dict]) -> list[dict]:
+    """One row per flight: both paths' values, the differences and the class."""
+    import rocketjax as rj
+
+    rows = []
+    for i, ref in enumerate(refs):
+        status = rj.status_name(jx["status"][i])
+        miss = float(surface_distance_m(ref["landing_lat_deg"], ref["landing_lon_deg"],
+                                        jx["landing_lat_deg"][i], jx["landing_lon_deg"][i]))
+        dt = abs(float(jx["flight_time_s"][i]) - ref["flight_time_s"])
+        dapo = abs(float(jx["apogee_km"][i]) - ref["apogee_km"]) * 1e3
+        if status not in TRUSTED:
+            cls = "flagged"
+        elif status != ref["status"]:
+            cls = "false"
+        elif status == "no_impact":
+            cls = "within" if dapo <= TOLERANCES["apogee_m"] else "false"
+        else:
+            ok = (miss <= TOLERANCES["landing_m"] and dt <= TOLERANCES["flight_time_s"]
+                  and dapo <= TOLERANCES["apogee_m"])
+            cls = "within" if ok else "false"
+        rows.append({"index": i, "class": cls, "status": status, "ref_status": ref["status"],
+                     "miss_m": miss, "d_flight_time_s": dt, "d_apogee_m": dapo,
+                     "n_steps": int(jx["n_steps"][i]), "est_landing_m": jx["est_landing_m"][i],
+                     "est_apogee_m": jx["est_apogee_m"][i], "ref_flight_time_s": ref["flight_time_s"],
+                     "ref_apogee_km": ref["apogee_km"]})
+    return rows
+
+
+def summarise(rows: list[dict]) -> dict:
+    classes = {c: sum(r["class"] == c for r in rows) for c in ("within", "flagged", "false")}
+    miss = np.array([r["miss_m"] for r in rows if r["status"] in ("landed", "impact_powered")
+                     and r["status"] == r["ref_status"]])
+    steps = np.array([r["n_steps"] for r in rows])
+    pct = (lambda q: float(np.percentile(miss, q))) if miss.size else (lambda q: math.nan)
+    return {"n": len(rows), **classes,
+            "miss_median_m": pct(50), "miss_p90_m": pct(90), "miss_p99_m": pct(99),
+            "miss_max_m": float(miss.max()) if miss.size else math.nan,
+            "steps_mean": float(steps.mean()), "steps_max": int(steps.max())}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=500, help="number of random scenarios (default 500)")
+    ap.add_argument("--seed", type=int, default=2, help="random seed of the draw (default 2)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="processes for the reference flights (default: one per core)")
+    ap.add_argument("--solver", action="append", default=[], metavar="KEY=VALUE",
+                    help="a [solver] setting to fly instead of the default (repeatable)")
+    ap.add_argument("--out", default=str(Path(__file__).parent / "out" / "accuracy_campaign"))
+    args = ap.parse_args(argv)
+
+    import rocketjax as rj
+
+    solver = {}
+    for item in args.solver:
+        key, _, value = item.partition("=")
+        solver[key] = type(getattr(rj.SolverConfig(), key))(value)
+    cfg = rj.SolverConfig(**solver)
+    scenarios = draw_scenarios(args.n, args.seed)
+    t0 = time.perf_counter()
+    jx = jax_flights(scenarios, cfg)
+    t_jax_total = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    refs = reference_flights(scenarios, args.workers)
+    t_ref = time.perf_counter() - t0
+    rows = classify(jx, refs)
+    s = summarise(rows)
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "flights.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]) + ["scenario"])
+        w.writeheader()
+        for r, d in zip(rows, scenarios):
+            w.writerow({**r, "scenario": repr(d)})
+
+    print(f"accuracy campaign: {s['n']} random scenarios (seed {args.seed}), rocketjax "
+          f"{rj.__version__} default solver vs the reference path")
+    print(f"  within tolerance  {s['within']:5d}  ({100 * s['within'] / s['n']:.1f} %)")
+    print(f"  flagged           {s['flagged']:5d}  ({100 * s['flagged'] / s['n']:.1f} %)")
+    print(f"  false             {s['false']:5d}  ({100 * s['false'] / s['n']:.1f} %)")
+    print(f"  landing miss (both landed): median {s['miss_median_m']:.3g} m, 90th "
+          f"{s['miss_p90_m']:.3g} m, 99th {s['miss_p99_m']:.3g} m, max {s['miss_max_m']:.3g} m")
+    print(f"  RK4 steps per flight: mean {s['steps_mean']:.0f}, max {s['steps_max']}")
+    print(f"  time: rocketjax batch with error estimates {jx['elapsed_s']:.2f} s (with compilation "
+          f"{t_jax_total:.1f} s); reference {t_ref:.1f} s on {args.workers} workers")
+    statuses = {}
+    for r in rows:
+        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    print("  rocketjax statuses: " + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())))
+    for r in rows:
+        if r["class"] == "false":
+            print(f"  false #{r['index']}: {r['status']} (reference {r['ref_status']}), miss "
+                  f"{r['miss_m']:.3g} m, dt {r['d_flight_time_s']:.3g} s, apogee "
+                  f"{r['d_apogee_m']:.3g} m")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
