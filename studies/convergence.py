@@ -1,5 +1,6 @@
 """Landing error against RK4 step count: uniform steps, graded steps, graded steps with located
-events (the default scheme), on the seed's nominal flight against the reference path.
+events, and the default (graded steps, located events and the time-scale cap), each refined by
+``step_scale``, on the seed's nominal flight against the reference path.
 
     python3 studies/convergence.py [--out studies/out/convergence]
 
@@ -23,24 +24,19 @@ def miss_m(lat0, lon0, lat1, lon1):
     return 1e3 * float(surface_distance_km(lat0, lon0, lat1, lon1))
 
 
-def schemes(factor):
-    """Solver settings for each scheme at a resolution factor (1 = the default step count)."""
-    d = rj.SolverConfig()
-    uniform_dt = 76.0 / (d.powered_steps * factor)  # the same powered step count, uniform
+NO_CAP = 1e9  # a time-scale fraction so large that the cap never binds
+
+
+def schemes():
+    """Solver settings of each scheme; every one is refined by ``step_scale = 1 / factor``."""
+    d = rj.SolverConfig(max_flight_time_s=3000.0)
     return {
-        "uniform": rj.SolverConfig(powered_steps=int(d.powered_steps * factor), grading_exponent=1.0,
-                                   coast_step_s=d.coast_step_s / factor,
-                                   upper_coast_step_s=d.coast_step_s / factor,
-                                   locate_events=False, max_flight_time_s=3000.0),
-        "graded": d._replace(powered_steps=int(d.powered_steps * factor),
-                             coast_step_s=d.coast_step_s / factor,
-                             upper_coast_step_s=d.upper_coast_step_s / factor,
-                             locate_events=False, max_flight_time_s=3000.0),
-        "graded + events": d._replace(powered_steps=int(d.powered_steps * factor),
-                                      coast_step_s=d.coast_step_s / factor,
-                                      upper_coast_step_s=d.upper_coast_step_s / factor,
-                                      max_flight_time_s=3000.0),
-    }, uniform_dt
+        "uniform": d._replace(grading_exponent=1.0, upper_coast_step_s=d.coast_step_s,
+                              locate_events=False, time_scale_fraction=NO_CAP),
+        "graded": d._replace(locate_events=False, time_scale_fraction=NO_CAP),
+        "graded + events": d._replace(time_scale_fraction=NO_CAP),
+        "default (+ time-scale cap)": d,
+    }
 
 
 def main(argv=None):
@@ -54,20 +50,19 @@ def main(argv=None):
     p = rj.default_scenario().params()
     ref = reference_flight(p)
     factors = [float(f) for f in args.factors.split(",")]
-    rows = {name: [] for name in schemes(1.0)[0]}
+    rows = {name: [] for name in schemes()}
     for f in factors:
-        cfgs, _ = schemes(f)
-        for name, cfg in cfgs.items():
-            s = jax.device_get(rj.fly_jit(rj.as_params(p), cfg))
+        for name, cfg in schemes().items():
+            s = jax.device_get(rj.fly_jit(rj.as_params(p), cfg, step_scale=1.0 / f))
             err = miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
                          s.landing_lon_deg)
             rows[name].append(dict(factor=f, steps=int(s.n_steps), miss_m=float(err),
                                    status=rj.status_name(s.status)))
 
-    print(f"{'scheme':16s} {'factor':>6s} {'steps':>7s} {'landing miss [m]':>18s}")
+    print(f"{'scheme':28s} {'factor':>6s} {'steps':>7s} {'landing miss [m]':>18s}")
     for name, rs in rows.items():
         for r in rs:
-            print(f"{name:16s} {r['factor']:6.2f} {r['steps']:7d} {r['miss_m']:18.4f}")
+            print(f"{name:28s} {r['factor']:6.2f} {r['steps']:7d} {r['miss_m']:18.4f}")
     orders = {}
     for name, rs in rows.items():
         # fit where the error is above the reference's own noise (~1 cm) and the flight landed
@@ -87,7 +82,7 @@ def main(argv=None):
     for name, rs in rows.items():
         ax.loglog([r["steps"] for r in rs], [max(r["miss_m"], 1e-3) for r in rs], "o-",
                   label=f"{name} (order {orders.get(name, float('nan')):.1f})")
-    ev = rows["graded + events"]
+    ev = rows["default (+ time-scale cap)"]
     n0, e0 = ev[0]["steps"], ev[0]["miss_m"]
     nn = np.array([n0, ev[-1]["steps"]])
     ax.loglog(nn, e0 * (nn / n0) ** -4.0, "k--", lw=0.8, label="slope -4")
