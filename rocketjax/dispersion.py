@@ -35,6 +35,7 @@ import numpy as np
 from jax.scipy.special import ndtr
 
 from . import integrator
+from .common import wrap_180_deg, wrap_360_deg
 from .params import FlightParams
 from .scenario import NUMERIC_RANGES, DispersionSpec
 
@@ -80,9 +81,9 @@ def _block_fn(kinds, wraps):
             else:  # uniform: loc = low, scale = high - low
                 x = loc[j] + scale[j] * ndtr(z[:, j])
             if wrap == 1:
-                x = jnp.where((x < 0.0) | (x > 360.0), jnp.mod(x, 360.0), x)
+                x = jnp.where((x < 0.0) | (x > 360.0), wrap_360_deg(x), x)
             elif wrap == 2:
-                x = jnp.where((x < -180.0) | (x > 360.0), jnp.mod(x + 180.0, 360.0) - 180.0, x)
+                x = jnp.where((x < -180.0) | (x > 360.0), wrap_180_deg(x), x)
             cols.append(x)
         return jnp.stack(cols, axis=1)
 

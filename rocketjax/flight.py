@@ -14,12 +14,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import frames, integrator
-from .constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from .atmosphere import layer_of
+from .common import DEG
+from .constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from .dynamics import rhs, vehicle_from_params
 from .params import FlightParams, SolverConfig
-
-DEG = jnp.pi / 180.0
 
 
 class FlightSummary(NamedTuple):

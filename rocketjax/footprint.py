@@ -44,14 +44,11 @@ from .footprint_stats import (
     BOOTSTRAP_RESAMPLES,
     BOOTSTRAP_SEED,
     CHI2_PROBABILITIES,
-    DEG,
     PERCENTILES,
-    R_EARTH_KM,
     SIGMAS,
     bootstrap_axes,
     ellipse_axes,
     ellipses,
-    from_east_north_km,
     gaussian_radial_quantiles,
     linear_footprint,
     linear_vs_mc,
@@ -59,11 +56,16 @@ from .footprint_stats import (
     mean_point,
     radial_quantiles,
     status_counts,
-    surface_distance_km,
-    to_east_north_km,
     variance_budget,
 )
-from .integrator import LANDED
+from .common import (
+    DEG,
+    R_EARTH_KM,
+    from_east_north_km,
+    is_landed,
+    surface_distance_km,
+    to_east_north_km,
+)
 from .runner import (
     CSV_COLUMNS,
     CSV_INPUT_COLUMNS,
@@ -199,9 +201,9 @@ def _nominal(scenario, cfg, devices, batch=None):
                    chunk=1, devices=devices, pad_to=batch)
     st = int(out["status"][0])
     return {"status": STATUS_NAMES[st],
-            "landing_lat_deg": float(out["landing_lat_deg"][0]) if st == LANDED else None,
-            "landing_lon_deg": float(out["landing_lon_deg"][0]) if st == LANDED else None,
-            "range_km": float(out["range_km"][0]) if st == LANDED else None,
+            "landing_lat_deg": float(out["landing_lat_deg"][0]) if is_landed(st) else None,
+            "landing_lon_deg": float(out["landing_lon_deg"][0]) if is_landed(st) else None,
+            "range_km": float(out["range_km"][0]) if is_landed(st) else None,
             "flight_time_s": float(out["flight_time_s"][0]),
             "apogee_km": float(out["apogee_km"][0])}
 
@@ -361,7 +363,7 @@ def run_footprint(scenario, args):
 
     if out is not None:
         if outputs is not None:
-            landed = outputs["status"] == LANDED
+            landed = is_landed(outputs["status"])
             lat_l = outputs["landing_lat_deg"][landed]
             lon_l = outputs["landing_lon_deg"][landed]
             ids_l = np.flatnonzero(landed)

@@ -15,8 +15,8 @@ import math
 
 import numpy as np
 
-from .footprint_stats import DEG, PERCENTILES, R_EARTH_KM, from_east_north_km, to_east_north_km
-from .integrator import LANDED
+from .common import DEG, R_EARTH_KM, from_east_north_km, is_landed, to_east_north_km
+from .footprint_stats import PERCENTILES
 
 __all__ = [
     "MAX_KML_POINTS",
@@ -298,7 +298,7 @@ def plot_histograms(path, outputs):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    landed = np.asarray(outputs["status"]) == LANDED
+    landed = is_landed(np.asarray(outputs["status"]))
     items = [("range_km", 1.0, "range [km]"), ("flight_time_s", 1.0, "flight time [s]"),
              ("apogee_km", 1.0, "apogee [km]"), ("max_q_pa", 1e-3, "max dynamic pressure [kPa]")]
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), dpi=110)

@@ -36,10 +36,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import dispersion
-from .constants import R_EARTH_M
+from .common import DEG, R_EARTH_KM, is_landed, to_east_north_km
 from .dispersion import STATUS_NAMES
 from .flight import as_params, fly
-from .integrator import FLYING, LANDED
+from .integrator import FLYING
 from .params import SolverConfig
 
 __all__ = [
@@ -50,9 +50,6 @@ __all__ = [
     "PERCENTILES",
     "status_counts",
     "mean_point",
-    "to_east_north_km",
-    "from_east_north_km",
-    "surface_distance_km",
     "ellipse_axes",
     "ellipses",
     "radial_quantiles",
@@ -70,8 +67,6 @@ CHI2_PROBABILITIES = {k: round(1.0 - math.exp(-0.5 * k * k), 6) for k in SIGMAS}
 BOOTSTRAP_RESAMPLES = 200
 BOOTSTRAP_SEED = 20240611
 PERCENTILES = (5, 50, 95)
-DEG = math.pi / 180.0
-R_EARTH_KM = R_EARTH_M / 1e3
 
 
 def status_counts(status: np.ndarray) -> dict[str, int]:
@@ -90,40 +85,6 @@ def mean_point(lat_deg, lon_deg) -> tuple[float, float]:
     z = np.mean(np.sin(lat))
     lat0 = math.degrees(math.atan2(z, math.hypot(x, y)))
     return float(lat0), float(math.degrees(math.atan2(y, x)))
-
-
-def to_east_north_km(lat_deg, lon_deg, lat0_deg, lon0_deg):
-    """Azimuthal equidistant (east, north) [km] of points about the centre (lat0, lon0)."""
-    la, lo = np.asarray(lat_deg) * DEG, np.asarray(lon_deg) * DEG
-    la0, lo0 = lat0_deg * DEG, lon0_deg * DEG
-    dlo = lo - lo0
-    # central angle by atan2 of |cross| and dot of the unit vectors (accurate at all distances)
-    sx = np.cos(la) * np.sin(dlo)
-    sy = math.cos(la0) * np.sin(la) - math.sin(la0) * np.cos(la) * np.cos(dlo)
-    cz = math.sin(la0) * np.sin(la) + math.cos(la0) * np.cos(la) * np.cos(dlo)
-    c = np.arctan2(np.hypot(sx, sy), cz)
-    b = np.arctan2(sx, sy)  # bearing clockwise from north
-    return R_EARTH_KM * c * np.sin(b), R_EARTH_KM * c * np.cos(b)
-
-
-def surface_distance_km(lat0_deg, lon0_deg, lat_deg, lon_deg):
-    """Great-circle distance [km] on the sphere from the point (lat0, lon0) to each (lat, lon)
-    [deg]: the radius of :func:`to_east_north_km`, accurate at all separations."""
-    return np.hypot(*to_east_north_km(lat_deg, lon_deg, lat0_deg, lon0_deg))
-
-
-def from_east_north_km(east_km, north_km, lat0_deg, lon0_deg):
-    """Inverse of :func:`to_east_north_km`: (lat, lon) [deg], lon in (-180, 180]."""
-    e, n = np.asarray(east_km, np.float64), np.asarray(north_km, np.float64)
-    c = np.hypot(e, n) / R_EARTH_KM
-    b = np.arctan2(e, n)
-    la0, lo0 = lat0_deg * DEG, lon0_deg * DEG
-    sin_la = math.sin(la0) * np.cos(c) + math.cos(la0) * np.sin(c) * np.cos(b)
-    la = np.arcsin(np.clip(sin_la, -1.0, 1.0))
-    lo = lo0 + np.arctan2(np.sin(b) * np.sin(c) * math.cos(la0),
-                          np.cos(c) - math.sin(la0) * np.sin(la))
-    lo = (lo + math.pi) % (2 * math.pi) - math.pi
-    return la / DEG, lo / DEG
 
 
 def ellipse_axes(cov) -> tuple[float, float, float]:
@@ -223,7 +184,7 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True) -> dict:
       ``_north_km`` arrays of the landed points (for plots).
     """
     status = np.asarray(outputs["status"])
-    landed = status == LANDED
+    landed = is_landed(status)
     doc: dict = {"n_samples": int(len(status)), "n_landed": int(landed.sum()),
                  "status_counts": status_counts(status)}
     lat = np.asarray(outputs["landing_lat_deg"])[landed]
@@ -296,7 +257,7 @@ def linear_footprint(scenario, cfg: SolverConfig | None = None) -> dict:
     jac = np.asarray(jac)
     dt = time.perf_counter() - t0
     st = int(s.status)
-    if st != LANDED or not np.all(np.isfinite(jac)):
+    if not is_landed(st) or not np.all(np.isfinite(jac)):
         return {"status": STATUS_NAMES[st], "error": "the mean-input flight did not land; "
                 "no linear footprint"}
     lat0, lon0 = float(s.landing_lat_deg), float(s.landing_lon_deg)

@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import frames, timescales
+from .common import DEG
 from .constants import R_EARTH_M
 from .dynamics import air_velocity
 from .flight import (FlightHistory, as_params, fly_history, fly_jit, landing_in_frame,
@@ -70,7 +71,6 @@ TRAJECTORY_COLUMNS = (
 )
 GROUND_TRACK_COLUMNS = ("t_s", "lat_deg", "lon_deg", "alt_m", "powered")
 KML_NS = "http://www.opengis.net/kml/2.2"
-_DEG = math.pi / 180.0
 
 
 class NominalFlight(NamedTuple):
@@ -111,7 +111,7 @@ def fly_nominal(scenario) -> NominalFlight:
     s = jax.device_get(fly_jit(p, scenario.solver))
     summary = {k: np.asarray(v) for k, v in s._asdict().items()}
     history = fly_history(p, scenario.solver)
-    theta_out = timescales.gast_deg(timescales.julian_day(scenario.epoch)) * _DEG
+    theta_out = timescales.gast_deg(timescales.julian_day(scenario.epoch)) * DEG
     return NominalFlight(scenario, p, summary, history, float(theta_out))
 
 
@@ -145,7 +145,7 @@ def frame_view(flight: NominalFlight, frame="rotating") -> FrameView:
     look = jax.device_get(_track_jit(jnp.asarray(r_ecef), gs["latitude_deg"],
                                      gs["longitude_deg"], gs["altitude_m"]))
     el = np.asarray(look.elevation_deg)
-    return FrameView(frame, theta, r_ecef, lat / _DEG, lon / _DEG, np.asarray(look.azimuth_deg),
+    return FrameView(frame, theta, r_ecef, lat / DEG, lon / DEG, np.asarray(look.azimuth_deg),
                      el, np.asarray(look.slant_range_m), visibility_windows(h.t_s, el),
                      float(lat_l), float(lon_l), float(rng))
 
@@ -186,8 +186,8 @@ def _burnout(flight: NominalFlight, view: FrameView) -> dict:
         "speed_air_mps": float(np.linalg.norm(u)),
         "flight_path_angle_air_deg": _elevation_deg(u, r_hat),
         "flight_path_angle_inertial_deg": _elevation_deg(v, r_hat),
-        "lat_deg": float(lat) / _DEG,
-        "lon_deg": float(lon) / _DEG,
+        "lat_deg": float(lat) / DEG,
+        "lon_deg": float(lon) / DEG,
         "downrange_km": downrange,
     }
 

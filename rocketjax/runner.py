@@ -31,9 +31,9 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import dispersion
+from .common import has_impact_point
 from .dispersion import INVALID_INPUT, STATUS_NAMES
 from .flight import batch_axes, fly
-from .integrator import IMPACT_POWERED, LANDED
 from .params import LAUNCH_KEYS, VEHICLE_KEYS, FlightParams, SolverConfig
 
 __all__ = [
@@ -356,7 +356,7 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
         i, s, c, inputs, valid, outs = item
         got = [BatchFlyer.fetch(o) for o in outs]
         res = {k: np.concatenate([g[k] for g in got])[:c] for k in got[0]}
-        gone = ~np.isin(res["status"], (LANDED, IMPACT_POWERED))
+        gone = ~has_impact_point(res["status"])
         if gone.any():  # no landing point: the state at the horizon is not one
             for k in ("landing_lat_deg", "landing_lon_deg", "range_km"):
                 res[k] = np.where(gone, np.nan, res[k])

@@ -32,6 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import integrator
+from .common import has_impact_point, wrap_180_deg
 from .constants import R_EARTH_M
 from .flight import as_params, fly, fly_jit
 from .params import FlightParams, SolverConfig
@@ -79,10 +80,6 @@ def unit_of(name: str) -> str:
     return "1"
 
 
-def _wrap180(x):
-    return (x + 180.0) % 360.0 - 180.0
-
-
 def summary_outputs(s, outputs=OUTPUTS):
     """The named outputs of a ``FlightSummary`` as one (len(outputs),) vector.
 
@@ -93,7 +90,7 @@ def summary_outputs(s, outputs=OUTPUTS):
         v = getattr(s, name)
         if name == "landing_lon_deg":
             v0 = jax.lax.stop_gradient(v)
-            v = v0 + _wrap180(v - v0)
+            v = v0 + wrap_180_deg(v - v0)
         vals.append(v)
     return jnp.stack(vals)
 
@@ -175,8 +172,7 @@ def _batch_jacobian(p, names, wrt, outputs, cfg):
     jac = jnp.moveaxis(tangents, 0, -1)
     # A flight that did not come down (no_impact, nonfinite, step_limit) has no landing point:
     # its row is NaN, as the runner's landing outputs are, not the derivative of a horizon state.
-    landed = (status[0] == integrator.LANDED) | (status[0] == integrator.IMPACT_POWERED)
-    return jnp.where(landed[:, None, None], jac, jnp.nan)
+    return jnp.where(has_impact_point(status[0])[:, None, None], jac, jnp.nan)
 
 
 _JAC_BLOCKS: dict = {}

@@ -21,7 +21,7 @@ import numpy as np
 from .footprint_files import is_wide, set_map_axes
 from .footprint_stats import status_counts
 from .runner import RunStats, SamplesCsv, collect_chunks, default_chunk, run_batches
-from .integrator import LANDED
+from .common import is_landed
 from .params import NUMERIC_KEYS
 from .scenario import NUMERIC_RANGES
 
@@ -85,7 +85,7 @@ def plot_sweep(path, values: dict, outputs: dict, scenario) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    landed = outputs["status"] == LANDED
+    landed = is_landed(outputs["status"])
     keys = list(values)
     lat, lon = outputs["landing_lat_deg"][landed], outputs["landing_lon_deg"][landed]
     site = (scenario.launch["latitude_deg"], scenario.launch["longitude_deg"])
@@ -165,7 +165,7 @@ def run_sweep(scenario, args):
         "flights_per_s": stats.flights_per_s,
         "n_devices": len(devices),
     }
-    landed = outputs["status"] == LANDED
+    landed = is_landed(outputs["status"])
     if landed.any():
         rng = outputs["range_km"][landed]
         doc["range_km_min"], doc["range_km_max"] = float(rng.min()), float(rng.max())

@@ -40,12 +40,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .constants import R_EARTH_M
+from .common import has_impact_point, to_east_north_km, wrap_180_deg, wrap_360_deg
 from .flight import as_params, fly
-from .integrator import IMPACT_POWERED, LANDED
 from .params import SolverConfig
-
-DEG = math.pi / 180.0
 
 EL_MIN_DEG = 1e-3  # lowest elevation tried [deg]
 EL_MAX_DEG = 90.0  # highest elevation tried [deg] (beyond the vertical the azimuth flips)
@@ -77,32 +74,13 @@ class TargetResult(NamedTuple):
 # ---------------------------------------------------------------------------------------------
 
 
-def _unit(lat_deg, lon_deg):
-    la, lo = lat_deg * DEG, lon_deg * DEG
-    return jnp.stack([jnp.cos(la) * jnp.cos(lo), jnp.cos(la) * jnp.sin(lo), jnp.sin(la)])
-
-
 def residual_en_m(lat_deg, lon_deg, target_lat_deg, target_lon_deg):
     """Azimuthal-equidistant (east, north) [m] of a point about the target; norm = miss.
 
-    Smooth at the target and everywhere but its antipode: (e, n) = R c / sin(c) (u . east,
-    u . north), c the central angle.
+    ``common.to_east_north_km`` in metres, as one (2,) array: smooth at the target and everywhere
+    but its antipode.
     """
-    u = _unit(lat_deg, lon_deg)
-    la, lo = target_lat_deg * DEG, target_lon_deg * DEG
-    east = jnp.stack([-jnp.sin(lo), jnp.cos(lo), 0.0 * lo])
-    north = jnp.stack([-jnp.sin(la) * jnp.cos(lo), -jnp.sin(la) * jnp.sin(lo), jnp.cos(la)])
-    up = _unit(target_lat_deg, target_lon_deg)
-    e, n, cu = u @ east, u @ north, u @ up
-    s2 = e * e + n * n
-    small = s2 < 1e-24
-    s = jnp.sqrt(jnp.where(small, 1.0, s2))
-    scale = jnp.where(small, 1.0 + s2 / 6.0, jnp.arctan2(s, cu) / s)
-    return R_EARTH_M * scale * jnp.stack([e, n])
-
-
-def _landed(status):
-    return (status == LANDED) | (status == IMPACT_POWERED)
+    return 1e3 * jnp.stack(to_east_north_km(lat_deg, lon_deg, target_lat_deg, target_lon_deg))
 
 
 class _Eval(NamedTuple):
@@ -124,7 +102,7 @@ def _evaluate(p, x, target, cfg):
         return out, (out, s.status, s.landing_lat_deg, s.landing_lon_deg)
 
     jac, (out, status, lat, lon) = jax.jacfwd(f, has_aux=True)(x)
-    ok = _landed(status) & jnp.all(jnp.isfinite(out)) & jnp.all(jnp.isfinite(jac))
+    ok = has_impact_point(status) & jnp.all(jnp.isfinite(out)) & jnp.all(jnp.isfinite(jac))
     return _Eval(ok, out[:2], jac[:2], out[2], jac[2], lat, lon)
 
 
@@ -148,7 +126,7 @@ def _evaluate_many(p, x, targets, cfg):
     out, tangents, (status, lat, lon) = jax.vmap(push)(jnp.eye(2, dtype=x.dtype))
     out, status, lat, lon = out[0], status[0], lat[0], lon[0]  # not batched: computed once
     jac = jnp.moveaxis(tangents, 0, -1)  # (n, 3, 2)
-    ok = (_landed(status) & jnp.all(jnp.isfinite(out), axis=1)
+    ok = (has_impact_point(status) & jnp.all(jnp.isfinite(out), axis=1)
           & jnp.all(jnp.isfinite(jac), axis=(1, 2)))
     return _Eval(ok, out[:, :2], jac[:, :2], out[:, 2], jac[:, 2], lat, lon)
 
@@ -169,14 +147,6 @@ class _State(NamedTuple):
     done: jax.Array  # bool: converged
     stuck: jax.Array  # bool: the radius collapsed
     n_iter: jax.Array  # int32, iterations taken while not done
-
-
-def _wrap360(a):
-    return jnp.mod(a, 360.0)
-
-
-def _wrap180(a):
-    return jnp.mod(a + 180.0, 360.0) - 180.0
 
 
 def _lm_step(jac, r, delta):
@@ -208,10 +178,10 @@ def _lm_step(jac, r, delta):
 def _propose(state, el_bounds):
     """Trial angles from the current state: (x_trial, dx actually taken)."""
     dx = _lm_step(state.ev.jac, state.ev.r, state.delta)
-    az = _wrap360(state.x[0] + dx[0])
+    az = wrap_360_deg(state.x[0] + dx[0])
     el = jnp.clip(state.x[1] + dx[1], el_bounds[0], el_bounds[1])
     x_new = jnp.stack([az, el])
-    dx_eff = jnp.stack([_wrap180(az - state.x[0]), el - state.x[1]])
+    dx_eff = jnp.stack([wrap_180_deg(az - state.x[0]), el - state.x[1]])
     return x_new, dx_eff
 
 
@@ -259,7 +229,7 @@ def _branch_of(drange_del):
 
 
 def _start_angles(p):
-    return float(np.mod(float(p.azimuth_deg), 360.0)), float(p.elevation_deg)
+    return wrap_360_deg(float(p.azimuth_deg)), float(p.elevation_deg)
 
 
 def _eval_host(p, az, el, target, cfg):
@@ -286,7 +256,7 @@ def max_range_elevation(params, cfg=SolverConfig(), azimuth_deg=None, *, start_d
       there.
     """
     p = as_params(params)
-    az = float(np.mod(float(p.azimuth_deg if azimuth_deg is None else azimuth_deg), 360.0))
+    az = wrap_360_deg(float(p.azimuth_deg if azimuth_deg is None else azimuth_deg))
     e0 = float(p.elevation_deg if start_deg is None else start_deg)
     e0 = min(max(e0, EL_MIN_DEG + 1e-3), EL_MAX_DEG - 1e-3)
     dummy = (0.0, 0.0)
@@ -775,7 +745,7 @@ def run_target(scenario, args):
     p = scenario.params()
     t0 = time.perf_counter()
     if rng is None:
-        lon_w = ((lon + 180.0) % 360.0) - 180.0
+        lon_w = wrap_180_deg(lon)
         res = solve_target(p, cfg, lat, lon_w, tol_m=tol_m, max_iter=max_iter, branch=branch)
         target = {"target_lat_deg": lat, "target_lon_deg": lon_w}
         what = f"target {_fmt_latlon(lat, lon_w)}"

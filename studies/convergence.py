@@ -15,7 +15,7 @@ import jax
 import numpy as np
 
 import rocketjax as rj
-from rocketjax.footprint_stats import surface_distance_km
+from rocketjax.common import surface_distance_km
 from rocketjax.reference import reference_flight
 
 

@@ -36,7 +36,7 @@ import numpy as np  # noqa: E402
 
 import rocketjax as rj  # noqa: E402
 from rocketjax import targeting  # noqa: E402
-from rocketjax.footprint_stats import from_east_north_km, surface_distance_km  # noqa: E402
+from rocketjax.common import from_east_north_km, surface_distance_km  # noqa: E402
 from rocketjax.reference import reference_flight  # noqa: E402
 
 
