@@ -1,6 +1,6 @@
 """Dispersed inputs for Monte Carlo runs: per-sample draws, validity, and the input covariance.
 
-The model is the scenario's ``[dispersion]`` section (``scenario.DispersionSpec``): each dispersed
+The model is the scenario's ``[dispersion]`` section (``inputs.DispersionSpec``): each dispersed
 key is normal (the nominal value plus ``sigma * z``) or uniform (``low + (high - low) * Phi(z)``,
 absolute bounds), and correlations act through a Gaussian copula: ``z = L eps`` with ``eps`` i.i.d.
 standard normal and ``L`` the Cholesky factor of ``DispersionSpec.correlation_matrix()``.
@@ -16,7 +16,7 @@ Periodic angles are wrapped, not rejected: an ``azimuth_deg`` outside [0, 360] i
 a ``longitude_deg`` outside [-180, 360] is wrapped into [-180, 180). The wrapped value is the value
 flown and the one written to ``samples.csv``.
 
-Samples that leave a key's physical range (``scenario.NUMERIC_RANGES``: a negative ``cd``, a
+Samples that leave a key's physical range (``inputs.NUMERIC_RANGES``: a negative ``cd``, a
 non-positive mass flow, an elevation outside [0, 180], ...) or have ``fuel_mass_kg >=
 initial_mass_kg`` are not dropped: :func:`valid_mask` flags them, the runner does not fly them
 (their batch lanes fly the nominal values and the results are discarded), their outputs are NaN
@@ -37,7 +37,7 @@ from jax.scipy.special import ndtr
 from . import integrator
 from .common import wrap_180_deg, wrap_360_deg
 from .params import FlightParams
-from .scenario import NUMERIC_RANGES, DispersionSpec
+from .inputs import NUMERIC_RANGES, DispersionSpec
 
 __all__ = [
     "INVALID_INPUT",
@@ -143,7 +143,7 @@ def sample_inputs(spec: DispersionSpec, base: FlightParams, key_seed: int, start
 def valid_mask(values: dict[str, np.ndarray], base: FlightParams) -> np.ndarray:
     """True where a sample's inputs are all finite and inside their physical ranges.
 
-    Checks every key in ``values`` against ``scenario.NUMERIC_RANGES`` and, when either mass is in
+    Checks every key in ``values`` against ``inputs.NUMERIC_RANGES`` and, when either mass is in
     ``values``, ``fuel_mass_kg < initial_mass_kg``. Keys not in ``values`` take ``base``.
 
     Returns:

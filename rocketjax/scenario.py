@@ -41,6 +41,15 @@ from typing import Any
 
 import numpy as np
 
+from .inputs import (
+    DEFAULT_DISPERSION,
+    NUMERIC_RANGES,
+    SOLVER_RANGES,
+    DispersionEntry,
+    DispersionSpec,
+    NumericRange,
+    format_number,
+)
 from .params import (
     LAUNCH_KEYS,
     NUMERIC_KEYS,
@@ -54,12 +63,7 @@ from .params import (
 
 __all__ = [
     "ScenarioError",
-    "DispersionEntry",
-    "DispersionSpec",
     "Scenario",
-    "DEFAULT_DISPERSION",
-    "NUMERIC_RANGES",
-    "SOLVER_RANGES",
     "default_scenario",
     "load_scenario",
     "scenario_from_dict",
@@ -68,73 +72,6 @@ __all__ = [
 SECTIONS = ("vehicle", "launch", "ground_station", "dispersion", "solver")
 GROUND_STATION_KEYS = ("latitude_deg", "longitude_deg", "altitude_m")
 EPOCH_YEAR_RANGE = (1901, 2099)  # validity of the seed report's Julian-day formula
-
-# The INTERFACE.md example, taken when the [dispersion] section is missing: one-sigma values.
-DEFAULT_DISPERSION = {"azimuth_deg": 0.05, "elevation_deg": 0.01, "cd": 0.003}
-
-
-@dataclass(frozen=True)
-class _Range:
-    """An interval of allowed values; ``None`` for an open end at infinity."""
-
-    low: float | None
-    high: float | None
-    low_closed: bool = True
-    high_closed: bool = True
-
-    def contains(self, x: float) -> bool:
-        if self.low is not None and (x < self.low or (x == self.low and not self.low_closed)):
-            return False
-        if self.high is not None and (x > self.high or (x == self.high and not self.high_closed)):
-            return False
-        return True
-
-    def describe(self) -> str:
-        """E.g. ``in [0, 180]``, ``in (0, 20000)``, ``> 0``, ``>= 0``."""
-        if self.high is None:
-            return f"{'>=' if self.low_closed else '>'} {_fmt(self.low)}"
-        if self.low is None:
-            return f"{'<=' if self.high_closed else '<'} {_fmt(self.high)}"
-        lb = "[" if self.low_closed else "("
-        rb = "]" if self.high_closed else ")"
-        return f"in {lb}{_fmt(self.low)}, {_fmt(self.high)}{rb}"
-
-
-# Physical ranges of the numeric [vehicle] and [launch] keys (and [ground_station], same names).
-# fuel_mass_kg has the further constraint fuel_mass_kg < initial_mass_kg.
-NUMERIC_RANGES: Mapping[str, _Range] = MappingProxyType(
-    {
-        "cd": _Range(0.0, 100.0),
-        "reference_area_m2": _Range(0.0, None, low_closed=False),
-        "exhaust_velocity_mps": _Range(0.0, None, low_closed=False),
-        "initial_mass_kg": _Range(0.0, None, low_closed=False),
-        "fuel_mass_kg": _Range(0.0, None),
-        "mass_flow_kgps": _Range(0.0, None, low_closed=False),
-        "latitude_deg": _Range(-90.0, 90.0),
-        "longitude_deg": _Range(-180.0, 360.0),
-        # The flight ends at h = 0, so a start below the surface is meaningless; 1000 km caps it.
-        "altitude_m": _Range(0.0, 1.0e6, high_closed=False),
-        # The thrust points along the air-relative velocity, undefined at zero speed.
-        "speed_mps": _Range(0.0, 20000.0, low_closed=False, high_closed=False),
-        "azimuth_deg": _Range(0.0, 360.0),
-        "elevation_deg": _Range(0.0, 180.0),
-    }
-)
-
-# [solver] keys: (type, range). The keys are exactly the fields of params.SolverConfig.
-SOLVER_RANGES: Mapping[str, tuple[type, _Range | None]] = MappingProxyType(
-    {
-        "powered_steps": (int, _Range(10, 100000)),
-        "grading_exponent": (float, _Range(1.0, 6.0)),
-        "coast_step_s": (float, _Range(0.0, 60.0, low_closed=False)),
-        "upper_coast_step_s": (float, _Range(0.0, 600.0, low_closed=False)),
-        "upper_altitude_m": (float, _Range(25000.0, 1.0e8)),
-        "max_flight_time_s": (float, _Range(0.0, 1.0e6, low_closed=False)),
-        "locate_events": (bool, None),
-    }
-)
-assert tuple(SOLVER_RANGES) == SolverConfig._fields
-
 
 class ScenarioError(ValueError):
     """Bad scenario input. ``str(err)`` is one line naming the file and/or ``[section] key``.
@@ -148,66 +85,6 @@ class ScenarioError(ValueError):
         self.source = str(source)
         self.detail = " ".join(str(detail).split())  # one line, whatever the cause said
         super().__init__(f"{self.source}: {self.detail}")
-
-
-# --------------------------------------------------------------------------------------------
-# Dataclasses
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class DispersionEntry:
-    """The distribution of one dispersed key.
-
-    Attributes:
-        name: A numeric ``[vehicle]`` or ``[launch]`` key.
-        kind: ``"normal"`` (the nominal value plus a zero-mean normal perturbation of standard
-            deviation ``sigma``) or ``"uniform"`` (the value flown drawn uniformly from
-            ``[low, high]``: absolute values, not offsets from the nominal).
-        sigma: One-sigma of the normal perturbation (``kind == "normal"``), else ``None``.
-        low: Lower bound of the uniform distribution (``kind == "uniform"``), else ``None``.
-        high: Upper bound of the uniform distribution (``kind == "uniform"``), else ``None``.
-    """
-
-    name: str
-    kind: str
-    sigma: float | None = None
-    low: float | None = None
-    high: float | None = None
-
-
-@dataclass(frozen=True)
-class DispersionSpec:
-    """The ``[dispersion]`` section: per-key distributions and their correlations.
-
-    Attributes:
-        entries: One entry per dispersed key, in the order of ``params.NUMERIC_KEYS``.
-        correlation: ``(a, b, rho)`` triples; ``a`` precedes ``b`` in ``entries``, sorted by
-            position. Pairs not listed are uncorrelated.
-    """
-
-    entries: tuple[DispersionEntry, ...] = ()
-    correlation: tuple[tuple[str, str, float], ...] = ()
-
-    def names(self) -> tuple[str, ...]:
-        """The dispersed keys, in ``entries`` order."""
-        return tuple(e.name for e in self.entries)
-
-    def correlation_matrix(self) -> np.ndarray:
-        """The (k, k) correlation matrix in ``entries`` order: identity plus the listed rho's."""
-        names = self.names()
-        index = {n: i for i, n in enumerate(names)}
-        c = np.eye(len(names))
-        for a, b, rho in self.correlation:
-            c[index[a], index[b]] = c[index[b], index[a]] = rho
-        return c
-
-    def entry(self, name: str) -> DispersionEntry:
-        """The entry of a dispersed key (``KeyError`` if it is not dispersed)."""
-        for e in self.entries:
-            if e.name == name:
-                return e
-        raise KeyError(name)
 
 
 def _frozen_mapping(d: Mapping[str, Any]) -> Mapping[str, Any]:
@@ -429,8 +306,8 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
     if not vehicle["fuel_mass_kg"] < vehicle["initial_mass_kg"]:
         raise ScenarioError(
             source,
-            f"[vehicle] fuel_mass_kg = {_fmt(vehicle['fuel_mass_kg'])} must be less than "
-            f"initial_mass_kg = {_fmt(vehicle['initial_mass_kg'])}",
+            f"[vehicle] fuel_mass_kg = {format_number(vehicle['fuel_mass_kg'])} must be less than "
+            f"initial_mass_kg = {format_number(vehicle['initial_mass_kg'])}",
         )
     launch = {
         k: _number(source, "launch", k, launch_in.get(k, SEED_LAUNCH[k]), NUMERIC_RANGES[k])
@@ -464,24 +341,10 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
 # --------------------------------------------------------------------------------------------
 
 
-def _fmt(x: Any) -> str:
-    """A number as the user would write it: 4500 for 4500.0, 1000000 for 1e6, repr otherwise."""
-    if isinstance(x, bool):
-        return "true" if x else "false"
-    if isinstance(x, numbers.Integral):
-        return str(int(x))
-    if isinstance(x, numbers.Real):
-        x = float(x)
-        if math.isfinite(x) and x == int(x) and abs(x) < 1e16:
-            return str(int(x))
-        return repr(x)
-    return repr(x)
-
-
 def _describe(value: Any) -> str:
     """A value with its TOML type name, for 'got ...' in messages."""
     if isinstance(value, bool):
-        return f"boolean {_fmt(value)}"
+        return f"boolean {format_number(value)}"
     if isinstance(value, str):
         shown = value if len(value) <= 40 else value[:37] + "..."
         return 'string "' + shown.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
@@ -496,7 +359,7 @@ def _describe(value: Any) -> str:
     if isinstance(value, datetime.time):
         return f"time {value.isoformat()}"
     if isinstance(value, numbers.Integral):
-        return f"integer {_fmt(value)}"
+        return f"integer {format_number(value)}"
     if isinstance(value, numbers.Real):
         return f"float {float(value)!r}"
     if value is None:
@@ -540,16 +403,16 @@ def _finite(source: str, where: str, value: Any, what: str = "a number") -> floa
         raise ScenarioError(source, f"{where} must be {what}, got {_describe(value)}")
     x = float(value)
     if not math.isfinite(x):
-        raise ScenarioError(source, f"{where} must be finite, got {_fmt(x)}")
+        raise ScenarioError(source, f"{where} must be finite, got {format_number(x)}")
     return x
 
 
-def _number(source: str, section: str, key: str, value: Any, allowed: _Range) -> float:
+def _number(source: str, section: str, key: str, value: Any, allowed: NumericRange) -> float:
     """A finite float in its physical range."""
     where = f"[{section}] {key}"
     x = _finite(source, where, value)
     if not allowed.contains(x):
-        raise ScenarioError(source, f"{where} = {_fmt(value)} must be {allowed.describe()}")
+        raise ScenarioError(source, f"{where} = {format_number(value)} must be {allowed.describe()}")
     return x
 
 
@@ -627,7 +490,7 @@ def _solver(source: str, table: Mapping) -> SolverConfig:
         else:
             x = _finite(source, where, value)
         if not allowed.contains(x):
-            raise ScenarioError(source, f"{where} = {_fmt(value)} must be {allowed.describe()}")
+            raise ScenarioError(source, f"{where} = {format_number(value)} must be {allowed.describe()}")
         values[key] = x
     return SolverConfig(**values)
 
@@ -674,7 +537,7 @@ def _dispersion(source: str, table: Mapping) -> DispersionSpec:
             raise ScenarioError(source, f"{where}: a key cannot be correlated with itself")
         x = _finite(source, where, rho)
         if not -1.0 <= x <= 1.0:
-            raise ScenarioError(source, f"{where} = {_fmt(rho)} must be in [-1, 1]")
+            raise ScenarioError(source, f"{where} = {format_number(rho)} must be in [-1, 1]")
         ia, ib = sorted((names.index(a), names.index(b)))
         canon = (names[ia], names[ib])
         if canon in seen:
@@ -713,14 +576,14 @@ def _dispersion_entry(source: str, key: str, value: Any) -> DispersionEntry:
         high = _finite(source, f"{where}.uniform high", arg[1])
         if not low < high:
             raise ScenarioError(
-                source, f"{where}.uniform = [{_fmt(arg[0])}, {_fmt(arg[1])}] must have low < high"
+                source, f"{where}.uniform = [{format_number(arg[0])}, {format_number(arg[1])}] must have low < high"
             )
         allowed = NUMERIC_RANGES[key]
         for bound, x in (("low", low), ("high", high)):
             if not allowed.contains(x):
                 raise ScenarioError(
                     source,
-                    f"{where}.uniform {bound} = {_fmt(x)} must be {allowed.describe()} "
+                    f"{where}.uniform {bound} = {format_number(x)} must be {allowed.describe()} "
                     f"(uniform bounds are absolute values of {key})",
                 )
         return DispersionEntry(name=key, kind="uniform", low=low, high=high)
@@ -732,5 +595,5 @@ def _dispersion_entry(source: str, key: str, value: Any) -> DispersionEntry:
 def _normal(source: str, where: str, key: str, value: Any) -> DispersionEntry:
     sigma = _finite(source, where, value, "a number (one-sigma)")
     if sigma < 0.0:
-        raise ScenarioError(source, f"{where} = {_fmt(value)} must be >= 0 (a one-sigma)")
+        raise ScenarioError(source, f"{where} = {format_number(value)} must be >= 0 (a one-sigma)")
     return DispersionEntry(name=key, kind="normal", sigma=sigma)

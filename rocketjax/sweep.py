@@ -23,7 +23,7 @@ from .footprint_stats import status_counts
 from .runner import RunStats, SamplesCsv, collect_chunks, default_chunk, run_batches
 from .common import is_landed
 from .params import NUMERIC_KEYS
-from .scenario import NUMERIC_RANGES
+from .inputs import NUMERIC_RANGES
 
 __all__ = ["parse_grid", "grid_values", "run_sweep", "MAX_GRIDS", "MAX_POINTS"]
 
