@@ -46,6 +46,7 @@ __all__ = [
     "sample_inputs",
     "valid_mask",
     "input_mean",
+    "input_std",
     "input_covariance",
     "copula_correlation",
 ]
@@ -186,17 +187,24 @@ def copula_correlation(kind_a: str, kind_b: str, rho: float) -> float:
     return float(rho) * math.sqrt(3.0 / math.pi)
 
 
-def input_covariance(spec: DispersionSpec) -> np.ndarray:
-    """Covariance of the dispersed inputs, Sigma = D C D, in ``spec.entries`` order (units^2).
+def input_std(spec: DispersionSpec) -> np.ndarray:
+    """(k,) standard deviations of the dispersed inputs in ``spec.entries`` order: a normal's
+    ``sigma``, a uniform's ``(high - low) / sqrt(12)``."""
+    return np.array([e.sigma if e.kind == "normal" else (e.high - e.low) / math.sqrt(12.0)
+                     for e in spec.entries], np.float64)
 
-    D holds the standard deviations (``sigma``; a uniform's ``(high - low) / sqrt(12)``). C is the
-    Pearson correlation matrix the copula actually produces (:func:`copula_correlation`): equal to
-    the scenario's correlation for normal pairs, slightly smaller in magnitude when a uniform is
-    involved.
+
+def input_covariance(spec: DispersionSpec) -> np.ndarray:
+    """Covariance of the dispersed inputs as drawn, Sigma = D C D, in ``spec.entries`` order.
+
+    D holds the standard deviations (:func:`input_std`). C is the Pearson correlation matrix the
+    copula actually produces (:func:`copula_correlation`): equal to the scenario's correlation for
+    normal pairs, slightly smaller in magnitude when a uniform is involved. This is the input
+    covariance of every linear-covariance result (``rocketjax.linear``). Units: those of the keys,
+    squared.
     """
     entries = spec.entries
-    d = np.array([e.sigma if e.kind == "normal" else (e.high - e.low) / math.sqrt(12.0)
-                  for e in entries], np.float64)
+    d = input_std(spec)
     c = np.eye(len(entries))
     index = {e.name: i for i, e in enumerate(entries)}
     for a, b, rho in spec.correlation:

@@ -50,14 +50,13 @@ from .footprint_stats import (
     ellipse_axes,
     ellipses,
     gaussian_radial_quantiles,
-    linear_footprint,
     linear_vs_mc,
     mc_statistics,
     mean_point,
     radial_quantiles,
     status_counts,
-    variance_budget,
 )
+from .linear import linear_footprint, variance_budget
 from .common import (
     DEG,
     R_EARTH_KM,

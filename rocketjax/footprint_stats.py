@@ -1,4 +1,4 @@
-"""Landing footprints, statistics: Monte Carlo statistics and the linear-covariance footprint.
+"""Landing footprints, statistics: the Monte Carlo statistics of the landed samples.
 
 Statistics (:func:`mc_statistics`), on the landed samples only:
 
@@ -14,33 +14,18 @@ Statistics (:func:`mc_statistics`), on the landed samples only:
 * bootstrap 95 % intervals of the 1-sigma semi-axes (200 resamples, fixed seed);
 * 5/50/95 % percentiles of apogee, maximum dynamic pressure, flight time and range.
 
-Linear covariance (:func:`linear_footprint`): the Jacobian J (2 x k) of (east, north) [km] of the
-landing point with respect to the k dispersed inputs, by ``jax.jacfwd`` of ``fly`` at the mean
-inputs (the nominal values; a uniform's midpoint), in the tangent plane of that landing point
-(where it coincides with the azimuthal equidistant projection to first order); the input
-covariance Sigma = D C D (``dispersion.input_covariance``); Sigma_landing = J Sigma J^T. The
-per-input variance budget splits trace(Sigma_landing) = sum_ij Sigma_ij (J_i . J_j) by input: input
-i gets its own term Sigma_ii |J_i|^2 plus half of every cross term with another input (the pair's
-two symmetric terms are split evenly), so the shares sum to 1 and a negatively correlated pair can
-give a negative share.
+:func:`linear_vs_mc` compares a linear footprint (``rocketjax.linear``) with these.
 """
 
 from __future__ import annotations
 
 import math
-import time
-from functools import lru_cache
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
-from . import dispersion
-from .common import DEG, R_EARTH_KM, is_landed, to_east_north_km
+from .common import DEG, is_landed, to_east_north_km
 from .dispersion import STATUS_NAMES
-from .flight import as_params, fly
 from .integrator import FLYING
-from .params import SolverConfig
 
 __all__ = [
     "SIGMAS",
@@ -56,8 +41,6 @@ __all__ = [
     "gaussian_radial_quantiles",
     "bootstrap_axes",
     "mc_statistics",
-    "variance_budget",
-    "linear_footprint",
     "linear_vs_mc",
 ]
 
@@ -204,87 +187,6 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True) -> dict:
     doc["bootstrap"] = bootstrap_axes(e, n) if bootstrap else None
     doc["_east_km"], doc["_north_km"] = e, n
     return doc
-
-
-@lru_cache(maxsize=None)
-def _landing_jacobian_fn(names: tuple, cfg: SolverConfig):
-    def f(x, base):
-        p = base._replace(**{k: x[i] for i, k in enumerate(names)})
-        s = fly(p, cfg, early_exit=True)
-        return jnp.stack([s.landing_lat_deg, s.landing_lon_deg]), s
-
-    return jax.jit(jax.jacfwd(f, has_aux=True))
-
-
-def variance_budget(jac_en, sigma, names) -> list[dict]:
-    """Per-input share of trace(J Sigma J^T); cross terms split evenly (module docstring).
-
-    Returns a list of ``{input, share, variance_km2, sigma_alone_km}`` in input order:
-    ``variance_km2`` the input's part of the trace, ``sigma_alone_km`` the landing one-sigma
-    (root trace) that the input alone would cause.
-    """
-    jac_en, sigma = np.asarray(jac_en), np.asarray(sigma)
-    g = jac_en.T @ jac_en  # (k, k): J_i . J_j
-    parts = np.sum(sigma * g, axis=1)  # row i: sum_j Sigma_ij J_i.J_j
-    total = float(parts.sum())
-    return [{"input": name, "share": float(parts[i] / total) if total > 0 else None,
-             "variance_km2": float(parts[i]),
-             "sigma_alone_km": float(math.sqrt(max(sigma[i, i] * g[i, i], 0.0)))}
-            for i, name in enumerate(names)]
-
-
-def linear_footprint(scenario, cfg: SolverConfig | None = None) -> dict:
-    """Linear-covariance footprint: one forward-mode Jacobian at the mean inputs.
-
-    Returns:
-      dict with ``status`` (of the mean-input flight), ``mean_lat_deg``, ``mean_lon_deg`` (its
-      landing point), ``cov_en_km2``, ``ellipses``, ``cep50_km``/``r90_km``/``r95_km`` (of the
-      Gaussian), ``inputs``, ``input_mean``, ``input_covariance``, ``jacobian_en_km`` (2 x k, km
-      per input unit; rows east, north), ``variance_budget``, ``compile_s``. When the flight does
-      not land, only ``status`` and ``error``.
-    """
-    spec = scenario.dispersion
-    cfg = scenario.solver if cfg is None else cfg
-    names = spec.names()
-    if not names:
-        return {"status": None, "error": "no dispersed inputs"}
-    mean = dispersion.input_mean(spec, scenario.params())
-    base = as_params(scenario.params()._replace(**mean))
-    x0 = jnp.array([mean[k] for k in names], jnp.float64)
-    t0 = time.perf_counter()
-    fn = _landing_jacobian_fn(tuple(names), cfg)
-    jac, s = fn(x0, base)
-    jac = np.asarray(jac)
-    dt = time.perf_counter() - t0
-    st = int(s.status)
-    if not is_landed(st) or not np.all(np.isfinite(jac)):
-        return {"status": STATUS_NAMES[st], "error": "the mean-input flight did not land; "
-                "no linear footprint"}
-    lat0, lon0 = float(s.landing_lat_deg), float(s.landing_lon_deg)
-    k_n = R_EARTH_KM * DEG  # km per degree of latitude
-    j_en = np.stack([jac[1] * k_n * math.cos(lat0 * DEG), jac[0] * k_n])
-    sig = dispersion.input_covariance(spec)
-    cov = j_en @ sig @ j_en.T
-    cep = gaussian_radial_quantiles(cov)
-    return {
-        "status": STATUS_NAMES[st],
-        "mean_lat_deg": lat0,
-        "mean_lon_deg": lon0,
-        "range_km": float(s.range_km),
-        "flight_time_s": float(s.flight_time_s),
-        "apogee_km": float(s.apogee_km),
-        "cov_en_km2": cov.tolist(),
-        "ellipses": ellipses(cov),
-        "cep50_km": cep[0],
-        "r90_km": cep[1],
-        "r95_km": cep[2],
-        "inputs": list(names),
-        "input_mean": [mean[k] for k in names],
-        "input_covariance": sig.tolist(),
-        "jacobian_en_km": j_en.tolist(),
-        "variance_budget": variance_budget(j_en, sig, names),
-        "seconds": dt,
-    }
 
 
 def linear_vs_mc(lin: dict, mc: dict) -> dict:

@@ -31,9 +31,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import integrator
+from . import integrator, linear
 from .common import has_impact_point, wrap_180_deg
-from .constants import R_EARTH_M
 from .flight import as_params, fly, fly_jit
 from .params import FlightParams, SolverConfig
 from .runner import sharded_batch_jit
@@ -291,71 +290,13 @@ def jacobian(params, cfg=SolverConfig(), inputs=INPUTS, outputs=OUTPUTS, mode="f
     return _jacobian(p, inputs, outputs, cfg, mode, None if n_max is None else int(n_max))
 
 
-# ---------------------------------------------------------------------------------------------
-# Landing-point variance budget
-# ---------------------------------------------------------------------------------------------
-
-
-def east_north_jacobian_km(jac, outputs, landing_lat_deg):
-    """(2, n) derivatives of the landing point in local east/north km from the lat/lon rows."""
-    outputs = tuple(outputs)
-    jac = np.asarray(jac)
-    dlat = jac[outputs.index("landing_lat_deg")]
-    dlon = jac[outputs.index("landing_lon_deg")]
-    k = R_EARTH_M / 1e3 * math.pi / 180.0  # km per degree of arc
-    return np.stack([k * math.cos(math.radians(landing_lat_deg)) * dlon, k * dlat])
-
-
-def input_covariance(dispersion, names):
-    """(k, k) covariance of the dispersed inputs ``names`` (normal sigma, uniform (b-a)^2/12)."""
-    sig = []
-    for name in names:
-        e = dispersion.entry(name)
-        sig.append(e.sigma if e.kind == "normal" else (e.high - e.low) / math.sqrt(12.0))
-    sig = np.asarray(sig, float)
-    corr = dispersion.correlation_matrix()
-    order = [dispersion.names().index(n) for n in names]
-    corr = corr[np.ix_(order, order)]
-    return sig[:, None] * corr * sig[None, :], sig
-
-
-def variance_budget(jac, inputs, outputs, landing_lat_deg, dispersion):
-    """Each dispersed input's share of the linearised landing-point variance.
-
-    Cov_en = J Sigma J^T with J the (2, k) east/north km Jacobian of the dispersed inputs. Input i
-    contributes c_i = sum_j (J_i . J_j) Sigma_ij (its own variance plus half of each correlated
-    pair's cross term), so the c_i sum to trace(Cov_en); share_i = c_i / trace.
-
-    Returns:
-      dict: ``cov_en_km2`` (2x2), ``sigma_east_km``, ``sigma_north_km``, ``total_variance_km2``,
-      and ``inputs``: a list of ``{name, sigma, east_km, north_km, variance_km2, share}``
-      (east_km/north_km: the landing shift of a one-sigma change of that input alone).
-    """
-    names = tuple(n for n in dispersion.names() if n in inputs)
-    cov_in, sig = input_covariance(dispersion, names)
-    jen = east_north_jacobian_km(jac, outputs, landing_lat_deg)
-    cols = [tuple(inputs).index(n) for n in names]
-    j = jen[:, cols]
-    cov_en = j @ cov_in @ j.T
-    total = float(np.trace(cov_en))
-    contrib = np.einsum("ai,ij,aj->i", j, cov_in, j)
-    rows = []
-    for i, name in enumerate(names):
-        rows.append({
-            "name": name,
-            "sigma": float(sig[i]),
-            "east_km": float(j[0, i] * sig[i]),
-            "north_km": float(j[1, i] * sig[i]),
-            "variance_km2": float(contrib[i]),
-            "share": float(contrib[i] / total) if total > 0 else math.nan,
-        })
-    return {
-        "cov_en_km2": cov_en.tolist(),
-        "sigma_east_km": math.sqrt(max(cov_en[0, 0], 0.0)),
-        "sigma_north_km": math.sqrt(max(cov_en[1, 1], 0.0)),
-        "total_variance_km2": total,
-        "inputs": rows,
-    }
+def landing_budget(jac, landing_lat_deg, spec) -> dict:
+    """The linear variance budget (``linear.budget_summary``) of the dispersion ``spec`` from
+    the ``(OUTPUTS, INPUTS)`` Jacobian of one flight landing at ``landing_lat_deg``."""
+    names = tuple(n for n in spec.names() if n in INPUTS)
+    jen = linear.east_north_jacobian_km(jac, OUTPUTS, landing_lat_deg)
+    jen = jen[:, [INPUTS.index(n) for n in names]]
+    return linear.budget_summary(linear.landing_covariance(jen, spec, names))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -427,8 +368,7 @@ def run_sensitivity(scenario, args):
                        "derivatives of its final state")
     text.append(format_table(jac, INPUTS, OUTPUTS))
     if scenario.dispersion.entries:
-        budget = variance_budget(jac, INPUTS, OUTPUTS, nominal["landing_lat_deg"],
-                                 scenario.dispersion)
+        budget = landing_budget(jac, nominal["landing_lat_deg"], scenario.dispersion)
         doc["variance_budget"] = budget
         text.append("Landing-point variance budget (linear, J Sigma J^T, east/north km):")
         text.append(f"  sigma east {budget['sigma_east_km']:.4g} km, sigma north "
@@ -450,5 +390,4 @@ def run_sensitivity(scenario, args):
 
 
 __all__ = ["INPUTS", "OUTPUTS", "jacobian", "batch_jacobian", "summary_outputs", "split", "combine",
-           "reverse_steps", "variance_budget", "east_north_jacobian_km", "input_covariance",
-           "format_table", "run_sensitivity", "unit_of"]
+           "reverse_steps", "landing_budget", "format_table", "run_sensitivity", "unit_of"]
