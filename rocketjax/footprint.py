@@ -56,6 +56,7 @@ from .footprint_stats import (
     radial_quantiles,
     status_counts,
 )
+from .dispatch import block_size
 from .linear import linear_footprint, variance_budget
 from .common import (
     DEG,
@@ -69,10 +70,7 @@ from .runner import (
     CSV_COLUMNS,
     CSV_INPUT_COLUMNS,
     CSV_OUTPUT_COLUMNS,
-    LANE_QUANTUM,
-    LANES_PER_DEVICE,
     OUTPUT_FIELDS,
-    BatchFlyer,
     Chunk,
     ChunkStore,
     RunStats,
@@ -80,8 +78,6 @@ from .runner import (
     collect_chunks,
     default_chunk,
     fly_rows,
-    get_flyer,
-    padded_batch,
     read_samples_csv,
     run_batches,
     run_samples,
@@ -96,7 +92,6 @@ __all__ = [
     "Chunk",
     "RunStats",
     "ChunkStore",
-    "BatchFlyer",
     "default_chunk",
     "run_batches",
     "run_samples",
@@ -121,7 +116,7 @@ __all__ = [
 # importable from here (``rocketjax sweep`` and the tests use some). Listed so that pyflakes counts
 # them as used.
 _REEXPORTED = (
-    CSV_COLUMNS, LANE_QUANTUM, LANES_PER_DEVICE, padded_batch, get_flyer, collect_chunks,
+    CSV_COLUMNS, collect_chunks,
     sample_names, fly_rows, read_samples_csv,
     SIGMAS, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, PERCENTILES, DEG, R_EARTH_KM, linear_vs_mc,
     surface_distance_km,
@@ -195,7 +190,7 @@ def _nominal(scenario, cfg, devices, batch=None):
     """The nominal flight, through the batch function of the Monte Carlo run (no new compile)."""
     base = scenario.params()
     names = sample_names(scenario.dispersion)
-    batch = LANES_PER_DEVICE * len(devices) if batch is None else batch
+    batch = block_size(1, len(devices), fixed=True) if batch is None else batch
     out = fly_rows(base, {k: np.array([float(getattr(base, k))]) for k in names}, cfg,
                    chunk=1, devices=devices, pad_to=batch)
     st = int(out["status"][0])

@@ -1,17 +1,13 @@
-"""Landing footprints, running: Monte Carlo flights in chunked, sharded batches.
+"""Monte Carlo flights in chunked, sharded batches, resumable from a store of finished chunks.
 
-:func:`run_batches` flies a stream of input chunks through one compiled, sharded batch
-function (``fly`` vmapped over the chosen leaves, summary mode only): the chunk size is fixed for a
-run and the last chunk is padded, so there is one compilation; each chunk is split over
-``jax.devices()`` with ``NamedSharding(Mesh(devices, ('batch',)), PartitionSpec('batch'))``.
-Memory is bounded by the chunk: only the per-sample summary values are kept. Each device's share
-of the batch is a multiple of ``LANE_QUANTUM`` lanes (:func:`padded_batch`), so results are
-bit-identical whatever the chunk size or device count. :func:`run_samples` feeds it the draws of
+:func:`run_batches` flies a stream of input chunks through one compiled batch function (``fly``
+vmapped over the chosen leaves, summary mode only; ``dispatch.BlockedBatch``, always in blocks of
+``dispatch.LANES_PER_DEVICE`` flights per device, the last one padded with the nominal), so the
+results are bit-identical whatever the chunk size or the device count. Memory is bounded by the
+chunk: only the per-sample summary values are kept. :func:`run_samples` feeds it the draws of
 ``rocketjax.dispersion`` (sample i depends only on (seed, i)). With a :class:`ChunkStore` every
-finished chunk is written atomically to ``DIR/chunks/chunk_XXXXXX.npz`` and skipped when resumed.
-
-``samples.csv`` (:class:`SamplesCsv`, :func:`read_samples_csv`): one row per sample, the columns
-``CSV_COLUMNS``.
+finished chunk is written atomically to ``DIR/chunks/chunk_XXXXXX.npz`` and loaded instead of
+flown when the run is resumed.
 """
 
 from __future__ import annotations
@@ -26,12 +22,11 @@ from pathlib import Path
 from typing import Callable, Iterator, NamedTuple
 
 import jax
-import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import dispersion
 from .common import has_impact_point
+from .dispatch import LANE_QUANTUM, LANES_PER_DEVICE, BlockedBatch, block_size, shared_batch
 from .dispersion import INVALID_INPUT, STATUS_NAMES
 from .flight import batch_axes, fly
 from .params import LAUNCH_KEYS, VEHICLE_KEYS, FlightParams, SolverConfig
@@ -41,15 +36,11 @@ __all__ = [
     "CSV_INPUT_COLUMNS",
     "CSV_OUTPUT_COLUMNS",
     "CSV_COLUMNS",
-    "LANES_PER_DEVICE",
-    "LANE_QUANTUM",
     "Chunk",
     "RunStats",
     "ChunkStore",
-    "BatchFlyer",
-    "padded_batch",
+    "flyer",
     "default_chunk",
-    "get_flyer",
     "run_batches",
     "collect_chunks",
     "sample_names",
@@ -78,7 +69,6 @@ CSV_INPUT_COLUMNS = LAUNCH_KEYS + VEHICLE_KEYS
 CSV_OUTPUT_COLUMNS = ("landing_lat_deg", "landing_lon_deg", "range_km", "flight_time_s",
                       "apogee_km", "max_q_pa", "max_speed_mps")
 CSV_COLUMNS = ("sample",) + CSV_INPUT_COLUMNS + ("status",) + CSV_OUTPUT_COLUMNS
-LANE_QUANTUM = 64  # lanes per device: a multiple of this (bit-identical results; padded_batch)
 
 
 class Chunk(NamedTuple):
@@ -115,21 +105,6 @@ class RunStats:
         return self.n_flown / self.loop_s if self.n_flown and self.loop_s > 0 else None
 
 
-LANES_PER_DEVICE = 1024  # the one compiled batch per device (see run_batches)
-
-
-def padded_batch(chunk: int, n_devices: int) -> int:
-    """Compiled batch of a chunk: rounded up to ``n_devices * LANE_QUANTUM`` lanes.
-
-    Every device then holds a multiple of ``LANE_QUANTUM`` lanes, so every lane goes through the
-    same (vectorised) machine code whatever the chunk size or device count: XLA's CPU code takes
-    another path (a scalar remainder loop, with e.g. a different ``atan2``) for lanes past the last
-    full SIMD block, which changed the last bits of a range when a device held only 4 lanes.
-    """
-    q = n_devices * LANE_QUANTUM
-    return -(-int(chunk) // q) * q
-
-
 def default_chunk(n: int, devices=None) -> int:
     """Automatic chunk size: 4 compiled batches (4 x 1,024 flights) per device, at most n.
 
@@ -146,75 +121,16 @@ def _kernel(base, vals, names, cfg):
     return tuple(getattr(s, f) for f in OUTPUT_FIELDS)
 
 
-def sharded_batch_jit(fn, devices):
-    """``jax.jit(fn)`` for ``fn(base, vals) -> outputs`` whose batch axis (the leading axis of
-    ``vals`` and of every output) is split over ``devices`` and whose ``base`` is replicated.
-    Returns (jitted, batch sharding, replicated sharding)."""
-    mesh = Mesh(np.array(list(devices)), ("batch",))
-    shard, repl = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
-    return jax.jit(fn, in_shardings=(repl, shard), out_shardings=shard), shard, repl
-
-
-class BatchFlyer:
-    """``fly`` over a batch of ``batch`` flights in which the leaves ``names`` vary, compiled once.
-
-    The batch axis is sharded over ``devices`` (``batch`` must be a multiple of their number).
-    Use :func:`get_flyer` to share compiled instances.
-    """
-
-    def __init__(self, names: tuple, cfg: SolverConfig, batch: int, devices=None):
-        self.names, self.cfg, self.batch = tuple(names), cfg, int(batch)
-        self.devices = list(devices or jax.devices())
-        if self.batch % len(self.devices):
-            raise ValueError("batch must be a multiple of the device count")
-        fn, self.sharding, repl = sharded_batch_jit(partial(_kernel, names=self.names, cfg=cfg),
-                                                    self.devices)
-        f64 = jnp.float64
-        base_spec = FlightParams(*(jax.ShapeDtypeStruct((), f64, sharding=repl)
-                                   for _ in FlightParams._fields))
-        vals_spec = tuple(jax.ShapeDtypeStruct((self.batch,), f64, sharding=self.sharding)
-                          for _ in self.names)
-        t0 = time.perf_counter()
-        self._compiled = fn.lower(base_spec, vals_spec).compile()
-        self.compile_s = time.perf_counter() - t0
-        self._repl = repl
-
-    def dispatch(self, base: FlightParams, values: dict):
-        """Start the batch (asynchronously). ``values``: name -> (batch,) float64 arrays."""
-        arrs = []
-        for n in self.names:
-            host = np.ascontiguousarray(values[n], np.float64)
-            arrs.append(jax.make_array_from_callback((self.batch,), self.sharding,
-                                                     lambda idx, h=host: h[idx]))
-        base_arr = FlightParams(*(jax.make_array_from_callback(
-            (), self._repl, lambda idx, v=np.float64(v): np.asarray(v)) for v in base))
-        return self._compiled(base_arr, tuple(arrs))
-
-    @staticmethod
-    def fetch(out) -> dict:
-        """NumPy copies of a dispatched batch's outputs (gathered over hosts when needed)."""
-        res = {}
-        for name, x in zip(OUTPUT_FIELDS, out):
-            if x.is_fully_addressable:
-                res[name] = np.asarray(x)
-            else:  # multi-host (jax.distributed): gather the global array on every process
-                from jax.experimental import multihost_utils
-                res[name] = np.asarray(multihost_utils.process_allgather(x, tiled=True))
-        return res
-
-
-_FLYERS: dict = {}
-
-
-def get_flyer(names, cfg, batch, devices=None) -> tuple[BatchFlyer, bool]:
-    """A compiled :class:`BatchFlyer`, shared per (names, cfg, batch, devices). (flyer, fresh)."""
-    devices = list(devices or jax.devices())
-    key = (tuple(names), cfg, int(batch), tuple(d.id for d in devices), devices[0].platform)
-    if key in _FLYERS:
-        return _FLYERS[key], False
-    fl = BatchFlyer(names, cfg, batch, devices)
-    _FLYERS[key] = fl
-    return fl, True
+def flyer(names: tuple, cfg: SolverConfig, batch: int, devices=None) -> tuple[BlockedBatch, bool]:
+    """``fly`` over blocks of ``batch`` flights in which the leaves ``names`` vary, compiled once
+    per process (summary mode; outputs ``OUTPUT_FIELDS``). Returns (batch function, fresh)."""
+    names = tuple(names)
+    fl, fresh = shared_batch(("fly", names, cfg), lambda: partial(_kernel, names=names, cfg=cfg),
+                             batch, devices)
+    if fresh:
+        fl.compile(FlightParams(*(0.0 for _ in FlightParams._fields)),
+                   tuple(np.zeros(batch) for _ in names))
+    return fl, fresh
 
 
 class ChunkStore:
@@ -282,8 +198,8 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
       names: the batched ``FlightParams`` leaves (at least one).
       values_fn: ``(start, count) -> {name: (count,) values}``; must be a pure function of its
         arguments (resumed runs call it only for the chunks they fly).
-      n: number of flights; ``chunk``: flights per chunk (the compiled batch is
-        :func:`padded_batch`; short chunks are padded with the nominal).
+      n: number of flights; ``chunk``: flights per chunk (a chunk flies as blocks of
+        ``dispatch.LANES_PER_DEVICE`` flights per device, the last one padded with the nominal).
       cfg: static solver settings.
       store: finished chunks are saved there, and loaded instead of flown when present.
       progress: tqdm bar on stderr; None: only when stderr is a terminal.
@@ -303,11 +219,10 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
     nd = len(devices)
     n, chunk = int(n), int(chunk)
     chunk = max(1, min(chunk, n)) if n else max(1, chunk)
-    # Every chunk flies as batches of exactly LANES_PER_DEVICE lanes per device, whatever its
-    # size: XLA compiles other batch sizes differently (remainder loops, multi-threaded loop
-    # splits) and that changes the last bits of some flights, so one compiled shape is what
-    # keeps results identical whatever --chunk or the device count.
-    batch = LANES_PER_DEVICE * nd
+    # Every chunk flies as blocks of exactly LANES_PER_DEVICE lanes per device, whatever its size
+    # (dispatch.block_size(fixed=True)): one compiled shape keeps the results identical whatever
+    # the chunk size or the device count.
+    batch = block_size(n, nd, fixed=True)
     if pad_to is not None:
         if pad_to % (nd * LANE_QUANTUM):
             raise ValueError("pad_to must be a multiple of the device count times LANE_QUANTUM")
@@ -320,12 +235,12 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
 
     t_loop = time.perf_counter()
     compile_s = 0.0
-    flyer = None
+    fl = None
     bar = _progress(n, progress)
     pending = None  # (index, start, count, inputs, valid, device outputs)
 
     def start_chunk(i):
-        nonlocal flyer, compile_s
+        nonlocal fl, compile_s
         s = i * chunk
         c = min(chunk, n - s)
         if store is not None:
@@ -334,28 +249,21 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
                 return got
         inputs = {k: np.asarray(v, np.float64) for k, v in values_fn(s, c).items()}
         valid = dispersion.valid_mask(inputs, base)
-        n_sub = -(-c // batch)
-        flown = {}
-        for k in names:
-            x = np.full(n_sub * batch, base_vals[k])
-            x[:c] = np.where(valid, inputs[k], base_vals[k])
-            flown[k] = x
-        if flyer is None:
-            flyer, fresh = get_flyer(names, cfg, batch, devices)
+        flown = tuple(np.where(valid, inputs[k], base_vals[k]) for k in names)
+        if fl is None:
+            fl, fresh = flyer(names, cfg, batch, devices)
             if fresh:
-                compile_s += flyer.compile_s
-                stats.compile_s += flyer.compile_s
-        outs = [flyer.dispatch(base, {k: v[j * batch:(j + 1) * batch] for k, v in flown.items()})
-                for j in range(n_sub)]
-        return (i, s, c, inputs, valid, outs)
+                compile_s += fl.compile_s
+                stats.compile_s += fl.compile_s
+        pending = fl.dispatch(base, flown, fill=tuple(base_vals[k] for k in names))
+        return (i, s, c, inputs, valid, pending)
 
     def finish_chunk(item):
         if isinstance(item, Chunk):
             stats.n_loaded += item.count
             return item
-        i, s, c, inputs, valid, outs = item
-        got = [BatchFlyer.fetch(o) for o in outs]
-        res = {k: np.concatenate([g[k] for g in got])[:c] for k in got[0]}
+        i, s, c, inputs, valid, pending = item
+        res = dict(zip(OUTPUT_FIELDS, BlockedBatch.fetch(pending)))
         gone = ~has_impact_point(res["status"])
         if gone.any():  # no landing point: the state at the horizon is not one
             for k in ("landing_lat_deg", "landing_lon_deg", "range_km"):

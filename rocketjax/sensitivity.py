@@ -35,7 +35,7 @@ from . import integrator, linear
 from .common import has_impact_point, wrap_180_deg
 from .flight import as_params, fly, fly_jit
 from .params import FlightParams, SolverConfig
-from .runner import sharded_batch_jit
+from .dispatch import block_size, shared_batch
 
 # Differentiable inputs, by scenario name (every numeric [launch] and [vehicle] key).
 INPUTS = (
@@ -136,10 +136,6 @@ def _jacobian(p, inputs, outputs, cfg, mode, n_max):
 _EXTREMA_OUTPUTS = ("apogee_km", "max_q_pa", "max_speed_mps")
 
 
-JAC_LANES_PER_DEVICE = 1024  # lanes per device of one compiled Jacobian block (batch_jacobian)
-JAC_LANE_QUANTUM = 64  # a short batch is padded to a multiple of this per device
-
-
 def _batch_jacobian(p, names, wrt, outputs, cfg):
     """(n, len(outputs), len(wrt)) Jacobians of the flights ``p`` (leaves ``names`` are (n,))."""
     extrema = any(o in _EXTREMA_OUTPUTS for o in outputs)
@@ -174,40 +170,15 @@ def _batch_jacobian(p, names, wrt, outputs, cfg):
     return jnp.where(has_impact_point(status[0])[:, None, None], jac, jnp.nan)
 
 
-_JAC_BLOCKS: dict = {}
-
-
-def _jacobian_block(names, wrt, outputs, cfg, block, devices):
-    """The jitted Jacobian of one block of ``block`` flights, sharded over ``devices`` (cached)."""
-    key = (names, wrt, outputs, cfg, block, tuple(d.id for d in devices), devices[0].platform)
-    fn = _JAC_BLOCKS.get(key)
-    if fn is None:
-        def f(base, vals):
-            return _batch_jacobian(base._replace(**dict(zip(names, vals))), names, wrt, outputs,
-                                   cfg)
-
-        fn = _JAC_BLOCKS[key] = sharded_batch_jit(f, devices)
-    return fn
-
-
-def jacobian_block_size(n: int, n_devices: int) -> int:
-    """Flights per compiled block of ``batch_jacobian``: ``JAC_LANES_PER_DEVICE`` per device, or
-    for a short batch ``n`` rounded up to ``JAC_LANE_QUANTUM`` lanes per device."""
-    per = -(-max(int(n), 1) // n_devices)
-    per = min(JAC_LANES_PER_DEVICE, -(-per // JAC_LANE_QUANTUM) * JAC_LANE_QUANTUM)
-    return per * n_devices
-
-
 def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
                    outputs=("landing_lat_deg", "landing_lon_deg"), cfg=SolverConfig(), *,
                    devices=None):
     """Per-flight Jacobians of a batch of flights, by forward mode.
 
-    The flights go through one compiled block of ``jacobian_block_size`` flights
-    (``JAC_LANES_PER_DEVICE`` = 1,024 per device; the last block padded with the base flight),
-    each block sharded over ``devices``, the blocks dispatched asynchronously. Blocks of 1,024
-    lanes keep the tangent arrays of one step in the core's L2 cache: one vmap over 4,096 flights
-    costs about 1.6x as much per flight.
+    The flights go through ``dispatch.BlockedBatch``: one compiled block of
+    ``dispatch.block_size(n, len(devices))`` flights (at most ``dispatch.LANES_PER_DEVICE`` per
+    device, which keeps the tangent arrays of one step in cache), the last one padded with the
+    base flight, each block sharded over ``devices``, the blocks dispatched asynchronously.
 
     Args:
       base: ``FlightParams`` of the unbatched values.
@@ -234,23 +205,21 @@ def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
         raise ValueError(f"batch_jacobian: batched inputs differ in length: "
                          f"{ {k: v.shape[0] for k, v in vals.items()} }")
     n = sizes.pop()
-    devices = list(devices or jax.devices())
-    block = jacobian_block_size(n, len(devices))
-    fn, shard, repl = _jacobian_block(names, wrt, outputs, cfg, block, devices)
-    base_host = FlightParams(*(np.float64(v) for v in base))
-    base_dev = jax.device_put(base_host, repl)
-    outs = []
-    for s in range(0, n, block):
-        c = min(block, n - s)
-        blk = []
-        for k in names:
-            x = np.full(block, np.float64(getattr(base_host, k)))
-            x[:c] = vals[k][s:s + c]
-            blk.append(jax.device_put(x, shard))
-        outs.append((c, fn(base_dev, tuple(blk))))  # dispatched; runs while the next is built
-    if not outs:
+    if n == 0:
         return np.zeros((0, len(outputs), len(wrt)))
-    return np.concatenate([np.asarray(o)[:c] for c, o in outs])
+    devices = list(devices or jax.devices())
+
+    def make():
+        def f(base, cols):
+            return _batch_jacobian(base._replace(**dict(zip(names, cols))), names, wrt, outputs,
+                                   cfg)
+        return f
+
+    fn, _ = shared_batch(("jacobian", names, wrt, outputs, cfg), make,
+                         block_size(n, len(devices)), devices)
+    base_host = FlightParams(*(np.float64(v) for v in base))
+    return fn(base_host, tuple(vals[k] for k in names),
+              fill=tuple(getattr(base_host, k) for k in names))
 
 
 def reverse_steps(n_steps: int) -> int:

@@ -42,7 +42,8 @@ import numpy as np
 
 from .common import has_impact_point, to_east_north_km, wrap_180_deg, wrap_360_deg
 from .flight import as_params, fly
-from .params import SolverConfig
+from .dispatch import block_size, shared_batch
+from .params import FlightParams, SolverConfig
 
 EL_MIN_DEG = 1e-3  # lowest elevation tried [deg]
 EL_MAX_DEG = 90.0  # highest elevation tried [deg] (beyond the vertical the azimuth flips)
@@ -565,10 +566,14 @@ class BatchTargetResult(NamedTuple):
     branch: np.ndarray  # str: "lofted" | "depressed" | ""
 
 
-TARGET_BLOCK = 1024  # targets per compiled block of solve_targets
+def _solve_block(base, cols, cfg):
+    """``_solve_batch`` as a ``dispatch`` batch function: base = (params, elevation bounds, tol_m,
+    max_iter, delta0), cols = (start angles (n, 2), targets (n, 2))."""
+    p, el_bounds, tol_m, max_iter, delta0 = base
+    x0, targets = cols
+    return _solve_batch(p, x0, targets, el_bounds, tol_m, max_iter, delta0, cfg)
 
 
-@partial(jax.jit, static_argnames=("cfg",))
 def _solve_batch(p, x0, targets, el_bounds, tol_m, max_iter, delta0, cfg):
     """The loop of ``solve_target`` over a batch, with one (vmapped) flight evaluation per pass.
 
@@ -612,12 +617,13 @@ _HIST_LEN = 65  # history columns held by the batched loop (max_iter <= 64)
 
 
 def solve_targets(params, cfg=SolverConfig(), lats=(), lons=(), *, tol_m=1.0, max_iter=10,
-                  branch=None, delta0_deg=DELTA0_DEG):
+                  branch=None, delta0_deg=DELTA0_DEG, devices=None):
     """Solve many targets at once: the iteration of ``solve_target``, vmapped, jitted.
 
     All targets start from the params' angles (or, with ``branch=``, from the same start as
     ``solve_target``, with the elevation kept on that side of the maximum-range elevation along
-    the params' azimuth) and iterate together, in blocks of ``TARGET_BLOCK`` targets, for at most
+    the params' azimuth) and iterate together, in blocks of ``dispatch.block_size`` targets
+    sharded over ``devices`` (default ``jax.devices()``), for at most
     ``max_iter`` iterations (a block's loop stops early once all its targets have converged); each
     target stops moving once converged.
 
@@ -646,22 +652,17 @@ def solve_targets(params, cfg=SolverConfig(), lats=(), lons=(), *, tol_m=1.0, ma
         e = np.zeros(0)
         return BatchTargetResult(np.zeros(0, "<U11"), e, e, e, e, e, np.zeros(0, int),
                                  np.zeros((0, int(max_iter) + 1)), np.zeros(0, "<U9"))
-    # Blocks of at most TARGET_BLOCK targets (the last one padded by repeating its last target),
-    # dispatched asynchronously: each block stops when its own targets have converged, and the
-    # tangent arrays of one pass stay in cache (see sensitivity.batch_jacobian).
-    block = min(n, TARGET_BLOCK)
-    args = (jnp.asarray(bounds, jnp.float64), jnp.asarray(tol_m, jnp.float64),
-            jnp.asarray(int(max_iter), jnp.int32), jnp.asarray(delta0_deg, jnp.float64))
-    x0 = jnp.tile(jnp.array([az0, el0], jnp.float64), (block, 1))
-    runs = []
-    for start in range(0, n, block):
-        idx = np.minimum(np.arange(start, start + block), n - 1)
-        targets = jnp.asarray(np.stack([lats[idx], lons[idx]], axis=1))
-        runs.append((min(block, n - start), _solve_batch(p, x0, targets, *args, cfg)))
-    parts = [(c, jax.device_get(state), np.asarray(hist)) for c, (state, hist) in runs]
-    s = jax.tree.map(lambda *xs: np.concatenate([x[:c] for (c, _, _), x in zip(parts, xs)]),
-                     *[st for _, st, _ in parts])
-    hist = np.concatenate([h[:c] for c, _, h in parts])[:, : int(max_iter) + 1]
+    # dispatch.BlockedBatch: blocks sharded over the devices, the last one padded by repeating
+    # its last target, dispatched asynchronously; each block's loop stops when its own targets
+    # have converged, and the tangent arrays of one pass stay in cache.
+    devices = list(devices or jax.devices())
+    fn, _ = shared_batch(("targets", cfg), lambda: partial(_solve_block, cfg=cfg),
+                         block_size(n, len(devices)), devices)
+    base = (FlightParams(*(np.float64(v) for v in p)), np.asarray(bounds, np.float64),
+            np.float64(tol_m), np.int32(max_iter), np.float64(delta0_deg))
+    cols = (np.tile(np.array([az0, el0], np.float64), (n, 1)), np.stack([lats, lons], axis=1))
+    s, hist = fn(base, cols)
+    hist = hist[:, : int(max_iter) + 1]
     ok = np.asarray(s.ev.ok)
     done = np.asarray(s.done)
     drange = np.asarray(s.ev.drange[:, 1])

@@ -301,7 +301,8 @@ def bench_batch_jacobian(base, cfg, sizes, reps, runner):
     (forward, Jacobian, forward, ...) so both see the same machine, and divided by the best
     forward time seen (these runs or ``runner[n]``, the runner's records). Returns (records,
     {n: Jacobians})."""
-    from rocketjax.sensitivity import batch_jacobian, jacobian_block_size
+    from rocketjax.dispatch import block_size
+    from rocketjax.sensitivity import batch_jacobian
 
     out, arrays = {}, {}
     nd = len(jax.devices())
@@ -325,7 +326,7 @@ def bench_batch_jacobian(base, cfg, sizes, reps, runner):
         out[n] = {"wall_s": best, "times_s": jac_times, "flights_per_s": n / best,
                   "first_call_s": first, "compile_s": max(first - best, 0.0),
                   "forward_wall_s": fwd, "forward_times_s": fwd_times,
-                  "ratio_to_forward": best / fwd, "block": jacobian_block_size(n, nd),
+                  "ratio_to_forward": best / fwd, "block": block_size(n, nd),
                   "n_devices": nd, "all_finite": bool(np.all(np.isfinite(j))),
                   "mean_jacobian": j.mean(axis=0).tolist()}
         arrays[n] = j

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rocketjax import cli, footprint
+from rocketjax import cli, dispatch, footprint
 from rocketjax.footprint import (
     ellipse_axes,
     ellipses,
@@ -284,21 +284,21 @@ def test_resume_after_interrupt_is_identical(chunk_runs, small_toml, tmp_path, m
     out = tmp_path / "resumed"
     argv = ["footprint", small_toml, "--samples", N, "--seed", 5, "--chunk", 7, "--out", out,
             "--json"]
-    real = footprint.BatchFlyer.dispatch
+    real = dispatch.BlockedBatch.dispatch
     calls = {"n": 0}
 
-    def interrupted(self, base, values):
+    def interrupted(self, *args, **kw):
         calls["n"] += 1
         if calls["n"] > 4:
             raise KeyboardInterrupt
-        return real(self, base, values)
+        return real(self, *args, **kw)
 
-    monkeypatch.setattr(footprint.BatchFlyer, "dispatch", interrupted)
+    monkeypatch.setattr(dispatch.BlockedBatch, "dispatch", interrupted)
     assert _run(argv) == 130  # Ctrl-C
     done = sorted(p.name for p in (out / "chunks").glob("chunk_*.npz"))
     assert 1 <= len(done) < N // 7
     assert not (out / "samples.csv").exists()
-    monkeypatch.setattr(footprint.BatchFlyer, "dispatch", real)
+    monkeypatch.setattr(dispatch.BlockedBatch, "dispatch", real)
 
     # a mismatched resume is bad input
     assert _run(["footprint", small_toml, "--samples", N, "--seed", 6, "--chunk", 7, "--out", out,
@@ -435,7 +435,7 @@ def test_chunks_larger_than_the_compiled_batch_are_identical():
     its flights are bit-identical to small-chunk runs (large compiled batches were not)."""
     sc = default_scenario()
     cfg = sc.solver._replace(powered_steps=100, coast_step_s=4.0)
-    n = footprint.LANES_PER_DEVICE + 300
+    n = dispatch.LANES_PER_DEVICE + 300
     runs = []
     for chunk in (n, 500):
         chs = list(footprint.run_samples(sc, n, 3, chunk, cfg=cfg, progress=False))

@@ -287,12 +287,12 @@ def test_batch_jacobian_matches_vmap_of_jacfwd(vmap_jacfwd_4):
 
 def test_batch_jacobian_blocks(vmap_jacfwd_4, monkeypatch):
     """Several compiled blocks (the last one padded) give each flight its own Jacobian."""
-    from rocketjax import sensitivity
+    from rocketjax import dispatch, sensitivity
 
-    monkeypatch.setattr(sensitivity, "JAC_LANES_PER_DEVICE", 64)
-    assert sensitivity.jacobian_block_size(130, 1) == 64
-    assert sensitivity.jacobian_block_size(5, 1) == 64
-    assert sensitivity.jacobian_block_size(130, 2) == 128
+    monkeypatch.setattr(dispatch, "LANES_PER_DEVICE", 64)
+    assert dispatch.block_size(130, 1) == 64
+    assert dispatch.block_size(5, 1) == 64
+    assert dispatch.block_size(130, 2) == 128
     base, jv = vmap_jacfwd_4
     n, idx = 130, np.array([0, 63, 64, 129])  # first, last of block 0; first of 1; last real of 2
     az, el = np.full(n, float(base.azimuth_deg)), np.full(n, float(base.elevation_deg))

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import rocketjax as rj
-from rocketjax import cli, targeting
+from rocketjax import cli, dispatch, targeting
 from rocketjax.constants import R_EARTH_M
 from rocketjax.reference import reference_flight
 
@@ -207,7 +207,7 @@ def test_batched_matches_single(targets, solved):
 
 def test_batched_in_blocks(targets, solved, monkeypatch):
     """Blocks of 2 (the last one padded) give each target its own solution; no targets, none."""
-    monkeypatch.setattr(targeting, "TARGET_BLOCK", 2)
+    monkeypatch.setattr(dispatch, "LANES_PER_DEVICE", 2)
     names = list(targets)
     assert len(names) % 2 == 1  # so that the last block is padded
     lats, lons = np.array([targets[n] for n in names]).T
