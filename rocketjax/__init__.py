@@ -27,24 +27,39 @@ from .flight import (  # noqa: E402
     status_name,
 )
 from .cpu import configure_cpu  # noqa: E402
+from .footprint import MonteCarloResult, monte_carlo  # noqa: E402
 from .footprint_stats import mc_statistics  # noqa: E402
 from .integrator import STATUS_NAMES  # noqa: E402
 from .params import FlightParams, SolverConfig  # noqa: E402
+from .report import NominalResult, nominal  # noqa: E402
 from .runner import run_samples  # noqa: E402
-from .scenario import Scenario, ScenarioError, default_scenario, load_scenario, scenario_from_dict  # noqa: E402
-from .sensitivity import batch_jacobian, jacobian  # noqa: E402
-from .targeting import solve_range, solve_target, solve_targets  # noqa: E402
+from .scenario import (  # noqa: E402
+    Scenario,
+    ScenarioError,
+    default_scenario,
+    load_scenario,
+    scenario_from_dict,
+)
+from .sensitivity import SensitivityResult, batch_jacobian, jacobian, sensitivities  # noqa: E402
+from .sweep import SweepResult, grid_sweep  # noqa: E402
+from .targeting import AimResult, aim, solve_range, solve_target, solve_targets  # noqa: E402
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "AimResult",
     "FlightHistory",
     "FlightParams",
     "FlightSummary",
+    "MonteCarloResult",
+    "NominalResult",
     "STATUS_NAMES",
     "Scenario",
     "ScenarioError",
+    "SensitivityResult",
     "SolverConfig",
+    "SweepResult",
+    "aim",
     "as_params",
     "batch_axes",
     "batch_jacobian",
@@ -54,13 +69,17 @@ __all__ = [
     "fly_batch",
     "fly_history",
     "fly_jit",
+    "grid_sweep",
     "initial_state",
     "jacobian",
     "landing_in_frame",
     "load_scenario",
     "mc_statistics",
+    "monte_carlo",
+    "nominal",
     "run_samples",
     "scenario_from_dict",
+    "sensitivities",
     "solve_range",
     "solve_target",
     "solve_targets",

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from .common import DEG, is_landed, to_east_north_km
+from .common import DEG, from_east_north_km, is_landed, to_east_north_km
 from .dispersion import STATUS_NAMES
 from .integrator import FLYING
 
@@ -37,6 +37,7 @@ __all__ = [
     "mean_point",
     "ellipse_axes",
     "ellipses",
+    "ellipse_ring",
     "radial_quantiles",
     "gaussian_radial_quantiles",
     "bootstrap_axes",
@@ -90,6 +91,17 @@ def ellipses(cov) -> list[dict]:
     a, b, o = ellipse_axes(cov)
     return [{"sigma": k, "probability": CHI2_PROBABILITIES[k], "semi_major_km": k * a,
              "semi_minor_km": k * b, "orientation_deg": o} for k in SIGMAS]
+
+
+def ellipse_ring(cov, k, lat0_deg, lon0_deg, n_points: int = 145):
+    """Closed (lat, lon) ring [deg] of the k-sigma ellipse of a 2x2 (east, north) covariance
+    [km^2] about (lat0, lon0), mapped back through the azimuthal equidistant projection."""
+    cov = np.asarray(cov, np.float64)
+    w, v = np.linalg.eigh(0.5 * (cov + cov.T))
+    w = np.sqrt(np.clip(w, 0.0, None))
+    t = np.linspace(0.0, 2 * math.pi, n_points)
+    pts = k * (np.outer(np.cos(t), w[1] * v[:, 1]) + np.outer(np.sin(t), w[0] * v[:, 0]))
+    return from_east_north_km(pts[:, 0], pts[:, 1], lat0_deg, lon0_deg)
 
 
 def radial_quantiles(east_km, north_km) -> dict:

@@ -1,27 +1,22 @@
-"""``rocketjax nominal``: one flight to impact, reported as the seed report does (INTERFACE.md).
+"""One nominal flight to impact, reported in either Earth-fixed output frame.
 
 The flight itself is frame-free (ECI dynamics); what depends on the Earth-fixed output frame is
 every ECEF/LLA quantity: the landing point, the range, the ground track, the tracking angles, the
-ECEF trajectory. Two frames are offered (FINDINGS.md section 2):
+ECEF trajectory. Two frames are offered (docs/numerics.md, "Output frames"):
 
 * ``"rotating"`` (default): the true Earth-fixed frame, sidereal angle ``theta(t) = GMST0 +
   omega t`` at each sample (``FlightHistory.theta_rad``); the ``FlightSummary`` values.
 * ``"seed"``: the report's frozen output frame, one angle ``theta_out = GAST(JD(epoch))`` for every
   sample (``timescales.gast_deg``), which reproduces the printed landing point and range.
 
-``nominal_outputs`` builds the JSON document, ``format_nominal`` its text, ``write_nominal_files``
-the figures (``rocketjax.plots``) and the files (CSV, KML 2.2, GeoJSON per RFC 7946; standard
-library only), ``run_nominal`` is the CLI entry point.
+:func:`nominal` flies a scenario and returns a :class:`NominalResult` (its JSON document, the
+history and the frame view); ``rocketjax.io`` writes its figures and files.
 """
 
 from __future__ import annotations
 
-import csv
-import json
 import math
-from pathlib import Path
 from typing import NamedTuple
-from xml.etree import ElementTree as ET
 
 import jax
 import jax.numpy as jnp
@@ -40,39 +35,14 @@ __all__ = [
     "FRAMES",
     "NominalFlight",
     "FrameView",
+    "NominalResult",
     "fly_nominal",
     "frame_view",
     "nominal_outputs",
-    "format_nominal",
-    "write_nominal_files",
-    "run_nominal",
-    "split_antimeridian",
-    "FILE_NAMES",
+    "nominal",
 ]
 
 FRAMES = ("rotating", "seed")
-FILE_NAMES = (
-    "eci_state.png",
-    "kepler_elements.png",
-    "ground_track.png",
-    "trajectory_3d.png",
-    "tracking.png",
-    "dynamic_pressure.png",
-    "altitude.png",
-    "trajectory.csv",
-    "ground_track.csv",
-    "ground_track.kml",
-    "ground_track.geojson",
-)
-TRAJECTORY_COLUMNS = (
-    "t_s", "x_eci_m", "y_eci_m", "z_eci_m", "vx_eci_mps", "vy_eci_mps", "vz_eci_mps",
-    "x_ecef_m", "y_ecef_m", "z_ecef_m", "lat_deg", "lon_deg", "alt_m", "q_pa", "powered", "layer",
-    "track_az_deg", "track_el_deg", "track_slant_range_m",
-)
-GROUND_TRACK_COLUMNS = ("t_s", "lat_deg", "lon_deg", "alt_m", "powered")
-KML_NS = "http://www.opengis.net/kml/2.2"
-
-
 class NominalFlight(NamedTuple):
     """One nominal flight, flown once and viewable in either frame."""
 
@@ -226,15 +196,15 @@ def _tracking(flight: NominalFlight, view: FrameView) -> dict:
 
 
 def nominal_outputs(scenario, frame="rotating", *, flight: NominalFlight | None = None) -> dict:
-    """The JSON document of ``rocketjax nominal`` (INTERFACE.md) for one scenario and frame.
+    """The JSON document of ``rocketjax nominal`` for one scenario and frame (docs/outputs.md).
 
     Args:
       scenario: ``rocketjax.scenario.Scenario``.
       frame: "rotating" (true Earth-fixed frame) or "seed" (the report's frozen frame).
       flight: an already flown ``fly_nominal(scenario)``, to avoid flying again.
     Returns:
-      dict of plain Python values; non-finite floats are left as they are (``cli.dumps`` writes
-      them as null).
+      dict of plain Python values; non-finite floats are left as they are (``io.jsonfile.dumps``
+      writes them as null).
     """
     _check_frame(frame)
     flight = flight or fly_nominal(scenario)
@@ -284,302 +254,38 @@ def nominal_outputs(scenario, frame="rotating", *, flight: NominalFlight | None 
     }
 
 
-def _ns(x, pos, neg):
-    return f"{abs(x):.6f} {pos if x >= 0 else neg}"
+class NominalResult(NamedTuple):
+    """A nominal flight reported in one frame: the JSON document and what the files are made of."""
+
+    scenario: object  # rocketjax.scenario.Scenario
+    frame: str  # "rotating" | "seed"
+    flight: NominalFlight
+    view: FrameView
+    doc: dict  # nominal_outputs(scenario, frame)
+
+    def to_dict(self) -> dict:
+        """The JSON document of ``rocketjax nominal``."""
+        return self.doc
+
+    def altitude_m(self) -> np.ndarray:
+        """(n,) altitude history [m]: ``fly_history``'s, whose last sample is the landing point
+        (0 m), or above the sphere at the last state when the flight did not land."""
+        h = self.flight.history
+        alt = np.array(h.alt_m, float)
+        if self.doc["status"] != "landed":
+            alt[-1] = float(np.linalg.norm(h.r_eci_m[-1])) - R_EARTH_M
+        return alt
+
+    def kepler_history(self):
+        """``orbit.KeplerElements`` of (n,) arrays along the flight (two-body, osculating)."""
+        h = self.flight.history
+        return jax.device_get(_kepler_history_jit(jnp.asarray(h.r_eci_m),
+                                                  jnp.asarray(h.v_eci_mps)))
 
 
-def _fmt(x, spec):
-    return "n/a" if x is None or not math.isfinite(x) else format(x, spec)
-
-
-_FRAME_WORDS = {
-    "rotating": "rotating (true Earth-fixed frame: the sidereal angle advances during flight)",
-    "seed": "seed (the report's frozen output frame: GAST of the launch epoch for every output)",
-}
-
-
-def format_nominal(doc: dict) -> str:
-    """Text report in the seed report's wording (its printed lines), plus burnout and frames."""
-    lines = []
-    if doc["status"] != "landed":
-        lines += [f"Status: {doc['status']} (the flight did not end on the ground; values are at "
-                  f"the last state)", ""]
-    lines += [
-        f"Total flight time is {doc['flight_time_s']:.2f} seconds",
-        "",
-        f"Maximum altitude of the orbit: {doc['apogee_km']:.4f} km",
-        f"Corresponding time: {doc['apogee_time_s']:.2f} seconds",
-        "",
-        f"The maximum velocity during flight: {doc['max_speed_mps']:.4f} m/s",
-        f"Corresponding time: {doc['max_speed_time_s']:.2f} seconds",
-        "",
-        f"The maximum dynamic pressure during flight: {doc['max_q_pa']:.4f} Pa",
-        f"Corresponding time: {doc['max_q_time_s']:.2f} seconds",
-        "",
-        f"{'Landing' if doc['status'] == 'landed' else 'Final'} coordinates: "
-        f"{_ns(doc['landing_lat_deg'], 'N', 'S')} , "
-        f"{_ns(doc['landing_lon_deg'], 'E', 'W')}",
-        "",
-        f"Range of the flight: {doc['range_km']:.4f} km",
-        "",
-    ]
-    b = doc["burnout"]
-    lines += [
-        f"Burnout at {b['time_s']:.2f} seconds: altitude {b['altitude_km']:.4f} km, "
-        f"downrange {b['downrange_km']:.4f} km",
-        f"  inertial speed {b['speed_inertial_mps']:.4f} m/s, air-relative speed "
-        f"{b['speed_air_mps']:.4f} m/s",
-        f"  flight-path angle {b['flight_path_angle_air_deg']:.4f} deg relative to the air, "
-        f"{b['flight_path_angle_inertial_deg']:.4f} deg inertial",
-    ]
-    k = doc["kepler_coast"]
-    lines += [
-        f"Coast orbit after burnout: e = {k['e']:.6f}, a = {k['a_km']:.4f} km, "
-        f"inclination {k['inc_deg']:.4f} deg, period {_fmt(k['period_s'], '.2f')} s, "
-        f"perigee altitude {k['perigee_alt_km']:.4f} km",
-    ]
-    tr = doc["tracking"]
-    if tr["first_rise_s"] is None:
-        lines.append("Tracking: the vehicle is never above the ground station's horizon")
-    else:
-        lines.append(
-            f"Tracking: maximum elevation {tr['max_elevation_deg']:.4f} deg at "
-            f"{tr['max_elevation_time_s']:.2f} seconds; visible from {tr['first_rise_s']:.2f} "
-            f"to {tr['last_set_s']:.2f} seconds")
-    lines += ["", f"Frame: {_FRAME_WORDS[doc['frame']]}"]
-    o = doc["other_frame"]
-    lines.append(
-        f"In the {o['frame']} frame (--frame {o['frame']}): landing "
-        f"{_ns(o['landing_lat_deg'], 'N', 'S')} , {_ns(o['landing_lon_deg'], 'E', 'W')}, "
-        f"range {o['range_km']:.4f} km")
-    return "\n".join(lines) + "\n"
-
-
-# ----------------------------------------------------------------------------------------------
-# Files
-# ----------------------------------------------------------------------------------------------
-
-
-def _phase_slices(powered):
-    """(powered indices, coast indices) of a launch-to-landing history; they share the burnout
-    sample so that the two lines join."""
-    idx = np.flatnonzero(np.asarray(powered, bool))
-    n = len(powered)
-    k = int(idx[-1]) if idx.size else -1
-    return np.arange(0, k + 1), np.arange(max(k, 0), n)
-
-
-def split_antimeridian(lon_deg, lat_deg, alt_m=None):
-    """Cut a polyline where it crosses the antimeridian (RFC 7946 section 3.1.9).
-
-    Consecutive points whose longitudes (in [-180, 180]) differ by more than 180 deg cross the
-    antimeridian; the crossing latitude (and altitude) is interpolated and each part ends or starts
-    exactly on +-180.
-
-    Returns:
-      list of parts, each a list of ``[lon, lat]`` (or ``[lon, lat, alt]``) positions.
-    """
-    lon = (np.asarray(lon_deg, float) + 180.0) % 360.0 - 180.0
-    lon = np.where((lon == -180.0) & (np.asarray(lon_deg, float) > 0), 180.0, lon)
-    lat = np.asarray(lat_deg, float)
-    alt = None if alt_m is None else np.asarray(alt_m, float)
-
-    def pos(lo, la, al):
-        return [lo, la] if alt is None else [lo, la, al]
-
-    parts, cur = [], []
-    for i in range(len(lon)):
-        a = None if alt is None else float(alt[i])
-        if i > 0 and abs(lon[i] - lon[i - 1]) > 180.0:
-            lo0, lo1 = lon[i - 1], lon[i]
-            east = lo0 > 0  # eastward crossing +180 -> -180
-            edge0, edge1 = (180.0, -180.0) if east else (-180.0, 180.0)
-            lo1u = lo1 + 360.0 if east else lo1 - 360.0
-            f = (edge0 - lo0) / (lo1u - lo0) if lo1u != lo0 else 0.0
-            la_c = float(lat[i - 1] + f * (lat[i] - lat[i - 1]))
-            al_c = None if alt is None else float(alt[i - 1] + f * (alt[i] - alt[i - 1]))
-            cur.append(pos(edge0, la_c, al_c))
-            parts.append(cur)
-            cur = [pos(edge1, la_c, al_c)]
-        cur.append(pos(float(lon[i]), float(lat[i]), a))
-    if cur:
-        parts.append(cur)
-    return parts
-
-
-def _round_pos(p):
-    out = [round(p[0], 7), round(p[1], 7)]
-    if len(p) > 2:
-        out.append(round(p[2], 2))
-    return out
-
-
-def _write_geojson(path, t, lat, lon, alt, powered, launch, landing, frame):
-    features = []
-    for phase, idx, color in (("powered", _phase_slices(powered)[0], "#d62728"),
-                              ("coast", _phase_slices(powered)[1], "#1f77b4")):
-        if len(idx) < 2:
-            continue
-        parts = [[_round_pos(p) for p in part]
-                 for part in split_antimeridian(lon[idx], lat[idx], alt[idx])]
-        geom = ({"type": "LineString", "coordinates": parts[0]} if len(parts) == 1
-                else {"type": "MultiLineString", "coordinates": parts})
-        features.append({
-            "type": "Feature",
-            "geometry": geom,
-            "properties": {"name": f"{phase} flight", "phase": phase, "frame": frame,
-                           "t_start_s": float(t[idx[0]]), "t_end_s": float(t[idx[-1]]),
-                           "max_alt_m": float(np.max(alt[idx])), "stroke": color},
-        })
-    for name, (la, lo, ti) in (("launch", launch), ("landing", landing)):
-        features.append({
-            "type": "Feature",
-            "geometry": {"type": "Point", "coordinates": _round_pos([lo, la])},
-            "properties": {"name": name, "t_s": ti, "frame": frame},
-        })
-    doc = {"type": "FeatureCollection", "features": features}
-    Path(path).write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
-
-
-def _kml_sub(parent, tag, text=None, **attrib):
-    el = ET.SubElement(parent, f"{{{KML_NS}}}{tag}", attrib)
-    if text is not None:
-        el.text = text
-    return el
-
-
-def _write_kml(path, t, lat, lon, alt, powered, launch, landing, frame):
-    ET.register_namespace("", KML_NS)
-    root = ET.Element(f"{{{KML_NS}}}kml")
-    doc = _kml_sub(root, "Document")
-    _kml_sub(doc, "name", "rocketjax nominal flight")
-    _kml_sub(doc, "description", f"Ground track in the {frame} Earth-fixed frame; altitudes above "
-                                 f"the spherical Earth (R = {R_EARTH_M} m)")
-    for sid, color, width in (("powered", "ff2827d6", "4"), ("coast", "ffb4771f", "3")):
-        st = _kml_sub(doc, "Style", id=sid)
-        ls = _kml_sub(st, "LineStyle")
-        _kml_sub(ls, "color", color)
-        _kml_sub(ls, "width", width)
-    for sid, color in (("launch", "ff00a000"), ("landing", "ff000000")):
-        st = _kml_sub(doc, "Style", id=sid)
-        _kml_sub(_kml_sub(st, "IconStyle"), "color", color)
-    for phase, idx in zip(("powered", "coast"), _phase_slices(powered)):
-        if len(idx) < 2:
-            continue
-        pm = _kml_sub(doc, "Placemark")
-        _kml_sub(pm, "name", f"{phase} flight")
-        _kml_sub(pm, "description", f"t = {t[idx[0]]:.3f} .. {t[idx[-1]]:.3f} s")
-        _kml_sub(pm, "styleUrl", f"#{phase}")
-        ls = _kml_sub(pm, "LineString")
-        _kml_sub(ls, "extrude", "0")
-        _kml_sub(ls, "tessellate", "0")
-        _kml_sub(ls, "altitudeMode", "absolute")
-        _kml_sub(ls, "coordinates", " ".join(
-            f"{lon[i]:.7f},{lat[i]:.7f},{alt[i]:.2f}" for i in idx))
-    for name, (la, lo, ti) in (("launch", launch), ("landing", landing)):
-        pm = _kml_sub(doc, "Placemark")
-        _kml_sub(pm, "name", name)
-        _kml_sub(pm, "description", f"t = {ti:.3f} s")
-        _kml_sub(pm, "styleUrl", f"#{name}")
-        pt = _kml_sub(pm, "Point")
-        _kml_sub(pt, "altitudeMode", "clampToGround")
-        _kml_sub(pt, "coordinates", f"{lo:.7f},{la:.7f},0")
-    tree = ET.ElementTree(root)
-    ET.indent(tree, space=" ")
-    tree.write(path, encoding="UTF-8", xml_declaration=True)
-
-
-def _write_csv(path, header, columns):
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(header)
-        for row in zip(*columns):
-            w.writerow([repr(float(x)) if isinstance(x, (float, np.floating)) else x for x in row])
-
-
-def write_nominal_files(out_dir, scenario, frame="rotating", *,
-                        flight: NominalFlight | None = None, doc: dict | None = None) -> list:
-    """Write the report's figures and the flight's files into ``out_dir`` (created if needed).
-
-    Files (``FILE_NAMES``): eci_state.png, kepler_elements.png, ground_track.png,
-    trajectory_3d.png, tracking.png, dynamic_pressure.png, altitude.png, trajectory.csv,
-    ground_track.csv, ground_track.kml, ground_track.geojson. Earth-fixed values in ``frame``.
-
-    Args:
-      out_dir: directory.
-      scenario: ``Scenario``.
-      frame: "rotating" or "seed".
-      flight, doc: an already flown ``fly_nominal`` and its ``nominal_outputs``, to reuse.
-    Returns:
-      list of the written ``Path``s.
-    """
-    from . import plots  # matplotlib only here, never in the numerical core
-
+def nominal(scenario, frame: str = "rotating") -> NominalResult:
+    """Fly the scenario's nominal flight and report it in ``frame`` ("rotating" | "seed")."""
     _check_frame(frame)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    flight = flight or fly_nominal(scenario)
-    doc = doc or nominal_outputs(scenario, frame, flight=flight)
-    view = frame_view(flight, frame)
-    h = flight.history
-    t = h.t_s
-    tb = doc["burnout_time_s"]
-    # fly_history sets the last altitude to 0 (the landing point); recompute it if not landed.
-    alt = np.array(h.alt_m, float)
-    if doc["status"] != "landed":
-        alt[-1] = float(np.linalg.norm(h.r_eci_m[-1])) - R_EARTH_M
-    frame_word = "rotating frame" if frame == "rotating" else "seed report's frozen frame"
-    paths = [
-        plots.plot_eci_state(t, h.r_eci_m, h.v_eci_mps, out / "eci_state.png", burnout_t=tb),
-        plots.plot_kepler(t, jax.device_get(_kepler_history_jit(
-            jnp.asarray(h.r_eci_m), jnp.asarray(h.v_eci_mps))), out / "kepler_elements.png",
-            burnout_t=tb),
-        plots.plot_ground_track(
-            view.lat_deg, view.lon_deg, h.powered, out / "ground_track.png",
-            launch=(view.lat_deg[0], view.lon_deg[0]),
-            landing=(view.landing_lat_deg, view.landing_lon_deg),
-            station=(scenario.ground_station["latitude_deg"],
-                     scenario.ground_station["longitude_deg"]),
-            title=f"Ground track ({frame_word}); range {view.range_km:.1f} km"),
-        plots.plot_trajectory_3d(view.r_ecef_m, h.powered, out / "trajectory_3d.png",
-                                 title=f"Trajectory in ECEF ({frame_word})"),
-        plots.plot_tracking(t, view.az_deg, view.el_deg, out / "tracking.png", view.windows,
-                            title=f"Azimuth and elevation of the tracking antenna ({frame_word})"),
-        plots.plot_dynamic_pressure(t, h.q_pa, out / "dynamic_pressure.png",
-                                    max_q=(doc["max_q_time_s"], doc["max_q_pa"]), burnout_t=tb),
-        plots.plot_altitude(t, alt, out / "altitude.png",
-                            apogee=(doc["apogee_time_s"], doc["apogee_km"]), burnout_t=tb),
-    ]
-    paths = [Path(p) for p in paths]
-
-    powered = np.asarray(h.powered, bool)
-    _write_csv(out / "trajectory.csv", TRAJECTORY_COLUMNS, [
-        t, *h.r_eci_m.T, *h.v_eci_mps.T, *view.r_ecef_m.T, view.lat_deg, view.lon_deg, alt,
-        h.q_pa, powered.astype(int), np.asarray(h.layer, int), view.az_deg, view.el_deg,
-        view.slant_range_m])
-    _write_csv(out / "ground_track.csv", GROUND_TRACK_COLUMNS,
-               [t, view.lat_deg, view.lon_deg, alt, powered.astype(int)])
-    launch = (float(view.lat_deg[0]), float(view.lon_deg[0]), float(t[0]))
-    landing = (view.landing_lat_deg, view.landing_lon_deg, float(doc["flight_time_s"]))
-    args = (t, view.lat_deg, view.lon_deg, alt, powered, launch, landing, frame)
-    _write_kml(out / "ground_track.kml", *args)
-    _write_geojson(out / "ground_track.geojson", *args)
-    paths += [out / n for n in ("trajectory.csv", "ground_track.csv", "ground_track.kml",
-                                "ground_track.geojson")]
-    return paths
-
-
-def run_nominal(scenario, args):
-    """CLI entry point of ``rocketjax nominal``: ``args.frame``, ``args.out`` (Path or None)."""
-    from .cli import CommandResult
-
-    frame = getattr(args, "frame", None) or "rotating"
     flight = fly_nominal(scenario)
     doc = nominal_outputs(scenario, frame, flight=flight)
-    files = []
-    text = format_nominal(doc)
-    out = getattr(args, "out", None)
-    if out is not None:
-        files = [str(p) for p in write_nominal_files(out, scenario, frame, flight=flight, doc=doc)]
-        text += f"\nWrote {len(files)} files into {out}: {', '.join(Path(f).name for f in files)}\n"
-    return CommandResult(json=doc, text=text, files=files)
+    return NominalResult(scenario, frame, flight, frame_view(flight, frame), doc)

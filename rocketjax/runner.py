@@ -12,7 +12,6 @@ flown when the run is resumed.
 
 from __future__ import annotations
 
-import csv
 import os
 import sys
 import time
@@ -27,27 +26,23 @@ import numpy as np
 from . import dispersion
 from .common import has_impact_point
 from .dispatch import LANE_QUANTUM, LANES_PER_DEVICE, BlockedBatch, block_size, shared_batch
-from .dispersion import INVALID_INPUT, STATUS_NAMES
+from .dispersion import INVALID_INPUT
 from .flight import batch_axes, fly
-from .params import LAUNCH_KEYS, VEHICLE_KEYS, FlightParams, SolverConfig
+from .params import FlightParams, SolverConfig
 
 __all__ = [
     "OUTPUT_FIELDS",
-    "CSV_INPUT_COLUMNS",
-    "CSV_OUTPUT_COLUMNS",
-    "CSV_COLUMNS",
     "Chunk",
     "RunStats",
     "ChunkStore",
     "flyer",
     "default_chunk",
     "run_batches",
-    "collect_chunks",
     "sample_names",
     "run_samples",
     "fly_rows",
-    "SamplesCsv",
-    "read_samples_csv",
+    "Samples",
+    "collect_samples",
 ]
 
 OUTPUT_FIELDS = (
@@ -65,10 +60,6 @@ OUTPUT_FIELDS = (
     "burnout_time_s",
     "n_steps",
 )
-CSV_INPUT_COLUMNS = LAUNCH_KEYS + VEHICLE_KEYS
-CSV_OUTPUT_COLUMNS = ("landing_lat_deg", "landing_lon_deg", "range_km", "flight_time_s",
-                      "apogee_km", "max_q_pa", "max_speed_mps")
-CSV_COLUMNS = ("sample",) + CSV_INPUT_COLUMNS + ("status",) + CSV_OUTPUT_COLUMNS
 
 
 class Chunk(NamedTuple):
@@ -300,25 +291,6 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
         stats.loop_s += time.perf_counter() - t_loop - compile_s
 
 
-def collect_chunks(chunks, writer=None) -> dict:
-    """Concatenate the outputs of finished chunks, streaming each to ``writer`` (a
-    ``SamplesCsv``, closed at the end, aborted if the run stops on an exception)."""
-    parts = {k: [] for k in OUTPUT_FIELDS}
-    try:
-        for ch in chunks:
-            for k in OUTPUT_FIELDS:
-                parts[k].append(ch.outputs[k])
-            if writer is not None:
-                writer.write(ch)
-    except BaseException:
-        if writer is not None:
-            writer.abort()
-        raise
-    if writer is not None:
-        writer.close()
-    return {k: np.concatenate(v) if v else np.zeros(0) for k, v in parts.items()}
-
-
 def sample_names(spec) -> tuple:
     """The batched leaves of a Monte Carlo run: the dispersed keys (``cd`` when there are none)."""
     return spec.names() or ("cd",)
@@ -374,55 +346,61 @@ def fly_rows(base: FlightParams, rows: dict, cfg: SolverConfig, chunk: int = 102
     return {k: np.concatenate([p.outputs[k] for p in parts]) for k in OUTPUT_FIELDS}
 
 
-# ---------------------------------------------------------------------------------------------
-# samples.csv
-# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Samples:
+    """The per-sample values of a batch run: arrays in memory, or a handle on its chunk files.
 
-
-class SamplesCsv:
-    """Streaming writer of ``samples.csv`` (``CSV_COLUMNS``); values as ``repr(float)``.
-
-    Written to a temporary file and moved into place by :meth:`close` (so an interrupted run never
-    leaves a partial ``samples.csv``); :meth:`abort` removes the temporary file.
+    ``outputs`` (``OUTPUT_FIELDS`` -> (n,) arrays) are always in memory (the statistics need them).
+    The inputs flown (batched keys -> (n,) values) are arrays when the run kept them
+    (``inputs_in_memory``), else read back from the run's :class:`ChunkStore` chunk by chunk.
     """
 
-    def __init__(self, path: Path | str, base: FlightParams):
-        self.path = Path(path)
-        self.tmp = self.path.with_name(f".{self.path.name}.tmp{os.getpid()}")
-        self._f = open(self.tmp, "w", newline="")
-        self._f.write(",".join(CSV_COLUMNS) + "\n")
-        self._base = {k: repr(float(getattr(base, k))) for k in CSV_INPUT_COLUMNS}
+    n: int
+    base: FlightParams  # the values of every key that is not batched
+    names: tuple  # the batched keys
+    chunk: int  # samples per chunk
+    outputs: dict
+    inputs_in_memory: dict | None = None
+    store: ChunkStore | None = None
 
-    def write(self, chunk: Chunk) -> None:
-        c = chunk.count
-        cols = [[str(i) for i in range(chunk.start, chunk.start + c)]]
-        for k in CSV_INPUT_COLUMNS:
-            if k in chunk.inputs:
-                cols.append(list(map(repr, np.asarray(chunk.inputs[k], np.float64).tolist())))
-            else:
-                cols.append([self._base[k]] * c)
-        cols.append([STATUS_NAMES.get(s, f"status_{s}") for s in chunk.outputs["status"].tolist()])
-        for k in CSV_OUTPUT_COLUMNS:
-            cols.append(list(map(repr, np.asarray(chunk.outputs[k], np.float64).tolist())))
-        self._f.write("".join(",".join(r) + "\n" for r in zip(*cols)))
+    def chunks(self) -> Iterator[Chunk]:
+        """Every chunk in order (from memory, or loaded from the store's files)."""
+        n_chunks = -(-self.n // self.chunk) if self.n else 0
+        for i in range(n_chunks):
+            s = i * self.chunk
+            c = min(self.chunk, self.n - s)
+            if self.inputs_in_memory is not None:
+                yield Chunk(i, s, c, {k: v[s:s + c] for k, v in self.inputs_in_memory.items()},
+                            {k: v[s:s + c] for k, v in self.outputs.items()})
+                continue
+            ch = self.store.load(i, s, c, self.names)
+            if ch is None:
+                raise FileNotFoundError(f"chunk {i} of the run is missing from {self.store.dir}")
+            yield ch
 
-    def close(self) -> None:
-        self._f.close()
-        os.replace(self.tmp, self.path)
-
-    def abort(self) -> None:
-        self._f.close()
-        try:
-            self.tmp.unlink()
-        except FileNotFoundError:
-            pass
+    def inputs(self) -> dict:
+        """The inputs flown, name -> (n,) arrays (read from the chunk files when not in memory)."""
+        if self.inputs_in_memory is not None:
+            return self.inputs_in_memory
+        parts = list(self.chunks())
+        return {k: np.concatenate([p.inputs[k] for p in parts]) for k in self.names}
 
 
-def read_samples_csv(path) -> list[dict]:
-    """Rows of a ``samples.csv`` as dicts (floats exact; ``sample`` int; ``status`` str)."""
-    rows = []
-    with open(path, newline="") as f:
-        for r in csv.DictReader(f):
-            rows.append({k: (int(v) if k == "sample" else v if k == "status" else float(v))
-                         for k, v in r.items()})
-    return rows
+def collect_samples(chunks, n: int, base: FlightParams, names: tuple, chunk: int, *,
+                    store: ChunkStore | None = None) -> Samples:
+    """Gather a run's chunks into :class:`Samples`: outputs in memory; the inputs too unless the
+    run has a ``store``, whose chunk files then hold them."""
+    keep = store is None
+    ins = {k: [] for k in names}
+    outs = {k: [] for k in OUTPUT_FIELDS}
+    for ch in chunks:
+        for k in OUTPUT_FIELDS:
+            outs[k].append(ch.outputs[k])
+        if keep:
+            for k in names:
+                ins[k].append(ch.inputs[k])
+    cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in outs.items()}
+    inputs = ({k: np.concatenate(v) if v else np.zeros(0) for k, v in ins.items()}
+              if keep else None)
+    return Samples(int(n), FlightParams(*(float(v) for v in base)), tuple(names), int(chunk), cat,
+                   inputs, store)

@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import datetime
 import difflib
+import hashlib
+import json
 import math
 import numbers
 import os
@@ -67,6 +69,7 @@ __all__ = [
     "default_scenario",
     "load_scenario",
     "scenario_from_dict",
+    "scenario_hash",
 ]
 
 SECTIONS = ("vehicle", "launch", "ground_station", "dispersion", "solver")
@@ -220,6 +223,12 @@ class Scenario:
 # --------------------------------------------------------------------------------------------
 # Construction
 # --------------------------------------------------------------------------------------------
+
+
+def scenario_hash(scenario: Scenario) -> str:
+    """SHA-256 of the scenario's canonical JSON (:meth:`Scenario.to_dict`, keys sorted)."""
+    text = json.dumps(scenario.to_dict(), sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def default_scenario() -> Scenario:

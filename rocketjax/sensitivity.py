@@ -23,9 +23,9 @@ apogee, s, Pa, m/s, kg, kg/s, m^2, m.
 
 from __future__ import annotations
 
-import math
 import time
 from functools import partial
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -268,46 +268,37 @@ def landing_budget(jac, landing_lat_deg, spec) -> dict:
     return linear.budget_summary(linear.landing_covariance(jen, spec, names))
 
 
-# ---------------------------------------------------------------------------------------------
-# The `rocketjax sensitivity` command
-# ---------------------------------------------------------------------------------------------
+class SensitivityResult(NamedTuple):
+    """Exact derivatives at a scenario's nominal flight (``INPUTS`` x ``OUTPUTS``, forward mode)."""
+
+    scenario: object  # rocketjax.scenario.Scenario
+    status: str  # of the nominal flight
+    jacobian: np.ndarray  # (len(OUTPUTS), len(INPUTS)), in the named units
+    nominal: dict  # OUTPUTS name -> value of the nominal flight
+    variance_budget: dict | None  # linear.budget_summary of the dispersion (None without one)
+    elapsed_s: float  # the flight and its Jacobian, compilation included
+
+    def to_dict(self) -> dict:
+        """The JSON document of ``rocketjax sensitivity``."""
+        doc = {
+            "status": self.status,
+            "inputs": list(INPUTS),
+            "outputs": list(OUTPUTS),
+            "input_units": [unit_of(k) for k in INPUTS],
+            "output_units": [unit_of(k) for k in OUTPUTS],
+            "jacobian": self.jacobian.tolist(),
+            "nominal": self.nominal,
+            "mode": "jacfwd",
+            "elapsed_s": self.elapsed_s,
+        }
+        if self.variance_budget is not None:
+            doc["variance_budget"] = self.variance_budget
+        return doc
 
 
-def _fmt(v):
-    if not math.isfinite(v):
-        return "nan"
-    if v == 0.0:
-        return "0"
-    a = abs(v)
-    if 1e-3 <= a < 1e6:
-        return f"{v:.6g}"
-    return f"{v:.4e}"
-
-
-def format_table(jac, inputs, outputs, columns_per_block=6):
-    """Rows outputs, columns inputs, units in the headers, in blocks of a few columns."""
-    jac = np.asarray(jac)
-    row_labels = [f"{o} [{unit_of(o)}]" for o in outputs]
-    w0 = max(len(s) for s in row_labels) + 2
-    lines = []
-    for start in range(0, len(inputs), columns_per_block):
-        cols = list(range(start, min(start + columns_per_block, len(inputs))))
-        heads = [inputs[c] for c in cols]
-        units = [f"per {unit_of(inputs[c])}" for c in cols]
-        ws = [max(13, len(h) + 2, len(u) + 2) for h, u in zip(heads, units)]
-        lines.append("d output / d".ljust(w0) + "".join(h.rjust(w) for h, w in zip(heads, ws)))
-        lines.append("".ljust(w0) + "".join(u.rjust(w) for u, w in zip(units, ws)))
-        for r, label in enumerate(row_labels):
-            lines.append(label.ljust(w0) + "".join(_fmt(float(jac[r, c])).rjust(w)
-                                                   for c, w in zip(cols, ws)))
-        lines.append("")
-    return "\n".join(lines)
-
-
-def run_sensitivity(scenario, args):
-    """``rocketjax sensitivity``: the Jacobian at the scenario's nominal flight (and its budget)."""
-    from .cli import CommandResult
-
+def sensitivities(scenario) -> SensitivityResult:
+    """The Jacobian of ``OUTPUTS`` with respect to ``INPUTS`` at the scenario's nominal flight,
+    and the linear landing variance budget of its dispersion (``linear``)."""
     cfg = scenario.solver
     p = as_params(scenario.params())
     t0 = time.perf_counter()
@@ -316,47 +307,11 @@ def run_sensitivity(scenario, args):
     jac = np.asarray(jacobian(p, cfg, INPUTS, OUTPUTS, mode="fwd"))
     elapsed = time.perf_counter() - t0
     nominal = {k: float(getattr(s, k)) for k in OUTPUTS}
-    doc = {
-        "status": status,
-        "inputs": list(INPUTS),
-        "outputs": list(OUTPUTS),
-        "input_units": [unit_of(k) for k in INPUTS],
-        "output_units": [unit_of(k) for k in OUTPUTS],
-        "jacobian": jac.tolist(),
-        "nominal": nominal,
-        "mode": "jacfwd",
-        "elapsed_s": elapsed,
-    }
-    text = [f"Sensitivity at the nominal flight ({status}; {scenario.source})",
-            "  landing {:.6f} N {:.6f} E, range {:.3f} km, flight time {:.2f} s".format(
-                nominal["landing_lat_deg"], nominal["landing_lon_deg"], nominal["range_km"],
-                nominal["flight_time_s"]),
-            "", "Jacobian (exact, jax.jacfwd through the located events):", ""]
-    if status != "landed":
-        text.insert(2, f"  note: the flight ends {status}, not landed: the landing rows are "
-                       "derivatives of its final state")
-    text.append(format_table(jac, INPUTS, OUTPUTS))
-    if scenario.dispersion.entries:
-        budget = landing_budget(jac, nominal["landing_lat_deg"], scenario.dispersion)
-        doc["variance_budget"] = budget
-        text.append("Landing-point variance budget (linear, J Sigma J^T, east/north km):")
-        text.append(f"  sigma east {budget['sigma_east_km']:.4g} km, sigma north "
-                    f"{budget['sigma_north_km']:.4g} km, total variance "
-                    f"{budget['total_variance_km2']:.4g} km^2")
-        text.append(f"  {'input':<22}{'1-sigma':>12}{'east km':>12}{'north km':>12}"
-                    f"{'var km^2':>12}{'share':>9}")
-        for r in budget["inputs"]:
-            text.append(f"  {r['name']:<22}{_fmt(r['sigma']):>12}{_fmt(r['east_km']):>12}"
-                        f"{_fmt(r['north_km']):>12}{_fmt(r['variance_km2']):>12}"
-                        f"{100 * r['share']:>8.2f}%")
-    files = []
-    if getattr(args, "out", None) is not None:
-        from .cli import dumps
-        path = args.out / "sensitivity.json"
-        path.write_text(dumps(doc) + "\n")
-        files.append(str(path))
-    return CommandResult(json=doc, text="\n".join(text), files=files)
+    budget = (landing_budget(jac, nominal["landing_lat_deg"], scenario.dispersion)
+              if scenario.dispersion.entries else None)
+    return SensitivityResult(scenario, status, jac, nominal, budget, elapsed)
 
 
-__all__ = ["INPUTS", "OUTPUTS", "jacobian", "batch_jacobian", "summary_outputs", "split", "combine",
-           "reverse_steps", "landing_budget", "format_table", "run_sensitivity", "unit_of"]
+__all__ = ["INPUTS", "OUTPUTS", "SensitivityResult", "jacobian", "batch_jacobian",
+           "summary_outputs", "split", "combine", "reverse_steps", "landing_budget",
+           "sensitivities", "unit_of"]

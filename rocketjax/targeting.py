@@ -681,110 +681,69 @@ def solve_targets(params, cfg=SolverConfig(), lats=(), lons=(), *, tol_m=1.0, ma
 
 
 # ---------------------------------------------------------------------------------------------
-# The `rocketjax target` command
+# A scenario aimed at a target
 # ---------------------------------------------------------------------------------------------
 
 
-def _result_doc(res, target):
-    doc = {
-        "status": res.status,
-        "azimuth_deg": res.azimuth_deg,
-        "elevation_deg": res.elevation_deg,
-        "landing_lat_deg": res.landing_lat_deg,
-        "landing_lon_deg": res.landing_lon_deg,
-        "miss_m": res.miss_m,
-        "iterations": res.iterations,
-        "branch": res.branch,
-        "history": list(res.history),
-        "range_km": res.range_km,
-        "max_range_elevation_deg": res.max_range_elevation_deg,
-        "evaluations": res.evaluations,
-        "trials": [{"azimuth_deg": a, "elevation_deg": e, "miss_m": m, "accepted": acc}
-                   for a, e, m, acc in res.trials],
-    }
-    doc.update(target)
-    return doc
+class AimResult(NamedTuple):
+    """The launch angles of a scenario for one target (``solve_target`` or ``solve_range``)."""
+
+    scenario: object  # rocketjax.scenario.Scenario
+    solution: TargetResult
+    target: dict  # {"target_lat_deg", "target_lon_deg"} or {"target_range_km"}
+    elapsed_s: float
+
+    def to_dict(self) -> dict:
+        """The JSON document of ``rocketjax target``."""
+        res = self.solution
+        doc = {
+            "status": res.status,
+            "azimuth_deg": res.azimuth_deg,
+            "elevation_deg": res.elevation_deg,
+            "landing_lat_deg": res.landing_lat_deg,
+            "landing_lon_deg": res.landing_lon_deg,
+            "miss_m": res.miss_m,
+            "iterations": res.iterations,
+            "branch": res.branch,
+            "history": list(res.history),
+            "range_km": res.range_km,
+            "max_range_elevation_deg": res.max_range_elevation_deg,
+            "evaluations": res.evaluations,
+            "trials": [{"azimuth_deg": a, "elevation_deg": e, "miss_m": m, "accepted": acc}
+                       for a, e, m, acc in res.trials],
+        }
+        doc.update(self.target)
+        doc["elapsed_s"] = self.elapsed_s
+        return doc
 
 
-def _fmt_miss(m):
-    if not math.isfinite(m):
-        return "no landing"
-    if m >= 1e4:
-        return f"{m / 1e3:.3f} km"
-    return f"{m:.4g} m"
+def aim(scenario, *, lat_deg=None, lon_deg=None, range_km=None, branch=None, tol_m=1.0,
+        max_iter=10) -> AimResult:
+    """Launch azimuth and elevation of ``scenario`` that land on a target, from its own angles.
 
+    Give the target as ``lat_deg`` and ``lon_deg`` (:func:`solve_target`; the longitude is
+    wrapped into [-180, 180)) or as a great-circle ``range_km`` along the scenario's azimuth
+    (:func:`solve_range`, elevation alone).
 
-def _fmt_latlon(lat, lon):
-    if not (math.isfinite(lat) and math.isfinite(lon)):
-        return "nowhere (no landing)"
-    return (f"{abs(lat):.6f} {'N' if lat >= 0 else 'S'} "
-            f"{abs(lon):.6f} {'E' if lon >= 0 else 'W'}")
-
-
-def run_target(scenario, args):
-    """``rocketjax target``: solve the launch angles for ``--lat/--lon`` or ``--range-km``."""
-    from .cli import EXIT_OK, EXIT_UNREACHABLE, CommandResult, UsageError
-
-    lat, lon, rng = args.lat, args.lon, args.range_km
-    if rng is not None and (lat is not None or lon is not None):
-        raise UsageError("target: give either --lat/--lon or --range-km, not both")
-    if rng is None:
-        if lat is None or lon is None:
-            raise UsageError("target: --lat and --lon go together (or give --range-km)")
-        if not -90.0 <= lat <= 90.0:
-            raise UsageError(f"target: --lat must be in [-90, 90], got {lat:g}")
-        if not -180.0 <= lon <= 360.0:
-            raise UsageError(f"target: --lon must be in [-180, 360], got {lon:g}")
-    elif rng <= 0:
-        raise UsageError(f"target: --range-km must be positive, got {rng:g}")
-    tol_m = float(getattr(args, "tol_m", 1.0))
-    if not tol_m > 0:
-        raise UsageError(f"target: --tol-m must be positive, got {tol_m:g}")
-    max_iter = int(getattr(args, "max_iter", 10))
-    branch = getattr(args, "branch", None)
-    cfg = scenario.solver
+    Returns:
+      :class:`AimResult`.
+    """
+    latlon = lat_deg is not None or lon_deg is not None
+    if latlon == (range_km is not None) or (latlon and (lat_deg is None or lon_deg is None)):
+        raise ValueError("aim: give lat_deg and lon_deg, or range_km")
     p = scenario.params()
     t0 = time.perf_counter()
-    if rng is None:
-        lon_w = wrap_180_deg(lon)
-        res = solve_target(p, cfg, lat, lon_w, tol_m=tol_m, max_iter=max_iter, branch=branch)
-        target = {"target_lat_deg": lat, "target_lon_deg": lon_w}
-        what = f"target {_fmt_latlon(lat, lon_w)}"
+    if range_km is None:
+        lon_w = wrap_180_deg(lon_deg)
+        res = solve_target(p, scenario.solver, lat_deg, lon_w, tol_m=tol_m, max_iter=max_iter,
+                           branch=branch)
+        target = {"target_lat_deg": lat_deg, "target_lon_deg": lon_w}
     else:
-        res = solve_range(p, cfg, rng, tol_m=tol_m, max_iter=max_iter, branch=branch)
-        target = {"target_range_km": rng}
-        what = f"range {rng:.3f} km along azimuth {float(p.azimuth_deg):.4f} deg"
-    elapsed = time.perf_counter() - t0
-    doc = _result_doc(res, target)
-    doc["elapsed_s"] = elapsed
-
-    lines = [f"Targeting {what} ({scenario.source})",
-             f"  start: azimuth {float(p.azimuth_deg):.6f} deg, elevation "
-             f"{float(p.elevation_deg):.6f} deg, miss {_fmt_miss(res.history[0])}"]
-    for k, (a, e, m, acc) in enumerate(res.trials, 1):
-        lines.append(f"  iteration {k:2d}: azimuth {a:11.6f}  elevation {e:10.6f}  trial miss "
-                     f"{_fmt_miss(m):>14}  {'accepted' if acc else 'rejected'}; "
-                     f"miss {_fmt_miss(res.history[k])}")
-    lines.append(f"{res.status}: azimuth {res.azimuth_deg:.8f} deg, elevation "
-                 f"{res.elevation_deg:.8f} deg ({res.branch or 'no'} branch)")
-    lines.append(f"  lands at {_fmt_latlon(res.landing_lat_deg, res.landing_lon_deg)}, range "
-                 f"{res.range_km:.3f} km, miss {_fmt_miss(res.miss_m)} after {res.iterations} "
-                 f"iterations ({res.evaluations} flights, {elapsed:.2f} s)")
-    if res.max_range_elevation_deg is not None:
-        lines.append(f"  maximum-range elevation along this azimuth: "
-                     f"{res.max_range_elevation_deg:.6f} deg")
-    if res.status != "converged":
-        lines.append("  the target is unreachable from this scenario: the closest landing found "
-                     "is shown")
-    code = EXIT_OK if res.status == "converged" else EXIT_UNREACHABLE
-    files = []
-    if getattr(args, "out", None) is not None:
-        from .cli import dumps
-        path = args.out / "target.json"
-        path.write_text(dumps(doc) + "\n")
-        files.append(str(path))
-    return CommandResult(json=doc, text="\n".join(lines), exit_code=code, files=files)
+        res = solve_range(p, scenario.solver, range_km, tol_m=tol_m, max_iter=max_iter,
+                          branch=branch)
+        target = {"target_range_km": range_km}
+    return AimResult(scenario, res, target, time.perf_counter() - t0)
 
 
-__all__ = ["TargetResult", "BatchTargetResult", "solve_target", "solve_range", "solve_targets",
-           "max_range_elevation", "residual_en_m", "run_target"]
+__all__ = ["TargetResult", "BatchTargetResult", "AimResult", "solve_target", "solve_range",
+           "solve_targets", "max_range_elevation", "residual_en_m", "aim"]

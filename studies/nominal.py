@@ -24,9 +24,9 @@ try:
 except ModuleNotFoundError:  # run from a checkout without installing
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from rocketjax import default_scenario  # noqa: E402
-from rocketjax.constants import R_EARTH_M  # noqa: E402
-from rocketjax.report import fly_nominal, nominal_outputs, write_nominal_files  # noqa: E402
+from rocketjax import default_scenario, nominal  # noqa: E402
+from rocketjax.common import surface_distance_km  # noqa: E402
+from rocketjax.io import write_nominal_files  # noqa: E402
 
 # The report's printed outputs (seed report, section 7).
 REPORT = {
@@ -56,12 +56,7 @@ ROWS = [  # (key, label, format)
 
 
 def _ground_distance_m(lat1, lon1, lat2, lon2):
-    p1, p2 = math.radians(lat1), math.radians(lat2)
-    dl = math.radians(lon2 - lon1)
-    c = math.sin(p1) * math.sin(p2) + math.cos(p1) * math.cos(p2) * math.cos(dl)
-    s = math.hypot(math.cos(p2) * math.sin(dl),
-                   math.cos(p1) * math.sin(p2) - math.sin(p1) * math.cos(p2) * math.cos(dl))
-    return R_EARTH_M * math.atan2(s, c)
+    return 1e3 * float(surface_distance_km(lat1, lon1, lat2, lon2))
 
 
 def table(rot: dict, seed: dict) -> str:
@@ -102,15 +97,15 @@ def main(argv=None) -> int:
 
     t0 = time.perf_counter()
     sc = default_scenario()
-    flight = fly_nominal(sc)
-    docs = {fr: nominal_outputs(sc, fr, flight=flight) for fr in ("rotating", "seed")}
+    results = {fr: nominal(sc, fr) for fr in ("rotating", "seed")}
+    docs = {fr: r.to_dict() for fr, r in results.items()}
     t_fly = time.perf_counter() - t0
-    print(f"rocketjax nominal: the seed report's example ({flight.summary['n_steps']} RK4 steps, "
+    print(f"rocketjax nominal: the seed report's example ({docs['rotating']['n_steps']} RK4 steps, "
           f"status {docs['rotating']['status']}, {t_fly:.1f} s including compilation)\n")
     print(table(docs["rotating"], docs["seed"]))
     print()
-    for fr in ("rotating", "seed"):
-        paths = write_nominal_files(out / fr, sc, fr, flight=flight, doc=docs[fr])
+    for fr, result in results.items():
+        paths = write_nominal_files(result, out / fr)
         print(f"{fr}: wrote {len(paths)} files into {out / fr}")
     return 0
 

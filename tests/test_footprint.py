@@ -11,19 +11,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rocketjax import cli, dispatch, footprint
-from rocketjax.footprint import (
+from rocketjax import cli, dispatch, runner
+from rocketjax.common import from_east_north_km, surface_distance_km, to_east_north_km
+from rocketjax.footprint_stats import (
     ellipse_axes,
     ellipses,
-    from_east_north_km,
     gaussian_radial_quantiles,
+    linear_vs_mc,
     mc_statistics,
     mean_point,
     radial_quantiles,
-    surface_distance_km,
-    to_east_north_km,
-    variance_budget,
 )
+from rocketjax.io.tables import (
+    CSV_INPUT_COLUMNS,
+    CSV_OUTPUT_COLUMNS,
+    SamplesCsv,
+    read_samples_csv,
+)
+from rocketjax.linear import linear_footprint, variance_budget
 from rocketjax.integrator import LANDED
 from rocketjax.params import NUMERIC_KEYS, FlightParams
 from rocketjax.scenario import default_scenario
@@ -121,7 +126,7 @@ def test_mc_statistics_on_synthetic_landings():
     status = np.full(len(e) + 3, LANDED, np.int32)
     status[-3:] = [2, 3, -1]
     pad = np.full(3, np.nan)
-    outputs = {k: np.concatenate([np.zeros(len(e)), pad]) for k in footprint.OUTPUT_FIELDS}
+    outputs = {k: np.concatenate([np.zeros(len(e)), pad]) for k in runner.OUTPUT_FIELDS}
     outputs.update(status=status, landing_lat_deg=np.concatenate([lat, pad]),
                    landing_lon_deg=np.concatenate([lon, pad]))
     doc = mc_statistics(outputs)
@@ -207,11 +212,11 @@ def test_samples_csv_identical_for_any_chunking(chunk_runs, capsys):
 def test_samples_csv_columns_and_values(chunk_runs):
     text = (chunk_runs[7] / "samples.csv").read_text().splitlines()
     header = text[0].split(",")
-    assert header == (["sample"] + list(footprint.CSV_INPUT_COLUMNS) + ["status"]
-                      + list(footprint.CSV_OUTPUT_COLUMNS))
-    assert set(footprint.CSV_INPUT_COLUMNS) == set(NUMERIC_KEYS)
+    assert header == (["sample"] + list(CSV_INPUT_COLUMNS) + ["status"]
+                      + list(CSV_OUTPUT_COLUMNS))
+    assert set(CSV_INPUT_COLUMNS) == set(NUMERIC_KEYS)
     assert len(text) == N + 1
-    rows = footprint.read_samples_csv(chunk_runs[7] / "samples.csv")
+    rows = read_samples_csv(chunk_runs[7] / "samples.csv")
     assert [r["sample"] for r in rows] == list(range(N))
     base = default_scenario().params()
     assert all(r["reference_area_m2"] == base.reference_area_m2 for r in rows)
@@ -347,7 +352,7 @@ def test_status_handling_keeps_every_row(status_toml, tmp_path, capsys):
     assert _run(["footprint", status_toml, "--samples", N, "--out", out, "--json",
                  "--method", "both"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    rows = footprint.read_samples_csv(out / "samples.csv")
+    rows = read_samples_csv(out / "samples.csv")
     assert len(rows) == N
     counts = {}
     for r in rows:
@@ -378,15 +383,15 @@ def test_status_handling_keeps_every_row(status_toml, tmp_path, capsys):
 def seed_case_mc(tmp_path_factory):
     """4,096 samples of the seed case at the default solver, with the linear footprint."""
     sc = default_scenario()
-    parts = list(footprint.run_samples(sc, 4096, 2, 1024))
-    outputs = {k: np.concatenate([p.outputs[k] for p in parts]) for k in footprint.OUTPUT_FIELDS}
+    parts = list(runner.run_samples(sc, 4096, 2, 1024))
+    outputs = {k: np.concatenate([p.outputs[k] for p in parts]) for k in runner.OUTPUT_FIELDS}
     inputs = {k: np.concatenate([p.inputs[k] for p in parts]) for k in parts[0].inputs}
     csv_path = tmp_path_factory.mktemp("seed") / "samples.csv"
-    w = footprint.SamplesCsv(csv_path, sc.params())
+    w = SamplesCsv(csv_path, sc.params())
     for p in parts[:1]:
         w.write(p)
     w.close()
-    return sc, inputs, outputs, footprint.linear_footprint(sc), csv_path
+    return sc, inputs, outputs, linear_footprint(sc), csv_path
 
 
 @pytest.mark.slow
@@ -394,7 +399,7 @@ def test_linear_matches_monte_carlo_for_small_dispersions(seed_case_mc):
     sc, inputs, outputs, lin, _ = seed_case_mc
     mc = mc_statistics(outputs, bootstrap=False)
     assert mc["n_landed"] == 4096
-    d = footprint.linear_vs_mc(lin, mc)
+    d = linear_vs_mc(lin, mc)
     assert abs(d["semi_major_rel"]) < 0.04
     assert abs(d["semi_minor_rel"]) < 0.04
     assert abs(d["orientation_deg"]) < 0.5
@@ -407,7 +412,7 @@ def test_linear_matches_monte_carlo_for_small_dispersions(seed_case_mc):
     a_mc, b_mc, o_mc = ellipse_axes(mc["cov_en_km2"])
     assert a / a_mc == pytest.approx(1.0, abs=0.01)
     assert b / b_mc == pytest.approx(1.0, abs=0.01)
-    shares = [v["share"] for v in footprint.variance_budget(jac, np.array(lin["input_covariance"]),
+    shares = [v["share"] for v in variance_budget(jac, np.array(lin["input_covariance"]),
                                                              lin["inputs"])]
     assert sum(shares) == pytest.approx(1.0)
 
@@ -416,7 +421,7 @@ def test_linear_matches_monte_carlo_for_small_dispersions(seed_case_mc):
 def test_sampled_rows_refly_through_reference(seed_case_mc):
     reference = pytest.importorskip("rocketjax.reference")
     sc, _, _, _, csv_path = seed_case_mc
-    rows = footprint.read_samples_csv(csv_path)
+    rows = read_samples_csv(csv_path)
     gmst0 = sc.params().gmst0_deg
     for r in rows[:3]:
         p = FlightParams(**{k: r[k] for k in NUMERIC_KEYS}, gmst0_deg=gmst0)
@@ -438,7 +443,7 @@ def test_chunks_larger_than_the_compiled_batch_are_identical():
     n = dispatch.LANES_PER_DEVICE + 300
     runs = []
     for chunk in (n, 500):
-        chs = list(footprint.run_samples(sc, n, 3, chunk, cfg=cfg, progress=False))
+        chs = list(runner.run_samples(sc, n, 3, chunk, cfg=cfg, progress=False))
         runs.append({k: np.concatenate([c.outputs[k] for c in chs]) for k in chs[0].outputs})
     for k in runs[0]:
         np.testing.assert_array_equal(runs[0][k], runs[1][k])

@@ -15,9 +15,11 @@ import numpy as np
 import pytest
 
 import rocketjax
-from rocketjax import cli, plots, report
+from rocketjax import cli, report
+from rocketjax.cli.nominal import format_nominal
+from rocketjax.io import geo, plots, products, tables
 
-INTERFACE_KEYS = ("status", "flight_time_s", "apogee_km", "apogee_time_s", "max_speed_mps",
+JSON_KEYS = ("status", "flight_time_s", "apogee_km", "apogee_time_s", "max_speed_mps",
                   "max_speed_time_s", "max_q_pa", "max_q_time_s", "landing_lat_deg",
                   "landing_lon_deg", "range_km", "burnout_time_s")
 EXTRA_KEYS = ("frame", "burnout", "launch", "n_steps", "tracking", "kepler_coast")
@@ -43,8 +45,9 @@ def docs(scenario, flight):
 @pytest.fixture(scope="module")
 def files(tmp_path_factory, scenario, flight, docs):
     out = tmp_path_factory.mktemp("nominal")
-    paths = report.write_nominal_files(out, scenario, "rotating", flight=flight,
-                                       doc=docs["rotating"])
+    result = report.NominalResult(scenario, "rotating", flight,
+                                  report.frame_view(flight, "rotating"), docs["rotating"])
+    paths = products.write_nominal_files(result, out)
     return out, paths
 
 
@@ -63,12 +66,12 @@ def _numbers(x, prefix=""):
 @pytest.mark.parametrize("frame", report.FRAMES)
 def test_keys_present_and_finite(docs, frame):
     doc = docs[frame]
-    for k in INTERFACE_KEYS + EXTRA_KEYS:
+    for k in JSON_KEYS + EXTRA_KEYS:
         assert k in doc, k
     assert doc["status"] == "landed"
     assert doc["frame"] == frame
     assert isinstance(doc["n_steps"], int) and doc["n_steps"] > 100
-    for name, v in _numbers({k: doc[k] for k in INTERFACE_KEYS[1:]}):
+    for name, v in _numbers({k: doc[k] for k in JSON_KEYS[1:]}):
         assert isinstance(v, float) and math.isfinite(v), name
     for section in ("burnout", "launch", "tracking", "kepler_coast"):
         for name, v in _numbers(doc[section], section):
@@ -117,7 +120,7 @@ def test_track_ends_at_landing(flight, docs, frame):
 
 
 def test_text_reads_like_the_report(docs):
-    text = report.format_nominal(docs["rotating"])
+    text = format_nominal(docs["rotating"])
     for pattern in (r"Total flight time is \d+\.\d\d seconds",
                     r"Maximum altitude of the orbit: \d+\.\d{4} km",
                     r"Corresponding time: \d+\.\d\d seconds",
@@ -127,13 +130,13 @@ def test_text_reads_like_the_report(docs):
                     r"Range of the flight: 5835\.\d{4} km", r"Burnout", r"Frame: rotating",
                     r"--frame seed\): landing 21\.59\d{4} N , 91\.83\d{4} E"):
         assert re.search(pattern, text), pattern
-    assert "91.83" in text and "Frame: seed" in report.format_nominal(docs["seed"])
+    assert "91.83" in text and "Frame: seed" in format_nominal(docs["seed"])
 
 
 def test_files_written(files):
     out, paths = files
     names = sorted(p.name for p in paths)
-    assert names == sorted(report.FILE_NAMES)
+    assert names == sorted(products.NOMINAL_FILES)
     for p in paths:
         assert p.exists() and p.stat().st_size > 0, p
         if p.suffix == ".png":
@@ -151,14 +154,14 @@ def test_csv_header_and_rows(files, flight):
     out, _ = files
     n = len(flight.history.t_s)
     header, rows = _read_csv(out / "trajectory.csv")
-    assert tuple(header) == report.TRAJECTORY_COLUMNS
+    assert tuple(header) == tables.TRAJECTORY_COLUMNS
     assert len(rows) == n and all(len(r) == len(header) for r in rows)
     data = np.array(rows, float)
     assert np.all(np.diff(data[:, 0]) >= 0)
     assert data[0, header.index("powered")] == 1 and data[-1, header.index("powered")] == 0
     assert data[-1, header.index("alt_m")] == 0.0
     header, rows = _read_csv(out / "ground_track.csv")
-    assert tuple(header) == report.GROUND_TRACK_COLUMNS
+    assert tuple(header) == tables.GROUND_TRACK_COLUMNS
     assert len(rows) == n
 
 
@@ -213,15 +216,15 @@ def test_geojson(files, flight):
 def test_split_antimeridian():
     lon = np.array([170.0, 175.0, -175.0, -170.0])
     lat = np.array([10.0, 11.0, 13.0, 14.0])
-    parts = report.split_antimeridian(lon, lat, alt_m=[0.0, 1.0, 3.0, 4.0])
+    parts = geo.split_antimeridian(lon, lat, alt_m=[0.0, 1.0, 3.0, 4.0])
     assert len(parts) == 2
     assert parts[0][-1] == pytest.approx([180.0, 12.0, 2.0])
     assert parts[1][0] == pytest.approx([-180.0, 12.0, 2.0])
     assert [p[0] for p in parts[0][:-1]] == [170.0, 175.0]
-    west = report.split_antimeridian(lon[::-1], lat[::-1])  # westward crossing
+    west = geo.split_antimeridian(lon[::-1], lat[::-1])  # westward crossing
     assert west[0][-1] == pytest.approx([-180.0, 12.0])
     assert west[1][0] == pytest.approx([180.0, 12.0])
-    assert len(report.split_antimeridian([10.0, 20.0, 30.0], [0.0, 1.0, 2.0])) == 1
+    assert len(geo.split_antimeridian([10.0, 20.0, 30.0], [0.0, 1.0, 2.0])) == 1
 
 
 def test_ground_track_wrapping(tmp_path):
@@ -240,7 +243,7 @@ def test_ground_track_wrapping(tmp_path):
 def test_cli_json(capsys):
     assert cli.main(["nominal", "--json", "--frame", "seed"]) == 0
     doc = json.loads(capsys.readouterr().out)  # exactly one JSON document on stdout
-    assert set(INTERFACE_KEYS) <= set(doc) and doc["frame"] == "seed"
+    assert set(JSON_KEYS) <= set(doc) and doc["frame"] == "seed"
     assert doc["landing_lon_deg"] == pytest.approx(91.83, abs=0.01)
     assert cli.main(["nominal", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)

@@ -5,7 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from rocketjax import cli, footprint, sweep
+from rocketjax import cli, sweep
+from rocketjax.cli.sweep import parse_grid
+from rocketjax.io.tables import CSV_COLUMNS, read_samples_csv
 
 
 @pytest.fixture(scope="module")
@@ -16,7 +18,7 @@ def small_toml(tmp_path_factory):
 
 
 def test_parse_grid():
-    key, v = sweep.parse_grid("azimuth_deg=0:360:73")
+    key, v = parse_grid("azimuth_deg=0:360:73")
     assert key == "azimuth_deg" and len(v) == 73 and v[0] == 0.0 and v[-1] == 360.0
     assert v[1] == 5.0
     grid = sweep.grid_values([("azimuth_deg", np.array([0.0, 90.0])),
@@ -38,7 +40,7 @@ def test_parse_grid():
 ])
 def test_bad_grid_is_a_usage_error(text, word):
     with pytest.raises(cli.UsageError) as e:
-        sweep.parse_grid(text)
+        parse_grid(text)
     assert word in str(e.value) and "--grid" in str(e.value)
 
 
@@ -51,9 +53,9 @@ def test_sweep_two_keys(small_toml, tmp_path, capsys):
     assert doc["n_samples"] == 15 and doc["n_landed"] == 15
     assert doc["status_counts"]["landed"] == 15
     assert isinstance(doc["elapsed_s"], float)
-    rows = footprint.read_samples_csv(out / "samples.csv")
+    rows = read_samples_csv(out / "samples.csv")
     header = (out / "samples.csv").read_text().splitlines()[0].split(",")
-    assert header == list(footprint.CSV_COLUMNS)
+    assert header == list(CSV_COLUMNS)
     assert [r["azimuth_deg"] for r in rows[:4]] == [0.0] * 3 + [90.0]
     assert [r["elevation_deg"] for r in rows[:3]] == [58.0, 60.0, 62.0]
     assert all(r["cd"] == 0.3 for r in rows)
@@ -82,7 +84,7 @@ def test_sweep_joint_invalid_keeps_rows(small_toml, tmp_path, capsys):
                      "--out", str(out), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["status_counts"]["invalid_input"] == 2  # 4500 and 5000 >= initial mass 4500
-    rows = footprint.read_samples_csv(out / "samples.csv")
+    rows = read_samples_csv(out / "samples.csv")
     assert [r["status"] for r in rows][1:] == ["invalid_input"] * 2
 
 

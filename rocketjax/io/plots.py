@@ -2,8 +2,8 @@
 
 Every function takes NumPy arrays (SI units unless the name says otherwise), writes one PNG to
 ``path`` and returns ``path``. Figures are built on ``matplotlib.figure.Figure`` with the Agg
-canvas, never through pyplot's global state, so they work headless and from threads. The numerical
-core never imports this module.
+canvas (:func:`new_figure`), never through pyplot's global state, so they work headless and from
+threads.
 
 Deliberate departures from the report's MATLAB figures: the ground track has longitude on x and
 latitude on y with the axes labelled accordingly (the report swapped the labels), and it is zoomed
@@ -15,16 +15,12 @@ from __future__ import annotations
 import math
 import os
 
-import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter, MultipleLocator
 
-matplotlib.use("Agg")
-
-import numpy as np  # noqa: E402
-from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.ticker import FuncFormatter, MultipleLocator  # noqa: E402
-
-from .constants import R_EARTH_M  # noqa: E402
+from ..constants import R_EARTH_M
 
 __all__ = [
     "plot_eci_state",
@@ -35,6 +31,8 @@ __all__ = [
     "plot_dynamic_pressure",
     "plot_altitude",
     "display_longitudes",
+    "new_figure",
+    "save_figure",
 ]
 
 POWERED_COLOR = "tab:red"
@@ -42,15 +40,18 @@ COAST_COLOR = "tab:blue"
 _DPI = 120
 
 
-def _figure(figsize):
-    fig = Figure(figsize=figsize, dpi=_DPI)
+def new_figure(figsize, dpi=_DPI) -> Figure:
+    """A ``Figure`` on its own Agg canvas: the one way every rocketjax figure is made (no pyplot,
+    no global state, no backend switch)."""
+    fig = Figure(figsize=figsize, dpi=dpi)
     FigureCanvasAgg(fig)
     return fig
 
 
-def _save(fig, path):
+def save_figure(fig, path):
+    """Write ``fig`` as a PNG at its own dpi; returns ``path``."""
     path = os.fspath(path)
-    fig.savefig(path, dpi=_DPI)
+    fig.savefig(path, dpi=fig.dpi)
     return path
 
 
@@ -87,7 +88,7 @@ def plot_eci_state(t, r_eci, v_eci, path, *, burnout_t=None):
     t = np.asarray(t, float)
     r = np.asarray(r_eci, float) / 1e3
     v = np.asarray(v_eci, float)
-    fig = _figure((16, 7.5))
+    fig = new_figure((16, 7.5))
     axes = fig.subplots(2, 4)
     series = [
         (np.linalg.norm(r, axis=1), "|r| (km)"), (r[:, 0], "r_x (km)"), (r[:, 1], "r_y (km)"),
@@ -105,7 +106,7 @@ def plot_eci_state(t, r_eci, v_eci, path, *, burnout_t=None):
     fig.suptitle("Time vs position and velocity in ECI"
                  + (" (dotted line: burnout)" if burnout_t is not None else ""))
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_kepler(t, elements, path, *, burnout_t=None):
@@ -134,7 +135,7 @@ def plot_kepler(t, elements, path, *, burnout_t=None):
         ("Semi-major axis", "a (km)", el["a_m"] / 1e3, None),
         ("Period (bound orbits)", "Period (s)", period, None),
     ]
-    fig = _figure((16, 7.5))
+    fig = new_figure((16, 7.5))
     axes = fig.subplots(2, 4)
     for ax, (title, label, y, wrap) in zip(axes.flat, panels):
         x = t
@@ -154,7 +155,7 @@ def plot_kepler(t, elements, path, *, burnout_t=None):
     fig.suptitle("Time vs Kepler elements (two-body, osculating)"
                  + (" (dotted line: burnout)" if burnout_t is not None else ""))
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def display_longitudes(lon_deg):
@@ -261,7 +262,7 @@ def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, s
         lon0 = -180.0 if offset == 0 else 0.0
         lon1 = lon0 + 360.0
 
-    fig = _figure((10, 6.6))
+    fig = new_figure((10, 6.6))
     ax = fig.add_subplot()
     la, lo = _break_jumps(lat, lon_d, 180.0)  # break where the longitude wraps
     ax.plot(lo, la, color=COAST_COLOR, lw=1.6, label="coast")
@@ -290,7 +291,7 @@ def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, s
     ax.set_title(title)
     ax.legend(loc="best", fontsize=9, framealpha=0.9)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _sphere(ax, radius_km, view_dir=None):
@@ -370,7 +371,7 @@ def plot_trajectory_3d(r_ecef, powered_mask, path, *, title="Trajectory in ECEF"
                   math.cos(math.radians(elev)) * math.sin(math.radians(azim)),
                   math.sin(math.radians(elev))])
 
-    fig = _figure((15, 7))
+    fig = new_figure((15, 7))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     ax.computed_zorder = False  # draw in call order: Earth, then the track facing the viewer
     _sphere(ax, re_km, d)
@@ -433,7 +434,7 @@ def plot_trajectory_3d(r_ecef, powered_mask, path, *, title="Trajectory in ECEF"
     ax2.legend(loc="best", fontsize=8, ncol=3)
     fig.suptitle(title)
     fig.subplots_adjust(left=0.02, right=0.97, bottom=0.08, top=0.9, wspace=0.15)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_tracking(t, az_deg, el_deg, path, windows=None, *, title=None):
@@ -448,7 +449,7 @@ def plot_tracking(t, az_deg, el_deg, path, windows=None, *, title=None):
       title: figure title.
     """
     t = np.asarray(t, float)
-    fig = _figure((10, 7))
+    fig = new_figure((10, 7))
     ax_az, ax_el = fig.subplots(2, 1, sharex=True)
     x, y = _break_jumps(t, az_deg, 180.0)
     ax_az.plot(x, y, lw=1.3)
@@ -469,14 +470,14 @@ def plot_tracking(t, az_deg, el_deg, path, windows=None, *, title=None):
     ax_el.legend(loc="best", fontsize=9)
     fig.suptitle(title or "Azimuth and elevation of the tracking antenna")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _time_series(t, y, path, *, mark, mark_label, ylabel, title, legend_loc, burnout_t,
                  ylim_bottom=None):
     """One quantity against time, with an optional marked point and the burnout line."""
     t = np.asarray(t, float)
-    fig = _figure((9, 5.5))
+    fig = new_figure((9, 5.5))
     ax = fig.add_subplot()
     ax.plot(t, np.asarray(y, float), lw=1.3)
     _mark_burnout(ax, burnout_t)
@@ -492,7 +493,7 @@ def _time_series(t, y, path, *, mark, mark_label, ylabel, title, legend_loc, bur
     ax.set_title(title)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_dynamic_pressure(t, q, path, max_q=None, *, burnout_t=None):

@@ -1,0 +1,84 @@
+"""``rocketjax sensitivity``: exact derivatives at the nominal flight, and the linear budget."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..io.jsonfile import write_json
+from ..sensitivity import INPUTS, OUTPUTS, sensitivities, unit_of
+from .shell import CommandResult
+
+__all__ = ["NAME", "HELP", "add_arguments", "format_table", "run"]
+
+NAME = "sensitivity"
+HELP = "exact derivatives at the nominal flight"
+
+
+def add_arguments(p) -> None:
+    pass
+
+
+def _fmt(v):
+    if not math.isfinite(v):
+        return "nan"
+    if v == 0.0:
+        return "0"
+    a = abs(v)
+    if 1e-3 <= a < 1e6:
+        return f"{v:.6g}"
+    return f"{v:.4e}"
+
+
+def format_table(jac, inputs, outputs, columns_per_block=6):
+    """Rows outputs, columns inputs, units in the headers, in blocks of a few columns."""
+    jac = np.asarray(jac)
+    row_labels = [f"{o} [{unit_of(o)}]" for o in outputs]
+    w0 = max(len(s) for s in row_labels) + 2
+    lines = []
+    for start in range(0, len(inputs), columns_per_block):
+        cols = list(range(start, min(start + columns_per_block, len(inputs))))
+        heads = [inputs[c] for c in cols]
+        units = [f"per {unit_of(inputs[c])}" for c in cols]
+        ws = [max(13, len(h) + 2, len(u) + 2) for h, u in zip(heads, units)]
+        lines.append("d output / d".ljust(w0) + "".join(h.rjust(w) for h, w in zip(heads, ws)))
+        lines.append("".ljust(w0) + "".join(u.rjust(w) for u, w in zip(units, ws)))
+        for r, label in enumerate(row_labels):
+            lines.append(label.ljust(w0) + "".join(_fmt(float(jac[r, c])).rjust(w)
+                                                   for c, w in zip(cols, ws)))
+        lines.append("")
+    return "\n".join(lines)
+
+
+def run(scenario, args) -> CommandResult:
+    """The Jacobian at the scenario's nominal flight and the variance budget of its dispersion."""
+    result = sensitivities(scenario)
+    doc, status, nominal, jac = result.to_dict(), result.status, result.nominal, result.jacobian
+    text = [f"Sensitivity at the nominal flight ({status}; {scenario.source})",
+            "  landing {:.6f} N {:.6f} E, range {:.3f} km, flight time {:.2f} s".format(
+                nominal["landing_lat_deg"], nominal["landing_lon_deg"], nominal["range_km"],
+                nominal["flight_time_s"]),
+            "", "Jacobian (exact, jax.jacfwd through the located events):", ""]
+    if status != "landed":
+        text.insert(2, f"  note: the flight ends {status}, not landed: the landing rows are "
+                       "derivatives of its final state")
+    text.append(format_table(jac, INPUTS, OUTPUTS))
+    budget = result.variance_budget
+    if budget is not None:
+        text.append("Landing-point variance budget (linear, J Sigma J^T, east/north km):")
+        text.append(f"  sigma east {budget['sigma_east_km']:.4g} km, sigma north "
+                    f"{budget['sigma_north_km']:.4g} km, total variance "
+                    f"{budget['total_variance_km2']:.4g} km^2")
+        text.append(f"  {'input':<22}{'1-sigma':>12}{'east km':>12}{'north km':>12}"
+                    f"{'var km^2':>12}{'share':>9}")
+        for r in budget["inputs"]:
+            text.append(f"  {r['name']:<22}{_fmt(r['sigma']):>12}{_fmt(r['east_km']):>12}"
+                        f"{_fmt(r['north_km']):>12}{_fmt(r['variance_km2']):>12}"
+                        f"{100 * r['share']:>8.2f}%")
+    files = []
+    if getattr(args, "out", None) is not None:
+        path = args.out / "sensitivity.json"
+        write_json(path, doc)
+        files.append(str(path))
+    return CommandResult(json=doc, text="\n".join(text), files=files)

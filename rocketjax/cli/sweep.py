@@ -1,0 +1,99 @@
+"""``rocketjax sweep``: every combination of one or two ``--grid KEY=START:STOP:COUNT``."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..io.jsonfile import write_json
+from ..io.products import write_sweep_files
+from ..sweep import MAX_GRIDS, MAX_POINTS, check_grid_key, check_grid_values, grid_sweep
+from .shell import CommandResult, UsageError
+
+__all__ = ["NAME", "HELP", "add_arguments", "parse_grid", "run"]
+
+NAME = "sweep"
+HELP = "deterministic grid over one or two parameters"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--grid", action="append", required=True, metavar="KEY=START:STOP:COUNT",
+                   help="COUNT values from START to STOP of a numeric [launch]/[vehicle] key; "
+                        "give it once or twice (every combination is flown)")
+
+
+def parse_grid(text: str) -> tuple[str, np.ndarray]:
+    """``KEY=START:STOP:COUNT`` -> (key, ``numpy.linspace`` values). Raises ``UsageError``."""
+    where = f"--grid {text}"
+    if "=" not in text:
+        raise UsageError(f"{where}: expected KEY=START:STOP:COUNT")
+    key, _, spec = text.partition("=")
+    key = key.strip()
+    try:
+        check_grid_key(key)
+    except ValueError as e:
+        raise UsageError(f"{where}: {e}") from None
+    parts = spec.split(":")
+    if len(parts) != 3:
+        raise UsageError(f"{where}: expected KEY=START:STOP:COUNT")
+    try:
+        start, stop = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise UsageError(f"{where}: START and STOP must be numbers") from None
+    if not (math.isfinite(start) and math.isfinite(stop)):
+        raise UsageError(f"{where}: START and STOP must be finite")
+    try:
+        count = int(parts[2])
+    except ValueError:
+        raise UsageError(f"{where}: COUNT must be a positive integer, got {parts[2]!r}") from None
+    if count <= 0:
+        raise UsageError(f"{where}: COUNT must be a positive integer, got {count}")
+    values = np.linspace(start, stop, count)
+    try:
+        check_grid_values(key, values)
+    except ValueError as e:
+        raise UsageError(f"{where}: {e}") from None
+    return key, values
+
+
+def run(scenario, args) -> CommandResult:
+    """The command on parsed arguments (``grid``, ``out``)."""
+    t0 = time.perf_counter()
+    texts = list(getattr(args, "grid", None) or [])
+    if not texts:
+        raise UsageError("--grid: give at least one KEY=START:STOP:COUNT")
+    if len(texts) > MAX_GRIDS:
+        raise UsageError(f"--grid: at most {MAX_GRIDS} grids, got {len(texts)}")
+    grids = [parse_grid(t) for t in texts]
+    if len(grids) == 2 and grids[0][0] == grids[1][0]:
+        raise UsageError(f"--grid {texts[1]}: {grids[0][0]} is already swept")
+    n = int(np.prod([len(v) for _, v in grids]))
+    if n > MAX_POINTS:
+        raise UsageError(f"--grid: {n} combinations, more than {MAX_POINTS}")
+    result = grid_sweep(scenario, grids, chunk=getattr(args, "chunk", None),
+                        progress=getattr(args, "progress", None))
+    out = Path(args.out) if getattr(args, "out", None) is not None else None
+    files = write_sweep_files(result, out) if out is not None else []
+    doc = result.to_dict()
+    if out is not None:
+        doc["files"] = files + ["summary.json"]
+    doc["elapsed_s"] = time.perf_counter() - t0
+    if out is not None:
+        write_json(out / "summary.json", doc)
+    counts, stats = result.counts, result.run
+    axes_text = " x ".join(f"{k} {v[0]:g}..{v[-1]:g} ({len(v)})" for k, v in grids)
+    lines = [f"Sweep: {scenario.source}, {axes_text}",
+             f"  flights {n:,}: " + ", ".join(f"{k} {v}" for k, v in counts.items() if v)]
+    if "range_km_min" in doc:
+        lines.append(f"  range of landed flights {doc['range_km_min']:.3f} .. "
+                     f"{doc['range_km_max']:.3f} km")
+    if stats.flights_per_s:
+        lines.append(f"  {stats.flights_per_s:.0f} flights/s (compilation {stats.compile_s:.2f} s "
+                     "excluded)")
+    lines.append(f"  elapsed {doc['elapsed_s']:.2f} s")
+    if files:
+        lines.append(f"  files: {', '.join(doc['files'])}")
+    return CommandResult(json=doc, text="\n".join(lines) + "\n", exit_code=0)

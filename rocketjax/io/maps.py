@@ -1,0 +1,271 @@
+"""Map figures of many flights: ``footprint.png``, ``histograms.png`` and ``sweep.png``.
+
+Built like every rocketjax figure (``plots.new_figure``: a ``Figure`` on an Agg canvas). Points are
+drawn in longitude/latitude degrees with a km scale bar, or on the whole plate carree world when
+they span more than 60 deg of longitude or 40 of latitude.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..common import DEG, R_EARTH_KM, is_landed, to_east_north_km
+from ..footprint_stats import PERCENTILES
+from .plots import new_figure, save_figure
+
+__all__ = [
+    "MAX_PLOT_POINTS",
+    "add_scale_bar",
+    "is_wide",
+    "set_map_axes",
+    "display_lon",
+    "plot_footprint",
+    "plot_histograms",
+    "plot_sweep",
+]
+
+MAX_PLOT_POINTS = 20000  # footprint.png draws at most this many landed samples (a fixed subset)
+
+COLORS = {("mc", 1): "tab:red", ("mc", 2): "tab:orange", ("mc", 3): "goldenrod",
+          ("linear", 1): "navy", ("linear", 2): "royalblue", ("linear", 3): "deepskyblue"}
+
+
+def ellipse_label(method, sigma, probability) -> str:
+    """How an ellipse is named in the figures and the map files."""
+    return f"{method} {sigma}-sigma ({100 * probability:.1f} %)"
+
+
+def _nice_length(x):
+    """A 1-2-5 number close below ``x``."""
+    if x <= 0:
+        return 1.0
+    p = 10 ** math.floor(math.log10(x))
+    for m in (5, 2, 1):
+        if m * p <= x:
+            return m * p
+    return p
+
+
+def add_scale_bar(ax, lat0_deg):
+    """A km scale bar in the lower left of a lon/lat axes (degrees)."""
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    km_per_deg = R_EARTH_KM * DEG * max(math.cos(lat0_deg * DEG), 1e-6)
+    length_km = _nice_length(0.25 * (x1 - x0) * km_per_deg)
+    length_deg = length_km / km_per_deg
+    xs, ys = x0 + 0.05 * (x1 - x0), y0 + 0.06 * (y1 - y0)
+    ax.plot([xs, xs + length_deg], [ys, ys], color="k", lw=3, solid_capstyle="butt", zorder=5)
+    ax.text(xs + 0.5 * length_deg, ys + 0.02 * (y1 - y0), f"{length_km:g} km", ha="center",
+            va="bottom", fontsize=9, zorder=5,
+            bbox={"facecolor": "white", "alpha": 0.7, "edgecolor": "none", "pad": 1})
+
+
+def is_wide(lat_deg, lon_deg) -> bool:
+    """Whether points span more than 60 deg of longitude or 40 deg of latitude."""
+    lat_deg, lon_deg = np.asarray(lat_deg, float), np.asarray(lon_deg, float)
+    ok = np.isfinite(lat_deg) & np.isfinite(lon_deg)
+    return bool(ok.any() and (np.ptp(lon_deg[ok]) > 60.0 or np.ptp(lat_deg[ok]) > 40.0))
+
+
+def set_map_axes(ax, lat_deg, lon_deg, lat_c):
+    """Degrees axes for a set of points: local (aspect 1/cos(lat), km scale bar) or, when the
+    points span more than 60 deg of longitude or 40 of latitude, the whole plate carree world."""
+    wide = is_wide(lat_deg, lon_deg)
+    ax.set_xlabel("longitude [deg E]")
+    ax.set_ylabel("latitude [deg N]")
+    ax.grid(alpha=0.3)
+    if wide:
+        ax.set_xlim(-180.0, 180.0)
+        ax.set_ylim(-90.0, 90.0)
+        ax.set_xticks(np.arange(-180, 181, 60))
+        ax.set_yticks(np.arange(-90, 91, 30))
+        ax.set_aspect(1.0)
+        ax.figure.canvas.draw()
+        ax.text(0.01, 0.01, "plate carree; 10 deg = 1113 km along the equator and meridians",
+                transform=ax.transAxes, fontsize=8, va="bottom")
+        return
+    ax.ticklabel_format(useOffset=False)
+    ax.set_aspect(1.0 / max(math.cos(lat_c * DEG), 1e-3), adjustable="datalim")
+    ax.figure.canvas.draw()
+    add_scale_bar(ax, lat_c)
+
+
+def display_lon(*lons):
+    """A function for the longitudes of a map: into [0, 360) when the points straddle the
+    antimeridian but not the Greenwich meridian (so the map stays in one piece), else as given."""
+    parts = [np.atleast_1d(np.asarray(x, float)).ravel() for x in lons if x is not None]
+    lon = np.concatenate(parts) if parts else np.zeros(0)
+    lon = lon[np.isfinite(lon)]
+    if lon.size and np.ptp(lon) > 180.0 and np.ptp(np.mod(lon, 360.0)) < 180.0:
+        return lambda x: np.mod(np.asarray(x, float), 360.0)
+    return lambda x: x
+
+
+def _frame(doc):
+    """(lat0, lon0, orientation_deg) of the local along/cross-track frame: the MC mean and
+    major axis, else the linear ones; None without either."""
+    for d in (doc, doc.get("linear") or {}):
+        if d.get("cov_en_km2") is not None and d.get("mean_lat_deg") is not None:
+            return d["mean_lat_deg"], d["mean_lon_deg"], d["ellipses"][0]["orientation_deg"]
+    return None
+
+
+def _plot_local(ax, doc, lat, lon, idx):
+    """Right panel: along-track (major axis) vs cross-track [km] about the centre, not to scale."""
+    lat0, lon0, orient = _frame(doc)
+    t = math.radians(orient)
+    rot = np.array([[math.sin(t), math.cos(t)], [math.cos(t), -math.sin(t)]])  # (e,n)->(u,v)
+    if lat is not None and len(idx):
+        e, n = to_east_north_km(lat[idx], lon[idx], lat0, lon0)
+        u, v = rot @ np.stack([e, n])
+        ax.scatter(u, v, s=5, c="0.3", alpha=0.5, lw=0, zorder=2)
+    tt = np.linspace(0.0, 2 * math.pi, 241)
+    for method, d in (("mc", doc), ("linear", doc.get("linear") or {})):
+        if d.get("cov_en_km2") is None or d.get("mean_lat_deg") is None:
+            continue
+        c = rot @ np.asarray(d["cov_en_km2"]) @ rot.T
+        w, vec = np.linalg.eigh(0.5 * (c + c.T))
+        w = np.sqrt(np.clip(w, 0.0, None))
+        off = rot @ np.array(to_east_north_km(d["mean_lat_deg"], d["mean_lon_deg"], lat0, lon0))
+        for el in d["ellipses"]:
+            k = el["sigma"]
+            ring = k * (np.outer(np.cos(tt), w[1] * vec[:, 1])
+                        + np.outer(np.sin(tt), w[0] * vec[:, 0]))
+            mc = method == "mc"
+            ax.plot(ring[:, 0] + off[0], ring[:, 1] + off[1], color=COLORS[method, k],
+                    lw=2.2 if mc else 1.4, ls="-" if mc else "--", zorder=3 if mc else 4)
+    nom = doc.get("nominal") or {}
+    if nom.get("landing_lat_deg") is not None:
+        u, v = rot @ np.array(to_east_north_km(nom["landing_lat_deg"], nom["landing_lon_deg"],
+                                               lat0, lon0))
+        ax.plot(u, v, marker="*", ms=16, color="tab:blue", mec="k", ls="none", zorder=6)
+    ax.plot(0.0, 0.0, marker="+", ms=14, mew=2, color="k", ls="none", zorder=6)
+    ax.set_xlabel(f"along the major axis [km] (bearing {orient:.1f} deg)")
+    ax.set_ylabel(f"across [km] (bearing {(orient + 90.0) % 360.0:.1f} deg)")
+    ax.set_title("Local frame about the mean, axes not to scale", fontsize=10)
+    ax.grid(alpha=0.3)
+
+
+def plot_footprint(path, result):
+    """``footprint.png`` of a ``footprint.MonteCarloResult``: landed points, MC (solid) and linear
+    (dashed) ellipses, the nominal and mean landing points.
+
+    Left: the map in degrees (true shape, km scale bar). Right: along/cross-track km about the
+    mean with independent axis scales, so a thin footprint's width stays visible.
+    """
+    doc = result.to_dict()
+    pts = result.landed_points()
+    lat, lon = (None, None) if pts is None else pts[:2]
+    rings = [(ellipse_label(m, k, p), m, k, p, la, lo)
+             for m, k, p, la, lo in result.ellipse_rings()]
+    nom = doc.get("nominal") or {}
+    show = display_lon(lon, *(r[-1] for r in rings), nom.get("landing_lon_deg"),
+                       doc.get("mean_lon_deg"))
+    local = _frame(doc) is not None
+    fig = new_figure((15.5 if local else 8.5, 7.2), dpi=110)
+    axes = fig.subplots(1, 2 if local else 1, squeeze=False,
+                        gridspec_kw={"width_ratios": [1.15, 1]} if local else None)
+    ax = axes[0, 0]
+    n_pts = 0 if lat is None else len(lat)
+    idx = np.arange(n_pts)
+    if n_pts > MAX_PLOT_POINTS:
+        idx = np.sort(np.random.default_rng(0).choice(n_pts, MAX_PLOT_POINTS, replace=False))
+    if n_pts:
+        ax.scatter(show(lon[idx]), lat[idx], s=5, c="0.3", alpha=0.5, lw=0, zorder=2,
+                   label=f"landed samples ({len(idx):,}" + (f" of {n_pts:,})" if len(idx) < n_pts
+                                                             else ")"))
+    for label, method, k, _, la, lo in rings:
+        mc = method == "mc"
+        ax.plot(show(lo), la, color=COLORS[method, k], lw=2.2 if mc else 1.4,
+                ls="-" if mc else "--", label=label, zorder=3 if mc else 4)
+    if nom.get("landing_lat_deg") is not None:
+        ax.plot(show(nom["landing_lon_deg"]), nom["landing_lat_deg"], marker="*", ms=16, color="tab:blue",
+                mec="k", ls="none", label="nominal landing", zorder=6)
+    if doc.get("mean_lat_deg") is not None:
+        ax.plot(show(doc["mean_lon_deg"]), doc["mean_lat_deg"], marker="+", ms=14, mew=2, color="k",
+                ls="none", label="mean landing (MC)", zorder=6)
+    lat_c = doc.get("mean_lat_deg")
+    if lat_c is None:
+        lat_c = nom.get("landing_lat_deg") or 0.0
+    title = "Landing footprint"
+    if doc.get("n_samples"):
+        title += f": {doc['n_landed']:,} of {doc['n_samples']:,} samples landed"
+    if doc.get("cep50_km") is not None:
+        title += f"\nCEP50 {doc['cep50_km']:.2f} km, R95 {doc['r95_km']:.2f} km"
+    elif (doc.get("linear") or {}).get("cep50_km") is not None:
+        title += f"\nlinear CEP50 {doc['linear']['cep50_km']:.2f} km"
+    ax.set_title(title, fontsize=11)
+    ax.legend(fontsize=8, loc="upper right", framealpha=0.85)
+    pts_lat = [] if lat is None else list(lat[idx])
+    pts_lon = [] if lon is None else list(show(lon[idx]))
+    for *_, la, lo in rings:
+        pts_lat += list(la)
+        pts_lon += list(show(lo))
+    if nom.get("landing_lat_deg") is not None:
+        pts_lat.append(nom["landing_lat_deg"])
+        pts_lon.append(float(show(nom["landing_lon_deg"])))
+    set_map_axes(ax, pts_lat, pts_lon, lat_c)
+    if local:
+        _plot_local(axes[0, 1], doc, lat, lon, idx)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def plot_histograms(path, outputs):
+    """``histograms.png``: range, flight time, apogee and max q of the landed samples
+    (``outputs``: ``runner.OUTPUT_FIELDS`` arrays)."""
+    landed = is_landed(np.asarray(outputs["status"]))
+    items = [("range_km", 1.0, "range [km]"), ("flight_time_s", 1.0, "flight time [s]"),
+             ("apogee_km", 1.0, "apogee [km]"), ("max_q_pa", 1e-3, "max dynamic pressure [kPa]")]
+    fig = new_figure((10, 7), dpi=110)
+    axes = fig.subplots(2, 2)
+    for ax, (k, scale, label) in zip(axes.ravel(), items):
+        x = np.asarray(outputs[k])[landed] * scale
+        x = x[np.isfinite(x)]
+        if len(x):
+            ax.hist(x, bins=min(80, max(10, int(math.sqrt(len(x))))), color="tab:blue", alpha=0.8)
+            for p, ls in zip(np.percentile(x, PERCENTILES), (":", "-", ":")):
+                ax.axvline(p, color="k", ls=ls, lw=1)
+        ax.set_xlabel(label)
+        ax.set_ylabel("samples")
+        ax.ticklabel_format(useOffset=False, axis="x")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"Landed samples: {int(landed.sum()):,} (lines: 5, 50, 95 % percentiles)")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def plot_sweep(path, result) -> None:
+    """``sweep.png`` of a ``sweep.SweepResult``: landing points over lon/lat, coloured by each
+    swept key (one panel each)."""
+    values, outputs, scenario = result.values, result.samples.outputs, result.scenario
+    landed = is_landed(outputs["status"])
+    keys = list(values)
+    lat, lon = outputs["landing_lat_deg"][landed], outputs["landing_lon_deg"][landed]
+    show = display_lon(lon)
+    lon = show(lon)
+    site = (scenario.launch["latitude_deg"], scenario.launch["longitude_deg"])
+    wide = is_wide(lat, lon)
+    site_lon = float(show(site[1] if site[1] <= 180 else site[1] - 360))
+    near = landed.any() and (lat.min() - 2 <= site[0] <= lat.max() + 2
+                             and lon.min() - 2 <= site_lon <= lon.max() + 2)
+    size = (9.0, 5.2) if wide else (7.5, 6.5)
+    fig = new_figure((size[0] * len(keys), size[1]), dpi=110)
+    axes = fig.subplots(1, len(keys), squeeze=False)
+    for ax, k in zip(axes[0], keys):
+        if landed.any():
+            sc = ax.scatter(lon, lat, c=values[k][landed], s=8, cmap="viridis", lw=0)
+            fig.colorbar(sc, ax=ax, label=k, shrink=0.75 if wide else 1.0)
+        if wide or near or not landed.any():
+            ax.plot(site_lon, site[0], marker="^", ms=10, color="tab:red", mec="k", ls="none",
+                    label="launch site")
+            ax.legend(loc="upper right", fontsize=8)
+        lat_c = float(np.mean(lat)) if landed.any() else site[0]
+        ax.set_title(f"landing points coloured by {k}")
+        set_map_axes(ax, lat, lon, lat_c)
+    n, nl = len(landed), int(landed.sum())
+    fig.suptitle(f"Sweep over {' x '.join(keys)}: {nl:,} of {n:,} flights landed")
+    fig.tight_layout()
+    save_figure(fig, path)

@@ -1,0 +1,212 @@
+"""The files of each result: what ``--out DIR`` holds after ``nominal``, ``footprint`` and ``sweep``.
+
+Each writer takes the library's result object (``report.NominalResult``,
+``footprint.MonteCarloResult``, ``sweep.SweepResult``) and a folder, and composes the formats of
+this package (CSV tables, KML and GeoJSON maps, PNG figures). The files and their columns are
+listed in docs/outputs.md.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..constants import R_EARTH_M
+from .geo import Document, Feature, Folder, Style, write_geojson, write_kml
+from .tables import GROUND_TRACK_COLUMNS, TRAJECTORY_COLUMNS, write_samples_csv, write_table
+
+__all__ = [
+    "NOMINAL_FILES",
+    "MAX_MAP_POINTS",
+    "ground_track_document",
+    "footprint_document",
+    "write_nominal_files",
+    "write_footprint_files",
+    "write_sweep_files",
+]
+
+NOMINAL_FILES = (
+    "eci_state.png",
+    "kepler_elements.png",
+    "ground_track.png",
+    "trajectory_3d.png",
+    "tracking.png",
+    "dynamic_pressure.png",
+    "altitude.png",
+    "trajectory.csv",
+    "ground_track.csv",
+    "ground_track.kml",
+    "ground_track.geojson",
+)
+MAX_MAP_POINTS = 5000  # footprint.kml/.geojson carry the landed samples only up to this many
+
+
+# ---------------------------------------------------------------------------------------------
+# rocketjax nominal
+# ---------------------------------------------------------------------------------------------
+
+
+def _phase_slices(powered):
+    """(powered indices, coast indices) of a launch-to-landing history; they share the burnout
+    sample so that the two lines join."""
+    idx = np.flatnonzero(np.asarray(powered, bool))
+    n = len(powered)
+    k = int(idx[-1]) if idx.size else -1
+    return np.arange(0, k + 1), np.arange(max(k, 0), n)
+
+
+def ground_track_document(result) -> Document:
+    """The ground track of a ``report.NominalResult`` as a map document (7 decimals of degrees,
+    altitudes in metres above the sphere)."""
+    view, t, frame = result.view, result.flight.history.t_s, result.frame
+    lat, lon, alt = view.lat_deg, view.lon_deg, result.altitude_m()
+    items = []
+    for phase, idx, color in zip(("powered", "coast"), _phase_slices(result.flight.history.powered),
+                                 ("#d62728", "#1f77b4")):
+        if len(idx) < 2:
+            continue
+        props = {"name": f"{phase} flight", "phase": phase, "frame": frame,
+                 "t_start_s": float(t[idx[0]]), "t_end_s": float(t[idx[-1]]),
+                 "max_alt_m": float(np.max(alt[idx])), "stroke": color}
+        items.append(Feature(f"{phase} flight", "LineString",
+                             np.stack([lon[idx], lat[idx], alt[idx]], axis=1), props, phase,
+                             f"t = {t[idx[0]]:.3f} .. {t[idx[-1]]:.3f} s",
+                             (("extrude", "0"), ("tessellate", "0"), ("altitudeMode", "absolute")),
+                             digits=7))
+    launch = (float(lat[0]), float(lon[0]), float(t[0]))
+    landing = (view.landing_lat_deg, view.landing_lon_deg, float(result.doc["flight_time_s"]))
+    for name, (la, lo, ti) in (("launch", launch), ("landing", landing)):
+        items.append(Feature(name, "Point", (lo, la), {"name": name, "t_s": ti, "frame": frame},
+                             name, f"t = {ti:.3f} s", (("altitudeMode", "clampToGround"),),
+                             digits=7))
+    styles = (Style("powered", "ff2827d6", "4"), Style("coast", "ffb4771f", "3"),
+              Style("launch", icon_color="ff00a000"), Style("landing", icon_color="ff000000"))
+    return Document("rocketjax nominal flight", items, styles,
+                    f"Ground track in the {frame} Earth-fixed frame; altitudes above the "
+                    f"spherical Earth (R = {R_EARTH_M} m)")
+
+
+def write_nominal_files(result, out_dir) -> list:
+    """Write the report's figures and the flight's files (``NOMINAL_FILES``) of a
+    ``report.NominalResult`` into ``out_dir`` (created if needed); Earth-fixed values in the
+    result's frame. Returns the written ``Path``s."""
+    from . import plots  # matplotlib only when figures are written
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    scenario, frame, view, doc = result.scenario, result.frame, result.view, result.doc
+    h = result.flight.history
+    t, tb, alt = h.t_s, doc["burnout_time_s"], result.altitude_m()
+    frame_word = "rotating frame" if frame == "rotating" else "seed report's frozen frame"
+    gs = scenario.ground_station
+    paths = [
+        plots.plot_eci_state(t, h.r_eci_m, h.v_eci_mps, out / "eci_state.png", burnout_t=tb),
+        plots.plot_kepler(t, result.kepler_history(), out / "kepler_elements.png", burnout_t=tb),
+        plots.plot_ground_track(
+            view.lat_deg, view.lon_deg, h.powered, out / "ground_track.png",
+            launch=(view.lat_deg[0], view.lon_deg[0]),
+            landing=(view.landing_lat_deg, view.landing_lon_deg),
+            station=(gs["latitude_deg"], gs["longitude_deg"]),
+            title=f"Ground track ({frame_word}); range {view.range_km:.1f} km"),
+        plots.plot_trajectory_3d(view.r_ecef_m, h.powered, out / "trajectory_3d.png",
+                                 title=f"Trajectory in ECEF ({frame_word})"),
+        plots.plot_tracking(t, view.az_deg, view.el_deg, out / "tracking.png", view.windows,
+                            title=f"Azimuth and elevation of the tracking antenna ({frame_word})"),
+        plots.plot_dynamic_pressure(t, h.q_pa, out / "dynamic_pressure.png",
+                                    max_q=(doc["max_q_time_s"], doc["max_q_pa"]), burnout_t=tb),
+        plots.plot_altitude(t, alt, out / "altitude.png",
+                            apogee=(doc["apogee_time_s"], doc["apogee_km"]), burnout_t=tb),
+    ]
+    paths = [Path(p) for p in paths]
+    powered = np.asarray(h.powered, bool)
+    write_table(out / "trajectory.csv", TRAJECTORY_COLUMNS, [
+        t, *h.r_eci_m.T, *h.v_eci_mps.T, *view.r_ecef_m.T, view.lat_deg, view.lon_deg, alt,
+        h.q_pa, powered.astype(int), np.asarray(h.layer, int), view.az_deg, view.el_deg,
+        view.slant_range_m])
+    write_table(out / "ground_track.csv", GROUND_TRACK_COLUMNS,
+                [t, view.lat_deg, view.lon_deg, alt, powered.astype(int)])
+    track = ground_track_document(result)
+    write_kml(out / "ground_track.kml", track)
+    write_geojson(out / "ground_track.geojson", track)
+    return paths + [out / n for n in ("trajectory.csv", "ground_track.csv", "ground_track.kml",
+                                      "ground_track.geojson")]
+
+
+# ---------------------------------------------------------------------------------------------
+# rocketjax footprint
+# ---------------------------------------------------------------------------------------------
+
+_KML_COLORS = {("mc", 1): "ff0000ff", ("mc", 2): "ff00a5ff", ("mc", 3): "ff00ffff",
+               ("linear", 1): "ffff0000", ("linear", 2): "ffff8000", ("linear", 3): "ffffff00"}
+
+
+def footprint_document(result, with_points: bool = True) -> Document:
+    """The ellipses (polygons), the nominal and mean landing points and, with ``with_points``,
+    the landed samples of a ``footprint.MonteCarloResult`` as a map document."""
+    from .maps import ellipse_label
+
+    rings = []
+    for method, k, p, la, lo in result.ellipse_rings():
+        label = ellipse_label(method, k, p)
+        rings.append(Feature(label, "Polygon", np.stack([lo, la], axis=1),
+                             {"name": label, "method": method, "sigma": k, "probability": p},
+                             f"{method}{k}", kml=(("tessellate", "1"),)))
+    items = [Folder("ellipses", rings)]
+    nom, stats = result.nominal, result.statistics
+    if nom.get("landing_lat_deg") is not None:
+        items.append(Feature("nominal landing", "Point",
+                             (nom["landing_lon_deg"], nom["landing_lat_deg"])))
+    if stats.get("mean_lat_deg") is not None:
+        items.append(Feature("mean landing (Monte Carlo)", "Point",
+                             (stats["mean_lon_deg"], stats["mean_lat_deg"])))
+    pts = result.landed_points() if with_points else None
+    if pts is not None:
+        items.append(Folder("samples", [
+            Feature(str(int(i)), "Point", (float(lo), float(la)),
+                    {"name": f"sample {int(i)}", "sample": int(i)}, "pt")
+            for la, lo, i in zip(*pts)]))
+    styles = tuple(Style(f"{m}{k}", c, "2", poly_fill="0") for (m, k), c in _KML_COLORS.items())
+    return Document("rocketjax landing footprint", items,
+                    styles + (Style("pt", icon_scale="0.4"),))
+
+
+def write_footprint_files(result, out_dir) -> list:
+    """Write ``samples.csv`` (with samples), ``footprint.png``, ``histograms.png`` (with
+    samples), ``footprint.kml`` and ``footprint.geojson`` of a ``footprint.MonteCarloResult``
+    into ``out_dir``. Returns the file names in that order."""
+    from .maps import plot_footprint, plot_histograms
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    if result.samples is not None:
+        write_samples_csv(out / "samples.csv", result.samples)
+        files.append("samples.csv")
+    plot_footprint(out / "footprint.png", result)
+    files.append("footprint.png")
+    if result.samples is not None:
+        plot_histograms(out / "histograms.png", result.samples.outputs)
+        files.append("histograms.png")
+    doc = footprint_document(result, result.samples is not None
+                             and result.samples.n <= MAX_MAP_POINTS)
+    write_kml(out / "footprint.kml", doc)
+    write_geojson(out / "footprint.geojson", doc)
+    return files + ["footprint.kml", "footprint.geojson"]
+
+
+# ---------------------------------------------------------------------------------------------
+# rocketjax sweep
+# ---------------------------------------------------------------------------------------------
+
+
+def write_sweep_files(result, out_dir) -> list:
+    """Write ``samples.csv`` and ``sweep.png`` of a ``sweep.SweepResult`` into ``out_dir``.
+    Returns the file names."""
+    from .maps import plot_sweep
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_samples_csv(out / "samples.csv", result.samples)
+    plot_sweep(out / "sweep.png", result)
+    return ["samples.csv", "sweep.png"]

@@ -1,0 +1,108 @@
+"""CSV tables: ``samples.csv`` (one row per Monte Carlo or sweep sample) and the flight's
+``trajectory.csv`` and ``ground_track.csv``. Floats are written as ``repr(float)``, so they read
+back exactly; the columns are listed in docs/outputs.md."""
+
+from __future__ import annotations
+
+import csv
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..dispersion import STATUS_NAMES
+from ..params import LAUNCH_KEYS, VEHICLE_KEYS, FlightParams
+
+__all__ = [
+    "CSV_INPUT_COLUMNS",
+    "CSV_OUTPUT_COLUMNS",
+    "CSV_COLUMNS",
+    "TRAJECTORY_COLUMNS",
+    "GROUND_TRACK_COLUMNS",
+    "SamplesCsv",
+    "write_samples_csv",
+    "read_samples_csv",
+    "write_table",
+]
+
+CSV_INPUT_COLUMNS = LAUNCH_KEYS + VEHICLE_KEYS
+CSV_OUTPUT_COLUMNS = ("landing_lat_deg", "landing_lon_deg", "range_km", "flight_time_s",
+                      "apogee_km", "max_q_pa", "max_speed_mps")
+CSV_COLUMNS = ("sample",) + CSV_INPUT_COLUMNS + ("status",) + CSV_OUTPUT_COLUMNS
+TRAJECTORY_COLUMNS = (
+    "t_s", "x_eci_m", "y_eci_m", "z_eci_m", "vx_eci_mps", "vy_eci_mps", "vz_eci_mps",
+    "x_ecef_m", "y_ecef_m", "z_ecef_m", "lat_deg", "lon_deg", "alt_m", "q_pa", "powered", "layer",
+    "track_az_deg", "track_el_deg", "track_slant_range_m",
+)
+GROUND_TRACK_COLUMNS = ("t_s", "lat_deg", "lon_deg", "alt_m", "powered")
+
+
+class SamplesCsv:
+    """Streaming writer of ``samples.csv`` (``CSV_COLUMNS``), one ``runner.Chunk`` at a time.
+
+    Written to a temporary file and moved into place by :meth:`close` (so an interrupted run never
+    leaves a partial ``samples.csv``); :meth:`abort` removes the temporary file. Keys that are not
+    batched take their value in ``base``.
+    """
+
+    def __init__(self, path: Path | str, base: FlightParams):
+        self.path = Path(path)
+        self.tmp = self.path.with_name(f".{self.path.name}.tmp{os.getpid()}")
+        self._f = open(self.tmp, "w", newline="")
+        self._f.write(",".join(CSV_COLUMNS) + "\n")
+        self._base = {k: repr(float(getattr(base, k))) for k in CSV_INPUT_COLUMNS}
+
+    def write(self, chunk) -> None:
+        c = chunk.count
+        cols = [[str(i) for i in range(chunk.start, chunk.start + c)]]
+        for k in CSV_INPUT_COLUMNS:
+            if k in chunk.inputs:
+                cols.append(list(map(repr, np.asarray(chunk.inputs[k], np.float64).tolist())))
+            else:
+                cols.append([self._base[k]] * c)
+        cols.append([STATUS_NAMES.get(s, f"status_{s}") for s in chunk.outputs["status"].tolist()])
+        for k in CSV_OUTPUT_COLUMNS:
+            cols.append(list(map(repr, np.asarray(chunk.outputs[k], np.float64).tolist())))
+        self._f.write("".join(",".join(r) + "\n" for r in zip(*cols)))
+
+    def close(self) -> None:
+        self._f.close()
+        os.replace(self.tmp, self.path)
+
+    def abort(self) -> None:
+        self._f.close()
+        try:
+            self.tmp.unlink()
+        except FileNotFoundError:
+            pass
+
+
+def write_samples_csv(path, samples) -> None:
+    """Write ``samples.csv`` of a run's samples (``footprint.Samples``), chunk by chunk."""
+    w = SamplesCsv(path, samples.base)
+    try:
+        for ch in samples.chunks():
+            w.write(ch)
+    except BaseException:
+        w.abort()
+        raise
+    w.close()
+
+
+def read_samples_csv(path) -> list[dict]:
+    """Rows of a ``samples.csv`` as dicts (floats exact; ``sample`` int; ``status`` str)."""
+    rows = []
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            rows.append({k: (int(v) if k == "sample" else v if k == "status" else float(v))
+                         for k, v in r.items()})
+    return rows
+
+
+def write_table(path, header, columns) -> None:
+    """A CSV of equal-length ``columns`` under ``header``; floats as ``repr``."""
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        for row in zip(*columns):
+            w.writerow([repr(float(x)) if isinstance(x, (float, np.floating)) else x for x in row])
