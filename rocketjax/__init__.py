@@ -13,6 +13,7 @@ import jax as _jax
 if _os.environ.get("JAX_ENABLE_X64") is None:
     _jax.config.update("jax_enable_x64", True)
 
+from .cpu import configure_cpu  # noqa: E402
 from .flight import (  # noqa: E402
     FlightHistory,
     FlightSummary,
@@ -26,7 +27,6 @@ from .flight import (  # noqa: E402
     landing_in_frame,
     status_name,
 )
-from .cpu import configure_cpu  # noqa: E402
 from .footprint import MonteCarloResult, monte_carlo  # noqa: E402
 from .footprint_stats import mc_statistics  # noqa: E402
 from .integrator import STATUS_NAMES  # noqa: E402

@@ -1,9 +1,10 @@
 """Small definitions shared across rocketjax: degrees, angle wrapping, landings, the local map.
 
-Every function here takes Python floats, NumPy arrays or JAX arrays (traced or not) alike and
-returns the same kind, so the JAX kernels and the NumPy statistics use one implementation. The
-local map is the azimuthal equidistant projection on the sphere of radius ``R_EARTH_M``
-(Snyder, "Map Projections: A Working Manual", USGS PP 1395, section 25).
+The functions take Python floats, NumPy arrays or JAX arrays (traced or not) alike and return the
+same kind, so the JAX kernels and the NumPy statistics share one implementation (the inverse map,
+:func:`from_east_north_km`, is NumPy only). The local map is the azimuthal equidistant projection
+on the sphere of radius ``R_EARTH_M`` (Snyder, "Map Projections: A Working Manual", USGS
+Professional Paper 1395, section 25).
 """
 
 from __future__ import annotations

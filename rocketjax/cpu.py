@@ -4,9 +4,9 @@
   ``batch_jacobian``, which shard every compiled block over ``jax.devices()``, use every core only
   when there is one host device per core.
 * Vector width. XLA's CPU code generator prefers 256-bit vectors by default; on a CPU with AVX-512
-  asking for 512-bit ones makes the flight kernel 6-15 % faster and its forward-mode Jacobians
-  23-41 % faster on the project's Xeon (one pinned core, 1,024 lanes, jax 0.10.2; side by side in
-  studies/benchmark.py, which also checks that the landings are bit-identical).
+  asking for 512-bit ones makes the flight kernel and its Jacobians faster, with bit-identical
+  landings (measured side by side by studies/benchmark.py; figures in the README and
+  studies/benchmark_results.md).
 
 Both are read once, when JAX creates its CPU backend (the first computation), from ``XLA_FLAGS``:
 ``configure_cpu`` writes them there. The command line calls it first thing. Results do not depend

@@ -114,9 +114,7 @@ class BlockedBatch:
         """
         cols = tuple(np.asarray(c) for c in cols)
         self.compile(base, cols)
-        base_dev = jax.tree.map(
-            lambda v: jax.make_array_from_callback(np.shape(v), self.replicated,
-                                                   lambda idx, h=np.asarray(v): h[idx]), base)
+        base_dev = jax.tree.map(lambda v: self._put(np.asarray(v), self.replicated), base)
         n = len(cols[0]) if cols else 0
         pending = []
         for s in range(0, n, self.block):
@@ -126,10 +124,14 @@ class BlockedBatch:
                 host = np.empty((self.block,) + x.shape[1:], x.dtype)
                 host[:c] = x[s:s + c]
                 host[c:] = x[s + c - 1] if fill is None else fill[k]
-                blk.append(jax.make_array_from_callback(host.shape, self.sharding,
-                                                        lambda idx, h=host: h[idx]))
+                blk.append(self._put(host, self.sharding))
             pending.append((c, self._compiled(base_dev, tuple(blk))))
         return pending
+
+    @staticmethod
+    def _put(host: np.ndarray, sharding):
+        """A device array of ``host`` laid out by ``sharding`` (each device takes its slice)."""
+        return jax.make_array_from_callback(host.shape, sharding, lambda idx: host[idx])
 
     @staticmethod
     def fetch(pending):

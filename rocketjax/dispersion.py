@@ -1,33 +1,19 @@
 """Dispersed inputs for Monte Carlo runs: per-sample draws, validity, and the input covariance.
 
-The model is the scenario's ``[dispersion]`` section (``inputs.DispersionSpec``): each dispersed
-key is normal (the nominal value plus ``sigma * z``) or uniform (``low + (high - low) * Phi(z)``,
-absolute bounds), and correlations act through a Gaussian copula: ``z = L eps`` with ``eps`` i.i.d.
-standard normal and ``L`` the Cholesky factor of ``DispersionSpec.correlation_matrix()``.
-
-Reproducibility: sample ``i`` depends only on ``(seed, i)``. Its standard normals come from the key
-``jax.random.fold_in(jax.random.PRNGKey(seed), i)``, and the draws are always computed by one
-compiled function of fixed shape, in aligned blocks of ``SAMPLE_BLOCK`` samples (sample ``i`` is
-row ``i % SAMPLE_BLOCK`` of block ``i // SAMPLE_BLOCK``). So the values are bit-identical whatever
-the chunking of a run or the number of devices that fly it. Adding or removing a dispersed key
-changes every sample (the normals are drawn as one vector per sample).
-
-Periodic angles are wrapped, not rejected: an ``azimuth_deg`` outside [0, 360] is taken modulo 360,
-a ``longitude_deg`` outside [-180, 360] is wrapped into [-180, 180). The wrapped value is the value
-flown and the one written to ``samples.csv``.
-
-Samples that leave a key's physical range (``inputs.NUMERIC_RANGES``: a negative ``cd``, a
-non-positive mass flow, an elevation outside [0, 180], ...) or have ``fuel_mass_kg >=
-initial_mass_kg`` are not dropped: :func:`valid_mask` flags them, the runner does not fly them
-(their batch lanes fly the nominal values and the results are discarded), their outputs are NaN
-and their status is :data:`INVALID_INPUT` ("invalid_input"). They keep their row in
-``samples.csv`` with the sampled (unflown) values.
+Each dispersed key of the scenario's ``[dispersion]`` (``inputs.DispersionSpec``) is normal or
+uniform, correlated through a Gaussian copula. Sample ``i`` depends only on ``(seed, i)`` (its
+normals come from ``jax.random.fold_in(PRNGKey(seed), i)``, drawn by one compiled function in
+aligned blocks of ``SAMPLE_BLOCK``), so the values are bit-identical whatever the chunking or the
+device count. Periodic angles are wrapped; a sample outside a key's physical range, or with
+``fuel_mass_kg >= initial_mass_kg``, is flagged by :func:`valid_mask` and keeps its row with
+status ``INVALID_INPUT``. The model: docs/numerics.md, "Monte Carlo draws".
 """
+
 
 from __future__ import annotations
 
 import math
-from functools import lru_cache
+from functools import cache
 
 import jax
 import jax.numpy as jnp
@@ -36,8 +22,8 @@ from jax.scipy.special import ndtr
 
 from . import integrator
 from .common import wrap_180_deg, wrap_360_deg
-from .params import FlightParams
 from .inputs import NUMERIC_RANGES, DispersionSpec
+from .params import FlightParams
 
 __all__ = [
     "INVALID_INPUT",
@@ -62,7 +48,7 @@ def _wrap_codes(names):
     return tuple(1 if n == "azimuth_deg" else 2 if n == "longitude_deg" else 0 for n in names)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _block_fn(kinds, wraps):
     """Jitted (seed key, block index, loc, scale, chol) -> (SAMPLE_BLOCK, k) values flown."""
     k = len(kinds)

@@ -22,7 +22,8 @@ from .params import FlightParams, SolverConfig
 
 
 class FlightSummary(NamedTuple):
-    """What one flight reports. Earth-fixed quantities in the rotating frame. Scalars unless noted."""
+    """What one flight reports. Earth-fixed quantities in the rotating frame; scalars unless
+    noted."""
 
     status: jax.Array  # int32, integrator.STATUS_NAMES
     flight_time_s: jax.Array

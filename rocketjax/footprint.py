@@ -78,7 +78,8 @@ class MonteCarloResult:
             return None
         out = self.samples.outputs
         landed = is_landed(out["status"])
-        return out["landing_lat_deg"][landed], out["landing_lon_deg"][landed], np.flatnonzero(landed)
+        return (out["landing_lat_deg"][landed], out["landing_lon_deg"][landed],
+                np.flatnonzero(landed))
 
     def ellipse_rings(self, n_points: int = 145) -> list:
         """Every ellipse as a closed ring on the map: a list of ``(method, sigma, probability, lat

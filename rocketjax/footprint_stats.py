@@ -1,21 +1,12 @@
 """Landing footprints, statistics: the Monte Carlo statistics of the landed samples.
 
-Statistics (:func:`mc_statistics`), on the landed samples only:
-
-* mean landing point: the normalised mean of the landing unit vectors;
-* local east/north coordinates [km] about it: the azimuthal equidistant projection (east = R c sin
-  b, north = R c cos b for central angle c and bearing b from the mean), exact distances from the
-  centre at any footprint size; ``cov_en_km2`` is the sample covariance (ddof 1) of those;
-* ellipses for 1, 2, 3 sigma: semi-axes k sqrt(eigenvalue) with 2-D chi-square probability
-  1 - exp(-k^2 / 2) (0.393469, 0.864665, 0.988891); orientation of the major axis clockwise from
-  north in [0, 180);
-* ``cep50_km``, ``r90_km``, ``r95_km``: empirical 50/90/95 % quantiles of the great-circle miss
-  distance from the mean landing point;
-* bootstrap 95 % intervals of the 1-sigma semi-axes (200 resamples, fixed seed);
-* 5/50/95 % percentiles of apogee, maximum dynamic pressure, flight time and range.
-
-:func:`linear_vs_mc` compares a linear footprint (``rocketjax.linear``) with these.
+:func:`mc_statistics` gives the mean landing point, the (east, north) covariance about it in the
+azimuthal equidistant map, the 1, 2, 3-sigma ellipses, the CEP50/R90/R95 radii, bootstrap
+intervals of the semi-axes and percentiles of apogee, maximum q, flight time and range
+(docs/numerics.md, "Footprint statistics"); :func:`linear_vs_mc` compares a linear footprint
+(``rocketjax.linear``) with them.
 """
+
 
 from __future__ import annotations
 
@@ -174,7 +165,8 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True) -> dict:
     Args:
       outputs: ``OUTPUT_FIELDS`` name -> (n,) arrays (status and the landing/summary values).
     Returns:
-      dict of the INTERFACE.md keys (``mean_lat_deg`` ... ``r95_km``; None when fewer than 3
+      dict of the footprint keys of docs/outputs.md (``mean_lat_deg`` ... ``r95_km``; None when
+      fewer than 3
       samples landed) plus ``percentiles`` and ``bootstrap``; and private ``_east_km``,
       ``_north_km`` arrays of the landed points (for plots).
     """

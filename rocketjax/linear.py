@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import time
-from functools import lru_cache
+from functools import cache
 from typing import NamedTuple
 
 import jax
@@ -129,7 +129,7 @@ def budget_summary(lc: LandingCovariance) -> dict:
     }
 
 
-@lru_cache(maxsize=None)
+@cache
 def _landing_jacobian_fn(names: tuple, cfg: SolverConfig):
     def f(x, base):
         p = base._replace(**{k: x[i] for i, k in enumerate(names)})

@@ -27,8 +27,8 @@ dense output between steps.
 
 Two Earth-fixed output frames are reported: the physically correct rotating frame (ECEF at time t
 uses ``theta = gmst0 + omega t``) and the report's frozen frame (every Earth-fixed output taken at
-the fixed angle ``GAST(jd0)``; FINDINGS.md section 2), which reproduces the report's printed
-landing point and range.
+the fixed angle ``GAST(jd0)``; docs/numerics.md, "Output frames"), which reproduces the report's
+printed landing point and range.
 """
 
 from __future__ import annotations

@@ -26,8 +26,15 @@ from . import frames, timescales
 from .common import DEG
 from .constants import R_EARTH_M
 from .dynamics import air_velocity
-from .flight import (FlightHistory, as_params, fly_history, fly_jit, landing_in_frame,
-                     sidereal_angle_rad, status_name)
+from .flight import (
+    FlightHistory,
+    as_params,
+    fly_history,
+    fly_jit,
+    landing_in_frame,
+    sidereal_angle_rad,
+    status_name,
+)
 from .orbit import kepler_elements, kepler_elements_history
 from .tracking import track_history, visibility_windows
 

@@ -15,10 +15,11 @@ from __future__ import annotations
 import os
 import sys
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import Callable, Iterator, NamedTuple
+from typing import NamedTuple
 
 import jax
 import numpy as np
@@ -198,8 +199,8 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
       pad_to: compile for this batch size instead (>= the chunk; a multiple of the device count
         times ``LANE_QUANTUM``), e.g. to reuse the compiled function of another run.
 
-    Samples with status no_impact, nonfinite or step_limit (iteration budget used up) get NaN landing
-    latitude, longitude and range (the state at the horizon is no landing point). Invalid inputs
+    Samples without a ground impact point (``common.has_impact_point``: status no_impact,
+    nonfinite or step_limit) get NaN landing latitude, longitude and range. Invalid inputs
     (``dispersion.valid_mask``) are not flown: their lanes fly the nominal, their status becomes
     ``INVALID_INPUT`` and every other output NaN (``n_steps`` 0).
     """

@@ -1,29 +1,12 @@
 """Scenario files: read, validate and hold the inputs of a rocketjax run.
 
-A scenario is a TOML file (read with the standard library's ``tomllib``) with the sections
-``[vehicle]``, ``[launch]``, ``[ground_station]``, ``[dispersion]`` (with an optional subtable
-``[dispersion.correlation]``) and ``[solver]``; see ``INTERFACE.md``. Every section and every key is
-optional: a missing one takes the seed report's example value (``rocketjax.params.SEED_*``), so the
-empty file (or no file at all, :func:`default_scenario`) reproduces the report's flight.
-
-Everything else is bad input and raises :class:`ScenarioError`, whose message is one line naming
-the file and the offending ``[section] key``:
-
-* an unknown section or key (with a ``difflib`` suggestion where one is close);
-* a wrong type (a string, a boolean, a table or an array where a number is expected; a float where
-  an integer is expected);
-* a non-finite number (``nan``, ``inf``);
-* a value outside its physical range, and ``fuel_mass_kg >= initial_mass_kg``;
-* a bad epoch (not a full date and time, or outside the years 1901..2099 that the Julian-day
-  formula covers);
-* a bad dispersion (an undispersable key, a malformed distribution, a correlation that is out of
-  ``[-1, 1]``, names an undispersed key, or makes the correlation matrix not positive definite);
-* malformed TOML, a missing or unreadable file.
-
-The result is a frozen :class:`Scenario`; :meth:`Scenario.params` turns it into the
-``FlightParams`` pytree the simulator takes, :meth:`Scenario.replace` derives validated variants
-(for sweeps and targeting), and :meth:`Scenario.to_dict` writes it back as a TOML-like dict that
-:func:`scenario_from_dict` reads to an equal scenario.
+A scenario is a TOML file (``tomllib``) with the optional sections ``[vehicle]``, ``[launch]``,
+``[ground_station]``, ``[dispersion]`` (and ``[dispersion.correlation]``) and ``[solver]``, every
+key optional (docs/scenario.md): the empty file, or no file (:func:`default_scenario`), is the
+seed report's flight. Bad input raises :class:`ScenarioError`, one line naming the file and the
+``[section] key``. A :class:`Scenario` is frozen: :meth:`Scenario.params` gives the
+``FlightParams`` the simulator takes, :meth:`Scenario.replace` validated variants, and
+:meth:`Scenario.to_dict` a dict that :func:`scenario_from_dict` reads back to an equal scenario.
 """
 
 from __future__ import annotations
@@ -75,6 +58,7 @@ __all__ = [
 SECTIONS = ("vehicle", "launch", "ground_station", "dispersion", "solver")
 GROUND_STATION_KEYS = ("latitude_deg", "longitude_deg", "altitude_m")
 EPOCH_YEAR_RANGE = (1901, 2099)  # validity of the seed report's Julian-day formula
+
 
 class ScenarioError(ValueError):
     """Bad scenario input. ``str(err)`` is one line naming the file and/or ``[section] key``.
@@ -210,7 +194,9 @@ class Scenario:
             else:
                 dispersion[e.name] = {"uniform": [e.low, e.high]}
         if self.dispersion.correlation:
-            dispersion["correlation"] = {f"{a},{b}": rho for a, b, rho in self.dispersion.correlation}
+            dispersion["correlation"] = {
+                f"{a},{b}": rho for a, b, rho in self.dispersion.correlation
+            }
         return {
             "vehicle": dict(self.vehicle),
             "launch": {"epoch": self.epoch.isoformat(), **self.launch},
@@ -267,7 +253,9 @@ def load_scenario(path: str | os.PathLike | None) -> Scenario:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ScenarioError(source, f"malformed TOML: not UTF-8 ({exc.reason} at byte {exc.start})") from None
+        raise ScenarioError(
+            source, f"malformed TOML: not UTF-8 ({exc.reason} at byte {exc.start})"
+        ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -294,7 +282,9 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         raise ScenarioError(source, f"a scenario must be a table, got {_describe(data)}")
     for name in data:
         if name not in SECTIONS:
-            raise ScenarioError(source, f"unknown section [{name}]{_suggest(name, SECTIONS, '[{}]')}")
+            raise ScenarioError(
+                source, f"unknown section [{name}]{_suggest(name, SECTIONS, '[{}]')}"
+            )
         if not isinstance(data[name], Mapping):
             raise ScenarioError(source, f"[{name}] must be a table, got {_describe(data[name])}")
 
@@ -325,7 +315,11 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
     epoch = _epoch(source, launch_in.get("epoch", SEED_LAUNCH["epoch"]))
     station = {
         k: _number(
-            source, "ground_station", k, station_in.get(k, SEED_GROUND_STATION[k]), NUMERIC_RANGES[k]
+            source,
+            "ground_station",
+            k,
+            station_in.get(k, SEED_GROUND_STATION[k]),
+            NUMERIC_RANGES[k],
         )
         for k in GROUND_STATION_KEYS
     }
@@ -356,7 +350,9 @@ def _describe(value: Any) -> str:
         return f"boolean {format_number(value)}"
     if isinstance(value, str):
         shown = value if len(value) <= 40 else value[:37] + "..."
-        return 'string "' + shown.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+        return (
+            'string "' + shown.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+        )
     if isinstance(value, Mapping):
         return "table"
     if isinstance(value, (list, tuple)):
@@ -421,7 +417,9 @@ def _number(source: str, section: str, key: str, value: Any, allowed: NumericRan
     where = f"[{section}] {key}"
     x = _finite(source, where, value)
     if not allowed.contains(x):
-        raise ScenarioError(source, f"{where} = {format_number(value)} must be {allowed.describe()}")
+        raise ScenarioError(
+            source, f"{where} = {format_number(value)} must be {allowed.describe()}"
+        )
     return x
 
 
@@ -432,11 +430,13 @@ def _epoch(source: str, value: Any) -> datetime.datetime:
         t = value
     elif isinstance(value, datetime.date):
         raise ScenarioError(
-            source, f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got {_describe(value)}"
+            source,
+            f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got {_describe(value)}",
         )
     elif isinstance(value, datetime.time):
         raise ScenarioError(
-            source, f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got {_describe(value)}"
+            source,
+            f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got {_describe(value)}",
         )
     elif isinstance(value, str):
         text = value.strip()
@@ -446,7 +446,9 @@ def _epoch(source: str, value: Any) -> datetime.datetime:
             pass
         else:
             raise ScenarioError(
-                source, f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got {_describe(value)}"
+                source,
+                f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got "
+                f"{_describe(value)}",
             )
         try:
             t = datetime.datetime.fromisoformat(text)
@@ -462,7 +464,7 @@ def _epoch(source: str, value: Any) -> datetime.datetime:
         )
     if t.utcoffset() is not None:
         try:
-            t = t.astimezone(datetime.timezone.utc).replace(tzinfo=None)
+            t = t.astimezone(datetime.UTC).replace(tzinfo=None)
         except OverflowError:
             raise ScenarioError(source, f"{where} = {value} is out of range") from None
     else:
@@ -499,7 +501,9 @@ def _solver(source: str, table: Mapping) -> SolverConfig:
         else:
             x = _finite(source, where, value)
         if not allowed.contains(x):
-            raise ScenarioError(source, f"{where} = {format_number(value)} must be {allowed.describe()}")
+            raise ScenarioError(
+                source, f"{where} = {format_number(value)} must be {allowed.describe()}"
+            )
         values[key] = x
     return SolverConfig(**values)
 
@@ -511,7 +515,8 @@ def _dispersion(source: str, table: Mapping) -> DispersionSpec:
             continue
         if key == "epoch":
             raise ScenarioError(
-                source, "[dispersion] epoch cannot be dispersed (only numeric [vehicle] and [launch] keys)"
+                source,
+                "[dispersion] epoch cannot be dispersed (only numeric [vehicle] and [launch] keys)",
             )
         hint = _suggest(key, NUMERIC_KEYS + ("correlation",))
         raise ScenarioError(source, f"unknown key [dispersion] {key}{hint}")
@@ -526,18 +531,21 @@ def _dispersion(source: str, table: Mapping) -> DispersionSpec:
     corr_in = table.get("correlation", {})
     if not isinstance(corr_in, Mapping):
         raise ScenarioError(
-            source, f"[dispersion] correlation must be a table of \"a,b\" = rho, got {_describe(corr_in)}"
+            source,
+            f'[dispersion] correlation must be a table of "a,b" = rho, got {_describe(corr_in)}',
         )
     seen: dict[tuple[str, str], str] = {}
     for pair, rho in corr_in.items():
         where = f'[dispersion.correlation] "{pair}"'
         parts = [p.strip() for p in str(pair).split(",")]
         if len(parts) != 2 or not all(parts):
-            raise ScenarioError(source, f"{where}: a key must name two dispersed keys as \"a,b\"")
+            raise ScenarioError(source, f'{where}: a key must name two dispersed keys as "a,b"')
         for p in parts:
             if p not in names:
                 if p in NUMERIC_KEYS:
-                    raise ScenarioError(source, f"{where}: {p} is not dispersed (give it a [dispersion] entry)")
+                    raise ScenarioError(
+                        source, f"{where}: {p} is not dispersed (give it a [dispersion] entry)"
+                    )
                 raise ScenarioError(
                     source, f"{where}: unknown key {p}{_suggest(p, names or NUMERIC_KEYS)}"
                 )
@@ -562,7 +570,9 @@ def _dispersion(source: str, table: Mapping) -> DispersionSpec:
         try:
             np.linalg.cholesky(spec.correlation_matrix())
         except np.linalg.LinAlgError:
-            raise ScenarioError(source, "[dispersion.correlation] matrix is not positive definite") from None
+            raise ScenarioError(
+                source, "[dispersion.correlation] matrix is not positive definite"
+            ) from None
     return spec
 
 
@@ -585,7 +595,9 @@ def _dispersion_entry(source: str, key: str, value: Any) -> DispersionEntry:
         high = _finite(source, f"{where}.uniform high", arg[1])
         if not low < high:
             raise ScenarioError(
-                source, f"{where}.uniform = [{format_number(arg[0])}, {format_number(arg[1])}] must have low < high"
+                source,
+                f"{where}.uniform = [{format_number(arg[0])}, {format_number(arg[1])}] must have "
+                "low < high",
             )
         allowed = NUMERIC_RANGES[key]
         for bound, x in (("low", low), ("high", high)):

@@ -1,25 +1,15 @@
 """Exact derivatives of a flight's summary with respect to its scenario parameters.
 
-``jacobian`` differentiates ``flight.fly`` (fixed-step RK4 with located events) with ``jax.jacfwd``
-(``mode="fwd"``, the early-exit ``while_loop``) or in reverse mode (``mode="rev"``: ``jax.vjp``
-through the fixed-length ``lax.scan``, as ``jax.grad`` does). The chosen ``FlightParams`` leaves
-are split off as one vector, differentiated, and recombined with the others inside the
-differentiated function (the diffrax pattern), so the rest of the pytree is a constant.
-
-The derivative is that of the true flight, not of a frozen step pattern: burnout lies on the graded
-powered grid (t_k = t_b (k/n)^p with t_b = fuel / mass flow, so the grid moves with both), each
-located event step (layer crossing, impact) ends at a time computed from the state, and the landing
-state is moved onto h = 0 by a last correction, so event times carry their sensitivities.
-
-Landing longitude: the flight returns atan2(y, x) in (-180, 180]. Only its value jumps at the
-antimeridian; its derivative, (x dy - y dx) / (x^2 + y^2), is continuous there. ``summary_outputs``
-takes it as ``lon0 + wrap(lon - lon0)`` about its own gradient-stopped value: the same value and
-the same tangent, and a form that stays wrap-safe whatever branch the longitude is returned on.
-Finite differences of longitude must be unwrapped (the tests do).
-
-Units are those in the names: degrees for angles (per degree for angle inputs), km for range and
-apogee, s, Pa, m/s, kg, kg/s, m^2, m.
+:func:`jacobian` differentiates ``flight.fly`` at one flight with ``jax.jacfwd`` (through the
+early-exit loop) or in reverse mode (``jax.vjp`` through the fixed-length scan); the chosen
+``FlightParams`` leaves are split off as one vector and recombined inside the differentiated
+function, so the rest of the pytree is a constant. :func:`batch_jacobian` gives one Jacobian per
+flight of a batch; :func:`sensitivities` the Jacobian at a scenario's nominal and its linear
+variance budget. Event times carry their sensitivities and the landing longitude is taken in a
+wrap-safe form (docs/numerics.md, "Derivatives"). Units are those in the names (per degree for
+angle inputs).
 """
+
 
 from __future__ import annotations
 
@@ -33,9 +23,9 @@ import numpy as np
 
 from . import integrator, linear
 from .common import has_impact_point, wrap_180_deg
+from .dispatch import block_size, shared_batch
 from .flight import as_params, fly, fly_jit
 from .params import FlightParams, SolverConfig
-from .dispatch import block_size, shared_batch
 
 # Differentiable inputs, by scenario name (every numeric [launch] and [vehicle] key).
 INPUTS = (
@@ -53,7 +43,7 @@ INPUTS = (
     "altitude_m",
 )
 
-# Differentiable outputs, by FlightSummary / INTERFACE.md name.
+# Differentiable outputs, by FlightSummary name (docs/outputs.md).
 OUTPUTS = (
     "landing_lat_deg",
     "landing_lon_deg",
@@ -162,7 +152,7 @@ def _batch_jacobian(p, names, wrt, outputs, cfg):
     # Tangent-major: vmap over the input directions outside the flight batch, so the batch stays
     # the minor (vectorised) axis of every tangent array and the primal flight, which does not
     # depend on the direction, is computed once; vmap(jacfwd(fly)) puts the directions minor
-    # instead and runs about 3x slower.
+    # instead and runs several times slower.
     tangents, status = jax.vmap(push)(jnp.eye(len(wrt)))
     jac = jnp.moveaxis(tangents, 0, -1)
     # A flight that did not come down (no_impact, nonfinite, step_limit) has no landing point:

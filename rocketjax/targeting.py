@@ -1,33 +1,15 @@
 """Launch azimuth and elevation that land on a target, by trust-region Levenberg-Marquardt.
 
-The unknowns are x = (azimuth [deg], elevation [deg]); the residual is the landing point in local
-(east, north) metres about the target, in the azimuthal-equidistant map (its length is the
-great-circle miss on the sphere, and the map is smooth at the target). Every evaluation is one
-flight with its exact 2x2 Jacobian (``jax.jacfwd`` through ``flight.fly``, event times included).
-
-The seed case is extremely sensitive (FINDINGS.md section 3: 5570 km of range per degree of
-elevation, and a degree too much may put the vehicle in orbit), so each step is the
-Levenberg-Marquardt step on the boundary of a trust region in angle space, radius ``delta``
-degrees: the Gauss-Newton step when it fits, else the damped step ``-(J^T J + lambda I)^-1 J^T r``
-whose length is ``delta`` (lambda by bisection, closed form for 2x2). A trial is accepted when the
-vehicle lands and the miss falls; the radius grows after good agreement between predicted and
-actual reduction and shrinks after poor agreement, and a trial that does not land (orbit, a
-non-finite state) is a failed step that shrinks it.
-
-``solve_range`` solves the elevation alone for a great-circle range along the scenario's azimuth
-(1-D Newton, safeguarded by a bracket and bisection). For a range below the maximum along that
-azimuth two solutions usually exist: the depressed one (below the elevation of maximum range,
-where d range / d elevation > 0) and the lofted one (above it, d range / d elevation < 0). The
-branch of a solution is read off the sign of d range / d elevation there; ``branch=`` asks for one
-side explicitly, starting on that side of the maximum-range elevation (found by maximising range
-over elevation with its gradient: a bracketed secant search for d range / d elevation = 0).
-
-``solve_targets`` solves many targets at once: the same iteration, ``vmap``-ed over targets inside
-one jitted loop of at most ``max_iter`` iterations, with a per-target status.
-
-A target that cannot be reached ends with status ``"unreachable"`` and the closest landing point
-found (never an exception).
+The residual is the landing point in local (east, north) metres about the target
+(``common.to_east_north_km``: its length is the great-circle miss, smooth at the target); every
+evaluation is one flight with its exact Jacobian. :func:`solve_target` iterates the
+Levenberg-Marquardt step on the boundary of a trust region in angle space; :func:`solve_range`
+solves the elevation alone for a range along the azimuth (safeguarded 1-D Newton, on the lofted or
+depressed branch); :func:`solve_targets` runs the iteration for many targets at once; :func:`aim`
+does it for a scenario. A target that cannot be reached ends with status ``"unreachable"`` and
+the closest landing point found, never an exception. The method: docs/numerics.md, "Targeting".
 """
+
 
 from __future__ import annotations
 
@@ -41,8 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .common import has_impact_point, to_east_north_km, wrap_180_deg, wrap_360_deg
-from .flight import as_params, fly
 from .dispatch import block_size, shared_batch
+from .flight import as_params, fly
 from .params import FlightParams, SolverConfig
 
 EL_MIN_DEG = 1e-3  # lowest elevation tried [deg]
@@ -111,7 +93,7 @@ def _evaluate_many(p, x, targets, cfg):
     """``_evaluate`` for a batch, x and targets (n, 2): the same values, tangent-major.
 
     The two input directions are vmapped outside the flight batch (as in
-    ``sensitivity.batch_jacobian``), about 3x faster than ``vmap(_evaluate)``.
+    ``sensitivity.batch_jacobian``), much faster than ``vmap(_evaluate)``.
     """
     def f(xx):
         def one(xi, ti):

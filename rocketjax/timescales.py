@@ -16,33 +16,8 @@ Sources:
     into ``cosd`` as degrees (a units slip; MATLAB's ``cosd`` reduces it mod 360 exactly);
   - ``"corrected"``: ``EPSILONm = 23.439291 - 0.0130111 T - 1.64e-7 T^2 + 5.04e-7 T^3`` degrees.
 
-  At the seed epoch 2021-01-11T09:15:30 UTC they give GAST - GMST = -0.0032934 deg and
-  -0.0040562 deg respectively.
-
-Which variant the report ran, measured with ``rocketjax.reference`` (DOP853, rtol 1e-13; the
-rotating-frame landing 21.595405 N 87.340807 E matches FINDINGS.md to 5e-7 deg). The frozen-frame
-longitude is ``lon_rotating + omega t_f - (GAST - GMST)``; the latitude and the range do not depend
-on the variant (launch and landing points are turned by the same angle):
-
-============  ====================  ==============================  ==========================
-variant       frozen landing lon    report print minus this point   vs FINDINGS.md 91.834403 E
-============  ====================  ==============================  ==========================
-koblick2010   91.833619 E           +21.73 m down-range, -0.01 m     -7.8e-4 deg
-                                    cross-range
-corrected     91.834381 E           -42.29 m down-range, +46.19 m    -2.2e-5 deg
-                                    cross-range
-============  ====================  ==============================  ==========================
-
-(The print is 21.595291 N 91.833789 E; down-range is along the launch-to-landing great circle at
-the landing point.) The report's printed range, 6212.1348 km, is 21.80 m longer than the true
-6212.1130 km, a figure no choice of output frame can change. With ``"koblick2010"`` the printed
-landing point is this point moved 21.7 m down-range and nothing across: one in-plane solver
-error explains the printed latitude, longitude and range together. With ``"corrected"`` the print
-would be 42 m short down-range, which contradicts the longer printed range, and 46 m off
-sideways. So the report ran Koblick's original 2010 code, and ``DEFAULT_GAST_VARIANT`` is
-``"koblick2010"``. The FINDINGS.md frozen figure 91.834403 E matches neither variant exactly: it
-implies GAST - GMST = -0.0040778 deg, 2.2e-5 deg beyond ``"corrected"``, presumably from a fuller
-nutation series.
+Which one the report ran is measured against the reference path in docs/numerics.md ("Output
+frames"): Koblick's 2010 code, so ``DEFAULT_GAST_VARIANT`` is ``"koblick2010"``.
 """
 
 from __future__ import annotations
@@ -80,7 +55,7 @@ def _as_utc_datetime(epoch) -> _dt.datetime:
     if not isinstance(epoch, _dt.datetime):
         raise TypeError(f"epoch must be a datetime or an ISO-8601 string, got {type(epoch)!r}")
     if epoch.tzinfo is not None:
-        epoch = epoch.astimezone(_dt.timezone.utc).replace(tzinfo=None)
+        epoch = epoch.astimezone(_dt.UTC).replace(tzinfo=None)
     return epoch
 
 

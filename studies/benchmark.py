@@ -70,13 +70,12 @@ for _p in (str(ROOT), str(HERE)):
 import jax  # noqa: E402  (the XLA device count is read when the backend starts, not here)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+import numpy_rk4  # noqa: E402
 
 import rocketjax as rj  # noqa: E402
 from rocketjax.cpu import DEVICE_FLAG, configure_cpu, cpu_cores, has_avx512  # noqa: E402
-from rocketjax.runner import RunStats, default_chunk, run_batches  # noqa: E402
 from rocketjax.reference import _integrate, reference_flight  # noqa: E402
-
-import numpy_rk4  # noqa: E402
+from rocketjax.runner import RunStats, default_chunk, run_batches  # noqa: E402
 
 SEED = 20250105
 ELEV_DEG, ELEV_SIGMA_DEG = 60.0, 0.001
@@ -141,7 +140,8 @@ def miss_m(lat0, lon0, lat1, lon1):
 
 
 def landing_digest(lat, lon):
-    """A short hash of the landing latitudes and longitudes (bit-identical results compare equal)."""
+    """A short hash of the landing latitudes and longitudes (bit-identical results compare
+    equal)."""
     h = hashlib.sha256(np.ascontiguousarray(lat, np.float64).tobytes())
     h.update(np.ascontiguousarray(lon, np.float64).tobytes())
     return h.hexdigest()[:16]
@@ -163,7 +163,7 @@ def machine_info():
     except (OSError, StopIteration):
         simd = []
     return {
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "platform": platform.platform(),
         "python": platform.python_version(),
         "cpu": cpu,
@@ -259,11 +259,12 @@ def bench_runner(base, cfg, sizes, reps, first):
             t0 = time.perf_counter()
             run_chunked(base, elev, cfg, None, stats)
             comp, first_wall = stats.compile_s, time.perf_counter() - t0
-        best, times, (res, how) = best_of(lambda: run_chunked(base, elev, cfg), reps)
+        best, times, (res, how) = best_of(lambda e=elev: run_chunked(base, e, cfg), reps)
         steps = int(np.sum(res["n_steps"]))
         out[n] = {"wall_s": best, "times_s": times, "flights_per_s": n / best,
                   "first_call_s": first_wall, "compile_s": comp,
-                  "sum_steps": steps, "mean_steps": steps / n, "max_steps": int(np.max(res["n_steps"])),
+                  "sum_steps": steps, "mean_steps": steps / n,
+                  "max_steps": int(np.max(res["n_steps"])),
                   "ns_per_rhs": best / (4 * steps) * 1e9,
                   "all_landed": bool(np.all(res["status"] == 1)), "how": how,
                   "landing_digest": landing_digest(res["landing_lat_deg"], res["landing_lon_deg"])}
@@ -277,7 +278,7 @@ def bench_fly_batch(base, cfg, sizes, reps):
         t0 = time.perf_counter()
         run_batch(base, elev, cfg)
         first = time.perf_counter() - t0
-        best, times, s = best_of(lambda: run_batch(base, elev, cfg), reps)
+        best, times, s = best_of(lambda e=elev: run_batch(base, e, cfg), reps)
         s = jax.device_get(s)
         steps = int(np.sum(s.n_steps))
         out[n] = {"wall_s": best, "times_s": times, "flights_per_s": n / best,
@@ -534,7 +535,7 @@ def bench_numpy(base, cfg, ref, sizes, reps):
            "sizes": {}}
     for n in sizes:
         p = base._replace(elevation_deg=elevations(n))
-        best, times, r = best_of(lambda: numpy_rk4.fly_numpy(p, cfg, n=n), reps)
+        best, times, r = best_of(lambda p=p, n=n: numpy_rk4.fly_numpy(p, cfg, n=n), reps)
         steps = int(np.sum(r.n_steps))
         out["sizes"][n] = {"wall_s": best, "times_s": times, "flights_per_s": n / best,
                            "sum_steps": steps, "ns_per_rhs": best / (4 * steps) * 1e9,
@@ -695,8 +696,8 @@ def compute_ratios(res):
             r[f"one pinned core, 256-bit / 512-bit XLA vectors, batch_jacobian time at {n:,}"] = (
                 p256["batch_jacobian"][n]["wall_s"] / pin["batch_jacobian"][n]["wall_s"])
     if pin and n in pin["runner"]:
-        r[f"rocketjax runner, 1 device pinned to one core ({n:,}) / SciPy reference_flight loop"] = (
-            pin["runner"][n]["flights_per_s"] / sp["flights_per_s"])
+        key = f"rocketjax runner, 1 device pinned to one core ({n:,}) / SciPy reference_flight loop"
+        r[key] = pin["runner"][n]["flights_per_s"] / sp["flights_per_s"]
         r[f"rocketjax runner, {nd} devices / 1 device pinned to one core at {n:,}"] = (
             allc["runner"][n]["flights_per_s"] / pin["runner"][n]["flights_per_s"])
     for label, c in (("1 device", one), (f"{nd} devices", allc),
@@ -790,12 +791,13 @@ def render(res):
     lines.append(f"- landing points bit-identical between 1 and {nd} devices: "
                  f"{'yes' if hl['same_landings_across_configs'] else 'NO'}; between the two "
                  f"processes of each configuration: "
-                 f"{'yes' if all(hl[k]['same_landings_both_processes'] for k in ('single', 'all') if k in hl) else 'NO'}")
+                 + ("yes" if all(hl[k]["same_landings_both_processes"]
+                                 for k in ("single", "all") if k in hl) else "NO"))
     lines += ["", "## Throughput", "",
               "ns per RHS eval = wall / (4 x RK4 steps): wall clock, so on several devices it is "
               "not per core.", "",
-              "| method | N | XLA devices | flights/s | ns per RHS eval | nominal landing error [m] "
-              "| notes |",
+              "| method | N | XLA devices | flights/s | ns per RHS eval "
+              "| nominal landing error [m] | notes |",
               "|---|---:|---:|---:|---:|---:|---|"]
     for meth, n, d, fps, ns, err, note in throughput_rows(res):
         lines.append(f"| {meth} | {n:,} | {'-' if d is None else d} | {fmt(fps)} | {fmt(ns, 1)} "
@@ -817,8 +819,8 @@ def render(res):
         for k, pr in enumerate(rows):
             for n, r in sorted(pr["runner"].items()):
                 bj = pr.get("batch_jacobian", {}).get(n)
-                same = "-" if k == 0 else (
-                    "yes" if r["landing_digest"] == rows[0]["runner"][n]["landing_digest"] else "NO")
+                first = rows[0]["runner"][n]["landing_digest"]
+                same = "-" if k == 0 else ("yes" if r["landing_digest"] == first else "NO")
                 lines.append(f"| `{pr.get('xla_flags') or ''}` | {n:,} | {r['flights_per_s']:,.0f} "
                              f"| {r['ns_per_rhs']:.1f} | "
                              + (f"{bj['wall_s']:.3f} | {bj['ratio_to_forward']:.2f}" if bj

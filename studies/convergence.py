@@ -28,7 +28,8 @@ def schemes(factor):
     d = rj.SolverConfig()
     uniform_dt = 76.0 / (d.powered_steps * factor)  # the same powered step count, uniform
     return {
-        "uniform": rj.SolverConfig(powered_steps=int(d.powered_steps * factor), grading_exponent=1.0,
+        "uniform": rj.SolverConfig(powered_steps=int(d.powered_steps * factor),
+                                   grading_exponent=1.0,
                                    coast_step_s=d.coast_step_s / factor,
                                    upper_coast_step_s=d.coast_step_s / factor,
                                    locate_events=False, max_flight_time_s=3000.0),
@@ -71,19 +72,20 @@ def main(argv=None):
     orders = {}
     for name, rs in rows.items():
         # fit where the error is above the reference's own noise (~1 cm) and the flight landed
-        pts = [(r["steps"], r["miss_m"]) for r in rs if r["miss_m"] > 0.05 and r["status"] == "landed"]
+        pts = [(r["steps"], r["miss_m"]) for r in rs
+               if r["miss_m"] > 0.05 and r["status"] == "landed"]
         if len(pts) >= 3:
             n, e = np.log(np.array(pts)).T
             orders[name] = float(-np.polyfit(n, e, 1)[0])
     print("fitted order (slope of log miss vs log steps):",
           ", ".join(f"{k}: {v:.2f}" for k, v in orders.items()))
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import matplotlib.ticker
 
-    fig, ax = plt.subplots(figsize=(7, 5))
+    from rocketjax.io.plots import new_figure, save_figure
+
+    fig = new_figure((7, 5))
+    ax = fig.subplots()
     for name, rs in rows.items():
         ax.loglog([r["steps"] for r in rs], [max(r["miss_m"], 1e-3) for r in rs], "o-",
                   label=f"{name} (order {orders.get(name, float('nan')):.1f})")
@@ -101,7 +103,7 @@ def main(argv=None):
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(out / "convergence.png", dpi=120)
+    save_figure(fig, out / "convergence.png")
     (out / "convergence.json").write_text(json.dumps({"rows": rows, "orders": orders}, indent=2))
     print(f"wrote {out / 'convergence.png'}")
 

@@ -7,7 +7,8 @@ the report's figures and the flight's files for both frames.
     python3 studies/nominal.py [--out studies/out/nominal]
 
 The "difference" column is rocketjax's seed-frame value minus the report's print (the frozen
-frame is the one the report used; FINDINGS.md section 2). For the landing point it is also given
+frame is the one the report used; docs/numerics.md, "Output frames"). For the landing point it
+is also given
 in metres on the ground.
 """
 

@@ -50,12 +50,10 @@ def best_of(fn, repeats):
 
 
 def plot(path, lats, lons, res, site, nominal):
-    import matplotlib
+    from rocketjax.io.plots import new_figure, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(13, 6.2), constrained_layout=True)
+    fig = new_figure((13, 6.2), layout="constrained")
+    axes = fig.subplots(1, 2)
     ok = res.status == "converged"
     for ax, values, label, cmap in ((axes[0], res.azimuth_deg, "azimuth [deg]", "plasma"),
                                     (axes[1], res.elevation_deg, "elevation [deg]", "viridis")):
@@ -79,8 +77,7 @@ def plot(path, lats, lons, res, site, nominal):
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), fontsize=8, ncol=2)
     fig.suptitle(f"Launch angles landing on each target (site {site[0]:.4f} N {site[1]:.4f} E; "
                  f"{int(ok.sum())}/{ok.size} converged below 1 m)")
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv=None):
@@ -129,8 +126,8 @@ def main(argv=None):
             continue
         ref = reference_flight(p._replace(azimuth_deg=float(res.azimuth_deg[k]),
                                           elevation_deg=float(res.elevation_deg[k])))
-        ref_miss.append(1e3 * float(surface_distance_km(ref["landing_lat_deg"], ref["landing_lon_deg"],
-                                                           lats[k], lons[k])))
+        ref_miss.append(1e3 * float(surface_distance_km(ref["landing_lat_deg"],
+                                                        ref["landing_lon_deg"], lats[k], lons[k])))
     ref_miss = np.array(ref_miss)
 
     n = len(lats)

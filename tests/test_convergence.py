@@ -17,7 +17,8 @@ def test_fourth_order_with_located_events(nominal_reference):
         cfg = d._replace(powered_steps=int(d.powered_steps * f), coast_step_s=d.coast_step_s / f,
                          upper_coast_step_s=d.upper_coast_step_s / f, max_flight_time_s=2000.0)
         s = jax.device_get(rj.fly_jit(p, cfg))
-        lat0, lon0 = np.radians([nominal_reference["landing_lat_deg"], nominal_reference["landing_lon_deg"]])
+        lat0, lon0 = np.radians([nominal_reference["landing_lat_deg"],
+                                 nominal_reference["landing_lon_deg"]])
         lat1, lon1 = np.radians([s.landing_lat_deg, s.landing_lon_deg])
         a = (np.sin((lat1 - lat0) / 2) ** 2
              + np.cos(lat0) * np.cos(lat1) * np.sin((lon1 - lon0) / 2) ** 2)

@@ -23,8 +23,8 @@ from rocketjax.sensitivity import batch_jacobian
 base = rj.default_scenario().params()
 cfg = rj.SolverConfig(powered_steps=100, coast_step_s=4.0)
 j = batch_jacobian(base, {"azimuth_deg": AZ, "elevation_deg": EL}, cfg=cfg)
-print(json.dumps({"asked": asked, "devices": len(jax.devices()), "again": rj.configure_cpu(2)["devices"],
-                  "jac": j.tolist()}))
+print(json.dumps({"asked": asked, "devices": len(jax.devices()),
+                  "again": rj.configure_cpu(2)["devices"], "jac": j.tolist()}))
 """
 
 

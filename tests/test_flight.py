@@ -19,7 +19,8 @@ BASE = rj.default_scenario().params()
 # whose apogee stays below 25 km, a near-vertical launch, and a 16,500 km flight.
 CASES = {
     "nominal": {},
-    "southern": dict(latitude_deg=-33.9, longitude_deg=151.2, azimuth_deg=200.0, elevation_deg=60.0),
+    "southern": dict(latitude_deg=-33.9, longitude_deg=151.2, azimuth_deg=200.0,
+                     elevation_deg=60.0),
     "polar": dict(latitude_deg=80.0, longitude_deg=0.0, azimuth_deg=0.0, elevation_deg=62.0),
     "hop": dict(fuel_mass_kg=600.0, elevation_deg=80.0),
     "vertical": dict(fuel_mass_kg=2500.0, elevation_deg=89.5),
@@ -29,7 +30,8 @@ CASES = {
 
 def surface_distance_m(lat0, lon0, lat1, lon1):
     lat0, lon0, lat1, lon1 = map(np.radians, (lat0, lon0, lat1, lon1))
-    a = np.sin((lat1 - lat0) / 2) ** 2 + np.cos(lat0) * np.cos(lat1) * np.sin((lon1 - lon0) / 2) ** 2
+    a = (np.sin((lat1 - lat0) / 2) ** 2
+         + np.cos(lat0) * np.cos(lat1) * np.sin((lon1 - lon0) / 2) ** 2)
     return 2 * R_EARTH_M * np.arcsin(np.sqrt(a))
 
 
@@ -77,7 +79,7 @@ def test_nominal_goals(jax_flights, references):
     miss = surface_distance_m(ref["landing_lat_deg"], ref["landing_lon_deg"],
                               s.landing_lat_deg, s.landing_lon_deg)
     assert miss < 2.0
-    # FINDINGS.md section 1, rotating frame
+    # the reference table of docs/numerics.md, rotating frame
     assert abs(s.flight_time_s - 1074.5426) < 0.01
     assert abs(s.apogee_km - 307.00518) < 2e-3
     assert abs(s.max_q_pa - 704731.05) / 704731.05 < 0.005
@@ -180,7 +182,8 @@ def test_events_matter():
     p = rj.as_params(BASE)
     a = jax.device_get(rj.fly_jit(p))
     b = jax.device_get(rj.fly_jit(p, rj.SolverConfig(locate_events=False)))
-    d = surface_distance_m(a.landing_lat_deg, a.landing_lon_deg, b.landing_lat_deg, b.landing_lon_deg)
+    d = surface_distance_m(a.landing_lat_deg, a.landing_lon_deg, b.landing_lat_deg,
+                           b.landing_lon_deg)
     assert d > 10.0
 
 

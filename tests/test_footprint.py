@@ -22,6 +22,7 @@ from rocketjax.footprint_stats import (
     mean_point,
     radial_quantiles,
 )
+from rocketjax.integrator import LANDED
 from rocketjax.io.tables import (
     CSV_INPUT_COLUMNS,
     CSV_OUTPUT_COLUMNS,
@@ -29,7 +30,6 @@ from rocketjax.io.tables import (
     read_samples_csv,
 )
 from rocketjax.linear import linear_footprint, variance_budget
-from rocketjax.integrator import LANDED
 from rocketjax.params import NUMERIC_KEYS, FlightParams
 from rocketjax.scenario import default_scenario
 
@@ -111,9 +111,10 @@ def test_projection_round_trip_and_mean_point():
     assert np.allclose(surface_distance_km(lat0, lon0, lat, lon), gc, rtol=1e-6, atol=1e-4)
     # one degree of a meridian, a metre on the equator, and the antipode
     r_km = 6378.1366
-    assert surface_distance_km(10.0, 20.0, 11.0, 20.0) == pytest.approx(r_km * math.pi / 180, rel=1e-12)
-    assert surface_distance_km(0.0, 0.0, 0.0, math.degrees(1e-3 / r_km)) == pytest.approx(1e-3, rel=1e-9)
-    assert surface_distance_km(30.0, 40.0, -30.0, -140.0) == pytest.approx(r_km * math.pi, rel=1e-12)
+    d = surface_distance_km
+    assert d(10.0, 20.0, 11.0, 20.0) == pytest.approx(r_km * math.pi / 180, rel=1e-12)
+    assert d(0.0, 0.0, 0.0, math.degrees(1e-3 / r_km)) == pytest.approx(1e-3, rel=1e-9)
+    assert d(30.0, 40.0, -30.0, -140.0) == pytest.approx(r_km * math.pi, rel=1e-12)
     # mean point of points symmetric about a pole-free centre, and across the antimeridian
     assert mean_point([10.0, -10.0], [179.0, -179.0]) == pytest.approx((0.0, 180.0), abs=1e-9) \
         or mean_point([10.0, -10.0], [179.0, -179.0]) == pytest.approx((0.0, -180.0), abs=1e-9)

@@ -1,6 +1,7 @@
 """Tests of rocketjax.reference, the independent DOP853 reference of the seed's flight.
 
-Expected values: FINDINGS.md section 1 (an earlier independent integration at rtol 2.3e-14) and
+Expected values: the table of docs/numerics.md (an earlier independent integration at rtol
+2.3e-14) and
 the seed report's printed output (a variable-step Simulink run; compared with the issue's
 tolerances).
 """
@@ -49,8 +50,8 @@ def test_nominal_rotating_frame_matches_findings(nominal):
 
 def test_max_speed_is_the_burnout_kink(nominal):
     # Speed grows under thrust and falls right after burnout: the maximum is |v| at t_b exactly.
-    # (FINDINGS.md lists 7091.7246 m/s; |v_eci(76 s)| of the same trajectory is 7091.8082 m/s,
-    # 0.0023 m/s from the report's print; 7091.7246 is |v| 0.26 ms before burnout.)
+    # (an earlier reference gave 7091.7246 m/s; |v_eci(76 s)| of the same trajectory is
+    # 7091.8082 m/s, 0.0023 m/s from the report's print; 7091.7246 is |v| 0.26 ms before burnout.)
     r = nominal
     assert r["max_speed_time_s"] == pytest.approx(76.0, abs=1e-6)
     assert r["max_speed_mps"] == pytest.approx(r["burnout"]["speed_inertial_mps"], abs=1e-9)
@@ -106,7 +107,8 @@ def test_frozen_frame_longitude_identity(nominal):
 
 def test_frozen_frame_gast_variants():
     corrected = reference_flight(SEED, epoch=SEED_EPOCH, gast_variant="corrected")
-    # FINDINGS.md frozen column, 91.834403 E, came from a slightly different GAST (2.2e-5 deg)
+    # the frozen column of docs/numerics.md, 91.834403 E, came from a slightly different GAST
+    # (2.2e-5 deg)
     assert corrected["seed_landing_lon_deg"] == pytest.approx(91.834403, abs=5e-5)
     offset = timescales.gast_minus_gmst_deg(SEED_EPOCH, "corrected")
     override = reference_flight(SEED, gast_minus_gmst_deg=offset)
@@ -230,7 +232,7 @@ def test_atmosphere_literal_form():
     p0 = 101.29 * (288.14 / 288.08) ** 5.256
     assert atmosphere_density_kgpm3(0.0, 0) == pytest.approx(p0 / (0.2869 * 288.14), rel=1e-14)
     assert atmosphere_density_kgpm3(0.0, 0) == pytest.approx(1.2266, abs=1e-4)
-    # the layer formulas do not join: about 0.1 % at 11 km, 1.6 % at 25 km (FINDINGS.md 4)
+    # the layer formulas do not join: about 0.1 % at 11 km, 1.6 % at 25 km (docs/numerics.md)
     jump_11 = atmosphere_density_kgpm3(11000.0, 1) / atmosphere_density_kgpm3(11000.0, 0) - 1
     jump_25 = atmosphere_density_kgpm3(25000.0, 2) / atmosphere_density_kgpm3(25000.0, 1) - 1
     assert 0.0005 < abs(jump_11) < 0.002

@@ -1,9 +1,10 @@
-"""Tests of rocketjax.scenario: defaults, the INTERFACE.md example, every class of bad input.
+"""Tests of rocketjax.scenario: defaults, the docs/scenario.md example, every class of bad input.
 
 Pure Python and fast: nothing here runs a flight.
 """
 
 import copy
+import dataclasses
 import datetime
 import json
 import math
@@ -95,7 +96,9 @@ def test_default_equals_seed_values():
     assert s.source == "<default>"
     assert s.dispersion.names() == ("cd", "azimuth_deg", "elevation_deg")  # NUMERIC_KEYS order
     assert {e.name: e.sigma for e in s.dispersion.entries} == DEFAULT_DISPERSION
-    assert all(e.kind == "normal" and e.low is None and e.high is None for e in s.dispersion.entries)
+    assert all(
+        e.kind == "normal" and e.low is None and e.high is None for e in s.dispersion.entries
+    )
     assert s.dispersion.correlation == ()
     for value in (*s.vehicle.values(), *s.launch.values(), *s.ground_station.values()):
         assert type(value) is float
@@ -119,9 +122,9 @@ def test_full_interface_example_loads():
 
 def test_scenario_is_immutable():
     s = default_scenario()
-    with pytest.raises(Exception):
+    with pytest.raises(TypeError):  # a read-only mapping
         s.vehicle["cd"] = 1.0
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         s.epoch = SEED_EPOCH
 
 
@@ -203,7 +206,9 @@ def test_out_of_range_covers_every_numeric_key():
 
 @pytest.mark.parametrize("section,key,value,allowed", OUT_OF_RANGE)
 def test_out_of_range(tmp_path, section, key, value, allowed):
-    msg = expect_error(tmp_path, f"[{section}]\n{key} = {value!r}\n", f"[{section}] {key} = ", allowed)
+    msg = expect_error(
+        tmp_path, f"[{section}]\n{key} = {value!r}\n", f"[{section}] {key} = ", allowed
+    )
     assert "must be" in msg
 
 
@@ -212,9 +217,14 @@ def test_fuel_not_less_than_initial_mass(tmp_path):
     assert msg.endswith(
         "scenario.toml: [vehicle] fuel_mass_kg = 4600 must be less than initial_mass_kg = 4500"
     )
-    expect_error(tmp_path, "[vehicle]\nfuel_mass_kg = 4500\n", "fuel_mass_kg = 4500", "initial_mass_kg")
     expect_error(
-        tmp_path, "[vehicle]\ninitial_mass_kg = 1000\n", "fuel_mass_kg = 3800", "initial_mass_kg = 1000"
+        tmp_path, "[vehicle]\nfuel_mass_kg = 4500\n", "fuel_mass_kg = 4500", "initial_mass_kg"
+    )
+    expect_error(
+        tmp_path,
+        "[vehicle]\ninitial_mass_kg = 1000\n",
+        "fuel_mass_kg = 3800",
+        "initial_mass_kg = 1000",
     )
 
 
@@ -229,7 +239,9 @@ def test_non_positive_mass_flow(tmp_path):
 
 
 def test_unknown_section(tmp_path):
-    expect_error(tmp_path, "[vehicl]\ncd = 0.3\n", "unknown section [vehicl]", "did you mean [vehicle]?")
+    expect_error(
+        tmp_path, "[vehicl]\ncd = 0.3\n", "unknown section [vehicl]", "did you mean [vehicle]?"
+    )
     expect_error(tmp_path, "[weather]\nwind = 3\n", "unknown section [weather]")
     expect_error(tmp_path, "cd = 0.3\n", "unknown section [cd]")
 
@@ -240,11 +252,17 @@ def test_section_must_be_table(tmp_path):
 
 def test_unknown_key_with_suggestion(tmp_path):
     msg = expect_error(tmp_path, "[launch]\nelevaton_deg = 60\n")
-    assert msg.endswith("scenario.toml: unknown key [launch] elevaton_deg (did you mean elevation_deg?)")
+    assert msg.endswith(
+        "scenario.toml: unknown key [launch] elevaton_deg (did you mean elevation_deg?)"
+    )
     expect_error(tmp_path, "[vehicle]\nCd = 0.3\n", "unknown key [vehicle] Cd", "did you mean cd?")
     expect_error(tmp_path, "[ground_station]\nlat = 41\n", "unknown key [ground_station] lat")
-    expect_error(tmp_path, "[launch]\nmass_flow_kgps = 50\n", "[launch] mass_flow_kgps", "[vehicle]")
-    expect_error(tmp_path, "[solver]\npowered_step = 400\n", "[solver] powered_step", "powered_steps")
+    expect_error(
+        tmp_path, "[launch]\nmass_flow_kgps = 50\n", "[launch] mass_flow_kgps", "[vehicle]"
+    )
+    expect_error(
+        tmp_path, "[solver]\npowered_step = 400\n", "[solver] powered_step", "powered_steps"
+    )
 
 
 @pytest.mark.parametrize(
@@ -280,7 +298,9 @@ def test_wrong_type_in_python_api():
 
 
 @pytest.mark.parametrize("value", ["nan", "inf", "-inf", "+inf"])
-@pytest.mark.parametrize("section,key", [("vehicle", "cd"), ("launch", "speed_mps"), ("ground_station", "altitude_m")])
+@pytest.mark.parametrize(
+    "section,key", [("vehicle", "cd"), ("launch", "speed_mps"), ("ground_station", "altitude_m")]
+)
 def test_non_finite(tmp_path, section, key, value):
     expect_error(tmp_path, f"[{section}]\n{key} = {value}\n", f"[{section}] {key} must be finite")
 
@@ -350,7 +370,9 @@ def test_epoch_accepted(tmp_path, toml_value, expected):
 
 
 def test_epoch_from_python_datetime():
-    aware = datetime.datetime(2021, 1, 11, 10, 15, 30, tzinfo=datetime.timezone(datetime.timedelta(hours=1)))
+    aware = datetime.datetime(
+        2021, 1, 11, 10, 15, 30, tzinfo=datetime.timezone(datetime.timedelta(hours=1))
+    )
     assert scenario_from_dict({"launch": {"epoch": aware}}).epoch == SEED_EPOCH
     assert scenario_from_dict({"launch": {"epoch": SEED_EPOCH}}).epoch == SEED_EPOCH
 
@@ -394,9 +416,15 @@ def test_solver_values(tmp_path):
         "upper_coast_step_s = 4\nupper_altitude_m = 150000\n"
         "max_flight_time_s = 3600\nlocate_events = false\n",
     )
-    assert s.solver == SolverConfig(powered_steps=800, grading_exponent=2.0, coast_step_s=0.5,
-                                    upper_coast_step_s=4.0, upper_altitude_m=150000.0,
-                                    max_flight_time_s=3600.0, locate_events=False)
+    assert s.solver == SolverConfig(
+        powered_steps=800,
+        grading_exponent=2.0,
+        coast_step_s=0.5,
+        upper_coast_step_s=4.0,
+        upper_altitude_m=150000.0,
+        max_flight_time_s=3600.0,
+        locate_events=False,
+    )
     assert type(s.solver.powered_steps) is int and type(s.solver.grading_exponent) is float
     partial = load_text(tmp_path, "[solver]\ncoast_step_s = 2\n")
     assert partial.solver == SolverConfig()._replace(coast_step_s=2.0)
@@ -495,7 +523,10 @@ def test_rich_dispersion(tmp_path):
         ("cd = { uniform = 0.2 }", ("[dispersion] cd.uniform must be an array",)),
         ('cd = { uniform = ["a", 0.2] }', ("[dispersion] cd.uniform low must be a number",)),
         ("cd = { uniform = [0.1, inf] }", ("[dispersion] cd.uniform high must be finite",)),
-        ("speed_mps = { uniform = [-1, 5] }", ("[dispersion] speed_mps.uniform low = -1", "(0, 20000)")),
+        (
+            "speed_mps = { uniform = [-1, 5] }",
+            ("[dispersion] speed_mps.uniform low = -1", "(0, 20000)"),
+        ),
         ("cd = { uniform = [0.1, 101] }", ("[dispersion] cd.uniform high = 101", "[0, 100]")),
         ("cd = { normal = -1 }", ("[dispersion] cd.normal = -1 must be >= 0",)),
         ("cd = { gauss = 0.1 }", ("[dispersion] cd must be", "got a table of gauss")),
@@ -511,7 +542,10 @@ def test_bad_dispersion(tmp_path, body, fragments):
 @pytest.mark.parametrize(
     "pairs,fragments",
     [
-        ('"cd,azimuth_deg" = 1.5', ('[dispersion.correlation] "cd,azimuth_deg" = 1.5 must be in [-1, 1]',)),
+        (
+            '"cd,azimuth_deg" = 1.5',
+            ('[dispersion.correlation] "cd,azimuth_deg" = 1.5 must be in [-1, 1]',),
+        ),
         ('"cd,azimuth_deg" = -1.01', ("must be in [-1, 1]",)),
         ('"cd,azimuth_deg" = "high"', ("[dispersion.correlation]", "must be a number")),
         ('"cd,azimuth_deg" = nan', ("[dispersion.correlation]", "finite")),
@@ -521,7 +555,10 @@ def test_bad_dispersion(tmp_path, body, fragments):
         ('"cd," = 0.5', ("[dispersion.correlation]", '"a,b"')),
         ('"cd,speed_mps" = 0.5', ("[dispersion.correlation]", "speed_mps is not dispersed")),
         ('"cd,azimuth" = 0.5', ("[dispersion.correlation]", "unknown key azimuth", "azimuth_deg")),
-        ('"cd,azimuth_deg" = 0.5\n"azimuth_deg, cd" = 0.4', ("[dispersion.correlation]", "already given")),
+        (
+            '"cd,azimuth_deg" = 0.5\n"azimuth_deg, cd" = 0.4',
+            ("[dispersion.correlation]", "already given"),
+        ),
         ('"cd,azimuth_deg" = 1', ("[dispersion.correlation] matrix is not positive definite",)),
         (
             '"cd,azimuth_deg" = 0.9\n"cd,elevation_deg" = 0.9\n"azimuth_deg,elevation_deg" = -0.9',
@@ -575,7 +612,10 @@ def test_to_dict_layout(tmp_path):
     assert d["launch"]["epoch"] == "2021-01-11T09:15:30.500000"
     assert d["dispersion"]["speed_mps"] == {"uniform": [8.0, 12.0]}
     assert d["dispersion"]["cd"] == 0.003
-    assert d["dispersion"]["correlation"] == {"cd,speed_mps": -0.2, "azimuth_deg,elevation_deg": 0.3}
+    assert d["dispersion"]["correlation"] == {
+        "cd,speed_mps": -0.2,
+        "azimuth_deg,elevation_deg": 0.3,
+    }
     assert d["solver"] == SolverConfig(powered_steps=200, locate_events=False)._asdict()
     assert "correlation" not in default_scenario().to_dict()["dispersion"]
 
@@ -636,8 +676,14 @@ def timescales(monkeypatch):
             if isinstance(epoch, str):
                 epoch = datetime.datetime.fromisoformat(epoch)
             y, m = epoch.year, epoch.month
-            day = epoch.day + (epoch.hour + (epoch.minute + (epoch.second + epoch.microsecond / 1e6) / 60) / 60) / 24
-            return 367 * y - int(7 * (y + int((m + 9) / 12)) / 4) + int(275 * m / 9) + day + 1721013.5
+            day = (
+                epoch.day
+                + (epoch.hour + (epoch.minute + (epoch.second + epoch.microsecond / 1e6) / 60) / 60)
+                / 24
+            )
+            return (
+                367 * y - int(7 * (y + int((m + 9) / 12)) / 4) + int(275 * m / 9) + day + 1721013.5
+            )
 
         def gmst_deg(jd):
             t = (jd - 2451545.0) / 36525.0

@@ -24,8 +24,8 @@ import pytest
 
 import rocketjax as rj
 from rocketjax import cli, sensitivity
-from rocketjax.flight import fly
 from rocketjax.constants import R_EARTH_M
+from rocketjax.flight import fly
 from rocketjax.reference import reference_flight
 from rocketjax.sensitivity import INPUTS, OUTPUTS
 
@@ -123,7 +123,8 @@ def test_shapes_and_names():
 
 
 def test_seed_matches_findings(jac_fwd):
-    # FINDINGS.md section 3 and the brief's measured figures.
+    # The reference's central differences (docs/numerics.md, "The seed case is extremely
+    # sensitive").
     j = jac_fwd["seed"]
     el, az = INPUTS.index("elevation_deg"), INPUTS.index("azimuth_deg")
     rows = [OUTPUTS.index(k) for k in ("range_km", "flight_time_s", "landing_lat_deg",

@@ -67,7 +67,7 @@ def test_sweep_two_keys(small_toml, tmp_path, capsys):
                                                                abs=1e-9)
         assert by[90.0, el]["landing_lon_deg"] > 29.0118 + 1
         assert by[270.0, el]["landing_lon_deg"] < 29.0118 - 1
-    # range grows with elevation here (FINDINGS.md: d range / d elevation = 5570 km/deg)
+    # range grows with elevation here (docs/numerics.md: d range / d elevation = 5570 km/deg)
     ranges = [by[90.0, el]["range_km"] for el in (58.0, 60.0, 62.0)]
     assert ranges == sorted(ranges)
 

@@ -8,8 +8,14 @@ import pytest
 
 from rocketjax.constants import R_EARTH_M
 from rocketjax.frames import enu_to_ecef_matrix, lla_to_ecef, topocentric_vector
-from rocketjax.tracking import (LookAngles, look_angles, station_ecef, track_history, visible,
-                                visibility_windows)
+from rocketjax.tracking import (
+    LookAngles,
+    look_angles,
+    station_ecef,
+    track_history,
+    visibility_windows,
+    visible,
+)
 
 # The seed report's ground station (section 7).
 LAT, LON, ALT = 41.1015, 29.0215, 0.001
@@ -104,7 +110,9 @@ def test_track_history_vmap_jit_and_visible():
 
 def test_look_angles_gradient_matches_central_differences():
     p0 = np.asarray(_point_at(123.0, 25.0, 300.0e3))
-    f = lambda p: jnp.stack(look_angles(p, LAT, LON, ALT))
+    def f(p):
+        return jnp.stack(look_angles(p, LAT, LON, ALT))
+
     jac = np.asarray(jax.jacrev(f)(jnp.asarray(p0)))
     fd = np.empty_like(jac)
     h = 1.0

@@ -64,7 +64,8 @@ def main(argv=None) -> int:
             try:
                 out.mkdir(parents=True, exist_ok=True)
             except OSError as e:
-                raise UsageError(f"--out {args.out}: cannot create directory ({e.strerror})") from None
+                raise UsageError(
+                    f"--out {args.out}: cannot create directory ({e.strerror})") from None
             args.out = out
         scenario = load_scenario(args.scenario)
         enable_compilation_cache()

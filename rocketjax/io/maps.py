@@ -181,8 +181,8 @@ def plot_footprint(path, result):
         ax.plot(show(lo), la, color=COLORS[method, k], lw=2.2 if mc else 1.4,
                 ls="-" if mc else "--", label=label, zorder=3 if mc else 4)
     if nom.get("landing_lat_deg") is not None:
-        ax.plot(show(nom["landing_lon_deg"]), nom["landing_lat_deg"], marker="*", ms=16, color="tab:blue",
-                mec="k", ls="none", label="nominal landing", zorder=6)
+        ax.plot(show(nom["landing_lon_deg"]), nom["landing_lat_deg"], marker="*", ms=16,
+                color="tab:blue", mec="k", ls="none", label="nominal landing", zorder=6)
     if doc.get("mean_lat_deg") is not None:
         ax.plot(show(doc["mean_lon_deg"]), doc["mean_lat_deg"], marker="+", ms=14, mew=2, color="k",
                 ls="none", label="mean landing (MC)", zorder=6)

@@ -40,10 +40,11 @@ COAST_COLOR = "tab:blue"
 _DPI = 120
 
 
-def new_figure(figsize, dpi=_DPI) -> Figure:
+def new_figure(figsize, dpi=_DPI, layout=None) -> Figure:
     """A ``Figure`` on its own Agg canvas: the one way every rocketjax figure is made (no pyplot,
-    no global state, no backend switch)."""
-    fig = Figure(figsize=figsize, dpi=dpi)
+    no global state, no backend switch). ``layout``: as ``Figure`` takes it (e.g.
+    ``"constrained"``)."""
+    fig = Figure(figsize=figsize, dpi=dpi, layout=layout)
     FigureCanvasAgg(fig)
     return fig
 

@@ -1,4 +1,4 @@
-"""The files of each result: what ``--out DIR`` holds after ``nominal``, ``footprint`` and ``sweep``.
+"""The files of each result: what ``--out DIR`` holds after ``nominal``, ``footprint``, ``sweep``.
 
 Each writer takes the library's result object (``report.NominalResult``,
 ``footprint.MonteCarloResult``, ``sweep.SweepResult``) and a folder, and composes the formats of
