@@ -47,30 +47,29 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
-def positive_int(name):
-    """An argparse type: a positive integer, else an error naming the option ``name``."""
-    def parse(s):
+def _checked(name, convert, what, ok, must, shown):
+    """An argparse type: ``convert(text)`` that must satisfy ``ok``, else an error naming the
+    option ``name`` ("must be {what}" when it does not convert, "must be {must}" otherwise)."""
+    def parse(text):
         try:
-            v = int(s)
+            v = convert(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {s!r}") from None
-        if v <= 0:
-            raise argparse.ArgumentTypeError(f"{name} must be positive, got {v}")
+            raise argparse.ArgumentTypeError(f"{name} must be {what}, got {text!r}") from None
+        if not ok(v):
+            raise argparse.ArgumentTypeError(f"{name} must be {must}, got {shown(text, v)}")
         return v
     return parse
+
+
+def positive_int(name):
+    """An argparse type: a positive integer, else an error naming the option ``name``."""
+    return _checked(name, int, "an integer", lambda v: v > 0, "positive", lambda text, v: v)
 
 
 def finite_float(name):
     """An argparse type: a finite number, else an error naming the option ``name``."""
-    def parse(s):
-        try:
-            v = float(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {s!r}") from None
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{name} must be finite, got {s!r}")
-        return v
-    return parse
+    return _checked(name, float, "a number", math.isfinite, "finite",
+                    lambda text, v: repr(text))
 
 
 def enable_compilation_cache():

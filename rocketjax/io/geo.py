@@ -279,20 +279,14 @@ def _kml_geometry(parent, f: Feature):
 
 def _kml_style(parent, s: Style):
     st = _sub(parent, "Style", id=s.id)
-    if s.line_color is not None or s.line_width is not None:
-        ls = _sub(st, "LineStyle")
-        if s.line_color is not None:
-            _sub(ls, "color", s.line_color)
-        if s.line_width is not None:
-            _sub(ls, "width", s.line_width)
-    if s.poly_fill is not None:
-        _sub(_sub(st, "PolyStyle"), "fill", s.poly_fill)
-    if s.icon_color is not None or s.icon_scale is not None:
-        ic = _sub(st, "IconStyle")
-        if s.icon_color is not None:
-            _sub(ic, "color", s.icon_color)
-        if s.icon_scale is not None:
-            _sub(ic, "scale", s.icon_scale)
+    for element, children in (("LineStyle", (("color", s.line_color), ("width", s.line_width))),
+                              ("PolyStyle", (("fill", s.poly_fill),)),
+                              ("IconStyle", (("color", s.icon_color), ("scale", s.icon_scale)))):
+        given = [(tag, text) for tag, text in children if text is not None]
+        if given:
+            el = _sub(st, element)
+            for tag, text in given:
+                _sub(el, tag, text)
 
 
 def _kml_placemark(parent, f: Feature):
