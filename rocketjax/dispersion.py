@@ -40,7 +40,9 @@ __all__ = [
 INVALID_INPUT = -1  # status of a sample whose drawn inputs are outside their physical range
 STATUS_NAMES = {**integrator.STATUS_NAMES, INVALID_INPUT: "invalid_input"}
 
-SAMPLE_BLOCK = 1024  # draws are computed in aligned blocks of this many samples (fixed shape)
+# Draws are computed in aligned blocks of this many samples (one compiled shape). Part of what
+# fixes the sample values, so not a performance setting like dispatch.LANES_PER_DEVICE.
+SAMPLE_BLOCK = 1024
 
 
 def _wrap_codes(names):

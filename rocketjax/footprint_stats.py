@@ -160,7 +160,7 @@ def _percentiles(x) -> dict:
 
 
 def mc_statistics(outputs: dict, *, bootstrap: bool = True) -> dict:
-    """Footprint statistics of the landed samples (module docstring).
+    """Footprint statistics of the landed samples (``common.is_landed``: status landed only).
 
     Args:
       outputs: ``OUTPUT_FIELDS`` name -> (n,) arrays (status and the landing/summary values).

@@ -180,7 +180,8 @@ def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
         line, one CPU device per core).
     Returns:
       (n, len(outputs), len(wrt)) NumPy array in the named units; NaN rows for the flights that
-      did not come down (status no_impact, nonfinite or step_limit).
+      have no ground impact point (``common.has_impact_point``: status no_impact, nonfinite or
+      step_limit).
     """
     wrt, outputs = tuple(wrt), tuple(outputs)
     _check_names(wrt, outputs)

@@ -67,7 +67,7 @@ def residual_en_m(lat_deg, lon_deg, target_lat_deg, target_lon_deg):
 
 
 class _Eval(NamedTuple):
-    ok: jax.Array  # bool: landed and finite
+    ok: jax.Array  # bool: a ground impact point (common.has_impact_point) and finite values
     r: jax.Array  # (2,) residual east/north [m]
     jac: jax.Array  # (2, 2) d r / d (azimuth, elevation) [m/deg]
     range_km: jax.Array
