@@ -1,33 +1,19 @@
 """Dispersed inputs for Monte Carlo runs: per-sample draws, validity, and the input covariance.
 
-The model is the scenario's ``[dispersion]`` section (``scenario.DispersionSpec``): each dispersed
-key is normal (the nominal value plus ``sigma * z``) or uniform (``low + (high - low) * Phi(z)``,
-absolute bounds), and correlations act through a Gaussian copula: ``z = L eps`` with ``eps`` i.i.d.
-standard normal and ``L`` the Cholesky factor of ``DispersionSpec.correlation_matrix()``.
-
-Reproducibility: sample ``i`` depends only on ``(seed, i)``. Its standard normals come from the key
-``jax.random.fold_in(jax.random.PRNGKey(seed), i)``, and the draws are always computed by one
-compiled function of fixed shape, in aligned blocks of ``SAMPLE_BLOCK`` samples (sample ``i`` is
-row ``i % SAMPLE_BLOCK`` of block ``i // SAMPLE_BLOCK``). So the values are bit-identical whatever
-the chunking of a run or the number of devices that fly it. Adding or removing a dispersed key
-changes every sample (the normals are drawn as one vector per sample).
-
-Periodic angles are wrapped, not rejected: an ``azimuth_deg`` outside [0, 360] is taken modulo 360,
-a ``longitude_deg`` outside [-180, 360] is wrapped into [-180, 180). The wrapped value is the value
-flown and the one written to ``samples.csv``.
-
-Samples that leave a key's physical range (``scenario.NUMERIC_RANGES``: a negative ``cd``, a
-non-positive mass flow, an elevation outside [0, 180], ...) or have ``fuel_mass_kg >=
-initial_mass_kg`` are not dropped: :func:`valid_mask` flags them, the runner does not fly them
-(their batch lanes fly the nominal values and the results are discarded), their outputs are NaN
-and their status is :data:`INVALID_INPUT` ("invalid_input"). They keep their row in
-``samples.csv`` with the sampled (unflown) values.
+Each dispersed key of the scenario's ``[dispersion]`` (``inputs.DispersionSpec``) is normal or
+uniform, correlated through a Gaussian copula. Sample ``i`` depends only on ``(seed, i)`` (its
+normals come from ``jax.random.fold_in(PRNGKey(seed), i)``, drawn by one compiled function in
+aligned blocks of ``SAMPLE_BLOCK``), so the values are bit-identical whatever the chunking or the
+device count. Periodic angles are wrapped; a sample outside a key's physical range, or with
+``fuel_mass_kg >= initial_mass_kg``, is flagged by :func:`valid_mask` and keeps its row with
+status ``INVALID_INPUT``. The model: docs/numerics.md, "Monte Carlo draws".
 """
+
 
 from __future__ import annotations
 
 import math
-from functools import lru_cache
+from functools import cache
 
 import jax
 import jax.numpy as jnp
@@ -35,8 +21,9 @@ import numpy as np
 from jax.scipy.special import ndtr
 
 from . import integrator
+from .common import wrap_180_deg, wrap_360_deg
+from .inputs import NUMERIC_RANGES, DispersionSpec
 from .params import FlightParams
-from .scenario import NUMERIC_RANGES, DispersionSpec
 
 __all__ = [
     "INVALID_INPUT",
@@ -45,6 +32,7 @@ __all__ = [
     "sample_inputs",
     "valid_mask",
     "input_mean",
+    "input_std",
     "input_covariance",
     "copula_correlation",
 ]
@@ -52,7 +40,9 @@ __all__ = [
 INVALID_INPUT = -1  # status of a sample whose drawn inputs are outside their physical range
 STATUS_NAMES = {**integrator.STATUS_NAMES, INVALID_INPUT: "invalid_input"}
 
-SAMPLE_BLOCK = 1024  # draws are computed in aligned blocks of this many samples (fixed shape)
+# Draws are computed in aligned blocks of this many samples (one compiled shape). Part of what
+# fixes the sample values, so not a performance setting like dispatch.LANES_PER_DEVICE.
+SAMPLE_BLOCK = 1024
 
 
 def _wrap_codes(names):
@@ -60,7 +50,7 @@ def _wrap_codes(names):
     return tuple(1 if n == "azimuth_deg" else 2 if n == "longitude_deg" else 0 for n in names)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _block_fn(kinds, wraps):
     """Jitted (seed key, block index, loc, scale, chol) -> (SAMPLE_BLOCK, k) values flown."""
     k = len(kinds)
@@ -80,9 +70,9 @@ def _block_fn(kinds, wraps):
             else:  # uniform: loc = low, scale = high - low
                 x = loc[j] + scale[j] * ndtr(z[:, j])
             if wrap == 1:
-                x = jnp.where((x < 0.0) | (x > 360.0), jnp.mod(x, 360.0), x)
+                x = jnp.where((x < 0.0) | (x > 360.0), wrap_360_deg(x), x)
             elif wrap == 2:
-                x = jnp.where((x < -180.0) | (x > 360.0), jnp.mod(x + 180.0, 360.0) - 180.0, x)
+                x = jnp.where((x < -180.0) | (x > 360.0), wrap_180_deg(x), x)
             cols.append(x)
         return jnp.stack(cols, axis=1)
 
@@ -142,7 +132,7 @@ def sample_inputs(spec: DispersionSpec, base: FlightParams, key_seed: int, start
 def valid_mask(values: dict[str, np.ndarray], base: FlightParams) -> np.ndarray:
     """True where a sample's inputs are all finite and inside their physical ranges.
 
-    Checks every key in ``values`` against ``scenario.NUMERIC_RANGES`` and, when either mass is in
+    Checks every key in ``values`` against ``inputs.NUMERIC_RANGES`` and, when either mass is in
     ``values``, ``fuel_mass_kg < initial_mass_kg``. Keys not in ``values`` take ``base``.
 
     Returns:
@@ -185,17 +175,24 @@ def copula_correlation(kind_a: str, kind_b: str, rho: float) -> float:
     return float(rho) * math.sqrt(3.0 / math.pi)
 
 
-def input_covariance(spec: DispersionSpec) -> np.ndarray:
-    """Covariance of the dispersed inputs, Sigma = D C D, in ``spec.entries`` order (units^2).
+def input_std(spec: DispersionSpec) -> np.ndarray:
+    """(k,) standard deviations of the dispersed inputs in ``spec.entries`` order: a normal's
+    ``sigma``, a uniform's ``(high - low) / sqrt(12)``."""
+    return np.array([e.sigma if e.kind == "normal" else (e.high - e.low) / math.sqrt(12.0)
+                     for e in spec.entries], np.float64)
 
-    D holds the standard deviations (``sigma``; a uniform's ``(high - low) / sqrt(12)``). C is the
-    Pearson correlation matrix the copula actually produces (:func:`copula_correlation`): equal to
-    the scenario's correlation for normal pairs, slightly smaller in magnitude when a uniform is
-    involved.
+
+def input_covariance(spec: DispersionSpec) -> np.ndarray:
+    """Covariance of the dispersed inputs as drawn, Sigma = D C D, in ``spec.entries`` order.
+
+    D holds the standard deviations (:func:`input_std`). C is the Pearson correlation matrix the
+    copula actually produces (:func:`copula_correlation`): equal to the scenario's correlation for
+    normal pairs, slightly smaller in magnitude when a uniform is involved. This is the input
+    covariance of every linear-covariance result (``rocketjax.linear``). Units: those of the keys,
+    squared.
     """
     entries = spec.entries
-    d = np.array([e.sigma if e.kind == "normal" else (e.high - e.low) / math.sqrt(12.0)
-                  for e in entries], np.float64)
+    d = input_std(spec)
     c = np.eye(len(entries))
     index = {e.name: i for i, e in enumerate(entries)}
     for a, b, rho in spec.correlation:

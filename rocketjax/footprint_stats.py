@@ -1,46 +1,22 @@
-"""Landing footprints, statistics: Monte Carlo statistics and the linear-covariance footprint.
+"""Landing footprints, statistics: the Monte Carlo statistics of the landed samples.
 
-Statistics (:func:`mc_statistics`), on the landed samples only:
-
-* mean landing point: the normalised mean of the landing unit vectors;
-* local east/north coordinates [km] about it: the azimuthal equidistant projection (east = R c sin
-  b, north = R c cos b for central angle c and bearing b from the mean), exact distances from the
-  centre at any footprint size; ``cov_en_km2`` is the sample covariance (ddof 1) of those;
-* ellipses for 1, 2, 3 sigma: semi-axes k sqrt(eigenvalue) with 2-D chi-square probability
-  1 - exp(-k^2 / 2) (0.393469, 0.864665, 0.988891); orientation of the major axis clockwise from
-  north in [0, 180);
-* ``cep50_km``, ``r90_km``, ``r95_km``: empirical 50/90/95 % quantiles of the great-circle miss
-  distance from the mean landing point;
-* bootstrap 95 % intervals of the 1-sigma semi-axes (200 resamples, fixed seed);
-* 5/50/95 % percentiles of apogee, maximum dynamic pressure, flight time and range.
-
-Linear covariance (:func:`linear_footprint`): the Jacobian J (2 x k) of (east, north) [km] of the
-landing point with respect to the k dispersed inputs, by ``jax.jacfwd`` of ``fly`` at the mean
-inputs (the nominal values; a uniform's midpoint), in the tangent plane of that landing point
-(where it coincides with the azimuthal equidistant projection to first order); the input
-covariance Sigma = D C D (``dispersion.input_covariance``); Sigma_landing = J Sigma J^T. The
-per-input variance budget splits trace(Sigma_landing) = sum_ij Sigma_ij (J_i . J_j) by input: input
-i gets its own term Sigma_ii |J_i|^2 plus half of every cross term with another input (the pair's
-two symmetric terms are split evenly), so the shares sum to 1 and a negatively correlated pair can
-give a negative share.
+:func:`mc_statistics` gives the mean landing point, the (east, north) covariance about it in the
+azimuthal equidistant map, the 1, 2, 3-sigma ellipses, the CEP50/R90/R95 radii, bootstrap
+intervals of the semi-axes and percentiles of apogee, maximum q, flight time and range
+(docs/numerics.md, "Footprint statistics"); :func:`linear_vs_mc` compares a linear footprint
+(``rocketjax.linear``) with them.
 """
+
 
 from __future__ import annotations
 
 import math
-import time
-from functools import lru_cache
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
-from . import dispersion
-from .constants import R_EARTH_M
+from .common import DEG, from_east_north_km, is_landed, to_east_north_km
 from .dispersion import STATUS_NAMES
-from .flight import as_params, fly
-from .integrator import FLYING, LANDED
-from .params import SolverConfig
+from .integrator import FLYING
 
 __all__ = [
     "SIGMAS",
@@ -50,17 +26,13 @@ __all__ = [
     "PERCENTILES",
     "status_counts",
     "mean_point",
-    "to_east_north_km",
-    "from_east_north_km",
-    "surface_distance_km",
     "ellipse_axes",
     "ellipses",
+    "ellipse_ring",
     "radial_quantiles",
     "gaussian_radial_quantiles",
     "bootstrap_axes",
     "mc_statistics",
-    "variance_budget",
-    "linear_footprint",
     "linear_vs_mc",
 ]
 
@@ -70,8 +42,6 @@ CHI2_PROBABILITIES = {k: round(1.0 - math.exp(-0.5 * k * k), 6) for k in SIGMAS}
 BOOTSTRAP_RESAMPLES = 200
 BOOTSTRAP_SEED = 20240611
 PERCENTILES = (5, 50, 95)
-DEG = math.pi / 180.0
-R_EARTH_KM = R_EARTH_M / 1e3
 
 
 def status_counts(status: np.ndarray) -> dict[str, int]:
@@ -90,40 +60,6 @@ def mean_point(lat_deg, lon_deg) -> tuple[float, float]:
     z = np.mean(np.sin(lat))
     lat0 = math.degrees(math.atan2(z, math.hypot(x, y)))
     return float(lat0), float(math.degrees(math.atan2(y, x)))
-
-
-def to_east_north_km(lat_deg, lon_deg, lat0_deg, lon0_deg):
-    """Azimuthal equidistant (east, north) [km] of points about the centre (lat0, lon0)."""
-    la, lo = np.asarray(lat_deg) * DEG, np.asarray(lon_deg) * DEG
-    la0, lo0 = lat0_deg * DEG, lon0_deg * DEG
-    dlo = lo - lo0
-    # central angle by atan2 of |cross| and dot of the unit vectors (accurate at all distances)
-    sx = np.cos(la) * np.sin(dlo)
-    sy = math.cos(la0) * np.sin(la) - math.sin(la0) * np.cos(la) * np.cos(dlo)
-    cz = math.sin(la0) * np.sin(la) + math.cos(la0) * np.cos(la) * np.cos(dlo)
-    c = np.arctan2(np.hypot(sx, sy), cz)
-    b = np.arctan2(sx, sy)  # bearing clockwise from north
-    return R_EARTH_KM * c * np.sin(b), R_EARTH_KM * c * np.cos(b)
-
-
-def surface_distance_km(lat0_deg, lon0_deg, lat_deg, lon_deg):
-    """Great-circle distance [km] on the sphere from the point (lat0, lon0) to each (lat, lon)
-    [deg]: the radius of :func:`to_east_north_km`, accurate at all separations."""
-    return np.hypot(*to_east_north_km(lat_deg, lon_deg, lat0_deg, lon0_deg))
-
-
-def from_east_north_km(east_km, north_km, lat0_deg, lon0_deg):
-    """Inverse of :func:`to_east_north_km`: (lat, lon) [deg], lon in (-180, 180]."""
-    e, n = np.asarray(east_km, np.float64), np.asarray(north_km, np.float64)
-    c = np.hypot(e, n) / R_EARTH_KM
-    b = np.arctan2(e, n)
-    la0, lo0 = lat0_deg * DEG, lon0_deg * DEG
-    sin_la = math.sin(la0) * np.cos(c) + math.cos(la0) * np.sin(c) * np.cos(b)
-    la = np.arcsin(np.clip(sin_la, -1.0, 1.0))
-    lo = lo0 + np.arctan2(np.sin(b) * np.sin(c) * math.cos(la0),
-                          np.cos(c) - math.sin(la0) * np.sin(la))
-    lo = (lo + math.pi) % (2 * math.pi) - math.pi
-    return la / DEG, lo / DEG
 
 
 def ellipse_axes(cov) -> tuple[float, float, float]:
@@ -146,6 +82,17 @@ def ellipses(cov) -> list[dict]:
     a, b, o = ellipse_axes(cov)
     return [{"sigma": k, "probability": CHI2_PROBABILITIES[k], "semi_major_km": k * a,
              "semi_minor_km": k * b, "orientation_deg": o} for k in SIGMAS]
+
+
+def ellipse_ring(cov, k, lat0_deg, lon0_deg, n_points: int = 145):
+    """Closed (lat, lon) ring [deg] of the k-sigma ellipse of a 2x2 (east, north) covariance
+    [km^2] about (lat0, lon0), mapped back through the azimuthal equidistant projection."""
+    cov = np.asarray(cov, np.float64)
+    w, v = np.linalg.eigh(0.5 * (cov + cov.T))
+    w = np.sqrt(np.clip(w, 0.0, None))
+    t = np.linspace(0.0, 2 * math.pi, n_points)
+    pts = k * (np.outer(np.cos(t), w[1] * v[:, 1]) + np.outer(np.sin(t), w[0] * v[:, 0]))
+    return from_east_north_km(pts[:, 0], pts[:, 1], lat0_deg, lon0_deg)
 
 
 def radial_quantiles(east_km, north_km) -> dict:
@@ -213,17 +160,18 @@ def _percentiles(x) -> dict:
 
 
 def mc_statistics(outputs: dict, *, bootstrap: bool = True) -> dict:
-    """Footprint statistics of the landed samples (module docstring).
+    """Footprint statistics of the landed samples (``common.is_landed``: status landed only).
 
     Args:
       outputs: ``OUTPUT_FIELDS`` name -> (n,) arrays (status and the landing/summary values).
     Returns:
-      dict of the INTERFACE.md keys (``mean_lat_deg`` ... ``r95_km``; None when fewer than 3
+      dict of the footprint keys of docs/outputs.md (``mean_lat_deg`` ... ``r95_km``; None when
+      fewer than 3
       samples landed) plus ``percentiles`` and ``bootstrap``; and private ``_east_km``,
       ``_north_km`` arrays of the landed points (for plots).
     """
     status = np.asarray(outputs["status"])
-    landed = status == LANDED
+    landed = is_landed(status)
     doc: dict = {"n_samples": int(len(status)), "n_landed": int(landed.sum()),
                  "status_counts": status_counts(status)}
     lat = np.asarray(outputs["landing_lat_deg"])[landed]
@@ -243,87 +191,6 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True) -> dict:
     doc["bootstrap"] = bootstrap_axes(e, n) if bootstrap else None
     doc["_east_km"], doc["_north_km"] = e, n
     return doc
-
-
-@lru_cache(maxsize=None)
-def _landing_jacobian_fn(names: tuple, cfg: SolverConfig):
-    def f(x, base):
-        p = base._replace(**{k: x[i] for i, k in enumerate(names)})
-        s = fly(p, cfg, early_exit=True)
-        return jnp.stack([s.landing_lat_deg, s.landing_lon_deg]), s
-
-    return jax.jit(jax.jacfwd(f, has_aux=True))
-
-
-def variance_budget(jac_en, sigma, names) -> list[dict]:
-    """Per-input share of trace(J Sigma J^T); cross terms split evenly (module docstring).
-
-    Returns a list of ``{input, share, variance_km2, sigma_alone_km}`` in input order:
-    ``variance_km2`` the input's part of the trace, ``sigma_alone_km`` the landing one-sigma
-    (root trace) that the input alone would cause.
-    """
-    jac_en, sigma = np.asarray(jac_en), np.asarray(sigma)
-    g = jac_en.T @ jac_en  # (k, k): J_i . J_j
-    parts = np.sum(sigma * g, axis=1)  # row i: sum_j Sigma_ij J_i.J_j
-    total = float(parts.sum())
-    return [{"input": name, "share": float(parts[i] / total) if total > 0 else None,
-             "variance_km2": float(parts[i]),
-             "sigma_alone_km": float(math.sqrt(max(sigma[i, i] * g[i, i], 0.0)))}
-            for i, name in enumerate(names)]
-
-
-def linear_footprint(scenario, cfg: SolverConfig | None = None) -> dict:
-    """Linear-covariance footprint: one forward-mode Jacobian at the mean inputs.
-
-    Returns:
-      dict with ``status`` (of the mean-input flight), ``mean_lat_deg``, ``mean_lon_deg`` (its
-      landing point), ``cov_en_km2``, ``ellipses``, ``cep50_km``/``r90_km``/``r95_km`` (of the
-      Gaussian), ``inputs``, ``input_mean``, ``input_covariance``, ``jacobian_en_km`` (2 x k, km
-      per input unit; rows east, north), ``variance_budget``, ``compile_s``. When the flight does
-      not land, only ``status`` and ``error``.
-    """
-    spec = scenario.dispersion
-    cfg = scenario.solver if cfg is None else cfg
-    names = spec.names()
-    if not names:
-        return {"status": None, "error": "no dispersed inputs"}
-    mean = dispersion.input_mean(spec, scenario.params())
-    base = as_params(scenario.params()._replace(**mean))
-    x0 = jnp.array([mean[k] for k in names], jnp.float64)
-    t0 = time.perf_counter()
-    fn = _landing_jacobian_fn(tuple(names), cfg)
-    jac, s = fn(x0, base)
-    jac = np.asarray(jac)
-    dt = time.perf_counter() - t0
-    st = int(s.status)
-    if st != LANDED or not np.all(np.isfinite(jac)):
-        return {"status": STATUS_NAMES[st], "error": "the mean-input flight did not land; "
-                "no linear footprint"}
-    lat0, lon0 = float(s.landing_lat_deg), float(s.landing_lon_deg)
-    k_n = R_EARTH_KM * DEG  # km per degree of latitude
-    j_en = np.stack([jac[1] * k_n * math.cos(lat0 * DEG), jac[0] * k_n])
-    sig = dispersion.input_covariance(spec)
-    cov = j_en @ sig @ j_en.T
-    cep = gaussian_radial_quantiles(cov)
-    return {
-        "status": STATUS_NAMES[st],
-        "mean_lat_deg": lat0,
-        "mean_lon_deg": lon0,
-        "range_km": float(s.range_km),
-        "flight_time_s": float(s.flight_time_s),
-        "apogee_km": float(s.apogee_km),
-        "cov_en_km2": cov.tolist(),
-        "ellipses": ellipses(cov),
-        "cep50_km": cep[0],
-        "r90_km": cep[1],
-        "r95_km": cep[2],
-        "inputs": list(names),
-        "input_mean": [mean[k] for k in names],
-        "input_covariance": sig.tolist(),
-        "jacobian_en_km": j_en.tolist(),
-        "variance_budget": variance_budget(j_en, sig, names),
-        "seconds": dt,
-    }
 
 
 def linear_vs_mc(lin: dict, mc: dict) -> dict:

@@ -1,35 +1,20 @@
 """Scenario files: read, validate and hold the inputs of a rocketjax run.
 
-A scenario is a TOML file (read with the standard library's ``tomllib``) with the sections
-``[vehicle]``, ``[launch]``, ``[ground_station]``, ``[dispersion]`` (with an optional subtable
-``[dispersion.correlation]``) and ``[solver]``; see ``INTERFACE.md``. Every section and every key is
-optional: a missing one takes the seed report's example value (``rocketjax.params.SEED_*``), so the
-empty file (or no file at all, :func:`default_scenario`) reproduces the report's flight.
-
-Everything else is bad input and raises :class:`ScenarioError`, whose message is one line naming
-the file and the offending ``[section] key``:
-
-* an unknown section or key (with a ``difflib`` suggestion where one is close);
-* a wrong type (a string, a boolean, a table or an array where a number is expected; a float where
-  an integer is expected);
-* a non-finite number (``nan``, ``inf``);
-* a value outside its physical range, and ``fuel_mass_kg >= initial_mass_kg``;
-* a bad epoch (not a full date and time, or outside the years 1901..2099 that the Julian-day
-  formula covers);
-* a bad dispersion (an undispersable key, a malformed distribution, a correlation that is out of
-  ``[-1, 1]``, names an undispersed key, or makes the correlation matrix not positive definite);
-* malformed TOML, a missing or unreadable file.
-
-The result is a frozen :class:`Scenario`; :meth:`Scenario.params` turns it into the
-``FlightParams`` pytree the simulator takes, :meth:`Scenario.replace` derives validated variants
-(for sweeps and targeting), and :meth:`Scenario.to_dict` writes it back as a TOML-like dict that
-:func:`scenario_from_dict` reads to an equal scenario.
+A scenario is a TOML file (``tomllib``) with the optional sections ``[vehicle]``, ``[launch]``,
+``[ground_station]``, ``[dispersion]`` (and ``[dispersion.correlation]``) and ``[solver]``, every
+key optional (docs/scenario.md): the empty file, or no file (:func:`default_scenario`), is the
+seed report's flight. Bad input raises :class:`ScenarioError`, one line naming the file and the
+``[section] key``. A :class:`Scenario` is frozen: :meth:`Scenario.params` gives the
+``FlightParams`` the simulator takes, :meth:`Scenario.replace` validated variants, and
+:meth:`Scenario.to_dict` a dict that :func:`scenario_from_dict` reads back to an equal scenario.
 """
 
 from __future__ import annotations
 
 import datetime
 import difflib
+import hashlib
+import json
 import math
 import numbers
 import os
@@ -41,6 +26,15 @@ from typing import Any
 
 import numpy as np
 
+from .inputs import (
+    DEFAULT_DISPERSION,
+    NUMERIC_RANGES,
+    SOLVER_RANGES,
+    DispersionEntry,
+    DispersionSpec,
+    NumericRange,
+    format_number,
+)
 from .params import (
     LAUNCH_KEYS,
     NUMERIC_KEYS,
@@ -54,87 +48,16 @@ from .params import (
 
 __all__ = [
     "ScenarioError",
-    "DispersionEntry",
-    "DispersionSpec",
     "Scenario",
-    "DEFAULT_DISPERSION",
-    "NUMERIC_RANGES",
-    "SOLVER_RANGES",
     "default_scenario",
     "load_scenario",
     "scenario_from_dict",
+    "scenario_hash",
 ]
 
 SECTIONS = ("vehicle", "launch", "ground_station", "dispersion", "solver")
 GROUND_STATION_KEYS = ("latitude_deg", "longitude_deg", "altitude_m")
 EPOCH_YEAR_RANGE = (1901, 2099)  # validity of the seed report's Julian-day formula
-
-# The INTERFACE.md example, taken when the [dispersion] section is missing: one-sigma values.
-DEFAULT_DISPERSION = {"azimuth_deg": 0.05, "elevation_deg": 0.01, "cd": 0.003}
-
-
-@dataclass(frozen=True)
-class _Range:
-    """An interval of allowed values; ``None`` for an open end at infinity."""
-
-    low: float | None
-    high: float | None
-    low_closed: bool = True
-    high_closed: bool = True
-
-    def contains(self, x: float) -> bool:
-        if self.low is not None and (x < self.low or (x == self.low and not self.low_closed)):
-            return False
-        if self.high is not None and (x > self.high or (x == self.high and not self.high_closed)):
-            return False
-        return True
-
-    def describe(self) -> str:
-        """E.g. ``in [0, 180]``, ``in (0, 20000)``, ``> 0``, ``>= 0``."""
-        if self.high is None:
-            return f"{'>=' if self.low_closed else '>'} {_fmt(self.low)}"
-        if self.low is None:
-            return f"{'<=' if self.high_closed else '<'} {_fmt(self.high)}"
-        lb = "[" if self.low_closed else "("
-        rb = "]" if self.high_closed else ")"
-        return f"in {lb}{_fmt(self.low)}, {_fmt(self.high)}{rb}"
-
-
-# Physical ranges of the numeric [vehicle] and [launch] keys (and [ground_station], same names).
-# fuel_mass_kg has the further constraint fuel_mass_kg < initial_mass_kg.
-NUMERIC_RANGES: Mapping[str, _Range] = MappingProxyType(
-    {
-        "cd": _Range(0.0, 100.0),
-        "reference_area_m2": _Range(0.0, None, low_closed=False),
-        "exhaust_velocity_mps": _Range(0.0, None, low_closed=False),
-        "initial_mass_kg": _Range(0.0, None, low_closed=False),
-        "fuel_mass_kg": _Range(0.0, None),
-        "mass_flow_kgps": _Range(0.0, None, low_closed=False),
-        "latitude_deg": _Range(-90.0, 90.0),
-        "longitude_deg": _Range(-180.0, 360.0),
-        # The flight ends at h = 0, so a start below the surface is meaningless; 1000 km caps it.
-        "altitude_m": _Range(0.0, 1.0e6, high_closed=False),
-        # The thrust points along the air-relative velocity, undefined at zero speed.
-        "speed_mps": _Range(0.0, 20000.0, low_closed=False, high_closed=False),
-        "azimuth_deg": _Range(0.0, 360.0),
-        "elevation_deg": _Range(0.0, 180.0),
-    }
-)
-
-# [solver] keys: (type, range). The keys are exactly the fields of params.SolverConfig.
-SOLVER_RANGES: Mapping[str, tuple[type, _Range | None]] = MappingProxyType(
-    {
-        "powered_steps": (int, _Range(20, 100000)),
-        "grading_exponent": (float, _Range(1.0, 6.0)),
-        "coast_step_s": (float, _Range(0.0, 10.0, low_closed=False)),
-        "upper_coast_step_s": (float, _Range(0.0, 60.0, low_closed=False)),
-        "upper_altitude_m": (float, _Range(25000.0, 1.0e8)),
-        "max_flight_time_s": (float, _Range(0.0, 1.0e6, low_closed=False)),
-        "locate_events": (bool, None),
-        "time_scale_fraction": (float, _Range(0.0, 2.0, low_closed=False)),
-    }
-)
-assert tuple(SOLVER_RANGES) == SolverConfig._fields
 
 
 class ScenarioError(ValueError):
@@ -149,66 +72,6 @@ class ScenarioError(ValueError):
         self.source = str(source)
         self.detail = " ".join(str(detail).split())  # one line, whatever the cause said
         super().__init__(f"{self.source}: {self.detail}")
-
-
-# --------------------------------------------------------------------------------------------
-# Dataclasses
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class DispersionEntry:
-    """The distribution of one dispersed key.
-
-    Attributes:
-        name: A numeric ``[vehicle]`` or ``[launch]`` key.
-        kind: ``"normal"`` (the nominal value plus a zero-mean normal perturbation of standard
-            deviation ``sigma``) or ``"uniform"`` (the value flown drawn uniformly from
-            ``[low, high]``: absolute values, not offsets from the nominal).
-        sigma: One-sigma of the normal perturbation (``kind == "normal"``), else ``None``.
-        low: Lower bound of the uniform distribution (``kind == "uniform"``), else ``None``.
-        high: Upper bound of the uniform distribution (``kind == "uniform"``), else ``None``.
-    """
-
-    name: str
-    kind: str
-    sigma: float | None = None
-    low: float | None = None
-    high: float | None = None
-
-
-@dataclass(frozen=True)
-class DispersionSpec:
-    """The ``[dispersion]`` section: per-key distributions and their correlations.
-
-    Attributes:
-        entries: One entry per dispersed key, in the order of ``params.NUMERIC_KEYS``.
-        correlation: ``(a, b, rho)`` triples; ``a`` precedes ``b`` in ``entries``, sorted by
-            position. Pairs not listed are uncorrelated.
-    """
-
-    entries: tuple[DispersionEntry, ...] = ()
-    correlation: tuple[tuple[str, str, float], ...] = ()
-
-    def names(self) -> tuple[str, ...]:
-        """The dispersed keys, in ``entries`` order."""
-        return tuple(e.name for e in self.entries)
-
-    def correlation_matrix(self) -> np.ndarray:
-        """The (k, k) correlation matrix in ``entries`` order: identity plus the listed rho's."""
-        names = self.names()
-        index = {n: i for i, n in enumerate(names)}
-        c = np.eye(len(names))
-        for a, b, rho in self.correlation:
-            c[index[a], index[b]] = c[index[b], index[a]] = rho
-        return c
-
-    def entry(self, name: str) -> DispersionEntry:
-        """The entry of a dispersed key (``KeyError`` if it is not dispersed)."""
-        for e in self.entries:
-            if e.name == name:
-                return e
-        raise KeyError(name)
 
 
 def _frozen_mapping(d: Mapping[str, Any]) -> Mapping[str, Any]:
@@ -331,7 +194,9 @@ class Scenario:
             else:
                 dispersion[e.name] = {"uniform": [e.low, e.high]}
         if self.dispersion.correlation:
-            dispersion["correlation"] = {f"{a},{b}": rho for a, b, rho in self.dispersion.correlation}
+            dispersion["correlation"] = {
+                f"{a},{b}": rho for a, b, rho in self.dispersion.correlation
+            }
         return {
             "vehicle": dict(self.vehicle),
             "launch": {"epoch": self.epoch.isoformat(), **self.launch},
@@ -344,6 +209,12 @@ class Scenario:
 # --------------------------------------------------------------------------------------------
 # Construction
 # --------------------------------------------------------------------------------------------
+
+
+def scenario_hash(scenario: Scenario) -> str:
+    """SHA-256 of the scenario's canonical JSON (:meth:`Scenario.to_dict`, keys sorted)."""
+    text = json.dumps(scenario.to_dict(), sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def default_scenario() -> Scenario:
@@ -382,7 +253,9 @@ def load_scenario(path: str | os.PathLike | None) -> Scenario:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ScenarioError(source, f"malformed TOML: not UTF-8 ({exc.reason} at byte {exc.start})") from None
+        raise ScenarioError(
+            source, f"malformed TOML: not UTF-8 ({exc.reason} at byte {exc.start})"
+        ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -409,7 +282,9 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         raise ScenarioError(source, f"a scenario must be a table, got {_describe(data)}")
     for name in data:
         if name not in SECTIONS:
-            raise ScenarioError(source, f"unknown section [{name}]{_suggest(name, SECTIONS, '[{}]')}")
+            raise ScenarioError(
+                source, f"unknown section [{name}]{_suggest(name, SECTIONS, '[{}]')}"
+            )
         if not isinstance(data[name], Mapping):
             raise ScenarioError(source, f"[{name}] must be a table, got {_describe(data[name])}")
 
@@ -430,8 +305,8 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
     if not vehicle["fuel_mass_kg"] < vehicle["initial_mass_kg"]:
         raise ScenarioError(
             source,
-            f"[vehicle] fuel_mass_kg = {_fmt(vehicle['fuel_mass_kg'])} must be less than "
-            f"initial_mass_kg = {_fmt(vehicle['initial_mass_kg'])}",
+            f"[vehicle] fuel_mass_kg = {format_number(vehicle['fuel_mass_kg'])} must be less than "
+            f"initial_mass_kg = {format_number(vehicle['initial_mass_kg'])}",
         )
     launch = {
         k: _number(source, "launch", k, launch_in.get(k, SEED_LAUNCH[k]), NUMERIC_RANGES[k])
@@ -440,7 +315,11 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
     epoch = _epoch(source, launch_in.get("epoch", SEED_LAUNCH["epoch"]))
     station = {
         k: _number(
-            source, "ground_station", k, station_in.get(k, SEED_GROUND_STATION[k]), NUMERIC_RANGES[k]
+            source,
+            "ground_station",
+            k,
+            station_in.get(k, SEED_GROUND_STATION[k]),
+            NUMERIC_RANGES[k],
         )
         for k in GROUND_STATION_KEYS
     }
@@ -465,27 +344,15 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
 # --------------------------------------------------------------------------------------------
 
 
-def _fmt(x: Any) -> str:
-    """A number as the user would write it: 4500 for 4500.0, 1000000 for 1e6, repr otherwise."""
-    if isinstance(x, bool):
-        return "true" if x else "false"
-    if isinstance(x, numbers.Integral):
-        return str(int(x))
-    if isinstance(x, numbers.Real):
-        x = float(x)
-        if math.isfinite(x) and x == int(x) and abs(x) < 1e16:
-            return str(int(x))
-        return repr(x)
-    return repr(x)
-
-
 def _describe(value: Any) -> str:
     """A value with its TOML type name, for 'got ...' in messages."""
     if isinstance(value, bool):
-        return f"boolean {_fmt(value)}"
+        return f"boolean {format_number(value)}"
     if isinstance(value, str):
         shown = value if len(value) <= 40 else value[:37] + "..."
-        return 'string "' + shown.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+        return (
+            'string "' + shown.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+        )
     if isinstance(value, Mapping):
         return "table"
     if isinstance(value, (list, tuple)):
@@ -497,7 +364,7 @@ def _describe(value: Any) -> str:
     if isinstance(value, datetime.time):
         return f"time {value.isoformat()}"
     if isinstance(value, numbers.Integral):
-        return f"integer {_fmt(value)}"
+        return f"integer {format_number(value)}"
     if isinstance(value, numbers.Real):
         return f"float {float(value)!r}"
     if value is None:
@@ -541,16 +408,18 @@ def _finite(source: str, where: str, value: Any, what: str = "a number") -> floa
         raise ScenarioError(source, f"{where} must be {what}, got {_describe(value)}")
     x = float(value)
     if not math.isfinite(x):
-        raise ScenarioError(source, f"{where} must be finite, got {_fmt(x)}")
+        raise ScenarioError(source, f"{where} must be finite, got {format_number(x)}")
     return x
 
 
-def _number(source: str, section: str, key: str, value: Any, allowed: _Range) -> float:
+def _number(source: str, section: str, key: str, value: Any, allowed: NumericRange) -> float:
     """A finite float in its physical range."""
     where = f"[{section}] {key}"
     x = _finite(source, where, value)
     if not allowed.contains(x):
-        raise ScenarioError(source, f"{where} = {_fmt(value)} must be {allowed.describe()}")
+        raise ScenarioError(
+            source, f"{where} = {format_number(value)} must be {allowed.describe()}"
+        )
     return x
 
 
@@ -561,11 +430,13 @@ def _epoch(source: str, value: Any) -> datetime.datetime:
         t = value
     elif isinstance(value, datetime.date):
         raise ScenarioError(
-            source, f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got {_describe(value)}"
+            source,
+            f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got {_describe(value)}",
         )
     elif isinstance(value, datetime.time):
         raise ScenarioError(
-            source, f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got {_describe(value)}"
+            source,
+            f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got {_describe(value)}",
         )
     elif isinstance(value, str):
         text = value.strip()
@@ -575,7 +446,9 @@ def _epoch(source: str, value: Any) -> datetime.datetime:
             pass
         else:
             raise ScenarioError(
-                source, f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got {_describe(value)}"
+                source,
+                f"{where} must be a date and time (e.g. 2021-01-11T09:15:30), got "
+                f"{_describe(value)}",
             )
         try:
             t = datetime.datetime.fromisoformat(text)
@@ -591,7 +464,7 @@ def _epoch(source: str, value: Any) -> datetime.datetime:
         )
     if t.utcoffset() is not None:
         try:
-            t = t.astimezone(datetime.timezone.utc).replace(tzinfo=None)
+            t = t.astimezone(datetime.UTC).replace(tzinfo=None)
         except OverflowError:
             raise ScenarioError(source, f"{where} = {value} is out of range") from None
     else:
@@ -628,7 +501,9 @@ def _solver(source: str, table: Mapping) -> SolverConfig:
         else:
             x = _finite(source, where, value)
         if not allowed.contains(x):
-            raise ScenarioError(source, f"{where} = {_fmt(value)} must be {allowed.describe()}")
+            raise ScenarioError(
+                source, f"{where} = {format_number(value)} must be {allowed.describe()}"
+            )
         values[key] = x
     return SolverConfig(**values)
 
@@ -640,7 +515,8 @@ def _dispersion(source: str, table: Mapping) -> DispersionSpec:
             continue
         if key == "epoch":
             raise ScenarioError(
-                source, "[dispersion] epoch cannot be dispersed (only numeric [vehicle] and [launch] keys)"
+                source,
+                "[dispersion] epoch cannot be dispersed (only numeric [vehicle] and [launch] keys)",
             )
         hint = _suggest(key, NUMERIC_KEYS + ("correlation",))
         raise ScenarioError(source, f"unknown key [dispersion] {key}{hint}")
@@ -655,18 +531,21 @@ def _dispersion(source: str, table: Mapping) -> DispersionSpec:
     corr_in = table.get("correlation", {})
     if not isinstance(corr_in, Mapping):
         raise ScenarioError(
-            source, f"[dispersion] correlation must be a table of \"a,b\" = rho, got {_describe(corr_in)}"
+            source,
+            f'[dispersion] correlation must be a table of "a,b" = rho, got {_describe(corr_in)}',
         )
     seen: dict[tuple[str, str], str] = {}
     for pair, rho in corr_in.items():
         where = f'[dispersion.correlation] "{pair}"'
         parts = [p.strip() for p in str(pair).split(",")]
         if len(parts) != 2 or not all(parts):
-            raise ScenarioError(source, f"{where}: a key must name two dispersed keys as \"a,b\"")
+            raise ScenarioError(source, f'{where}: a key must name two dispersed keys as "a,b"')
         for p in parts:
             if p not in names:
                 if p in NUMERIC_KEYS:
-                    raise ScenarioError(source, f"{where}: {p} is not dispersed (give it a [dispersion] entry)")
+                    raise ScenarioError(
+                        source, f"{where}: {p} is not dispersed (give it a [dispersion] entry)"
+                    )
                 raise ScenarioError(
                     source, f"{where}: unknown key {p}{_suggest(p, names or NUMERIC_KEYS)}"
                 )
@@ -675,7 +554,7 @@ def _dispersion(source: str, table: Mapping) -> DispersionSpec:
             raise ScenarioError(source, f"{where}: a key cannot be correlated with itself")
         x = _finite(source, where, rho)
         if not -1.0 <= x <= 1.0:
-            raise ScenarioError(source, f"{where} = {_fmt(rho)} must be in [-1, 1]")
+            raise ScenarioError(source, f"{where} = {format_number(rho)} must be in [-1, 1]")
         ia, ib = sorted((names.index(a), names.index(b)))
         canon = (names[ia], names[ib])
         if canon in seen:
@@ -691,7 +570,9 @@ def _dispersion(source: str, table: Mapping) -> DispersionSpec:
         try:
             np.linalg.cholesky(spec.correlation_matrix())
         except np.linalg.LinAlgError:
-            raise ScenarioError(source, "[dispersion.correlation] matrix is not positive definite") from None
+            raise ScenarioError(
+                source, "[dispersion.correlation] matrix is not positive definite"
+            ) from None
     return spec
 
 
@@ -714,14 +595,16 @@ def _dispersion_entry(source: str, key: str, value: Any) -> DispersionEntry:
         high = _finite(source, f"{where}.uniform high", arg[1])
         if not low < high:
             raise ScenarioError(
-                source, f"{where}.uniform = [{_fmt(arg[0])}, {_fmt(arg[1])}] must have low < high"
+                source,
+                f"{where}.uniform = [{format_number(arg[0])}, {format_number(arg[1])}] must have "
+                "low < high",
             )
         allowed = NUMERIC_RANGES[key]
         for bound, x in (("low", low), ("high", high)):
             if not allowed.contains(x):
                 raise ScenarioError(
                     source,
-                    f"{where}.uniform {bound} = {_fmt(x)} must be {allowed.describe()} "
+                    f"{where}.uniform {bound} = {format_number(x)} must be {allowed.describe()} "
                     f"(uniform bounds are absolute values of {key})",
                 )
         return DispersionEntry(name=key, kind="uniform", low=low, high=high)
@@ -733,5 +616,5 @@ def _dispersion_entry(source: str, key: str, value: Any) -> DispersionEntry:
 def _normal(source: str, where: str, key: str, value: Any) -> DispersionEntry:
     sigma = _finite(source, where, value, "a number (one-sigma)")
     if sigma < 0.0:
-        raise ScenarioError(source, f"{where} = {_fmt(value)} must be >= 0 (a one-sigma)")
+        raise ScenarioError(source, f"{where} = {format_number(value)} must be >= 0 (a one-sigma)")
     return DispersionEntry(name=key, kind="normal", sigma=sigma)

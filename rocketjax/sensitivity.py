@@ -1,41 +1,31 @@
 """Exact derivatives of a flight's summary with respect to its scenario parameters.
 
-``jacobian`` differentiates ``flight.fly`` (fixed-step RK4 with located events) with ``jax.jacfwd``
-(``mode="fwd"``, the early-exit ``while_loop``) or in reverse mode (``mode="rev"``: ``jax.vjp``
-through the fixed-length ``lax.scan``, as ``jax.grad`` does). The chosen ``FlightParams`` leaves
-are split off as one vector, differentiated, and recombined with the others inside the
-differentiated function (the diffrax pattern), so the rest of the pytree is a constant.
-
-The derivative is that of the true flight, not of a frozen step pattern: burnout lies on the graded
-powered grid (t_k = t_b (k/n)^p with t_b = fuel / mass flow, so the grid moves with both), each
-located event step (layer crossing, impact) ends at a time computed from the state, and the landing
-state is moved onto h = 0 by a last correction, so event times carry their sensitivities.
-
-Landing longitude: the flight returns atan2(y, x) in (-180, 180]. Only its value jumps at the
-antimeridian; its derivative, (x dy - y dx) / (x^2 + y^2), is continuous there. ``summary_outputs``
-takes it as ``lon0 + wrap(lon - lon0)`` about its own gradient-stopped value: the same value and
-the same tangent, and a form that stays wrap-safe whatever branch the longitude is returned on.
-Finite differences of longitude must be unwrapped (the tests do).
-
-Units are those in the names: degrees for angles (per degree for angle inputs), km for range and
-apogee, s, Pa, m/s, kg, kg/s, m^2, m.
+:func:`jacobian` differentiates ``flight.fly`` at one flight with ``jax.jacfwd`` (through the
+early-exit loop) or in reverse mode (``jax.vjp`` through the fixed-length scan); the chosen
+``FlightParams`` leaves are split off as one vector and recombined inside the differentiated
+function, so the rest of the pytree is a constant. :func:`batch_jacobian` gives one Jacobian per
+flight of a batch; :func:`sensitivities` the Jacobian at a scenario's nominal and its linear
+variance budget. Event times carry their sensitivities and the landing longitude is taken in a
+wrap-safe form (docs/numerics.md, "Derivatives"). Units are those in the names (per degree for
+angle inputs).
 """
+
 
 from __future__ import annotations
 
-import math
 import time
 from functools import partial
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import integrator
-from .constants import R_EARTH_M
+from . import integrator, linear
+from .common import has_impact_point, wrap_180_deg
+from .dispatch import block_size, shared_batch
 from .flight import as_params, fly, fly_jit
 from .params import FlightParams, SolverConfig
-from .runner import sharded_batch_jit
 
 # Differentiable inputs, by scenario name (every numeric [launch] and [vehicle] key).
 INPUTS = (
@@ -53,7 +43,7 @@ INPUTS = (
     "altitude_m",
 )
 
-# Differentiable outputs, by FlightSummary / INTERFACE.md name.
+# Differentiable outputs, by FlightSummary name (docs/outputs.md).
 OUTPUTS = (
     "landing_lat_deg",
     "landing_lon_deg",
@@ -79,10 +69,6 @@ def unit_of(name: str) -> str:
     return "1"
 
 
-def _wrap180(x):
-    return (x + 180.0) % 360.0 - 180.0
-
-
 def summary_outputs(s, outputs=OUTPUTS):
     """The named outputs of a ``FlightSummary`` as one (len(outputs),) vector.
 
@@ -93,7 +79,7 @@ def summary_outputs(s, outputs=OUTPUTS):
         v = getattr(s, name)
         if name == "landing_lon_deg":
             v0 = jax.lax.stop_gradient(v)
-            v = v0 + _wrap180(v - v0)
+            v = v0 + wrap_180_deg(v - v0)
         vals.append(v)
     return jnp.stack(vals)
 
@@ -140,10 +126,6 @@ def _jacobian(p, inputs, outputs, cfg, mode, n_max):
 _EXTREMA_OUTPUTS = ("apogee_km", "max_q_pa", "max_speed_mps")
 
 
-JAC_LANES_PER_DEVICE = 1024  # lanes per device of one compiled Jacobian block (batch_jacobian)
-JAC_LANE_QUANTUM = 64  # a short batch is padded to a multiple of this per device
-
-
 def _batch_jacobian(p, names, wrt, outputs, cfg):
     """(n, len(outputs), len(wrt)) Jacobians of the flights ``p`` (leaves ``names`` are (n,))."""
     extrema = any(o in _EXTREMA_OUTPUTS for o in outputs)
@@ -170,37 +152,12 @@ def _batch_jacobian(p, names, wrt, outputs, cfg):
     # Tangent-major: vmap over the input directions outside the flight batch, so the batch stays
     # the minor (vectorised) axis of every tangent array and the primal flight, which does not
     # depend on the direction, is computed once; vmap(jacfwd(fly)) puts the directions minor
-    # instead and runs about 3x slower.
+    # instead and runs several times slower.
     tangents, status = jax.vmap(push)(jnp.eye(len(wrt)))
     jac = jnp.moveaxis(tangents, 0, -1)
     # A flight that did not come down (no_impact, nonfinite, step_limit) has no landing point:
     # its row is NaN, as the runner's landing outputs are, not the derivative of a horizon state.
-    landed = (status[0] == integrator.LANDED) | (status[0] == integrator.IMPACT_POWERED)
-    return jnp.where(landed[:, None, None], jac, jnp.nan)
-
-
-_JAC_BLOCKS: dict = {}
-
-
-def _jacobian_block(names, wrt, outputs, cfg, block, devices):
-    """The jitted Jacobian of one block of ``block`` flights, sharded over ``devices`` (cached)."""
-    key = (names, wrt, outputs, cfg, block, tuple(d.id for d in devices), devices[0].platform)
-    fn = _JAC_BLOCKS.get(key)
-    if fn is None:
-        def f(base, vals):
-            return _batch_jacobian(base._replace(**dict(zip(names, vals))), names, wrt, outputs,
-                                   cfg)
-
-        fn = _JAC_BLOCKS[key] = sharded_batch_jit(f, devices)
-    return fn
-
-
-def jacobian_block_size(n: int, n_devices: int) -> int:
-    """Flights per compiled block of ``batch_jacobian``: ``JAC_LANES_PER_DEVICE`` per device, or
-    for a short batch ``n`` rounded up to ``JAC_LANE_QUANTUM`` lanes per device."""
-    per = -(-max(int(n), 1) // n_devices)
-    per = min(JAC_LANES_PER_DEVICE, -(-per // JAC_LANE_QUANTUM) * JAC_LANE_QUANTUM)
-    return per * n_devices
+    return jnp.where(has_impact_point(status[0])[:, None, None], jac, jnp.nan)
 
 
 def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
@@ -208,11 +165,10 @@ def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
                    devices=None):
     """Per-flight Jacobians of a batch of flights, by forward mode.
 
-    The flights go through one compiled block of ``jacobian_block_size`` flights
-    (``JAC_LANES_PER_DEVICE`` = 1,024 per device; the last block padded with the base flight),
-    each block sharded over ``devices``, the blocks dispatched asynchronously. Blocks of 1,024
-    lanes keep the tangent arrays of one step in the core's L2 cache: one vmap over 4,096 flights
-    costs about 1.6x as much per flight.
+    The flights go through ``dispatch.BlockedBatch``: one compiled block of
+    ``dispatch.block_size(n, len(devices))`` flights (at most ``dispatch.LANES_PER_DEVICE`` per
+    device, which keeps the tangent arrays of one step in cache), the last one padded with the
+    base flight, each block sharded over ``devices``, the blocks dispatched asynchronously.
 
     Args:
       base: ``FlightParams`` of the unbatched values.
@@ -224,7 +180,8 @@ def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
         line, one CPU device per core).
     Returns:
       (n, len(outputs), len(wrt)) NumPy array in the named units; NaN rows for the flights that
-      did not come down (status no_impact, nonfinite or step_limit).
+      have no ground impact point (``common.has_impact_point``: status no_impact, nonfinite or
+      step_limit).
     """
     wrt, outputs = tuple(wrt), tuple(outputs)
     _check_names(wrt, outputs)
@@ -239,23 +196,21 @@ def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
         raise ValueError(f"batch_jacobian: batched inputs differ in length: "
                          f"{ {k: v.shape[0] for k, v in vals.items()} }")
     n = sizes.pop()
-    devices = list(devices or jax.devices())
-    block = jacobian_block_size(n, len(devices))
-    fn, shard, repl = _jacobian_block(names, wrt, outputs, cfg, block, devices)
-    base_host = FlightParams(*(np.float64(v) for v in base))
-    base_dev = jax.device_put(base_host, repl)
-    outs = []
-    for s in range(0, n, block):
-        c = min(block, n - s)
-        blk = []
-        for k in names:
-            x = np.full(block, np.float64(getattr(base_host, k)))
-            x[:c] = vals[k][s:s + c]
-            blk.append(jax.device_put(x, shard))
-        outs.append((c, fn(base_dev, tuple(blk))))  # dispatched; runs while the next is built
-    if not outs:
+    if n == 0:
         return np.zeros((0, len(outputs), len(wrt)))
-    return np.concatenate([np.asarray(o)[:c] for c, o in outs])
+    devices = list(devices or jax.devices())
+
+    def make():
+        def f(base, cols):
+            return _batch_jacobian(base._replace(**dict(zip(names, cols))), names, wrt, outputs,
+                                   cfg)
+        return f
+
+    fn, _ = shared_batch(("jacobian", names, wrt, outputs, cfg), make,
+                         block_size(n, len(devices)), devices)
+    base_host = FlightParams(*(np.float64(v) for v in base))
+    return fn(base_host, tuple(vals[k] for k in names),
+              fill=tuple(getattr(base_host, k) for k in names))
 
 
 def reverse_steps(n_steps: int) -> int:
@@ -295,113 +250,46 @@ def jacobian(params, cfg=SolverConfig(), inputs=INPUTS, outputs=OUTPUTS, mode="f
     return _jacobian(p, inputs, outputs, cfg, mode, None if n_max is None else int(n_max))
 
 
-# ---------------------------------------------------------------------------------------------
-# Landing-point variance budget
-# ---------------------------------------------------------------------------------------------
+def landing_budget(jac, landing_lat_deg, spec) -> dict:
+    """The linear variance budget (``linear.budget_summary``) of the dispersion ``spec`` from
+    the ``(OUTPUTS, INPUTS)`` Jacobian of one flight landing at ``landing_lat_deg``."""
+    names = tuple(n for n in spec.names() if n in INPUTS)
+    jen = linear.east_north_jacobian_km(jac, OUTPUTS, landing_lat_deg)
+    jen = jen[:, [INPUTS.index(n) for n in names]]
+    return linear.budget_summary(linear.landing_covariance(jen, spec, names))
 
 
-def east_north_jacobian_km(jac, outputs, landing_lat_deg):
-    """(2, n) derivatives of the landing point in local east/north km from the lat/lon rows."""
-    outputs = tuple(outputs)
-    jac = np.asarray(jac)
-    dlat = jac[outputs.index("landing_lat_deg")]
-    dlon = jac[outputs.index("landing_lon_deg")]
-    k = R_EARTH_M / 1e3 * math.pi / 180.0  # km per degree of arc
-    return np.stack([k * math.cos(math.radians(landing_lat_deg)) * dlon, k * dlat])
+class SensitivityResult(NamedTuple):
+    """Exact derivatives at a scenario's nominal flight (``INPUTS`` x ``OUTPUTS``, forward mode)."""
+
+    scenario: object  # rocketjax.scenario.Scenario
+    status: str  # of the nominal flight
+    jacobian: np.ndarray  # (len(OUTPUTS), len(INPUTS)), in the named units
+    nominal: dict  # OUTPUTS name -> value of the nominal flight
+    variance_budget: dict | None  # linear.budget_summary of the dispersion (None without one)
+    elapsed_s: float  # the flight and its Jacobian, compilation included
+
+    def to_dict(self) -> dict:
+        """The JSON document of ``rocketjax sensitivity``."""
+        doc = {
+            "status": self.status,
+            "inputs": list(INPUTS),
+            "outputs": list(OUTPUTS),
+            "input_units": [unit_of(k) for k in INPUTS],
+            "output_units": [unit_of(k) for k in OUTPUTS],
+            "jacobian": self.jacobian.tolist(),
+            "nominal": self.nominal,
+            "mode": "jacfwd",
+            "elapsed_s": self.elapsed_s,
+        }
+        if self.variance_budget is not None:
+            doc["variance_budget"] = self.variance_budget
+        return doc
 
 
-def input_covariance(dispersion, names):
-    """(k, k) covariance of the dispersed inputs ``names`` (normal sigma, uniform (b-a)^2/12)."""
-    sig = []
-    for name in names:
-        e = dispersion.entry(name)
-        sig.append(e.sigma if e.kind == "normal" else (e.high - e.low) / math.sqrt(12.0))
-    sig = np.asarray(sig, float)
-    corr = dispersion.correlation_matrix()
-    order = [dispersion.names().index(n) for n in names]
-    corr = corr[np.ix_(order, order)]
-    return sig[:, None] * corr * sig[None, :], sig
-
-
-def variance_budget(jac, inputs, outputs, landing_lat_deg, dispersion):
-    """Each dispersed input's share of the linearised landing-point variance.
-
-    Cov_en = J Sigma J^T with J the (2, k) east/north km Jacobian of the dispersed inputs. Input i
-    contributes c_i = sum_j (J_i . J_j) Sigma_ij (its own variance plus half of each correlated
-    pair's cross term), so the c_i sum to trace(Cov_en); share_i = c_i / trace.
-
-    Returns:
-      dict: ``cov_en_km2`` (2x2), ``sigma_east_km``, ``sigma_north_km``, ``total_variance_km2``,
-      and ``inputs``: a list of ``{name, sigma, east_km, north_km, variance_km2, share}``
-      (east_km/north_km: the landing shift of a one-sigma change of that input alone).
-    """
-    names = tuple(n for n in dispersion.names() if n in inputs)
-    cov_in, sig = input_covariance(dispersion, names)
-    jen = east_north_jacobian_km(jac, outputs, landing_lat_deg)
-    cols = [tuple(inputs).index(n) for n in names]
-    j = jen[:, cols]
-    cov_en = j @ cov_in @ j.T
-    total = float(np.trace(cov_en))
-    contrib = np.einsum("ai,ij,aj->i", j, cov_in, j)
-    rows = []
-    for i, name in enumerate(names):
-        rows.append({
-            "name": name,
-            "sigma": float(sig[i]),
-            "east_km": float(j[0, i] * sig[i]),
-            "north_km": float(j[1, i] * sig[i]),
-            "variance_km2": float(contrib[i]),
-            "share": float(contrib[i] / total) if total > 0 else math.nan,
-        })
-    return {
-        "cov_en_km2": cov_en.tolist(),
-        "sigma_east_km": math.sqrt(max(cov_en[0, 0], 0.0)),
-        "sigma_north_km": math.sqrt(max(cov_en[1, 1], 0.0)),
-        "total_variance_km2": total,
-        "inputs": rows,
-    }
-
-
-# ---------------------------------------------------------------------------------------------
-# The `rocketjax sensitivity` command
-# ---------------------------------------------------------------------------------------------
-
-
-def _fmt(v):
-    if not math.isfinite(v):
-        return "nan"
-    if v == 0.0:
-        return "0"
-    a = abs(v)
-    if 1e-3 <= a < 1e6:
-        return f"{v:.6g}"
-    return f"{v:.4e}"
-
-
-def format_table(jac, inputs, outputs, columns_per_block=6):
-    """Rows outputs, columns inputs, units in the headers, in blocks of a few columns."""
-    jac = np.asarray(jac)
-    row_labels = [f"{o} [{unit_of(o)}]" for o in outputs]
-    w0 = max(len(s) for s in row_labels) + 2
-    lines = []
-    for start in range(0, len(inputs), columns_per_block):
-        cols = list(range(start, min(start + columns_per_block, len(inputs))))
-        heads = [inputs[c] for c in cols]
-        units = [f"per {unit_of(inputs[c])}" for c in cols]
-        ws = [max(13, len(h) + 2, len(u) + 2) for h, u in zip(heads, units)]
-        lines.append("d output / d".ljust(w0) + "".join(h.rjust(w) for h, w in zip(heads, ws)))
-        lines.append("".ljust(w0) + "".join(u.rjust(w) for u, w in zip(units, ws)))
-        for r, label in enumerate(row_labels):
-            lines.append(label.ljust(w0) + "".join(_fmt(float(jac[r, c])).rjust(w)
-                                                   for c, w in zip(cols, ws)))
-        lines.append("")
-    return "\n".join(lines)
-
-
-def run_sensitivity(scenario, args):
-    """``rocketjax sensitivity``: the Jacobian at the scenario's nominal flight (and its budget)."""
-    from .cli import CommandResult
-
+def sensitivities(scenario) -> SensitivityResult:
+    """The Jacobian of ``OUTPUTS`` with respect to ``INPUTS`` at the scenario's nominal flight,
+    and the linear landing variance budget of its dispersion (``linear``)."""
     cfg = scenario.solver
     p = as_params(scenario.params())
     t0 = time.perf_counter()
@@ -410,49 +298,11 @@ def run_sensitivity(scenario, args):
     jac = np.asarray(jacobian(p, cfg, INPUTS, OUTPUTS, mode="fwd"))
     elapsed = time.perf_counter() - t0
     nominal = {k: float(getattr(s, k)) for k in OUTPUTS}
-    doc = {
-        "status": status,
-        "inputs": list(INPUTS),
-        "outputs": list(OUTPUTS),
-        "input_units": [unit_of(k) for k in INPUTS],
-        "output_units": [unit_of(k) for k in OUTPUTS],
-        "jacobian": jac.tolist(),
-        "nominal": nominal,
-        "mode": "jacfwd",
-        "elapsed_s": elapsed,
-    }
-    text = [f"Sensitivity at the nominal flight ({status}; {scenario.source})",
-            "  landing {:.6f} N {:.6f} E, range {:.3f} km, flight time {:.2f} s".format(
-                nominal["landing_lat_deg"], nominal["landing_lon_deg"], nominal["range_km"],
-                nominal["flight_time_s"]),
-            "", "Jacobian (exact, jax.jacfwd through the located events):", ""]
-    if status != "landed":
-        text.insert(2, f"  note: the flight ends {status}, not landed: the landing rows are "
-                       "derivatives of its final state")
-    text.append(format_table(jac, INPUTS, OUTPUTS))
-    if scenario.dispersion.entries:
-        budget = variance_budget(jac, INPUTS, OUTPUTS, nominal["landing_lat_deg"],
-                                 scenario.dispersion)
-        doc["variance_budget"] = budget
-        text.append("Landing-point variance budget (linear, J Sigma J^T, east/north km):")
-        text.append(f"  sigma east {budget['sigma_east_km']:.4g} km, sigma north "
-                    f"{budget['sigma_north_km']:.4g} km, total variance "
-                    f"{budget['total_variance_km2']:.4g} km^2")
-        text.append(f"  {'input':<22}{'1-sigma':>12}{'east km':>12}{'north km':>12}"
-                    f"{'var km^2':>12}{'share':>9}")
-        for r in budget["inputs"]:
-            text.append(f"  {r['name']:<22}{_fmt(r['sigma']):>12}{_fmt(r['east_km']):>12}"
-                        f"{_fmt(r['north_km']):>12}{_fmt(r['variance_km2']):>12}"
-                        f"{100 * r['share']:>8.2f}%")
-    files = []
-    if getattr(args, "out", None) is not None:
-        from .cli import dumps
-        path = args.out / "sensitivity.json"
-        path.write_text(dumps(doc) + "\n")
-        files.append(str(path))
-    return CommandResult(json=doc, text="\n".join(text), files=files)
+    budget = (landing_budget(jac, nominal["landing_lat_deg"], scenario.dispersion)
+              if scenario.dispersion.entries else None)
+    return SensitivityResult(scenario, status, jac, nominal, budget, elapsed)
 
 
-__all__ = ["INPUTS", "OUTPUTS", "jacobian", "batch_jacobian", "summary_outputs", "split", "combine",
-           "reverse_steps", "variance_budget", "east_north_jacobian_km", "input_covariance",
-           "format_table", "run_sensitivity", "unit_of"]
+__all__ = ["INPUTS", "OUTPUTS", "SensitivityResult", "jacobian", "batch_jacobian",
+           "summary_outputs", "split", "combine", "reverse_steps", "landing_budget",
+           "sensitivities", "unit_of"]

@@ -1,33 +1,15 @@
 """Launch azimuth and elevation that land on a target, by trust-region Levenberg-Marquardt.
 
-The unknowns are x = (azimuth [deg], elevation [deg]); the residual is the landing point in local
-(east, north) metres about the target, in the azimuthal-equidistant map (its length is the
-great-circle miss on the sphere, and the map is smooth at the target). Every evaluation is one
-flight with its exact 2x2 Jacobian (``jax.jacfwd`` through ``flight.fly``, event times included).
-
-The seed case is extremely sensitive (FINDINGS.md section 3: 5570 km of range per degree of
-elevation, and a degree too much may put the vehicle in orbit), so each step is the
-Levenberg-Marquardt step on the boundary of a trust region in angle space, radius ``delta``
-degrees: the Gauss-Newton step when it fits, else the damped step ``-(J^T J + lambda I)^-1 J^T r``
-whose length is ``delta`` (lambda by bisection, closed form for 2x2). A trial is accepted when the
-vehicle lands and the miss falls; the radius grows after good agreement between predicted and
-actual reduction and shrinks after poor agreement, and a trial that does not land (orbit, a
-non-finite state) is a failed step that shrinks it.
-
-``solve_range`` solves the elevation alone for a great-circle range along the scenario's azimuth
-(1-D Newton, safeguarded by a bracket and bisection). For a range below the maximum along that
-azimuth two solutions usually exist: the depressed one (below the elevation of maximum range,
-where d range / d elevation > 0) and the lofted one (above it, d range / d elevation < 0). The
-branch of a solution is read off the sign of d range / d elevation there; ``branch=`` asks for one
-side explicitly, starting on that side of the maximum-range elevation (found by maximising range
-over elevation with its gradient: a bracketed secant search for d range / d elevation = 0).
-
-``solve_targets`` solves many targets at once: the same iteration, ``vmap``-ed over targets inside
-one jitted loop of at most ``max_iter`` iterations, with a per-target status.
-
-A target that cannot be reached ends with status ``"unreachable"`` and the closest landing point
-found (never an exception).
+The residual is the landing point in local (east, north) metres about the target
+(``common.to_east_north_km``: its length is the great-circle miss, smooth at the target); every
+evaluation is one flight with its exact Jacobian. :func:`solve_target` iterates the
+Levenberg-Marquardt step on the boundary of a trust region in angle space; :func:`solve_range`
+solves the elevation alone for a range along the azimuth (safeguarded 1-D Newton, on the lofted or
+depressed branch); :func:`solve_targets` runs the iteration for many targets at once; :func:`aim`
+does it for a scenario. A target that cannot be reached ends with status ``"unreachable"`` and
+the closest landing point found, never an exception. The method: docs/numerics.md, "Targeting".
 """
+
 
 from __future__ import annotations
 
@@ -40,12 +22,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .constants import R_EARTH_M
+from .common import has_impact_point, to_east_north_km, wrap_180_deg, wrap_360_deg
+from .dispatch import block_size, shared_batch
 from .flight import as_params, fly
-from .integrator import IMPACT_POWERED, LANDED
-from .params import SolverConfig
-
-DEG = math.pi / 180.0
+from .params import FlightParams, SolverConfig
 
 EL_MIN_DEG = 1e-3  # lowest elevation tried [deg]
 EL_MAX_DEG = 90.0  # highest elevation tried [deg] (beyond the vertical the azimuth flips)
@@ -77,36 +57,17 @@ class TargetResult(NamedTuple):
 # ---------------------------------------------------------------------------------------------
 
 
-def _unit(lat_deg, lon_deg):
-    la, lo = lat_deg * DEG, lon_deg * DEG
-    return jnp.stack([jnp.cos(la) * jnp.cos(lo), jnp.cos(la) * jnp.sin(lo), jnp.sin(la)])
-
-
 def residual_en_m(lat_deg, lon_deg, target_lat_deg, target_lon_deg):
     """Azimuthal-equidistant (east, north) [m] of a point about the target; norm = miss.
 
-    Smooth at the target and everywhere but its antipode: (e, n) = R c / sin(c) (u . east,
-    u . north), c the central angle.
+    ``common.to_east_north_km`` in metres, as one (2,) array: smooth at the target and everywhere
+    but its antipode.
     """
-    u = _unit(lat_deg, lon_deg)
-    la, lo = target_lat_deg * DEG, target_lon_deg * DEG
-    east = jnp.stack([-jnp.sin(lo), jnp.cos(lo), 0.0 * lo])
-    north = jnp.stack([-jnp.sin(la) * jnp.cos(lo), -jnp.sin(la) * jnp.sin(lo), jnp.cos(la)])
-    up = _unit(target_lat_deg, target_lon_deg)
-    e, n, cu = u @ east, u @ north, u @ up
-    s2 = e * e + n * n
-    small = s2 < 1e-24
-    s = jnp.sqrt(jnp.where(small, 1.0, s2))
-    scale = jnp.where(small, 1.0 + s2 / 6.0, jnp.arctan2(s, cu) / s)
-    return R_EARTH_M * scale * jnp.stack([e, n])
-
-
-def _landed(status):
-    return (status == LANDED) | (status == IMPACT_POWERED)
+    return 1e3 * jnp.stack(to_east_north_km(lat_deg, lon_deg, target_lat_deg, target_lon_deg))
 
 
 class _Eval(NamedTuple):
-    ok: jax.Array  # bool: landed and finite
+    ok: jax.Array  # bool: a ground impact point (common.has_impact_point) and finite values
     r: jax.Array  # (2,) residual east/north [m]
     jac: jax.Array  # (2, 2) d r / d (azimuth, elevation) [m/deg]
     range_km: jax.Array
@@ -124,7 +85,7 @@ def _evaluate(p, x, target, cfg):
         return out, (out, s.status, s.landing_lat_deg, s.landing_lon_deg)
 
     jac, (out, status, lat, lon) = jax.jacfwd(f, has_aux=True)(x)
-    ok = _landed(status) & jnp.all(jnp.isfinite(out)) & jnp.all(jnp.isfinite(jac))
+    ok = has_impact_point(status) & jnp.all(jnp.isfinite(out)) & jnp.all(jnp.isfinite(jac))
     return _Eval(ok, out[:2], jac[:2], out[2], jac[2], lat, lon)
 
 
@@ -132,7 +93,7 @@ def _evaluate_many(p, x, targets, cfg):
     """``_evaluate`` for a batch, x and targets (n, 2): the same values, tangent-major.
 
     The two input directions are vmapped outside the flight batch (as in
-    ``sensitivity.batch_jacobian``), about 3x faster than ``vmap(_evaluate)``.
+    ``sensitivity.batch_jacobian``), much faster than ``vmap(_evaluate)``.
     """
     def f(xx):
         def one(xi, ti):
@@ -148,7 +109,7 @@ def _evaluate_many(p, x, targets, cfg):
     out, tangents, (status, lat, lon) = jax.vmap(push)(jnp.eye(2, dtype=x.dtype))
     out, status, lat, lon = out[0], status[0], lat[0], lon[0]  # not batched: computed once
     jac = jnp.moveaxis(tangents, 0, -1)  # (n, 3, 2)
-    ok = (_landed(status) & jnp.all(jnp.isfinite(out), axis=1)
+    ok = (has_impact_point(status) & jnp.all(jnp.isfinite(out), axis=1)
           & jnp.all(jnp.isfinite(jac), axis=(1, 2)))
     return _Eval(ok, out[:, :2], jac[:, :2], out[:, 2], jac[:, 2], lat, lon)
 
@@ -169,14 +130,6 @@ class _State(NamedTuple):
     done: jax.Array  # bool: converged
     stuck: jax.Array  # bool: the radius collapsed
     n_iter: jax.Array  # int32, iterations taken while not done
-
-
-def _wrap360(a):
-    return jnp.mod(a, 360.0)
-
-
-def _wrap180(a):
-    return jnp.mod(a + 180.0, 360.0) - 180.0
 
 
 def _lm_step(jac, r, delta):
@@ -208,10 +161,10 @@ def _lm_step(jac, r, delta):
 def _propose(state, el_bounds):
     """Trial angles from the current state: (x_trial, dx actually taken)."""
     dx = _lm_step(state.ev.jac, state.ev.r, state.delta)
-    az = _wrap360(state.x[0] + dx[0])
+    az = wrap_360_deg(state.x[0] + dx[0])
     el = jnp.clip(state.x[1] + dx[1], el_bounds[0], el_bounds[1])
     x_new = jnp.stack([az, el])
-    dx_eff = jnp.stack([_wrap180(az - state.x[0]), el - state.x[1]])
+    dx_eff = jnp.stack([wrap_180_deg(az - state.x[0]), el - state.x[1]])
     return x_new, dx_eff
 
 
@@ -259,7 +212,7 @@ def _branch_of(drange_del):
 
 
 def _start_angles(p):
-    return float(np.mod(float(p.azimuth_deg), 360.0)), float(p.elevation_deg)
+    return wrap_360_deg(float(p.azimuth_deg)), float(p.elevation_deg)
 
 
 def _eval_host(p, az, el, target, cfg):
@@ -286,7 +239,7 @@ def max_range_elevation(params, cfg=SolverConfig(), azimuth_deg=None, *, start_d
       there.
     """
     p = as_params(params)
-    az = float(np.mod(float(p.azimuth_deg if azimuth_deg is None else azimuth_deg), 360.0))
+    az = wrap_360_deg(float(p.azimuth_deg if azimuth_deg is None else azimuth_deg))
     e0 = float(p.elevation_deg if start_deg is None else start_deg)
     e0 = min(max(e0, EL_MIN_DEG + 1e-3), EL_MAX_DEG - 1e-3)
     dummy = (0.0, 0.0)
@@ -595,10 +548,14 @@ class BatchTargetResult(NamedTuple):
     branch: np.ndarray  # str: "lofted" | "depressed" | ""
 
 
-TARGET_BLOCK = 1024  # targets per compiled block of solve_targets
+def _solve_block(base, cols, cfg):
+    """``_solve_batch`` as a ``dispatch`` batch function: base = (params, elevation bounds, tol_m,
+    max_iter, delta0), cols = (start angles (n, 2), targets (n, 2))."""
+    p, el_bounds, tol_m, max_iter, delta0 = base
+    x0, targets = cols
+    return _solve_batch(p, x0, targets, el_bounds, tol_m, max_iter, delta0, cfg)
 
 
-@partial(jax.jit, static_argnames=("cfg",))
 def _solve_batch(p, x0, targets, el_bounds, tol_m, max_iter, delta0, cfg):
     """The loop of ``solve_target`` over a batch, with one (vmapped) flight evaluation per pass.
 
@@ -642,12 +599,13 @@ _HIST_LEN = 65  # history columns held by the batched loop (max_iter <= 64)
 
 
 def solve_targets(params, cfg=SolverConfig(), lats=(), lons=(), *, tol_m=1.0, max_iter=10,
-                  branch=None, delta0_deg=DELTA0_DEG):
+                  branch=None, delta0_deg=DELTA0_DEG, devices=None):
     """Solve many targets at once: the iteration of ``solve_target``, vmapped, jitted.
 
     All targets start from the params' angles (or, with ``branch=``, from the same start as
     ``solve_target``, with the elevation kept on that side of the maximum-range elevation along
-    the params' azimuth) and iterate together, in blocks of ``TARGET_BLOCK`` targets, for at most
+    the params' azimuth) and iterate together, in blocks of ``dispatch.block_size`` targets
+    sharded over ``devices`` (default ``jax.devices()``), for at most
     ``max_iter`` iterations (a block's loop stops early once all its targets have converged); each
     target stops moving once converged.
 
@@ -676,22 +634,17 @@ def solve_targets(params, cfg=SolverConfig(), lats=(), lons=(), *, tol_m=1.0, ma
         e = np.zeros(0)
         return BatchTargetResult(np.zeros(0, "<U11"), e, e, e, e, e, np.zeros(0, int),
                                  np.zeros((0, int(max_iter) + 1)), np.zeros(0, "<U9"))
-    # Blocks of at most TARGET_BLOCK targets (the last one padded by repeating its last target),
-    # dispatched asynchronously: each block stops when its own targets have converged, and the
-    # tangent arrays of one pass stay in cache (see sensitivity.batch_jacobian).
-    block = min(n, TARGET_BLOCK)
-    args = (jnp.asarray(bounds, jnp.float64), jnp.asarray(tol_m, jnp.float64),
-            jnp.asarray(int(max_iter), jnp.int32), jnp.asarray(delta0_deg, jnp.float64))
-    x0 = jnp.tile(jnp.array([az0, el0], jnp.float64), (block, 1))
-    runs = []
-    for start in range(0, n, block):
-        idx = np.minimum(np.arange(start, start + block), n - 1)
-        targets = jnp.asarray(np.stack([lats[idx], lons[idx]], axis=1))
-        runs.append((min(block, n - start), _solve_batch(p, x0, targets, *args, cfg)))
-    parts = [(c, jax.device_get(state), np.asarray(hist)) for c, (state, hist) in runs]
-    s = jax.tree.map(lambda *xs: np.concatenate([x[:c] for (c, _, _), x in zip(parts, xs)]),
-                     *[st for _, st, _ in parts])
-    hist = np.concatenate([h[:c] for c, _, h in parts])[:, : int(max_iter) + 1]
+    # dispatch.BlockedBatch: blocks sharded over the devices, the last one padded by repeating
+    # its last target, dispatched asynchronously; each block's loop stops when its own targets
+    # have converged, and the tangent arrays of one pass stay in cache.
+    devices = list(devices or jax.devices())
+    fn, _ = shared_batch(("targets", cfg), lambda: partial(_solve_block, cfg=cfg),
+                         block_size(n, len(devices)), devices)
+    base = (FlightParams(*(np.float64(v) for v in p)), np.asarray(bounds, np.float64),
+            np.float64(tol_m), np.int32(max_iter), np.float64(delta0_deg))
+    cols = (np.tile(np.array([az0, el0], np.float64), (n, 1)), np.stack([lats, lons], axis=1))
+    s, hist = fn(base, cols)
+    hist = hist[:, : int(max_iter) + 1]
     ok = np.asarray(s.ev.ok)
     done = np.asarray(s.done)
     drange = np.asarray(s.ev.drange[:, 1])
@@ -710,110 +663,69 @@ def solve_targets(params, cfg=SolverConfig(), lats=(), lons=(), *, tol_m=1.0, ma
 
 
 # ---------------------------------------------------------------------------------------------
-# The `rocketjax target` command
+# A scenario aimed at a target
 # ---------------------------------------------------------------------------------------------
 
 
-def _result_doc(res, target):
-    doc = {
-        "status": res.status,
-        "azimuth_deg": res.azimuth_deg,
-        "elevation_deg": res.elevation_deg,
-        "landing_lat_deg": res.landing_lat_deg,
-        "landing_lon_deg": res.landing_lon_deg,
-        "miss_m": res.miss_m,
-        "iterations": res.iterations,
-        "branch": res.branch,
-        "history": list(res.history),
-        "range_km": res.range_km,
-        "max_range_elevation_deg": res.max_range_elevation_deg,
-        "evaluations": res.evaluations,
-        "trials": [{"azimuth_deg": a, "elevation_deg": e, "miss_m": m, "accepted": acc}
-                   for a, e, m, acc in res.trials],
-    }
-    doc.update(target)
-    return doc
+class AimResult(NamedTuple):
+    """The launch angles of a scenario for one target (``solve_target`` or ``solve_range``)."""
+
+    scenario: object  # rocketjax.scenario.Scenario
+    solution: TargetResult
+    target: dict  # {"target_lat_deg", "target_lon_deg"} or {"target_range_km"}
+    elapsed_s: float
+
+    def to_dict(self) -> dict:
+        """The JSON document of ``rocketjax target``."""
+        res = self.solution
+        doc = {
+            "status": res.status,
+            "azimuth_deg": res.azimuth_deg,
+            "elevation_deg": res.elevation_deg,
+            "landing_lat_deg": res.landing_lat_deg,
+            "landing_lon_deg": res.landing_lon_deg,
+            "miss_m": res.miss_m,
+            "iterations": res.iterations,
+            "branch": res.branch,
+            "history": list(res.history),
+            "range_km": res.range_km,
+            "max_range_elevation_deg": res.max_range_elevation_deg,
+            "evaluations": res.evaluations,
+            "trials": [{"azimuth_deg": a, "elevation_deg": e, "miss_m": m, "accepted": acc}
+                       for a, e, m, acc in res.trials],
+        }
+        doc.update(self.target)
+        doc["elapsed_s"] = self.elapsed_s
+        return doc
 
 
-def _fmt_miss(m):
-    if not math.isfinite(m):
-        return "no landing"
-    if m >= 1e4:
-        return f"{m / 1e3:.3f} km"
-    return f"{m:.4g} m"
+def aim(scenario, *, lat_deg=None, lon_deg=None, range_km=None, branch=None, tol_m=1.0,
+        max_iter=10) -> AimResult:
+    """Launch azimuth and elevation of ``scenario`` that land on a target, from its own angles.
 
+    Give the target as ``lat_deg`` and ``lon_deg`` (:func:`solve_target`; the longitude is
+    wrapped into [-180, 180)) or as a great-circle ``range_km`` along the scenario's azimuth
+    (:func:`solve_range`, elevation alone).
 
-def _fmt_latlon(lat, lon):
-    if not (math.isfinite(lat) and math.isfinite(lon)):
-        return "nowhere (no landing)"
-    return (f"{abs(lat):.6f} {'N' if lat >= 0 else 'S'} "
-            f"{abs(lon):.6f} {'E' if lon >= 0 else 'W'}")
-
-
-def run_target(scenario, args):
-    """``rocketjax target``: solve the launch angles for ``--lat/--lon`` or ``--range-km``."""
-    from .cli import EXIT_OK, EXIT_UNREACHABLE, CommandResult, UsageError
-
-    lat, lon, rng = args.lat, args.lon, args.range_km
-    if rng is not None and (lat is not None or lon is not None):
-        raise UsageError("target: give either --lat/--lon or --range-km, not both")
-    if rng is None:
-        if lat is None or lon is None:
-            raise UsageError("target: --lat and --lon go together (or give --range-km)")
-        if not -90.0 <= lat <= 90.0:
-            raise UsageError(f"target: --lat must be in [-90, 90], got {lat:g}")
-        if not -180.0 <= lon <= 360.0:
-            raise UsageError(f"target: --lon must be in [-180, 360], got {lon:g}")
-    elif rng <= 0:
-        raise UsageError(f"target: --range-km must be positive, got {rng:g}")
-    tol_m = float(getattr(args, "tol_m", 1.0))
-    if not tol_m > 0:
-        raise UsageError(f"target: --tol-m must be positive, got {tol_m:g}")
-    max_iter = int(getattr(args, "max_iter", 10))
-    branch = getattr(args, "branch", None)
-    cfg = scenario.solver
+    Returns:
+      :class:`AimResult`.
+    """
+    latlon = lat_deg is not None or lon_deg is not None
+    if latlon == (range_km is not None) or (latlon and (lat_deg is None or lon_deg is None)):
+        raise ValueError("aim: give lat_deg and lon_deg, or range_km")
     p = scenario.params()
     t0 = time.perf_counter()
-    if rng is None:
-        lon_w = ((lon + 180.0) % 360.0) - 180.0
-        res = solve_target(p, cfg, lat, lon_w, tol_m=tol_m, max_iter=max_iter, branch=branch)
-        target = {"target_lat_deg": lat, "target_lon_deg": lon_w}
-        what = f"target {_fmt_latlon(lat, lon_w)}"
+    if range_km is None:
+        lon_w = wrap_180_deg(lon_deg)
+        res = solve_target(p, scenario.solver, lat_deg, lon_w, tol_m=tol_m, max_iter=max_iter,
+                           branch=branch)
+        target = {"target_lat_deg": lat_deg, "target_lon_deg": lon_w}
     else:
-        res = solve_range(p, cfg, rng, tol_m=tol_m, max_iter=max_iter, branch=branch)
-        target = {"target_range_km": rng}
-        what = f"range {rng:.3f} km along azimuth {float(p.azimuth_deg):.4f} deg"
-    elapsed = time.perf_counter() - t0
-    doc = _result_doc(res, target)
-    doc["elapsed_s"] = elapsed
-
-    lines = [f"Targeting {what} ({scenario.source})",
-             f"  start: azimuth {float(p.azimuth_deg):.6f} deg, elevation "
-             f"{float(p.elevation_deg):.6f} deg, miss {_fmt_miss(res.history[0])}"]
-    for k, (a, e, m, acc) in enumerate(res.trials, 1):
-        lines.append(f"  iteration {k:2d}: azimuth {a:11.6f}  elevation {e:10.6f}  trial miss "
-                     f"{_fmt_miss(m):>14}  {'accepted' if acc else 'rejected'}; "
-                     f"miss {_fmt_miss(res.history[k])}")
-    lines.append(f"{res.status}: azimuth {res.azimuth_deg:.8f} deg, elevation "
-                 f"{res.elevation_deg:.8f} deg ({res.branch or 'no'} branch)")
-    lines.append(f"  lands at {_fmt_latlon(res.landing_lat_deg, res.landing_lon_deg)}, range "
-                 f"{res.range_km:.3f} km, miss {_fmt_miss(res.miss_m)} after {res.iterations} "
-                 f"iterations ({res.evaluations} flights, {elapsed:.2f} s)")
-    if res.max_range_elevation_deg is not None:
-        lines.append(f"  maximum-range elevation along this azimuth: "
-                     f"{res.max_range_elevation_deg:.6f} deg")
-    if res.status != "converged":
-        lines.append("  the target is unreachable from this scenario: the closest landing found "
-                     "is shown")
-    code = EXIT_OK if res.status == "converged" else EXIT_UNREACHABLE
-    files = []
-    if getattr(args, "out", None) is not None:
-        from .cli import dumps
-        path = args.out / "target.json"
-        path.write_text(dumps(doc) + "\n")
-        files.append(str(path))
-    return CommandResult(json=doc, text="\n".join(lines), exit_code=code, files=files)
+        res = solve_range(p, scenario.solver, range_km, tol_m=tol_m, max_iter=max_iter,
+                          branch=branch)
+        target = {"target_range_km": range_km}
+    return AimResult(scenario, res, target, time.perf_counter() - t0)
 
 
-__all__ = ["TargetResult", "BatchTargetResult", "solve_target", "solve_range", "solve_targets",
-           "max_range_elevation", "residual_en_m", "run_target"]
+__all__ = ["TargetResult", "BatchTargetResult", "AimResult", "solve_target", "solve_range",
+           "solve_targets", "max_range_elevation", "residual_en_m", "aim"]

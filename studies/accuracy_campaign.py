@@ -159,8 +159,8 @@ def classify(jx: dict, refs: list[dict]) -> list[dict]:
         rows.append({"index": i, "class": cls, "status": status, "ref_status": ref["status"],
                      "miss_m": miss, "d_flight_time_s": dt, "d_apogee_m": dapo,
                      "n_steps": int(jx["n_steps"][i]), "est_landing_m": jx["est_landing_m"][i],
-                     "est_apogee_m": jx["est_apogee_m"][i], "ref_flight_time_s": ref["flight_time_s"],
-                     "ref_apogee_km": ref["apogee_km"]})
+                     "est_apogee_m": jx["est_apogee_m"][i],
+                     "ref_flight_time_s": ref["flight_time_s"], "ref_apogee_km": ref["apogee_km"]})
     return rows
 
 

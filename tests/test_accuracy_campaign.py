@@ -34,7 +34,7 @@ def test_almost_all_within_the_goals(rows):
 
 
 def test_the_draw_covers_the_range():
-    """The draw spans the stated ranges (light and heavy, short and long burns, draggy and clean)."""
+    """The draw spans the ranges: light and heavy, short and long burns, draggy and clean."""
     sc = accuracy_campaign.draw_scenarios(N, SEED)
     m0 = [d["vehicle"]["initial_mass_kg"] for d in sc]
     tb = [d["vehicle"]["fuel_mass_kg"] / d["vehicle"]["mass_flow_kgps"] for d in sc]

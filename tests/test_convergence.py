@@ -15,7 +15,8 @@ def test_fourth_order_with_located_events(nominal_reference):
     steps, miss = [], []
     for f in (0.35, 0.5, 0.7):  # every step (graded, coast, time-scale cap) longer by 1 / f
         s = jax.device_get(rj.fly_jit(p, cfg, step_scale=1.0 / f))
-        lat0, lon0 = np.radians([nominal_reference["landing_lat_deg"], nominal_reference["landing_lon_deg"]])
+        lat0, lon0 = np.radians([nominal_reference["landing_lat_deg"],
+                                 nominal_reference["landing_lon_deg"]])
         lat1, lon1 = np.radians([s.landing_lat_deg, s.landing_lon_deg])
         a = (np.sin((lat1 - lat0) / 2) ** 2
              + np.cos(lat0) * np.cos(lat1) * np.sin((lon1 - lon0) / 2) ** 2)

@@ -24,8 +24,8 @@ import pytest
 
 import rocketjax as rj
 from rocketjax import cli, sensitivity
-from rocketjax.flight import fly
 from rocketjax.constants import R_EARTH_M
+from rocketjax.flight import fly
 from rocketjax.reference import reference_flight
 from rocketjax.sensitivity import INPUTS, OUTPUTS
 
@@ -123,7 +123,8 @@ def test_shapes_and_names():
 
 
 def test_seed_matches_findings(jac_fwd):
-    # FINDINGS.md section 3 and the brief's measured figures.
+    # The reference's central differences (docs/numerics.md, "The seed case is extremely
+    # sensitive").
     j = jac_fwd["seed"]
     el, az = INPUTS.index("elevation_deg"), INPUTS.index("azimuth_deg")
     rows = [OUTPUTS.index(k) for k in ("range_km", "flight_time_s", "landing_lat_deg",
@@ -287,12 +288,12 @@ def test_batch_jacobian_matches_vmap_of_jacfwd(vmap_jacfwd_4):
 
 def test_batch_jacobian_blocks(vmap_jacfwd_4, monkeypatch):
     """Several compiled blocks (the last one padded) give each flight its own Jacobian."""
-    from rocketjax import sensitivity
+    from rocketjax import dispatch, sensitivity
 
-    monkeypatch.setattr(sensitivity, "JAC_LANES_PER_DEVICE", 64)
-    assert sensitivity.jacobian_block_size(130, 1) == 64
-    assert sensitivity.jacobian_block_size(5, 1) == 64
-    assert sensitivity.jacobian_block_size(130, 2) == 128
+    monkeypatch.setattr(dispatch, "LANES_PER_DEVICE", 64)
+    assert dispatch.block_size(130, 1) == 64
+    assert dispatch.block_size(5, 1) == 64
+    assert dispatch.block_size(130, 2) == 128
     base, jv = vmap_jacfwd_4
     n, idx = 130, np.array([0, 63, 64, 129])  # first, last of block 0; first of 1; last real of 2
     az, el = np.full(n, float(base.azimuth_deg)), np.full(n, float(base.elevation_deg))

@@ -11,7 +11,7 @@ import rocketjax as rj
 from rocketjax import integrator
 from rocketjax.constants import R_EARTH_M
 from rocketjax.dynamics import vehicle_from_params
-from rocketjax.flight import ACCURACY_GOALS, fly_with_estimate_jit, initial_state
+from rocketjax.flight import ACCURACY_GOALS, fly_with_estimate_jit
 from rocketjax.reference import reference_flight
 
 BASE = rj.default_scenario().params()
@@ -37,7 +37,7 @@ def miss_m(a_lat, a_lon, b_lat, b_lon):
 
 @pytest.fixture(scope="module")
 def flights():
-    """Both off-corner flights with the default solver (with error estimates) and without the cap."""
+    """Both off-corner flights: default solver (with error estimates), and without the cap."""
     names = ("DRAGGY", "HOT")
     ps = (DRAGGY, HOT)
     batched = {f: np.array([getattr(p, f) for p in ps]) for f in rj.FlightParams._fields}
