@@ -18,8 +18,10 @@ Model (constants in ``constants``: ``WGS84_A_M``, ``WGS84_F``, ``WGS84_GM_M3_S2`
   distance is stationary in ``lat`` at the exact latitude (and never above the exact height), so
   its error is second order, about (|r| / 2) dlat^2 for a latitude error dlat: Bowring's single
   step leaves dlat below 1e-8 rad from the surface to 1e8 m from the centre, so the height is exact
-  to rounding (far below 0.1 mm) over that whole range. Everything is written in rho^2 = x^2 + y^2
-  and cos(lat) / rho, so nothing divides by rho and the poles need no special case.
+  to rounding (far below 0.1 mm) over that whole range. A second Bowring step makes the normal
+  itself exact to rounding too (for h', h'' and the local frame). Everything is written in
+  rho^2 = x^2 + y^2 and cos(lat) / rho, so nothing divides by rho and the poles need no special
+  case.
 * Time derivatives of the height along a trajectory: the gradient of h is the unit normal ``up``
   at the foot point, so ``h' = up . v``; its Hessian has the eigenvalues 1 / (M + h) (north) and
   1 / (N + h) (east), M = a (1 - e^2) / W^3 the meridional radius, so
@@ -95,8 +97,9 @@ def ecef_to_geodetic(r_ecef_m):
 
     Vermeille's closed form (module docstring): exact to rounding for every point outside the
     evolute of the meridian ellipse (a curve within a e^2 = 43 km of the centre), so for every
-    position a flight can reach. Longitude is 0 on the axis. Finite derivatives everywhere in that domain; on the axis the latitude and
-    longitude, which have no derivative there, get 0 for their derivatives across the axis.
+    position a flight can reach. Longitude is 0 on the axis. Finite derivatives everywhere in
+    that domain; on the axis the latitude and longitude, which have no derivative there, get 0
+    for their derivatives across the axis.
 
     Args:
       r_ecef_m: (3,) position in ECEF (or ECI: then the longitude is the inertial one) [m].
@@ -140,17 +143,20 @@ class Vertical(NamedTuple):
     w: jax.Array  # sqrt(1 - e^2 sin^2 lat) [-]; N = a / w, M = a (1 - e^2) / w^3
 
 
-def vertical(r_m):
+def vertical(r_m, steps=2):
     """Geodetic height and ellipsoid normal of a position: the in-kernel computation.
 
-    One Bowring step for the normal, then the tangent-plane distance (module docstring): exact to
-    rounding from 1 km below the surface to 1e8 m from the centre, poles and equator included, with
-    finite derivatives everywhere (none of it divides by rho). Cost: 2 rsqrt + 1 sqrt + 1 division
-    + 27 multiply/adds, no trigonometry (``geodetic_height_m`` alone: the division is not needed).
-    For comparison, the sphere's ``|r| - R`` is 1 sqrt + 5 flops.
+    Bowring steps for the normal, then the tangent-plane distance (module docstring), all without
+    trigonometry and without dividing by rho, so the poles need no special case and the
+    derivatives are finite everywhere. ``steps`` (static): 1 gives the height exact to rounding
+    but the normal (``sin_lat``, ``cos_lat_per_rho``) only to within 1e-8 rad (1e-11 rad below
+    100 km); 2 gives both exact to rounding. Valid from 3,000 km below the surface to 1e8 m from
+    the centre. Cost: 2 rsqrt + 1 sqrt + 30 multiply/adds for one step, 3 rsqrt + 1 sqrt + 49 for
+    two; no division, no trigonometry. The sphere's ``|r| - R`` is 1 sqrt + 6.
 
     Args:
       r_m: (..., 3) position in ECEF or ECI [m] (the z axis is the rotation axis).
+      steps: 1 or 2 Bowring steps (Python int).
     Returns:
       ``Vertical``.
     """
@@ -163,6 +169,12 @@ def vertical(r_m):
     # Bowring: tan(lat) = (z + e'^2 b sin^3 beta) / (rho - e^2 a cos^3 beta) = zn / (rho pn).
     zn = z * (1.0 + (_EP2 * _B * _A ** 3) * z2 * iq3)
     pn = 1.0 - (_E2 * _A * _B ** 3) * rho2 * iq3
+    for _ in range(steps - 1):
+        # Again from tan(beta) = (b / a) tan(lat): sin(beta) ~ b zn, cos(beta) ~ a rho pn.
+        iq = lax.rsqrt((_B * _B) * zn * zn + (_A * _A) * rho2 * pn * pn)
+        iq3 = iq * iq * iq
+        zn, pn = (z + (_EP2 * _B ** 4) * zn * zn * zn * iq3,
+                  1.0 - (_E2 * _A ** 4) * rho2 * pn * pn * pn * iq3)
     idn = lax.rsqrt(zn * zn + rho2 * pn * pn)
     s = zn * idn  # sin(lat)
     c = pn * idn  # cos(lat) / rho
@@ -174,55 +186,63 @@ def vertical(r_m):
 def geodetic_height_m(r_m):
     """Height above the WGS 84 ellipsoid [m] of a position in ECEF or ECI (one Bowring step).
 
-    The in-kernel height (atmosphere, winds, events): 2 rsqrt + 1 sqrt + 25 multiply/adds, no
-    division, no trigonometry; exact to rounding from 1 km below the surface to 1e8 m from the
+    The in-kernel height (atmosphere, winds, events): 2 rsqrt + 1 sqrt + 30 multiply/adds, no
+    division, no trigonometry; exact to rounding from 3,000 km below the surface to 1e8 m from the
     centre (module docstring). Args: ``r_m`` (..., 3) [m].
     """
-    return vertical(r_m).h_m
+    return vertical(r_m, steps=1).h_m
 
 
-def up_vector(r_m):
-    """Unit ellipsoid normal ``up`` at a position, in the frame of ``r_m`` (ECEF or ECI). (..., 3)."""
-    vt = vertical(r_m)
+def up_vector(r_m, steps=2):
+    """Unit ellipsoid normal ``up`` at a position, in the frame of ``r_m`` (ECEF or ECI). (..., 3).
+
+    ``steps`` as in ``vertical`` (2: exact to rounding)."""
+    vt = vertical(r_m, steps)
     c = vt.cos_lat_per_rho
     return jnp.stack([r_m[..., 0] * c, r_m[..., 1] * c, vt.sin_lat], axis=-1)
 
 
-def height_derivatives(r_m, v_mps, a_mps2):
+def height_derivatives(r_m, v_mps, a_mps2, steps=2):
     """Height above the ellipsoid and its first two time derivatives along a trajectory.
 
     ``h' = up . v`` and ``h'' = up . a + v_t^2 / (M + h) - v_east^2 (N - M) / ((N + h) (M + h))``
     (module docstring), with v_t^2 = |v|^2 - h'^2 and v_east^2 (N - M) computed as
     ``(x vy - y vx)^2 a e^2 (cos(lat) / rho)^2 / w^3``, which stays finite on the axis. The
     integrator's crossing prediction h + h' tau + h'' tau^2 / 2 needs exactly these. Cost beyond
-    ``vertical``: 2 divisions + about 30 multiply/adds. For h' alone see ``height_rate_mps``.
+    ``vertical``: 2 divisions + about 40 multiply/adds. For h' alone see ``height_rate_mps``.
+    With ``steps=1`` (``vertical``) h' and h'' carry a relative error up to the normal's 1e-8
+    rad (1e-11 rad below 100 km); the default 2 makes them exact to rounding.
 
     Args:
       r_m: (..., 3) position [m]; v_mps: velocity [m/s]; a_mps2: acceleration [m/s^2]; all in one
         frame with z along the rotation axis: ECI (inertial v and a give the inertial h', h'') or
         ECEF (Earth-relative ones).
+      steps: Bowring steps, as in ``vertical``.
     Returns:
       (h [m], h' [m/s], h'' [m/s^2]).
     """
-    vt = vertical(r_m)
+    vt = vertical(r_m, steps)
     x, y = r_m[..., 0], r_m[..., 1]
     vx, vy, vz = v_mps[..., 0], v_mps[..., 1], v_mps[..., 2]
     c, s = vt.cos_lat_per_rho, vt.sin_lat
     hdot = c * (x * vx + y * vy) + s * vz
     hacc = c * (x * a_mps2[..., 0] + y * a_mps2[..., 1]) + s * a_mps2[..., 2]
-    w2 = vt.w * vt.w
-    n_h = _A / vt.w + vt.h_m  # N + h
-    m_h = _A * (1.0 - _E2) / (w2 * vt.w) + vt.h_m  # M + h
-    vt2 = vx * vx + vy * vy + vz * vz - hdot * hdot
+    iw = 1.0 / vt.w
+    w3 = vt.w * vt.w * vt.w
+    n_h = _A * iw + vt.h_m  # N + h
+    m_h = (_A * (1.0 - _E2)) * iw * iw * iw + vt.h_m  # M + h
+    vt2 = vx * vx + vy * vy + vz * vz - hdot * hdot  # horizontal speed squared
     lz = x * vy - y * vx  # rho * v_east
-    hddot = hacc + (vt2 - lz * lz * (_A * _E2) * c * c / (w2 * vt.w * n_h)) / m_h
+    # h'' = hacc + vt2 / (M + h) - v_east^2 (N - M) / ((N + h)(M + h)), N - M = a e^2 cos^2 / w^3
+    num = vt2 * w3 * n_h - lz * lz * (_A * _E2) * c * c
+    hddot = hacc + num / (w3 * n_h * m_h)
     return vt.h_m, hdot, hddot
 
 
-def height_rate_mps(r_m, v_mps):
-    """Time derivative of the height above the ellipsoid, ``up . v`` [m/s] (frames as in
-    ``height_derivatives``). Cost beyond ``vertical``: 5 multiply/adds."""
-    vt = vertical(r_m)
+def height_rate_mps(r_m, v_mps, steps=2):
+    """Time derivative of the height above the ellipsoid, ``up . v`` [m/s] (frames and ``steps``
+    as in ``height_derivatives``). Cost beyond ``vertical``: 5 multiply/adds."""
+    vt = vertical(r_m, steps)
     return (vt.cos_lat_per_rho * (r_m[..., 0] * v_mps[..., 0] + r_m[..., 1] * v_mps[..., 1])
             + vt.sin_lat * v_mps[..., 2])
 
@@ -244,7 +264,7 @@ def enu_to_ecef_matrix(lat_rad, lon_rad):
     )
 
 
-def enu_matrix(r_m):
+def enu_matrix(r_m, steps=2):
     """Local geodetic frame at a position, without trigonometry: columns east, north, up.
 
     ``east = z_hat x r / |z_hat x r|``, ``up`` the ellipsoid normal (``vertical``),
@@ -254,10 +274,12 @@ def enu_matrix(r_m):
 
     Args:
       r_m: (3,) position in ECEF or ECI [m].
+      steps: Bowring steps, as in ``vertical`` (1 leaves the frame within 1e-8 rad, 1e-11 rad below
+        100 km, which is plenty for winds).
     Returns:
       (3, 3) matrix with the east, north, up unit vectors as columns (local ENU to that frame).
     """
-    vt = vertical(r_m)
+    vt = vertical(r_m, steps)
     x, y = r_m[..., 0], r_m[..., 1]
     rho2 = x * x + y * y
     off = rho2 > 0
@@ -295,7 +317,7 @@ def gravity_j2(r_m):
 
     ``g = -GM r / r^3 - 3/2 J2 GM a^2 / r^5 (x (1 - 5 z^2/r^2), y (1 - 5 z^2/r^2),
     z (3 - 5 z^2/r^2))``, in ECI or ECEF (any frame whose z is the rotation axis; no centrifugal
-    term). Cost: 1 rsqrt + about 17 multiply/adds (point mass alone: 1 sqrt, 1 division, 7).
+    term). Cost: 1 rsqrt + 25 multiply/adds (the point mass alone: 1 sqrt + 1 division + 9).
 
     Args:
       r_m: (..., 3) position [m].
@@ -316,7 +338,8 @@ def gravity_j2(r_m):
 # Geodesics (port of Karney 2013 / GeographicLib's Geodesic.Inverse; degrees inside, as there)
 # ---------------------------------------------------------------------------------------------
 
-GEODESIC_ITERATIONS = 20  # fixed Newton/bisection iterations of geodesic_inverse (GeographicLib: up to 20 Newton)
+# Fixed Newton/bisection iterations of geodesic_inverse (GeographicLib: at most 20 Newton steps).
+GEODESIC_ITERATIONS = 20
 
 _F = WGS84_F
 _F1 = 1.0 - WGS84_F
@@ -371,7 +394,8 @@ def _a3x():
 
 
 def _c3x():
-    counts = [min(_ORDER - j - 1, j) for l in range(1, _ORDER) for j in range(_ORDER - 1, l - 1, -1)]
+    counts = [min(_ORDER - j - 1, j)
+              for l in range(1, _ORDER) for j in range(_ORDER - 1, l - 1, -1)]
     return [_host_polyval(p, _N3) for p in _poly_table(_C3_COEFF, counts)]
 
 
@@ -662,15 +686,20 @@ class _NewtonState(NamedTuple):
     tripb: jax.Array
     done: jax.Array
     numit: jax.Array
+    last: tuple  # (salp1, calp1, v, salp2, calp2, sig12, ssig1, csig1, ssig2, csig2, eps) of the
+    # last evaluation of _lambda12, at the azimuth (salp1, calp1) stored with it
 
 
 def _newton(sbet1, cbet1, dn1, sbet2, cbet2, dn2, slam12, clam12, salp1, calp1, n_iter):
     """GeographicLib's Newton iteration on alp1 with its bracketing, for a fixed count: once it
-    has converged (its own exit test), the state is frozen."""
+    has converged (its own exit test), the state is frozen. ``n_iter`` >= 1."""
 
     def body(_, st):
-        v, _s2, _c2, _sg, _a, _b, _c, _d, _e, dv = _lambda12(
+        v, salp2, calp2, sig12, ssig1, csig1, ssig2, csig2, eps, dv = _lambda12(
             sbet1, cbet1, dn1, sbet2, cbet2, dn2, st.salp1, st.calp1, slam12, clam12)
+        last = tuple(jnp.where(st.done, a, b) for a, b in zip(
+            st.last, (st.salp1, st.calp1, v, salp2, calp2, sig12, ssig1, csig1, ssig2, csig2,
+                      eps)))
         brk = st.tripb | ~(jnp.abs(v) >= jnp.where(st.tripn, 8.0, 1.0) * _TOL0)
         active = ~(st.done | brk)
         late = st.numit > _MAXIT1
@@ -694,14 +723,14 @@ def _newton(sbet1, cbet1, dn1, sbet2, cbet2, dn2, slam12, clam12, salp1, calp1, 
             salp1a=salp1a, calp1a=calp1a, salp1b=salp1b, calp1b=calp1b,
             tripn=jnp.where(newton, jnp.abs(v) <= 16.0 * _TOL0, False),
             tripb=jnp.where(newton, st.tripb, tripb_m),
-            done=jnp.asarray(False), numit=numit)
+            done=jnp.asarray(False), numit=numit, last=last)
         return jax.tree.map(lambda a, b: jnp.where(active, a, b), new,
-                            st._replace(done=jnp.asarray(True)))
+                            st._replace(done=jnp.asarray(True), last=last))
 
     z = jnp.zeros_like(salp1)
     st = _NewtonState(salp1, calp1, z + _TINY, z + 1.0, z + _TINY, z - 1.0,
                       jnp.asarray(False), jnp.asarray(False), jnp.asarray(False),
-                      jnp.asarray(0, jnp.int32))
+                      jnp.asarray(0, jnp.int32), (z,) * 11)
     return lax.fori_loop(0, n_iter, body, st)
 
 
@@ -750,19 +779,14 @@ def _inverse_deg(lat1, lon1, lat2, lon2, n_iter=GEODESIC_ITERATIONS):
     dn1 = jnp.sqrt(1.0 + _EP2 * sbet1 * sbet1)
     dn2 = jnp.sqrt(1.0 + _EP2 * sbet2 * sbet2)
 
-    # Meridional: both points on one full meridian.
+    # Meridional: both points on one full meridian. (GeographicLib falls back on the general case
+    # when the meridian is not the shortest line, m12 < 0: that happens only on prolate
+    # ellipsoids, never on WGS 84, so the meridian's lengths share one _lengths with Newton's.)
     meridian = (lat1 == -90.0) | (slam12 == 0)
     calp1m, salp1m = clam12, slam12
-    csig1 = calp1m * cbet1
-    csig2 = cbet2
-    sig12m = jnp.arctan2(jnp.maximum(0.0, csig1 * sbet2 - sbet1 * csig2) + 0.0,
-                         csig1 * csig2 + sbet1 * sbet2)
-    s12m, m12m, mm12, mm21 = _lengths(_N3, sig12m, sbet1, csig1, dn1, sbet2, csig2, dn2,
-                                      cbet1, cbet2)
-    meridian = meridian & ((sig12m < _TOL2) | (m12m >= 0))
-    zero = (sig12m < 3.0 * _TINY) | ((sig12m < _TOL0) & ((s12m < 0) | (m12m < 0)))
-    s12m = jnp.where(zero, 0.0, s12m) * _B
-    m12m = jnp.where(zero, 0.0, m12m) * _B
+    csig1m = calp1m * cbet1
+    sig12m = jnp.arctan2(jnp.maximum(0.0, csig1m * sbet2 - sbet1 * cbet2) + 0.0,
+                         csig1m * cbet2 + sbet1 * sbet2)
 
     # Equatorial (both on the equator, the line along it shorter than the alternatives).
     equatorial = ~meridian & (sbet1 == 0) & (lon12s >= _F * 180.0)
@@ -780,21 +804,29 @@ def _inverse_deg(lat1, lon1, lat2, lon2, n_iter=GEODESIC_ITERATIONS):
     mms = jnp.cos(sig12s / dnm)
 
     st = _newton(sbet1, cbet1, dn1, sbet2, cbet2, dn2, slam12, clam12, salp1g, calp1g, n_iter)
-    v, salp2n, calp2n, sig12n, ssig1, csig1, ssig2, csig2, eps, _ = _lambda12(
-        sbet1, cbet1, dn1, sbet2, cbet2, dn2, st.salp1, st.calp1, slam12, clam12)
-    s12n, m12n, mm12n, mm21n = _lengths(eps, sig12n, ssig1, csig1, dn1, ssig2, csig2, dn2,
-                                        cbet1, cbet2)
+    salp1n, calp1n, v, salp2n, calp2n, sig12n, ssig1, csig1, ssig2, csig2, eps = st.last
     converged_n = st.done | ~(jnp.abs(v) >= 8.0 * _TOL0)
+
+    def mer(a, b):
+        return jnp.where(meridian, a, b)
+
+    s12l, m12l, mm12l, mm21l = _lengths(
+        mer(_N3, eps), mer(sig12m, sig12n), mer(sbet1, ssig1), mer(csig1m, csig1), dn1,
+        mer(sbet2, ssig2), mer(cbet2, csig2), dn2, cbet1, cbet2)
+    zero = meridian & ((sig12m < 3.0 * _TINY)
+                       | ((sig12m < _TOL0) & ((s12l < 0) | (m12l < 0))))
+    s12l = jnp.where(zero, 0.0, s12l) * _B
+    m12l = jnp.where(zero, 0.0, m12l) * _B
 
     def pick(m, e, s, n):
         return jnp.where(meridian, m, jnp.where(equatorial, e, jnp.where(short, s, n)))
 
-    s12 = pick(s12m, s12e, s12s, s12n * _B) + 0.0
-    m12 = pick(m12m, m12e, m12s, m12n * _B) + 0.0
-    big_m12 = pick(mm12, mme, mms, mm12n)
-    big_m21 = pick(mm21, mme, mms, mm21n)
-    salp1 = pick(salp1m, 1.0, salp1g, st.salp1)
-    calp1 = pick(calp1m, 0.0, calp1g, st.calp1)
+    s12 = pick(s12l, s12e, s12s, s12l) + 0.0
+    m12 = pick(m12l, m12e, m12s, m12l) + 0.0
+    big_m12 = pick(mm12l, mme, mms, mm12l)
+    big_m21 = pick(mm21l, mme, mms, mm21l)
+    salp1 = pick(salp1m, 1.0, salp1g, salp1n)
+    calp1 = pick(calp1m, 0.0, calp1g, calp1n)
     salp2 = pick(0.0, 1.0, salp2s, salp2n)
     calp2 = pick(1.0, 0.0, calp2s, calp2n)
     general = ~meridian & ~equatorial & ~short

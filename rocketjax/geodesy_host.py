@@ -86,8 +86,15 @@ def mean_point(lat_deg, lon_deg) -> tuple[float, float]:
     x = np.mean(np.cos(lat) * np.cos(lon))
     y = np.mean(np.cos(lat) * np.sin(lon))
     z = np.mean(np.sin(lat))
-    return float(math.degrees(math.atan2(z, math.hypot(x, y)))), float(math.degrees(math.atan2(y, x)))
+    lat0 = math.degrees(math.atan2(z, math.hypot(x, y)))
+    return float(lat0), float(math.degrees(math.atan2(y, x)))
 
 
-__all__ = ["geodesic_direct_deg", "geodesic_inverse_deg", "surface_distance_km",
-           "to_east_north_km", "from_east_north_km", "mean_point"]
+__all__ = [
+    "from_east_north_km",
+    "geodesic_direct_deg",
+    "geodesic_inverse_deg",
+    "mean_point",
+    "surface_distance_km",
+    "to_east_north_km",
+]
