@@ -17,8 +17,8 @@ Model (constants in ``constants``: ``WGS84_A_M``, ``WGS84_F``, ``WGS84_GM_M3_S2`
   ``h = rho cos lat + z sin lat - a sqrt(1 - e^2 sin^2 lat)`` (rho = sqrt(x^2 + y^2)). That
   distance is stationary in ``lat`` at the exact latitude (and never above the exact height), so
   its error is second order, about (|r| / 2) dlat^2 for a latitude error dlat: Bowring's single
-  step leaves dlat below 1e-8 rad from the surface to 1e8 m from the centre, so the height is exact
-  to rounding (far below 0.1 mm) over that whole range. A second Bowring step makes the normal
+  step leaves dlat below 1e-8 rad from 3,000 km below the surface to 1e8 m from the centre, so the
+  height is exact to rounding (far below 0.1 mm) over that whole range. A second Bowring step makes the normal
   itself exact to rounding too (for h', h'' and the local frame). Everything is written in
   rho^2 = x^2 + y^2 and cos(lat) / rho, so nothing divides by rho and the poles need no special
   case.

@@ -40,7 +40,9 @@ inverse_jacs = jax.jit(jax.vmap(lambda x: (jax.jacfwd(_stack_inverse)(x),
 B = WGS84_B_M
 EDGE_POINTS = np.array([[0.0, 0.0, B], [0.0, 0.0, -B - 1e3], [WGS84_A_M, 0.0, 0.0],
                         [0.0, -WGS84_A_M - 5e4, 0.0], [1e-7, 0.0, B + 1e5],
-                        [3.1e6, -4.2e6, 3.3e6], [-7.0e6, 1.0e6, -2.0e6]])
+                        [3.1e6, -4.2e6, 3.3e6], [-7.0e6, 1.0e6, -2.0e6],
+                        [1.0, 0.5, B + 10.0], [WGS84_A_M + 100.0, 0.0, 1.0],
+                        [0.0, 2e-3, -WGS84_A_M], [1e7, -3e7, 5e7]])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -141,6 +143,18 @@ def test_conversion_derivatives_finite_at_poles_and_equator():
     assert np.max(np.abs(grad_h - up)) < 1e-12
     assert np.allclose(grad_h[0], [0, 0, 1], atol=1e-15)
     assert np.allclose(grad_h[1], [0, 0, -1], atol=1e-15)
+    # Off the axis the Jacobian of (lat, lon, h) is (north / (M + h), east / rho, up), with
+    # rho = (N + h) cos lat, in forward and reverse mode alike.
+    lat, _, h = (np.asarray(q) for q in to_geodetic(EDGE_POINTS))
+    m_h = WGS84_A_M * (1 - WGS84_E2) / (1 - WGS84_E2 * np.sin(lat) ** 2) ** 1.5 + h
+    rho = np.hypot(EDGE_POINTS[:, 0], EDGE_POINTS[:, 1])
+    enu = np.asarray(enu_at(EDGE_POINTS))
+    off = rho > 0
+    want = np.stack([enu[off, :, 1] / m_h[off, None], enu[off, :, 0] / rho[off, None],
+                     enu[off, :, 2]], 1)
+    for jac in out[:2]:
+        err = np.abs(np.asarray(jac)[off] - want) / np.linalg.norm(want, axis=2)[:, :, None]
+        assert np.max(err) < 1e-12
 
 
 # ---------------------------------------------------------------------------------------------
