@@ -65,6 +65,12 @@ _E2 = WGS84_E2
 _EP2 = WGS84_E2 / (1.0 - WGS84_E2)  # second eccentricity squared
 _E4 = WGS84_E2 * WGS84_E2
 
+
+def _rsqrt(x):
+    """1 / sqrt(x) for x > 0 as sqrt(x) / x: one square root and one division. (XLA rewrites
+    ``1 / sqrt(x)`` into ``rsqrt``, whose CPU code is much slower than the two.)"""
+    return jnp.sqrt(x) / x
+
 # ---------------------------------------------------------------------------------------------
 # Geodetic coordinates
 # ---------------------------------------------------------------------------------------------
@@ -151,8 +157,8 @@ def vertical(r_m, steps=2):
     derivatives are finite everywhere. ``steps`` (static): 1 gives the height exact to rounding
     but the normal (``sin_lat``, ``cos_lat_per_rho``) only to within 1e-8 rad (1e-11 rad below
     100 km); 2 gives both exact to rounding. Valid from 3,000 km below the surface to 1e8 m from
-    the centre. Cost: 2 rsqrt + 1 sqrt + 30 multiply/adds for one step, 3 rsqrt + 1 sqrt + 49 for
-    two; no division, no trigonometry. The sphere's ``|r| - R`` is 1 sqrt + 6.
+    the centre. Cost: 3 sqrt + 2 divisions + 30 multiply/adds for one step, 4 sqrt + 3 divisions
+    + 49 for two; no trigonometry. The sphere's ``|r| - R`` is 1 sqrt + 6.
 
     Args:
       r_m: (..., 3) position in ECEF or ECI [m] (the z axis is the rotation axis).
@@ -164,18 +170,18 @@ def vertical(r_m, steps=2):
     rho2 = x * x + y * y
     z2 = z * z
     # Reduced latitude beta of the point: tan(beta) = a z / (b rho); 1 / q^3 with q^2 below.
-    iq = lax.rsqrt((_A * _A) * z2 + (_B * _B) * rho2)
+    iq = _rsqrt((_A * _A) * z2 + (_B * _B) * rho2)
     iq3 = iq * iq * iq
     # Bowring: tan(lat) = (z + e'^2 b sin^3 beta) / (rho - e^2 a cos^3 beta) = zn / (rho pn).
     zn = z * (1.0 + (_EP2 * _B * _A ** 3) * z2 * iq3)
     pn = 1.0 - (_E2 * _A * _B ** 3) * rho2 * iq3
     for _ in range(steps - 1):
         # Again from tan(beta) = (b / a) tan(lat): sin(beta) ~ b zn, cos(beta) ~ a rho pn.
-        iq = lax.rsqrt((_B * _B) * zn * zn + (_A * _A) * rho2 * pn * pn)
+        iq = _rsqrt((_B * _B) * zn * zn + (_A * _A) * rho2 * pn * pn)
         iq3 = iq * iq * iq
         zn, pn = (z + (_EP2 * _B ** 4) * zn * zn * zn * iq3,
                   1.0 - (_E2 * _A ** 4) * rho2 * pn * pn * pn * iq3)
-    idn = lax.rsqrt(zn * zn + rho2 * pn * pn)
+    idn = _rsqrt(zn * zn + rho2 * pn * pn)
     s = zn * idn  # sin(lat)
     c = pn * idn  # cos(lat) / rho
     w = jnp.sqrt(1.0 - _E2 * s * s)
@@ -186,8 +192,8 @@ def vertical(r_m, steps=2):
 def geodetic_height_m(r_m):
     """Height above the WGS 84 ellipsoid [m] of a position in ECEF or ECI (one Bowring step).
 
-    The in-kernel height (atmosphere, winds, events): 2 rsqrt + 1 sqrt + 30 multiply/adds, no
-    division, no trigonometry; exact to rounding from 3,000 km below the surface to 1e8 m from the
+    The in-kernel height (atmosphere, winds, events): 3 sqrt + 2 divisions + 30 multiply/adds,
+    no trigonometry; exact to rounding from 3,000 km below the surface to 1e8 m from the
     centre (module docstring). Args: ``r_m`` (..., 3) [m].
     """
     return vertical(r_m, steps=1).h_m
@@ -264,35 +270,56 @@ def enu_to_ecef_matrix(lat_rad, lon_rad):
     )
 
 
-def enu_matrix(r_m, steps=2):
-    """Local geodetic frame at a position, without trigonometry: columns east, north, up.
+def enu_axes(r_m, steps=2, vt=None):
+    """Local geodetic east, north, up unit vectors at a position, without trigonometry.
 
     ``east = z_hat x r / |z_hat x r|``, ``up`` the ellipsoid normal (``vertical``),
     ``north = up x east``, all in the frame of ``r_m`` (ECI for inertial winds, or ECEF). On the
     axis east is (0, 1, 0), the east of longitude 0, with finite derivatives. Cost beyond
-    ``vertical``: 1 rsqrt + about 10 multiply/adds.
+    ``vertical``: 1 sqrt + 1 division + about 10 multiply/adds.
 
     Args:
-      r_m: (3,) position in ECEF or ECI [m].
-      steps: Bowring steps, as in ``vertical`` (1 leaves the frame within 1e-8 rad, 1e-11 rad below
+      r_m: (..., 3) position in ECEF or ECI [m].
+      steps: Bowring steps, as in ``vertical`` (1 leaves the axes within 1e-8 rad, 1e-11 rad below
         100 km, which is plenty for winds).
+      vt: the ``vertical(r_m, steps)`` already computed, if any (then ``steps`` is not used).
     Returns:
-      (3, 3) matrix with the east, north, up unit vectors as columns (local ENU to that frame).
+      (east, north, up), each (..., 3).
     """
-    vt = vertical(r_m, steps)
+    vt = vertical(r_m, steps) if vt is None else vt
     x, y = r_m[..., 0], r_m[..., 1]
     rho2 = x * x + y * y
     off = rho2 > 0
-    irho = lax.rsqrt(jnp.where(off, rho2, 1.0))
+    irho = jnp.where(off, _rsqrt(jnp.where(off, rho2, 1.0)), 0.0)
     clon = jnp.where(off, x * irho, 1.0)
     slon = jnp.where(off, y * irho, 0.0)
     s = vt.sin_lat
-    cl = rho2 * vt.cos_lat_per_rho * jnp.where(off, irho, 0.0)  # cos(lat) = rho c
-    return jnp.array(
-        [[-slon, -s * clon, cl * clon],
-         [clon, -s * slon, cl * slon],
-         [0.0 * s, cl, s]]
-    )
+    cl = rho2 * vt.cos_lat_per_rho * irho  # cos(lat) = rho c
+    east = jnp.stack([-slon, clon, 0.0 * s], axis=-1)
+    north = jnp.stack([-s * clon, -s * slon, cl], axis=-1)
+    up = jnp.stack([cl * clon, cl * slon, s], axis=-1)
+    return east, north, up
+
+
+def horizontal_vector(r_m, east, north, steps=1, vt=None):
+    """``east * e_hat + north * n_hat`` at a position, in the frame of ``r_m``: e.g. the wind
+    velocity in ECI from its east and north components (``enu_axes`` without building the axes).
+
+    Args:
+      r_m: (..., 3) position in ECEF or ECI [m].
+      east, north: components along the local east and north (any unit, e.g. [m/s]).
+      steps, vt: as in ``enu_axes`` (default one Bowring step).
+    Returns:
+      (..., 3) vector in the frame of ``r_m``.
+    """
+    e, n, _ = enu_axes(r_m, steps, vt)
+    return e * jnp.expand_dims(east, -1) + n * jnp.expand_dims(north, -1)
+
+
+def enu_matrix(r_m, steps=2):
+    """Local geodetic frame at a position, without trigonometry, as the (3, 3) matrix whose columns
+    are east, north, up (``enu_axes``): local ENU to the frame of ``r_m`` (ECEF or ECI)."""
+    return jnp.stack(enu_axes(r_m, steps), axis=-1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -317,16 +344,18 @@ def gravity_j2(r_m):
 
     ``g = -GM r / r^3 - 3/2 J2 GM a^2 / r^5 (x (1 - 5 z^2/r^2), y (1 - 5 z^2/r^2),
     z (3 - 5 z^2/r^2))``, in ECI or ECEF (any frame whose z is the rotation axis; no centrifugal
-    term). Cost: 1 rsqrt + 25 multiply/adds (the point mass alone: 1 sqrt + 1 division + 9).
+    term). Cost: 1 sqrt + 1 division + 25 multiply/adds (the point mass alone: the same roots
+    and 9).
 
     Args:
       r_m: (..., 3) position [m].
     """
     x, y, z = r_m[..., 0], r_m[..., 1], r_m[..., 2]
     r2 = x * x + y * y + z * z
-    ir = lax.rsqrt(r2)
-    ir2 = ir * ir
-    gm_r3 = WGS84_GM_M3_S2 * ir * ir2
+    r = jnp.sqrt(r2)
+    ir3 = 1.0 / (r2 * r)
+    ir2 = ir3 * r
+    gm_r3 = WGS84_GM_M3_S2 * ir3
     k = (1.5 * WGS84_J2 * _A * _A) * ir2
     t = 5.0 * z * z * ir2
     fxy = -gm_r3 * (1.0 + k * (1.0 - t))
@@ -905,6 +934,7 @@ __all__ = [
     "GEODESIC_ITERATIONS",
     "Vertical",
     "ecef_to_geodetic",
+    "enu_axes",
     "enu_matrix",
     "enu_to_ecef_matrix",
     "geodesic_inverse",
@@ -914,6 +944,7 @@ __all__ = [
     "gravity_j2",
     "height_derivatives",
     "height_rate_mps",
+    "horizontal_vector",
     "potential_j2",
     "up_vector",
     "vertical",

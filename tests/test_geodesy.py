@@ -207,6 +207,14 @@ def test_enu_frame():
     assert np.allclose(np.linalg.det(m), 1.0, atol=1e-14)
     assert np.allclose(m[300], [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-15)  # north pole
     assert np.allclose(m[301], [[0, 1, 0], [1, 0, 0], [0, 0, -1]], atol=1e-15)  # south pole
+    w = np.asarray(jax.vmap(G.horizontal_vector)(jnp.asarray(x), jnp.full(len(x), 3.0),
+                                                 jnp.full(len(x), -2.0)))
+    # one Bowring step (the default for winds): within the normal's 1e-8 rad (1e-11 rad low down)
+    dw = np.max(np.abs(w - m[:, :, :2] @ np.array([3.0, -2.0])), axis=1)
+    assert np.max(dw) < 3.6 * 1e-8
+    h = np.asarray(to_geodetic(x)[2])
+    low = (h > -1e3) & (h < 1e5)
+    assert np.max(dw[low]) < 3.6 * 1.4e-11
     th = 0.7
     rz = np.array([[math.cos(th), -math.sin(th), 0], [math.sin(th), math.cos(th), 0], [0, 0, 1]])
     m_rot = np.asarray(enu_at(x[:300] @ rz.T))
