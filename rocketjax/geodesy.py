@@ -65,12 +65,6 @@ _E2 = WGS84_E2
 _EP2 = WGS84_E2 / (1.0 - WGS84_E2)  # second eccentricity squared
 _E4 = WGS84_E2 * WGS84_E2
 
-
-def _rsqrt(x):
-    """1 / sqrt(x) for x > 0 as sqrt(x) / x: one square root and one division. (XLA rewrites
-    ``1 / sqrt(x)`` into ``rsqrt``, whose CPU code is much slower than the two.)"""
-    return jnp.sqrt(x) / x
-
 # ---------------------------------------------------------------------------------------------
 # Geodetic coordinates
 # ---------------------------------------------------------------------------------------------
@@ -157,8 +151,8 @@ def vertical(r_m, steps=2):
     derivatives are finite everywhere. ``steps`` (static): 1 gives the height exact to rounding
     but the normal (``sin_lat``, ``cos_lat_per_rho``) only to within 1e-8 rad (1e-11 rad below
     100 km); 2 gives both exact to rounding. Valid from 3,000 km below the surface to 1e8 m from
-    the centre. Cost: 3 sqrt + 2 divisions + 30 multiply/adds for one step, 4 sqrt + 3 divisions
-    + 49 for two; no trigonometry. The sphere's ``|r| - R`` is 1 sqrt + 6.
+    the centre. Cost: 2 rsqrt + 1 sqrt + 30 multiply/adds for one step, 3 rsqrt + 1 sqrt + 49 for
+    two; no division, no trigonometry. The sphere's ``|r| - R`` is 1 sqrt + 6.
 
     Args:
       r_m: (..., 3) position in ECEF or ECI [m] (the z axis is the rotation axis).
@@ -170,18 +164,18 @@ def vertical(r_m, steps=2):
     rho2 = x * x + y * y
     z2 = z * z
     # Reduced latitude beta of the point: tan(beta) = a z / (b rho); 1 / q^3 with q^2 below.
-    iq = _rsqrt((_A * _A) * z2 + (_B * _B) * rho2)
+    iq = lax.rsqrt((_A * _A) * z2 + (_B * _B) * rho2)
     iq3 = iq * iq * iq
     # Bowring: tan(lat) = (z + e'^2 b sin^3 beta) / (rho - e^2 a cos^3 beta) = zn / (rho pn).
     zn = z * (1.0 + (_EP2 * _B * _A ** 3) * z2 * iq3)
     pn = 1.0 - (_E2 * _A * _B ** 3) * rho2 * iq3
     for _ in range(steps - 1):
         # Again from tan(beta) = (b / a) tan(lat): sin(beta) ~ b zn, cos(beta) ~ a rho pn.
-        iq = _rsqrt((_B * _B) * zn * zn + (_A * _A) * rho2 * pn * pn)
+        iq = lax.rsqrt((_B * _B) * zn * zn + (_A * _A) * rho2 * pn * pn)
         iq3 = iq * iq * iq
         zn, pn = (z + (_EP2 * _B ** 4) * zn * zn * zn * iq3,
                   1.0 - (_E2 * _A ** 4) * rho2 * pn * pn * pn * iq3)
-    idn = _rsqrt(zn * zn + rho2 * pn * pn)
+    idn = lax.rsqrt(zn * zn + rho2 * pn * pn)
     s = zn * idn  # sin(lat)
     c = pn * idn  # cos(lat) / rho
     w = jnp.sqrt(1.0 - _E2 * s * s)
@@ -192,8 +186,8 @@ def vertical(r_m, steps=2):
 def geodetic_height_m(r_m):
     """Height above the WGS 84 ellipsoid [m] of a position in ECEF or ECI (one Bowring step).
 
-    The in-kernel height (atmosphere, winds, events): 3 sqrt + 2 divisions + 30 multiply/adds,
-    no trigonometry; exact to rounding from 3,000 km below the surface to 1e8 m from the
+    The in-kernel height (atmosphere, winds, events): 2 rsqrt + 1 sqrt + 30 multiply/adds, no
+    division, no trigonometry; exact to rounding from 3,000 km below the surface to 1e8 m from the
     centre (module docstring). Args: ``r_m`` (..., 3) [m].
     """
     return vertical(r_m, steps=1).h_m
@@ -276,7 +270,7 @@ def enu_axes(r_m, steps=2, vt=None):
     ``east = z_hat x r / |z_hat x r|``, ``up`` the ellipsoid normal (``vertical``),
     ``north = up x east``, all in the frame of ``r_m`` (ECI for inertial winds, or ECEF). On the
     axis east is (0, 1, 0), the east of longitude 0, with finite derivatives. Cost beyond
-    ``vertical``: 1 sqrt + 1 division + about 10 multiply/adds.
+    ``vertical``: 1 rsqrt + about 10 multiply/adds.
 
     Args:
       r_m: (..., 3) position in ECEF or ECI [m].
@@ -290,7 +284,7 @@ def enu_axes(r_m, steps=2, vt=None):
     x, y = r_m[..., 0], r_m[..., 1]
     rho2 = x * x + y * y
     off = rho2 > 0
-    irho = jnp.where(off, _rsqrt(jnp.where(off, rho2, 1.0)), 0.0)
+    irho = jnp.where(off, lax.rsqrt(jnp.where(off, rho2, 1.0)), 0.0)
     clon = jnp.where(off, x * irho, 1.0)
     slon = jnp.where(off, y * irho, 0.0)
     s = vt.sin_lat
@@ -345,7 +339,8 @@ def gravity_j2(r_m):
     ``g = -GM r / r^3 - 3/2 J2 GM a^2 / r^5 (x (1 - 5 z^2/r^2), y (1 - 5 z^2/r^2),
     z (3 - 5 z^2/r^2))``, in ECI or ECEF (any frame whose z is the rotation axis; no centrifugal
     term). Cost: 1 sqrt + 1 division + 25 multiply/adds (the point mass alone: the same roots
-    and 9).
+    and 9). (Written with one sqrt and one division rather than ``lax.rsqrt``, whose XLA CPU code
+    is slower here.)
 
     Args:
       r_m: (..., 3) position [m].
