@@ -881,6 +881,11 @@ def geodesic_inverse(lat1_rad, lon1_rad, lat2_rad, lon2_rad):
 
     Jittable and vmappable, a fixed number of iterations (``GEODESIC_ITERATIONS``), and agrees with
     GeographicLib's ``Geodesic.WGS84.Inverse`` to rounding, nearly antipodal points included.
+    The one regime where the fixed count can stop short of GeographicLib's convergence test is a
+    line over a pole between longitudes 180 deg apart to rounding, where Newton's step always
+    lands on the far side of alp1 = 0 or pi and only bisection is left; there the distance error
+    is second order in the azimuth error left (micrometres). ``geodesic_inverse_full`` reports
+    the convergence.
     Derivatives (forward and reverse mode) are the geodesic's first variations: ``d s12`` is the
     displacement of each end along its unit tangent, so it is finite for every pair (at
     coincident points it is a one-sided value); the azimuth derivatives divide by the reduced
