@@ -17,11 +17,11 @@ Model (constants in ``constants``: ``WGS84_A_M``, ``WGS84_F``, ``WGS84_GM_M3_S2`
   ``h = rho cos lat + z sin lat - a sqrt(1 - e^2 sin^2 lat)`` (rho = sqrt(x^2 + y^2)). That
   distance is stationary in ``lat`` at the exact latitude (and never above the exact height), so
   its error is second order, about (|r| / 2) dlat^2 for a latitude error dlat: Bowring's single
-  step leaves dlat below 1e-8 rad from 3,000 km below the surface to 1e8 m from the centre, so the
-  height is exact to rounding (far below 0.1 mm) over that whole range. A second Bowring step makes the normal
-  itself exact to rounding too (for h', h'' and the local frame). Everything is written in
-  rho^2 = x^2 + y^2 and cos(lat) / rho, so nothing divides by rho and the poles need no special
-  case.
+  step leaves dlat below 1e-8 rad from the surface to 1e8 m from the centre (below 1e-7 rad down
+  to 3,000 km below the surface), so the height is exact to rounding (far below 0.1 mm) over that
+  whole range. A second Bowring step makes the normal itself exact to rounding too (for h', h''
+  and the local frame). Everything is written in rho^2 = x^2 + y^2 and cos(lat) / rho, so nothing
+  divides by rho and the poles need no special case.
 * Time derivatives of the height along a trajectory: the gradient of h is the unit normal ``up``
   at the foot point, so ``h' = up . v``; its Hessian has the eigenvalues 1 / (M + h) (north) and
   1 / (N + h) (east), M = a (1 - e^2) / W^3 the meridional radius, so
@@ -149,8 +149,8 @@ def vertical(r_m, steps=2):
     Bowring steps for the normal, then the tangent-plane distance (module docstring), all without
     trigonometry and without dividing by rho, so the poles need no special case and the
     derivatives are finite everywhere. ``steps`` (static): 1 gives the height exact to rounding
-    but the normal (``sin_lat``, ``cos_lat_per_rho``) only to within 1e-8 rad (1e-11 rad below
-    100 km); 2 gives both exact to rounding. Valid from 3,000 km below the surface to 1e8 m from
+    but the normal (``sin_lat``, ``cos_lat_per_rho``) only to within 1e-8 rad above the surface
+    (1e-11 rad up to 100 km); 2 gives both exact to rounding. Valid from 3,000 km below the surface to 1e8 m from
     the centre. Cost: 2 rsqrt + 1 sqrt + 30 multiply/adds for one step, 3 rsqrt + 1 sqrt + 49 for
     two; no division, no trigonometry. The sphere's ``|r| - R`` is 1 sqrt + 6.
 
