@@ -150,9 +150,10 @@ def vertical(r_m, steps=2):
     trigonometry and without dividing by rho, so the poles need no special case and the
     derivatives are finite everywhere. ``steps`` (static): 1 gives the height exact to rounding
     but the normal (``sin_lat``, ``cos_lat_per_rho``) only to within 1e-8 rad above the surface
-    (1e-11 rad up to 100 km); 2 gives both exact to rounding. Valid from 3,000 km below the surface to 1e8 m from
-    the centre. Cost: 2 rsqrt + 1 sqrt + 30 multiply/adds for one step, 3 rsqrt + 1 sqrt + 49 for
-    two; no division, no trigonometry. The sphere's ``|r| - R`` is 1 sqrt + 6.
+    (1e-11 rad up to 100 km); 2 gives both exact to rounding. Valid from 3,000 km below the
+    surface to 1e8 m from the centre. Cost: 2 rsqrt + 1 sqrt + 30 multiply/adds for one step,
+    3 rsqrt + 1 sqrt + 49 for two; no division, no trigonometry. The sphere's ``|r| - R`` is
+    1 sqrt + 6.
 
     Args:
       r_m: (..., 3) position in ECEF or ECI [m] (the z axis is the rotation axis).
