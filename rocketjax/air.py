@@ -38,6 +38,25 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from . import atmosphere as _glenn
+
+GLENN_GAS_CONSTANT_J_PER_KG_K = 286.9  # the seed report's R for the NASA Glenn fit
+STANDARD_GAS_CONSTANT_J_PER_KG_K = 287.0531  # R* / M0 of the 1976 standard ("ussa1976", "table")
+
+
+def speed_of_sound_mps(temperature_k, gas_constant_j_per_kg_k=STANDARD_GAS_CONSTANT_J_PER_KG_K):
+    """sqrt(1.4 R T) [m/s]; R = ``GLENN_GAS_CONSTANT_J_PER_KG_K`` for "glenn"."""
+    return jnp.sqrt(1.4 * gas_constant_j_per_kg_k * temperature_k)
+
+
+def glenn_in_layer(alt_m, layer, density_scale=1.0):
+    """(rho [kg/m^3], d rho / d alt [kg/m^4], temperature [K]) of the seed's NASA Glenn fit from
+    the formula of ``layer`` (``atmosphere.layer_constants``), the same triple as the other
+    models; the temperature is the fit's T_C + 273.1."""
+    consts = _glenn.layer_constants(layer)
+    rho, drho = _glenn.density_from_constants(alt_m, consts)
+    return density_scale * rho, density_scale * drho, consts[3] + consts[4] * alt_m
+
 # --------------------------------------------------------------------------------------------
 # The node-interval convention
 # --------------------------------------------------------------------------------------------
