@@ -128,14 +128,14 @@ def _build_rows():
 _ROWS_NP, _N_TABLE = _build_rows()
 N_UPPER_INTERVALS = _N_TABLE - 1  # 914
 _VACUUM_ROW = N_LAYERS + N_UPPER_INTERVALS
-_ROWS = jnp.asarray(_ROWS_NP)
 
 BREAKPOINTS_M = tuple(geometric_from_geopotential_m(h) for h in LAYER_BASE_GEOPOTENTIAL_M[1:]) + (
     LOWER_TOP_M, UPPER_TOP_M)
 _EDGES = (-math.inf,) + BREAKPOINTS_M + (math.inf,)
 PIECE_BOUNDS_M = tuple((_EDGES[k], _EDGES[k + 1]) for k in range(N_PIECES))
-_LO = jnp.asarray([b[0] for b in PIECE_BOUNDS_M])
-_HI = jnp.asarray([b[1] for b in PIECE_BOUNDS_M])
+# NumPy here (importing must not start JAX's backend); turned into constants where traced.
+_LO = np.array([b[0] for b in PIECE_BOUNDS_M])
+_HI = np.array([b[1] for b in PIECE_BOUNDS_M])
 
 
 class PieceConstants(NamedTuple):
@@ -155,7 +155,7 @@ def piece_of(alt_m):
 
 def piece_bounds(piece):
     """(lower, upper) altitude bounds [m] of ``piece`` (-inf below piece 0, +inf above piece 8)."""
-    return _LO[piece], _HI[piece]
+    return jnp.asarray(_LO)[piece], jnp.asarray(_HI)[piece]
 
 
 def piece_constants(piece, density_scale=1.0):
@@ -181,7 +181,7 @@ def density_from_constants(alt_m, consts):
     k = jnp.clip(jnp.floor((alt_m - LOWER_TOP_M) * (1.0 / TABLE_STEP_M)), 0,
                  N_UPPER_INTERVALS - 1).astype(jnp.int32)
     row = jnp.where(consts.upper, N_LAYERS + k, consts.row)
-    r = _ROWS[row]
+    r = jnp.asarray(_ROWS_NP)[row]
     x_ref, c, b, n, t_ref, lapse, geo = (r[..., j] for j in range(7))
     geo = geo > 0.5
     s = R0_M / (R0_M + alt_m)

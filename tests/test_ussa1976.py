@@ -81,8 +81,8 @@ def test_against_the_ussa1976_package():
     rho, t = np.asarray(rho), np.asarray(t)
     low = z < 86000.0
     # Below 86 km the package takes M0 = 28.964425 kg/kmol (its mixture) against the standard's
-    # 28.9644: about 1e-6 relative at sea level growing with the hydrostatic exponent to 1.8e-5.
-    assert np.max(_rel(rho[low], ds.rho.values[low])) < 3e-5
+    # 28.9644: about 1e-6 relative at sea level, growing with height to 1.0e-5 below 86 km.
+    assert np.max(_rel(rho[low], ds.rho.values[low])) < 2e-5
     assert np.max(np.abs(t[low] - ds.t.values[low])) < 1e-9
     # Above: log-linear between the package's 1 km values against the package anywhere.
     assert np.max(_rel(rho[~low], ds.rho.values[~low])) < 2e-3
@@ -185,3 +185,15 @@ def test_against_the_reference_model(random_altitudes):
     sel = (random_altitudes > 86e3) & (random_altitudes < 1e6)
     out1 = np.array([one(float(a)) for a in random_altitudes[sel]])
     assert np.max(_rel(out1[:, 0], out[sel, 0])) < 1e-15
+
+
+def test_import_does_not_start_jax():
+    """The models build their constants in NumPy: importing them leaves configure_cpu possible."""
+    import subprocess
+    import sys
+
+    code = ("import rocketjax.ussa1976, rocketjax.air, rocketjax.reference_air, rocketjax.sections\n"
+            "from rocketjax.cpu import _backend_started\n"
+            "print(_backend_started())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
