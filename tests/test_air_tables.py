@@ -204,7 +204,7 @@ def test_wind_rotation_and_scale():
     # toward the north turned 90 deg clockwise: toward the east
     e, n, _, _ = air.wind(500.0, z, north, east, 2.0, math.pi / 2)
     assert float(e) == pytest.approx(20.0) and float(n) == pytest.approx(0.0, abs=1e-14)
-    # the formula of the interface, and the speed kept
+    # the documented formula, and the speed kept
     th = 0.4
     e, n = air.rotate_wind(3.0, 4.0, 1.0, th)
     assert float(e) == pytest.approx(3 * math.cos(th) + 4 * math.sin(th))
