@@ -2,7 +2,6 @@
 values, the ussa1976 package itself, the breakpoints, in-piece evaluation, derivatives, and the
 independent reference model."""
 
-
 import jax
 import jax.numpy as jnp
 import numpy as np
