@@ -250,7 +250,8 @@ class WindPieceConstants(NamedTuple):
 
 
 def rotate_wind(east_mps, north_mps, scale=1.0, direction_rad=0.0):
-    """(east', north') = scale * the vector turned clockwise seen from above by ``direction_rad``."""
+    """(east', north') = scale times the vector turned clockwise (seen from above) by
+    ``direction_rad``."""
     c, s = jnp.cos(direction_rad), jnp.sin(direction_rad)
     return scale * (east_mps * c + north_mps * s), scale * (north_mps * c - east_mps * s)
 

@@ -420,7 +420,7 @@ def _a3x():
 
 def _c3x():
     counts = [min(_ORDER - j - 1, j)
-              for l in range(1, _ORDER) for j in range(_ORDER - 1, l - 1, -1)]
+              for ll in range(1, _ORDER) for j in range(_ORDER - 1, ll - 1, -1)]
     return [_host_polyval(p, _N3) for p in _poly_table(_C3_COEFF, counts)]
 
 
@@ -430,7 +430,7 @@ _C3X = _c3x()
 # C1, C1', C2 series in eps (Karney 2013, eqs. 17, 18, 42, 43), order 6.
 _C1_COEFF = [-1, 6, -16, 32, -9, 64, -128, 2048, 9, -16, 768, 3, -5, 512, -7, 1280, -7, 2048]
 _C2_COEFF = [1, 2, 16, 32, 35, 64, 384, 2048, 15, 80, 768, 7, 35, 512, 63, 1280, 77, 2048]
-_C12_COUNTS = [(_ORDER - l) // 2 for l in range(1, _ORDER + 1)]
+_C12_COUNTS = [(_ORDER - ll) // 2 for ll in range(1, _ORDER + 1)]
 _C1_POLYS = _poly_table(_C1_COEFF, _C12_COUNTS)
 _C2_POLYS = _poly_table(_C2_COEFF, _C12_COUNTS)
 
@@ -462,8 +462,8 @@ def _a3f(eps):
 def _c3f(eps):
     """[None, c1, ..., c5] of the C3 series."""
     out, o, mult = [None], 0, 1.0
-    for l in range(1, _ORDER):
-        m = _ORDER - l - 1
+    for ll in range(1, _ORDER):
+        m = _ORDER - ll - 1
         mult = mult * eps
         out.append(mult * _polyval(_C3X[o:o + m + 1], eps))
         o += m + 1
@@ -562,7 +562,7 @@ def _lengths(eps, sig12, ssig1, csig1, dn1, ssig2, csig2, dn2, cbet1, cbet2, red
     a2 = 1.0 + a2
     a1 = 1.0 + a1
     if reduced_only:
-        c = [None] + [a1 * c1a[l] - a2 * c2a[l] for l in range(1, _ORDER + 1)]
+        c = [None] + [a1 * c1a[ll] - a2 * c2a[ll] for ll in range(1, _ORDER + 1)]
         j12 = m0x * sig12 + (_sin_series(ssig2, csig2, c) - _sin_series(ssig1, csig1, c))
         m12b = dn2 * (csig1 * ssig2) - dn1 * (ssig1 * csig2) - csig1 * csig2 * j12
         return m12b

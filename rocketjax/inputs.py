@@ -108,7 +108,7 @@ SOLVER_RANGES: Mapping[str, tuple[type, NumericRange | None]] = MappingProxyType
         "time_scale_fraction": (float, NumericRange(0.0, 2.0, low_closed=False)),
     }
 )
-assert tuple(SOLVER_RANGES) == SolverConfig._fields
+assert tuple(SOLVER_RANGES) == SolverConfig._fields[:-1]  # all but the model choices
 
 
 @dataclass(frozen=True)

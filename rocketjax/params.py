@@ -1,12 +1,18 @@
 """Parameter pytrees: what one flight depends on, and the static solver settings.
 
 ``FlightParams`` holds every numeric ``[vehicle]`` and ``[launch]`` key of a scenario under its
-scenario name (units in the names, degrees at this edge only), plus the sidereal angle of the launch
-epoch. Every field is a leaf, so any subset can be batched with ``vmap`` or differentiated.
-``SolverConfig`` is hashable and passed statically: it fixes shapes and step counts.
+scenario name (units in the names, degrees at this edge only), the sidereal angle of the launch
+epoch, the scale factors of the physics beyond the seed (``density_scale``, ``cd_scale``,
+``wind_scale``, ``wind_direction_deg``, ``wind_member``) and the tables of the ``[atmosphere]``,
+``[aerodynamics]`` and ``[wind]`` sections, each field prefixed by its section (empty arrays when
+the section is absent). Every field is a leaf, so any subset can be batched with ``vmap`` or
+differentiated. ``SolverConfig`` is hashable and passed statically: it fixes shapes, step counts
+and (``ModelConfig``) the choice of Earth and atmosphere models.
 """
 
 from typing import NamedTuple
+
+import numpy as np
 
 VEHICLE_KEYS = (
     "cd",
@@ -25,6 +31,13 @@ LAUNCH_KEYS = (
     "elevation_deg",
 )
 NUMERIC_KEYS = VEHICLE_KEYS + LAUNCH_KEYS
+# Scale factors of the physics beyond the seed: FlightParams leaves and dispersion keys.
+SCALE_KEYS = ("density_scale", "cd_scale", "wind_scale", "wind_direction_deg", "wind_member")
+SCALE_NOMINAL = {"density_scale": 1.0, "cd_scale": 1.0, "wind_scale": 1.0,
+                 "wind_direction_deg": 0.0, "wind_member": 0.0}
+# Table leaves, by section (empty arrays when the section is absent).
+TABLE_KEYS = ("atm_altitude_m", "atm_density_kgpm3", "atm_temperature_k", "aero_mach", "aero_cd",
+              "wind_altitude_m", "wind_east_mps", "wind_north_mps")
 
 # The seed report's example (Appendix A.9): the embedded default scenario.
 SEED_VEHICLE = {
@@ -63,6 +76,38 @@ class FlightParams(NamedTuple):
     azimuth_deg: float  # clockwise from north [deg]
     elevation_deg: float  # from the local horizontal [deg]
     gmst0_deg: float  # sidereal angle (GMST) of the launch epoch [deg]; ECEF->ECI at t = 0
+    density_scale: float = 1.0  # multiplies the density of any atmosphere model [-]
+    cd_scale: float = 1.0  # multiplies cd or the whole cd(Mach) table [-]
+    wind_scale: float = 1.0  # multiplies both wind components at every altitude [-]
+    wind_direction_deg: float = 0.0  # turns the wind clockwise seen from above [deg]
+    wind_member: float = 0.0  # ensemble member flown (an integer value) [-]
+    atm_altitude_m: tuple = ()  # "table" atmosphere: (n,) strictly increasing [m]
+    atm_density_kgpm3: tuple = ()  # (n,) [kg/m^3], log-linear between rows
+    atm_temperature_k: tuple = ()  # (n,) [K], linear between rows
+    aero_mach: tuple = ()  # [aerodynamics]: (k,) Mach nodes, strictly increasing [-]
+    aero_cd: tuple = ()  # (k,) drag coefficient at the nodes (replaces ``cd``) [-]
+    wind_altitude_m: tuple = ()  # [wind]: (w,) node altitudes, strictly increasing [m]
+    wind_east_mps: tuple = ()  # (members, w) air velocity toward the east [m/s]
+    wind_north_mps: tuple = ()  # (members, w) toward the north [m/s]
+
+
+def host_params(p):
+    """``FlightParams`` on the host: Python floats for the scalar leaves, float64 NumPy arrays for
+    the tables (whatever the leaves were: JAX or NumPy arrays, numbers, tuples)."""
+    return FlightParams(*(float(v) if np.ndim(v) == 0 else np.asarray(v, np.float64) for v in p))
+
+
+class ModelConfig(NamedTuple):
+    """Static model choices of a scenario (hashable; part of ``SolverConfig``).
+
+    ``earth``: "sphere" (the seed's: radius ``R_EARTH_M``, point-mass gravity, geocentric
+    latitudes) or "wgs84" (the ellipsoid with J2 gravity, geodetic latitudes and heights).
+    ``atmosphere``: "glenn" (the seed's three NASA Glenn layers), "ussa1976" or "table". Whether
+    a wind profile or a cd(Mach) table is flown follows from their (static) array shapes.
+    """
+
+    earth: str = "sphere"
+    atmosphere: str = "glenn"
 
 
 class SolverConfig(NamedTuple):
@@ -85,3 +130,4 @@ class SolverConfig(NamedTuple):
     max_flight_time_s: float = 7200.0
     locate_events: bool = True
     time_scale_fraction: float = 1.0
+    model: ModelConfig = ModelConfig()  # set by the scenario's [earth] and [atmosphere]

@@ -29,7 +29,7 @@ from .common import has_impact_point
 from .dispatch import LANE_QUANTUM, LANES_PER_DEVICE, BlockedBatch, block_size, shared_batch
 from .dispersion import INVALID_INPUT
 from .flight import batch_axes, fly
-from .params import FlightParams, SolverConfig
+from .params import FlightParams, SolverConfig, host_params
 
 __all__ = [
     "OUTPUT_FIELDS",
@@ -113,15 +113,21 @@ def _kernel(base, vals, names, cfg):
     return tuple(getattr(s, f) for f in OUTPUT_FIELDS)
 
 
-def flyer(names: tuple, cfg: SolverConfig, batch: int, devices=None) -> tuple[BlockedBatch, bool]:
+def flyer(names: tuple, cfg: SolverConfig, batch: int, devices=None,
+          base: FlightParams | None = None) -> tuple[BlockedBatch, bool]:
     """``fly`` over blocks of ``batch`` flights in which the leaves ``names`` vary, compiled once
-    per process (summary mode; outputs ``OUTPUT_FIELDS``). Returns (batch function, fresh)."""
+    per process and shape of the unbatched leaves ``base`` (its tables; default: scalars and no
+    tables) (summary mode; outputs ``OUTPUT_FIELDS``). Returns (batch function, fresh)."""
     names = tuple(names)
-    fl, fresh = shared_batch(("fly", names, cfg), lambda: partial(_kernel, names=names, cfg=cfg),
-                             batch, devices)
+    if base is None:
+        base = FlightParams(*(0.0 for f in FlightParams._fields
+                              if f not in FlightParams._field_defaults))
+    base = FlightParams(*(np.asarray(v, np.float64) for v in base))
+    shapes = tuple(np.shape(v) for v in base)
+    fl, fresh = shared_batch(("fly", names, cfg, shapes),
+                             lambda: partial(_kernel, names=names, cfg=cfg), batch, devices)
     if fresh:
-        fl.compile(FlightParams(*(0.0 for _ in FlightParams._fields)),
-                   tuple(np.zeros(batch) for _ in names))
+        fl.compile(base, tuple(np.zeros(batch) for _ in names))
     return fl, fresh
 
 
@@ -222,7 +228,7 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
     stats = stats if stats is not None else RunStats()
     stats.chunk, stats.batch, stats.n_devices = chunk, batch, nd
     n_chunks = -(-n // chunk) if n else 0
-    base = FlightParams(*(float(v) for v in base))
+    base = FlightParams(*(np.asarray(v, np.float64) for v in base))
     base_vals = {k: float(getattr(base, k)) for k in names}
 
     t_loop = time.perf_counter()
@@ -243,7 +249,7 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
         valid = dispersion.valid_mask(inputs, base)
         flown = tuple(np.where(valid, inputs[k], base_vals[k]) for k in names)
         if fl is None:
-            fl, fresh = flyer(names, cfg, batch, devices)
+            fl, fresh = flyer(names, cfg, batch, devices, base)
             if fresh:
                 compile_s += fl.compile_s
                 stats.compile_s += fl.compile_s
@@ -403,5 +409,4 @@ def collect_samples(chunks, n: int, base: FlightParams, names: tuple, chunk: int
     cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in outs.items()}
     inputs = ({k: np.concatenate(v) if v else np.zeros(0) for k, v in ins.items()}
               if keep else None)
-    return Samples(int(n), FlightParams(*(float(v) for v in base)), tuple(names), int(chunk), cat,
-                   inputs, store)
+    return Samples(int(n), host_params(base), tuple(names), int(chunk), cat, inputs, store)

@@ -202,7 +202,7 @@ class Scenario:
             "launch": {"epoch": self.epoch.isoformat(), **self.launch},
             "ground_station": dict(self.ground_station),
             "dispersion": dispersion,
-            "solver": dict(self.solver._asdict()),
+            "solver": {k: getattr(self.solver, k) for k in SOLVER_RANGES},
         }
 
 
@@ -296,7 +296,7 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
     _check_keys(source, "vehicle", vehicle_in, VEHICLE_KEYS)
     _check_keys(source, "launch", launch_in, ("epoch",) + LAUNCH_KEYS)
     _check_keys(source, "ground_station", station_in, GROUND_STATION_KEYS)
-    _check_keys(source, "solver", solver_in, SolverConfig._fields)
+    _check_keys(source, "solver", solver_in, tuple(SOLVER_RANGES))
 
     vehicle = {
         k: _number(source, "vehicle", k, vehicle_in.get(k, SEED_VEHICLE[k]), NUMERIC_RANGES[k])
@@ -390,7 +390,7 @@ def _check_keys(source: str, section: str, table: Mapping, allowed) -> None:
             for other, keys in (
                 ("vehicle", VEHICLE_KEYS),
                 ("launch", ("epoch",) + LAUNCH_KEYS),
-                ("solver", SolverConfig._fields),
+                ("solver", tuple(SOLVER_RANGES)),
             ):
                 if other != section and key in keys:
                     hint = f" (it belongs in [{other}])"

@@ -277,7 +277,8 @@ def _describe(value: Any) -> str:
         return f"boolean {_fmt(value)}"
     if isinstance(value, str):
         shown = value if len(value) <= 40 else value[:37] + "..."
-        return 'string "' + shown.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+        escaped = shown.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
+        return 'string "' + escaped + '"'
     if isinstance(value, Mapping):
         return "table"
     if isinstance(value, (list, tuple)):
@@ -424,7 +425,8 @@ def _read_csv(source, section, file_value, base_dir, columns, optional=()):
     except FileNotFoundError:
         raise _error(source, f'[{section}] file = "{file_value}": no such file ({path})') from None
     except IsADirectoryError:
-        raise _error(source, f'[{section}] file = "{file_value}": is a directory ({path})') from None
+        raise _error(source,
+                     f'[{section}] file = "{file_value}": is a directory ({path})') from None
     except OSError as exc:
         raise _error(source, f'[{section}] file = "{file_value}": cannot read ({path}): '
                              f"{exc.strerror or exc}") from None
@@ -461,7 +463,8 @@ def _read_csv(source, section, file_value, base_dir, columns, optional=()):
         seen.add(name)
     missing = [c for c in columns if c not in seen]
     if missing:
-        raise _error(csv_source, f"line {header_line}: missing column{'s' if len(missing) > 1 else ''}"
+        plural = "s" if len(missing) > 1 else ""
+        raise _error(csv_source, f"line {header_line}: missing column{plural}"
                                  f" {', '.join(missing)} (expected {expected}){suffix}")
     data = {c: [] for c in columns}
     extra = {c: [] for c in optional if c in seen}
@@ -558,7 +561,9 @@ def parse_atmosphere(source: str, table: Mapping | None,
 
 def parse_aerodynamics(source: str, table: Mapping | None,
                        base_dir: str | os.PathLike | None = None) -> AerodynamicsSpec | None:
-    """Validate ``[aerodynamics]`` (None when the section is absent). See :func:`parse_atmosphere`."""
+    """Validate ``[aerodynamics]`` (None when the section is absent).
+
+    See :func:`parse_atmosphere`."""
     if table is None:
         return None
     _check_table(source, "aerodynamics", table, AERODYNAMICS_KEYS)

@@ -159,7 +159,8 @@ def piece_bounds(piece):
 
 
 def piece_constants(piece, density_scale=1.0):
-    """``PieceConstants`` of ``piece`` (int, traced or not) with the ``density_scale`` multiplier."""
+    """``PieceConstants`` of ``piece`` (an int, traced or not) with the ``density_scale``
+    multiplier."""
     piece = jnp.asarray(piece, jnp.int32)
     row = jnp.where(piece < N_LAYERS, piece, _VACUUM_ROW).astype(jnp.int32)
     scale = jnp.where(piece == VACUUM_PIECE, 0.0, 1.0) * density_scale

@@ -41,7 +41,7 @@ import numpy as np
 
 from rocketjax.constants import (MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M, STRATOPAUSE_M,
                                  TROPOPAUSE_M)
-from rocketjax.params import FlightParams, SolverConfig
+from rocketjax.params import NUMERIC_KEYS, FlightParams, SolverConfig
 
 FLYING, LANDED, NO_IMPACT, IMPACT_POWERED, NONFINITE = 0, 1, 2, 3, 4
 EVENT_TOL_M = 1e-3  # an aimed step ending this close to its level counts as on it [m]
@@ -150,10 +150,14 @@ def _time_scale_step(aux, hdot, powered, v, fraction):
     return np.where(rate > 0, fraction / np.where(rate > 0, rate, 1.0), np.inf)
 
 
+# The seed model's leaves: this scheme has none of the physics beyond the seed.
+_SEED_FIELDS = NUMERIC_KEYS + ("gmst0_deg",)
+
+
 def initial_state(p: FlightParams, n: int):
     """ECI (x, y, z, vx, vy, vz) at lift-off, each (n,): launch LLA on the sphere to ECEF, speed at
     azimuth/elevation in east-north-up to ECEF, then ECEF -> ECI at the sidereal angle gmst0."""
-    f = {k: np.broadcast_to(np.asarray(getattr(p, k), float), (n,)) for k in FlightParams._fields}
+    f = {k: np.broadcast_to(np.asarray(getattr(p, k), float), (n,)) for k in _SEED_FIELDS}
     lat, lon = f["latitude_deg"] * _DEG, f["longitude_deg"] * _DEG
     az, el = f["azimuth_deg"] * _DEG, f["elevation_deg"] * _DEG
     r = R_EARTH_M + f["altitude_m"]
@@ -184,7 +188,7 @@ def fly_numpy(p: FlightParams, cfg: SolverConfig = SolverConfig(), n: int | None
       ``NumpyResult``.
     """
     if n is None:
-        n = max(np.size(getattr(p, k)) for k in FlightParams._fields)
+        n = max(np.size(getattr(p, k)) for k in _SEED_FIELDS)
     y, f = initial_state(p, n)
     veh = _Vehicle(thrust=f["mass_flow_kgps"] * f["exhaust_velocity_mps"], m0=f["initial_mass_kg"],
                    mdot=f["mass_flow_kgps"], m_dry=f["initial_mass_kg"] - f["fuel_mass_kg"],

@@ -8,9 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rocketjax import air
+from rocketjax import air, reference
 from rocketjax import atmosphere as glenn
-from rocketjax import reference
 from rocketjax import reference_air as ra
 
 # Compiled once: tables are traced arguments, so one compilation per table shape.
@@ -162,7 +161,8 @@ def test_cd_against_reference_and_end_rules():
     assert np.max(np.abs(np.asarray(cd) - out)) < 1e-14
     assert float(cd[-1]) == pytest.approx(1.1 * 0.30) and float(dcd[-1]) == 0.0
     neg = m < 0
-    assert np.all(np.asarray(cd)[neg] == pytest.approx(1.1 * 0.30)) and np.all(np.asarray(dcd)[neg] == 0)
+    assert np.all(np.asarray(cd)[neg] == pytest.approx(1.1 * 0.30))
+    assert np.all(np.asarray(dcd)[neg] == 0)
     # slopes: piecewise constant, the secants of the table
     inside = (m > 0) & (m < 3.0)
     k = np.searchsorted(MACH, m[inside], side="right")
@@ -279,7 +279,8 @@ def test_glenn_triple_and_speed_of_sound():
     a = float(air.speed_of_sound_mps(288.15 - 0.1, air.GLENN_GAS_CONSTANT_J_PER_KG_K))
     assert a == pytest.approx(ref.speed_of_sound_mps(288.05))
     assert a == pytest.approx(math.sqrt(1.4 * 286.9 * 288.05))
-    assert float(air.speed_of_sound_mps(216.65)) == pytest.approx(math.sqrt(1.4 * 287.0531 * 216.65))
+    a_std = math.sqrt(1.4 * 287.0531 * 216.65)
+    assert float(air.speed_of_sound_mps(216.65)) == pytest.approx(a_std)
 
 
 def test_reference_breakpoints(table, profile):

@@ -619,7 +619,8 @@ def test_to_dict_layout(tmp_path):
         "cd,speed_mps": -0.2,
         "azimuth_deg,elevation_deg": 0.3,
     }
-    assert d["solver"] == SolverConfig(powered_steps=200, locate_events=False)._asdict()
+    cfg = SolverConfig(powered_steps=200, locate_events=False)._asdict()
+    assert d["solver"] == {k: v for k, v in cfg.items() if k != "model"}
     assert "correlation" not in default_scenario().to_dict()["dispersion"]
 
 
@@ -701,12 +702,14 @@ def test_params(timescales):
     s = default_scenario().replace(azimuth_deg=45)
     p = s.params()
     assert isinstance(p, FlightParams)
-    assert p._fields == NUMERIC_KEYS + ("gmst0_deg",)
+    assert p._fields == NUMERIC_KEYS + ("gmst0_deg",) + params.SCALE_KEYS + params.TABLE_KEYS
     for key in VEHICLE_KEYS:
         assert p._asdict()[key] == s.vehicle[key]
     for key in LAUNCH_KEYS:
         assert p._asdict()[key] == s.launch[key]
-    assert all(type(v) is float for v in p)
+    assert all(type(v) is float for v in p[:len(NUMERIC_KEYS) + 1 + len(params.SCALE_KEYS)])
+    assert all(getattr(p, k) == params.SCALE_NOMINAL[k] for k in params.SCALE_KEYS)
+    assert all(np.size(getattr(p, k)) == 0 for k in params.TABLE_KEYS)  # no such sections
     assert p.azimuth_deg == 45.0
     expected = float(timescales.gmst_deg(timescales.julian_day(SEED_EPOCH)))
     assert math.isclose(p.gmst0_deg, expected, rel_tol=0, abs_tol=1e-9)

@@ -190,7 +190,8 @@ def test_import_does_not_start_jax():
     import subprocess
     import sys
 
-    code = ("import rocketjax.ussa1976, rocketjax.air, rocketjax.reference_air, rocketjax.sections\n"
+    code = ("import rocketjax.ussa1976, rocketjax.air, rocketjax.reference_air\n"
+            "import rocketjax.sections\n"
             "from rocketjax.cpu import _backend_started\n"
             "print(_backend_started())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
