@@ -22,7 +22,7 @@ from jax.scipy.special import ndtr
 
 from . import integrator
 from .common import wrap_180_deg, wrap_360_deg
-from .inputs import NUMERIC_RANGES, DispersionSpec
+from .inputs import DISPERSION_RANGES, DispersionSpec
 from .params import FlightParams
 
 __all__ = [
@@ -67,8 +67,10 @@ def _block_fn(kinds, wraps):
         for j, (kind, wrap) in enumerate(zip(kinds, wraps)):
             if kind == "normal":
                 x = loc[j] + scale[j] * z[:, j]
-            else:  # uniform: loc = low, scale = high - low
+            elif kind == "uniform":  # loc = low, scale = high - low
                 x = loc[j] + scale[j] * ndtr(z[:, j])
+            else:  # an ensemble member: loc = 0, scale = the number of members
+                x = jnp.clip(jnp.floor(scale[j] * ndtr(z[:, j])), 0.0, scale[j] - 1.0)
             if wrap == 1:
                 x = jnp.where((x < 0.0) | (x > 360.0), wrap_360_deg(x), x)
             elif wrap == 2:
@@ -132,8 +134,10 @@ def sample_inputs(spec: DispersionSpec, base: FlightParams, key_seed: int, start
 def valid_mask(values: dict[str, np.ndarray], base: FlightParams) -> np.ndarray:
     """True where a sample's inputs are all finite and inside their physical ranges.
 
-    Checks every key in ``values`` against ``inputs.NUMERIC_RANGES`` and, when either mass is in
-    ``values``, ``fuel_mass_kg < initial_mass_kg``. Keys not in ``values`` take ``base``.
+    Checks every key in ``values`` against ``inputs.DISPERSION_RANGES``, when either mass is in
+    ``values``, ``fuel_mass_kg < initial_mass_kg``, and with a wind profile the lift-off rule
+    (the launch velocity relative to the wind at the launch altitude at least 1 m/s and not
+    below the horizontal). Keys not in ``values`` take ``base``.
 
     Returns:
       (n,) bool array (n from the first array of ``values``; ``values`` must not be empty).
@@ -143,7 +147,7 @@ def valid_mask(values: dict[str, np.ndarray], base: FlightParams) -> np.ndarray:
     for name, x in values.items():
         x = np.asarray(x, np.float64)
         ok &= np.isfinite(x)
-        rng = NUMERIC_RANGES[name]
+        rng = DISPERSION_RANGES[name]
         with np.errstate(invalid="ignore"):
             if rng.low is not None:
                 ok &= (x >= rng.low) if rng.low_closed else (x > rng.low)
@@ -154,13 +158,50 @@ def valid_mask(values: dict[str, np.ndarray], base: FlightParams) -> np.ndarray:
         m0 = np.asarray(values.get("initial_mass_kg", base.initial_mass_kg), np.float64)
         with np.errstate(invalid="ignore"):
             ok &= fuel < m0
+    if np.size(base.wind_altitude_m) and any(k in values for k in _LIFTOFF_KEYS):
+        ok &= ~_liftoff_invalid(values, base, n)
     return ok
 
 
+_LIFTOFF_KEYS = ("speed_mps", "azimuth_deg", "elevation_deg", "altitude_m", "wind_scale",
+                 "wind_direction_deg", "wind_member")
+
+
+def _liftoff_invalid(values, base, n):
+    """True where a sample's launch velocity relative to the wind breaks the lift-off rule."""
+    from .sections import liftoff_invalid
+
+    def col(k):
+        return np.broadcast_to(np.asarray(values.get(k, getattr(base, k)), np.float64), (n,))
+
+    z = np.asarray(base.wind_altitude_m, np.float64)
+    east = np.asarray(base.wind_east_mps, np.float64).reshape(-1, z.shape[-1])
+    north = np.asarray(base.wind_north_mps, np.float64).reshape(-1, z.shape[-1])
+    member = np.clip(np.nan_to_num(col("wind_member")).astype(int), 0, east.shape[0] - 1)
+    alt = col("altitude_m")
+    we = np.array([np.interp(a, z, east[k]) for a, k in zip(alt, member)])
+    wn = np.array([np.interp(a, z, north[k]) for a, k in zip(alt, member)])
+    th = np.radians(col("wind_direction_deg"))
+    sc = col("wind_scale")
+    we, wn = sc * (we * np.cos(th) + wn * np.sin(th)), sc * (wn * np.cos(th) - we * np.sin(th))
+    return liftoff_invalid(col("speed_mps"), col("azimuth_deg"), col("elevation_deg"), we, wn)
+
+
 def input_mean(spec: DispersionSpec, base: FlightParams) -> dict[str, float]:
-    """The mean of each dispersed input: the nominal value (normal) or the midpoint (uniform)."""
+    """The mean of each dispersed input: the nominal value (normal) or the midpoint (uniform).
+    An ensemble member (kind "member") has no mean: linear-covariance results fly member 0 and
+    leave it out (``linear_entries``)."""
     return {e.name: float(getattr(base, e.name)) if e.kind == "normal"
-            else 0.5 * (float(e.low) + float(e.high)) for e in spec.entries}
+            else 0.5 * (float(e.low) + float(e.high)) for e in linear_entries(spec).entries}
+
+
+def linear_entries(spec: DispersionSpec) -> DispersionSpec:
+    """The dispersion without its ensemble-member entry: what a linear-covariance result can use
+    (a member index has no derivative; those results fly member 0)."""
+    keep = tuple(e for e in spec.entries if e.kind != "member")
+    names = {e.name for e in keep}
+    return DispersionSpec(entries=keep, correlation=tuple(
+        c for c in spec.correlation if c[0] in names and c[1] in names))
 
 
 def copula_correlation(kind_a: str, kind_b: str, rho: float) -> float:

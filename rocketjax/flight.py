@@ -13,12 +13,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import frames, integrator
-from .atmosphere import layer_of
+from . import dynamics, frames, geodesy, integrator
 from .common import DEG
 from .constants import OMEGA_EARTH_RAD_S, R_EARTH_M
-from .dynamics import rhs, vehicle_from_params
-from .params import FlightParams, SolverConfig
+from .dynamics import atm_piece_of, has_wind, physics_from_params, wind_piece_of
+from .params import FlightParams, ModelConfig, SolverConfig
 
 
 class FlightSummary(NamedTuple):
@@ -29,7 +28,7 @@ class FlightSummary(NamedTuple):
     flight_time_s: jax.Array
     landing_lat_deg: jax.Array
     landing_lon_deg: jax.Array  # (-180, 180]
-    range_km: jax.Array  # great circle on the sphere, launch point to landing point
+    range_km: jax.Array  # launch point to landing point: great circle (sphere), geodesic (WGS84)
     apogee_km: jax.Array  # maximum altitude
     apogee_time_s: jax.Array
     max_speed_mps: jax.Array  # maximum inertial speed
@@ -50,16 +49,26 @@ def as_params(p, dtype=None):
     return FlightParams(*(jnp.asarray(v, dtype) for v in p))
 
 
-def initial_state(p):
-    """ECI state at lift-off from the launch site, speed, azimuth and elevation (seed section 2).
+def _site_ecef(p, model):
+    """The launch site in ECEF and its local east/north/up frame (3, 3): geocentric on the sphere
+    (seed A.1, A.2), geodetic on the ellipsoid."""
+    lat, lon = p.latitude_deg * DEG, p.longitude_deg * DEG
+    if model.earth == "wgs84":
+        return (geodesy.geodetic_to_ecef(lat, lon, p.altitude_m),
+                geodesy.enu_to_ecef_matrix(lat, lon))
+    return frames.lla_to_ecef(lat, lon, p.altitude_m), frames.enu_to_ecef_matrix(lat, lon)
+
+
+def initial_state(p, model=ModelConfig()):
+    """ECI state at lift-off from the launch site, speed, azimuth and elevation (seed section 2;
+    the local geodetic frame on the WGS84 ellipsoid).
 
     Returns:
       6-tuple (x, y, z, vx, vy, vz) in ECI [m, m/s].
     """
-    lat, lon = p.latitude_deg * DEG, p.longitude_deg * DEG
-    r_ecef = frames.lla_to_ecef(lat, lon, p.altitude_m)
+    r_ecef, enu = _site_ecef(p, model)
     v_enu = frames.topocentric_vector(p.speed_mps, p.azimuth_deg * DEG, p.elevation_deg * DEG)
-    v_ecef = frames.enu_to_ecef_matrix(lat, lon) @ v_enu
+    v_ecef = enu @ v_enu
     r_eci, v_eci = frames.ecef_to_eci(p.gmst0_deg * DEG, r_ecef, v_ecef)
     return tuple(r_eci) + tuple(v_eci)
 
@@ -69,20 +78,24 @@ def sidereal_angle_rad(p, t_s):
     return p.gmst0_deg * DEG + OMEGA_EARTH_RAD_S * t_s
 
 
-def _launch_ecef(p):
-    return frames.lla_to_ecef(p.latitude_deg * DEG, p.longitude_deg * DEG, p.altitude_m)
-
-
-def landing_in_frame(p, r_eci_land_m, t_land_s, theta_out_rad=None):
+def landing_in_frame(p, r_eci_land_m, t_land_s, theta_out_rad=None, model=ModelConfig()):
     """(lat [deg], lon [deg], range [km]) of a landing ECI position.
 
     ``theta_out_rad=None`` is the true rotating frame (the sidereal angle advances to ``t_land_s``).
     A fixed ``theta_out_rad`` is the seed report's frozen output frame: launch and landing points
-    both rotated by that one angle (the report's GAST of the launch epoch).
+    both rotated by that one angle (the report's GAST of the launch epoch; sphere only).
+    On "wgs84" the latitude is geodetic and the range the WGS84 geodesic (Karney's method).
     """
+    if model.earth == "wgs84":
+        if theta_out_rad is not None:
+            raise ValueError("the seed's frozen output frame is defined on the sphere only")
+        r_ecef = frames.eci_to_ecef(sidereal_angle_rad(p, t_land_s), r_eci_land_m)
+        lat, lon, _ = geodesy.ecef_to_geodetic(r_ecef)
+        s12 = geodesy.geodesic_inverse(p.latitude_deg * DEG, p.longitude_deg * DEG, lat, lon)[0]
+        return lat / DEG, lon / DEG, s12 / 1e3
     if theta_out_rad is None:
         r_ecef = frames.eci_to_ecef(sidereal_angle_rad(p, t_land_s), r_eci_land_m)
-        r0 = _launch_ecef(p)
+        r0 = _site_ecef(p, model)[0]
     else:
         r_ecef = frames.eci_to_ecef(theta_out_rad, r_eci_land_m)
         r0_eci = jnp.stack(initial_state(p)[:3])
@@ -110,15 +123,15 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, ste
     Returns:
       ``FlightSummary``.
     """
-    veh = vehicle_from_params(p)
+    ph = physics_from_params(p)
     if n_max is None:
         concrete = isinstance(step_scale, (int, float))
         n_max = integrator.max_steps(cfg, step_scale if concrete else 0.5)
-    c, _ = integrator.run(initial_state(p), veh, cfg, early_exit=early_exit, n_max=n_max,
-                          extrema=extrema, step_scale=step_scale)
-    c, t_land, r_land, v_land = integrator.finish(c, veh, cfg, extrema, step_scale)
+    c, _ = integrator.run(initial_state(p, cfg.model), ph, cfg, early_exit=early_exit,
+                          n_max=n_max, extrema=extrema, step_scale=step_scale)
+    c, t_land, r_land, v_land = integrator.finish(c, ph, cfg, extrema, step_scale)
     r_land = jnp.stack(r_land)
-    lat, lon, rng = landing_in_frame(p, r_land, t_land)
+    lat, lon, rng = landing_in_frame(p, r_land, t_land, model=cfg.model)
     e = c.ext if extrema else integrator.Extrema(*(jnp.full_like(v, jnp.nan) for v in c.ext))
     return FlightSummary(
         status=c.status,
@@ -132,7 +145,7 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, ste
         max_speed_time_s=e.max_speed_time_s,
         max_q_pa=e.max_q_pa,
         max_q_time_s=e.max_q_time_s,
-        burnout_time_s=veh.burnout_time_s,
+        burnout_time_s=ph.veh.burnout_time_s,
         r_eci_land_m=r_land,
         v_eci_land_mps=jnp.stack(v_land),
         r_eci_burnout_m=jnp.stack(c.burnout_y[:3]),
@@ -258,30 +271,42 @@ class FlightHistory(NamedTuple):
     t_s: np.ndarray
     r_eci_m: np.ndarray  # (n, 3)
     v_eci_mps: np.ndarray  # (n, 3)
-    layer: np.ndarray
+    layer: np.ndarray  # atmosphere piece (the seed's layer: 0, 1, 2)
     powered: np.ndarray  # bool: thrust on during the step that ends here (and at t = 0)
-    alt_m: np.ndarray
+    alt_m: np.ndarray  # height above the sphere (or the ellipsoid)
     q_pa: np.ndarray
     theta_rad: np.ndarray  # rotating-frame sidereal angle at each t
+    density_kgpm3: np.ndarray
+    air_speed_mps: np.ndarray  # speed relative to the air (the wind included)
+    mach: np.ndarray  # air speed over the atmosphere model's speed of sound
+    cd: np.ndarray  # drag coefficient in force (cd(Mach) with a table, times cd_scale)
+
+
+def _along(ph, model, ti, yi, li, wi, pi):
+    """(height, q, density, air speed, Mach, 0.5 cd A) at a history point, in its modes."""
+    m = dynamics.mode(li, pi, ph, model, wi)
+    _, aux = dynamics.rhs_mode(ti, yi, m, ph, model)
+    temp = dynamics.atm_eval(aux.alt_m, m.atm, ph, model)[2]
+    u = aux.u_mps
+    return (aux.alt_m, 0.5 * aux.rho_kgpm3 * u * u, aux.rho_kgpm3, u,
+            u / dynamics.speed_of_sound_mps(temp, model), aux.half_cd_area_m2)
 
 
 @partial(jax.jit, static_argnames=("cfg", "n_max"))
 def _history(p, cfg, n_max):
-    veh = vehicle_from_params(p)
-    y0 = initial_state(p)
-    c, hist = integrator.run(y0, veh, cfg, history=True, n_max=n_max)
-    c_fin, t_land, r_land, v_land = integrator.finish(c, veh, cfg)
-    t, y, layer, powered, status, n_steps = hist
-
-    def q_of(ti, yi, li, pi):
-        _, (alt, rho, _, u) = rhs(ti, yi, li, pi, veh)
-        return alt, 0.5 * rho * u * u
-
-    alt, q = jax.vmap(q_of)(t, y, layer, powered)
-    alt0 = jnp.sqrt(y0[0] ** 2 + y0[1] ** 2 + y0[2] ** 2) - R_EARTH_M
-    _, q0 = q_of(0.0, y0, layer_of(alt0), True)
-    return (t, y, layer, powered, n_steps, alt, q, y0, alt0, q0,
-            t_land, jnp.stack(r_land), jnp.stack(v_land), c_fin.n_steps)
+    model = cfg.model
+    ph = physics_from_params(p)
+    y0 = initial_state(p, model)
+    c, hist = integrator.run(y0, ph, cfg, history=True, n_max=n_max)
+    c_fin, t_land, r_land, v_land = integrator.finish(c, ph, cfg)
+    t, y, layer, wpiece, powered, status, n_steps = hist
+    along = jax.vmap(partial(_along, ph, model))(t, y, layer, wpiece, powered)
+    alt0 = integrator._height(y0, model)
+    w0 = wind_piece_of(alt0, ph) if has_wind(ph) else None
+    along0 = _along(ph, model, 0.0, y0, atm_piece_of(alt0, ph, model), w0, True)
+    alt_end = integrator._height(tuple(r_land) + tuple(v_land), model)
+    return (t, y, layer, powered, n_steps, along, y0, along0,
+            t_land, jnp.stack(r_land), jnp.stack(v_land), c_fin.n_steps, alt_end)
 
 
 def fly_history(p, cfg=SolverConfig(), n_max=None):
@@ -292,19 +317,24 @@ def fly_history(p, cfg=SolverConfig(), n_max=None):
     """
     p = as_params(p)
     n_max = integrator.max_steps(cfg) if n_max is None else n_max
-    (t, y, layer, powered, n_steps, alt, q, y0, alt0, q0, t_land, r_land, v_land,
-     n_done) = jax.device_get(_history(p, cfg, n_max))
+    (t, y, layer, powered, n_steps, along, y0, along0, t_land, r_land, v_land, n_done,
+     alt_end) = jax.device_get(_history(p, cfg, n_max))
     n = int(n_done)
     t = np.concatenate([[0.0], t[:n - 1], [t_land]])
     r = np.concatenate([np.array(y0[:3])[None], np.stack(y[:3], -1)[:n - 1], r_land[None]])
     v = np.concatenate([np.array(y0[3:])[None], np.stack(y[3:], -1)[:n - 1], v_land[None]])
     layer = np.concatenate([[layer[0]], layer[:n]])
     powered = np.concatenate([[True], powered[:n]])
-    alt_end = float(np.linalg.norm(r_land)) - R_EARTH_M  # 0 after a landing (h = 0 corrected)
-    alt = np.concatenate([[alt0], alt[:n - 1], [alt_end]])
-    q = np.concatenate([[q0], q[:n]])
+    # each quantity at launch, at every step end, the last one moved onto the landing point's
+    # height (0 after a landing) for the altitude
+    alt, q, rho, u, mach, half_cda = (np.concatenate([[a0], a[:n]])
+                                      for a0, a in zip(along0, along))
+    if cfg.model.earth == "sphere":  # as the seed's history always had it
+        alt_end = float(np.linalg.norm(r_land)) - R_EARTH_M
+    alt = np.concatenate([alt[:n], [float(alt_end)]])
     theta = np.asarray(p.gmst0_deg) * np.pi / 180 + OMEGA_EARTH_RAD_S * t
-    return FlightHistory(t, r, v, layer, powered, alt, q, theta)
+    cd = 2.0 * half_cda / float(p.reference_area_m2)
+    return FlightHistory(t, r, v, layer, powered, alt, q, theta, rho, u, mach, cd)
 
 
 def status_name(code):

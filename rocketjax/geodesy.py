@@ -86,6 +86,19 @@ def geodetic_to_ecef(lat_rad, lon_rad, h_m):
     return jnp.stack([rc * jnp.cos(lon_rad), rc * jnp.sin(lon_rad), (n * (1.0 - _E2) + h_m) * sl])
 
 
+def _xyz(v):
+    """(x, y, z) of a vector: a 3-tuple of components (as the flight kernel keeps its state,
+    one scalar each) or an array whose last axis holds them."""
+    if isinstance(v, (tuple, list)):
+        return tuple(v)
+    return v[..., 0], v[..., 1], v[..., 2]
+
+
+def _vec(x, y, z, like):
+    """The vector in the form of ``like``: a tuple for a tuple, else stacked on the last axis."""
+    return (x, y, z) if isinstance(like, (tuple, list)) else jnp.stack([x, y, z], axis=-1)
+
+
 def _guarded_sqrt(s):
     """sqrt(s) for s >= 0 with a zero (not infinite) derivative at s = 0."""
     pos = s > 0
@@ -161,7 +174,7 @@ def vertical(r_m, steps=2):
     Returns:
       ``Vertical``.
     """
-    x, y, z = r_m[..., 0], r_m[..., 1], r_m[..., 2]
+    x, y, z = _xyz(r_m)
     rho2 = x * x + y * y
     z2 = z * z
     # Reduced latitude beta of the point: tan(beta) = a z / (b rho); 1 / q^3 with q^2 below.
@@ -200,7 +213,8 @@ def up_vector(r_m, steps=2):
     ``steps`` as in ``vertical`` (2: exact to rounding)."""
     vt = vertical(r_m, steps)
     c = vt.cos_lat_per_rho
-    return jnp.stack([r_m[..., 0] * c, r_m[..., 1] * c, vt.sin_lat], axis=-1)
+    x, y, _ = _xyz(r_m)
+    return _vec(x * c, y * c, vt.sin_lat, r_m)
 
 
 def height_derivatives(r_m, v_mps, a_mps2, steps=2):
@@ -223,11 +237,12 @@ def height_derivatives(r_m, v_mps, a_mps2, steps=2):
       (h [m], h' [m/s], h'' [m/s^2]).
     """
     vt = vertical(r_m, steps)
-    x, y = r_m[..., 0], r_m[..., 1]
-    vx, vy, vz = v_mps[..., 0], v_mps[..., 1], v_mps[..., 2]
+    x, y, _ = _xyz(r_m)
+    vx, vy, vz = _xyz(v_mps)
+    ax, ay, az = _xyz(a_mps2)
     c, s = vt.cos_lat_per_rho, vt.sin_lat
     hdot = c * (x * vx + y * vy) + s * vz
-    hacc = c * (x * a_mps2[..., 0] + y * a_mps2[..., 1]) + s * a_mps2[..., 2]
+    hacc = c * (x * ax + y * ay) + s * az
     iw = 1.0 / vt.w
     w3 = vt.w * vt.w * vt.w
     n_h = _A * iw + vt.h_m  # N + h
@@ -244,8 +259,9 @@ def height_rate_mps(r_m, v_mps, steps=2):
     """Time derivative of the height above the ellipsoid, ``up . v`` [m/s] (frames and ``steps``
     as in ``height_derivatives``). Cost beyond ``vertical``: 5 multiply/adds."""
     vt = vertical(r_m, steps)
-    return (vt.cos_lat_per_rho * (r_m[..., 0] * v_mps[..., 0] + r_m[..., 1] * v_mps[..., 1])
-            + vt.sin_lat * v_mps[..., 2])
+    x, y, _ = _xyz(r_m)
+    vx, vy, vz = _xyz(v_mps)
+    return vt.cos_lat_per_rho * (x * vx + y * vy) + vt.sin_lat * vz
 
 
 # ---------------------------------------------------------------------------------------------
@@ -282,7 +298,7 @@ def enu_axes(r_m, steps=2, vt=None):
       (east, north, up), each (..., 3).
     """
     vt = vertical(r_m, steps) if vt is None else vt
-    x, y = r_m[..., 0], r_m[..., 1]
+    x, y, _ = _xyz(r_m)
     rho2 = x * x + y * y
     off = rho2 > 0
     irho = jnp.where(off, lax.rsqrt(jnp.where(off, rho2, 1.0)), 0.0)
@@ -290,9 +306,9 @@ def enu_axes(r_m, steps=2, vt=None):
     slon = jnp.where(off, y * irho, 0.0)
     s = vt.sin_lat
     cl = rho2 * vt.cos_lat_per_rho * irho  # cos(lat) = rho c
-    east = jnp.stack([-slon, clon, 0.0 * s], axis=-1)
-    north = jnp.stack([-s * clon, -s * slon, cl], axis=-1)
-    up = jnp.stack([cl * clon, cl * slon, s], axis=-1)
+    east = _vec(-slon, clon, 0.0 * s, r_m)
+    north = _vec(-s * clon, -s * slon, cl, r_m)
+    up = _vec(cl * clon, cl * slon, s, r_m)
     return east, north, up
 
 
@@ -328,7 +344,7 @@ def potential_j2(r_m):
     ``V = GM / r (1 - J2 (a / r)^2 (3 (z / r)^2 - 1) / 2)``. Args: ``r_m`` (..., 3) [m], z along
     the rotation axis.
     """
-    x, y, z = r_m[..., 0], r_m[..., 1], r_m[..., 2]
+    x, y, z = _xyz(r_m)
     r2 = x * x + y * y + z * z
     r = jnp.sqrt(r2)
     return WGS84_GM_M3_S2 / r * (1.0 - WGS84_J2 * _A * _A / r2 * (1.5 * z * z / r2 - 0.5))
@@ -346,7 +362,7 @@ def gravity_j2(r_m):
     Args:
       r_m: (..., 3) position [m].
     """
-    x, y, z = r_m[..., 0], r_m[..., 1], r_m[..., 2]
+    x, y, z = _xyz(r_m)
     r2 = x * x + y * y + z * z
     r = jnp.sqrt(r2)
     ir3 = 1.0 / (r2 * r)
@@ -356,7 +372,7 @@ def gravity_j2(r_m):
     t = 5.0 * z * z * ir2
     fxy = -gm_r3 * (1.0 + k * (1.0 - t))
     fz = -gm_r3 * (1.0 + k * (3.0 - t))
-    return jnp.stack([fxy * x, fxy * y, fz * z], axis=-1)
+    return _vec(fxy * x, fxy * y, fz * z, r_m)
 
 
 # ---------------------------------------------------------------------------------------------

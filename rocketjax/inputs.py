@@ -21,6 +21,8 @@ from .params import SolverConfig
 __all__ = [
     "NumericRange",
     "NUMERIC_RANGES",
+    "SCALE_RANGES",
+    "DISPERSION_RANGES",
     "SOLVER_RANGES",
     "DEFAULT_DISPERSION",
     "DispersionEntry",
@@ -65,6 +67,8 @@ class NumericRange:
 
     def describe(self) -> str:
         """E.g. ``in [0, 180]``, ``in (0, 20000)``, ``> 0``, ``>= 0``."""
+        if self.high is None and self.low is None:
+            return "finite"
         if self.high is None:
             return f"{'>=' if self.low_closed else '>'} {format_number(self.low)}"
         if self.low is None:
@@ -95,6 +99,22 @@ NUMERIC_RANGES: Mapping[str, NumericRange] = MappingProxyType(
     }
 )
 
+# The scale factors of the physics beyond the seed (params.SCALE_KEYS), as dispersed keys.
+# wind_member is an ensemble member's index, drawn uniformly ("uniform", DispersionEntry kind
+# "member"): its range is that of the [wind] ensemble.
+SCALE_RANGES: Mapping[str, NumericRange] = MappingProxyType(
+    {
+        "density_scale": NumericRange(0.0, None),
+        "cd_scale": NumericRange(0.0, None),
+        "wind_scale": NumericRange(0.0, None),
+        "wind_direction_deg": NumericRange(None, None),
+        "wind_member": NumericRange(0.0, None),
+    }
+)
+# Every dispersable key's range.
+DISPERSION_RANGES: Mapping[str, NumericRange] = MappingProxyType(
+    {**NUMERIC_RANGES, **SCALE_RANGES})
+
 # [solver] keys: (type, range). The keys are exactly the fields of params.SolverConfig.
 SOLVER_RANGES: Mapping[str, tuple[type, NumericRange | None]] = MappingProxyType(
     {
@@ -116,10 +136,12 @@ class DispersionEntry:
     """The distribution of one dispersed key.
 
     Attributes:
-        name: A numeric ``[vehicle]`` or ``[launch]`` key.
+        name: A numeric ``[vehicle]`` or ``[launch]`` key, or a scale factor
+            (``params.SCALE_KEYS``).
         kind: ``"normal"`` (the nominal value plus a zero-mean normal perturbation of standard
-            deviation ``sigma``) or ``"uniform"`` (the value flown drawn uniformly from
-            ``[low, high]``: absolute values, not offsets from the nominal).
+            deviation ``sigma``), ``"uniform"`` (the value flown drawn uniformly from
+            ``[low, high]``: absolute values, not offsets from the nominal) or ``"member"`` (an
+            ensemble member's index drawn uniformly from the integers ``low .. high - 1``).
         sigma: One-sigma of the normal perturbation (``kind == "normal"``), else ``None``.
         low: Lower bound of the uniform distribution (``kind == "uniform"``), else ``None``.
         high: Upper bound of the uniform distribution (``kind == "uniform"``), else ``None``.

@@ -42,9 +42,18 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from .atmosphere import LAYER_BOUNDS_M, layer_of
+from . import geodesy
 from .constants import OMEGA_EARTH_RAD_S, R_EARTH_M
-from .dynamics import air_velocity, mode, rhs_mode, rotating_energy
+from .dynamics import (
+    atm_piece_bounds,
+    atm_piece_of,
+    has_wind,
+    mode,
+    rhs_mode,
+    rotating_energy,
+    wind_piece_bounds,
+    wind_piece_of,
+)
 
 FLYING, LANDED, NO_IMPACT, IMPACT_POWERED, NONFINITE, STEP_LIMIT, INACCURATE = range(7)
 STATUS_NAMES = {FLYING: "flying", LANDED: "landed", NO_IMPACT: "no_impact",
@@ -92,7 +101,8 @@ class Point(NamedTuple):
 class Carry(NamedTuple):
     t: float  # [s]
     y: tuple  # (x, y, z, vx, vy, vz) ECI [m, m/s]
-    layer: jax.Array  # int32 atmosphere mode
+    layer: jax.Array  # int32 atmosphere mode (its piece: layer or row interval)
+    wpiece: jax.Array  # int32 wind mode (its piece between nodes), or None without wind
     k: jax.Array  # int32 powered steps done; powered while k < powered_steps
     status: jax.Array  # int32
     n_steps: jax.Array  # int32 RK4 steps taken
@@ -122,21 +132,38 @@ def _safe(x, eps=1e-300):
     return jnp.where(jnp.abs(x) > eps, x, 1.0)
 
 
-def _point(t, y, dy, aux):
-    """Altitude, inertial speed, dynamic pressure and their time derivatives at a step point."""
+def _point(t, y, dy, aux, model):
+    """Altitude, inertial speed, dynamic pressure and their time derivatives at a step point, and
+    the altitude's second derivative (for the crossing predictions). Returns (Point, h'')."""
     x, yy, z, vx, vy, vz = y
     ax, ay, az = dy[3], dy[4], dy[5]
-    alt, rho, drho, u = aux
-    r = alt + R_EARTH_M
-    hdot = (x * vx + yy * vy + z * vz) / r
+    alt, rho, drho, u = aux.alt_m, aux.rho_kgpm3, aux.drho_dh, aux.u_mps
     s = jnp.sqrt(vx * vx + vy * vy + vz * vz)
+    if model.earth == "wgs84":
+        _, hdot, hddot = geodesy.height_derivatives((x, yy, z), (vx, vy, vz), (ax, ay, az),
+                                                    steps=1)
+    else:
+        r = alt + R_EARTH_M
+        hdot = (x * vx + yy * vy + z * vz) / r
+        hddot = (x * ax + yy * ay + z * az) / r + (s * s - hdot * hdot) / r
     sdot = (vx * ax + vy * ay + vz * az) / s
-    ux, uy, uz = air_velocity(y)
-    # d(v_rel)/dt = a - omega x v
+    ux, uy, uz = aux.u_vec
+    # d(v_rel)/dt = a - omega x v (- dw/dh h' in a wind)
     arx, ary, arz = ax + OMEGA_EARTH_RAD_S * vy, ay - OMEGA_EARTH_RAD_S * vx, az
+    if aux.wind_shear is not None:
+        sx, sy, sz = aux.wind_shear
+        arx, ary, arz = arx - sx * hdot, ary - sy * hdot, arz - sz * hdot
     q = 0.5 * rho * u * u
     qdot = 0.5 * drho * hdot * u * u + rho * (ux * arx + uy * ary + uz * arz)
-    return Point(t, alt, hdot, s, sdot, q, qdot)
+    return Point(t, alt, hdot, s, sdot, q, qdot), hddot
+
+
+def _height(y, model):
+    """Height of the position of state ``y`` [m] (above the sphere, or the ellipsoid)."""
+    x, yy, z = y[0], y[1], y[2]
+    if model.earth == "wgs84":
+        return geodesy.geodetic_height_m((x, yy, z))
+    return jnp.sqrt(x * x + yy * yy + z * z) - R_EARTH_M
 
 
 def _hermite_max(t0, f0, d0, t1, f1, d1, smooth):
@@ -204,7 +231,7 @@ def _time_to_level(d, v, a, j, dt):
     return newton(tau, d, v, a, j, dt)
 
 
-def _time_scale_step(t, cur, aux, m, veh, fraction):
+def _time_scale_step(t, cur, aux, m, fraction):
     """The largest step the flight's own time scales allow [s] (inf in vacuum without thrust).
 
     The rates (1/s) are: the drag relaxation rate lambda = rho u cd A / m (how fast the drag
@@ -216,9 +243,10 @@ def _time_scale_step(t, cur, aux, m, veh, fraction):
     unit time (about D (rate dt)^4 for RK4) stays bounded as the drag grows. The step is
     ``fraction`` over that rate. Gradient-stopped: the tangents are those of the frozen steps.
     """
-    alt, rho, drho, u = (lax.stop_gradient(v) for v in aux)
+    rho, drho, u, half_cda = (lax.stop_gradient(v) for v in (
+        aux.rho_kgpm3, aux.drho_dh, aux.u_mps, aux.half_cd_area_m2))
     mass = lax.stop_gradient(m.mass0_kg - m.mass_rate_kgps * t)
-    lam = 2.0 * veh.half_cd_area_m2 * rho * u / mass
+    lam = 2.0 * half_cda * rho * u / mass
     dens = jnp.abs(lax.stop_gradient(cur.hdot) * drho) / jnp.where(rho > 0, rho, 1.0)
     burn = lax.stop_gradient(m.mass_rate_kgps) / mass
     f_drag, f_dens, f_burn = STEP_FRACTIONS
@@ -228,20 +256,21 @@ def _time_scale_step(t, cur, aux, m, veh, fraction):
     return jnp.where(rate > 0, fraction / jnp.where(rate > 0, rate, 1.0), jnp.inf)
 
 
-def _rk4(t, y, k1, dt, m, veh):
-    k2 = rhs_mode(t + 0.5 * dt, _add(y, k1, 0.5 * dt), m, veh)[0]
-    k3 = rhs_mode(t + 0.5 * dt, _add(y, k2, 0.5 * dt), m, veh)[0]
-    k4 = rhs_mode(t + dt, _add(y, k3, dt), m, veh)[0]
+def _rk4(t, y, k1, dt, m, ph, model):
+    k2 = rhs_mode(t + 0.5 * dt, _add(y, k1, 0.5 * dt), m, ph, model)[0]
+    k3 = rhs_mode(t + 0.5 * dt, _add(y, k2, 0.5 * dt), m, ph, model)[0]
+    k4 = rhs_mode(t + dt, _add(y, k3, dt), m, ph, model)[0]
     return tuple(yi + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d)
                  for yi, a, b, c, d in zip(y, k1, k2, k3, k4))
 
 
-def _bounds(layer):
-    lo = jnp.where(layer == 0, LAYER_BOUNDS_M[0][0],
-                   jnp.where(layer == 1, LAYER_BOUNDS_M[1][0], LAYER_BOUNDS_M[2][0]))
-    hi = jnp.where(layer == 0, LAYER_BOUNDS_M[0][1],
-                   jnp.where(layer == 1, LAYER_BOUNDS_M[1][1], jnp.inf))
-    return lo, hi
+def _piece_update(piece, lo_p, hi_p, lo, hi, h_new, event, ev_lo, ev_hi):
+    """A piece index after a step: up or down by one where the new height is past one of its
+    bounds (by EVENT_TOL_M for a step aimed at that bound, beyond it by that tolerance else)."""
+    tol = EVENT_TOL_M
+    go_up = jnp.where(event & ev_hi & (hi_p == hi), h_new > hi_p - tol, h_new > hi_p + tol)
+    go_down = jnp.where(event & ev_lo & (lo_p == lo), h_new < lo_p + tol, h_new < lo_p - tol)
+    return (piece + go_up.astype(jnp.int32) - go_down.astype(jnp.int32)).astype(jnp.int32)
 
 
 def _captured_burnout(c):
@@ -249,7 +278,7 @@ def _captured_burnout(c):
     return tuple(jnp.where(c.burn_pending, a, b) for a, b in zip(c.y, c.burnout_y))
 
 
-def step(c, veh, cfg, extrema=True, step_scale=1.0):
+def step(c, ph, cfg, extrema=True, step_scale=1.0):
     """One RK4 step (cut on an event when one is predicted inside it). A no-op once landed.
 
     ``extrema=False`` (static) skips the tracking of apogee, speed and dynamic pressure maxima:
@@ -261,17 +290,17 @@ def step(c, veh, cfg, extrema=True, step_scale=1.0):
     # Capture the burnout state one iteration late, so the select reads only carry values.
     burnout_y = _captured_burnout(c)
     powered = c.k < n_pow / step_scale
-    m = mode(c.layer, powered, veh)
-    k1, aux = rhs_mode(c.t, c.y, m, veh)
-    cur = _point(c.t, c.y, k1, aux)
-    ext = _update_extrema(c.ext, c.prev, cur, c.smooth, active) if extrema else c.ext
-    energy = rotating_energy(c.y, aux)
-    energy_rose = ~powered & (energy - c.energy_min > ENERGY_GAIN_TOL_JPKG)
-
+    model = cfg.model
+    wind = has_wind(ph)
+    m = mode(c.layer, powered, ph, model, c.wpiece)
+    k1, aux = rhs_mode(c.t, c.y, m, ph, model)
     # h'' at the step start, for the event and schedule predictions h + h' tau + h'' tau^2 / 2.
-    x, yy, z, vx, vy, vz = c.y
-    r = cur.h + R_EARTH_M
-    hddot = (x * k1[3] + yy * k1[4] + z * k1[5]) / r + (cur.s * cur.s - cur.hdot * cur.hdot) / r
+    cur, hddot = _point(c.t, c.y, k1, aux, model)
+    ext = _update_extrema(c.ext, c.prev, cur, c.smooth, active) if extrema else c.ext
+    # The energy check holds in still air only (a wind can do work on the vehicle).
+    energy = None if wind else rotating_energy(c.y, aux, model)
+    energy_rose = False if wind else ~powered & (energy - c.energy_min > ENERGY_GAIN_TOL_JPKG)
+
     # The third derivative, from h' at the last step start (the quadratic in time through h' and
     # h'' here and h' there; zero across a mode change), for a cubic crossing prediction: the
     # quadratic alone misplaced re-entry crossings by centimetres.
@@ -288,7 +317,7 @@ def step(c, veh, cfg, extrema=True, step_scale=1.0):
     upper = ((cur.h > cfg.upper_altitude_m)
              & (cur.h + cur.hdot * du + 0.5 * hddot * du * du > cfg.upper_altitude_m))
     dt_coast = jnp.where(upper, du, cfg.coast_step_s * step_scale)
-    t_target = jnp.where(powered, veh.burnout_time_s * frac ** cfg.grading_exponent,
+    t_target = jnp.where(powered, ph.veh.burnout_time_s * frac ** cfg.grading_exponent,
                          c.t + dt_coast)
     t_target = jnp.minimum(t_target, cfg.max_flight_time_s)  # the horizon is a step end too
     dt_sched = t_target - c.t
@@ -298,11 +327,16 @@ def step(c, veh, cfg, extrema=True, step_scale=1.0):
     # lambda dt = 2.785) plus the rate at which the density changes along the climb or sink,
     # |h'| |d ln rho / dh|. The cap is a function of the state alone, with its derivative
     # stopped (the tangents are those of the frozen step sizes).
-    dt_cap = _time_scale_step(c.t, cur, aux, m, veh, cfg.time_scale_fraction * step_scale)
+    dt_cap = _time_scale_step(c.t, cur, aux, m, cfg.time_scale_fraction * step_scale)
     cut = dt_cap < dt_sched
     dt_free = jnp.where(cut, dt_cap, dt_sched)
 
-    lo, hi = _bounds(c.layer)
+    # The next event levels: the bounds of the atmosphere's and the wind's pieces, and the ground.
+    lo_a, hi_a = atm_piece_bounds(c.layer, ph, model)
+    lo, hi = jnp.maximum(lo_a, 0.0), hi_a
+    if wind:
+        lo_w, hi_w = wind_piece_bounds(c.wpiece, ph)
+        lo, hi = jnp.maximum(lo, lo_w), jnp.minimum(hi, hi_w)
     h_pred = cur.h + dt_free * (cur.hdot + dt_free * (0.5 * hddot + dt_free * hjerk / 6.0))
     ev_lo = (h_pred < lo) & ((cur.h > lo) | (cur.hdot < 0))
     ev_hi = (h_pred > hi) & ((cur.h < hi) | (cur.hdot > 0))
@@ -311,19 +345,15 @@ def step(c, veh, cfg, extrema=True, step_scale=1.0):
     tau = _time_to_level(level - cur.h, cur.hdot, hddot, hjerk, dt_free)
     dt = jnp.where(event, tau, dt_free)
 
-    y_new = _rk4(c.t, c.y, k1, dt, m, veh)
+    y_new = _rk4(c.t, c.y, k1, dt, m, ph, model)
     t_new = jnp.where(event | cut, c.t + dt, t_target)
     k_new = jnp.where(powered & ~event & ~cut, c.k + 1, c.k)
 
-    xn, yn, zn = y_new[0], y_new[1], y_new[2]
-    h_new = jnp.sqrt(xn * xn + yn * yn + zn * zn) - R_EARTH_M
-    tol = EVENT_TOL_M
-    go_up = jnp.where(event & ev_hi, h_new > hi - tol, h_new > hi + tol)
-    go_down = jnp.where(event & ev_lo, h_new < lo + tol, h_new < lo - tol)
-    hit_ground = (c.layer == 0) & (h_new < jnp.where(event & ev_lo, tol, 0.0))
-    layer_new = jnp.where(c.layer == 0, c.layer + go_up,
-                          c.layer + go_up.astype(jnp.int32) - go_down.astype(jnp.int32))
-    layer_new = layer_new.astype(jnp.int32)
+    h_new = _height(y_new, model)
+    hit_ground = h_new < jnp.where(event & ev_lo & (lo == 0.0), EVENT_TOL_M, 0.0)
+    layer_new = _piece_update(c.layer, lo_a, hi_a, lo, hi, h_new, event, ev_lo, ev_hi)
+    wpiece_new = (_piece_update(c.wpiece, lo_w, hi_w, lo, hi, h_new, event, ev_lo, ev_hi)
+                  if wind else None)
 
     # One reduction over the new state (finite iff every component is; no overflow at these scales).
     finite = jnp.isfinite(sum(y_new))
@@ -346,62 +376,68 @@ def step(c, veh, cfg, extrema=True, step_scale=1.0):
         status=sel(status, c.status).astype(jnp.int32),
         n_steps=c.n_steps + active.astype(jnp.int32),
         aims=sel(jnp.where(event, c.aims + 1, 0), c.aims).astype(jnp.int32),
-        smooth=sel((layer_new == c.layer) & ~burn, c.smooth),
+        wpiece=sel(wpiece_new, c.wpiece) if wind else None,
+        smooth=sel((layer_new == c.layer) & ~burn & (True if not wind else wpiece_new == c.wpiece),
+                   c.smooth),
         prev=(Point(*(sel(a, b) for a, b in zip(cur, c.prev))) if extrema
               else c.prev._replace(t=sel(cur.t, c.prev.t), hdot=sel(cur.hdot, c.prev.hdot))),
         ext=ext,
         burnout_y=burnout_y,
         burn_pending=active & burn,
-        energy_min=sel(jnp.where(powered, jnp.inf, jnp.minimum(c.energy_min, energy)),
-                       c.energy_min),
+        energy_min=(c.energy_min if wind else sel(
+            jnp.where(powered, jnp.inf, jnp.minimum(c.energy_min, energy)), c.energy_min)),
     )
 
 
-def initial_carry(y0, veh, cfg):
+def initial_carry(y0, ph, cfg):
     """Carry at lift-off for the ECI state ``y0`` (6-tuple)."""
+    model = cfg.model
     dtype = jnp.result_type(*y0)
     y0 = tuple(jnp.asarray(v, dtype) for v in y0)
     t0 = jnp.zeros((), dtype)
-    h0 = jnp.sqrt(y0[0] ** 2 + y0[1] ** 2 + y0[2] ** 2) - R_EARTH_M
-    layer0 = layer_of(h0)
-    k0 = jnp.where(veh.burnout_time_s > 0, 0, NO_BURN_K).astype(jnp.int32)
-    k1, aux = rhs_mode(t0, y0, mode(layer0, k0 < NO_BURN_K, veh), veh)
-    p0 = _point(t0, y0, k1, aux)
+    h0 = _height(y0, model)
+    layer0 = atm_piece_of(h0, ph, model)
+    wpiece0 = wind_piece_of(h0, ph) if has_wind(ph) else None
+    k0 = jnp.where(ph.veh.burnout_time_s > 0, 0, NO_BURN_K).astype(jnp.int32)
+    k1, aux = rhs_mode(t0, y0, mode(layer0, k0 < NO_BURN_K, ph, model, wpiece0), ph, model)
+    p0, _ = _point(t0, y0, k1, aux, model)
     ext = Extrema(p0.h, t0, p0.s, t0, p0.q, t0)
-    return Carry(t=t0, y=y0, layer=layer0, k=k0, status=jnp.asarray(FLYING, jnp.int32),
+    return Carry(t=t0, y=y0, layer=layer0, wpiece=wpiece0, k=k0,
+                 status=jnp.asarray(FLYING, jnp.int32),
                  n_steps=jnp.asarray(0, jnp.int32), smooth=jnp.asarray(True),
                  aims=jnp.asarray(0, jnp.int32), prev=p0, ext=ext,
                  burnout_y=y0, burn_pending=jnp.asarray(False),
                  energy_min=jnp.asarray(jnp.inf, dtype))
 
 
-def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None, extrema=True,
+def run(y0, ph, cfg, *, early_exit=True, history=False, n_max=None, extrema=True,
         step_scale=1.0):
     """Integrate to impact or the horizon.
 
     Args:
       y0: initial ECI state, 6-tuple [m, m/s].
-      veh: ``dynamics.Vehicle``.
-      cfg: ``params.SolverConfig`` (static).
+      ph: ``dynamics.Physics`` of the flight.
+      cfg: ``params.SolverConfig`` (static; ``cfg.model`` the models).
       early_exit: stop as soon as the flight (under vmap: every flight) has ended, in blocks of
         ``BLOCK_STEPS`` (a ``while_loop``; forward-mode differentiable). False runs the full
         static length in ``lax.scan``, which reverse mode (``jax.grad``) needs.
-      history: also return per-step (t, y, layer, powered, status, n_steps) arrays of length
-        ``n_max``: the state after each step, and whether that step was powered.
+      history: also return per-step (t, y, layer, wpiece, powered, status, n_steps) arrays of
+        length ``n_max``: the state after each step, its modes, and whether that step was
+        powered.
       n_max: static number of iterations; default ``max_steps(cfg)``.
       extrema: track the maxima (see ``step``).
     Returns:
       (final Carry, history or None).
     """
     n_max = max_steps(cfg) if n_max is None else int(n_max)
-    c0 = initial_carry(y0, veh, cfg)
+    c0 = initial_carry(y0, ph, cfg)
 
     def body(c, _):
         was_powered = c.k < cfg.powered_steps / step_scale
-        c = step(c, veh, cfg, extrema, step_scale)
+        c = step(c, ph, cfg, extrema, step_scale)
         out = None
         if history:
-            out = (c.t, c.y, c.layer, was_powered, c.status, c.n_steps)
+            out = (c.t, c.y, c.layer, c.wpiece, was_powered, c.status, c.n_steps)
         return c, out
 
     if history or not early_exit:
@@ -422,18 +458,20 @@ def run(y0, veh, cfg, *, early_exit=True, history=False, n_max=None, extrema=Tru
     return c, None
 
 
-def finish(c, veh, cfg, extrema=True, step_scale=1.0):
+def finish(c, ph, cfg, extrema=True, step_scale=1.0):
     """Close the last interval of the extrema and put the landing state on h = 0.
 
     Returns (carry with final extrema, t_land, r_land (3-tuple), v_land (3-tuple)).
     """
+    model = cfg.model
     powered = c.k < cfg.powered_steps / step_scale
-    k1, aux = rhs_mode(c.t, c.y, mode(c.layer, powered, veh), veh)
-    cur = _point(c.t, c.y, k1, aux)
+    k1, aux = rhs_mode(c.t, c.y, mode(c.layer, powered, ph, model, c.wpiece), ph, model)
+    cur, _ = _point(c.t, c.y, k1, aux, model)
     ext = _update_extrema(c.ext, c.prev, cur, c.smooth, True) if extrema else c.ext
     burnout_y = _captured_burnout(c)
     # The energy check over the last step too (it ended on the ground or at the horizon).
-    rose = ~powered & (rotating_energy(c.y, aux) - c.energy_min > ENERGY_GAIN_TOL_JPKG)
+    rose = (False if has_wind(ph) else
+            ~powered & (rotating_energy(c.y, aux, model) - c.energy_min > ENERGY_GAIN_TOL_JPKG))
     impact = (c.status == LANDED) | (c.status == IMPACT_POWERED)
     dt = jnp.where(impact & (cur.hdot < 0), -cur.h / _safe(cur.hdot), 0.0)
     r_land = tuple(c.y[i] + dt * c.y[i + 3] for i in range(3))

@@ -1,12 +1,14 @@
 """Scenario files: read, validate and hold the inputs of a rocketjax run.
 
 A scenario is a TOML file (``tomllib``) with the optional sections ``[vehicle]``, ``[launch]``,
-``[ground_station]``, ``[dispersion]`` (and ``[dispersion.correlation]``) and ``[solver]``, every
-key optional (docs/scenario.md): the empty file, or no file (:func:`default_scenario`), is the
-seed report's flight. Bad input raises :class:`ScenarioError`, one line naming the file and the
-``[section] key``. A :class:`Scenario` is frozen: :meth:`Scenario.params` gives the
-``FlightParams`` the simulator takes, :meth:`Scenario.replace` validated variants, and
-:meth:`Scenario.to_dict` a dict that :func:`scenario_from_dict` reads back to an equal scenario.
+``[ground_station]``, ``[dispersion]`` (and ``[dispersion.correlation]``), ``[solver]``, and the
+physics beyond the seed ``[earth]``, ``[atmosphere]``, ``[aerodynamics]`` and ``[wind]``
+(``rocketjax.sections``), every key optional (docs/scenario.md): the empty file, or no file
+(:func:`default_scenario`), is the seed report's flight. Bad input raises
+:class:`ScenarioError`, one line naming the file and the ``[section] key``. A
+:class:`Scenario` is frozen: :meth:`Scenario.params` gives the ``FlightParams`` the simulator
+takes, :meth:`Scenario.replace` validated variants, and :meth:`Scenario.to_dict` a dict that
+:func:`scenario_from_dict` reads back to an equal scenario.
 """
 
 from __future__ import annotations
@@ -26,8 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from .inputs import (
+from . import sections
+from .inputs import (  # DEFAULT_DISPERSION: importable from here too
     DEFAULT_DISPERSION,
+    DISPERSION_RANGES,
     NUMERIC_RANGES,
     SOLVER_RANGES,
     DispersionEntry,
@@ -38,15 +42,19 @@ from .inputs import (
 from .params import (
     LAUNCH_KEYS,
     NUMERIC_KEYS,
+    SCALE_KEYS,
+    SCALE_NOMINAL,
     SEED_GROUND_STATION,
     SEED_LAUNCH,
     SEED_VEHICLE,
     VEHICLE_KEYS,
     FlightParams,
+    ModelConfig,
     SolverConfig,
 )
 
 __all__ = [
+    "DEFAULT_DISPERSION",
     "ScenarioError",
     "Scenario",
     "default_scenario",
@@ -55,7 +63,10 @@ __all__ = [
     "scenario_hash",
 ]
 
-SECTIONS = ("vehicle", "launch", "ground_station", "dispersion", "solver")
+SECTIONS = ("vehicle", "launch", "ground_station", "dispersion", "solver", "earth", "atmosphere",
+            "aerodynamics", "wind")
+EARTH_MODELS = ("sphere", "wgs84")
+DISPERSION_KEYS = NUMERIC_KEYS + SCALE_KEYS
 GROUND_STATION_KEYS = ("latitude_deg", "longitude_deg", "altitude_m")
 EPOCH_YEAR_RANGE = (1901, 2099)  # validity of the seed report's Julian-day formula
 
@@ -90,7 +101,12 @@ class Scenario:
         ground_station: ``latitude_deg``, ``longitude_deg``, ``altitude_m`` of the tracking
             station, python floats.
         dispersion: The ``[dispersion]`` section.
-        solver: The ``[solver]`` section.
+        solver: The ``[solver]`` section, with ``solver.model`` the ``[earth]`` and
+            ``[atmosphere]`` model choices.
+        atmosphere: The ``[atmosphere]`` section (``sections.AtmosphereSpec``; "glenn" when
+            absent).
+        aerodynamics: The ``[aerodynamics]`` cd(Mach) table, or None.
+        wind: The ``[wind]`` profile or ensemble, or None (still air).
         source: Where it came from: the file path, ``"<default>"`` or ``"<dict>"``. Not part of
             equality (a scenario read back from its ``to_dict()`` equals the original).
     """
@@ -102,6 +118,9 @@ class Scenario:
     dispersion: DispersionSpec
     solver: SolverConfig
     source: str = field(default="<default>", compare=False)
+    atmosphere: sections.AtmosphereSpec = sections.AtmosphereSpec()
+    aerodynamics: sections.AerodynamicsSpec | None = None
+    wind: sections.WindSpec | None = None
 
     def __post_init__(self):
         for name in ("vehicle", "launch", "ground_station"):
@@ -119,6 +138,9 @@ class Scenario:
                 self.dispersion,
                 self.solver,
                 self.source,
+                self.atmosphere,
+                self.aerodynamics,
+                self.wind,
             ),
         )
 
@@ -131,8 +153,25 @@ class Scenario:
                 tuple(self.ground_station.items()),
                 self.dispersion,
                 self.solver,
+                self.atmosphere,
+                self.aerodynamics,
+                self.wind,
             )
         )
+
+    @property
+    def earth(self) -> str:
+        """The ``[earth]`` model: "sphere" or "wgs84"."""
+        return self.solver.model.earth
+
+    @property
+    def files(self) -> tuple:
+        """Every file the scenario's sections read (``sections.FileRecord``: path, SHA-256)."""
+        out = tuple(self.atmosphere.files)
+        for spec in (self.aerodynamics, self.wind):
+            if spec is not None:
+                out += tuple(spec.files)
+        return out
 
     def params(self) -> FlightParams:
         """The inputs of the nominal flight, python floats.
@@ -140,13 +179,28 @@ class Scenario:
         ``gmst0_deg`` is the sidereal angle of ``epoch``, from ``rocketjax.timescales``.
 
         Returns:
-            FlightParams: Every numeric ``[vehicle]`` and ``[launch]`` key plus ``gmst0_deg``.
+            FlightParams: Every numeric ``[vehicle]`` and ``[launch]`` key, ``gmst0_deg``, the
+            nominal scale factors (``density_scale`` from ``[atmosphere]``) and the tables of
+            the sections present (NumPy arrays; empty tuples for absent sections).
         """
         from . import timescales  # lazy: keeps scenario validation free of the time module
 
         gmst0 = float(timescales.gmst_deg(timescales.julian_day(self.epoch)))
         values = {**self.vehicle, **self.launch}
-        return FlightParams(**{k: float(values[k]) for k in NUMERIC_KEYS}, gmst0_deg=gmst0)
+        extra: dict[str, Any] = {}
+        if self.atmosphere.density_scale != SCALE_NOMINAL["density_scale"]:
+            extra["density_scale"] = float(self.atmosphere.density_scale)
+        if self.atmosphere.model == "table":
+            extra.update(atm_altitude_m=self.atmosphere.altitude_m,
+                         atm_density_kgpm3=self.atmosphere.density_kgpm3,
+                         atm_temperature_k=self.atmosphere.temperature_k)
+        if self.aerodynamics is not None:
+            extra.update(aero_mach=self.aerodynamics.mach, aero_cd=self.aerodynamics.cd)
+        if self.wind is not None:
+            extra.update(wind_altitude_m=self.wind.altitude_m, wind_east_mps=self.wind.east_mps,
+                         wind_north_mps=self.wind.north_mps)
+        return FlightParams(**{k: float(values[k]) for k in NUMERIC_KEYS}, gmst0_deg=gmst0,
+                            **extra)
 
     def replace(self, **numeric_overrides: float) -> Scenario:
         """A new scenario with some numeric ``[vehicle]``/``[launch]`` keys changed.
@@ -169,6 +223,8 @@ class Scenario:
                 data["vehicle"][key] = value
             elif key in LAUNCH_KEYS:
                 data["launch"][key] = value
+            elif key == "density_scale":
+                data.setdefault("atmosphere", {})["density_scale"] = value
             else:
                 extra = " (the epoch is not a numeric key)" if key == "epoch" else ""
                 raise ScenarioError(
@@ -191,19 +247,33 @@ class Scenario:
         for e in self.dispersion.entries:
             if e.kind == "normal":
                 dispersion[e.name] = e.sigma
+            elif e.kind == "member":
+                dispersion[e.name] = "uniform"
             else:
                 dispersion[e.name] = {"uniform": [e.low, e.high]}
         if self.dispersion.correlation:
             dispersion["correlation"] = {
                 f"{a},{b}": rho for a, b, rho in self.dispersion.correlation
             }
-        return {
+        out = {
             "vehicle": dict(self.vehicle),
             "launch": {"epoch": self.epoch.isoformat(), **self.launch},
             "ground_station": dict(self.ground_station),
             "dispersion": dispersion,
             "solver": {k: getattr(self.solver, k) for k in SOLVER_RANGES},
         }
+        # The sections beyond the seed only when they change something, so that a scenario
+        # without them writes (and hashes) as it always did.
+        if self.earth != "sphere":
+            out["earth"] = {"model": self.earth}
+        if self.atmosphere != sections.AtmosphereSpec():
+            out["atmosphere"] = self.atmosphere.to_dict()
+        if self.aerodynamics is not None:
+            out["aerodynamics"] = self.aerodynamics.to_dict()
+            out["vehicle"].pop("cd", None)  # [aerodynamics] replaces it
+        if self.wind is not None:
+            out["wind"] = self.wind.to_dict()
+        return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -297,6 +367,10 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
     _check_keys(source, "launch", launch_in, ("epoch",) + LAUNCH_KEYS)
     _check_keys(source, "ground_station", station_in, GROUND_STATION_KEYS)
     _check_keys(source, "solver", solver_in, tuple(SOLVER_RANGES))
+    earth = _earth(source, data.get("earth", {}))
+    base_dir = sections.base_dir_for(source if source not in ("<dict>", "<default>") else None)
+    atmosphere, aerodynamics, wind = sections.parse_air_sections(source, data, base_dir)
+    sections.check_vehicle_cd(source, vehicle_in, aerodynamics)
 
     vehicle = {
         k: _number(source, "vehicle", k, vehicle_in.get(k, SEED_VEHICLE[k]), NUMERIC_RANGES[k])
@@ -323,11 +397,15 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         )
         for k in GROUND_STATION_KEYS
     }
-    solver = _solver(source, solver_in)
-    if "dispersion" in data:
-        dispersion = _dispersion(source, data["dispersion"])
-    else:
-        dispersion = _dispersion(source, DEFAULT_DISPERSION)
+    solver = _solver(source, solver_in)._replace(
+        model=ModelConfig(earth=earth, atmosphere=atmosphere.model))
+    disp_in = data["dispersion"] if "dispersion" in data else sections.default_dispersion(
+        aerodynamics)
+    if isinstance(disp_in, Mapping):
+        sections.check_dispersion_keys(source, disp_in, aerodynamics, wind)
+    dispersion = _dispersion(source, disp_in, wind)
+    if wind is not None:  # in still air any launch speed above 0 is allowed (the seed's rule)
+        sections.check_liftoff(source, launch, wind)
     return Scenario(
         vehicle=vehicle,
         launch=launch,
@@ -336,7 +414,22 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         dispersion=dispersion,
         solver=solver,
         source=str(source),
+        atmosphere=atmosphere,
+        aerodynamics=aerodynamics,
+        wind=wind,
     )
+
+
+def _earth(source: str, table: Mapping) -> str:
+    """The ``[earth]`` section's model: "sphere" (default) or "wgs84"."""
+    _check_keys(source, "earth", table, ("model",))
+    model = table.get("model", "sphere")
+    if not isinstance(model, str) or model not in EARTH_MODELS:
+        shown = f'"{model}"' if isinstance(model, str) else _describe(model)
+        hint = _suggest(model, EARTH_MODELS) if isinstance(model, str) else ""
+        raise ScenarioError(source, f"[earth] model = {shown} is not a model (one of "
+                                    f"{', '.join(EARTH_MODELS)}){hint}")
+    return model
 
 
 # --------------------------------------------------------------------------------------------
@@ -508,22 +601,29 @@ def _solver(source: str, table: Mapping) -> SolverConfig:
     return SolverConfig(**values)
 
 
-def _dispersion(source: str, table: Mapping) -> DispersionSpec:
+def _dispersion(source: str, table: Mapping, wind=None) -> DispersionSpec:
     """The ``[dispersion]`` section (see :class:`DispersionEntry`)."""
+    if not isinstance(table, Mapping):
+        raise ScenarioError(source, f"[dispersion] must be a table, got {_describe(table)}")
     for key in table:
-        if key == "correlation" or key in NUMERIC_KEYS:
+        if key == "correlation" or key in DISPERSION_KEYS:
             continue
         if key == "epoch":
             raise ScenarioError(
                 source,
                 "[dispersion] epoch cannot be dispersed (only numeric [vehicle] and [launch] keys)",
             )
-        hint = _suggest(key, NUMERIC_KEYS + ("correlation",))
+        hint = _suggest(key, DISPERSION_KEYS + ("correlation",))
         raise ScenarioError(source, f"unknown key [dispersion] {key}{hint}")
 
     entries = []
-    for key in NUMERIC_KEYS:  # stable order
-        if key in table:
+    for key in DISPERSION_KEYS:  # stable order
+        if key not in table:
+            continue
+        if key == "wind_member":  # checked by sections.check_dispersion_keys
+            entries.append(DispersionEntry(name=key, kind="member", low=0.0,
+                                           high=float(wind.n_members)))
+        else:
             entries.append(_dispersion_entry(source, key, table[key]))
     names = [e.name for e in entries]
 
@@ -541,13 +641,16 @@ def _dispersion(source: str, table: Mapping) -> DispersionSpec:
         if len(parts) != 2 or not all(parts):
             raise ScenarioError(source, f'{where}: a key must name two dispersed keys as "a,b"')
         for p in parts:
+            if p == "wind_member":
+                raise ScenarioError(source, f"{where}: wind_member (an ensemble member) cannot "
+                                            "be correlated")
             if p not in names:
-                if p in NUMERIC_KEYS:
+                if p in DISPERSION_KEYS:
                     raise ScenarioError(
                         source, f"{where}: {p} is not dispersed (give it a [dispersion] entry)"
                     )
                 raise ScenarioError(
-                    source, f"{where}: unknown key {p}{_suggest(p, names or NUMERIC_KEYS)}"
+                    source, f"{where}: unknown key {p}{_suggest(p, names or DISPERSION_KEYS)}"
                 )
         a, b = parts
         if a == b:
@@ -599,7 +702,7 @@ def _dispersion_entry(source: str, key: str, value: Any) -> DispersionEntry:
                 f"{where}.uniform = [{format_number(arg[0])}, {format_number(arg[1])}] must have "
                 "low < high",
             )
-        allowed = NUMERIC_RANGES[key]
+        allowed = DISPERSION_RANGES[key]
         for bound, x in (("low", low), ("high", high)):
             if not allowed.contains(x):
                 raise ScenarioError(

@@ -757,7 +757,7 @@ def check_dispersion_keys(source: str, dispersion_table: Mapping,
 def default_dispersion(aerodynamics: AerodynamicsSpec | None) -> dict:
     """The dispersion taken when ``[dispersion]`` is absent: with ``[aerodynamics]``, ``cd_scale``
     = 0.01 instead of ``cd``."""
-    from .scenario import DEFAULT_DISPERSION
+    from .inputs import DEFAULT_DISPERSION
 
     out = dict(DEFAULT_DISPERSION)
     if aerodynamics is not None:

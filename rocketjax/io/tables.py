@@ -11,12 +11,13 @@ from pathlib import Path
 import numpy as np
 
 from ..dispersion import STATUS_NAMES
-from ..params import LAUNCH_KEYS, VEHICLE_KEYS, FlightParams
+from ..params import LAUNCH_KEYS, SCALE_KEYS, VEHICLE_KEYS, FlightParams
 
 __all__ = [
     "CSV_INPUT_COLUMNS",
     "CSV_OUTPUT_COLUMNS",
     "CSV_COLUMNS",
+    "csv_columns",
     "TRAJECTORY_COLUMNS",
     "GROUND_TRACK_COLUMNS",
     "SamplesCsv",
@@ -37,25 +38,36 @@ TRAJECTORY_COLUMNS = (
 GROUND_TRACK_COLUMNS = ("t_s", "lat_deg", "lon_deg", "alt_m", "powered")
 
 
+def csv_columns(names=()) -> tuple[str, ...]:
+    """The columns of ``samples.csv`` for a run whose batched keys are ``names``: ``CSV_COLUMNS``
+    with a column for each dispersed scale factor (``params.SCALE_KEYS``: density_scale,
+    cd_scale, wind_scale, wind_direction_deg, wind_member) before ``status``."""
+    extra = tuple(k for k in SCALE_KEYS if k in names)
+    return ("sample",) + CSV_INPUT_COLUMNS + extra + ("status",) + CSV_OUTPUT_COLUMNS
+
+
 class SamplesCsv:
-    """Streaming writer of ``samples.csv`` (``CSV_COLUMNS``), one ``runner.Chunk`` at a time.
+    """Streaming writer of ``samples.csv`` (``csv_columns``), one ``runner.Chunk`` at a time.
 
     Written to a temporary file and moved into place by :meth:`close` (so an interrupted run never
     leaves a partial ``samples.csv``); :meth:`abort` removes the temporary file. Keys that are not
-    batched take their value in ``base``.
+    batched take their value in ``base``; ``names`` are the batched keys (they add the columns of
+    the dispersed scale factors).
     """
 
-    def __init__(self, path: Path | str, base: FlightParams):
+    def __init__(self, path: Path | str, base: FlightParams, names=()):
         self.path = Path(path)
         self.tmp = self.path.with_name(f".{self.path.name}.tmp{os.getpid()}")
         self._f = open(self.tmp, "w", newline="")
-        self._f.write(",".join(CSV_COLUMNS) + "\n")
-        self._base = {k: repr(float(getattr(base, k))) for k in CSV_INPUT_COLUMNS}
+        columns = csv_columns(names)
+        self._inputs = columns[1:columns.index("status")]
+        self._f.write(",".join(columns) + "\n")
+        self._base = {k: repr(float(getattr(base, k))) for k in self._inputs}
 
     def write(self, chunk) -> None:
         c = chunk.count
         cols = [[str(i) for i in range(chunk.start, chunk.start + c)]]
-        for k in CSV_INPUT_COLUMNS:
+        for k in self._inputs:
             if k in chunk.inputs:
                 cols.append(list(map(repr, np.asarray(chunk.inputs[k], np.float64).tolist())))
             else:
@@ -79,7 +91,7 @@ class SamplesCsv:
 
 def write_samples_csv(path, samples) -> None:
     """Write ``samples.csv`` of a run's samples (``footprint.Samples``), chunk by chunk."""
-    w = SamplesCsv(path, samples.base)
+    w = SamplesCsv(path, samples.base, samples.names)
     try:
         for ch in samples.chunks():
             w.write(ch)
