@@ -246,3 +246,23 @@ def test_stumpff_functions_series_and_closed_forms():
             ce, se = 0.5 - zi / 24 + zi**2 / 720, 1 / 6 - zi / 120 + zi**2 / 5040
         assert ci == pytest.approx(ce, rel=1e-13, abs=1e-16)
         assert si == pytest.approx(se, rel=1e-13)
+
+
+def test_drag_free_flight_lands_at_the_iip_of_its_burnout_state(iip_jit):
+    """End to end: the seed vehicle flown without drag (and with less fuel, so that it comes
+    down) by the simulator's own integrator lands where the vacuum IIP of its burnout state
+    says; the tolerance is the integrator's landing accuracy goal, not the IIP's."""
+    import rocketjax as rj
+    from rocketjax.common import surface_distance_km
+    from rocketjax.flight import as_params, fly_jit
+
+    scn = rj.default_scenario()
+    p = scn.params()._replace(cd=0.0, fuel_mass_kg=2500.0)
+    out = fly_jit(as_params(p), scn.solver)
+    assert rj.status_name(out.status) == "landed"
+    res = iip_jit(out.r_eci_burnout_m, out.v_eci_burnout_mps, out.burnout_time_s, p.gmst0_deg)
+    assert int(res.status) == IIP_IMPACT
+    miss_m = 1e3 * surface_distance_km(float(res.lat_deg), float(res.lon_deg),
+                                       float(out.landing_lat_deg), float(out.landing_lon_deg))
+    assert miss_m < 1.0
+    assert abs(float(res.impact_time_s) - float(out.flight_time_s)) < 1e-3
