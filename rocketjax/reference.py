@@ -67,13 +67,14 @@ import math
 
 import numpy as np
 from scipy.integrate import solve_ivp
-from scipy.optimize import minimize_scalar
+from scipy.optimize import brentq, minimize_scalar
 
 from . import timescales
 from .constants import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M, STRATOPAUSE_M, TROPOPAUSE_M
 from .params import FlightParams, ModelConfig
 
 _DEG = math.pi / 180.0
+_MACH_RATE_STEP_S = 1e-3  # time step of the Mach rate's central difference along the flow [s]
 
 # ---------------------------------------------------------------------------------------------
 # Model, in plain Python scalars (faster than NumPy on 3-vectors inside solve_ivp).
@@ -212,22 +213,8 @@ def _dynamic_pressure_pa(y: np.ndarray, layer: int) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------
-# Segmented integration
+# The seed's events and the lift-off steps
 # ---------------------------------------------------------------------------------------------
-
-
-class _Segment:
-    """One restart interval: a solve_ivp solution with fixed thrust state and layer."""
-
-    def __init__(self, sol, powered: bool, layer: int):
-        self.sol = sol
-        self.powered = powered
-        self.layer = layer
-        self.t0 = float(sol.t[0])
-        self.t1 = float(sol.t[-1])
-
-    def state(self, t):
-        return self.sol.sol(t)
 
 
 def _events_for(layer: int):
@@ -322,7 +309,7 @@ class _SeedModel:
     def rhs(self, powered: bool, piece):
         return _make_rhs(self.params, powered, piece)
 
-    def events(self, piece):
+    def events(self, piece, powered: bool):
         events, kinds = _events_for(piece)
         lower = {1: TROPOPAUSE_M, 2: STRATOPAUSE_M}.get(piece, math.nan)
         upper = {0: TROPOPAUSE_M, 1: STRATOPAUSE_M}.get(piece, math.nan)
@@ -337,6 +324,9 @@ class _SeedModel:
 
     def q_pa(self, y, piece):
         return _dynamic_pressure_pa(y, piece)
+
+    def missed_crossing(self, sol, events, kinds, values):
+        return None  # the seed's integration as it always was
 
     def full(self):
         """The same physics as a full model (for the extra history columns)."""
@@ -554,8 +544,10 @@ class _FullModel:
     def start_piece(self, r0, v0):
         return self.piece_at(np.concatenate([r0, v0]))
 
-    def events(self, piece):
-        """Terminal events of a segment in ``piece`` plus the (non-terminal) apogee event."""
+    def events(self, piece, powered: bool):
+        """Terminal events of a segment in ``piece`` (impact, the piece's altitude bounds and Mach
+        nodes), the (non-terminal) apogee event, and the extrema of the height (minimum) and of
+        the Mach number that ``missed_crossing`` checks against the bounds."""
         j, p = piece
         a, w, _ = self._pieces(piece)
         frame, air = self._frame, self.air
@@ -611,7 +603,60 @@ class _FullModel:
             events.append(crossing(mach, self.mach_nodes[p], 1))
             kinds.append("mach_up")
             values.append(self.mach_nodes[p])
+        # extrema, not terminal: a lowest point (above a bound > 0) and the Mach number's
+        if "down" in kinds:
+            def h_min(t, y):
+                return apogee(t, y)
+
+            h_min.terminal = False
+            h_min.direction = 1
+            events.append(h_min)
+            kinds.append("h_min")
+            values.append(math.nan)
+        if self.mach_nodes:
+            rhs = self.rhs(powered, piece)
+
+            def mach_rate(t, y):  # d Mach / dt: central difference along the flow (no explicit t)
+                f = np.asarray(rhs(t, y)) * _MACH_RATE_STEP_S
+                return (air((y + f).tolist(), a, w)[5]
+                        - air((y - f).tolist(), a, w)[5]) / (2.0 * _MACH_RATE_STEP_S)
+
+            mach_rate.terminal = False
+            mach_rate.direction = 0
+            events.append(mach_rate)
+            kinds.append("mach_extremum")
+            values.append(math.nan)
         return events, kinds, values
+
+    def missed_crossing(self, sol, events, kinds, values):
+        """The earliest bound of the piece that the solution crossed and recrossed within one
+        step (so no step end saw it): at a located extremum of the height or the Mach number
+        beyond the bound. Returns ``(time, kind, value)`` of its first crossing, found on the
+        dense output, or None."""
+        checks = (("apogee", ("up", "down")), ("h_min", ("up", "down")),
+                  ("mach_extremum", ("mach_up", "mach_down")))
+        best = None
+        for ext, bounds in checks:
+            if ext not in kinds:
+                continue
+            k_ext = kinds.index(ext)
+            for t_x, y_x in zip(sol.t_events[k_ext], sol.y_events[k_ext]):
+                for bound in bounds:
+                    if bound not in kinds:
+                        continue
+                    k = kinds.index(bound)
+                    g, direction = events[k], events[k].direction
+                    if direction * g(t_x, y_x) <= 0.0:
+                        continue
+                    t_i = float(sol.t[max(np.searchsorted(sol.t, t_x, side="right") - 1, 0)])
+                    if direction * g(t_i, sol.sol(t_i)) >= 0.0:
+                        t_c = t_i
+                    else:
+                        t_c = brentq(lambda s: g(s, sol.sol(s)), t_i, float(t_x),
+                                     xtol=4 * np.finfo(float).eps, rtol=4 * np.finfo(float).eps)
+                    if best is None or t_c < best[0]:
+                        best = (float(t_c), bound, values[k])
+        return best
 
     def next_piece(self, piece, kind: str, y):
         """The piece after crossing ``kind`` at state ``y``: the crossed bound by its direction;
@@ -677,15 +722,23 @@ def _is_seed_model(params: FlightParams, model) -> bool:
 
 
 class _Segment:
-    """One restart interval: a solve_ivp solution with fixed thrust state and pieces."""
+    """One restart interval: a solve_ivp solution with fixed thrust state and pieces, its step
+    points ``t`` (n,) and states ``y`` (6, n), ending at ``t1`` (the solution's end, or earlier
+    where a crossing that a step stepped over was found on the dense output)."""
 
-    def __init__(self, sol, powered: bool, piece):
+    def __init__(self, sol, powered: bool, piece, t1: float | None = None):
         self.sol = sol
         self.powered = powered
         self.piece = piece
         self.layer = piece  # the seed model's piece is its layer
-        self.t0 = float(sol.t[0])
-        self.t1 = float(sol.t[-1])
+        if t1 is None or t1 >= float(sol.t[-1]):
+            self.t, self.y = sol.t, sol.y
+        else:
+            keep = sol.t < t1
+            self.t = np.append(sol.t[keep], t1)
+            self.y = np.concatenate([sol.y[:, keep], sol.sol(t1)[:, None]], axis=1)
+        self.t0 = float(self.t[0])
+        self.t1 = float(self.t[-1])
 
     def state(self, t):
         return self.sol.sol(t)
@@ -713,7 +766,7 @@ def _integrate(model, params: FlightParams, rtol: float, max_time_s: float):
         if t_end <= t:
             status = "no_impact"
             break
-        events, kinds, values = model.events(piece)
+        events, kinds, values = model.events(piece, powered)
         max_step = math.inf
         later = [tk for tk in liftoff if tk > t * (1 + 1e-12)]
         if powered and later:  # the turn-over at lift-off: short segments of capped steps
@@ -724,19 +777,26 @@ def _integrate(model, params: FlightParams, rtol: float, max_time_s: float):
                         max_step=max_step)
         if sol.status < 0:
             raise RuntimeError(f"reference integration failed at t={t}: {sol.message}")
-        segments.append(_Segment(sol, powered, piece))
-        for te, ye in zip(sol.t_events[kinds.index("apogee")],
-                          sol.y_events[kinds.index("apogee")]):
-            apogees.append((float(te), np.array(ye)))
         hit = None
         for k, kind in enumerate(kinds):
-            if kind != "apogee" and len(sol.t_events[k]):
+            if len(sol.t_events[k]) and events[k].terminal:
                 hit = kind
                 break
-        t = float(sol.t[-1])
-        y = np.array(sol.y[:, -1])
+        value = values[kinds.index(hit)] if hit is not None else math.nan
+        # a bound crossed and recrossed within one step (out at an extremum and back)
+        missed = model.missed_crossing(sol, events, kinds, values)
+        t_cut = None
+        if missed is not None:
+            t_cut, hit, value = missed
+        segments.append(_Segment(sol, powered, piece, t_cut))
+        for te, ye in zip(sol.t_events[kinds.index("apogee")],
+                          sol.y_events[kinds.index("apogee")]):
+            if t_cut is None or te < t_cut:
+                apogees.append((float(te), np.array(ye)))
+        t = segments[-1].t1
+        y = np.array(segments[-1].y[:, -1])
         if hit is not None:
-            ends.append((t, hit, values[kinds.index(hit)]))
+            ends.append((t, hit, value))
         if hit == "impact":
             status = "impact_powered" if powered else "landed"
             break
@@ -761,8 +821,8 @@ def _refined_max(segments: list[_Segment], func) -> tuple[float, float]:
     """
     best_t, best_f = math.nan, -math.inf
     for seg in segments:
-        ts = seg.sol.t
-        fs = np.asarray(func(seg.sol.y, seg), dtype=np.float64)
+        ts = seg.t
+        fs = np.asarray(func(seg.y, seg), dtype=np.float64)
         i = int(np.argmax(fs))
         cand_t, cand_f = float(ts[i]), float(fs[i])
         lo, hi = float(ts[max(i - 1, 0)]), float(ts[min(i + 1, len(ts) - 1)])
@@ -846,7 +906,7 @@ def reference_flight(params: FlightParams, *, model: ModelConfig | None = None,
     segments, status, apogees, burnout_state, (r0, v0), t_b, ends = _integrate(
         flight_model, params, rtol, max_time_s)
     t_f = segments[-1].t1
-    y_f = np.array(segments[-1].sol.y[:, -1])
+    y_f = np.array(segments[-1].y[:, -1])
     r_f, v_f = y_f[:3], y_f[3:]
     height_m = flight_model.height_m
 
@@ -862,7 +922,7 @@ def reference_flight(params: FlightParams, *, model: ModelConfig | None = None,
         t_apo, y_apo = max(apogees, key=lambda e: rank(e[1][:3]))
         h_apo = rank(y_apo[:3])
     else:
-        ends_h = [(s.t1, rank(s.sol.y[:3, -1])) for s in segments]
+        ends_h = [(s.t1, rank(s.y[:3, -1])) for s in segments]
         ends_h.insert(0, (0.0, rank(r0)))
         t_apo, h_apo = max(ends_h, key=lambda e: e[1])
     if seed_model:
