@@ -812,21 +812,28 @@ def _integrate(model, params: FlightParams, rtol: float, max_time_s: float):
     return segments, status, apogees, burnout_state, (r0, v0), t_b, ends
 
 
-def _refined_max(segments: list[_Segment], func) -> tuple[float, float]:
+def _refined_max(segments: list[_Segment], func,
+                 floor_fraction: float = -math.inf) -> tuple[float, float]:
     """Maximum of ``func(y, segment)`` over the flight, refined between steps on the dense output.
 
     On each segment the largest value at the step points is bracketed by its neighbours and
     refined with bounded Brent on the dense output; segment ends count as candidates (so a kink
-    at a segment boundary, e.g. speed at burnout, is found exactly).
+    at a segment boundary, e.g. speed at burnout, is found exactly). Segments whose largest
+    step-point value is below ``floor_fraction`` times the flight's largest are not refined (a
+    maximum between two steps exceeds them by far less than that).
     """
-    best_t, best_f = math.nan, -math.inf
+    sampled = []
     for seg in segments:
-        ts = seg.t
         fs = np.asarray(func(seg.y, seg), dtype=np.float64)
         i = int(np.argmax(fs))
-        cand_t, cand_f = float(ts[i]), float(fs[i])
+        sampled.append((i, float(fs[i])))
+    floor = floor_fraction * max(f for _, f in sampled)
+    best_t, best_f = math.nan, -math.inf
+    for seg, (i, f_i) in zip(segments, sampled):
+        ts = seg.t
+        cand_t, cand_f = float(ts[i]), f_i
         lo, hi = float(ts[max(i - 1, 0)]), float(ts[min(i + 1, len(ts) - 1)])
-        if hi > lo:
+        if hi > lo and f_i >= floor:
             res = minimize_scalar(lambda s: -float(func(seg.state(s), seg)), bounds=(lo, hi),
                                   method="bounded",
                                   options={"xatol": 1e-10 * max(1.0, abs(hi)), "maxiter": 500})
@@ -928,8 +935,11 @@ def reference_flight(params: FlightParams, *, model: ModelConfig | None = None,
     if seed_model:
         h_apo = h_apo - R_EARTH_M
 
-    t_vmax, v2max = _refined_max(segments, _speed2)
-    t_qmax, qmax = _refined_max(segments, lambda y, seg: flight_model.q_pa(y, seg.piece))
+    # the full model's many short segments (the 1976 kilometre rows, wind nodes): refine only
+    # those sampled within a factor 2 of the maximum
+    floor = -math.inf if seed_model else 0.5
+    t_vmax, v2max = _refined_max(segments, _speed2, floor)
+    t_qmax, qmax = _refined_max(segments, lambda y, seg: flight_model.q_pa(y, seg.piece), floor)
 
     r_launch_rot = _rot_z(-gmst0, r0)
     theta_out = gmst0 + gast_minus_gmst_deg * _DEG
