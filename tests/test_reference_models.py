@@ -8,7 +8,9 @@ the drift under a uniform wind, convergence in rtol with every model on, and the
 breakpoint and Mach node.
 """
 
+import ast
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -484,3 +486,27 @@ def test_grazing_crossings_are_restarts_too(table):
     # the same flight: the new nodes add restarts, not physics
     d = _diff(r, table)
     assert d["land_m"] < 1e-3 and d["time_s"] < 1e-6 and d["apogee_m"] < 1e-4, d
+
+
+def test_the_reference_path_shares_no_code_with_the_jax_path():
+    # the reference modules and everything of rocketjax they import, followed through the source
+    package = Path(__file__).resolve().parents[1] / "rocketjax"
+    jax_path = {"geodesy", "air", "ussa1976", "atmosphere", "dynamics", "integrator", "flight"}
+    seen, todo = set(), ["reference", "reference_air", "reference_earth"]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        for node in ast.walk(ast.parse((package / f"{name}.py").read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                todo += [node.module] if node.module else [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("rocketjax"):
+                todo.append(node.module.split(".")[1])
+            elif isinstance(node, ast.Import):
+                assert not any(a.name.split(".")[0] in ("jax", "rocketjax") for a in node.names)
+            if isinstance(node, ast.ImportFrom):
+                assert (node.module or "").split(".")[0] != "jax", name
+    assert seen == {"reference", "reference_air", "reference_earth", "timescales", "constants",
+                    "params"}
+    assert not seen & jax_path
