@@ -46,7 +46,9 @@ restarted at burnout, at every crossing of an altitude where a formula changes (
 at 11 and 25 km; the 1976 layer bases, its 86 km join, each of its kilometre rows and its 1000 km
 top; a table's rows and top; every wind node) and at every crossing of a Mach node, each segment
 using one fixed formula of each (atmosphere piece, wind piece, cd piece) and thrust state; impact
-(height 0 descending) ends the flight. During the first seconds of powered flight the steps are
+(height 0 descending) ends the flight. A bound crossed and recrossed within one step (a grazing
+apogee, a Mach peak just past a node) is found from the located extremum of the height or the
+Mach number and restarted at too. During the first seconds of powered flight the steps are
 capped (the lift-off turn-over). Apogee is located as the event ``dh/dt = 0``; maximum speed and
 maximum dynamic pressure are refined on the dense output between steps, segment ends included.
 
@@ -477,7 +479,9 @@ class _FullModel:
     def air(self, s, a: int, w: int):
         """The air at state ``s`` (6 floats, ECI) with atmosphere piece ``a`` and wind piece
         ``w``: (height, rho, temperature, (ux, uy, uz) air-relative velocity, |u|, Mach,
-        wind east, wind north)."""
+        wind east, wind north). The wind's east and north are those of the local vertical
+        (geodetic on WGS 84, geocentric on the sphere); on the axis east is taken as at
+        longitude 0."""
         x, y, z, vx, vy, vz = s
         h, sp, cp = self._frame(x, y, z)
         rho, temp = self.atm.in_piece(h, a)
@@ -519,12 +523,6 @@ class _FullModel:
             return [s[3], s[4], s[5], gx + f * ux, gy + f * uy, gz + f * uz]
 
         return rhs
-
-    def acceleration(self, t: float, y, powered: bool, piece=None):
-        """d(v_eci)/dt [m/s^2] (3,) at (t, y); ``piece`` defaults to the one the state is in."""
-        if piece is None:
-            piece = self.piece_at(y)
-        return np.array(self.rhs(powered, piece)(t, np.asarray(y, dtype=np.float64))[3:])
 
     def piece_at(self, y):
         """(altitude piece, Mach piece) of a state from its height and Mach number."""
