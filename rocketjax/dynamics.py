@@ -208,17 +208,39 @@ class Mode(NamedTuple):
 
     atm: tuple  # the atmosphere piece's constants (``atm_constants``)
     wind: tuple  # the wind piece's constants, or None without wind
+    drag: tuple  # the cd(Mach) piece's (mach_ref, half_cd_area_ref, slope), or None: the whole
+    #              table (at the step start, where the piece is decided) or a constant cd
     thrust_n: float  # thrust while powered, else 0 [N]
     mass0_kg: float  # mass = mass0_kg - mass_rate_kgps * t
     mass_rate_kgps: float
 
 
-def mode(layer, powered, ph, model, wpiece=None):
-    """``Mode`` for an atmosphere piece, a wind piece and the thrust switch."""
+def mach_piece_of(mach, ph):
+    """The cd(Mach) piece a Mach number lies in: the number of table nodes at or below it."""
+    return air.node_piece_of(mach, ph.veh.aero_mach)
+
+
+def mach_piece_bounds(piece, ph):
+    """(lower, upper) Mach bounds of a cd(Mach) piece (-inf / +inf beyond the end nodes)."""
+    return air.node_piece_bounds(piece, ph.veh.aero_mach)
+
+
+def drag_constants(piece, ph):
+    """(mach_ref, half_cd_area_ref, slope) of a cd(Mach) piece: 0.5 cd A cd_scale linear in
+    Mach inside it, extended past its bounds (end values held beyond the end nodes)."""
+    veh = ph.veh
+    c = air.drag_piece_constants(piece, veh.aero_mach, veh.aero_half_cd_area_m2)
+    return (c.mach_ref, c.cd_ref, c.slope)
+
+
+def mode(layer, powered, ph, model, wpiece=None, mpiece=None):
+    """``Mode`` for an atmosphere piece, a wind piece, a cd(Mach) piece (None: the whole table)
+    and the thrust switch."""
     veh = ph.veh
     return Mode(
         atm=atm_constants(layer, ph, model),
         wind=wind_constants(wpiece, ph) if has_wind(ph) else None,
+        drag=drag_constants(mpiece, ph) if mpiece is not None else None,
         thrust_n=jnp.where(powered, veh.thrust_n, 0.0),
         mass0_kg=jnp.where(powered, veh.initial_mass_kg, veh.dry_mass_kg),
         mass_rate_kgps=jnp.where(powered, veh.mass_flow_kgps, 0.0),
@@ -235,6 +257,8 @@ class Aux(NamedTuple):
     half_cd_area_m2: jax.Array  # 0.5 cd A in force (cd(Mach) where tabulated)
     u_vec: tuple  # v_rel (ECI components)
     wind_shear: tuple  # d w / dh (ECI components) [1/s], or None without wind
+    mach: jax.Array  # air speed over the speed of sound, or None without a cd(Mach) table
+    speed_of_sound_mps: jax.Array  # or None without a cd(Mach) table
 
 
 def local_east_north(x, y, z, model):
@@ -301,14 +325,21 @@ def rhs_mode(t, y, m, ph, model):
         ux, uy, uz = ux - wx, uy - wy, uz - wz
     u = jnp.sqrt(ux * ux + uy * uy + uz * uz)
     rho, drho, temp = atm_eval(alt, m.atm, ph, model)
+    mach = sound = None
     if has_mach_table(ph):
-        half_cda = half_cd_area_at_mach(u / speed_of_sound_mps(temp, model), veh)
+        sound = speed_of_sound_mps(temp, model)
+        mach = u / sound
+        if m.drag is None:
+            half_cda = half_cd_area_at_mach(mach, veh)
+        else:
+            m_ref, c_ref, slope = m.drag
+            half_cda = c_ref + slope * (mach - m_ref)
     else:
         half_cda = veh.half_cd_area_m2
     mass = m.mass0_kg - m.mass_rate_kgps * t
     coef = (m.thrust_n / u - half_cda * rho * u) / mass
     dy = (vx, vy, vz, gx + coef * ux, gy + coef * uy, gz + coef * uz)
-    return dy, Aux(alt, rho, drho, u, half_cda, (ux, uy, uz), shear)
+    return dy, Aux(alt, rho, drho, u, half_cda, (ux, uy, uz), shear, mach, sound)
 
 
 def rhs(t, y, layer, powered, ph, model, wpiece=None):

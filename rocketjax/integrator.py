@@ -45,12 +45,18 @@ from jax import lax
 from . import geodesy
 from .constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from .dynamics import (
+    atm_eval,
     atm_piece_bounds,
     atm_piece_of,
+    drag_constants,
+    has_mach_table,
     has_wind,
+    mach_piece_bounds,
+    mach_piece_of,
     mode,
     rhs_mode,
     rotating_energy,
+    speed_of_sound_mps,
     wind_piece_bounds,
     wind_piece_of,
 )
@@ -62,6 +68,7 @@ STATUS_NAMES = {FLYING: "flying", LANDED: "landed", NO_IMPACT: "no_impact",
 MAX_AIMS = 4  # consecutive event-cut steps after which the scheduled step is taken instead
 
 EVENT_TOL_M = 1e-3  # an aimed step ending this close to its level counts as on it [m]
+MACH_TOL = 1e-6  # the same for a cd(Mach) node [-]
 EVENT_SLACK_STEPS = 48  # iterations reserved for event steps beyond the schedule
 BUDGET_STEP_S = 1.0  # the iteration budget allows coast steps this short on average [s]
 BLOCK_STEPS = 64  # early-exit granularity of the while-loop driver
@@ -103,6 +110,9 @@ class Carry(NamedTuple):
     y: tuple  # (x, y, z, vx, vy, vz) ECI [m, m/s]
     layer: jax.Array  # int32 atmosphere mode (its piece: layer or row interval)
     wpiece: jax.Array  # int32 wind mode (its piece between nodes), or None without wind
+    mpiece: jax.Array  # int32 cd(Mach) mode of the last step, or None without a cd(Mach) table
+    maim: jax.Array  # int32 +1 / -1: the last step aimed at its upper / lower Mach node; else 0
+    mach_last: float  # Mach number at the last step start (None without a table)
     k: jax.Array  # int32 powered steps done; powered while k < powered_steps
     status: jax.Array  # int32
     n_steps: jax.Array  # int32 RK4 steps taken
@@ -148,14 +158,33 @@ def _point(t, y, dy, aux, model):
         hddot = (x * ax + yy * ay + z * az) / r + (s * s - hdot * hdot) / r
     sdot = (vx * ax + vy * ay + vz * az) / s
     ux, uy, uz = aux.u_vec
-    # d(v_rel)/dt = a - omega x v (- dw/dh h' in a wind)
+    arx, ary, arz = _air_acceleration(y, dy, aux, hdot)
+    q = 0.5 * rho * u * u
+    qdot = 0.5 * drho * hdot * u * u + rho * (ux * arx + uy * ary + uz * arz)
+    return Point(t, alt, hdot, s, sdot, q, qdot), hddot
+
+
+def _air_acceleration(y, dy, aux, hdot):
+    """d(v_rel)/dt = a - omega x v (- dw/dh h' in a wind), ECI components."""
+    vx, vy = y[3], y[4]
+    ax, ay, az = dy[3], dy[4], dy[5]
     arx, ary, arz = ax + OMEGA_EARTH_RAD_S * vy, ay - OMEGA_EARTH_RAD_S * vx, az
     if aux.wind_shear is not None:
         sx, sy, sz = aux.wind_shear
         arx, ary, arz = arx - sx * hdot, ary - sy * hdot, arz - sz * hdot
-    q = 0.5 * rho * u * u
-    qdot = 0.5 * drho * hdot * u * u + rho * (ux * arx + uy * ary + uz * arz)
-    return Point(t, alt, hdot, s, sdot, q, qdot), hddot
+    return arx, ary, arz
+
+
+def _mach_rate(y, dy, aux, hdot, m, ph, model):
+    """dM/dt at a step start: (u . du/dt) / (u a) - M a' / a, a' the speed of sound's rate along
+    the climb or sink (gradient-stopped: it only places the step's end)."""
+    ux, uy, uz = aux.u_vec
+    arx, ary, arz = _air_acceleration(y, dy, aux, hdot)
+    udot = (ux * arx + uy * ary + uz * arz) / aux.u_mps
+    sound, sound_dot = jax.jvp(
+        lambda h: speed_of_sound_mps(atm_eval(h, m.atm, ph, model)[2], model),
+        (aux.alt_m,), (hdot,))
+    return lax.stop_gradient(udot / sound - aux.mach * sound_dot / sound)
 
 
 def _height(y, model):
@@ -292,8 +321,22 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0):
     powered = c.k < n_pow / step_scale
     model = cfg.model
     wind = has_wind(ph)
+    mach = has_mach_table(ph)
+    # k1 with the whole cd(Mach) table (the exact cd at the step start); the stages in the piece
+    # decided here (the node aimed at by the last step counts as crossed within MACH_TOL).
     m = mode(c.layer, powered, ph, model, c.wpiece)
     k1, aux = rhs_mode(c.t, c.y, m, ph, model)
+    aims = c.aims
+    if mach:
+        mlo_last, mhi_last = mach_piece_bounds(c.mpiece, ph)
+        m_up = (c.maim > 0) & (aux.mach > mhi_last - MACH_TOL)
+        m_down = (c.maim < 0) & (aux.mach < mlo_last + MACH_TOL)
+        mpiece = jnp.where(m_up, c.mpiece + 1, jnp.where(
+            m_down, c.mpiece - 1, mach_piece_of(aux.mach, ph))).astype(jnp.int32)
+        aims = jnp.where(m_up | m_down, 0, aims)  # that aim succeeded
+        m_stage = m._replace(drag=drag_constants(mpiece, ph))
+    else:
+        m_stage = m
     # h'' at the step start, for the event and schedule predictions h + h' tau + h'' tau^2 / 2.
     cur, hddot = _point(c.t, c.y, k1, aux, model)
     ext = _update_extrema(c.ext, c.prev, cur, c.smooth, active) if extrema else c.ext
@@ -306,6 +349,8 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0):
     # quadratic alone misplaced re-entry crossings by centimetres.
     dt_last = c.t - c.prev.t
     smooth_last = c.smooth & (dt_last > 0)
+    if mach:
+        smooth_last = smooth_last & (mpiece == c.mpiece)
     dtl = jnp.where(smooth_last, dt_last, 1.0)
     hjerk = lax.stop_gradient(jnp.where(
         smooth_last, 2.0 * (c.prev.hdot - cur.hdot + hddot * dtl) / (dtl * dtl), 0.0))
@@ -340,20 +385,46 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0):
     h_pred = cur.h + dt_free * (cur.hdot + dt_free * (0.5 * hddot + dt_free * hjerk / 6.0))
     ev_lo = (h_pred < lo) & ((cur.h > lo) | (cur.hdot < 0))
     ev_hi = (h_pred > hi) & ((cur.h < hi) | (cur.hdot > 0))
-    event = (ev_lo | ev_hi) & cfg.locate_events & (c.aims < MAX_AIMS)
+    event = (ev_lo | ev_hi) & cfg.locate_events & (aims < MAX_AIMS)
     level = jnp.where(ev_lo, lo, jnp.where(ev_hi, hi, 0.0))
     tau = _time_to_level(level - cur.h, cur.hdot, hddot, hjerk, dt_free)
-    dt = jnp.where(event, tau, dt_free)
+    if mach:
+        # The next cd(Mach) node, predicted from M, M' and M'' (from M at the last step start).
+        mdot = _mach_rate(c.y, k1, aux, cur.hdot, m, ph, model)
+        mach0 = lax.stop_gradient(aux.mach)
+        mddot = lax.stop_gradient(jnp.where(
+            smooth_last, 2.0 * (c.mach_last - mach0 + mdot * dtl) / (dtl * dtl), 0.0))
+        mlo, mhi = mach_piece_bounds(mpiece, ph)
+        m_pred = mach0 + dt_free * (mdot + 0.5 * mddot * dt_free)
+        ev_mlo = (m_pred < mlo) & ((mach0 > mlo) | (mdot < 0))
+        ev_mhi = (m_pred > mhi) & ((mach0 < mhi) | (mdot > 0))
+        m_event = (ev_mlo | ev_mhi) & cfg.locate_events & (aims < MAX_AIMS)
+        m_level = jnp.where(ev_mlo, mlo, jnp.where(ev_mhi, mhi, 0.0))
+        tau_m = _time_to_level(m_level - mach0, mdot, mddot, 0.0, dt_free)
+        take_m = m_event & (~event | (tau_m < tau))
+        event = event & ~take_m  # a height event only where it comes first
+        ev_lo, ev_hi = ev_lo & event, ev_hi & event
+        tau = jnp.where(take_m, tau_m, tau)
+        dt = jnp.where(event | take_m, tau, dt_free)
+        maim_new = jnp.where(take_m & ev_mhi, 1, jnp.where(take_m & ev_mlo, -1, 0))
+    else:
+        take_m = False
+        dt = jnp.where(event, tau, dt_free)
 
-    y_new = _rk4(c.t, c.y, k1, dt, m, ph, model)
-    t_new = jnp.where(event | cut, c.t + dt, t_target)
-    k_new = jnp.where(powered & ~event & ~cut, c.k + 1, c.k)
+    y_new = _rk4(c.t, c.y, k1, dt, m_stage, ph, model)
+    t_new = jnp.where(event | take_m | cut, c.t + dt, t_target)
+    k_new = jnp.where(powered & ~event & ~take_m & ~cut, c.k + 1, c.k)
 
     h_new = _height(y_new, model)
     hit_ground = h_new < jnp.where(event & ev_lo & (lo == 0.0), EVENT_TOL_M, 0.0)
     layer_new = _piece_update(c.layer, lo_a, hi_a, lo, hi, h_new, event, ev_lo, ev_hi)
     wpiece_new = (_piece_update(c.wpiece, lo_w, hi_w, lo, hi, h_new, event, ev_lo, ev_hi)
                   if wind else None)
+    # An aim that reached its level resets the count of consecutive aims (a guard against
+    # Zeno stepping at one level, not a limit on crossing many levels in a row).
+    crossed = hit_ground | (layer_new != c.layer)
+    if wind:
+        crossed = crossed | (wpiece_new != c.wpiece)
 
     # One reduction over the new state (finite iff every component is; no overflow at these scales).
     finite = jnp.isfinite(sum(y_new))
@@ -375,8 +446,11 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0):
         k=sel(k_new, c.k),
         status=sel(status, c.status).astype(jnp.int32),
         n_steps=c.n_steps + active.astype(jnp.int32),
-        aims=sel(jnp.where(event, c.aims + 1, 0), c.aims).astype(jnp.int32),
+        aims=sel(jnp.where((event & ~crossed) | take_m, aims + 1, 0), c.aims).astype(jnp.int32),
         wpiece=sel(wpiece_new, c.wpiece) if wind else None,
+        mpiece=sel(mpiece, c.mpiece) if mach else None,
+        maim=sel(maim_new, c.maim).astype(jnp.int32) if mach else None,
+        mach_last=sel(aux.mach, c.mach_last) if mach else None,
         smooth=sel((layer_new == c.layer) & ~burn & (True if not wind else wpiece_new == c.wpiece),
                    c.smooth),
         prev=(Point(*(sel(a, b) for a, b in zip(cur, c.prev))) if extrema
@@ -402,7 +476,11 @@ def initial_carry(y0, ph, cfg):
     k1, aux = rhs_mode(t0, y0, mode(layer0, k0 < NO_BURN_K, ph, model, wpiece0), ph, model)
     p0, _ = _point(t0, y0, k1, aux, model)
     ext = Extrema(p0.h, t0, p0.s, t0, p0.q, t0)
+    mach = has_mach_table(ph)
     return Carry(t=t0, y=y0, layer=layer0, wpiece=wpiece0, k=k0,
+                 mpiece=mach_piece_of(aux.mach, ph) if mach else None,
+                 maim=jnp.asarray(0, jnp.int32) if mach else None,
+                 mach_last=aux.mach if mach else None,
                  status=jnp.asarray(FLYING, jnp.int32),
                  n_steps=jnp.asarray(0, jnp.int32), smooth=jnp.asarray(True),
                  aims=jnp.asarray(0, jnp.int32), prev=p0, ext=ext,

@@ -54,11 +54,57 @@ TRUSTED = ("landed", "impact_powered", "no_impact")
 TOLERANCES = {"landing_m": 3.0, "flight_time_s": 0.01, "apogee_m": 2.0}
 
 
-def draw_scenarios(n: int, seed: int) -> list[dict]:
-    """``n`` random scenarios as ``scenario_from_dict`` dicts (``[vehicle]`` and ``[launch]``)."""
+# With --physics each scenario also draws its Earth (sphere / WGS84), atmosphere (glenn /
+# ussa1976 / an 8-row table: the standard's densities at random altitudes times random factors
+# 0.5-2, random temperatures 180-320 K), density_scale 0.8-1.2, with probability 1/2 a cd(Mach)
+# table (6 nodes, cd times 0.7-1.6 of the vehicle's) with cd_scale 0.8-1.2, and with probability
+# 1/2 a wind profile (6 nodes from 0 to 0-30 km, components normal with 5-40 m/s spread, scale
+# 0.5-1.5, any direction). Table sizes are fixed so that flights batch by model.
+ATM_ROWS, AERO_NODES, WIND_NODES = 8, 6, 6
+
+
+def _physics(rng, vehicle, launch):
+    """Random sections beyond the seed, and the nominal scale factors to fly (``_params``)."""
+    from rocketjax.reference_air import ReferenceAtmosphere
+
+    d, extra = {}, {}
+    d["earth"] = {"model": "wgs84" if rng.uniform() < 0.5 else "sphere"}
+    kind = rng.choice(["glenn", "ussa1976", "table"])
+    atm = {"model": str(kind), "density_scale": float(rng.uniform(0.8, 1.2))}
+    if kind == "table":
+        z = np.sort(rng.uniform(0.0, 120000.0, ATM_ROWS))
+        z[0] = 0.0
+        std = ReferenceAtmosphere("ussa1976")
+        rho = np.array([float(std(h)[0]) for h in z]) * np.exp(rng.uniform(-0.7, 0.7, ATM_ROWS))
+        atm.update(altitude_m=z.tolist(), density_kgpm3=rho.tolist(),
+                   temperature_k=rng.uniform(180.0, 320.0, ATM_ROWS).tolist())
+    d["atmosphere"] = atm
+    if rng.uniform() < 0.5:
+        cd = vehicle.pop("cd")
+        d["aerodynamics"] = {"mach": [0.0, 0.8, 1.0, 1.2, 2.0, 5.0],
+                             "cd": (cd * rng.uniform(0.7, 1.6, AERO_NODES)).tolist()}
+        extra["cd_scale"] = float(rng.uniform(0.8, 1.2))
+    if rng.uniform() < 0.5:
+        top = rng.uniform(1000.0, 30000.0)
+        z = np.concatenate([[0.0], np.sort(rng.uniform(0.0, top, WIND_NODES - 1))])
+        spread = rng.uniform(5.0, 40.0)
+        d["wind"] = {"altitude_m": z.tolist(),
+                     "east_mps": (spread * rng.standard_normal(WIND_NODES)).tolist(),
+                     "north_mps": (spread * rng.standard_normal(WIND_NODES)).tolist()}
+        extra["wind_scale"] = float(rng.uniform(0.5, 1.5))
+        extra["wind_direction_deg"] = float(rng.uniform(0.0, 360.0))
+    return d, extra
+
+
+def draw_scenarios(n: int, seed: int, physics: bool = False) -> list[dict]:
+    """``n`` random scenarios as ``scenario_from_dict`` dicts (``[vehicle]`` and ``[launch]``;
+    with ``physics`` the sections beyond the seed too, and under ``_params`` the nominal scale
+    factors to fly). A draw whose wind breaks the lift-off rule is drawn again."""
+    from rocketjax.scenario import ScenarioError, scenario_from_dict
+
     rng = np.random.default_rng(seed)
     out = []
-    for _ in range(n):
+    while len(out) < n:
         u = {}
         for k, (kind, lo, hi) in RANGES.items():
             x = rng.uniform()
@@ -73,7 +119,7 @@ def draw_scenarios(n: int, seed: int) -> list[dict]:
         year = int(u["epoch_year"])
         start = _dt.datetime(year, 1, 1)
         epoch = start + _dt.timedelta(seconds=float(rng.uniform(0.0, 365.0 * 86400.0 - 1.0)))
-        out.append({
+        d = {
             "vehicle": {"cd": u["cd"], "reference_area_m2": u["reference_area_m2"],
                         "exhaust_velocity_mps": u["exhaust_velocity_mps"],
                         "initial_mass_kg": m0, "fuel_mass_kg": fuel,
@@ -82,19 +128,37 @@ def draw_scenarios(n: int, seed: int) -> list[dict]:
                        "latitude_deg": u["latitude_deg"], "longitude_deg": u["longitude_deg"],
                        "altitude_m": u["altitude_m"], "speed_mps": u["speed_mps"],
                        "azimuth_deg": u["azimuth_deg"], "elevation_deg": u["elevation_deg"]},
-        })
+        }
+        if physics:
+            sec, extra = _physics(rng, d["vehicle"], d["launch"])
+            d.update(sec)
+            d["_params"] = extra
+            try:
+                scenario_from_dict({k: v for k, v in d.items() if k != "_params"})
+            except ScenarioError:  # a wind that breaks the lift-off rule
+                continue
+        out.append(d)
     return out
+
+
+def scenario_and_params(data: dict):
+    """(Scenario, FlightParams to fly) of a drawn scenario dict."""
+    from rocketjax.scenario import scenario_from_dict
+
+    s = scenario_from_dict({k: v for k, v in data.items() if k != "_params"})
+    return s, s.params()._replace(**data.get("_params", {}))
 
 
 def _reference_one(data: dict) -> dict:
     from rocketjax.reference import reference_flight
-    from rocketjax.scenario import scenario_from_dict
 
     t0 = time.perf_counter()
-    ref = reference_flight(scenario_from_dict(data).params())
+    s, p = scenario_and_params(data)
+    ref = reference_flight(p, model=s.solver.model)
     keep = ("status", "landing_lat_deg", "landing_lon_deg", "flight_time_s", "apogee_km",
             "max_q_pa", "max_speed_mps")
-    return {**{k: ref[k] for k in keep}, "elapsed_s": time.perf_counter() - t0}
+    return {**{k: ref[k] for k in keep}, "earth": s.earth,
+            "elapsed_s": time.perf_counter() - t0}
 
 
 def reference_flights(scenarios: list[dict], workers: int = 1) -> list[dict]:
@@ -115,15 +179,32 @@ def jax_flights(scenarios: list[dict], cfg=None) -> dict:
 
     import rocketjax as rj
 
-    params = [rj.scenario_from_dict(d).params() for d in scenarios]
     cfg = cfg or rj.SolverConfig()
-    batched = {f: np.array([getattr(p, f) for p in params]) for f in rj.FlightParams._fields}
-    jax.block_until_ready(rj.fly_batch(params[0], batched, cfg, error_estimate=True))
-    t0 = time.perf_counter()
-    s, est = jax.device_get(rj.fly_batch(params[0], batched, cfg, error_estimate=True))
-    out = {k: np.asarray(v) for k, v in s._asdict().items()}
-    out["elapsed_s"] = time.perf_counter() - t0
-    out.update({"est_" + k: np.asarray(v) for k, v in est._asdict().items()})
+    drawn = [scenario_and_params(d) for d in scenarios]
+    # one batch per model and table shapes (a static choice); without --physics a single batch
+    groups: dict = {}
+    for i, (sc, p) in enumerate(drawn):
+        key = (sc.solver.model, tuple(np.shape(v) for v in p))
+        groups.setdefault(key, []).append(i)
+    out: dict = {}
+    elapsed = 0.0
+    for (model, _), idx in groups.items():
+        ps = [drawn[i][1] for i in idx]
+        c = cfg._replace(model=model)
+        batched = {f: np.array([np.asarray(getattr(p, f), np.float64) for p in ps])
+                   for f in rj.FlightParams._fields}
+        jax.block_until_ready(rj.fly_batch(ps[0], batched, c, error_estimate=True))
+        t0 = time.perf_counter()
+        s, est = jax.device_get(rj.fly_batch(ps[0], batched, c, error_estimate=True))
+        elapsed += time.perf_counter() - t0
+        res = {**{k: np.asarray(v) for k, v in s._asdict().items()},
+               **{"est_" + k: np.asarray(v) for k, v in est._asdict().items()}}
+        for k, v in res.items():
+            if k not in out:
+                out[k] = np.zeros((len(drawn),) + v.shape[1:], v.dtype)
+            out[k][idx] = v
+    out["elapsed_s"] = elapsed
+    out["n_batches"] = len(groups)
     return out
 
 
@@ -135,6 +216,17 @@ def surface_distance_m(lat0, lon0, lat1, lon1, radius_m=6378136.6):
     return 2 * radius_m * np.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))
 
 
+def landing_distance_m(lat0, lon0, lat1, lon1, earth="sphere"):
+    """Distance between two landing points [m]: on the sphere, or the WGS84 geodesic."""
+    if earth == "wgs84":
+        if not all(map(math.isfinite, (lat0, lon0, lat1, lon1))):
+            return math.nan
+        from geographiclib.geodesic import Geodesic
+
+        return Geodesic.WGS84.Inverse(lat0, lon0, lat1, lon1)["s12"]
+    return surface_distance_m(lat0, lon0, lat1, lon1)
+
+
 def classify(jx: dict, refs: list[dict]) -> list[dict]:
     """One row per flight: both paths' values, the differences and the class."""
     import rocketjax as rj
@@ -142,8 +234,9 @@ def classify(jx: dict, refs: list[dict]) -> list[dict]:
     rows = []
     for i, ref in enumerate(refs):
         status = rj.status_name(jx["status"][i])
-        miss = float(surface_distance_m(ref["landing_lat_deg"], ref["landing_lon_deg"],
-                                        jx["landing_lat_deg"][i], jx["landing_lon_deg"][i]))
+        miss = float(landing_distance_m(ref["landing_lat_deg"], ref["landing_lon_deg"],
+                                        jx["landing_lat_deg"][i], jx["landing_lon_deg"][i],
+                                        ref.get("earth", "sphere")))
         dt = abs(float(jx["flight_time_s"][i]) - ref["flight_time_s"])
         dapo = abs(float(jx["apogee_km"][i]) - ref["apogee_km"]) * 1e3
         if status not in TRUSTED:
@@ -182,6 +275,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=2, help="random seed of the draw (default 2)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                     help="processes for the reference flights (default: one per core)")
+    ap.add_argument("--physics", action="store_true",
+                    help="also draw the Earth, atmosphere, cd(Mach) table and wind")
     ap.add_argument("--solver", action="append", default=[], metavar="KEY=VALUE",
                     help="a [solver] setting to fly instead of the default (repeatable)")
     ap.add_argument("--out", default=str(Path(__file__).parent / "out" / "accuracy_campaign"))
@@ -194,7 +289,7 @@ def main(argv=None) -> int:
         key, _, value = item.partition("=")
         solver[key] = type(getattr(rj.SolverConfig(), key))(value)
     cfg = rj.SolverConfig(**solver)
-    scenarios = draw_scenarios(args.n, args.seed)
+    scenarios = draw_scenarios(args.n, args.seed, args.physics)
     t0 = time.perf_counter()
     jx = jax_flights(scenarios, cfg)
     t_jax_total = time.perf_counter() - t0
@@ -212,7 +307,8 @@ def main(argv=None) -> int:
         for r, d in zip(rows, scenarios):
             w.writerow({**r, "scenario": repr(d)})
 
-    print(f"accuracy campaign: {s['n']} random scenarios (seed {args.seed}), rocketjax "
+    print(f"accuracy campaign: {s['n']} random scenarios (seed {args.seed}"
+          f"{', random physics beyond the seed' if args.physics else ''}), rocketjax "
           f"{rj.__version__} default solver vs the reference path")
     print(f"  within tolerance  {s['within']:5d}  ({100 * s['within'] / s['n']:.1f} %)")
     print(f"  flagged           {s['flagged']:5d}  ({100 * s['flagged'] / s['n']:.1f} %)")
@@ -220,8 +316,9 @@ def main(argv=None) -> int:
     print(f"  landing miss (both landed): median {s['miss_median_m']:.3g} m, 90th "
           f"{s['miss_p90_m']:.3g} m, 99th {s['miss_p99_m']:.3g} m, max {s['miss_max_m']:.3g} m")
     print(f"  RK4 steps per flight: mean {s['steps_mean']:.0f}, max {s['steps_max']}")
-    print(f"  time: rocketjax batch with error estimates {jx['elapsed_s']:.2f} s (with compilation "
-          f"{t_jax_total:.1f} s); reference {t_ref:.1f} s on {args.workers} workers")
+    print(f"  time: rocketjax with error estimates {jx['elapsed_s']:.2f} s in {jx['n_batches']} "
+          f"batch(es) (with compilation {t_jax_total:.1f} s); reference {t_ref:.1f} s on "
+          f"{args.workers} workers")
     statuses = {}
     for r in rows:
         statuses[r["status"]] = statuses.get(r["status"], 0) + 1

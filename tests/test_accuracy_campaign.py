@@ -42,3 +42,31 @@ def test_the_draw_covers_the_range():
     assert min(m0) < 200 and max(m0) > 5000
     assert min(tb) < 5 and max(tb) > 50
     assert min(cd) < 0.2 and max(cd) > 1.2
+
+
+def _group(d):
+    return (d["earth"]["model"], d["atmosphere"]["model"], "aerodynamics" in d, "wind" in d)
+
+
+@pytest.fixture(scope="module")
+def physics_rows():
+    """Random physics too (the study's --physics draw), kept to two model groups so that the
+    test compiles two batches: WGS84 with the 1976 atmosphere, a cd(Mach) table and a wind; the
+    sphere with a tabulated atmosphere and a cd(Mach) table in still air."""
+    keep = {("wgs84", "ussa1976", True, True): [], ("sphere", "table", True, False): []}
+    for d in accuracy_campaign.draw_scenarios(900, SEED + 1, physics=True):
+        g = keep.get(_group(d))
+        if g is not None and len(g) < 25:
+            g.append(d)
+    scenarios = [d for g in keep.values() for d in g]
+    assert len(scenarios) >= 40
+    jx = accuracy_campaign.jax_flights(scenarios)
+    refs = accuracy_campaign.reference_flights(scenarios, workers=1)
+    return accuracy_campaign.classify(jx, refs)
+
+
+def test_no_false_result_with_random_physics(physics_rows):
+    false = [r for r in physics_rows if r["class"] == "false"]
+    assert not false, false
+    s = accuracy_campaign.summarise(physics_rows)
+    assert s["within"] >= 0.95 * s["n"], s
