@@ -336,6 +336,8 @@ def rhs_mode(t, y, m, ph, model):
             half_cda = c_ref + slope * (mach - m_ref)
     else:
         half_cda = veh.half_cd_area_m2
+    if not model.drag_after_burnout:  # the vacuum impact point: a coast without drag
+        half_cda = jnp.where(m.mass_rate_kgps > 0, half_cda, 0.0)
     mass = m.mass0_kg - m.mass_rate_kgps * t
     coef = (m.thrust_n / u - half_cda * rho * u) / mass
     dy = (vx, vy, vz, gx + coef * ux, gy + coef * uy, gz + coef * uz)

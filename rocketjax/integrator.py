@@ -255,6 +255,12 @@ def _time_to_level(d, v, a, j, dt):
     d_, v_, a_, j_, dt_ = (lax.stop_gradient(x) for x in (d, v, a, j, dt))
     g_end = dt_ * (v_ + dt_ * (0.5 * a_ + dt_ * j_ / 6.0))
     tau = jnp.clip(dt_ * d_ / _safe(g_end), 0.0, dt_)
+    # Moving away from the level first (it is reached after turning back): the secant guess
+    # would lead Newton to the root behind, so start from the quadratic's forward root instead.
+    disc = v_ * v_ + 2.0 * a_ * d_
+    away = (d_ * v_ < 0) & (disc > 0) & (a_ * d_ > 0)
+    root = (-v_ + jnp.sign(d_) * jnp.sqrt(jnp.where(away, disc, 0.0))) / _safe(a_)
+    tau = jnp.where(away, jnp.clip(root, 0.0, dt_), tau)
     for _ in range(3):
         tau = newton(tau, d_, v_, a_, j_, dt_)
     return newton(tau, d, v, a, j, dt)

@@ -108,6 +108,9 @@ class ModelConfig(NamedTuple):
 
     earth: str = "sphere"
     atmosphere: str = "glenn"
+    # False: no drag once the thrust is off (the classical vacuum instantaneous impact point,
+    # rocketjax.iip); not a scenario setting.
+    drag_after_burnout: bool = True
 
 
 class SolverConfig(NamedTuple):
