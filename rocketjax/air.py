@@ -62,9 +62,31 @@ def glenn_in_layer(alt_m, layer, density_scale=1.0):
 # --------------------------------------------------------------------------------------------
 
 
+# Tables up to this many nodes are searched and indexed by unrolled scalar code, which
+# vectorises across a batch of flights (an array reduction or a gather per flight does not).
+UNROLL_NODES = 8
+
+
 def node_piece_of(x, nodes):
     """Piece of ``x`` among ``nodes`` (n,): the number of nodes <= x, int32 in 0..n."""
+    n = nodes.shape[-1]
+    if n <= UNROLL_NODES and nodes.ndim == 1:
+        count = jnp.zeros(jnp.shape(x), jnp.int32)
+        for j in range(n):
+            count = count + jnp.asarray(x >= nodes[j], jnp.int32)
+        return count
     return jnp.sum(jnp.asarray(x >= nodes, jnp.int32), axis=-1).astype(jnp.int32)
+
+
+def take(values, i):
+    """``values[i]`` for a (n,) table and a scalar index: an unrolled select for small tables."""
+    n = values.shape[-1]
+    if n <= UNROLL_NODES and values.ndim == 1:
+        out = values[0] + 0.0 * jnp.asarray(i, values.dtype)
+        for j in range(1, n):
+            out = jnp.where(i == j, values[j], out)
+        return out
+    return values[i]
 
 
 class _Interval(NamedTuple):
@@ -81,7 +103,7 @@ def _interval(piece, nodes):
     piece = jnp.asarray(piece, jnp.int32)
     i0 = jnp.clip(piece - 1, 0, n - 1)
     i1 = jnp.clip(piece, 0, n - 1)
-    x0, x1 = nodes[i0], nodes[i1]
+    x0, x1 = take(nodes, i0), take(nodes, i1)
     top = (piece >= n) | ~jnp.isfinite(x1)
     interior = (piece >= 1) & ~top
     width = jnp.where(interior, x1 - jnp.where(jnp.isfinite(x0), x0, 0.0), 1.0)
@@ -93,14 +115,14 @@ def node_piece_bounds(piece, nodes):
     """(lower, upper) bounds of ``piece`` among ``nodes`` (n,): -inf below node 0, +inf above
     the last real node."""
     iv = _interval(piece, nodes)
-    lo = jnp.where(jnp.asarray(piece) <= 0, -jnp.inf, nodes[iv.i0])
-    hi = jnp.where(iv.top, jnp.inf, nodes[iv.i1])
+    lo = jnp.where(jnp.asarray(piece) <= 0, -jnp.inf, take(nodes, iv.i0))
+    hi = jnp.where(iv.top, jnp.inf, take(nodes, iv.i1))
     return lo, hi
 
 
 def _linear(iv, values):
     """(value at x_ref, slope) of the piecewise-linear, end-held interpolant in piece ``iv``."""
-    v0, v1 = values[iv.i0], values[iv.i1]
+    v0, v1 = take(values, iv.i0), take(values, iv.i1)
     slope = jnp.where(iv.interior, (v1 - v0) / iv.width, 0.0)
     return v0, slope
 
@@ -149,7 +171,7 @@ def table_piece_bounds(piece, altitude_m):
 def table_piece_constants(piece, altitude_m, density_kgpm3, temperature_k, density_scale=1.0):
     """``TablePieceConstants`` of ``piece`` (0..n) of the table (three (n,) arrays)."""
     iv = _interval(piece, altitude_m)
-    ln0, ln1 = jnp.log(density_kgpm3[iv.i0]), jnp.log(density_kgpm3[iv.i1])
+    ln0, ln1 = jnp.log(take(density_kgpm3, iv.i0)), jnp.log(take(density_kgpm3, iv.i1))
     b = jnp.where(iv.interior, (ln1 - ln0) / iv.width, 0.0)
     t_ref, lapse = _linear(iv, temperature_k)
     scale = jnp.where(iv.top, 0.0, 1.0) * density_scale

@@ -177,6 +177,20 @@ def atm_eval(alt_m, consts, ph, model):
     return air.table_density_from_constants(alt_m, consts)
 
 
+def atm_temperature_rate(alt_m, consts, model):
+    """d T / dh [K/m] of one piece's formula at an altitude (no log or exp: every model's
+    temperature is linear in its height variable)."""
+    if model.atmosphere == "glenn":
+        return consts[4] + 0.0 * alt_m
+    if model.atmosphere == "table":
+        return consts.lapse + 0.0 * alt_m
+    s = ussa1976.R0_M / (ussa1976.R0_M + alt_m)
+    k = jnp.clip(jnp.floor((alt_m - ussa1976.LOWER_TOP_M) * (1.0 / ussa1976.TABLE_STEP_M)), 0,
+                 ussa1976.N_UPPER_INTERVALS - 1).astype(jnp.int32)
+    return jnp.where(consts.upper, jnp.asarray(ussa1976.upper_temperature_slopes())[k],
+                     consts.lapse * s * s)
+
+
 def speed_of_sound_mps(temperature_k, model):
     """sqrt(1.4 R T) with the gas constant of the atmosphere model [m/s]."""
     gas = (air.GLENN_GAS_CONSTANT_J_PER_KG_K if model.atmosphere == "glenn"
@@ -289,8 +303,13 @@ def half_cd_area_at_mach(mach, veh):
     """0.5 cd(Mach) A cd_scale [m^2]: linear between the table's nodes, the end values held, as a
     sum of clipped ramps (c_0 + sum_j slope_j clip(M - M_j, 0, M_j+1 - M_j)): no search and no
     gather per evaluation, and exact derivatives with respect to the table values."""
-    ramps = jnp.clip(mach - veh.aero_mach[:-1], 0.0, veh.aero_width)
-    return veh.aero_half_cd_area_m2[0] + jnp.sum(veh.aero_slope_m2 * ramps, axis=-1)
+    # unrolled over the (static) nodes: scalar arithmetic per flight, which vectorises across a
+    # batch; an array reduction per flight did not
+    out = veh.aero_half_cd_area_m2[0]
+    for j in range(veh.aero_mach.shape[-1] - 1):
+        out = out + veh.aero_slope_m2[j] * jnp.clip(mach - veh.aero_mach[j], 0.0,
+                                                     veh.aero_width[j])
+    return out
 
 
 def gravity_and_height(x, y, z, model):

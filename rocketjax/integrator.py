@@ -48,6 +48,7 @@ from .dynamics import (
     atm_eval,
     atm_piece_bounds,
     atm_piece_of,
+    atm_temperature_rate,
     drag_constants,
     has_mach_table,
     has_wind,
@@ -56,7 +57,6 @@ from .dynamics import (
     mode,
     rhs_mode,
     rotating_energy,
-    speed_of_sound_mps,
     wind_piece_bounds,
     wind_piece_of,
 )
@@ -181,10 +181,10 @@ def _mach_rate(y, dy, aux, hdot, m, ph, model):
     ux, uy, uz = aux.u_vec
     arx, ary, arz = _air_acceleration(y, dy, aux, hdot)
     udot = (ux * arx + uy * ary + uz * arz) / aux.u_mps
-    sound, sound_dot = jax.jvp(
-        lambda h: speed_of_sound_mps(atm_eval(h, m.atm, ph, model)[2], model),
-        (aux.alt_m,), (hdot,))
-    return lax.stop_gradient(udot / sound - aux.mach * sound_dot / sound)
+    # a = sqrt(1.4 R T): a' / a = T' / (2 T), T' = dT/dh h'
+    temp = atm_eval(aux.alt_m, m.atm, ph, model)[2]
+    rel = 0.5 * atm_temperature_rate(aux.alt_m, m.atm, model) * hdot / temp
+    return lax.stop_gradient(udot / aux.speed_of_sound_mps - aux.mach * rel)
 
 
 def _height(y, model):
@@ -238,7 +238,7 @@ def _update_extrema(ext, prev, cur, smooth, active):
     return Extrema(apo, apo_t, vm, vm_t, qm, qm_t)
 
 
-def _time_to_level(d, v, a, j, dt):
+def _time_to_level(d, v, a, j, dt, iterations=4):
     """First tau in (0, dt] with v tau + a tau^2 / 2 + j tau^3 / 6 = d (a crossing predicted
     within the step from the altitude's first three time derivatives).
 
@@ -261,7 +261,7 @@ def _time_to_level(d, v, a, j, dt):
     away = (d_ * v_ < 0) & (disc > 0) & (a_ * d_ > 0)
     root = (-v_ + jnp.sign(d_) * jnp.sqrt(jnp.where(away, disc, 0.0))) / _safe(a_)
     tau = jnp.where(away, jnp.clip(root, 0.0, dt_), tau)
-    for _ in range(3):
+    for _ in range(iterations - 1):
         tau = newton(tau, d_, v_, a_, j_, dt_)
     return newton(tau, d, v, a, j, dt)
 
@@ -406,7 +406,8 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0):
         ev_mhi = (m_pred > mhi) & ((mach0 < mhi) | (mdot > 0))
         m_event = (ev_mlo | ev_mhi) & cfg.locate_events & (aims < MAX_AIMS)
         m_level = jnp.where(ev_mlo, mlo, jnp.where(ev_mhi, mhi, 0.0))
-        tau_m = _time_to_level(m_level - mach0, mdot, mddot, 0.0, dt_free)
+        # two iterations: a Mach aim that falls a little short is taken up by the next step
+        tau_m = _time_to_level(m_level - mach0, mdot, mddot, 0.0, dt_free, iterations=2)
         take_m = m_event & (~event | (tau_m < tau))
         event = event & ~take_m  # a height event only where it comes first
         ev_lo, ev_hi = ev_lo & event, ev_hi & event

@@ -126,6 +126,10 @@ def _build_rows():
 
 
 _ROWS_NP, _N_TABLE = _build_rows()
+# Per-column NumPy tables: the seven layers' (x_ref, c, b, n, t_ref, lapse), and the upper rows'
+# (ln rho, d ln rho / dz, T, dT / dz) at 86, 87, ... 999 km.
+_LAYER_COLS = tuple(np.ascontiguousarray(_ROWS_NP[:7, j]) for j in range(6))
+_UPPER_COLS = tuple(np.ascontiguousarray(_ROWS_NP[7:7 + _N_TABLE - 1, j]) for j in (1, 2, 4, 5))
 N_UPPER_INTERVALS = _N_TABLE - 1  # 914
 _VACUUM_ROW = N_LAYERS + N_UPPER_INTERVALS
 
@@ -139,10 +143,17 @@ _HI = np.array([b[1] for b in PIECE_BOUNDS_M])
 
 
 class PieceConstants(NamedTuple):
-    """What ``density_from_constants`` needs of a piece, selected once per step."""
+    """What ``density_from_constants`` needs of a piece, selected once per step: the layer
+    formula's constants (pieces 0-6; those of the nearest layer otherwise, unused), whether the
+    piece is the upper region (piece 7, its 1 km row found from the altitude) and the scale."""
 
-    row: object  # int32 row of the layer (pieces 0-6) or the vacuum row (piece 8)
-    upper: object  # bool: piece 7, the row follows the altitude
+    x_ref: object  # base geopotential height of the layer [m]
+    c: object  # ln rho = c + b (H - x_ref) + n ln T_M
+    b: object
+    n: object
+    t_ref: object  # T_M at the base [K]
+    lapse: object  # dT_M / dH [K/m]
+    upper: object  # bool: piece 7
     scale: object  # density multiplier: density_scale, 0 in the vacuum piece
 
 
@@ -162,9 +173,12 @@ def piece_constants(piece, density_scale=1.0):
     """``PieceConstants`` of ``piece`` (an int, traced or not) with the ``density_scale``
     multiplier."""
     piece = jnp.asarray(piece, jnp.int32)
-    row = jnp.where(piece < N_LAYERS, piece, _VACUUM_ROW).astype(jnp.int32)
-    scale = jnp.where(piece == VACUUM_PIECE, 0.0, 1.0) * density_scale
-    return PieceConstants(row=row, upper=piece == UPPER_PIECE, scale=scale)
+    layer = jnp.clip(piece, 0, N_LAYERS - 1)
+    vac = piece == VACUUM_PIECE  # no air; the temperature held at its 1000 km value
+    cols = [jnp.where(vac, v, jnp.asarray(_LAYER_COLS[j])[layer])
+            for j, v in enumerate((0.0, 0.0, 0.0, 0.0, float(_ROWS_NP[-1, 4]), 0.0))]
+    scale = jnp.where(vac, 0.0, 1.0) * density_scale
+    return PieceConstants(*cols, upper=piece == UPPER_PIECE, scale=scale)
 
 
 def density_from_constants(alt_m, consts):
@@ -179,19 +193,23 @@ def density_from_constants(alt_m, consts):
     Returns:
       (rho [kg/m^3], d rho / d alt [kg/m^4], temperature [K]).
     """
+    alt_m = jnp.asarray(alt_m)
+    # the layers: linear in T_M against geopotential height H = r0 z / (r0 + z)
+    s = R0_M / (R0_M + alt_m)
+    dx = alt_m * s - consts.x_ref
+    t_layer = consts.t_ref + consts.lapse * dx
+    ln_layer = consts.c + consts.b * dx + consts.n * jnp.log(t_layer)
+    dln_layer = (consts.b + consts.n * consts.lapse / t_layer) * (s * s)
+    # the upper region: log-linear in density and linear in temperature between 1 km rows
     k = jnp.clip(jnp.floor((alt_m - LOWER_TOP_M) * (1.0 / TABLE_STEP_M)), 0,
                  N_UPPER_INTERVALS - 1).astype(jnp.int32)
-    row = jnp.where(consts.upper, N_LAYERS + k, consts.row)
-    r = jnp.asarray(_ROWS_NP)[row]
-    x_ref, c, b, n, t_ref, lapse, geo = (r[..., j] for j in range(7))
-    geo = geo > 0.5
-    s = R0_M / (R0_M + alt_m)
-    x = jnp.where(geo, alt_m * s, alt_m)  # geopotential height in the layers, else geometric
-    dx_dz = jnp.where(geo, s * s, 1.0)
-    dx = x - x_ref
-    temp_k = t_ref + lapse * dx
-    rho = consts.scale * jnp.exp(c + b * dx + n * jnp.log(temp_k))
-    return rho, rho * (b + n * lapse / temp_k) * dx_dz, temp_k
+    dz = alt_m - (LOWER_TOP_M + TABLE_STEP_M * k.astype(alt_m.dtype))
+    ln0, dln, t0, dt = (jnp.asarray(col)[k] for col in _UPPER_COLS)
+    up = consts.upper
+    ln_rho = jnp.where(up, ln0 + dln * dz, ln_layer)
+    temp_k = jnp.where(up, t0 + dt * dz, t_layer)
+    rho = consts.scale * jnp.exp(ln_rho)
+    return rho, rho * jnp.where(up, dln, dln_layer), temp_k
 
 
 def density_in_piece(alt_m, piece, density_scale=1.0):
@@ -208,6 +226,11 @@ def density_in_piece(alt_m, piece, density_scale=1.0):
 def density(alt_m, density_scale=1.0):
     """(rho, d rho / d alt, temperature) of the standard at ``alt_m`` (the piece it is in)."""
     return density_in_piece(alt_m, piece_of(alt_m), density_scale)
+
+
+def upper_temperature_slopes():
+    """(914,) dT/dz [K/m] of the 1 km intervals of the upper region (86-1000 km), NumPy."""
+    return _UPPER_COLS[3]
 
 
 def speed_of_sound_mps(temperature_k):
