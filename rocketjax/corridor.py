@@ -14,7 +14,7 @@ batch of flights over that fuel mass (:func:`iip_trace`):
 :func:`iip_corridor` flies the trace of every Monte Carlo sample of the scenario's
 ``[dispersion]`` (a cut time past a sample's burnout uses its burnout state) and gives, per cut
 time, the mean IIP, its east/north covariance about the mean and its 3-sigma ellipse, and the
-envelope of the ellipses (their union, ``shapely``). Cut times: every ``every_s`` seconds from
+corridor they sweep (the union of the convex hulls of successive ellipses, ``shapely``). Cut times: every ``every_s`` seconds from
 0, and burnout.
 """
 
@@ -104,7 +104,8 @@ class IIPCorridor:
     ``mean_lat_deg``/``mean_lon_deg`` (K,), ``cov_en_km2`` (K, 2, 2) east/north about the mean,
     ``n_impact`` (K,) samples with an impact point, ``ellipses`` (K,) dicts of the 3-sigma
     ellipse (semi-major/minor km, orientation deg, and its ``ring`` of (lat, lon)), and
-    ``envelope``: the union of the ellipses as a list of (lat, lon) rings (outer boundaries).
+    ``envelope``: the corridor they sweep (the union of the convex hulls of successive ellipses)
+    as a list of (lat, lon) rings (outer boundaries).
     """
 
     cut_time_s: np.ndarray
@@ -182,7 +183,11 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
         polys.append(Polygon(_unwrapped(np.asarray(rlon), base.longitude_deg, np.asarray(rlat))))
     envelope = []
     if polys:
-        u = unary_union([pg.buffer(0) for pg in polys])
+        # the corridor swept between consecutive cut times: the union of the convex hulls of
+        # each pair of successive ellipses
+        hulls = [polys[0].buffer(0)] + [unary_union([a, b]).convex_hull
+                                        for a, b in zip(polys[:-1], polys[1:])]
+        u = unary_union([pg.buffer(0) for pg in hulls])
         for g in getattr(u, "geoms", [u]):
             x, y = g.exterior.coords.xy
             envelope.append((np.asarray(y), (np.asarray(x) + 180.0) % 360.0 - 180.0))
