@@ -14,8 +14,8 @@ batch of flights over that fuel mass (:func:`iip_trace`):
 :func:`iip_corridor` flies the trace of every Monte Carlo sample of the scenario's
 ``[dispersion]`` (a cut time past a sample's burnout uses its burnout state) and gives, per cut
 time, the mean IIP, its east/north covariance about the mean and its 3-sigma ellipse, and the
-corridor they sweep (the union of the convex hulls of successive ellipses, ``shapely``). Cut times: every ``every_s`` seconds from
-0, and burnout.
+corridor they sweep (the union of the convex hulls of successive ellipses, ``shapely``). Cut
+times: every ``every_s`` seconds from 0, and burnout.
 """
 
 from __future__ import annotations
