@@ -13,6 +13,7 @@ import jax as _jax
 if _os.environ.get("JAX_ENABLE_X64") is None:
     _jax.config.update("jax_enable_x64", True)
 
+from ._version import __version__  # noqa: E402, F401
 from .cpu import configure_cpu  # noqa: E402
 from .flight import (  # noqa: E402
     FlightHistory,
@@ -43,8 +44,6 @@ from .scenario import (  # noqa: E402
 from .sensitivity import SensitivityResult, batch_jacobian, jacobian, sensitivities  # noqa: E402
 from .sweep import SweepResult, grid_sweep  # noqa: E402
 from .targeting import AimResult, aim, solve_range, solve_target, solve_targets  # noqa: E402
-
-__version__ = "0.1.0"
 
 __all__ = [
     "AimResult",

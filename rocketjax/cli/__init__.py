@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .._version import __version__
 from ..cpu import configure_cpu
 from . import footprint, nominal, sensitivity, sweep, target
 from .shell import (
@@ -35,6 +36,7 @@ DESCRIPTION = ("Point-mass rocket flights to impact, their landing footprints, s
 def build_parser() -> Parser:
     """The parser of every command; ``args.run(scenario, args)`` runs the chosen one."""
     parser = Parser(prog="rocketjax", description=DESCRIPTION)
+    parser.add_argument("--version", action="version", version=f"rocketjax {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
 
