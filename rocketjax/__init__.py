@@ -1,9 +1,14 @@
 """rocketjax: a differentiable batch simulator of point-mass rocket flight, in JAX.
 
-Importing rocketjax turns on JAX's float64 (``jax_enable_x64``) unless the environment variable
-``JAX_ENABLE_X64`` is set: launch-site positions of 6.4e6 m need float64 for metre accuracy. Set
-``JAX_ENABLE_X64=0`` before importing to run in float32 (for GPU experiments only; landing errors
-grow to kilometres).
+Importing rocketjax sets two JAX options for the whole process:
+
+* float64 (``jax_enable_x64``) unless the environment variable ``JAX_ENABLE_X64`` is set:
+  launch-site positions of 6.4e6 m need float64 for metre accuracy. Set ``JAX_ENABLE_X64=0``
+  before importing to run in float32 (for GPU experiments only; landing errors grow to
+  kilometres).
+* the persistent compilation cache in a user cache folder (``rocketjax.cache``), so a second
+  process loads compiled flights instead of compiling them again; ``ROCKETJAX_CACHE=0`` turns it
+  off, ``ROCKETJAX_CACHE_DIR`` moves it.
 """
 
 import os as _os
@@ -14,6 +19,10 @@ if _os.environ.get("JAX_ENABLE_X64") is None:
     _jax.config.update("jax_enable_x64", True)
 
 from ._version import __version__  # noqa: E402, F401
+from .cache import enable_compilation_cache  # noqa: E402
+
+enable_compilation_cache()
+
 from .cpu import configure_cpu  # noqa: E402
 from .flight import (  # noqa: E402
     FlightHistory,
@@ -64,6 +73,7 @@ __all__ = [
     "batch_jacobian",
     "configure_cpu",
     "default_scenario",
+    "enable_compilation_cache",
     "fly",
     "fly_batch",
     "fly_history",

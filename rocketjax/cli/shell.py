@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 from dataclasses import dataclass, field
 
+from ..cache import enable_compilation_cache
 from ..io.jsonfile import dumps
 
 __all__ = [
@@ -70,19 +70,3 @@ def finite_float(name):
     """An argparse type: a finite number, else an error naming the option ``name``."""
     return _checked(name, float, "a number", math.isfinite, "finite",
                     lambda text, v: repr(text))
-
-
-def enable_compilation_cache():
-    """JAX's persistent compilation cache, so a second run starts without recompiling
-    (``ROCKETJAX_CACHE_DIR``, default ``~/.cache/rocketjax/jax``)."""
-    import jax
-
-    cache = os.environ.get("ROCKETJAX_CACHE_DIR",
-                           os.path.join(os.path.expanduser("~"), ".cache", "rocketjax", "jax"))
-    try:
-        os.makedirs(cache, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", cache)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    except OSError:
-        pass  # a read-only home: run without the cache
