@@ -79,3 +79,55 @@ def test_json_is_one_document(capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["status"] == "landed"
     assert abs(doc["landing_lon_deg"] - 87.3408) < 1e-3
+
+
+def _subparsers():
+    from rocketjax.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    return parser, sub.choices
+
+
+def test_help_of_every_option_with_its_default():
+    parser, commands = _subparsers()
+    texts = [parser.format_help()]
+    for name, p in commands.items():
+        text = p.format_help()
+        texts.append(text)
+        assert p.description, name
+        for a in p._actions:
+            if a.dest in ("help",):
+                continue
+            assert a.help, (name, a.dest)
+            if a.option_strings and a.default is not None and a.default is not False:
+                assert "default" in p.formatter_class("x")._get_help_string(a), (name, a.dest)
+        for opt in ("--json", "--out"):
+            assert opt in text
+    for t in texts:
+        assert "``" not in t  # no raw markup
+    help_of = {name: " ".join(p.format_help().split()) for name, p in commands.items()}
+    assert "(default: 0)" in help_of["footprint"] and "(default: 10000)" in help_of["footprint"]
+    assert "--samples N" in help_of["footprint"] and "--range-km R" in help_of["target"]
+    assert "(default: 10)" in help_of["target"] and "(default: 1.0)" in help_of["target"]
+
+
+def test_error_names_the_option_once(capsys):
+    assert main(["footprint", "--samples", "-5"]) == 2
+    assert capsys.readouterr().err == "rocketjax: error: --samples must be positive, got -5\n"
+    assert main(["footprint", "--samples", "ten"]) == 2
+    assert capsys.readouterr().err == "rocketjax: error: --samples must be an integer, got 'ten'\n"
+
+
+def test_failed_command_leaves_no_out_directory(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[vehicle]\ncd = -1\n")
+    assert main(["nominal", str(bad), "--out", str(tmp_path / "a" / "b")]) == 2
+    assert not (tmp_path / "a").exists()
+    assert main(["footprint", "--seed", "-1", "--samples", "8", "--out", str(tmp_path / "c")]) == 2
+    assert not (tmp_path / "c").exists()
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    assert main(["footprint", "--seed", "-1", "--out", str(kept)]) == 2
+    assert kept.is_dir()  # a folder that was there before stays
+    capsys.readouterr()

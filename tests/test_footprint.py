@@ -449,3 +449,42 @@ def test_chunks_larger_than_the_compiled_batch_are_identical():
         runs.append({k: np.concatenate([c.outputs[k] for c in chs]) for k in chs[0].outputs})
     for k in runs[0]:
         np.testing.assert_array_equal(runs[0][k], runs[1][k])
+
+
+def test_resume_removes_what_killed_runs_left(small_toml, tmp_path, capsys):
+    out = tmp_path / "left"
+    argv = ["footprint", small_toml, "--samples", 16, "--chunk", 8, "--out", out]
+    assert _run(argv) == 0
+    dead = 999_999_999  # no such process
+    stale = [out / f".samples.csv.tmp{dead}", out / f".summary.json.tmp{dead}",
+             out / "chunks" / f".chunk_000001.npz.tmp{dead}"]
+    for p in stale:
+        p.write_text("partial")
+    mine = out / f".samples.csv.tmp{os.getppid()}"  # a live process's file is kept
+    mine.write_text("in use")
+    assert _run(argv + ["--resume"]) == 0
+    assert not any(p.exists() for p in stale) and mine.exists()
+    capsys.readouterr()
+
+
+def test_sigterm_keeps_finished_chunks_and_leaves_no_temporaries(small_toml, tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "term"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "rocketjax", "footprint", str(small_toml), "--samples", "200000",
+         "--chunk", "1024", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, cwd=REPO)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        if len(list((out / "chunks").glob("chunk_*.npz"))) >= 2:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert "terminated" in err and "Traceback" not in err
+    assert list((out / "chunks").glob("chunk_*.npz"))
+    assert not list(out.glob(".*.tmp*")) and not list((out / "chunks").glob(".*.tmp*"))
+    assert not json.loads((out / "run.json").read_text())["complete"]

@@ -14,33 +14,46 @@ from pathlib import Path
 import jax
 
 from ..footprint import METHODS, monte_carlo
-from ..io.jsonfile import write_json
+from ..io.jsonfile import remove_stale_temporaries, write_json
 from ..io.products import write_footprint_files
 from ..runner import ChunkStore, default_chunk, sample_names
 from ..scenario import scenario_hash
 from .shell import CommandResult, UsageError, positive_int
 
-__all__ = ["NAME", "HELP", "add_arguments", "run"]
+__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run"]
 
 NAME = "footprint"
 HELP = "Monte Carlo / linear-covariance landing footprint"
+DESCRIPTION = ("The landing footprint under the scenario's [dispersion]: Monte Carlo samples "
+               "(sample i depends only on the seed and i) and/or the linear-covariance footprint "
+               "of one exact Jacobian. --out DIR writes samples.csv, summary.json, "
+               "footprint.png, histograms.png, footprint.kml/.geojson, run.json and chunks/ "
+               "(what --resume continues from).")
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--samples", type=positive_int("--samples"), default=10000,
-                   help="Monte Carlo samples (default 10000)")
-    p.add_argument("--seed", type=int, default=0,
+    p.add_argument("--samples", metavar="N", type=positive_int("--samples"), default=10000,
+                   help="Monte Carlo samples")
+    p.add_argument("--seed", metavar="S", type=int, default=0,
                    help="seed of the draws, 0 <= S < 2**63; sample i depends only on (S, i)")
-    p.add_argument("--chunk", type=positive_int("--chunk"), default=None,
-                   help="samples per chunk (the unit of --resume; does not change results)")
+    p.add_argument("--chunk", metavar="C", type=positive_int("--chunk"), default=None,
+                   help="samples per chunk, the unit of --resume and of the progress lines; the "
+                        "results do not depend on it (default: 4 x 1,024 per device, at most N)")
     p.add_argument("--method", choices=METHODS, default="mc",
-                   help="mc: Monte Carlo (default), linear: linear covariance, both")
+                   help="mc: Monte Carlo; linear: linear covariance from one exact Jacobian at "
+                        "the mean inputs; both: side by side")
     p.add_argument("--resume", action="store_true",
-                   help="continue an interrupted run in --out with the same arguments")
+                   help="continue an interrupted run in --out DIR with the same arguments "
+                        "(finished chunks are loaded, the rest flown)")
 
 
 def _prepare_store(out: Path, scenario, n, seed, chunk_arg, resume, devices):
-    """Validate or start ``run.json`` and the chunk store. Returns (store, chunk, record)."""
+    """Validate or start ``run.json`` and the chunk store. Returns (store, chunk, record).
+
+    Temporary files that a killed run left behind (``.samples.csv.tmpPID`` and the like, of
+    processes no longer running) are removed first."""
+    remove_stale_temporaries(out, ("samples.csv", "summary.json", "run.json"))
+    remove_stale_temporaries(out / "chunks", ("chunk_*.npz",))
     run_path = out / "run.json"
     record = {"command": "footprint", "format": 1, "n_samples": int(n), "seed": int(seed),
               "scenario_sha256": scenario_hash(scenario), "scenario_source": scenario.source,

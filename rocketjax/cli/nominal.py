@@ -9,15 +9,21 @@ from ..io.products import write_nominal_files
 from ..report import FRAMES, nominal
 from .shell import CommandResult
 
-__all__ = ["NAME", "HELP", "add_arguments", "run", "format_nominal"]
+__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "format_nominal"]
 
 NAME = "nominal"
 HELP = "one flight to impact, reported like the seed report"
+DESCRIPTION = ("One flight to impact, reported like the seed report: flight time, apogee, maximum "
+               "speed and dynamic pressure with their times, landing point and range, then the "
+               "burnout state, the coast orbit, the ground station's tracking and the "
+               "integrator's own error estimate. --out DIR writes the report's figures (PNG), "
+               "trajectory.csv, ground_track.csv, ground_track.kml/.geojson and nominal.json.")
 
 
 def add_arguments(p) -> None:
     p.add_argument("--frame", choices=FRAMES, default="rotating",
-                   help="Earth-fixed output frame: true rotating (default) or the report's frozen")
+                   help="Earth-fixed output frame: rotating (the true Earth-fixed frame) or seed "
+                        "(the report's frozen frame, which reproduces its printed numbers)")
 
 
 def _ns(x, pos, neg):

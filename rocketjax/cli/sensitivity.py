@@ -10,10 +10,15 @@ from ..io.jsonfile import write_json
 from ..sensitivity import INPUTS, OUTPUTS, sensitivities, unit_of
 from .shell import CommandResult
 
-__all__ = ["NAME", "HELP", "add_arguments", "format_table", "run"]
+__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "format_table", "run"]
 
 NAME = "sensitivity"
 HELP = "exact derivatives at the nominal flight"
+DESCRIPTION = ("Exact derivatives (forward mode through the located events) of the landing point, "
+               "range, flight time, apogee, maximum dynamic pressure and speed with respect to "
+               "every numeric [launch]/[vehicle] key at the nominal flight, and with a "
+               "[dispersion] the linear variance budget of the landing point. --out DIR writes "
+               "sensitivity.json.")
 
 
 def add_arguments(p) -> None:

@@ -1,10 +1,11 @@
 """What every command shares: exit statuses, the bad-input error, the result a command hands back,
-JSON output, option types and the compilation cache."""
+JSON output, option types, the help formatter and the compilation cache."""
 
 from __future__ import annotations
 
 import argparse
 import math
+import re
 from dataclasses import dataclass, field
 
 from ..cache import enable_compilation_cache
@@ -14,7 +15,10 @@ __all__ = [
     "EXIT_OK",
     "EXIT_BAD_INPUT",
     "EXIT_UNREACHABLE",
+    "EXIT_NOT_CONVERGED",
+    "EXIT_TERMINATED",
     "UsageError",
+    "HelpFormatter",
     "CommandResult",
     "Parser",
     "dumps",
@@ -23,7 +27,8 @@ __all__ = [
     "enable_compilation_cache",
 ]
 
-EXIT_OK, EXIT_BAD_INPUT, EXIT_UNREACHABLE = 0, 2, 3
+EXIT_OK, EXIT_BAD_INPUT, EXIT_UNREACHABLE, EXIT_NOT_CONVERGED = 0, 2, 3, 4
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143  # Ctrl-C (SIGINT), SIGTERM: 128 + the signal
 
 
 class UsageError(ValueError):
@@ -38,13 +43,33 @@ class CommandResult:
     text: str
     exit_code: int = EXIT_OK
     files: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)  # one-line warnings, printed on stderr
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Help texts that keep their line breaks out and say every default once."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if ("(default" in text or action.default is None or action.default is False
+                or action.default is argparse.SUPPRESS):
+            return text
+        return text + " (default: %(default)s)"
+
+
+def _one_line(message: str) -> str:
+    """argparse's message without its "argument --x: " prefix where the rest names --x itself."""
+    m = re.match(r"argument ([^:]+): (.*)$", message, re.S)
+    if m and any(name in m.group(2) for name in m.group(1).split("/")):
+        message = m.group(2)
+    return " ".join(message.split())
 
 
 class Parser(argparse.ArgumentParser):
     """An ``ArgumentParser`` whose errors are one-line :class:`UsageError` (exit 2, no usage)."""
 
     def error(self, message):
-        raise UsageError(f"{self.prog}: {message}")
+        raise UsageError(_one_line(message))
 
 
 def _checked(name, convert, what, ok, must, shown):

@@ -8,21 +8,26 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.jsonfile import write_json
+from ..io.jsonfile import remove_stale_temporaries, write_json
 from ..io.products import write_sweep_files
 from ..sweep import MAX_GRIDS, MAX_POINTS, check_grid_key, check_grid_values, grid_sweep
 from .shell import CommandResult, UsageError
 
-__all__ = ["NAME", "HELP", "add_arguments", "parse_grid", "run"]
+__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "parse_grid", "run"]
 
 NAME = "sweep"
 HELP = "deterministic grid over one or two parameters"
+DESCRIPTION = ("A deterministic sweep: every combination of the grid values of one or two numeric "
+               "[launch]/[vehicle] keys, flown through the Monte Carlo machinery; the text lists "
+               "each grid point. --out DIR writes samples.csv, sweep.png and summary.json.")
 
 
 def add_arguments(p) -> None:
     p.add_argument("--grid", action="append", required=True, metavar="KEY=START:STOP:COUNT",
-                   help="COUNT values from START to STOP of a numeric [launch]/[vehicle] key; "
-                        "give it once or twice (every combination is flown)")
+                   help="COUNT values from START to STOP (numpy.linspace; COUNT 1 needs "
+                        "START = STOP) of a numeric [launch]/[vehicle] key, e.g. "
+                        "elevation_deg=50:80:31; give it once or twice (every combination is "
+                        "flown, the first key varying slowest)")
 
 
 def parse_grid(text: str) -> tuple[str, np.ndarray]:
@@ -76,6 +81,8 @@ def run(scenario, args) -> CommandResult:
     result = grid_sweep(scenario, grids, chunk=getattr(args, "chunk", None),
                         progress=getattr(args, "progress", None))
     out = Path(args.out) if getattr(args, "out", None) is not None else None
+    if out is not None:
+        remove_stale_temporaries(out, ("samples.csv", "summary.json"))
     files = write_sweep_files(result, out) if out is not None else []
     doc = result.to_dict()
     if out is not None:

@@ -8,26 +8,35 @@ from ..io.jsonfile import write_json
 from ..targeting import aim
 from .shell import EXIT_OK, EXIT_UNREACHABLE, CommandResult, UsageError, finite_float, positive_int
 
-__all__ = ["NAME", "HELP", "add_arguments", "run"]
+__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run"]
 
 NAME = "target"
 HELP = "launch angles that land on a target"
+DESCRIPTION = ("Launch azimuth and elevation that land on a target (or the elevation for a range "
+               "along the scenario's azimuth), by trust-region iteration with exact Jacobians "
+               "from the scenario's angles. A solution is a flight that coasts down onto the "
+               "target (status landed). Exit status 0 converged, 3 unreachable (no coasting "
+               "landing on the target on either branch; the reason is given), 4 not converged "
+               "within --max-iter. --out DIR writes target.json.")
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--lat", type=finite_float("--lat"), default=None,
-                   help="target latitude [deg], with --lon")
-    p.add_argument("--lon", type=finite_float("--lon"), default=None,
-                   help="target longitude [deg], with --lat")
-    p.add_argument("--range-km", dest="range_km", type=finite_float("--range-km"), default=None,
-                   help="great-circle range [km] along the scenario's azimuth (elevation alone)")
+    p.add_argument("--lat", metavar="LAT", type=finite_float("--lat"), default=None,
+                   help="target latitude [deg] in [-90, 90], with --lon")
+    p.add_argument("--lon", metavar="LON", type=finite_float("--lon"), default=None,
+                   help="target longitude [deg] in [-180, 360], with --lat")
+    p.add_argument("--range-km", metavar="R", dest="range_km", type=finite_float("--range-km"),
+                   default=None,
+                   help="instead of --lat/--lon: a great-circle range [km] along the scenario's "
+                        "azimuth, solved with the elevation alone")
     p.add_argument("--branch", choices=("lofted", "depressed"), default=None,
-                   help="keep the elevation above (lofted) or below (depressed) that of maximum "
-                        "range")
-    p.add_argument("--tol-m", dest="tol_m", type=finite_float("--tol-m"), default=1.0,
-                   help="converged when the miss is below this [m] (default 1)")
-    p.add_argument("--max-iter", dest="max_iter", type=positive_int("--max-iter"), default=10,
-                   help="most trial flights (default 10)")
+                   help="keep the elevation above (lofted) or below (depressed) the elevation of "
+                        "maximum range along the azimuth (default: the branch reached from the "
+                        "scenario's angles, then the other one)")
+    p.add_argument("--tol-m", metavar="M", dest="tol_m", type=finite_float("--tol-m"),
+                   default=1.0, help="converged when the miss is below M metres")
+    p.add_argument("--max-iter", metavar="K", dest="max_iter", type=positive_int("--max-iter"),
+                   default=10, help="most trial flights of the iteration, 1 to 64")
 
 
 def _fmt_miss(m):

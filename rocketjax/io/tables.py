@@ -12,6 +12,7 @@ import numpy as np
 
 from ..dispersion import STATUS_NAMES
 from ..params import LAUNCH_KEYS, VEHICLE_KEYS, FlightParams
+from .jsonfile import temporary_path
 
 __all__ = [
     "CSV_INPUT_COLUMNS",
@@ -47,7 +48,7 @@ class SamplesCsv:
 
     def __init__(self, path: Path | str, base: FlightParams):
         self.path = Path(path)
-        self.tmp = self.path.with_name(f".{self.path.name}.tmp{os.getpid()}")
+        self.tmp = temporary_path(self.path)
         self._f = open(self.tmp, "w", newline="")
         self._f.write(",".join(CSV_COLUMNS) + "\n")
         self._base = {k: repr(float(getattr(base, k))) for k in CSV_INPUT_COLUMNS}
