@@ -255,3 +255,33 @@ def test_core_does_not_import_matplotlib():
     code = ("import sys, rocketjax, rocketjax.report, rocketjax.cli; "
             "assert 'matplotlib' not in sys.modules, 'matplotlib imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+# Accepted inputs whose flights the figures once failed on (non-finite states, all samples at
+# t = 0, the coarsest accepted steps): every file is still written, no traceback, no warning.
+EXTREME = {
+    "coarsest_steps": "[solver]\ncoast_step_s = 10\nupper_coast_step_s = 60\n",
+    "exhaust_1e308": "[vehicle]\nexhaust_velocity_mps = 1e308\n",
+    "area_1e308": "[vehicle]\nreference_area_m2 = 1e308\n",
+    "massless": "[vehicle]\ninitial_mass_kg = 1e-300\nfuel_mass_kg = 0\n",
+}
+
+
+@pytest.mark.parametrize("name", EXTREME)
+def test_figures_cope_with_any_accepted_flight(name, tmp_path, capsys, recwarn):
+    import warnings
+
+    warnings.simplefilter("always")
+    path = tmp_path / f"{name}.toml"
+    path.write_text(EXTREME[name])
+    out = tmp_path / "out"
+    assert cli.main(["nominal", str(path), "--out", str(out)]) == 0
+    text, err = capsys.readouterr()
+    assert "Traceback" not in err
+    assert not [w for w in recwarn if "matplotlib" in str(w.filename) or
+                issubclass(w.category, UserWarning)], [str(w.message) for w in recwarn]
+    for f in products.NOMINAL_FILES:
+        assert (out / f).stat().st_size > 0, f
+    for f in ("ground_track.geojson",):
+        json.loads((out / f).read_text())  # strict JSON: no NaN
+    ET.parse(out / "ground_track.kml")

@@ -56,6 +56,55 @@ def save_figure(fig, path):
     return path
 
 
+PLOT_LIMIT = 1e100  # values beyond this magnitude (or not finite) are left out of the figures
+
+
+def plottable(x):
+    """``x`` as a float array with non-finite values, and values beyond ``PLOT_LIMIT`` in
+    magnitude (which matplotlib cannot scale axes to), replaced by NaN: what the figures draw, so
+    that any flight the simulator accepts can be drawn."""
+    x = np.array(x, dtype=float)
+    with np.errstate(invalid="ignore"):
+        x[~(np.abs(x) <= PLOT_LIMIT)] = np.nan
+    return x
+
+
+def _finite_rows(a):
+    """Rows of a (n, k) array whose every entry is plottable."""
+    a = plottable(a)
+    return a[np.all(np.isfinite(a), axis=1)] if a.ndim == 2 else a[np.isfinite(a)]
+
+
+def _span(values, pad_if_equal=0.5):
+    """(low, high) of the finite values, widened when they are all equal; (0, 1) without any."""
+    v = plottable(values)
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return 0.0, 1.0
+    lo, hi = float(v.min()), float(v.max())
+    if hi - lo <= 1e-12 * max(abs(lo), abs(hi), 1.0):
+        w = max(pad_if_equal, 1e-6 * abs(lo))
+        lo, hi = lo - w, hi + w
+    return lo, hi
+
+
+def _set_time_axis(ax, t):
+    ax.set_xlim(*_span(t))
+
+
+def _line(ax, x, y, **kw):
+    """``ax.plot`` that also marks the points when fewer than three are finite (a line through
+    one point is invisible)."""
+    n = int(np.count_nonzero(np.isfinite(x) & np.isfinite(y)))
+    if n < 3:
+        kw.setdefault("marker", "o")
+    return ax.plot(x, y, **kw)
+
+
+def _no_data(ax, what="no finite values"):
+    ax.text(0.5, 0.5, what, ha="center", va="center", transform=ax.transAxes, color="0.4")
+
+
 def _mark_burnout(ax, burnout_t):
     if burnout_t is not None and np.isfinite(burnout_t):
         ax.axvline(burnout_t, color="0.5", lw=0.8, ls=":", zorder=0, label="burnout")
@@ -86,9 +135,9 @@ def plot_eci_state(t, r_eci, v_eci, path, *, burnout_t=None):
       path: output PNG.
       burnout_t: optional burnout time [s], drawn as a dotted line.
     """
-    t = np.asarray(t, float)
-    r = np.asarray(r_eci, float) / 1e3
-    v = np.asarray(v_eci, float)
+    t = plottable(t)
+    r = plottable(np.asarray(r_eci, float) / 1e3)
+    v = plottable(v_eci)
     fig = new_figure((16, 7.5))
     axes = fig.subplots(2, 4)
     series = [
@@ -98,8 +147,13 @@ def plot_eci_state(t, r_eci, v_eci, path, *, burnout_t=None):
         (v[:, 2], "v_z (m/s)"),
     ]
     for ax, (y, label) in zip(axes.flat, series):
-        ax.plot(t, y, lw=1.2)
+        y = plottable(y)
+        if np.isfinite(y).any():
+            _line(ax, t, y, lw=1.2)
+        else:
+            _no_data(ax)
         _mark_burnout(ax, burnout_t)
+        _set_time_axis(ax, t)
         ax.set_xlabel("Time (s)")
         ax.set_ylabel(label)
         ax.set_title(label.split(" ")[0])
@@ -122,8 +176,8 @@ def plot_kepler(t, elements, path, *, burnout_t=None):
       path: output PNG.
       burnout_t: optional burnout time [s].
     """
-    t = np.asarray(t, float)
-    el = {k: np.asarray(getattr(elements, k), float) for k in
+    t = plottable(t)
+    el = {k: plottable(getattr(elements, k)) for k in
           ("h_m2ps", "e", "raan_rad", "inc_rad", "argp_rad", "true_anomaly_rad", "a_m", "period_s")}
     period = np.where(np.isfinite(el["period_s"]), el["period_s"], np.nan)
     panels = [
@@ -143,12 +197,12 @@ def plot_kepler(t, elements, path, *, burnout_t=None):
         if wrap is not None:  # angles in [0, 360): do not draw the wrap as a vertical line
             x, y = _break_jumps(t, y, wrap)
         if np.isfinite(y).any():
-            ax.plot(x, y, lw=1.2)
+            _line(ax, x, y, lw=1.2)
         else:
             ax.text(0.5, 0.5, "not finite (unbound)", ha="center", va="center",
                     transform=ax.transAxes, color="0.4")
         _mark_burnout(ax, burnout_t)
-        ax.set_xlim(t[0], t[-1])
+        _set_time_axis(ax, t)
         ax.set_title(title)
         ax.set_xlabel("Time (s)")
         ax.set_ylabel(label)
@@ -169,13 +223,14 @@ def display_longitudes(lon_deg):
     Returns:
       (lon_display_deg (n,), offset) with offset 0 or 360 (the window's lower edge is -180 or 0).
     """
-    lon = np.asarray(lon_deg, float)
+    lon = plottable(lon_deg)
     wrapped = (lon + 180.0) % 360.0 - 180.0
     wrapped = np.where(wrapped == -180.0, 180.0, wrapped)
-    if len(lon) < 2 or np.all(np.abs(np.diff(wrapped)) <= 180.0):
+    ok = np.isfinite(wrapped)  # jumps are judged between the finite samples
+    if ok.sum() < 2 or np.all(np.abs(np.diff(wrapped[ok])) <= 180.0):
         return wrapped, 0
     shifted = np.mod(wrapped, 360.0)
-    if np.all(np.abs(np.diff(shifted)) <= 180.0):
+    if np.all(np.abs(np.diff(shifted[ok])) <= 180.0):
         return shifted, 360
     return wrapped, 0
 
@@ -216,8 +271,10 @@ def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, s
       launch, landing, station: optional ``(lat_deg, lon_deg)`` markers.
       title: figure title.
     """
-    lat = np.asarray(lat, float)
+    lat = plottable(lat)
     lon_d, offset = display_longitudes(lon)
+    lat = np.where(np.isfinite(lon_d), lat, np.nan)
+    lon_d = np.where(np.isfinite(lat), lon_d, np.nan)
     powered = np.asarray(powered_mask, bool)
 
     def to_display(p):
@@ -227,20 +284,26 @@ def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, s
             lo = lo % 360.0
         return la, lo
 
+    def finite(p):
+        return p is not None and bool(np.all(np.isfinite(plottable(p))))
+
     markers = []
-    if launch is not None:
+    if finite(launch):
         markers.append(("launch", to_display(launch), dict(marker="^", color="green", ms=9)))
-    if landing is not None:
+    if finite(landing):
         markers.append(("landing", to_display(landing), dict(marker="X", color="black", ms=9)))
-    if station is not None:
+    if finite(station):
         markers.append(("ground station", to_display(station),
                         dict(marker="s", color="darkorange", ms=7, mfc="none", mew=1.5)))
 
     # Zoom: the bounding box of the track and markers, a margin, a reasonable aspect ratio.
     all_lat = np.concatenate([lat, [m[1][0] for m in markers]])
     all_lon = np.concatenate([lon_d, [m[1][1] for m in markers]])
-    lat0, lat1 = np.nanmin(all_lat), np.nanmax(all_lat)
-    lon0, lon1 = np.nanmin(all_lon), np.nanmax(all_lon)
+    ok = np.isfinite(all_lat) & np.isfinite(all_lon)
+    if not ok.any():  # nothing to zoom to: the whole world
+        all_lat, all_lon, ok = np.array([-90.0, 90.0]), np.array([-180.0, 180.0]), np.ones(2, bool)
+    lat0, lat1 = float(all_lat[ok].min()), float(all_lat[ok].max())
+    lon0, lon1 = float(all_lon[ok].min()), float(all_lon[ok].max())
     pad = max(0.12 * max(lat1 - lat0, lon1 - lon0), 1.0)
     lat0, lat1, lon0, lon1 = lat0 - pad, lat1 + pad, lon0 - pad, lon1 + pad
     lat_mid = 0.5 * (lat0 + lat1)
@@ -290,6 +353,8 @@ def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, s
     ax.set_xlabel("Longitude (deg)")
     ax.set_ylabel("Latitude (deg, geocentric)")
     ax.set_title(title)
+    if not np.isfinite(lat).any():
+        _no_data(ax, "no finite position to draw")
     ax.legend(loc="best", fontsize=9, framealpha=0.9)
     fig.tight_layout()
     return save_figure(fig, path)
@@ -348,7 +413,8 @@ def _view_direction(r_km):
     return d
 
 
-def plot_trajectory_3d(r_ecef, powered_mask, path, *, title="Trajectory in ECEF"):
+def plot_trajectory_3d(r_ecef, powered_mask, path, *, title="Trajectory in ECEF",
+                       end_label="landing"):
     """The 3-D trajectory in ECEF [km] over the spherical Earth, equal scale on every axis.
 
     Left: the whole Earth (as in the report, +-8000 km), viewed obliquely to the trajectory's
@@ -360,11 +426,17 @@ def plot_trajectory_3d(r_ecef, powered_mask, path, *, title="Trajectory in ECEF"
       powered_mask: (n,) bool, thrust on (drawn red).
       path: output PNG.
       title: figure title.
+      end_label: what the last point is called ("landing", or e.g. "end of flight").
     """
-    r = np.asarray(r_ecef, float) / 1e3
-    powered = np.asarray(powered_mask, bool)
-    k = _last_powered(powered)
     re_km = R_EARTH_M / 1e3
+    r = plottable(np.asarray(r_ecef, float) / 1e3)
+    ok = np.all(np.isfinite(r), axis=1)
+    powered = np.asarray(powered_mask, bool)[ok]
+    r = r[ok]
+    empty = not len(r)
+    if empty:  # nothing finite to draw: the Earth alone, seen from above the equator
+        r, powered = np.array([[re_km, 0.0, 0.0]]), np.zeros(1, bool)
+    k = _last_powered(powered)
     d = _view_direction(r)
     azim = math.degrees(math.atan2(d[1], d[0]))
     elev = float(np.clip(math.degrees(math.asin(np.clip(d[2], -1.0, 1.0))), -30.0, 30.0))
@@ -380,8 +452,9 @@ def plot_trajectory_3d(r_ecef, powered_mask, path, *, title="Trajectory in ECEF"
     if k is not None:
         ax.plot(r[:k + 1, 0], r[:k + 1, 1], r[:k + 1, 2], color=POWERED_COLOR, lw=2.8,
                 zorder=4, label="powered")
-    ax.plot(*r[0], marker="^", color="green", ls="none", zorder=5, label="launch")
-    ax.plot(*r[-1], marker="X", color="black", ls="none", zorder=5, label="landing")
+    if not empty:
+        ax.plot(*r[0], marker="^", color="green", ls="none", zorder=5, label="launch")
+        ax.plot(*r[-1], marker="X", color="black", ls="none", zorder=5, label=end_label)
     _set_equal_3d(ax, (0.0, 0.0, 0.0), 8000.0)
     ax.view_init(elev=elev, azim=azim)
     ax.set_xlabel("X (km)")
@@ -423,8 +496,11 @@ def plot_trajectory_3d(r_ecef, powered_mask, path, *, title="Trajectory in ECEF"
     ax2.plot(x, y, color=COAST_COLOR, lw=1.8, label="coast")
     if k is not None:
         ax2.plot(x[:k + 1], y[:k + 1], color=POWERED_COLOR, lw=2.6, label="powered")
-    ax2.plot(x[0], y[0], "^", color="green", label="launch")
-    ax2.plot(x[-1], y[-1], "X", color="black", label="landing")
+    if not empty:
+        ax2.plot(x[0], y[0], "^", color="green", label="launch")
+        ax2.plot(x[-1], y[-1], "X", color="black", label=end_label)
+    else:
+        _no_data(ax2, "no finite position to draw")
     ax2.set_xlim(x0, x1)
     ax2.set_ylim(y_bot, y_top)
     ax2.set_aspect("equal", adjustable="box")
@@ -449,15 +525,15 @@ def plot_tracking(t, az_deg, el_deg, path, windows=None, *, title=None):
       windows: optional list of ``(rise_s, set_s)`` visibility windows, shaded on both panels.
       title: figure title.
     """
-    t = np.asarray(t, float)
+    t = plottable(t)
     fig = new_figure((10, 7))
     ax_az, ax_el = fig.subplots(2, 1, sharex=True)
-    x, y = _break_jumps(t, az_deg, 180.0)
+    x, y = _break_jumps(t, plottable(az_deg), 180.0)
     ax_az.plot(x, y, lw=1.3)
     ax_az.set_ylabel("Azimuth (deg)")
     ax_az.set_ylim(0.0, 360.0)
     ax_az.yaxis.set_major_locator(MultipleLocator(90))
-    ax_el.plot(t, el_deg, lw=1.3)
+    ax_el.plot(t, plottable(el_deg), lw=1.3)
     ax_el.axhline(0.0, color="k", lw=0.9, label="horizon (elevation 0)")
     ax_el.set_ylabel("Elevation (deg)")
     ax_el.set_xlabel("Time (s)")
@@ -467,7 +543,7 @@ def plot_tracking(t, az_deg, el_deg, path, windows=None, *, title=None):
                        label="visible" if (i == 0 and ax is ax_el) else None)
     for ax in (ax_az, ax_el):
         ax.grid(alpha=0.3)
-        ax.set_xlim(t[0], t[-1])
+        _set_time_axis(ax, t)
     ax_el.legend(loc="best", fontsize=9)
     fig.suptitle(title or "Azimuth and elevation of the tracking antenna")
     fig.tight_layout()
@@ -476,19 +552,25 @@ def plot_tracking(t, az_deg, el_deg, path, windows=None, *, title=None):
 
 def _time_series(t, y, path, *, mark, mark_label, ylabel, title, legend_loc, burnout_t,
                  ylim_bottom=None):
-    """One quantity against time, with an optional marked point and the burnout line."""
-    t = np.asarray(t, float)
+    """One quantity against time, with an optional marked point and the burnout line (a mark or
+    burnout time that is not finite is left out)."""
+    t, y = plottable(t), plottable(y)
     fig = new_figure((9, 5.5))
     ax = fig.add_subplot()
-    ax.plot(t, np.asarray(y, float), lw=1.3)
+    if np.isfinite(y).any():
+        _line(ax, t, y, lw=1.3)
+    else:
+        _no_data(ax)
     _mark_burnout(ax, burnout_t)
-    if mark is not None:
+    shown = mark is not None and bool(np.all(np.isfinite(plottable(mark))))
+    if shown:
         ax.plot([mark[0]], [mark[1]], "o", color="tab:red", label=mark_label)
-    if mark is not None or burnout_t is not None:
+    if shown or (burnout_t is not None and np.isfinite(burnout_t)):
         ax.legend(loc=legend_loc)
-    ax.set_xlim(t[0], t[-1])
+    _set_time_axis(ax, t)
     if ylim_bottom is not None:
-        ax.set_ylim(bottom=ylim_bottom)
+        top = np.nanmax(y) if np.isfinite(y).any() else 1.0
+        ax.set_ylim(bottom=ylim_bottom, top=max(float(top) * 1.05, ylim_bottom + 1e-3))
     ax.set_xlabel("Time (s)")
     ax.set_ylabel(ylabel)
     ax.set_title(title)

@@ -56,14 +56,22 @@ def _phase_slices(powered):
     return np.arange(0, k + 1), np.arange(max(k, 0), n)
 
 
+def _ends_on_ground(result) -> bool:
+    """Whether the flight's last sample is a ground impact (landed or impact_powered)."""
+    return result.doc["status"] in ("landed", "impact_powered")
+
+
 def ground_track_document(result) -> Document:
     """The ground track of a ``report.NominalResult`` as a map document (7 decimals of degrees,
-    altitudes in metres above the sphere)."""
+    altitudes in metres above the sphere). Samples that are not finite are left out; the last
+    point is the landing (or impact) point, or the end of a flight that did not come down."""
     view, t, frame = result.view, result.flight.history.t_s, result.frame
     lat, lon, alt = view.lat_deg, view.lon_deg, result.altitude_m()
+    finite = np.isfinite(lat) & np.isfinite(lon) & np.isfinite(alt) & np.isfinite(t)
     items = []
     for phase, idx, color in zip(("powered", "coast"), _phase_slices(result.flight.history.powered),
                                  ("#d62728", "#1f77b4")):
+        idx = idx[finite[idx]]
         if len(idx) < 2:
             continue
         props = {"name": f"{phase} flight", "phase": phase, "frame": frame,
@@ -74,17 +82,25 @@ def ground_track_document(result) -> Document:
                              f"t = {t[idx[0]]:.3f} .. {t[idx[-1]]:.3f} s",
                              (("extrude", "0"), ("tessellate", "0"), ("altitudeMode", "absolute")),
                              digits=7))
-    launch = (float(lat[0]), float(lon[0]), float(t[0]))
-    landing = (view.landing_lat_deg, view.landing_lon_deg, float(result.doc["flight_time_s"]))
-    for name, (la, lo, ti) in (("launch", launch), ("landing", landing)):
+    points = [("launch", (float(lat[0]), float(lon[0]), float(t[0])))]
+    if _ends_on_ground(result):
+        points.append(("landing", (view.landing_lat_deg, view.landing_lon_deg,
+                                   float(result.doc["flight_time_s"]))))
+    elif finite.any():
+        k = int(np.flatnonzero(finite)[-1])
+        points.append(("end of flight", (float(lat[k]), float(lon[k]), float(t[k]))))
+    for name, (la, lo, ti) in points:
+        if not all(np.isfinite([la, lo, ti])):
+            continue
+        style = "landing" if name != "launch" else "launch"
         items.append(Feature(name, "Point", (lo, la), {"name": name, "t_s": ti, "frame": frame},
-                             name, f"t = {ti:.3f} s", (("altitudeMode", "clampToGround"),),
+                             style, f"t = {ti:.3f} s", (("altitudeMode", "clampToGround"),),
                              digits=7))
     styles = (Style("powered", "ff2827d6", "4"), Style("coast", "ffb4771f", "3"),
               Style("launch", icon_color="ff00a000"), Style("landing", icon_color="ff000000"))
     return Document("rocketjax nominal flight", items, styles,
                     f"Ground track in the {frame} Earth-fixed frame; altitudes above the "
-                    f"spherical Earth (R = {R_EARTH_M} m)")
+                    f"spherical Earth (R = {R_EARTH_M} m); status {result.doc['status']}")
 
 
 def write_nominal_files(result, out_dir) -> list:
