@@ -9,6 +9,13 @@ ECEF trajectory. Two frames are offered (docs/numerics.md, "Output frames"):
 * ``"seed"``: the report's frozen output frame, one angle ``theta_out = GAST(JD(epoch))`` for every
   sample (``timescales.gast_deg``), which reproduces the printed landing point and range.
 
+The summary comes from ``flight.fly_with_estimate``: the flight and the same flight at half the
+step sizes in one compiled function, so the report carries the integrator's own error estimate
+and the status says ``inaccurate`` where it misses the accuracy goals. A flight without a ground
+impact point (docs/outputs.md, statuses) has no landing values; its last state is reported
+instead. The coast orbit is osculating where the flight has left the sensible atmosphere (the
+first sample after burnout whose drag acceleration is below ``COAST_DRAG_MPS2``).
+
 :func:`nominal` flies a scenario and returns a :class:`NominalResult` (its JSON document, the
 history and the frame view); ``rocketjax.io`` writes its figures and files.
 """
@@ -27,10 +34,11 @@ from .common import DEG
 from .constants import R_EARTH_M
 from .dynamics import air_velocity
 from .flight import (
+    ACCURACY_GOALS,
     FlightHistory,
     as_params,
     fly_history,
-    fly_jit,
+    fly_with_estimate_jit,
     landing_in_frame,
     sidereal_angle_rad,
     status_name,
@@ -40,7 +48,11 @@ from .tracking import track_history, visibility_windows
 
 __all__ = [
     "FRAMES",
+    "COAST_DRAG_MPS2",
     "NominalFlight",
+    "burnout_reached",
+    "coast_point",
+    "has_landing",
     "FrameView",
     "NominalResult",
     "fly_nominal",
@@ -50,6 +62,11 @@ __all__ = [
 ]
 
 FRAMES = ("rotating", "seed")
+# The coast orbit is taken at the first sample after burnout whose drag acceleration is below
+# this: out of the sensible atmosphere [m/s^2].
+COAST_DRAG_MPS2 = 1e-3
+
+
 class NominalFlight(NamedTuple):
     """One nominal flight, flown once and viewable in either frame."""
 
@@ -58,6 +75,13 @@ class NominalFlight(NamedTuple):
     summary: dict  # FlightSummary fields as NumPy values (rotating-frame Earth-fixed values)
     history: FlightHistory
     theta_out_rad: float  # the report's frozen output angle, GAST of the launch epoch
+    estimate: dict | None = None  # flight.ErrorEstimate fields as floats (NaN: not applicable)
+
+
+def has_landing(status: str) -> bool:
+    """Whether a flight of this status name has a ground impact point (landed or
+    impact_powered; ``common.has_impact_point`` by name)."""
+    return status in ("landed", "impact_powered")
 
 
 class FrameView(NamedTuple):
@@ -83,13 +107,15 @@ def _check_frame(frame):
 
 
 def fly_nominal(scenario) -> NominalFlight:
-    """Fly the scenario's nominal flight: ``fly_jit`` for the summary, ``fly_history`` for plots."""
+    """Fly the scenario's nominal flight: ``fly_with_estimate`` for the summary and the error
+    estimate (its status judged against ``flight.ACCURACY_GOALS``), ``fly_history`` for plots."""
     p = as_params(scenario.params())
-    s = jax.device_get(fly_jit(p, scenario.solver))
+    s, est = jax.device_get(fly_with_estimate_jit(p, scenario.solver))
     summary = {k: np.asarray(v) for k, v in s._asdict().items()}
     history = fly_history(p, scenario.solver)
     theta_out = timescales.gast_deg(timescales.julian_day(scenario.epoch)) * DEG
-    return NominalFlight(scenario, p, summary, history, float(theta_out))
+    return NominalFlight(scenario, p, summary, history, float(theta_out),
+                         {k: float(v) for k, v in est._asdict().items()})
 
 
 _track_jit = jax.jit(track_history)
@@ -143,11 +169,22 @@ def _elevation_deg(vec, up):
     return math.degrees(math.atan2(float(vec @ up), float(horizontal)))
 
 
+def burnout_reached(flight: NominalFlight) -> bool:
+    """Whether the flight reached burnout: a step of it was flown without thrust."""
+    powered = np.asarray(flight.history.powered, bool)
+    return bool(len(powered) > 1 and not powered[1:].all())
+
+
 def _burnout(flight: NominalFlight, view: FrameView) -> dict:
     s, p = flight.summary, flight.params
+    tb = float(s["burnout_time_s"])
+    if not burnout_reached(flight):
+        return {"reached": False, "time_s": tb, "altitude_km": None, "speed_inertial_mps": None,
+                "speed_air_mps": None, "flight_path_angle_air_deg": None,
+                "flight_path_angle_inertial_deg": None, "lat_deg": None, "lon_deg": None,
+                "downrange_km": None}
     r = np.asarray(s["r_eci_burnout_m"], float)
     v = np.asarray(s["v_eci_burnout_mps"], float)
-    tb = float(s["burnout_time_s"])
     u = np.array(air_velocity(tuple(r) + tuple(v)), float)
     rn = np.linalg.norm(r)
     r_hat = r / rn if rn > 0 else r
@@ -157,6 +194,7 @@ def _burnout(flight: NominalFlight, view: FrameView) -> dict:
                                                 jnp.asarray(view.r_ecef_m[0])))
     downrange = R_EARTH_M * float(angle) / 1e3
     return {
+        "reached": True,
         "time_s": tb,
         "altitude_km": (rn - R_EARTH_M) / 1e3,
         "speed_inertial_mps": float(np.linalg.norm(v)),
@@ -169,12 +207,46 @@ def _burnout(flight: NominalFlight, view: FrameView) -> dict:
     }
 
 
-def _kepler_coast(flight: NominalFlight) -> dict:
-    s = flight.summary
-    el = jax.device_get(_kepler_jit(jnp.asarray(s["r_eci_burnout_m"]),
-                                    jnp.asarray(s["v_eci_burnout_mps"])))
+def _drag_per_q(p) -> float:
+    """Drag acceleration per unit dynamic pressure after burnout, cd A / m_dry [m^2/kg] (the
+    largest cd of a cd(Mach) table)."""
+    table = np.asarray(getattr(p, "aero_cd", ()), float)
+    cd = float(table.max()) if table.size else float(p.cd)
+    cd *= float(getattr(p, "cd_scale", 1.0))
+    m_dry = float(p.initial_mass_kg) - float(p.fuel_mass_kg)
+    return cd * float(p.reference_area_m2) / m_dry if m_dry > 0 else math.inf
+
+
+def coast_point(flight: NominalFlight) -> tuple[int | None, bool]:
+    """(index of the history sample where the coast orbit is taken, whether it lies out of the
+    sensible atmosphere): the first sample after burnout whose drag acceleration is below
+    ``COAST_DRAG_MPS2``; the burnout sample when the flight never gets there (False); None
+    without a burnout."""
+    if not burnout_reached(flight):
+        return None, False
+    h = flight.history
+    powered = np.asarray(h.powered, bool)
+    k_burn = int(np.flatnonzero(powered)[-1]) if powered.any() else 0
+    drag = np.asarray(h.q_pa, float) * _drag_per_q(flight.params)
+    ok = np.isfinite(h.r_eci_m).all(axis=1) & np.isfinite(h.v_eci_mps).all(axis=1)
+    after = np.flatnonzero((np.arange(len(drag)) >= k_burn) & ok & (drag < COAST_DRAG_MPS2))
+    if after.size:
+        return int(after[0]), True
+    return k_burn, False
+
+
+def _kepler_coast(flight: NominalFlight) -> dict | None:
+    k, out_of_air = coast_point(flight)
+    if k is None:
+        return None
+    h = flight.history
+    r, v = np.asarray(h.r_eci_m[k], float), np.asarray(h.v_eci_mps[k], float)
+    el = jax.device_get(_kepler_jit(jnp.asarray(r), jnp.asarray(v)))
     e, a = float(el.e), float(el.a_m)
     return {
+        "time_s": float(h.t_s[k]),
+        "altitude_km": (float(np.linalg.norm(r)) - R_EARTH_M) / 1e3,
+        "out_of_atmosphere": out_of_air,
         "e": e,
         "a_km": a / 1e3,
         "inc_deg": math.degrees(float(el.inc_rad)),
@@ -184,22 +256,36 @@ def _kepler_coast(flight: NominalFlight) -> dict:
         "h_m2ps": float(el.h_m2ps),
         "period_s": float(el.period_s),
         "perigee_alt_km": (a * (1.0 - e) - R_EARTH_M) / 1e3,
-        "apogee_alt_km": (a * (1.0 + e) - R_EARTH_M) / 1e3 if e < 1.0 else math.inf,
+        "apogee_alt_km": (a * (1.0 + e) - R_EARTH_M) / 1e3 if 0.0 <= e < 1.0 else math.inf,
     }
 
 
 def _tracking(flight: NominalFlight, view: FrameView) -> dict:
     t = flight.history.t_s
-    i = int(np.nanargmax(view.el_deg))
+    el = np.asarray(view.el_deg, float)
     w = view.windows
+    i = int(np.nanargmax(el)) if np.isfinite(el).any() else None
     return {
         "station": dict(flight.scenario.ground_station),
-        "max_elevation_deg": float(view.el_deg[i]),
-        "max_elevation_time_s": float(t[i]),
+        "max_elevation_deg": float(el[i]) if i is not None else None,
+        "max_elevation_time_s": float(t[i]) if i is not None else None,
         "first_rise_s": w[0][0] if w else None,
         "last_set_s": w[-1][1] if w else None,
         "windows_s": [list(x) for x in w],
     }
+
+
+def _final_state(flight: NominalFlight, view: FrameView) -> dict:
+    """The last finite sample of the flight: where it ended (the landing point after a landing)."""
+    h = flight.history
+    ok = np.flatnonzero(np.isfinite(view.lat_deg) & np.isfinite(view.lon_deg)
+                        & np.isfinite(h.t_s))
+    if not ok.size:
+        return {"time_s": None, "lat_deg": None, "lon_deg": None, "altitude_km": None}
+    k = int(ok[-1])
+    return {"time_s": float(h.t_s[k]), "lat_deg": float(view.lat_deg[k]),
+            "lon_deg": float(view.lon_deg[k]),
+            "altitude_km": (float(np.linalg.norm(h.r_eci_m[k])) - R_EARTH_M) / 1e3}
 
 
 def nominal_outputs(scenario, frame="rotating", *, flight: NominalFlight | None = None) -> dict:
@@ -229,8 +315,15 @@ def nominal_outputs(scenario, frame="rotating", *, flight: NominalFlight | None 
                                   "max_speed_time_s", "max_q_pa", "max_q_time_s",
                                   "burnout_time_s")}
     jd = timescales.julian_day(scenario.epoch)
+    status = status_name(s["status"])
+    landed = has_landing(status)
+
+    def landing(x):
+        return float(x) if landed else math.nan
+
+    est = flight.estimate or {}
     return {
-        "status": status_name(s["status"]),
+        "status": status,
         "flight_time_s": f["flight_time_s"],
         "apogee_km": f["apogee_km"],
         "apogee_time_s": f["apogee_time_s"],
@@ -238,11 +331,22 @@ def nominal_outputs(scenario, frame="rotating", *, flight: NominalFlight | None 
         "max_speed_time_s": f["max_speed_time_s"],
         "max_q_pa": f["max_q_pa"],
         "max_q_time_s": f["max_q_time_s"],
-        "landing_lat_deg": view.landing_lat_deg,
-        "landing_lon_deg": view.landing_lon_deg,
-        "range_km": view.range_km,
+        "landing_lat_deg": landing(view.landing_lat_deg),
+        "landing_lon_deg": landing(view.landing_lon_deg),
+        "range_km": landing(view.range_km),
         "burnout_time_s": f["burnout_time_s"],
+        "landing_error_estimate_m": est.get("landing_m", math.nan),
+        "error_estimate": {
+            "landing_m": est.get("landing_m", math.nan),
+            "flight_time_s": est.get("flight_time_s", math.nan),
+            "apogee_m": est.get("apogee_m", math.nan),
+            "max_speed_mps": est.get("max_speed_mps", math.nan),
+            "max_q_pa": est.get("max_q_pa", math.nan),
+            "goals": dict(ACCURACY_GOALS),
+        },
         "frame": frame,
+        "final_state": _final_state(flight, view),
+        "max_flight_time_s": float(scenario.solver.max_flight_time_s),
         "burnout": _burnout(flight, view),
         "launch": {
             "latitude_deg": float(scenario.launch["latitude_deg"]),
@@ -256,8 +360,8 @@ def nominal_outputs(scenario, frame="rotating", *, flight: NominalFlight | None 
         "n_steps": int(s["n_steps"]),
         "tracking": _tracking(flight, view),
         "kepler_coast": _kepler_coast(flight),
-        "other_frame": {"frame": other, "landing_lat_deg": o_lat, "landing_lon_deg": o_lon,
-                        "range_km": o_rng},
+        "other_frame": {"frame": other, "landing_lat_deg": landing(o_lat),
+                        "landing_lon_deg": landing(o_lon), "range_km": landing(o_rng)},
     }
 
 
@@ -279,7 +383,7 @@ class NominalResult(NamedTuple):
         (0 m), or above the sphere at the last state when the flight did not land."""
         h = self.flight.history
         alt = np.array(h.alt_m, float)
-        if self.doc["status"] != "landed":
+        if not has_landing(self.doc["status"]):
             alt[-1] = float(np.linalg.norm(h.r_eci_m[-1])) - R_EARTH_M
         return alt
 

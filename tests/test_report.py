@@ -285,3 +285,79 @@ def test_figures_cope_with_any_accepted_flight(name, tmp_path, capsys, recwarn):
     for f in ("ground_track.geojson",):
         json.loads((out / f).read_text())  # strict JSON: no NaN
     ET.parse(out / "ground_track.kml")
+
+
+def test_coast_orbit_where_the_flight_has_left_the_atmosphere(docs):
+    doc = docs["rotating"]
+    k = doc["kepler_coast"]
+    assert k["out_of_atmosphere"] and k["altitude_km"] > 100.0
+    assert k["time_s"] > doc["burnout_time_s"]
+    # a Kepler arc out of the air peaks where the flight does (at burnout it said 375.6 km)
+    assert k["apogee_alt_km"] == pytest.approx(doc["apogee_km"], abs=0.5)
+
+
+def test_nominal_error_estimate_json_text_and_no_warning(docs, capsys):
+    doc = docs["rotating"]
+    assert doc["status"] == "landed"
+    est = doc["landing_error_estimate_m"]
+    assert 0.0 < est < 3.0 and doc["error_estimate"]["landing_m"] == est
+    assert doc["error_estimate"]["goals"] == {"landing_m": 3.0, "flight_time_s": 0.01,
+                                              "apogee_m": 2.0}
+    text = format_nominal(doc)
+    assert re.search(r"Error estimate \(the same flight at half the steps.*\): landing "
+                     r"\d\.\d+ m", text)
+    assert cli.main(["nominal"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_coarse_solver_is_flagged_inaccurate_with_a_warning(tmp_path, capsys):
+    path = tmp_path / "coarse.toml"
+    path.write_text("[solver]\ntime_scale_fraction = 2.0\n")
+    assert cli.main(["nominal", str(path), "--json"]) == 0
+    out, err = capsys.readouterr()
+    doc = json.loads(out)
+    assert doc["status"] == "inaccurate"
+    assert doc["landing_error_estimate_m"] > 3.0
+    assert doc["landing_lat_deg"] is None and doc["range_km"] is None  # not trustworthy
+    assert doc["final_state"]["lat_deg"] is not None
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rocketjax: warning:")
+    assert "time_scale_fraction" in lines[0] and "powered_steps" in lines[0]
+    assert "3 m" in lines[0]
+
+
+NOT_LANDING = {
+    # impact under thrust 0.01 s after lift-off
+    "impact_powered": "[launch]\nelevation_deg = 0\n",
+    # escapes: still up at the horizon
+    "no_impact": "[launch]\nelevation_deg = 89\n[vehicle]\nfuel_mass_kg = 4000\n",
+    # the state becomes non-finite in the first step
+    "nonfinite": "[vehicle]\nexhaust_velocity_mps = 1e308\n",
+}
+
+
+@pytest.mark.parametrize("status", NOT_LANDING)
+def test_reports_of_flights_that_do_not_land(status, tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(NOT_LANDING[status])
+    assert cli.main(["nominal", str(path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["status"] == status
+    text = format_nominal(doc)
+    assert "nan" not in text.lower().replace("nan s", "")  # no 'nan S , nan W'
+    assert "did not end on the ground" not in text
+    if status == "impact_powered":
+        assert "hit the ground under thrust" in text and "Impact coordinates" in text
+        assert "No burnout" in text and "Burnout at" not in text
+        assert doc["burnout"]["reached"] is False and doc["kepler_coast"] is None
+        assert "Coast orbit" not in text
+        assert doc["landing_lat_deg"] == pytest.approx(41.0605, abs=1e-3)
+    else:
+        assert doc["landing_lat_deg"] is None and doc["other_frame"]["landing_lat_deg"] is None
+        assert "Landing coordinates" not in text and "No landing" in text
+        assert "In the seed frame" not in text
+    if status == "no_impact":
+        assert "horizon" in text and doc["final_state"]["altitude_km"] > 1000
+        assert doc["landing_error_estimate_m"] is None  # it does not come down
+    if status == "nonfinite":
+        assert "not to be used" in text and "No burnout" in text

@@ -9,7 +9,8 @@ from ..io.products import write_nominal_files
 from ..report import FRAMES, nominal
 from .shell import CommandResult
 
-__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "format_nominal"]
+__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "format_nominal",
+           "format_estimate", "estimate_warnings"]
 
 NAME = "nominal"
 HELP = "one flight to impact, reported like the seed report"
@@ -27,7 +28,15 @@ def add_arguments(p) -> None:
 
 
 def _ns(x, pos, neg):
+    if x is None or not math.isfinite(x):
+        return "n/a"
     return f"{abs(x):.6f} {pos if x >= 0 else neg}"
+
+
+def _latlon(lat, lon):
+    if lat is None or lon is None or not (math.isfinite(lat) and math.isfinite(lon)):
+        return "n/a (not finite)"
+    return f"{_ns(lat, 'N', 'S')} , {_ns(lon, 'E', 'W')}"
 
 
 def _fmt(x, spec):
@@ -40,46 +49,125 @@ _FRAME_WORDS = {
 }
 
 
+def _status_line(doc) -> str | None:
+    """What a flight that did not simply land means, in words (None after a landing)."""
+    st, end = doc["status"], doc["final_state"]
+    t = _fmt(end["time_s"], ".2f")
+    if st == "landed":
+        return None
+    if st == "impact_powered":
+        return (f"Status: impact_powered: the vehicle hit the ground under thrust at {t} s, "
+                f"before its burnout time ({_fmt(doc['burnout_time_s'], '.2f')} s); the impact "
+                "point is given below")
+    if st == "no_impact":
+        return (f"Status: no_impact: still in flight at the horizon (max_flight_time_s = "
+                f"{doc['max_flight_time_s']:g} s): no landing; the values are those up to then")
+    if st == "nonfinite":
+        return (f"Status: nonfinite: the state stopped being finite after {t} s: no landing, "
+                "and the values below are not to be used")
+    if st == "step_limit":
+        return (f"Status: step_limit: the integrator's iteration budget ran out at {t} s: no "
+                "landing")
+    if st == "inaccurate":
+        est = doc.get("error_estimate") or {}
+        return ("Status: inaccurate: the integration misses its accuracy goals (error estimate: "
+                f"landing {_fmt(est.get('landing_m'), '.3g')} m, flight time "
+                f"{_fmt(est.get('flight_time_s'), '.3g')} s, apogee "
+                f"{_fmt(est.get('apogee_m'), '.3g')} m): no trustworthy landing point; finer "
+                "[solver] settings (e.g. a smaller time_scale_fraction, more powered_steps) fix it")
+    return f"Status: {st}"
+
+
+def format_estimate(doc) -> str:
+    """The error-estimate line of the text report."""
+    est = doc.get("error_estimate") or {}
+    goals = est.get("goals") or {}
+    land = est.get("landing_m")
+    land_text = (f"landing {_fmt(land, '.3g')} m" if land is not None and math.isfinite(land)
+                 else "landing n/a (the flight does not come down)")
+    return (f"Error estimate (the same flight at half the steps, 16/15 of the difference): "
+            f"{land_text}, flight time {_fmt(est.get('flight_time_s'), '.3g')} s, apogee "
+            f"{_fmt(est.get('apogee_m'), '.3g')} m (goals {goals.get('landing_m', 3):g} m, "
+            f"{goals.get('flight_time_s', 0.01):g} s, {goals.get('apogee_m', 2):g} m)")
+
+
+def estimate_warnings(doc) -> list[str]:
+    """The one-line warning when the landing error estimate exceeds the 3 m goal (or the flight
+    is flagged inaccurate)."""
+    est = doc.get("error_estimate") or {}
+    goal = (est.get("goals") or {}).get("landing_m", 3.0)
+    land = doc.get("landing_error_estimate_m")
+    advice = ("finer [solver] settings (e.g. a smaller time_scale_fraction or more "
+              "powered_steps) bring it down")
+    if land is not None and math.isfinite(land) and land > goal:
+        return [f"the integrator's landing error estimate is {land:.3g} m, above the {goal:g} m "
+                f"goal: {advice}"]
+    if doc["status"] == "inaccurate":
+        return [f"the flight misses the integrator's accuracy goals (status inaccurate): {advice}"]
+    return []
+
+
 def format_nominal(doc: dict) -> str:
-    """Text report in the seed report's wording (its printed lines), plus burnout and frames."""
+    """Text report in the seed report's wording (its printed lines), plus burnout, coast orbit,
+    tracking, frames and the error estimate; a flight that did not land says so in words."""
+    st = doc["status"]
+    ground = st in ("landed", "impact_powered")
     lines = []
-    if doc["status"] != "landed":
-        lines += [f"Status: {doc['status']} (the flight did not end on the ground; values are at "
-                  f"the last state)", ""]
+    status = _status_line(doc)
+    if status:
+        lines += [status, ""]
+    if st == "landed":
+        lines.append(f"Total flight time is {doc['flight_time_s']:.2f} seconds")
+    else:
+        lines.append(f"The flight ended after {_fmt(doc['final_state']['time_s'], '.2f')} seconds")
     lines += [
-        f"Total flight time is {doc['flight_time_s']:.2f} seconds",
         "",
-        f"Maximum altitude of the orbit: {doc['apogee_km']:.4f} km",
-        f"Corresponding time: {doc['apogee_time_s']:.2f} seconds",
+        f"Maximum altitude of the orbit: {_fmt(doc['apogee_km'], '.4f')} km",
+        f"Corresponding time: {_fmt(doc['apogee_time_s'], '.2f')} seconds",
         "",
-        f"The maximum velocity during flight: {doc['max_speed_mps']:.4f} m/s",
-        f"Corresponding time: {doc['max_speed_time_s']:.2f} seconds",
+        f"The maximum velocity during flight: {_fmt(doc['max_speed_mps'], '.4f')} m/s",
+        f"Corresponding time: {_fmt(doc['max_speed_time_s'], '.2f')} seconds",
         "",
-        f"The maximum dynamic pressure during flight: {doc['max_q_pa']:.4f} Pa",
-        f"Corresponding time: {doc['max_q_time_s']:.2f} seconds",
-        "",
-        f"{'Landing' if doc['status'] == 'landed' else 'Final'} coordinates: "
-        f"{_ns(doc['landing_lat_deg'], 'N', 'S')} , "
-        f"{_ns(doc['landing_lon_deg'], 'E', 'W')}",
-        "",
-        f"Range of the flight: {doc['range_km']:.4f} km",
+        f"The maximum dynamic pressure during flight: {_fmt(doc['max_q_pa'], '.4f')} Pa",
+        f"Corresponding time: {_fmt(doc['max_q_time_s'], '.2f')} seconds",
         "",
     ]
+    if st == "landed":
+        lines += [f"Landing coordinates: {_latlon(doc['landing_lat_deg'], doc['landing_lon_deg'])}",
+                  "", f"Range of the flight: {_fmt(doc['range_km'], '.4f')} km", ""]
+    elif st == "impact_powered":
+        lines += [f"Impact coordinates (under thrust): "
+                  f"{_latlon(doc['landing_lat_deg'], doc['landing_lon_deg'])}", "",
+                  f"Range of the flight: {_fmt(doc['range_km'], '.4f')} km", ""]
+    else:
+        end = doc["final_state"]
+        lines += [f"No landing. Last state at {_fmt(end['time_s'], '.2f')} s: "
+                  f"{_latlon(end['lat_deg'], end['lon_deg'])}, altitude "
+                  f"{_fmt(end['altitude_km'], '.4f')} km", ""]
     b = doc["burnout"]
-    lines += [
-        f"Burnout at {b['time_s']:.2f} seconds: altitude {b['altitude_km']:.4f} km, "
-        f"downrange {b['downrange_km']:.4f} km",
-        f"  inertial speed {b['speed_inertial_mps']:.4f} m/s, air-relative speed "
-        f"{b['speed_air_mps']:.4f} m/s",
-        f"  flight-path angle {b['flight_path_angle_air_deg']:.4f} deg relative to the air, "
-        f"{b['flight_path_angle_inertial_deg']:.4f} deg inertial",
-    ]
+    if b.get("reached", True):
+        lines += [
+            f"Burnout at {b['time_s']:.2f} seconds: altitude {_fmt(b['altitude_km'], '.4f')} km, "
+            f"downrange {_fmt(b['downrange_km'], '.4f')} km",
+            f"  inertial speed {_fmt(b['speed_inertial_mps'], '.4f')} m/s, air-relative speed "
+            f"{_fmt(b['speed_air_mps'], '.4f')} m/s",
+            f"  flight-path angle {_fmt(b['flight_path_angle_air_deg'], '.4f')} deg relative to "
+            f"the air, {_fmt(b['flight_path_angle_inertial_deg'], '.4f')} deg inertial",
+        ]
+    else:
+        lines.append(f"No burnout: the flight ended at "
+                     f"{_fmt(doc['final_state']['time_s'], '.2f')} s, before its burnout time "
+                     f"({b['time_s']:.2f} s)")
     k = doc["kepler_coast"]
-    lines += [
-        f"Coast orbit after burnout: e = {k['e']:.6f}, a = {k['a_km']:.4f} km, "
-        f"inclination {k['inc_deg']:.4f} deg, period {_fmt(k['period_s'], '.2f')} s, "
-        f"perigee altitude {k['perigee_alt_km']:.4f} km",
-    ]
+    if k is not None:
+        where = (f"at {k['time_s']:.2f} s, {k['altitude_km']:.1f} km up, where drag has fallen "
+                 "below 0.001 m/s^2" if k["out_of_atmosphere"] else
+                 "at burnout, still in the atmosphere (drag changes it)")
+        lines.append(
+            f"Coast orbit (osculating, {where}): e = {_fmt(k['e'], '.6f')}, a = "
+            f"{_fmt(k['a_km'], '.4f')} km, inclination {_fmt(k['inc_deg'], '.4f')} deg, period "
+            f"{_fmt(k['period_s'], '.2f')} s, apogee altitude {_fmt(k['apogee_alt_km'], '.4f')} "
+            f"km, perigee altitude {_fmt(k['perigee_alt_km'], '.4f')} km")
     tr = doc["tracking"]
     if tr["first_rise_s"] is None:
         lines.append("Tracking: the vehicle is never above the ground station's horizon")
@@ -88,12 +176,15 @@ def format_nominal(doc: dict) -> str:
             f"Tracking: maximum elevation {tr['max_elevation_deg']:.4f} deg at "
             f"{tr['max_elevation_time_s']:.2f} seconds; visible from {tr['first_rise_s']:.2f} "
             f"to {tr['last_set_s']:.2f} seconds")
+    lines.append(format_estimate(doc))
     lines += ["", f"Frame: {_FRAME_WORDS[doc['frame']]}"]
     o = doc["other_frame"]
-    lines.append(
-        f"In the {o['frame']} frame (--frame {o['frame']}): landing "
-        f"{_ns(o['landing_lat_deg'], 'N', 'S')} , {_ns(o['landing_lon_deg'], 'E', 'W')}, "
-        f"range {o['range_km']:.4f} km")
+    if ground:
+        lines.append(
+            f"In the {o['frame']} frame (--frame {o['frame']}): "
+            f"{'landing' if st == 'landed' else 'impact'} "
+            f"{_latlon(o['landing_lat_deg'], o['landing_lon_deg'])}, range "
+            f"{_fmt(o['range_km'], '.4f')} km")
     return "\n".join(lines) + "\n"
 
 
@@ -106,4 +197,5 @@ def run(scenario, args) -> CommandResult:
     if out is not None:
         files = [str(p) for p in write_nominal_files(result, out)]
         text += f"\nWrote {len(files)} files into {out}: {', '.join(Path(f).name for f in files)}\n"
-    return CommandResult(json=result.doc, text=text, files=files)
+    return CommandResult(json=result.doc, text=text, files=files,
+                         warnings=estimate_warnings(result.doc))

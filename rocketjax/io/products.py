@@ -122,11 +122,16 @@ def write_nominal_files(result, out_dir) -> list:
         plots.plot_ground_track(
             view.lat_deg, view.lon_deg, h.powered, out / "ground_track.png",
             launch=(view.lat_deg[0], view.lon_deg[0]),
-            landing=(view.landing_lat_deg, view.landing_lon_deg),
+            landing=(view.landing_lat_deg, view.landing_lon_deg) if _ends_on_ground(result)
+            else None,
             station=(gs["latitude_deg"], gs["longitude_deg"]),
-            title=f"Ground track ({frame_word}); range {view.range_km:.1f} km"),
+            title=f"Ground track ({frame_word}); " + (f"range {view.range_km:.1f} km"
+                                                        if _ends_on_ground(result)
+                                                        else f"no landing ({doc['status']})")),
         plots.plot_trajectory_3d(view.r_ecef_m, h.powered, out / "trajectory_3d.png",
-                                 title=f"Trajectory in ECEF ({frame_word})"),
+                                 title=f"Trajectory in ECEF ({frame_word})",
+                                 end_label="landing" if _ends_on_ground(result)
+                                 else "end of flight"),
         plots.plot_tracking(t, view.az_deg, view.el_deg, out / "tracking.png", view.windows,
                             title=f"Azimuth and elevation of the tracking antenna ({frame_word})"),
         plots.plot_dynamic_pressure(t, h.q_pa, out / "dynamic_pressure.png",
