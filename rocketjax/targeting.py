@@ -6,8 +6,14 @@ evaluation is one flight with its exact Jacobian. :func:`solve_target` iterates 
 Levenberg-Marquardt step on the boundary of a trust region in angle space; :func:`solve_range`
 solves the elevation alone for a range along the azimuth (safeguarded 1-D Newton, on the lofted or
 depressed branch); :func:`solve_targets` runs the iteration for many targets at once; :func:`aim`
-does it for a scenario. A target that cannot be reached ends with status ``"unreachable"`` and
-the closest landing point found, never an exception. The method: docs/numerics.md, "Targeting".
+does it for a scenario. A solution is a flight that coasts down onto the target (status
+``landed``, also under the integrator's error estimate), never an impact under thrust. When the
+iteration does not converge, :func:`reach_along_azimuth` examines every elevation along the
+azimuth that points at the target: no coasting landing there on either branch (beyond the
+maximum range, or closer than any coasting landing) is ``"unreachable"`` with the reason, else the
+iteration starts again from the elevation that range calls for, and running out of iterations is
+``"not_converged"``; the closest landing point found comes back, never an exception. The method:
+docs/numerics.md, "Targeting".
 """
 
 
@@ -22,9 +28,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .common import has_impact_point, to_east_north_km, wrap_180_deg, wrap_360_deg
+from .common import has_impact_point, is_landed, to_east_north_km, wrap_180_deg, wrap_360_deg
+from .constants import R_EARTH_M
 from .dispatch import block_size, shared_batch
-from .flight import as_params, fly
+from .flight import as_params, fly, fly_with_estimate_jit
+from .integrator import IMPACT_POWERED, STATUS_NAMES
 from .params import FlightParams, SolverConfig
 
 EL_MIN_DEG = 1e-3  # lowest elevation tried [deg]
@@ -32,12 +40,13 @@ EL_MAX_DEG = 90.0  # highest elevation tried [deg] (beyond the vertical the azim
 DELTA0_DEG = 1.0  # initial trust radius [deg]
 DELTA_MAX_DEG = 45.0  # largest trust radius [deg]
 DELTA_MIN_DEG = 1e-10  # a radius below this ends the search (no progress possible) [deg]
+MAX_RANGE_KM = math.pi * R_EARTH_M / 1e3  # half the circumference: no point is farther [km]
 
 
 class TargetResult(NamedTuple):
     """Outcome of one targeting solve. Angles in degrees, distances in metres."""
 
-    status: str  # "converged" | "unreachable"
+    status: str  # "converged" | "unreachable" | "not_converged"
     azimuth_deg: float  # the solution (or the closest found), in [0, 360)
     elevation_deg: float
     landing_lat_deg: float  # where rocketjax's flight lands with those angles
@@ -50,6 +59,12 @@ class TargetResult(NamedTuple):
     max_range_elevation_deg: float | None = None  # when it was computed (branch=, unreachable)
     trials: tuple = ()  # per iteration: (azimuth_deg, elevation_deg, trial miss_m, accepted)
     evaluations: int = 0  # all flights flown (with their Jacobians), searches included
+    flight_status: str | None = None  # of the flight at the returned angles, with its estimate
+    reason: str | None = None  # why it is unreachable or did not converge
+    start_azimuth_deg: float = math.nan  # where the iteration started (a --branch start is
+    start_elevation_deg: float = math.nan  # the mirror image of the scenario's elevation)
+    landing_error_estimate_m: float = math.nan  # of the flight at the returned angles
+    coasting_ranges_km: tuple = ()  # (low, high) of coasting landings along the azimuth examined
 
 
 # ---------------------------------------------------------------------------------------------
@@ -67,13 +82,15 @@ def residual_en_m(lat_deg, lon_deg, target_lat_deg, target_lon_deg):
 
 
 class _Eval(NamedTuple):
-    ok: jax.Array  # bool: a ground impact point (common.has_impact_point) and finite values
+    ok: jax.Array  # bool: a coasting landing (common.is_landed) and finite values
     r: jax.Array  # (2,) residual east/north [m]
     jac: jax.Array  # (2, 2) d r / d (azimuth, elevation) [m/deg]
     range_km: jax.Array
     drange: jax.Array  # (2,) d range / d (azimuth, elevation) [km/deg]
     lat: jax.Array
     lon: jax.Array
+    status: jax.Array  # int32 flight status
+    impact: jax.Array  # bool: a ground impact point (landed or impact_powered), finite values
 
 
 def _evaluate(p, x, target, cfg):
@@ -85,8 +102,9 @@ def _evaluate(p, x, target, cfg):
         return out, (out, s.status, s.landing_lat_deg, s.landing_lon_deg)
 
     jac, (out, status, lat, lon) = jax.jacfwd(f, has_aux=True)(x)
-    ok = has_impact_point(status) & jnp.all(jnp.isfinite(out)) & jnp.all(jnp.isfinite(jac))
-    return _Eval(ok, out[:2], jac[:2], out[2], jac[2], lat, lon)
+    finite = jnp.all(jnp.isfinite(out)) & jnp.all(jnp.isfinite(jac))
+    return _Eval(is_landed(status) & finite, out[:2], jac[:2], out[2], jac[2], lat, lon,
+                 status, has_impact_point(status) & finite)
 
 
 def _evaluate_many(p, x, targets, cfg):
@@ -109,9 +127,9 @@ def _evaluate_many(p, x, targets, cfg):
     out, tangents, (status, lat, lon) = jax.vmap(push)(jnp.eye(2, dtype=x.dtype))
     out, status, lat, lon = out[0], status[0], lat[0], lon[0]  # not batched: computed once
     jac = jnp.moveaxis(tangents, 0, -1)  # (n, 3, 2)
-    ok = (has_impact_point(status) & jnp.all(jnp.isfinite(out), axis=1)
-          & jnp.all(jnp.isfinite(jac), axis=(1, 2)))
-    return _Eval(ok, out[:, :2], jac[:, :2], out[:, 2], jac[:, 2], lat, lon)
+    finite = jnp.all(jnp.isfinite(out), axis=1) & jnp.all(jnp.isfinite(jac), axis=(1, 2))
+    return _Eval(is_landed(status) & finite, out[:, :2], jac[:, :2], out[:, 2], jac[:, 2], lat,
+                 lon, status, has_impact_point(status) & finite)
 
 
 _evaluate_jit = jax.jit(_evaluate, static_argnames=("cfg",))
@@ -231,8 +249,10 @@ def max_range_elevation(params, cfg=SolverConfig(), azimuth_deg=None, *, start_d
     """Elevation of maximum great-circle range along an azimuth: d range / d elevation = 0.
 
     Brackets the sign change of the gradient (steps of 1 deg doubling from ``start_deg``), then
-    a bracketed secant (Illinois) search on the gradient. A trial that does not land counts as
-    lying beyond the maximum (the orbit window) and is handled by bisection.
+    a bracketed secant (Illinois) search on the gradient. A trial with a ground impact point
+    (landed, or an impact under thrust, which lies on the rising side) counts with its gradient;
+    one without (an orbit, a non-finite state) counts as lying beyond the maximum (the orbit
+    window) and is handled by bisection.
 
     Returns:
       (elevation_deg, range_km, n_evaluations); elevation ``EL_MAX_DEG`` if range still grows
@@ -251,7 +271,7 @@ def max_range_elevation(params, cfg=SolverConfig(), azimuth_deg=None, *, start_d
         if e not in cache:
             ev = _eval_host(p, az, e, dummy, cfg)
             n += 1
-            cache[e] = (bool(ev.ok), float(ev.drange[1]), float(ev.range_km))
+            cache[e] = (bool(ev.impact), float(ev.drange[1]), float(ev.range_km))
         return cache[e]
 
     ok0, g0, _ = g_of(e0)
@@ -336,25 +356,287 @@ def _check_branch(branch):
 
 
 # ---------------------------------------------------------------------------------------------
+# Where coasting landings lie along an azimuth (scan of every elevation)
+# ---------------------------------------------------------------------------------------------
+
+
+class _Pt(NamedTuple):
+    """One flight along an azimuth: its elevation and what it gives."""
+
+    el: float
+    ok: bool  # a coasting landing (landed, finite)
+    status: int
+    range_km: float
+    g: float  # d range / d elevation [km/deg]
+    lat: float
+    lon: float
+
+
+class Reach(NamedTuple):
+    """Coasting landings along one azimuth (:func:`reach_along_azimuth`).
+
+    ``points``: every flight flown, by elevation; ``runs``: the maximal runs of consecutive
+    coasting landings among them; ``intervals``: per run, ``(min_range_km, max_range_km,
+    el_at_min, el_at_max)``, the ranges its landings cover (a range in between is reached by a
+    flight of that run, the range being continuous in the elevation); ``max_range_elevation_deg``:
+    the elevation of the longest coasting landing (None without one).
+    """
+
+    azimuth_deg: float
+    points: tuple
+    runs: tuple
+    intervals: tuple
+    max_range_elevation_deg: float | None
+    evaluations: int
+
+
+class _Flights:
+    """Flights (with their Jacobians) at elevations along one azimuth, each flown once."""
+
+    def __init__(self, p, cfg, az):
+        self.p, self.cfg, self.az = p, cfg, float(az)
+        self.cache: dict = {}
+
+    def __call__(self, el) -> _Pt:
+        el = float(el)
+        if el not in self.cache:
+            v = _eval_host(self.p, self.az, el, (0.0, 0.0), self.cfg)
+            self.cache[el] = _Pt(el, bool(v.ok), int(v.status), float(v.range_km),
+                                 float(v.drange[1]), float(v.lat), float(v.lon))
+        return self.cache[el]
+
+    @property
+    def n(self) -> int:
+        return len(self.cache)
+
+
+def _runs(points):
+    runs, cur = [], []
+    for q in points:
+        if q.ok:
+            cur.append(q)
+        elif cur:
+            runs.append(tuple(cur))
+            cur = []
+    if cur:
+        runs.append(tuple(cur))
+    return tuple(runs)
+
+
+def _intervals(runs):
+    out = []
+    for run in runs:
+        lo = min(run, key=lambda q: q.range_km)
+        hi = max(run, key=lambda q: q.range_km)
+        out.append((lo.range_km, hi.range_km, lo.el, hi.el))
+    return tuple(out)
+
+
+def reach_along_azimuth(params, cfg=SolverConfig(), azimuth_deg=None, *, step_deg=1.0,
+                        refine=24, flights=None) -> Reach:
+    """The coasting landings along an azimuth: every elevation from ``EL_MIN_DEG`` to
+    ``EL_MAX_DEG`` flown at ``step_deg`` spacing, then, between neighbours, the edge of a run of
+    coasting landings (next to impacts under thrust or flights that do not come down) and every
+    extremum of the range (a sign change of d range / d elevation) located by ``refine``
+    bisections, so each run's shortest and longest landing are known to about
+    ``step_deg / 2**refine``.
+
+    Returns:
+      :class:`Reach`.
+    """
+    p = as_params(params)
+    az = wrap_360_deg(float(p.azimuth_deg if azimuth_deg is None else azimuth_deg))
+    fl = flights if flights is not None else _Flights(p, cfg, az)
+    n0 = fl.n
+    k_hi = int(math.floor(EL_MAX_DEG / step_deg))
+    grid = sorted({EL_MIN_DEG, EL_MAX_DEG} | {k * step_deg for k in range(1, k_hi + 1)
+                                               if EL_MIN_DEG < k * step_deg < EL_MAX_DEG})
+    pts = [fl(e) for e in grid]
+    for a, b in zip(pts[:-1], pts[1:]):
+        if a.ok != b.ok:  # the edge of a run of coasting landings
+            good, bad = (a.el, b.el) if a.ok else (b.el, a.el)
+            for _ in range(refine):
+                m = 0.5 * (good + bad)
+                if fl(m).ok:
+                    good = m
+                else:
+                    bad = m
+        elif a.ok and b.ok and math.isfinite(a.g) and math.isfinite(b.g) and a.g * b.g < 0:
+            lo, hi = a.el, b.el  # an extremum of the range: g changes sign
+            for _ in range(refine):
+                m = 0.5 * (lo + hi)
+                q = fl(m)
+                if not q.ok:
+                    break
+                if (q.g > 0) == (a.g > 0):
+                    lo = m
+                else:
+                    hi = m
+    points = tuple(sorted(fl.cache.values(), key=lambda q: q.el))
+    runs = _runs(points)
+    ivs = _intervals(runs)
+    el_max = max(ivs, key=lambda iv: iv[1])[3] if ivs else None
+    return Reach(az, points, runs, ivs, el_max, fl.n - n0)
+
+
+def _branch_name(el, el_max, g):
+    """"lofted" above the maximum-range elevation, "depressed" below; from the sign of
+    d range / d elevation when that elevation is not known."""
+    if el_max is not None and math.isfinite(el):
+        return "lofted" if el > el_max else "depressed"
+    return _branch_of(g)
+
+
+def _restrict(reach: Reach, bounds) -> tuple:
+    """The runs of ``reach`` cut to the elevations in ``bounds`` (inclusive)."""
+    lo, hi = bounds
+    return _runs(tuple(q if lo <= q.el <= hi else q._replace(ok=False) for q in reach.points))
+
+
+def _brackets(runs, target_km, tol_km):
+    """Pairs of neighbouring coasting landings whose ranges straddle ``target_km`` (or a single
+    landing within ``tol_km`` of it, as (q, q)), in elevation order."""
+    out = []
+    for run in runs:
+        for a, b in zip(run, run[1:] + (None,)):
+            fa = a.range_km - target_km
+            if abs(fa) <= tol_km:
+                out.append((a, a))
+            elif b is not None and fa * (b.range_km - target_km) < 0:
+                out.append((a, b))
+    return out
+
+
+def _unreachable_reason(runs, target_km, az, where):
+    """Why no coasting landing lies ``target_km`` from the site along azimuth ``az``."""
+    if not runs:
+        return f"no elevation {where}along azimuth {az:.4f} deg gives a coasting landing"
+    ivs = _intervals(runs)
+    lo = min(ivs, key=lambda iv: iv[0])
+    hi = max(ivs, key=lambda iv: iv[1])
+    if target_km > hi[1]:
+        return (f"beyond the maximum range {where}along azimuth {az:.4f} deg: the longest "
+                f"coasting landing lies {hi[1]:.3f} km from the site (elevation {hi[3]:.4f} deg)")
+    if target_km < lo[0]:
+        return (f"only powered impacts come down this close {where}along azimuth {az:.4f} deg: "
+                f"the shortest coasting landing lies {lo[0]:.3f} km from the site (elevation "
+                f"{lo[2]:.4f} deg)")
+    spans = ", ".join(f"{a:.3f}-{b:.3f} km" for a, b, _, _ in sorted(ivs))
+    return (f"no coasting landing at {target_km:.3f} km {where}along azimuth {az:.4f} deg "
+            f"(coasting landings lie {spans} from the site)")
+
+
+def _solve_bracket(fl, a: _Pt, b: _Pt, target_km, tol_m, max_evals, consider):
+    """Safeguarded Newton on range(el) = target_km between the landings ``a`` and ``b`` (ranges
+    on either side of the target). Returns the trials [(el, miss_m or nan, point)]."""
+    trials = []
+    if a is b:
+        return trials
+    lo, hi = (a, b) if a.el < b.el else (b, a)
+    cur = min((a, b), key=lambda q: abs(q.range_km - target_km))
+    for _ in range(int(max_evals)):
+        newton = cur.ok and math.isfinite(cur.g) and cur.g != 0.0
+        e = cur.el - (cur.range_km - target_km) / cur.g if newton else math.nan
+        if not (newton and lo.el < e < hi.el):
+            e = 0.5 * (lo.el + hi.el)
+        q = fl(e)
+        consider(q)
+        miss = abs(q.range_km - target_km) * 1e3 if q.ok else math.nan
+        trials.append((e, miss, q))
+        if q.ok and miss < tol_m:
+            break
+        if not q.ok:  # no coasting landing inside the run's sampling: shrink toward the closer end
+            if abs(lo.range_km - target_km) < abs(hi.range_km - target_km):
+                hi = hi._replace(el=e)
+            else:
+                lo = lo._replace(el=e)
+            continue
+        if (q.range_km - target_km) * (lo.range_km - target_km) > 0:
+            lo = q
+        else:
+            hi = q
+        cur = q
+    return trials
+
+
+def _check_flight(p, az, el, cfg):
+    """(status name, landing error estimate [m]) of the flight at (az, el), judged by the
+    integrator's error estimate (``flight.fly_with_estimate``)."""
+    if not (math.isfinite(az) and math.isfinite(el)):
+        return None, math.nan
+    s, est = jax.device_get(fly_with_estimate_jit(
+        as_params(p._replace(azimuth_deg=az, elevation_deg=el)), cfg))
+    return STATUS_NAMES[int(s.status)], float(est.landing_m)
+
+
+def _verdict(p, cfg, az, el, hit, reason, unreachable):
+    """(status, flight_status, estimate, reason) of a final answer: "converged" needs the miss
+    below the tolerance (``hit``) and the flight, with its error estimate, to land; else
+    "unreachable" (no coasting landing on the target exists) or "not_converged"."""
+    flight_status, est = _check_flight(p, az, el, cfg)
+    if hit and flight_status == "landed":
+        return "converged", flight_status, est, None
+    if hit:
+        return ("not_converged", flight_status, est,
+                f"the flight at the solution is {flight_status} under the integrator's error "
+                f"estimate (landing {est:.3g} m): finer [solver] settings are needed")
+    return ("unreachable" if unreachable else "not_converged"), flight_status, est, reason
+
+
+# ---------------------------------------------------------------------------------------------
 # Single target
 # ---------------------------------------------------------------------------------------------
 
 
+def _lm(p, x0, tgt, cfg, tol_m, max_iter, delta0_deg, eb):
+    """The trust-region iteration from x0: (final state, trials, history, evaluations)."""
+    ev = _evaluate_jit(p, x0, tgt, cfg)
+    state = _init_jit(x0, ev, tol_m, delta0_deg)
+    history, trials, n_eval = [float(state.miss) if bool(ev.ok) else math.nan], [], 1
+    for _ in range(int(max_iter)):
+        if bool(state.done) or bool(state.stuck):
+            break
+        x_new, dx = _propose_jit(state, eb)
+        ev_new = _evaluate_jit(p, x_new, tgt, cfg)
+        n_eval += 1
+        state, trial_miss, accepted = _update_jit(state, x_new, dx, ev_new, tol_m)
+        xn = np.asarray(x_new)
+        tm = float(trial_miss) if bool(ev_new.ok) else math.nan
+        trials.append((float(xn[0]), float(xn[1]), tm, bool(accepted)))
+        history.append(float(state.miss) if bool(state.ev.ok) else math.nan)
+    return jax.device_get(state), trials, history, n_eval
+
+
+def _site_to(p, lat_deg, lon_deg):
+    """(great-circle distance [km], bearing [deg]) from the launch site to a point."""
+    e, n = to_east_north_km(float(lat_deg), float(lon_deg), float(p.latitude_deg),
+                            float(p.longitude_deg))
+    return float(math.hypot(e, n)), math.degrees(math.atan2(e, n))
+
+
 def solve_target(params, cfg=SolverConfig(), target_lat_deg=0.0, target_lon_deg=0.0, *,
                  tol_m=1.0, max_iter=10, branch=None, delta0_deg=DELTA0_DEG):
-    """Azimuth and elevation landing on (target_lat_deg, target_lon_deg), from the params' angles.
+    """Azimuth and elevation of a flight that coasts down onto (target_lat_deg, target_lon_deg).
+
+    The trust-region iteration runs from the params' angles. If it does not converge, the
+    azimuth pointing at the target (corrected by the deflection of the closest landing) is
+    examined with :func:`reach_along_azimuth`: when no coasting landing lies at the target's
+    distance on either branch (or on ``branch``), the target is ``"unreachable"`` (the reason
+    says why); otherwise the iteration starts again (``max_iter`` more trials) from the
+    elevation of that distance, and ``"not_converged"`` means it ran out of trials.
 
     Args:
       params: ``FlightParams``: the vehicle, site and the starting azimuth/elevation.
       cfg: ``SolverConfig`` (static; the miss is measured with this flight).
       target_lat_deg, target_lon_deg: the target [deg].
       tol_m: converged when the great-circle miss is below this [m].
-      max_iter: most trial flights.
+      max_iter: most trial flights of each iteration.
       branch: None (the branch the iteration reaches from the start), ``"lofted"`` or
         ``"depressed"`` (elevation kept on that side of the maximum-range elevation along the
         starting azimuth, starting from the mirror image of the start elevation if needed).
     Returns:
-      ``TargetResult``.
+      ``TargetResult``; ``flight_status`` is the status of the flight at the returned angles
+      under the integrator's error estimate, "landed" whenever ``status`` is "converged".
     """
     _check_branch(branch)
     p = as_params(params)
@@ -369,41 +651,74 @@ def solve_target(params, cfg=SolverConfig(), target_lat_deg=0.0, target_lon_deg=
         bounds = _branch_bounds(branch, el_max)
         el0 = _branch_start(el0, branch, el_max, bounds)
     el0 = min(max(el0, bounds[0]), bounds[1])
-    x0 = jnp.array([az0, el0], dtype=jnp.float64)
     tgt = jnp.asarray(target, jnp.float64)
-    ev = _evaluate_jit(p, x0, tgt, cfg)
-    n_eval += 1
-    state = _init_jit(x0, ev, tol_m, delta0_deg)
     eb = jnp.asarray(bounds, jnp.float64)
-    history = [float(state.miss)]
-    trials = []
-    for _ in range(int(max_iter)):
-        if bool(state.done) or bool(state.stuck):
-            break
-        x_new, dx = _propose_jit(state, eb)
-        ev_new = _evaluate_jit(p, x_new, tgt, cfg)
-        n_eval += 1
-        state, trial_miss, accepted = _update_jit(state, x_new, dx, ev_new, tol_m)
-        xn = np.asarray(x_new)
-        tm = float(trial_miss) if bool(ev_new.ok) else math.nan
-        trials.append((float(xn[0]), float(xn[1]), tm, bool(accepted)))
-        history.append(float(state.miss))
-    s = jax.device_get(state)
-    converged = bool(s.done)
+    s, trials, history, n = _lm(p, jnp.array([az0, el0], dtype=jnp.float64), tgt, cfg, tol_m,
+                                max_iter, delta0_deg, eb)
+    n_eval += n
+    reason, ranges, unreachable = None, (), False
+    if not bool(s.done):
+        dist_km, bearing = _site_to(p, *target)
+        az_t = bearing
+        if dist_km < 1e-3:  # the target is the launch site: any azimuth, the closest one's
+            az_t = float(s.x[0])
+        elif bool(s.ev.ok):  # the landing's deflection from its launch azimuth, at the closest
+            _, b_land = _site_to(p, float(s.ev.lat), float(s.ev.lon))
+            az_t = float(s.x[0]) + wrap_180_deg(bearing - b_land)
+        az_t = wrap_360_deg(az_t)
+        reach = reach_along_azimuth(p, cfg, az_t)
+        n_eval += reach.evaluations
+        runs = _restrict(reach, bounds)
+        ranges = tuple((a, b) for a, b, _, _ in _intervals(runs))
+        brackets = _brackets(runs, dist_km, tol_m / 1e3)
+        if not brackets:
+            where = f"on the {branch} branch " if branch else ""
+            reason, unreachable = _unreachable_reason(runs, dist_km, az_t, where), True
+            if branch is not None and _brackets(reach.runs, dist_km, tol_m / 1e3):
+                reason += " (the other branch reaches it)"
+        else:
+            # the elevation of the target's distance along that azimuth, then the 2-D iteration
+            fl = _Flights(p, cfg, az_t)
+            fl.cache.update({q.el: q for q in reach.points})
+            near = []
+            a, b = brackets[0]
+            _solve_bracket(fl, a, b, dist_km, 1e3 * max(tol_m, 1.0), max_iter, near.append)
+            best = min(near + [a, b], key=lambda q: abs(q.range_km - dist_km) if q.ok else 1e300)
+            n_eval += len(near)
+            x1 = jnp.array([az_t, min(max(best.el, bounds[0]), bounds[1])], dtype=jnp.float64)
+            s2, trials2, history2, n = _lm(p, x1, tgt, cfg, tol_m, max_iter, delta0_deg, eb)
+            n_eval += n
+            trials += trials2
+            history += history2[1:]
+            if bool(s2.done) or not bool(s.ev.ok) or (bool(s2.ev.ok) and s2.miss < s.miss):
+                s = s2
+            if not bool(s.done):
+                reason = (f"the iteration limit came first (--max-iter {int(max_iter)}): the "
+                          "target lies within reach, start closer or allow more iterations")
+    ok = bool(s.ev.ok)
+    az, el = float(s.x[0]), float(s.x[1])
+    status, flight_status, est, reason = _verdict(p, cfg, az, el, bool(s.done), reason,
+                                                  unreachable)
     return TargetResult(
-        status="converged" if converged else "unreachable",
-        azimuth_deg=float(s.x[0]),
-        elevation_deg=float(s.x[1]),
-        landing_lat_deg=float(s.ev.lat) if bool(s.ev.ok) else math.nan,
-        landing_lon_deg=float(s.ev.lon) if bool(s.ev.ok) else math.nan,
-        miss_m=float(s.miss) if bool(s.ev.ok) else math.nan,
+        status=status,
+        azimuth_deg=az,
+        elevation_deg=el,
+        landing_lat_deg=float(s.ev.lat) if ok else math.nan,
+        landing_lon_deg=float(s.ev.lon) if ok else math.nan,
+        miss_m=float(s.miss) if ok else math.nan,
         iterations=len(trials),
         history=tuple(history),
-        branch=_branch_of(float(s.ev.drange[1])) if bool(s.ev.ok) else None,
-        range_km=float(s.ev.range_km) if bool(s.ev.ok) else math.nan,
+        branch=_branch_name(el, el_max, float(s.ev.drange[1])) if ok else None,
+        range_km=float(s.ev.range_km) if ok else math.nan,
         max_range_elevation_deg=el_max,
         trials=tuple(trials),
         evaluations=n_eval,
+        flight_status=flight_status,
+        reason=reason,
+        start_azimuth_deg=az0,
+        start_elevation_deg=el0,
+        landing_error_estimate_m=est,
+        coasting_ranges_km=ranges,
     )
 
 
@@ -414,119 +729,149 @@ def solve_target(params, cfg=SolverConfig(), target_lat_deg=0.0, target_lon_deg=
 
 def solve_range(params, cfg=SolverConfig(), range_km=1000.0, *, tol_m=1.0, max_iter=10,
                 branch=None):
-    """Elevation giving a great-circle range along the params' azimuth (1-D safeguarded Newton).
+    """Elevation of a flight that coasts down at a great-circle range along the params' azimuth.
 
-    Newton on f(el) = range(el) - range_km with the exact d range / d elevation, inside a bracket
-    on the branch (depressed: f increasing, lofted: f decreasing); a Newton step that leaves the
-    bracket, a wrong-signed slope or a trial that does not land gives a bisection instead. With
-    ``branch=None`` the branch is the one the start elevation lies on; a ``branch=`` on the other
-    side starts from the mirror image about the maximum-range elevation. A range beyond the
-    maximum along the azimuth is unreachable: the maximum-range flight is the closest.
+    First a safeguarded 1-D Newton from the start elevation, with the exact d range / d
+    elevation, inside a bracket on its branch (depressed: range increasing, lofted: decreasing);
+    a Newton step that leaves the bracket, a wrong-signed slope or a trial that does not coast
+    down gives a bisection instead. With ``branch=None`` the branch is the one the start lies
+    on; a ``branch=`` on the other side starts from the mirror image about the maximum-range
+    elevation. If that does not converge, :func:`reach_along_azimuth` finds where coasting
+    landings lie: none at that range (on ``branch``, or on either branch) is ``"unreachable"``
+    with the reason (beyond the maximum range, closer than any coasting landing); else the root
+    is solved between the landings that straddle it (the start's branch first), and running
+    out of trials is ``"not_converged"``.
 
     Returns:
-      ``TargetResult`` (``miss_m`` = |range - range_km| [m]).
+      ``TargetResult`` (``miss_m`` = |range - range_km| [m]; the closest landing found when not
+      converged).
     """
     _check_branch(branch)
     p = as_params(params)
     az, el = _start_angles(p)
-    dummy = (0.0, 0.0)
-    n_eval = 0
-    el_max = None
-    r_max = None
     target_km = float(range_km)
-
-    def ev_at(e):
-        nonlocal n_eval
-        n_eval += 1
-        v = _eval_host(p, az, e, dummy, cfg)
-        ok = bool(v.ok)
-        return ok, float(v.range_km), float(v.drange[1]), float(v.lat), float(v.lon)
-
+    fl = _Flights(p, cfg, az)
+    n_search = 0
+    el_max = None
     if branch is not None:
-        el_max, r_max, n = max_range_elevation(p, cfg, az)
-        n_eval += n
+        el_max, _, n_search = max_range_elevation(p, cfg, az)
         lo, hi = _branch_bounds(branch, el_max)
         el = _branch_start(el, branch, el_max, (lo, hi))
         sgn = 1.0 if branch == "depressed" else -1.0
     else:
         lo, hi = EL_MIN_DEG, EL_MAX_DEG
+    bounds = (lo, hi)
     el_start = el
-    ok, rng, g, lat, lon = ev_at(el)
+    cur = fl(el)
     if branch is None:
-        sgn = 1.0 if (not ok or g > 0) else -1.0
+        sgn = 1.0 if (not cur.ok or cur.g > 0) else -1.0
     best = None
 
-    def consider(e, ok, rng, g, lat, lon):
+    def consider(q):
         nonlocal best
-        if ok:
-            miss = abs(rng - target_km) * 1e3
+        if q.ok and bounds[0] <= q.el <= bounds[1]:
+            miss = abs(q.range_km - target_km) * 1e3
             if best is None or miss < best[0]:
-                best = (miss, e, rng, g, lat, lon)
+                best = (miss, q)
 
-    consider(el, ok, rng, g, lat, lon)
+    consider(cur)
     history = [best[0] if best else math.nan]
     trials = []
-    if r_max is not None and r_max < target_km:
-        # Beyond the maximum range on this azimuth: the maximum-range flight is the closest.
-        ok, rng, g, lat, lon = ev_at(el_max)
-        consider(el_max, ok, rng, g, lat, lon)
-        el = el_max
-    else:
-        cur = (el, ok, rng, g)
-        for _ in range(int(max_iter)):
-            if best is not None and best[0] < tol_m:
-                break
-            e, ok_e, rng_e, g_e = cur
-            # Update the bracket with the current point.
-            if not ok_e:
-                # Not landing: the orbit window lies beyond the maximum range; the root of this
-                # branch is on the side of smaller range.
+
+    def record(e, q):
+        trials.append((az, e, abs(q.range_km - target_km) * 1e3 if q.ok else math.nan,
+                       bool(best is not None and best[1].el == e)))
+        history.append(best[0] if best else math.nan)
+
+    for _ in range(int(max_iter)):
+        if best is not None and best[0] < tol_m:
+            break
+        e = cur.el
+        # Update the bracket with the current point.
+        if not cur.ok:
+            if cur.status == IMPACT_POWERED:
+                # down under thrust: too low on the depressed side, too high on the lofted one
                 if sgn > 0:
-                    hi = min(hi, e)
-                else:
                     lo = max(lo, e)
+                else:
+                    hi = min(hi, e)
+            elif sgn > 0:
+                # no landing (an orbit, a non-finite state): the orbit window lies beyond the
+                # maximum range; the root of this branch is on the side of smaller range
+                hi = min(hi, e)
             else:
-                f = rng_e - target_km
-                if g_e * sgn <= 0:
-                    # The slope has the other branch's sign: on the depressed side, past the
-                    # maximum; on the lofted side, either below the maximum or past the range
-                    # minimum near the vertical (the landing swings behind the site), told
-                    # apart by the maximum-range elevation (or the start, which lies between).
-                    pivot = el_max if el_max is not None else el_start
-                    if sgn > 0 or e > pivot:
-                        hi = min(hi, e)
-                    else:
-                        lo = max(lo, e)
-                elif f * sgn > 0:
+                lo = max(lo, e)
+        else:
+            f = cur.range_km - target_km
+            if cur.g * sgn <= 0:
+                # The slope has the other branch's sign: on the depressed side, past the
+                # maximum; on the lofted side, either below the maximum or past the range
+                # minimum near the vertical (the landing swings behind the site), told
+                # apart by the maximum-range elevation (or the start, which lies between).
+                pivot = el_max if el_max is not None else el_start
+                if sgn > 0 or e > pivot:
                     hi = min(hi, e)
                 else:
                     lo = max(lo, e)
-            newton_ok = ok_e and g_e * sgn > 0
-            e_new = e - (rng_e - target_km) / g_e if newton_ok else math.nan
-            if not (newton_ok and lo < e_new < hi):
-                e_new = 0.5 * (lo + hi)
-            ok_n, rng_n, g_n, lat_n, lon_n = ev_at(e_new)
-            consider(e_new, ok_n, rng_n, g_n, lat_n, lon_n)
-            trials.append((az, e_new, abs(rng_n - target_km) * 1e3 if ok_n else math.nan,
-                           bool(best is not None and best[1] == e_new)))
-            history.append(best[0] if best else math.nan)
-            cur = (e_new, ok_n, rng_n, g_n)
-        if not (best is not None and best[0] < tol_m) and el_max is None:
-            el_max, r_max, n = max_range_elevation(p, cfg, az, start_deg=el)
-            n_eval += n
-            if r_max < target_km:
-                ok, rng, g, lat, lon = ev_at(el_max)
-                consider(el_max, ok, rng, g, lat, lon)
-    converged = best is not None and best[0] < tol_m
+            elif f * sgn > 0:
+                hi = min(hi, e)
+            else:
+                lo = max(lo, e)
+        newton = cur.ok and cur.g * sgn > 0
+        e_new = e - (cur.range_km - target_km) / cur.g if newton else math.nan
+        if not (newton and lo < e_new < hi):
+            e_new = 0.5 * (lo + hi)
+        cur = fl(e_new)
+        consider(cur)
+        record(e_new, cur)
+
+    reason, ranges, unreachable = None, (), False
+    if not (best is not None and best[0] < tol_m):
+        reach = reach_along_azimuth(p, cfg, az, flights=fl)
+        for q in reach.points:
+            consider(q)
+        if el_max is None:
+            el_max = reach.max_range_elevation_deg
+        runs = _restrict(reach, bounds)
+        ranges = tuple((a, b) for a, b, _, _ in _intervals(runs))
+        brackets = _brackets(runs, target_km, tol_m / 1e3)
+        if not brackets:
+            where = f"on the {branch} branch " if branch else ""
+            reason, unreachable = _unreachable_reason(runs, target_km, az, where), True
+            if branch is not None and _brackets(reach.runs, target_km, tol_m / 1e3):
+                reason += " (the other branch reaches it)"
+        else:
+            start_side = _branch_name(el_start, el_max, math.nan) if el_max is not None else None
+            brackets.sort(key=lambda ab: _branch_name(ab[0].el, el_max, ab[0].g) != start_side)
+            budget = int(max_iter)
+            for a, b in brackets:
+                if budget <= 0 or (best is not None and best[0] < tol_m):
+                    break
+                got = _solve_bracket(fl, a, b, target_km, tol_m, budget, consider)
+                budget -= len(got)
+                for e, _, q in got:
+                    record(e, q)
+            if not (best is not None and best[0] < tol_m):
+                reason = (f"the iteration limit came first (--max-iter {int(max_iter)}): a "
+                          "coasting landing at that range exists along this azimuth")
+    n_eval = fl.n + n_search
     if best is None:
-        return TargetResult("unreachable", az, el, math.nan, math.nan, math.nan, len(trials),
-                            tuple(history), None, math.nan, el_max, tuple(trials), n_eval)
-    miss, e, rng, g, lat, lon = best
+        status, flight_status, est, reason = _verdict(p, cfg, az, el_start, False, reason,
+                                                      unreachable)
+        return TargetResult(status, az, el_start, math.nan, math.nan, math.nan, len(trials),
+                            tuple(history), None, math.nan, el_max, tuple(trials), n_eval,
+                            flight_status, reason, az, el_start, est, ranges)
+    miss, q = best
+    status, flight_status, est, reason = _verdict(p, cfg, az, q.el, miss < tol_m, reason,
+                                                  unreachable)
     return TargetResult(
-        status="converged" if converged else "unreachable",
-        azimuth_deg=az, elevation_deg=e, landing_lat_deg=lat, landing_lon_deg=lon, miss_m=miss,
-        iterations=len(trials), history=tuple(history), branch=_branch_of(g), range_km=rng,
-        max_range_elevation_deg=el_max, trials=tuple(trials), evaluations=n_eval)
+        status=status, azimuth_deg=az, elevation_deg=q.el, landing_lat_deg=q.lat,
+        landing_lon_deg=q.lon, miss_m=miss, iterations=len(trials), history=tuple(history),
+        branch=_branch_name(q.el, el_max, q.g), range_km=q.range_km,
+        max_range_elevation_deg=el_max, trials=tuple(trials), evaluations=n_eval,
+        flight_status=flight_status, reason=reason,
+        start_azimuth_deg=az, start_elevation_deg=el_start, landing_error_estimate_m=est,
+        coasting_ranges_km=ranges)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -537,7 +882,7 @@ def solve_range(params, cfg=SolverConfig(), range_km=1000.0, *, tol_m=1.0, max_i
 class BatchTargetResult(NamedTuple):
     """Outcome of ``solve_targets``: NumPy arrays of shape (n,) unless noted."""
 
-    status: np.ndarray  # str: "converged" | "unreachable"
+    status: np.ndarray  # str: "converged" (a coasting landing on the target) | "not_converged"
     azimuth_deg: np.ndarray
     elevation_deg: np.ndarray
     landing_lat_deg: np.ndarray
@@ -572,7 +917,8 @@ def _solve_batch(p, x0, targets, el_bounds, tol_m, max_iter, delta0, cfg):
     z = jnp.zeros((n,), x0.dtype)
     ev_blank = _Eval(ok=jnp.zeros((n,), bool), r=jnp.zeros((n, 2), x0.dtype),
                      jac=jnp.zeros((n, 2, 2), x0.dtype), range_km=z,
-                     drange=jnp.zeros((n, 2), x0.dtype), lat=z, lon=z)
+                     drange=jnp.zeros((n, 2), x0.dtype), lat=z, lon=z,
+                     status=jnp.zeros((n,), jnp.int32), impact=jnp.zeros((n,), bool))
     state0 = init(x0, ev_blank, tol_m, delta0)
     hist0 = jnp.full((n, _HIST_LEN), jnp.nan, x0.dtype)
 
@@ -632,7 +978,7 @@ def solve_targets(params, cfg=SolverConfig(), lats=(), lons=(), *, tol_m=1.0, ma
     n = lats.shape[0]
     if n == 0:
         e = np.zeros(0)
-        return BatchTargetResult(np.zeros(0, "<U11"), e, e, e, e, e, np.zeros(0, int),
+        return BatchTargetResult(np.zeros(0, "<U13"), e, e, e, e, e, np.zeros(0, int),
                                  np.zeros((0, int(max_iter) + 1)), np.zeros(0, "<U9"))
     # dispatch.BlockedBatch: blocks sharded over the devices, the last one padded by repeating
     # its last target, dispatched asynchronously; each block's loop stops when its own targets
@@ -650,7 +996,7 @@ def solve_targets(params, cfg=SolverConfig(), lats=(), lons=(), *, tol_m=1.0, ma
     drange = np.asarray(s.ev.drange[:, 1])
     branch_out = np.where(~ok, "", np.where(drange > 0, "depressed", "lofted"))
     return BatchTargetResult(
-        status=np.where(done, "converged", "unreachable"),
+        status=np.where(done, "converged", "not_converged"),
         azimuth_deg=np.asarray(s.x[:, 0]),
         elevation_deg=np.asarray(s.x[:, 1]),
         landing_lat_deg=np.where(ok, np.asarray(s.ev.lat), np.nan),
@@ -680,6 +1026,8 @@ class AimResult(NamedTuple):
         res = self.solution
         doc = {
             "status": res.status,
+            "flight_status": res.flight_status,
+            "reason": res.reason,
             "azimuth_deg": res.azimuth_deg,
             "elevation_deg": res.elevation_deg,
             "landing_lat_deg": res.landing_lat_deg,
@@ -691,6 +1039,10 @@ class AimResult(NamedTuple):
             "range_km": res.range_km,
             "max_range_elevation_deg": res.max_range_elevation_deg,
             "evaluations": res.evaluations,
+            "landing_error_estimate_m": res.landing_error_estimate_m,
+            "start_azimuth_deg": res.start_azimuth_deg,
+            "start_elevation_deg": res.start_elevation_deg,
+            "coasting_ranges_km": [list(r) for r in res.coasting_ranges_km],
             "trials": [{"azimuth_deg": a, "elevation_deg": e, "miss_m": m, "accepted": acc}
                        for a, e, m, acc in res.trials],
         }
@@ -713,6 +1065,9 @@ def aim(scenario, *, lat_deg=None, lon_deg=None, range_km=None, branch=None, tol
     latlon = lat_deg is not None or lon_deg is not None
     if latlon == (range_km is not None) or (latlon and (lat_deg is None or lon_deg is None)):
         raise ValueError("aim: give lat_deg and lon_deg, or range_km")
+    if range_km is not None and not 0.0 < float(range_km) <= MAX_RANGE_KM:
+        raise ValueError(f"aim: range_km must be in (0, {MAX_RANGE_KM:.3f}] (half the "
+                         f"circumference), got {range_km:g}")
     p = scenario.params()
     t0 = time.perf_counter()
     if range_km is None:
@@ -727,5 +1082,6 @@ def aim(scenario, *, lat_deg=None, lon_deg=None, range_km=None, branch=None, tol
     return AimResult(scenario, res, target, time.perf_counter() - t0)
 
 
-__all__ = ["TargetResult", "BatchTargetResult", "AimResult", "solve_target", "solve_range",
-           "solve_targets", "max_range_elevation", "residual_en_m", "aim"]
+__all__ = ["TargetResult", "BatchTargetResult", "AimResult", "Reach", "MAX_RANGE_KM",
+           "solve_target", "solve_range", "solve_targets", "max_range_elevation",
+           "reach_along_azimuth", "residual_en_m", "aim"]

@@ -61,7 +61,7 @@ def plot(path, lats, lons, res, site, nominal):
                         zorder=3)
         if (~ok).any():
             ax.scatter(lons[~ok], lats[~ok], marker="x", c="r", s=80, zorder=3,
-                       label="unreachable")
+                       label="not converged")
         for la, lo, v, good in zip(lats, lons, values, ok):
             if good:
                 ax.annotate(f"{v:.3f}", (lo, la), textcoords="offset points", xytext=(0, 10),

@@ -123,7 +123,10 @@ def test_sweep_and_aim_results():
         rj.grid_sweep(sc, [("cd", [0.3]), ("cd", [0.2])])
     lat, lon = sw.samples.outputs["landing_lat_deg"][1], sw.samples.outputs["landing_lon_deg"][1]
     a = rj.aim(sc, lat_deg=float(lat), lon_deg=float(lon) + 360.0)
-    assert a.solution.status == "converged" and a.target["target_lon_deg"] == pytest.approx(lon)
+    assert a.target["target_lon_deg"] == pytest.approx(lon)
     assert a.to_dict()["miss_m"] < 1.0
+    # on the target, but this coarse solver's flight misses the accuracy goals: not a solution
+    assert a.solution.flight_status == "inaccurate" and a.solution.status == "not_converged"
+    assert "[solver]" in a.to_dict()["reason"]
     with pytest.raises(ValueError):
         rj.aim(sc, lat_deg=10.0)

@@ -89,6 +89,7 @@ def test_solves_target_below_one_metre(name, targets, solved):
     assert res.history[0] > 1e5  # each starts hundreds of km or more away
     assert 0.0 <= res.azimuth_deg < 360.0 and 0.0 < res.elevation_deg <= 90.0
     assert res.branch == "depressed"  # from the scenario's 60 deg, below the 64.17 deg maximum
+    assert res.flight_status == "landed" and res.landing_error_estimate_m < 3.0
     # rocketjax's own landing point is the one reported, and it is on the target
     assert gc_m(res.landing_lat_deg, res.landing_lon_deg, *targets[name]) < 1.0
     check_with_reference(res, *targets[name])
@@ -160,7 +161,7 @@ def test_cli_text_shows_iterations(targets):
 
 @pytest.mark.parametrize("argv", [
     ["target", "--lat", "-41.0605", "--lon", "-150.9882", "--json"],  # the launch site's antipode
-    ["target", "--range-km", "30000", "--json"],  # beyond half the circumference
+    ["target", "--range-km", "19500", "--json"],  # beyond the maximum range along azimuth 90
 ])
 def test_unreachable_exits_3_with_closest_point(argv):
     code, out, err = _cli(argv)
@@ -168,6 +169,8 @@ def test_unreachable_exits_3_with_closest_point(argv):
     assert "Traceback" not in err and err == ""
     doc = json.loads(out)
     assert doc["status"] == "unreachable"
+    assert "beyond the maximum range" in doc["reason"]
+    assert doc["flight_status"] == "landed"
     assert math.isfinite(doc["landing_lat_deg"]) and math.isfinite(doc["landing_lon_deg"])
     assert doc["miss_m"] > 1e5
     if "--range-km" in argv:
@@ -182,6 +185,7 @@ def test_unreachable_exits_3_with_closest_point(argv):
     ["target", "--lat", "10", "--lon", "20", "--range-km", "100"],
     ["target", "--lat", "95", "--lon", "20"],
     ["target", "--range-km", "-5"],
+    ["target", "--range-km", "30000"],  # beyond half the circumference: refused up front
 ])
 def test_bad_arguments_exit_2(argv):
     code, out, err = _cli(argv)
@@ -221,3 +225,57 @@ def test_batched_in_blocks(targets, solved, monkeypatch):
         assert batch.branch[k] == single.branch
     empty = targeting.solve_targets(BASE, CFG, [], [])
     assert empty.azimuth_deg.shape == (0,) and empty.history.shape == (0, 11)
+
+
+# ---------------------------------------------------------------------------------------------
+# Outcomes: a solution coasts down onto the target; unreachable only when no coasting landing
+# exists on either branch (with the reason); running out of iterations is not_converged
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("argv,why", [
+    # every flight that comes down within ~92 km along azimuth 90 hits the ground under thrust
+    (["target", "--range-km", "20", "--json"], "only powered impacts"),
+    (["target", "--range-km", "1", "--json"], "only powered impacts"),
+    (["target", "--lat", "41.0605", "--lon", "29.0118", "--json"], "only powered impacts"),
+])
+def test_powered_impacts_are_no_solution(argv, why):
+    code, out, err = _cli(argv)
+    doc = json.loads(out)
+    assert code == 3 and doc["status"] == "unreachable", doc["reason"]
+    assert why in doc["reason"] and "shortest coasting landing" in doc["reason"]
+    assert doc["flight_status"] in rj.STATUS_NAMES.values()
+    assert doc["range_km"] > 85.0  # the closest is a coasting landing, not the powered impact
+    lo, hi = min(r[0] for r in doc["coasting_ranges_km"]), max(r[1] for r in
+                                                               doc["coasting_ranges_km"])
+    assert 85.0 < lo < 100.0 and 18800.0 < hi < 19000.0
+
+
+def test_iteration_limit_is_not_converged():
+    code, out, err = _cli(["target", "--lat", "25", "--lon", "80", "--max-iter", "1", "--json"])
+    doc = json.loads(out)
+    assert code == cli.EXIT_NOT_CONVERGED == 4
+    assert doc["status"] == "not_converged" and "iteration limit" in doc["reason"]
+    assert doc["flight_status"] == "landed" and doc["iterations"] == len(doc["trials"])
+    # with more iterations the same target converges
+    code, out, _ = _cli(["target", "--lat", "25", "--lon", "80", "--json"])
+    assert code == 0 and json.loads(out)["status"] == "converged"
+
+
+def test_lofted_branch_is_kept_and_its_start_reported():
+    code, out, err = _cli(["target", "--range-km", "1", "--branch", "lofted"])
+    assert code == 3, err
+    start = next(line for line in out.splitlines() if line.strip().startswith("start:"))
+    el_start = float(start.split("elevation")[1].split()[0])
+    assert el_start == pytest.approx(68.34, abs=0.05)  # mirrored about the 64.17 deg maximum
+    assert "lofted branch" in start
+    # the miss printed is that of the flight from the start printed
+    s0 = rj.fly_jit(rj.as_params(BASE._replace(elevation_deg=el_start)), CFG)
+    miss_km = float(start.split("miss")[1].split()[0])
+    assert miss_km == pytest.approx(float(s0.range_km) - 1.0, abs=0.01)
+    code, out, err = _cli(["target", "--range-km", "1", "--branch", "lofted", "--json"])
+    doc = json.loads(out)
+    assert doc["branch"] == "lofted" and doc["elevation_deg"] > doc["max_range_elevation_deg"]
+    assert doc["start_elevation_deg"] == pytest.approx(el_start, abs=1e-6)
+    assert doc["history"][0] == pytest.approx(miss_km * 1e3, abs=10.0)
+    assert "on the lofted branch" in doc["reason"]

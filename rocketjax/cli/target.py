@@ -5,8 +5,16 @@ from __future__ import annotations
 import math
 
 from ..io.jsonfile import write_json
-from ..targeting import aim
-from .shell import EXIT_OK, EXIT_UNREACHABLE, CommandResult, UsageError, finite_float, positive_int
+from ..targeting import MAX_RANGE_KM, aim
+from .shell import (
+    EXIT_NOT_CONVERGED,
+    EXIT_OK,
+    EXIT_UNREACHABLE,
+    CommandResult,
+    UsageError,
+    finite_float,
+    positive_int,
+)
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run"]
 
@@ -47,6 +55,10 @@ def _fmt_miss(m):
     return f"{m:.4g} m"
 
 
+def _fmt_km(x):
+    return f"{x:.3f} km" if math.isfinite(x) else "n/a"
+
+
 def _fmt_latlon(lat, lon):
     if not (math.isfinite(lat) and math.isfinite(lon)):
         return "nowhere (no landing)"
@@ -67,8 +79,9 @@ def run(scenario, args) -> CommandResult:
             raise UsageError(f"target: --lat must be in [-90, 90], got {lat:g}")
         if not -180.0 <= lon <= 360.0:
             raise UsageError(f"target: --lon must be in [-180, 360], got {lon:g}")
-    elif rng <= 0:
-        raise UsageError(f"target: --range-km must be positive, got {rng:g}")
+    elif not 0 < rng <= MAX_RANGE_KM:
+        raise UsageError(f"target: --range-km must be in (0, {MAX_RANGE_KM:.3f}] (no point on "
+                         f"the Earth is farther than half its circumference), got {rng:g}")
     tol_m = float(getattr(args, "tol_m", 1.0))
     if not tol_m > 0:
         raise UsageError(f"target: --tol-m must be positive, got {tol_m:g}")
@@ -81,8 +94,9 @@ def run(scenario, args) -> CommandResult:
     else:
         what = f"range {rng:.3f} km along azimuth {float(p.azimuth_deg):.4f} deg"
     lines = [f"Targeting {what} ({scenario.source})",
-             f"  start: azimuth {float(p.azimuth_deg):.6f} deg, elevation "
-             f"{float(p.elevation_deg):.6f} deg, miss {_fmt_miss(res.history[0])}"]
+             f"  start: azimuth {res.start_azimuth_deg:.6f} deg, elevation "
+             f"{res.start_elevation_deg:.6f} deg, miss {_fmt_miss(res.history[0])}"
+             + (f" (the {args.branch} branch)" if getattr(args, "branch", None) else "")]
     for k, (a, e, m, acc) in enumerate(res.trials, 1):
         lines.append(f"  iteration {k:2d}: azimuth {a:11.6f}  elevation {e:10.6f}  trial miss "
                      f"{_fmt_miss(m):>14}  {'accepted' if acc else 'rejected'}; "
@@ -90,18 +104,24 @@ def run(scenario, args) -> CommandResult:
     lines.append(f"{res.status}: azimuth {res.azimuth_deg:.8f} deg, elevation "
                  f"{res.elevation_deg:.8f} deg ({res.branch or 'no'} branch)")
     lines.append(f"  lands at {_fmt_latlon(res.landing_lat_deg, res.landing_lon_deg)}, range "
-                 f"{res.range_km:.3f} km, miss {_fmt_miss(res.miss_m)} after {res.iterations} "
+                 f"{_fmt_km(res.range_km)}, miss {_fmt_miss(res.miss_m)} after {res.iterations} "
                  f"iterations ({res.evaluations} flights, {result.elapsed_s:.2f} s)")
+    est = res.landing_error_estimate_m
+    lines.append(f"  flight status {res.flight_status}" + (
+        f", landing error estimate {est:.3g} m" if math.isfinite(est) else ""))
     if res.max_range_elevation_deg is not None:
         lines.append(f"  maximum-range elevation along this azimuth: "
                      f"{res.max_range_elevation_deg:.6f} deg")
-    if res.status != "converged":
-        lines.append("  the target is unreachable from this scenario: the closest landing found "
-                     "is shown")
-    code = EXIT_OK if res.status == "converged" else EXIT_UNREACHABLE
+    if res.status == "unreachable":
+        lines.append(f"  unreachable: {res.reason}; the closest landing found is shown")
+    elif res.status == "not_converged":
+        lines.append(f"  not converged: {res.reason}; the closest landing found is shown")
+    code = {"converged": EXIT_OK, "unreachable": EXIT_UNREACHABLE}.get(res.status,
+                                                                       EXIT_NOT_CONVERGED)
     files = []
     if getattr(args, "out", None) is not None:
         path = args.out / "target.json"
         write_json(path, doc)
         files.append(str(path))
+        lines.append(f"Wrote {path}")
     return CommandResult(json=doc, text="\n".join(lines), exit_code=code, files=files)
