@@ -4,6 +4,17 @@
 (sample i depends only on (seed, i)), flies the nominal, computes the Monte Carlo statistics
 (``footprint_stats``) and the linear-covariance footprint (``linear``), and returns a
 :class:`MonteCarloResult`; ``rocketjax.io`` writes its files.
+
+The integrator's error estimate: the first ``ESTIMATE_SAMPLES`` landed samples are flown again at
+half the step sizes, in the block that flies the nominal (and the nominal at half the steps)
+through the run's own compiled function, so the estimate costs no compilation and about one
+block's time; the largest of their estimates (16/15 of the landing distance between the two
+flights) is the footprint's ``landing_error_estimate_m``.
+
+Memory is bounded for any number of samples: past ``footprint_stats.SUBSAMPLE_MAX`` samples only
+running sums are kept (``runner.collect_samples``); the counts, the mean point and the covariance
+stay exact over every sample, the quantiles, percentiles and bootstrap come from the first
+``SUBSAMPLE_MAX`` (stated under ``subsample``).
 """
 
 from __future__ import annotations
@@ -13,10 +24,12 @@ from dataclasses import dataclass
 import jax
 import numpy as np
 
-from .common import is_landed, to_east_north_km
+from .common import has_impact_point, is_landed, surface_distance_km, to_east_north_km
 from .dispatch import block_size
 from .dispersion import STATUS_NAMES
+from .flight import ACCURACY_GOALS, RICHARDSON_RK4
 from .footprint_stats import ellipse_ring, linear_vs_mc, mc_statistics
+from .integrator import IMPACT_POWERED, INACCURATE, LANDED, NO_IMPACT
 from .linear import linear_footprint
 from .runner import (
     OUTPUT_FIELDS,
@@ -30,9 +43,10 @@ from .runner import (
     sample_names,
 )
 
-__all__ = ["METHODS", "MonteCarloResult", "monte_carlo"]
+__all__ = ["METHODS", "ESTIMATE_SAMPLES", "MonteCarloResult", "monte_carlo", "run_estimate"]
 
 METHODS = ("mc", "linear", "both")
+ESTIMATE_SAMPLES = 8  # landed samples re-flown at half the steps for the error estimate
 
 
 @dataclass(frozen=True)
@@ -54,6 +68,10 @@ class MonteCarloResult:
       samples: the samples (``runner.Samples``: inputs and outputs in memory, or a handle on the
         run's chunk files), or None for ``method="linear"``.
       run: timings and counts of the run (``runner.RunStats``).
+      error_estimate: the integrator's error estimate (``landing_error_estimate_m``, the largest
+        over the re-flown samples, None when none was re-flown or one of them does not land at
+        half the steps; ``samples``, their indices; ``landing_m``, their estimates;
+        ``not_landing_at_half_steps``; ``goal_landing_m``), or None without Monte Carlo.
     """
 
     scenario: object
@@ -65,6 +83,7 @@ class MonteCarloResult:
     variance_budget: list | None
     samples: Samples | None
     run: RunStats
+    error_estimate: dict | None = None
 
     @property
     def ellipses(self):
@@ -110,27 +129,97 @@ class MonteCarloResult:
                 doc["variance_budget"] = self.variance_budget
             if self.method == "both":
                 doc["linear_vs_mc"] = linear_vs_mc(self.linear, self.statistics)
+        est = self.error_estimate or {}
+        doc["landing_error_estimate_m"] = est.get("landing_error_estimate_m")
+        if self.error_estimate is not None:
+            doc["error_estimate"] = self.error_estimate
         st = self.run
         doc.update(n_devices=st.n_devices, chunk=st.chunk or None, compile_s=st.compile_s,
                    flights_per_s=st.flights_per_s, n_flown=st.n_flown, n_resumed=st.n_loaded)
         return doc
 
 
-def _nominal(scenario, cfg, devices, batch=None):
-    """The nominal flight, through the batch function of the Monte Carlo run (no new compile)."""
+def _estimate(full: dict, half: dict) -> dict:
+    """``flight.error_estimate`` and ``flight.judged_status`` on runner outputs, in NumPy (no
+    JAX dispatch on the host for a handful of flights): ``full`` and ``half`` map the output
+    names to (m,) arrays of the same flights at full and half steps. Returns ``landing_m``,
+    ``flight_time_s``, ``apogee_m`` and the judged ``status`` (INACCURATE where a trusted outcome
+    misses ``flight.ACCURACY_GOALS`` or the half-step flight ends otherwise)."""
+    k = RICHARDSON_RK4
+    fs, hs = np.asarray(full["status"]), np.asarray(half["status"])
+    impact = has_impact_point(fs) & (fs == hs)
+    with np.errstate(invalid="ignore"):
+        dist_m = 1e3 * surface_distance_km(full["landing_lat_deg"], full["landing_lon_deg"],
+                                           half["landing_lat_deg"], half["landing_lon_deg"])
+        est = {"landing_m": np.where(impact, k * dist_m, np.nan),
+               "flight_time_s": k * np.abs(full["flight_time_s"] - half["flight_time_s"]),
+               "apogee_m": k * 1e3 * np.abs(full["apogee_km"] - half["apogee_km"])}
+        g = ACCURACY_GOALS
+        miss = ((est["landing_m"] > g["landing_m"]) | (est["flight_time_s"] > g["flight_time_s"])
+                | (est["apogee_m"] > g["apogee_m"]) | (hs != fs))
+    trusted = (fs == LANDED) | (fs == IMPACT_POWERED) | (fs == NO_IMPACT)
+    est["status"] = np.where(trusted & miss, INACCURATE, fs).astype(np.int32)
+    return est
+
+
+# What a run holds, measured on the seed case (peak resident memory of runs of 0.1 and 0.4 million
+# samples, sizes of their files), for run_estimate: resident base, bytes per sample kept in memory
+# with the inputs (no store) or without them (a store holds them), bytes per sample on disk.
+_BASE_BYTES = 300e6
+_KEPT_BYTES = {False: 300.0, True: 150.0}
+_CSV_BYTES = 260.0
+
+
+def run_estimate(n_samples: int, n_dispersed: int, store: bool) -> dict:
+    """Estimated peak memory and disk of a Monte Carlo run of ``n_samples`` (memory is bounded:
+    past ``footprint_stats.SUBSAMPLE_MAX`` samples it no longer grows). ``store``: the run keeps
+    its chunk files (and so writes ``samples.csv``). Returns ``memory_bytes``, ``disk_bytes``
+    (0 without a store) and ``kept_samples``."""
+    from .footprint_stats import SUBSAMPLE_MAX
+
+    kept = min(int(n_samples), SUBSAMPLE_MAX)
+    disk = n_samples * (_CSV_BYTES + 8.0 * (len(OUTPUT_FIELDS) + n_dispersed)) if store else 0.0
+    return {"memory_bytes": _BASE_BYTES + kept * _KEPT_BYTES[bool(store)],
+            "disk_bytes": disk, "kept_samples": kept}
+
+
+def _nominal(scenario, cfg, devices, batch=None, samples=None):
+    """The nominal flight and the error estimate, in one block of the Monte Carlo run's compiled
+    function: the nominal at full and half steps (its status judged by its estimate, as
+    ``flight.fly_with_estimate`` judges it) and the first ``ESTIMATE_SAMPLES`` landed samples of
+    ``samples`` at half the steps. Returns (nominal dict, error_estimate dict or None)."""
     base = scenario.params()
     names = sample_names(scenario.dispersion)
     batch = block_size(1, len(devices), fixed=True) if batch is None else batch
-    out = fly_rows(base, {k: np.array([float(getattr(base, k))]) for k in names}, cfg,
-                   chunk=1, devices=devices, pad_to=batch)
-    st = int(out["status"][0])
+    idx = np.zeros(0, np.int64)
+    if samples is not None:
+        idx = np.flatnonzero(is_landed(samples.outputs["status"]))[:ESTIMATE_SAMPLES]
+    picked = samples.rows(idx) if len(idx) else {k: np.zeros(0) for k in names}
+    rows = {k: np.concatenate([[float(getattr(base, k))] * 2, picked[k]]) for k in names}
+    scales = np.concatenate([[1.0, 0.5], np.full(len(idx), 0.5)])
+    out = fly_rows(base, rows, cfg, chunk=len(scales), devices=devices, pad_to=batch,
+                   step_scales=scales)
+    nom_est = _estimate({k: v[:1] for k, v in out.items()}, {k: v[1:2] for k, v in out.items()})
+    st = int(nom_est["status"][0])
     landed = bool(is_landed(st))
-    return {"status": STATUS_NAMES[st],
-            "landing_lat_deg": float(out["landing_lat_deg"][0]) if landed else None,
-            "landing_lon_deg": float(out["landing_lon_deg"][0]) if landed else None,
-            "range_km": float(out["range_km"][0]) if landed else None,
-            "flight_time_s": float(out["flight_time_s"][0]),
-            "apogee_km": float(out["apogee_km"][0])}
+    nominal = {"status": STATUS_NAMES[st],
+               "landing_lat_deg": float(out["landing_lat_deg"][0]) if landed else None,
+               "landing_lon_deg": float(out["landing_lon_deg"][0]) if landed else None,
+               "range_km": float(out["range_km"][0]) if landed else None,
+               "flight_time_s": float(out["flight_time_s"][0]),
+               "apogee_km": float(out["apogee_km"][0]),
+               "landing_error_estimate_m": float(nom_est["landing_m"][0])}
+    if samples is None:
+        return nominal, None
+    est = _estimate({k: np.asarray(v)[idx] for k, v in samples.outputs.items()},
+                    {k: v[2:] for k, v in out.items()})
+    land = np.asarray(est["landing_m"], float)
+    failed = [int(i) for i, v in zip(idx, land) if not np.isfinite(v)]
+    largest = float(land.max()) if len(land) and not failed else None
+    return nominal, {"landing_error_estimate_m": largest, "samples": [int(i) for i in idx],
+                     "landing_m": [float(v) if np.isfinite(v) else None for v in land],
+                     "not_landing_at_half_steps": failed,
+                     "goal_landing_m": ACCURACY_GOALS["landing_m"]}
 
 
 def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "mc", *,
@@ -174,7 +263,7 @@ def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "
                              stats=stats, devices=devices)
         samples = collect_samples(chunks, n, scenario.params(), sample_names(scenario.dispersion),
                                   chunk, store=store)
-        mc = mc_statistics(samples.outputs)
+        mc = mc_statistics(samples.outputs, beyond=samples.beyond)
     else:
         mc = mc_statistics({k: np.zeros(0, np.int32 if k == "status" else np.float64)
                             for k in OUTPUT_FIELDS}, bootstrap=False)
@@ -187,8 +276,10 @@ def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "
         nominal = {"status": lin["status"], "landing_lat_deg": lin["mean_lat_deg"],
                    "landing_lon_deg": lin["mean_lon_deg"], "range_km": lin["range_km"],
                    "flight_time_s": lin["flight_time_s"], "apogee_km": lin["apogee_km"]}
+        estimate = None
     else:
-        nominal = _nominal(scenario, cfg, devices, stats.batch or None)
+        nominal, estimate = _nominal(scenario, cfg, devices, stats.batch or None, samples)
     budget = lin.pop("variance_budget", None) if lin is not None else None
-    return MonteCarloResult(scenario, method, seed, mc, nominal, lin, budget, samples, stats)
+    return MonteCarloResult(scenario, method, seed, mc, nominal, lin, budget, samples, stats,
+                            estimate)
 

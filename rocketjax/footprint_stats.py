@@ -34,6 +34,8 @@ __all__ = [
     "bootstrap_axes",
     "mc_statistics",
     "linear_vs_mc",
+    "SUBSAMPLE_MAX",
+    "BeyondSubsample",
 ]
 
 SIGMAS = (1, 2, 3)
@@ -42,6 +44,44 @@ CHI2_PROBABILITIES = {k: round(1.0 - math.exp(-0.5 * k * k), 6) for k in SIGMAS}
 BOOTSTRAP_RESAMPLES = 200
 BOOTSTRAP_SEED = 20240611
 PERCENTILES = (5, 50, 95)
+# A run keeps the per-sample outputs of its first SUBSAMPLE_MAX samples in memory; beyond them only
+# sums are kept (BeyondSubsample), so memory stays bounded for any number of samples.
+SUBSAMPLE_MAX = 10_000_000
+
+
+class BeyondSubsample:
+    """Running sums over the samples after the first ``SUBSAMPLE_MAX`` (memory bounded for any
+    number of samples): the status counts, and for the landed samples the sum of the landing unit
+    vectors (the mean point, exactly) and the first and second moments of their (east, north) in
+    the azimuthal equidistant map about ``centre`` (the covariance)."""
+
+    def __init__(self, centre):
+        self.centre = (float(centre[0]), float(centre[1]))
+        self.n = 0
+        self.counts = np.zeros(0, np.int64)  # by status code + 1 (INVALID_INPUT is -1)
+        self.xyz = np.zeros(3)
+        self.n_landed = 0
+        self.moments = np.zeros(5)  # sums of e, n, e e, n n, e n [km, km^2]
+
+    def add(self, outputs: dict) -> None:
+        status = np.asarray(outputs["status"])
+        self.n += len(status)
+        c = np.bincount(status.astype(np.int64) + 1)
+        if len(c) > len(self.counts):
+            self.counts = np.pad(self.counts, (0, len(c) - len(self.counts)))
+        self.counts[:len(c)] += c
+        landed = is_landed(status)
+        lat = np.asarray(outputs["landing_lat_deg"])[landed] * DEG
+        lon = np.asarray(outputs["landing_lon_deg"])[landed] * DEG
+        self.n_landed += int(landed.sum())
+        self.xyz += [np.sum(np.cos(lat) * np.cos(lon)), np.sum(np.cos(lat) * np.sin(lon)),
+                     np.sum(np.sin(lat))]
+        e, n = to_east_north_km(lat / DEG, lon / DEG, *self.centre)
+        self.moments += [e.sum(), n.sum(), (e * e).sum(), (n * n).sum(), (e * n).sum()]
+
+    def count_of(self, code: int) -> int:
+        i = int(code) + 1
+        return int(self.counts[i]) if 0 <= i < len(self.counts) else 0
 
 
 def status_counts(status: np.ndarray) -> dict[str, int]:
@@ -159,23 +199,36 @@ def _percentiles(x) -> dict:
     return {str(p): float(v) for p, v in zip(PERCENTILES, np.percentile(x, PERCENTILES))}
 
 
-def mc_statistics(outputs: dict, *, bootstrap: bool = True) -> dict:
+def mc_statistics(outputs: dict, *, bootstrap: bool = True,
+                  beyond: BeyondSubsample | None = None) -> dict:
     """Footprint statistics of the landed samples (``common.is_landed``: status landed only).
 
     Args:
       outputs: ``OUTPUT_FIELDS`` name -> (n,) arrays (status and the landing/summary values).
+      beyond: the sums of the samples after ``outputs`` (a run of more than ``SUBSAMPLE_MAX``
+        samples). The counts and the mean point are then exact over every sample, and the
+        covariance (so the ellipses) too, taken in the map about ``beyond.centre`` (the first
+        samples' mean point); the radial quantiles, percentiles and bootstrap come from the
+        samples of ``outputs``, which ``subsample`` states.
     Returns:
       dict of the footprint keys of docs/outputs.md (``mean_lat_deg`` ... ``r95_km``; None when
-      fewer than 3
-      samples landed) plus ``percentiles`` and ``bootstrap``; and private ``_east_km``,
-      ``_north_km`` arrays of the landed points (for plots).
+      fewer than 3 samples landed) plus ``percentiles``, ``bootstrap`` and ``subsample`` (None
+      when every sample was used); and private ``_east_km``, ``_north_km`` arrays of the landed
+      points of ``outputs`` (for plots).
     """
     status = np.asarray(outputs["status"])
     landed = is_landed(status)
     doc: dict = {"n_samples": int(len(status)), "n_landed": int(landed.sum()),
                  "status_counts": status_counts(status)}
+    if beyond is not None and beyond.n:
+        doc["n_samples"] += beyond.n
+        doc["n_landed"] += beyond.n_landed
+        codes = {name: code for code, name in STATUS_NAMES.items()}
+        doc["status_counts"] = {k: v + beyond.count_of(codes[k])
+                                for k, v in doc["status_counts"].items()}
     lat = np.asarray(outputs["landing_lat_deg"])[landed]
     lon = np.asarray(outputs["landing_lon_deg"])[landed]
+    doc["subsample"] = None
     if landed.sum() < 3:
         doc.update(mean_lat_deg=None, mean_lon_deg=None, cov_en_km2=None, ellipses=None,
                    cep50_km=None, r90_km=None, r95_km=None, percentiles=None, bootstrap=None)
@@ -183,6 +236,26 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True) -> dict:
     lat0, lon0 = mean_point(lat, lon)
     e, n = to_east_north_km(lat, lon, lat0, lon0)
     cov = np.cov(np.stack([e, n]), ddof=1)
+    if beyond is not None and beyond.n:
+        la, lo = lat * DEG, lon * DEG
+        xyz = beyond.xyz + [np.sum(np.cos(la) * np.cos(lo)), np.sum(np.cos(la) * np.sin(lo)),
+                            np.sum(np.sin(la))]
+        mean_all = (math.degrees(math.atan2(xyz[2], math.hypot(xyz[0], xyz[1]))),
+                    math.degrees(math.atan2(xyz[1], xyz[0])))
+        ec, nc = to_east_north_km(lat, lon, *beyond.centre)
+        m = beyond.moments + [ec.sum(), nc.sum(), (ec * ec).sum(), (nc * nc).sum(),
+                              (ec * nc).sum()]
+        k = len(lat) + beyond.n_landed
+        me, mn = m[0] / k, m[1] / k
+        cov = np.array([[m[2] - k * me * me, m[4] - k * me * mn],
+                        [m[4] - k * me * mn, m[3] - k * mn * mn]]) / (k - 1)
+        lat0, lon0 = mean_all
+        doc["subsample"] = {
+            "n_samples": int(len(status)), "n_landed": int(len(lat)),
+            "what": f"the first {len(status):,} samples",
+            "used_for": ["cep50_km", "r90_km", "r95_km", "percentiles", "bootstrap"],
+            "covariance_map_centre_deg": list(beyond.centre),
+        }
     doc.update(mean_lat_deg=lat0, mean_lon_deg=lon0, cov_en_km2=cov.tolist(),
                ellipses=ellipses(cov))
     doc.update(radial_quantiles(e, n))

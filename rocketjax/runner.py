@@ -24,11 +24,12 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
-from . import dispersion
-from .common import has_impact_point
+from . import dispersion, footprint_stats
+from .common import has_impact_point, is_landed
 from .dispatch import LANE_QUANTUM, LANES_PER_DEVICE, BlockedBatch, block_size, shared_batch
 from .dispersion import INVALID_INPUT
 from .flight import batch_axes, fly
+from .integrator import max_steps
 from .params import FlightParams, SolverConfig, host_params
 
 __all__ = [
@@ -108,8 +109,18 @@ def default_chunk(n: int, devices=None) -> int:
 
 
 def _kernel(base, vals, names, cfg):
-    p = base._replace(**dict(zip(names, vals)))
-    s = jax.vmap(partial(fly, cfg=cfg, early_exit=True), in_axes=(batch_axes(names),))(p)
+    """The batch function: ``vals`` holds the columns of ``names`` and, last, each lane's
+    ``step_scale`` (1 for the Monte Carlo flights, 0.5 for the error estimate's re-flights), so
+    both fly through one compiled function; the iteration budget is the half steps' for every
+    lane, as in ``flight.fly_with_estimate``."""
+    *cols, scale = vals
+    p = base._replace(**dict(zip(names, cols)))
+    n_max = max_steps(cfg, 0.5)
+
+    def one(q, sc):
+        return fly(q, cfg, early_exit=True, step_scale=sc, n_max=n_max)
+
+    s = jax.vmap(one, in_axes=(batch_axes(names), 0))(p, scale)
     return tuple(getattr(s, f) for f in OUTPUT_FIELDS)
 
 
@@ -127,7 +138,7 @@ def flyer(names: tuple, cfg: SolverConfig, batch: int, devices=None,
     fl, fresh = shared_batch(("fly", names, cfg, shapes),
                              lambda: partial(_kernel, names=names, cfg=cfg), batch, devices)
     if fresh:
-        fl.compile(base, tuple(np.zeros(batch) for _ in names))
+        fl.compile(base, tuple(np.zeros(batch) for _ in names) + (np.ones(batch),))
     return fl, fresh
 
 
@@ -176,19 +187,106 @@ class ChunkStore:
         return Chunk(index, start, count, inputs, outputs, from_store=True)
 
 
+PROGRESS_EVERY_S = 5.0  # progress lines (stderr not a terminal): at most one every this long
+
+
+def _duration(seconds: float) -> str:
+    """A duration in words: 42 s, 3 min 20 s, 5 h 12 min, 3 d 4 h."""
+    s = int(round(seconds))
+    if s < 60:
+        return f"{s} s"
+    if s < 3600:
+        return f"{s // 60} min {s % 60} s"
+    if s < 86400:
+        return f"{s // 3600} h {s % 3600 // 60} min"
+    return f"{s // 86400} d {s % 86400 // 3600} h"
+
+
+class LineProgress:
+    """Progress as lines on stderr, for runs whose stderr is not a terminal (a log, a pipe).
+
+    The first line comes as soon as a rate is known (after the second chunk: the first carries
+    the compilation) when the rest of the run will take longer than ``PROGRESS_EVERY_S``: the
+    flights per second and an estimate of the time left; then at most one line every
+    ``PROGRESS_EVERY_S`` seconds, and a last one at the end of a run that printed any.
+    """
+
+    def __init__(self, total: int, unit: str = "flights", stream=None):
+        self.total, self.unit = int(total), unit
+        self.stream = stream if stream is not None else sys.stderr
+        self.done = 0
+        self.t0 = time.perf_counter()
+        self.t_first = None  # after the first chunk (compilation excluded from the rate)
+        self.n_first = 0
+        self.last = None
+
+    def _rate(self, now):
+        if self.t_first is None or now <= self.t_first or self.done <= self.n_first:
+            return None
+        return (self.done - self.n_first) / (now - self.t_first)
+
+    def _line(self, now, final=False):
+        rate = self._rate(now)
+        pct = 100.0 * self.done / self.total if self.total else 100.0
+        text = f"rocketjax: {self.done:,} of {self.total:,} {self.unit} ({pct:.1f} %)"
+        if final:
+            text += f", done in {_duration(now - self.t0)}"
+        elif rate:
+            text += (f", {rate:,.0f} {self.unit}/s, about "
+                     f"{_duration((self.total - self.done) / rate)} left")
+        print(text, file=self.stream, flush=True)
+        self.last = now
+
+    def update(self, n: int) -> None:
+        now = time.perf_counter()
+        self.done += int(n)
+        if self.done >= self.total:
+            return
+        if self.t_first is None:  # the first chunk carries the compilation: no rate yet
+            self.t_first, self.n_first = now, self.done
+            if now - self.t0 >= PROGRESS_EVERY_S:
+                self._line(now)
+            return
+        if self.last is None:  # the estimate, as soon as a rate is known, for a long run
+            rate = self._rate(now)
+            if (rate and (self.total - self.done) / rate > PROGRESS_EVERY_S) \
+                    or now - self.t0 >= PROGRESS_EVERY_S:
+                self._line(now)
+        elif now - self.last >= PROGRESS_EVERY_S:
+            self._line(now)
+
+    def close(self) -> None:
+        if self.last is not None:
+            self._line(time.perf_counter(), final=True)
+
+
+class _NoProgress:
+    def update(self, n):
+        pass
+
+    def close(self):
+        pass
+
+
 def _progress(total, enabled):
+    """The progress display: ``True`` a tqdm bar, ``"lines"`` :class:`LineProgress`, ``False``
+    none; None: the bar when stderr is a terminal, else the lines."""
+    if enabled is None:
+        enabled = True if sys.stderr.isatty() else "lines"
+    if enabled == "lines":
+        return LineProgress(total)
+    if not enabled:
+        return _NoProgress()
     from tqdm import tqdm
 
-    if enabled is None:
-        enabled = sys.stderr.isatty()
-    return tqdm(total=total, disable=not enabled, file=sys.stderr, unit="flight",
-                dynamic_ncols=True, leave=False)
+    return tqdm(total=total, file=sys.stderr, unit="flight", dynamic_ncols=True, leave=False)
 
 
 def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int], dict], n: int,
                 chunk: int, cfg: SolverConfig, *, store: ChunkStore | None = None,
-                progress: bool | None = None, stats: RunStats | None = None,
-                devices=None, pad_to: int | None = None) -> Iterator[Chunk]:
+                progress: bool | str | None = None, stats: RunStats | None = None,
+                devices=None, pad_to: int | None = None,
+                step_scales=None) -> Iterator[Chunk]:
     """Fly ``n`` flights in chunks of ``chunk``, yielding each finished :class:`Chunk` in order.
 
     Args:
@@ -200,10 +298,13 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
         ``dispatch.LANES_PER_DEVICE`` flights per device, the last one padded with the nominal).
       cfg: static solver settings.
       store: finished chunks are saved there, and loaded instead of flown when present.
-      progress: tqdm bar on stderr; None: only when stderr is a terminal.
+      progress: True: a tqdm bar on stderr; "lines": :class:`LineProgress`; False: none; None:
+        the bar when stderr is a terminal, else the lines.
       stats: a :class:`RunStats` to fill in.
       pad_to: compile for this batch size instead (>= the chunk; a multiple of the device count
         times ``LANE_QUANTUM``), e.g. to reuse the compiled function of another run.
+      step_scales: (n,) step scale of each flight (default 1; 0.5 flies it at half the step
+        sizes, for an error estimate), through the same compiled function.
 
     Samples without a ground impact point (``common.has_impact_point``: status no_impact,
     nonfinite or step_limit) get NaN landing latitude, longitude and range. Invalid inputs
@@ -248,12 +349,14 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
         inputs = {k: np.asarray(v, np.float64) for k, v in values_fn(s, c).items()}
         valid = dispersion.valid_mask(inputs, base)
         flown = tuple(np.where(valid, inputs[k], base_vals[k]) for k in names)
+        flown += (np.ones(c) if step_scales is None
+                  else np.asarray(step_scales, np.float64)[s:s + c],)
         if fl is None:
             fl, fresh = flyer(names, cfg, batch, devices, base)
             if fresh:
                 compile_s += fl.compile_s
                 stats.compile_s += fl.compile_s
-        pending = fl.dispatch(base, flown, fill=tuple(base_vals[k] for k in names))
+        pending = fl.dispatch(base, flown, fill=tuple(base_vals[k] for k in names) + (1.0,))
         return (i, s, c, inputs, valid, pending)
 
     def finish_chunk(item):
@@ -339,8 +442,9 @@ def run_samples(scenario, n: int, seed: int, chunk: int | None = None, *,
 
 
 def fly_rows(base: FlightParams, rows: dict, cfg: SolverConfig, chunk: int = 1024,
-             devices=None, pad_to: int | None = None) -> dict:
-    """Fly a handful of explicit rows (name -> (m,) values) through the batch machinery.
+             devices=None, pad_to: int | None = None, step_scales=None) -> dict:
+    """Fly a handful of explicit rows (name -> (m,) values) through the batch machinery
+    (``step_scales``: (m,) step scale of each row, default 1).
 
     Returns the concatenated ``OUTPUT_FIELDS`` arrays.
     """
@@ -349,7 +453,7 @@ def fly_rows(base: FlightParams, rows: dict, cfg: SolverConfig, chunk: int = 102
     parts = list(run_batches(base, names, lambda s, c: {k: np.asarray(v)[s:s + c]
                                                         for k, v in rows.items()},
                              m, min(chunk, m), cfg, progress=False, devices=devices,
-                             pad_to=pad_to))
+                             pad_to=pad_to, step_scales=step_scales))
     return {k: np.concatenate([p.outputs[k] for p in parts]) for k in OUTPUT_FIELDS}
 
 
@@ -357,9 +461,12 @@ def fly_rows(base: FlightParams, rows: dict, cfg: SolverConfig, chunk: int = 102
 class Samples:
     """The per-sample values of a batch run: arrays in memory, or a handle on its chunk files.
 
-    ``outputs`` (``OUTPUT_FIELDS`` -> (n,) arrays) are always in memory (the statistics need them).
-    The inputs flown (batched keys -> (n,) values) are arrays when the run kept them
-    (``inputs_in_memory``), else read back from the run's :class:`ChunkStore` chunk by chunk.
+    ``outputs`` (``OUTPUT_FIELDS`` -> arrays) are in memory for the first ``n_kept`` samples (all
+    of them up to ``footprint_stats.SUBSAMPLE_MAX``; beyond, only the sums of ``beyond`` are
+    kept, so memory stays bounded for any number of samples). The inputs flown (batched keys ->
+    values) are arrays when the run kept them (``inputs_in_memory``, the same first samples),
+    else read back from the run's :class:`ChunkStore` chunk by chunk, as are the chunks past
+    ``n_kept``.
     """
 
     n: int
@@ -369,6 +476,12 @@ class Samples:
     outputs: dict
     inputs_in_memory: dict | None = None
     store: ChunkStore | None = None
+    beyond: object = None  # footprint_stats.BeyondSubsample of the samples past n_kept, or None
+
+    @property
+    def n_kept(self) -> int:
+        """Samples whose outputs are in memory."""
+        return len(self.outputs["status"]) if "status" in self.outputs else self.n
 
     def chunks(self) -> Iterator[Chunk]:
         """Every chunk in order (from memory, or loaded from the store's files)."""
@@ -376,10 +489,13 @@ class Samples:
         for i in range(n_chunks):
             s = i * self.chunk
             c = min(self.chunk, self.n - s)
-            if self.inputs_in_memory is not None:
+            if self.inputs_in_memory is not None and s + c <= self.n_kept:
                 yield Chunk(i, s, c, {k: v[s:s + c] for k, v in self.inputs_in_memory.items()},
                             {k: v[s:s + c] for k, v in self.outputs.items()})
                 continue
+            if self.store is None:
+                raise ValueError(f"samples past the first {self.n_kept:,} were not kept: run "
+                                 "with a ChunkStore to read them back")
             ch = self.store.load(i, s, c, self.names)
             if ch is None:
                 raise FileNotFoundError(f"chunk {i} of the run is missing from {self.store.dir}")
@@ -387,26 +503,63 @@ class Samples:
 
     def inputs(self) -> dict:
         """The inputs flown, name -> (n,) arrays (read from the chunk files when not in memory)."""
-        if self.inputs_in_memory is not None:
+        if self.inputs_in_memory is not None and self.n_kept == self.n:
             return self.inputs_in_memory
         parts = list(self.chunks())
         return {k: np.concatenate([p.inputs[k] for p in parts]) for k in self.names}
 
+    def rows(self, indices) -> dict:
+        """The inputs flown of the samples ``indices`` (name -> (m,) arrays, in that order),
+        reading only the chunks that hold them."""
+        indices = np.asarray(indices, np.int64)
+        if self.inputs_in_memory is not None and (not indices.size
+                                                  or indices.max() < self.n_kept):
+            return {k: np.asarray(v)[indices] for k, v in self.inputs_in_memory.items()}
+        out = {k: np.empty(len(indices)) for k in self.names}
+        for ci in np.unique(indices // self.chunk):
+            s = int(ci) * self.chunk
+            c = min(self.chunk, self.n - s)
+            ch = self.store.load(int(ci), s, c, self.names) if self.store is not None else None
+            if ch is None:
+                raise FileNotFoundError(f"chunk {int(ci)} of the run is not available")
+            sel = indices // self.chunk == ci
+            for k in self.names:
+                out[k][sel] = ch.inputs[k][indices[sel] - s]
+        return out
+
 
 def collect_samples(chunks, n: int, base: FlightParams, names: tuple, chunk: int, *,
-                    store: ChunkStore | None = None) -> Samples:
-    """Gather a run's chunks into :class:`Samples`: outputs in memory; the inputs too unless the
-    run has a ``store``, whose chunk files then hold them."""
+                    store: ChunkStore | None = None, max_kept: int | None = None) -> Samples:
+    """Gather a run's chunks into :class:`Samples`: the outputs of the first ``max_kept``
+    samples (default ``footprint_stats.SUBSAMPLE_MAX``) in memory, the inputs too unless the run
+    has a ``store``, whose chunk files then hold them; the samples past them only as the running
+    sums of a ``footprint_stats.BeyondSubsample`` (about the first samples' mean landing)."""
+    max_kept = footprint_stats.SUBSAMPLE_MAX if max_kept is None else int(max_kept)
     keep = store is None
     ins = {k: [] for k in names}
     outs = {k: [] for k in OUTPUT_FIELDS}
+    kept = 0
+    beyond = None
     for ch in chunks:
-        for k in OUTPUT_FIELDS:
-            outs[k].append(ch.outputs[k])
-        if keep:
-            for k in names:
-                ins[k].append(ch.inputs[k])
+        take = max(0, min(ch.count, max_kept - kept))
+        if take:
+            for k in OUTPUT_FIELDS:
+                outs[k].append(ch.outputs[k][:take])
+            if keep:
+                for k in names:
+                    ins[k].append(ch.inputs[k][:take])
+            kept += take
+        if take < ch.count:
+            if beyond is None:
+                st = np.concatenate(outs["status"]) if outs["status"] else np.zeros(0, int)
+                landed = is_landed(st)
+                lat = np.concatenate(outs["landing_lat_deg"])[landed] if landed.any() else None
+                centre = (footprint_stats.mean_point(
+                    lat, np.concatenate(outs["landing_lon_deg"])[landed])
+                    if lat is not None else (0.0, 0.0))
+                beyond = footprint_stats.BeyondSubsample(centre)
+            beyond.add({k: v[take:] for k, v in ch.outputs.items()})
     cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in outs.items()}
     inputs = ({k: np.concatenate(v) if v else np.zeros(0) for k, v in ins.items()}
               if keep else None)
-    return Samples(int(n), host_params(base), tuple(names), int(chunk), cat, inputs, store)
+    return Samples(int(n), host_params(base), tuple(names), int(chunk), cat, inputs, store, beyond)

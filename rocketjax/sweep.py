@@ -128,6 +128,6 @@ def grid_sweep(scenario, grids, *, chunk: int | None = None, progress: bool | No
     chunks = run_batches(base, names, lambda s, c: {k: v[s:s + c] for k, v in values.items()},
                          n, chunk, scenario.solver, progress=progress, stats=stats,
                          devices=devices)
-    samples = collect_samples(chunks, n, base, names, chunk)
+    samples = collect_samples(chunks, n, base, names, chunk, max_kept=n)  # the grid is in memory
     return SweepResult(scenario, grids, values, samples, status_counts(samples.outputs["status"]),
                        stats)

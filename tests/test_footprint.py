@@ -252,11 +252,16 @@ def test_kml_and_geojson_parse(chunk_runs):
     lon, lat, _ = map(float, ring[0].split(","))
     assert abs(lat - summary["mean_lat_deg"]) < 10 and abs(lon - summary["mean_lon_deg"]) < 10
     points = root.findall(".//k:Point", ns)
-    assert len(points) == summary["n_landed"] + 2  # samples, nominal, mean
+    # samples, mean, and the nominal when it has a trustworthy landing (this coarse solver's is
+    # flagged inaccurate by its error estimate)
+    with_nominal = summary["nominal"]["landing_lat_deg"] is not None
+    assert summary["nominal"]["status"] == ("landed" if with_nominal else "inaccurate")
+    assert len(points) == summary["n_landed"] + 1 + with_nominal
     gj = json.loads((d / "footprint.geojson").read_text())
     assert gj["type"] == "FeatureCollection"
     kinds = [f["geometry"]["type"] for f in gj["features"]]
-    assert kinds.count("Polygon") == 3 and kinds.count("Point") == summary["n_landed"] + 2
+    assert kinds.count("Polygon") == 3
+    assert kinds.count("Point") == summary["n_landed"] + 1 + with_nominal
     poly = gj["features"][0]["geometry"]["coordinates"][0]
     assert poly[0] == poly[-1]
     for name in ("footprint.png", "histograms.png", "summary.json", "run.json"):
@@ -488,3 +493,126 @@ def test_sigterm_keeps_finished_chunks_and_leaves_no_temporaries(small_toml, tmp
     assert list((out / "chunks").glob("chunk_*.npz"))
     assert not list(out.glob(".*.tmp*")) and not list((out / "chunks").glob(".*.tmp*"))
     assert not json.loads((out / "run.json").read_text())["complete"]
+
+
+# ---------------------------------------------------------------------------------------------
+# The integrator's error estimate of a footprint, bounded memory, stated cost and progress
+# ---------------------------------------------------------------------------------------------
+
+
+def test_footprint_error_estimate_default_solver(tmp_path, capsys):
+    import jax
+
+    import rocketjax as rj
+    from rocketjax.flight import fly_with_estimate_jit
+
+    out = tmp_path / "est"
+    assert _run(["footprint", "--samples", 40, "--seed", 3, "--out", out, "--json"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == ""  # within the goal: no warning
+    doc = json.loads(captured.out)
+    est = doc["error_estimate"]
+    assert est["samples"] == list(range(8)) and len(est["landing_m"]) == 8
+    assert doc["landing_error_estimate_m"] == max(est["landing_m"]) < 3.0
+    assert json.loads((out / "summary.json").read_text())["landing_error_estimate_m"] == \
+        doc["landing_error_estimate_m"]
+    assert doc["nominal"]["status"] == "landed"
+    # the same estimates as the library's fly_with_estimate (other compiled programs: the
+    # landings agree to micrometres)
+    sc = default_scenario()
+    _, ref = jax.device_get(fly_with_estimate_jit(rj.as_params(sc.params()), sc.solver))
+    assert doc["nominal"]["landing_error_estimate_m"] == pytest.approx(float(ref.landing_m),
+                                                                       abs=1e-4)
+    row = read_samples_csv(out / "samples.csv")[5]
+    p = sc.params()._replace(**{k: row[k] for k in ("azimuth_deg", "elevation_deg", "cd")})
+    _, ref5 = jax.device_get(fly_with_estimate_jit(rj.as_params(p), sc.solver))
+    assert est["landing_m"][5] == pytest.approx(float(ref5.landing_m), abs=1e-4)
+    assert _run(["footprint", "--samples", 40, "--seed", 3]) == 0
+    text = capsys.readouterr().out
+    assert "error estimate (the first 8 landed samples at half the steps): largest landing" in text
+
+
+def test_coarse_footprint_warns(small_toml, capsys):
+    assert _run(["footprint", small_toml, "--samples", 16, "--json"]) == 0
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)
+    assert doc["landing_error_estimate_m"] > 3.0
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rocketjax: warning:")
+    assert "time_scale_fraction" in lines[0] and "3 m goal" in lines[0]
+    assert doc["nominal"]["status"] == "inaccurate" and doc["nominal"]["landing_lat_deg"] is None
+
+
+def test_memory_bounded_past_the_subsample(small_toml, tmp_path, monkeypatch):
+    import rocketjax as rj
+    from rocketjax import footprint_stats
+    from rocketjax.io import products
+
+    sc = rj.load_scenario(small_toml)
+    full = rj.monte_carlo(sc, N, 9, chunk=16)
+    monkeypatch.setattr(footprint_stats, "SUBSAMPLE_MAX", 50)
+    d = tmp_path / "bounded"
+    part = rj.monte_carlo(sc, N, 9, chunk=16, store=runner.ChunkStore(d))
+    assert len(part.samples.outputs["status"]) == 50 and part.samples.beyond.n == N - 50
+    a, b = part.statistics, full.statistics
+    assert a["n_samples"] == N and a["n_landed"] == b["n_landed"]
+    assert a["status_counts"] == b["status_counts"]
+    assert a["mean_lat_deg"] == pytest.approx(b["mean_lat_deg"], abs=1e-9)
+    assert a["mean_lon_deg"] == pytest.approx(b["mean_lon_deg"], abs=1e-9)
+    sub = a["subsample"]
+    # the covariance over every sample, in the map about the first samples' mean (exactly)
+    o = full.samples.outputs
+    e, n = to_east_north_km(o["landing_lat_deg"], o["landing_lon_deg"],
+                            *sub["covariance_map_centre_deg"])
+    np.testing.assert_allclose(a["cov_en_km2"], np.cov(np.stack([e, n])), rtol=1e-9)
+    # which differs from the covariance about the mean by the map's distortion over the offset
+    # of the centres (here that of 50 samples; of 10 million in a real run)
+    np.testing.assert_allclose(a["cov_en_km2"], b["cov_en_km2"], rtol=0.01)
+    assert sub["n_samples"] == 50 and "bootstrap" in sub["used_for"]
+    first = {k: v[:50] for k, v in full.samples.outputs.items()}
+    assert a["cep50_km"] == pytest.approx(mc_statistics(first)["cep50_km"], rel=1e-9)
+    assert b["subsample"] is None
+    products.write_footprint_files(part, d)  # every row, read back from the chunk files
+    assert len(read_samples_csv(d / "samples.csv")) == N
+
+
+def test_progress_lines_and_cost_without_a_terminal(small_toml, capsys, monkeypatch):
+    from rocketjax.cli import footprint as cli_footprint
+
+    monkeypatch.setattr(runner, "PROGRESS_EVERY_S", 0.0)
+    monkeypatch.setattr(cli_footprint, "LONG_RUN_SAMPLES", 10)
+    assert _run(["footprint", small_toml, "--samples", 64, "--chunk", 8, "--json"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert "footprint of 64 samples: memory about" in err[0]
+    progress = [e for e in err if " of 64 flights" in e]
+    assert len(progress) >= 3 and "flights/s" in progress[1] and "left" in progress[1]
+    assert "done in" in progress[-1]
+
+
+def test_map_files_say_when_points_are_left_out(small_toml, tmp_path, capsys, monkeypatch):
+    from rocketjax.io import products
+
+    monkeypatch.setattr(products, "MAX_MAP_POINTS", 10)
+    out = tmp_path / "many"
+    assert _run(["footprint", small_toml, "--samples", 16, "--out", out]) == 0
+    text = capsys.readouterr().out
+    assert "sample points are left out" in text
+    gj = json.loads((out / "footprint.geojson").read_text())
+    assert "left out" in gj["description"] and not any(
+        f["geometry"]["type"] == "Point" and "sample" in f["properties"] for f in gj["features"])
+    assert "left out" in (out / "footprint.kml").read_text()
+
+
+def test_text_report_headers_and_even_columns(small_toml, capsys):
+    assert _run(["footprint", small_toml, "--samples", 32]) == 0
+    text = capsys.readouterr().out
+    assert "orientation (major axis, clockwise from north)" in text
+    lines = text.splitlines()
+    i = next(k for k, line in enumerate(lines) if line.strip().startswith("landed samples"))
+    table = lines[i:i + 5]
+    assert len({len(r) for r in table}) == 1, table  # one width: the columns line up
+    assert "max_q [kPa]" in text
+    assert _run(["footprint", small_toml, "--method", "linear"]) == 0
+    text = capsys.readouterr().out
+    assert "seed" not in text.splitlines()[0] and "linear covariance" in text.splitlines()[0]
+    assert "orientation (major axis, clockwise from north)" in text  # the rows have a header

@@ -102,7 +102,9 @@ def test_footprint_files_cut_at_the_antimeridian(antimeridian_run, tmp_path):
             assert all(-180.0 <= p[0] <= 180.0 for p in ring) and ring[0] == ring[-1]
     root = ET.parse(tmp_path / "footprint.kml").getroot()
     assert len(root.findall(f".//{KML}MultiGeometry")) == 6
-    assert len(root.findall(f".//{KML}Point")) == 96 + 2
+    # the samples, the mean, and the nominal if its landing is trustworthy under its estimate
+    assert len(root.findall(f".//{KML}Point")) == 96 + 1 + (mem.nominal["landing_lat_deg"]
+                                                          is not None)
 
 
 def test_entry_points_do_not_shadow_modules():

@@ -8,21 +8,25 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 from pathlib import Path
 
 import jax
 
-from ..footprint import METHODS, monte_carlo
+from .. import footprint_stats
+from ..footprint import METHODS, monte_carlo, run_estimate
+from ..io import products
 from ..io.jsonfile import remove_stale_temporaries, write_json
 from ..io.products import write_footprint_files
 from ..runner import ChunkStore, default_chunk, sample_names
 from ..scenario import scenario_hash
 from .shell import CommandResult, UsageError, positive_int
 
-__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run"]
+__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "estimate_warnings"]
 
 NAME = "footprint"
+LONG_RUN_SAMPLES = 1_000_000  # runs of at least this many samples state their cost up front
 HELP = "Monte Carlo / linear-covariance landing footprint"
 DESCRIPTION = ("The landing footprint under the scenario's [dispersion]: Monte Carlo samples "
                "(sample i depends only on the seed and i) and/or the linear-covariance footprint "
@@ -90,15 +94,31 @@ def _prepare_store(out: Path, scenario, n, seed, chunk_arg, resume, devices):
     return store, chunk, record
 
 
+_PERCENTILE_ROWS = (("apogee_km", "km", 1.0, "{:12.3f}"), ("max_q_pa", "kPa", 1e-3, "{:12.3f}"),
+                    ("flight_time_s", "s", 1.0, "{:12.2f}"), ("range_km", "km", 1.0, "{:12.3f}"))
+_ELLIPSE_HEAD = ("                          sigma  prob     semi-major   semi-minor   orientation "
+                 "(major axis, clockwise from north)")
+
+
+def _ellipse_rows(ellipses):
+    return [f"                          {el['sigma']:<5g}  {el['probability']:.4f}  "
+            f"{el['semi_major_km']:9.3f} km  {el['semi_minor_km']:9.3f} km  "
+            f"{el['orientation_deg']:7.2f} deg" for el in ellipses]
+
+
 def _text_report(doc) -> str:
     L = []
-    L.append(f"Landing footprint: {doc['scenario']}  (method {doc['method']}, seed {doc['seed']})")
+    mc = doc["method"] != "linear"
+    head = f"Landing footprint: {doc['scenario']}  (method {doc['method']}"
+    L.append(head + (f", seed {doc['seed']})" if mc else ": linear covariance, no samples)"))
     nom = doc.get("nominal") or {}
     if nom.get("landing_lat_deg") is not None:
         L.append(f"  nominal landing        {nom['landing_lat_deg']:.6f} N  "
                  f"{nom['landing_lon_deg']:.6f} E  range {nom['range_km']:.3f} km")
+    elif nom.get("status"):
+        L.append(f"  nominal flight         {nom['status']}: no landing point")
     if doc["n_samples"]:
-        counts = ", ".join(f"{k} {v}" for k, v in doc["status_counts"].items() if v)
+        counts = ", ".join(f"{k} {v:,}" for k, v in doc["status_counts"].items() if v)
         L.append(f"  samples                {doc['n_samples']:,} ({counts})")
         if doc.get("mean_lat_deg") is not None:
             L.append(f"  mean landing           {doc['mean_lat_deg']:.6f} N  "
@@ -106,12 +126,9 @@ def _text_report(doc) -> str:
             c = doc["cov_en_km2"]
             L.append(f"  cov east/north [km^2]  [[{c[0][0]:.6g}, {c[0][1]:.6g}], "
                      f"[{c[1][0]:.6g}, {c[1][1]:.6g}]]")
-            L.append("  ellipses (Monte Carlo)  sigma  prob     semi-major   semi-minor   "
-                     "orientation")
-            for el in doc["ellipses"]:
-                L.append(f"                          {el['sigma']}   {el['probability']:.4f}  "
-                         f"{el['semi_major_km']:9.3f} km  {el['semi_minor_km']:9.3f} km  "
-                         f"{el['orientation_deg']:7.2f} deg")
+            L.append("  ellipses (Monte Carlo, about the mean)")
+            L.append(_ELLIPSE_HEAD)
+            L += _ellipse_rows(doc["ellipses"])
             b = doc["bootstrap"]
             if b:
                 L.append(f"  1-sigma semi-axes, bootstrap 95 %: major "
@@ -119,13 +136,20 @@ def _text_report(doc) -> str:
                          f"minor [{b['semi_minor_km_95'][0]:.3f}, {b['semi_minor_km_95'][1]:.3f}]"
                          " km")
             L.append(f"  CEP50 {doc['cep50_km']:.3f} km   R90 {doc['r90_km']:.3f} km   "
-                     f"R95 {doc['r95_km']:.3f} km")
+                     f"R95 {doc['r95_km']:.3f} km  (distance from the mean landing)")
             pc = doc["percentiles"]
-            for k, unit in (("apogee_km", "km"), ("max_q_pa", "Pa"), ("flight_time_s", "s"),
-                            ("range_km", "km")):
+            L.append(f"  {'landed samples':<22}{'5 %':>12}{'50 %':>12}{'95 %':>12}")
+            for k, unit, scale, spec in _PERCENTILE_ROWS:
                 v = pc[k]
-                L.append(f"  {k:<22} 5 % {v['5']:.6g}  50 % {v['50']:.6g}  "
-                         f"95 % {v['95']:.6g} {unit}")
+                cells = ["n/a".rjust(12) if v[q] is None else spec.format(v[q] * scale)
+                         for q in ("5", "50", "95")]
+                name = ("max_q" if k == "max_q_pa" else k.rsplit("_", 1)[0]) + f" [{unit}]"
+                L.append(f"  {name:<22}" + "".join(cells))
+            sub = doc.get("subsample")
+            if sub:
+                L.append(f"  CEP50/R90/R95, percentiles and bootstrap from {sub['what']} "
+                         f"({sub['n_landed']:,} landed); counts, mean and covariance from all "
+                         f"{doc['n_samples']:,}")
         else:
             L.append("  fewer than 3 samples landed: no footprint statistics")
     lin = doc.get("linear")
@@ -133,10 +157,8 @@ def _text_report(doc) -> str:
         if lin.get("ellipses"):
             L.append(f"  linear covariance (Jacobian at the mean inputs), centre "
                      f"{lin['mean_lat_deg']:.6f} N {lin['mean_lon_deg']:.6f} E")
-            for el in lin["ellipses"]:
-                L.append(f"                          {el['sigma']}   {el['probability']:.4f}  "
-                         f"{el['semi_major_km']:9.3f} km  {el['semi_minor_km']:9.3f} km  "
-                         f"{el['orientation_deg']:7.2f} deg")
+            L.append(_ELLIPSE_HEAD)
+            L += _ellipse_rows(lin["ellipses"])
             L.append(f"  linear CEP50 {lin['cep50_km']:.3f} km   R90 {lin['r90_km']:.3f} km   "
                      f"R95 {lin['r95_km']:.3f} km")
             d = doc.get("linear_vs_mc")
@@ -153,6 +175,21 @@ def _text_report(doc) -> str:
                          f"{v['sigma_alone_km']:.4g} km (1 sigma)")
         else:
             L.append(f"  linear covariance: {lin.get('error')}")
+    est = doc.get("error_estimate")
+    if est is not None:
+        n_est = len(est["samples"])
+        if not n_est:
+            L.append("  error estimate: no landed sample to re-fly at half the steps")
+        elif est["landing_error_estimate_m"] is None:
+            L.append(f"  error estimate: sample(s) {est['not_landing_at_half_steps']} do not "
+                     "land at half the steps: the integration is not to be trusted")
+        else:
+            L.append(f"  error estimate (the first {n_est} landed samples at half the steps): "
+                     f"largest landing {est['landing_error_estimate_m']:.3g} m "
+                     f"(goal {est['goal_landing_m']:g} m)")
+    if doc.get("map_points_left_out"):
+        L.append(f"  footprint.kml/.geojson: the {doc['n_samples']:,} sample points are left out "
+                 f"(written for runs of at most {doc['map_points_max']:,} samples)")
     if doc.get("flights_per_s"):
         L.append(f"  {doc['flights_per_s']:.0f} flights/s (compilation {doc['compile_s']:.2f} s "
                  f"excluded), {doc['n_devices']} device(s), chunk {doc['chunk']}")
@@ -160,6 +197,44 @@ def _text_report(doc) -> str:
     if doc.get("files"):
         L.append(f"  files: {', '.join(doc['files'])}")
     return "\n".join(L) + "\n"
+
+
+def _size(b: float) -> str:
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if b >= scale:
+            return f"{b / scale:.1f} {unit}"
+    return f"{b / 1e3:.0f} kB"
+
+
+def _cost_line(n: int, n_dispersed: int, store: bool) -> str:
+    """What a long run will hold, said before it starts (its time follows the first chunks)."""
+    est = run_estimate(n, n_dispersed, store)
+    text = (f"rocketjax: footprint of {n:,} samples: memory about "
+            f"{_size(est['memory_bytes'])} at most")
+    if n > footprint_stats.SUBSAMPLE_MAX:
+        text += (f" (past the first {footprint_stats.SUBSAMPLE_MAX:,} samples only sums are "
+                 "kept: counts, mean and covariance stay exact; quantiles, percentiles and "
+                 "bootstrap come from those first samples)")
+    if store:
+        text += f"; disk about {_size(est['disk_bytes'])} for chunks/ and samples.csv"
+    return text + "; the time left follows the first chunks"
+
+
+def estimate_warnings(doc) -> list[str]:
+    """The one-line warning when the footprint's landing error estimate exceeds its goal."""
+    est = doc.get("error_estimate")
+    advice = ("finer [solver] settings (e.g. a smaller time_scale_fraction or more "
+              "powered_steps) bring it down")
+    if not est or not est["samples"]:
+        return []
+    if est["landing_error_estimate_m"] is None:
+        return [f"sample(s) {est['not_landing_at_half_steps']} do not land when flown at half "
+                f"the steps: the integration is not to be trusted; {advice}"]
+    if est["landing_error_estimate_m"] > est["goal_landing_m"]:
+        return [f"the integrator's landing error estimate is {est['landing_error_estimate_m']:.3g}"
+                f" m (largest over the first {len(est['samples'])} landed samples), above the "
+                f"{est['goal_landing_m']:g} m goal: {advice}"]
+    return []
 
 
 def run(scenario, args) -> CommandResult:
@@ -180,6 +255,9 @@ def run(scenario, args) -> CommandResult:
     chunk = chunk_arg
     if out is not None and method != "linear":
         store, chunk, record = _prepare_store(out, scenario, n, seed, chunk_arg, resume, devices)
+    if method != "linear" and n >= LONG_RUN_SAMPLES:
+        print(_cost_line(n, len(scenario.dispersion.names()) or 1, store is not None),
+              file=sys.stderr, flush=True)
     result = monte_carlo(scenario, n, seed, method, chunk=chunk, store=store,
                          progress=getattr(args, "progress", None), devices=devices)
     doc = result.to_dict()
@@ -190,8 +268,12 @@ def run(scenario, args) -> CommandResult:
             write_json(out / "run.json", record)
         files = write_footprint_files(result, out) + ["summary.json"]
         doc["files"] = files
+    if result.samples is not None:
+        doc["map_points_max"] = products.MAX_MAP_POINTS
+        doc["map_points_left_out"] = result.samples.n > products.MAX_MAP_POINTS
     doc["elapsed_s"] = time.perf_counter() - t_start
     if out is not None:
         write_json(out / "summary.json", doc)
     return CommandResult(json=doc, text=_text_report(doc), exit_code=0,
-                         files=[str(out / f) for f in files] if out is not None else [])
+                         files=[str(out / f) for f in files] if out is not None else [],
+                         warnings=estimate_warnings(doc))

@@ -236,11 +236,16 @@ def _geojson_geometry(f: Feature) -> dict:
 
 
 def write_geojson(path, doc: Document) -> None:
-    """``doc`` as a GeoJSON FeatureCollection (folders flattened, styles not written)."""
+    """``doc`` as a GeoJSON FeatureCollection (folders flattened, styles not written; the
+    document's name and description as foreign members)."""
     feats = [{"type": "Feature",
               "properties": f.properties if f.properties is not None else {"name": f.name},
               "geometry": _geojson_geometry(f)} for f in _features(doc.items)]
-    text = json.dumps({"type": "FeatureCollection", "features": feats}, allow_nan=False)
+    collection = {"type": "FeatureCollection", "name": doc.name}
+    if doc.description is not None:
+        collection["description"] = doc.description  # a foreign member (RFC 7946, 6.1)
+    collection["features"] = feats
+    text = json.dumps(collection, allow_nan=False)
     Path(path).write_text(text + "\n")
 
 

@@ -188,8 +188,17 @@ def footprint_document(result, with_points: bool = True) -> Document:
                     {"name": f"sample {int(i)}", "sample": int(i)}, "pt")
             for la, lo, i in zip(*pts)]))
     styles = tuple(Style(f"{m}{k}", c, "2", poly_fill="0") for (m, k), c in _KML_COLORS.items())
+    n = result.samples.n if result.samples is not None else 0
+    if pts is not None:
+        note = f"every landed sample of the {n:,} as a point"
+    elif n:
+        note = (f"the landed samples are left out: points are written for runs of at most "
+                f"{MAX_MAP_POINTS:,} samples, and this one has {n:,} (samples.csv has them all)")
+    else:
+        note = "no Monte Carlo samples (linear covariance)"
     return Document("rocketjax landing footprint", items,
-                    styles + (Style("pt", icon_scale="0.4"),))
+                    styles + (Style("pt", icon_scale="0.4"),),
+                    f"Ellipses, nominal and mean landing; {note}")
 
 
 def write_footprint_files(result, out_dir) -> list:
