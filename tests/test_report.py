@@ -361,3 +361,10 @@ def test_reports_of_flights_that_do_not_land(status, tmp_path, capsys):
         assert doc["landing_error_estimate_m"] is None  # it does not come down
     if status == "nonfinite":
         assert "not to be used" in text and "No burnout" in text
+
+
+def test_nominal_out_writes_its_json(files, docs):
+    out, paths = files
+    assert "nominal.json" in products.NOMINAL_FILES
+    assert json.loads((out / "nominal.json").read_text())["range_km"] == pytest.approx(
+        docs["rotating"]["range_km"], rel=1e-12)

@@ -347,3 +347,12 @@ def test_off_corner_against_reference_central_differences(name):
     bad = resolved & ~(rel <= 1e-2)
     assert not bad.any(), [(OUTPUTS[i], INPUTS[k], rel[i, k]) for i, k in zip(*np.nonzero(bad))]
     assert np.all((np.abs(j) <= noise) | resolved)
+
+
+def test_sensitivity_out_says_what_it_wrote(tmp_path, capsys):
+    from rocketjax import cli
+
+    assert cli.main(["sensitivity", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert f"Wrote {tmp_path / 'sensitivity.json'}" in out
+    assert (tmp_path / "sensitivity.json").exists()

@@ -91,6 +91,7 @@ def test_sweep_joint_invalid_keeps_rows(small_toml, tmp_path, capsys):
 @pytest.mark.parametrize("argv", [
     ["sweep", "--grid", "bogus_key=0:1:3"],
     ["sweep", "--grid", "cd=0.1:0.2:0"],
+    ["sweep", "--grid", "elevation_deg=55:65:1"],  # COUNT 1 would drop STOP silently
     ["sweep", "--grid", "cd=0.1:0.2:2", "--grid", "cd=0.1:0.3:2"],
     ["sweep", "--grid", "cd=0.1:0.2:2", "--grid", "azimuth_deg=0:1:2",
      "--grid", "elevation_deg=50:60:2"],

@@ -279,3 +279,9 @@ def test_lofted_branch_is_kept_and_its_start_reported():
     assert doc["start_elevation_deg"] == pytest.approx(el_start, abs=1e-6)
     assert doc["history"][0] == pytest.approx(miss_km * 1e3, abs=10.0)
     assert "on the lofted branch" in doc["reason"]
+
+
+def test_target_out_says_what_it_wrote(tmp_path):
+    code, out, _ = _cli(["target", "--range-km", "4835.469", "--out", str(tmp_path)])
+    assert code == 0 and f"Wrote {tmp_path / 'target.json'}" in out
+    assert json.loads((tmp_path / "target.json").read_text())["status"] == "converged"

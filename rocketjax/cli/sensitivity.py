@@ -86,4 +86,5 @@ def run(scenario, args) -> CommandResult:
         path = args.out / "sensitivity.json"
         write_json(path, doc)
         files.append(str(path))
+        text.append(f"Wrote {path}")
     return CommandResult(json=doc, text="\n".join(text), files=files)

@@ -56,6 +56,9 @@ def parse_grid(text: str) -> tuple[str, np.ndarray]:
         raise UsageError(f"{where}: COUNT must be a positive integer, got {parts[2]!r}") from None
     if count <= 0:
         raise UsageError(f"{where}: COUNT must be a positive integer, got {count}")
+    if count == 1 and start != stop:
+        raise UsageError(f"{where}: COUNT 1 flies START alone and would drop STOP; give "
+                         f"{key}={parts[0]}:{parts[0]}:1, or COUNT 2 or more")
     values = np.linspace(start, stop, count)
     try:
         check_grid_values(key, values)

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..constants import R_EARTH_M
 from .geo import Document, Feature, Folder, Style, write_geojson, write_kml
+from .jsonfile import write_json
 from .tables import GROUND_TRACK_COLUMNS, TRAJECTORY_COLUMNS, write_samples_csv, write_table
 
 __all__ = [
@@ -38,6 +39,7 @@ NOMINAL_FILES = (
     "ground_track.csv",
     "ground_track.kml",
     "ground_track.geojson",
+    "nominal.json",
 )
 MAX_MAP_POINTS = 5000  # footprint.kml/.geojson carry the landed samples only up to this many
 
@@ -150,8 +152,9 @@ def write_nominal_files(result, out_dir) -> list:
     track = ground_track_document(result)
     write_kml(out / "ground_track.kml", track)
     write_geojson(out / "ground_track.geojson", track)
+    write_json(out / "nominal.json", result.doc)
     return paths + [out / n for n in ("trajectory.csv", "ground_track.csv", "ground_track.kml",
-                                      "ground_track.geojson")]
+                                      "ground_track.geojson", "nominal.json")]
 
 
 # ---------------------------------------------------------------------------------------------
