@@ -76,6 +76,25 @@ def test_sweep_one_key_text(small_toml, capsys):
     assert cli.main(["sweep", str(small_toml), "--grid", "elevation_deg=55:65:3"]) == 0
     text = capsys.readouterr().out
     assert "flights 3" in text and "landed 3" in text
+    # one row per grid point, without --out
+    lines = text.splitlines()
+    head = next(k for k, line in enumerate(lines) if "status" in line and "range_km" in line)
+    rows = lines[head + 1:head + 4]
+    assert [float(r.split()[0]) for r in rows] == [55.0, 60.0, 65.0]
+    assert all(r.split()[1] == "landed" and float(r.split()[4]) > 100 for r in rows)
+
+
+def test_sweep_table_of_many_points_is_spread(small_toml, capsys, monkeypatch):
+    from rocketjax.cli import sweep as cli_sweep
+
+    monkeypatch.setattr(cli_sweep, "MAX_TABLE_ROWS", 4)
+    assert cli.main(["sweep", str(small_toml), "--grid", "elevation_deg=55:65:9"]) == 0
+    text = capsys.readouterr().out
+    assert "(one grid point in every 3 of 9;" in text
+    values = [float(line.split()[0]) for line in text.splitlines()
+              if line.strip() and line.split()[0].replace(".", "").isdigit()
+              and len(line.split()) == 7]
+    assert values == [55.0, 58.75, 62.5]
 
 
 def test_sweep_joint_invalid_keeps_rows(small_toml, tmp_path, capsys):

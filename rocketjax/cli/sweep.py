@@ -8,12 +8,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..dispersion import STATUS_NAMES
 from ..io.jsonfile import remove_stale_temporaries, write_json
 from ..io.products import write_sweep_files
 from ..sweep import MAX_GRIDS, MAX_POINTS, check_grid_key, check_grid_values, grid_sweep
 from .shell import CommandResult, UsageError
 
-__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "parse_grid", "run"]
+__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "parse_grid", "grid_table", "run"]
 
 NAME = "sweep"
 HELP = "deterministic grid over one or two parameters"
@@ -67,6 +68,40 @@ def parse_grid(text: str) -> tuple[str, np.ndarray]:
     return key, values
 
 
+MAX_TABLE_ROWS = 200  # the text lists at most this many grid points (evenly spread)
+
+
+def _cell(x, spec, width):
+    return ("n/a" if not math.isfinite(x) else format(x, spec)).rjust(width)
+
+
+def grid_table(result, max_rows: int | None = None) -> list[str]:
+    """The text table of a sweep: one row per grid point (every k-th when there are more than
+    ``max_rows``): the swept values, the status, the landing point, range, flight time, apogee."""
+    max_rows = MAX_TABLE_ROWS if max_rows is None else max_rows
+    keys, out = list(result.values), result.samples.outputs
+    n = result.samples.n
+    step = max(1, -(-n // max_rows))
+    widths = [max(14, len(k) + 2) for k in keys]
+    head = "".join(k.rjust(w) for k, w in zip(keys, widths))
+    head += f"{'status':>16}{'lat_deg':>12}{'lon_deg':>13}{'range_km':>12}{'flight_time_s':>15}"
+    head += f"{'apogee_km':>12}"
+    lines = ["  " + head]
+    for i in range(0, n, step):
+        row = "".join(_cell(float(result.values[k][i]), ".6g", w) for k, w in zip(keys, widths))
+        row += STATUS_NAMES.get(int(out["status"][i]), str(out["status"][i])).rjust(16)
+        row += _cell(float(out["landing_lat_deg"][i]), ".6f", 12)
+        row += _cell(float(out["landing_lon_deg"][i]), ".6f", 13)
+        row += _cell(float(out["range_km"][i]), ".3f", 12)
+        row += _cell(float(out["flight_time_s"][i]), ".2f", 15)
+        row += _cell(float(out["apogee_km"][i]), ".3f", 12)
+        lines.append("  " + row)
+    if step > 1:
+        lines.append(f"  (one grid point in every {step} of {n:,}; all of them in samples.csv with "
+                     "--out DIR)")
+    return lines
+
+
 def run(scenario, args) -> CommandResult:
     """The command on parsed arguments (``grid``, ``out``)."""
     t0 = time.perf_counter()
@@ -100,6 +135,7 @@ def run(scenario, args) -> CommandResult:
     if "range_km_min" in doc:
         lines.append(f"  range of landed flights {doc['range_km_min']:.3f} .. "
                      f"{doc['range_km_max']:.3f} km")
+    lines += grid_table(result)
     if stats.flights_per_s:
         lines.append(f"  {stats.flights_per_s:.0f} flights/s (compilation {stats.compile_s:.2f} s "
                      "excluded)")
