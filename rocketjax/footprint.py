@@ -208,6 +208,7 @@ def _nominal(scenario, cfg, devices, batch=None, samples=None):
                "range_km": float(out["range_km"][0]) if landed else None,
                "flight_time_s": float(out["flight_time_s"][0]),
                "apogee_km": float(out["apogee_km"][0]),
+               "max_q_pa": float(out["max_q_pa"][0]),
                "landing_error_estimate_m": float(nom_est["landing_m"][0])}
     if samples is None:
         return nominal, None

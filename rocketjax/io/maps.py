@@ -27,6 +27,8 @@ __all__ = [
 ]
 
 MAX_PLOT_POINTS = 20000  # footprint.png draws at most this many landed samples (a fixed subset)
+MIN_MAP_SPAN_DEG = 0.02  # a local map spans at least this much (about 2 km), e.g. no dispersion
+MIN_LOCAL_SPAN_KM = 1.0  # the along/across-track panel spans at least this much
 
 COLORS = {("mc", 1): "tab:red", ("mc", 2): "tab:orange", ("mc", 3): "goldenrod",
           ("linear", 1): "navy", ("linear", 2): "royalblue", ("linear", 3): "deepskyblue"}
@@ -86,8 +88,17 @@ def set_map_axes(ax, lat_deg, lon_deg, lat_c):
         ax.text(0.01, 0.01, "plate carree; 10 deg = 1113 km along the equator and meridians",
                 transform=ax.transAxes, fontsize=8, va="bottom")
         return
+    la = np.asarray(lat_deg, float)
+    lo = np.asarray(lon_deg, float)
+    ok = np.isfinite(la) & np.isfinite(lo)
+    if ok.any():  # the points' box, at least MIN_MAP_SPAN_DEG across (no float-noise axes)
+        half_x = max(0.5 * np.ptp(lo[ok]) * 1.1, 0.5 * MIN_MAP_SPAN_DEG)
+        half_y = max(0.5 * np.ptp(la[ok]) * 1.1, 0.5 * MIN_MAP_SPAN_DEG)
+        cx, cy = 0.5 * (lo[ok].min() + lo[ok].max()), 0.5 * (la[ok].min() + la[ok].max())
+        ax.set_xlim(cx - half_x, cx + half_x)
+        ax.set_ylim(max(cy - half_y, -90.0), min(cy + half_y, 90.0))
     ax.ticklabel_format(useOffset=False)
-    ax.set_aspect(1.0 / max(math.cos(lat_c * DEG), 1e-3), adjustable="datalim")
+    ax.set_aspect(1.0 / max(math.cos(lat_c * DEG), 1e-3), adjustable="box")
     ax.figure.canvas.draw()
     add_scale_bar(ax, lat_c)
 
@@ -112,15 +123,32 @@ def _frame(doc):
     return None
 
 
+def _ellipse_style(method, k):
+    mc = method == "mc"
+    return dict(color=COLORS[method, k], lw=1.3 if mc else 1.0, ls="-" if mc else "--",
+                alpha=0.9, zorder=3)
+
+
+def _method_label(method, d):
+    probs = "/".join(f"{100 * el['probability']:.1f}" for el in d["ellipses"])
+    sigmas = "/".join(f"{el['sigma']:g}" for el in d["ellipses"])
+    name = "Monte Carlo" if method == "mc" else "linear covariance"
+    return f"{name} {sigmas}-sigma ellipses ({probs} %)"
+
+
 def _plot_local(ax, doc, lat, lon, idx):
     """Right panel: along-track (major axis) vs cross-track [km] about the centre, not to scale."""
     lat0, lon0, orient = _frame(doc)
+    mc_centre = doc.get("cov_en_km2") is not None and doc.get("mean_lat_deg") is not None
     t = math.radians(orient)
     rot = np.array([[math.sin(t), math.cos(t)], [math.cos(t), -math.sin(t)]])  # (e,n)->(u,v)
+    us, vs = [0.0], [0.0]
     if lat is not None and len(idx):
         e, n = to_east_north_km(lat[idx], lon[idx], lat0, lon0)
         u, v = rot @ np.stack([e, n])
-        ax.scatter(u, v, s=5, c="0.3", alpha=0.5, lw=0, zorder=2)
+        ax.scatter(u, v, s=5, c="0.25", alpha=0.6, lw=0, zorder=4)
+        us += list(u)
+        vs += list(v)
     tt = np.linspace(0.0, 2 * math.pi, 241)
     for method, d in (("mc", doc), ("linear", doc.get("linear") or {})):
         if d.get("cov_en_km2") is None or d.get("mean_lat_deg") is None:
@@ -133,18 +161,29 @@ def _plot_local(ax, doc, lat, lon, idx):
             k = el["sigma"]
             ring = k * (np.outer(np.cos(tt), w[1] * vec[:, 1])
                         + np.outer(np.sin(tt), w[0] * vec[:, 0]))
-            mc = method == "mc"
-            ax.plot(ring[:, 0] + off[0], ring[:, 1] + off[1], color=COLORS[method, k],
-                    lw=2.2 if mc else 1.4, ls="-" if mc else "--", zorder=3 if mc else 4)
+            ax.plot(ring[:, 0] + off[0], ring[:, 1] + off[1], **_ellipse_style(method, k))
+            us += list(ring[:, 0] + off[0])
+            vs += list(ring[:, 1] + off[1])
     nom = doc.get("nominal") or {}
     if nom.get("landing_lat_deg") is not None:
         u, v = rot @ np.array(to_east_north_km(nom["landing_lat_deg"], nom["landing_lon_deg"],
                                                lat0, lon0))
         ax.plot(u, v, marker="*", ms=16, color="tab:blue", mec="k", ls="none", zorder=6)
+        us.append(float(u))
+        vs.append(float(v))
     ax.plot(0.0, 0.0, marker="+", ms=14, mew=2, color="k", ls="none", zorder=6)
+    for values, setter in ((us, ax.set_xlim), (vs, ax.set_ylim)):
+        x = np.asarray(values, float)
+        x = x[np.isfinite(x)]
+        lo, hi = float(x.min()), float(x.max())
+        half = max(0.55 * (hi - lo), 0.5 * MIN_LOCAL_SPAN_KM)
+        setter(0.5 * (lo + hi) - half, 0.5 * (lo + hi) + half)
+    ax.ticklabel_format(useOffset=False)
     ax.set_xlabel(f"along the major axis [km] (bearing {orient:.1f} deg)")
     ax.set_ylabel(f"across [km] (bearing {(orient + 90.0) % 360.0:.1f} deg)")
-    ax.set_title("Local frame about the mean, axes not to scale", fontsize=10)
+    centre = ("the Monte Carlo mean" if mc_centre else
+              "the linear-covariance centre (the mean-input flight's landing)")
+    ax.set_title(f"Local frame about {centre}, axes not to scale", fontsize=10)
     ax.grid(alpha=0.3)
 
 
@@ -153,14 +192,17 @@ def plot_footprint(path, result):
     (dashed) ellipses, the nominal and mean landing points.
 
     Left: the map in degrees (true shape, km scale bar). Right: along/cross-track km about the
-    mean with independent axis scales, so a thin footprint's width stays visible.
+    mean with independent axis scales, so a thin footprint's width stays visible. The samples are
+    drawn over the thin ellipse outlines; the legend has one entry per kind. Without any landing
+    the map shows the launch site and says why.
     """
     doc = result.to_dict()
     pts = result.landed_points()
     lat, lon = (None, None) if pts is None else pts[:2]
-    rings = [(ellipse_label(m, k, p), m, k, p, la, lo)
-             for m, k, p, la, lo in result.ellipse_rings()]
+    rings = result.ellipse_rings()
     nom = doc.get("nominal") or {}
+    site = (float(result.scenario.launch["latitude_deg"]),
+            float(result.scenario.launch["longitude_deg"]))
     show = display_lon(lon, *(r[-1] for r in rings), nom.get("landing_lon_deg"),
                        doc.get("mean_lon_deg"))
     local = _frame(doc) is not None
@@ -173,22 +215,41 @@ def plot_footprint(path, result):
     if n_pts > MAX_PLOT_POINTS:
         idx = np.sort(np.random.default_rng(0).choice(n_pts, MAX_PLOT_POINTS, replace=False))
     if n_pts:
-        ax.scatter(show(lon[idx]), lat[idx], s=5, c="0.3", alpha=0.5, lw=0, zorder=2,
+        ax.scatter(show(lon[idx]), lat[idx], s=5, c="0.25", alpha=0.6, lw=0, zorder=4,
                    label=f"landed samples ({len(idx):,}" + (f" of {n_pts:,})" if len(idx) < n_pts
                                                              else ")"))
-    for label, method, k, _, la, lo in rings:
-        mc = method == "mc"
-        ax.plot(show(lo), la, color=COLORS[method, k], lw=2.2 if mc else 1.4,
-                ls="-" if mc else "--", label=label, zorder=3 if mc else 4)
+    labelled = set()
+    for method, k, _, la, lo in rings:
+        d = doc if method == "mc" else doc.get("linear") or {}
+        label = None if method in labelled else _method_label(method, d)
+        labelled.add(method)
+        ax.plot(show(lo), la, label=label, **_ellipse_style(method, k))
     if nom.get("landing_lat_deg") is not None:
         ax.plot(show(nom["landing_lon_deg"]), nom["landing_lat_deg"], marker="*", ms=16,
                 color="tab:blue", mec="k", ls="none", label="nominal landing", zorder=6)
     if doc.get("mean_lat_deg") is not None:
         ax.plot(show(doc["mean_lon_deg"]), doc["mean_lat_deg"], marker="+", ms=14, mew=2, color="k",
-                ls="none", label="mean landing (MC)", zorder=6)
+                ls="none", label="mean landing (Monte Carlo)", zorder=6)
+    pts_lat = [] if lat is None else list(lat[idx])
+    pts_lon = [] if lon is None else list(show(lon[idx]))
+    for *_, la, lo in rings:
+        pts_lat += list(la)
+        pts_lon += list(show(lo))
+    if nom.get("landing_lat_deg") is not None:
+        pts_lat.append(nom["landing_lat_deg"])
+        pts_lon.append(float(show(nom["landing_lon_deg"])))
+    empty = not pts_lat
+    if empty:  # nothing landed: the launch site, and why
+        ax.plot(site[1] if site[1] <= 180 else site[1] - 360, site[0], marker="^", ms=10,
+                color="tab:red", mec="k", ls="none", label="launch site", zorder=6)
+        pts_lat, pts_lon = [site[0] - 5.0, site[0] + 5.0], [site[1] - 5.0, site[1] + 5.0]
+        counts = ", ".join(f"{k} {v:,}" for k, v in (doc.get("status_counts") or {}).items()
+                           if v)
+        ax.text(0.5, 0.75, "no sample landed" + (f"\n({counts})" if counts else ""),
+                ha="center", va="center", transform=ax.transAxes, fontsize=11, color="0.3")
     lat_c = doc.get("mean_lat_deg")
     if lat_c is None:
-        lat_c = nom.get("landing_lat_deg") or 0.0
+        lat_c = nom.get("landing_lat_deg") or float(np.mean(pts_lat))
     title = "Landing footprint"
     if doc.get("n_samples"):
         title += f": {doc['n_landed']:,} of {doc['n_samples']:,} samples landed"
@@ -198,14 +259,6 @@ def plot_footprint(path, result):
         title += f"\nlinear CEP50 {doc['linear']['cep50_km']:.2f} km"
     ax.set_title(title, fontsize=11)
     ax.legend(fontsize=8, loc="upper right", framealpha=0.85)
-    pts_lat = [] if lat is None else list(lat[idx])
-    pts_lon = [] if lon is None else list(show(lon[idx]))
-    for *_, la, lo in rings:
-        pts_lat += list(la)
-        pts_lon += list(show(lo))
-    if nom.get("landing_lat_deg") is not None:
-        pts_lat.append(nom["landing_lat_deg"])
-        pts_lon.append(float(show(nom["landing_lon_deg"])))
     set_map_axes(ax, pts_lat, pts_lon, lat_c)
     if local:
         _plot_local(axes[0, 1], doc, lat, lon, idx)
@@ -213,26 +266,60 @@ def plot_footprint(path, result):
     save_figure(fig, path)
 
 
-def plot_histograms(path, outputs):
+def plot_histograms(path, outputs, nominal=None, inputs=None, input_nominal=None,
+                    inputs_note=""):
     """``histograms.png``: range, flight time, apogee and max q of the landed samples
-    (``outputs``: ``runner.OUTPUT_FIELDS`` arrays)."""
+    (``outputs``: ``runner.OUTPUT_FIELDS`` arrays), with the 5/50/95 % percentiles and the
+    nominal flight's value (``nominal``: name -> value), and a row of the dispersed inputs flown
+    (``inputs``: name -> values, ``input_nominal``: name -> nominal value; ``inputs_note`` says
+    which samples they are)."""
     landed = is_landed(np.asarray(outputs["status"]))
     items = [("range_km", 1.0, "range [km]"), ("flight_time_s", 1.0, "flight time [s]"),
              ("apogee_km", 1.0, "apogee [km]"), ("max_q_pa", 1e-3, "max dynamic pressure [kPa]")]
-    fig = new_figure((10, 7), dpi=110)
-    axes = fig.subplots(2, 2)
-    for ax, (k, scale, label) in zip(axes.ravel(), items):
-        x = np.asarray(outputs[k])[landed] * scale
-        x = x[np.isfinite(x)]
+    inputs = {k: v for k, v in (inputs or {}).items() if len(v)}
+    n_in = len(inputs)
+    cols = max(4, min(n_in, 4))
+    rows = 1 + -(-n_in // cols)
+    fig = new_figure((4.2 * cols, 3.6 * rows + 0.6), dpi=110)
+    grid = fig.subplots(rows, cols, squeeze=False)
+    nominal = nominal or {}
+
+    def hist(ax, x, label, nom, percentiles=True):
+        x = np.asarray(x, float)
+        x = x[np.isfinite(x) & (np.abs(x) <= 1e100)]
         if len(x):
-            ax.hist(x, bins=min(80, max(10, int(math.sqrt(len(x))))), color="tab:blue", alpha=0.8)
-            for p, ls in zip(np.percentile(x, PERCENTILES), (":", "-", ":")):
-                ax.axvline(p, color="k", ls=ls, lw=1)
+            ax.hist(x, bins=min(80, max(10, int(math.sqrt(len(x))))), color="tab:blue",
+                    alpha=0.8)
+            if percentiles:
+                for p, ls in zip(np.percentile(x, PERCENTILES), (":", "-", ":")):
+                    ax.axvline(p, color="k", ls=ls, lw=1)
+        else:
+            ax.text(0.5, 0.5, "no values", ha="center", va="center", transform=ax.transAxes,
+                    color="0.4")
+        if nom is not None and np.isfinite(nom):
+            ax.axvline(nom, color="tab:red", lw=1.6, label="nominal")
+            ax.legend(fontsize=8, loc="upper right")
         ax.set_xlabel(label)
         ax.set_ylabel("samples")
         ax.ticklabel_format(useOffset=False, axis="x")
         ax.grid(alpha=0.3)
-    fig.suptitle(f"Landed samples: {int(landed.sum()):,} (lines: 5, 50, 95 % percentiles)")
+
+    for ax, (k, scale, label) in zip(grid[0], items):
+        nom = nominal.get(k)
+        hist(ax, np.asarray(outputs[k])[landed] * scale, label,
+             None if nom is None else float(nom) * scale)
+    for ax in grid[0][len(items):]:
+        ax.set_visible(False)
+    flat = [ax for r in grid[1:] for ax in r]
+    for ax, (k, v) in zip(flat, inputs.items()):
+        hist(ax, v, f"{k} (flown)", (input_nominal or {}).get(k), percentiles=False)
+    for ax in flat[n_in:]:
+        ax.set_visible(False)
+    title = (f"Landed samples: {int(landed.sum()):,} (black lines: 5, 50, 95 % percentiles; red: "
+             "the nominal flight)")
+    if n_in:
+        title += f"; bottom: the dispersed inputs flown{inputs_note}"
+    fig.suptitle(title)
     fig.tight_layout()
     save_figure(fig, path)
 
@@ -264,7 +351,9 @@ def plot_sweep(path, result) -> None:
             ax.legend(loc="upper right", fontsize=8)
         lat_c = float(np.mean(lat)) if landed.any() else site[0]
         ax.set_title(f"landing points coloured by {k}")
-        set_map_axes(ax, lat, lon, lat_c)
+        shown_site = wide or near or not landed.any()
+        set_map_axes(ax, np.append(lat, site[0]) if shown_site else lat,
+                     np.append(lon, site_lon) if shown_site else lon, lat_c)
     n, nl = len(landed), int(landed.sum())
     fig.suptitle(f"Sweep over {' x '.join(keys)}: {nl:,} of {n:,} flights landed")
     fig.tight_layout()

@@ -30,6 +30,7 @@ __all__ = [
     "plot_tracking",
     "plot_dynamic_pressure",
     "plot_altitude",
+    "ascent_peak",
     "display_longitudes",
     "new_figure",
     "save_figure",
@@ -287,14 +288,18 @@ def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, s
     def finite(p):
         return p is not None and bool(np.all(np.isfinite(plottable(p))))
 
+    # The station first and below (a large open square), so a launch site beside it stays seen.
     markers = []
-    if finite(launch):
-        markers.append(("launch", to_display(launch), dict(marker="^", color="green", ms=9)))
-    if finite(landing):
-        markers.append(("landing", to_display(landing), dict(marker="X", color="black", ms=9)))
     if finite(station):
         markers.append(("ground station", to_display(station),
-                        dict(marker="s", color="darkorange", ms=7, mfc="none", mew=1.5)))
+                        dict(marker="s", color="darkorange", ms=13, mfc="none", mew=1.5,
+                             zorder=4)))
+    if finite(launch):
+        markers.append(("launch", to_display(launch),
+                        dict(marker="^", color="green", mec="k", ms=8, zorder=6)))
+    if finite(landing):
+        markers.append(("landing", to_display(landing),
+                        dict(marker="X", color="black", ms=9, zorder=6)))
 
     # Zoom: the bounding box of the track and markers, a margin, a reasonable aspect ratio.
     all_lat = np.concatenate([lat, [m[1][0] for m in markers]])
@@ -335,7 +340,7 @@ def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, s
         la, lo = _break_jumps(np.where(powered, lat, np.nan)[:k + 1], lon_d[:k + 1], 180.0)
         ax.plot(lo, la, color=POWERED_COLOR, lw=2.4, label="powered")
     for name, (la, lo), style in markers:
-        ax.plot([lo], [la], ls="none", label=name, zorder=5, **style)
+        ax.plot([lo], [la], ls="none", label=name, **style)
 
     ax.set_xlim(lon0, lon1)
     ax.set_ylim(lat0, lat1)
@@ -514,20 +519,24 @@ def plot_trajectory_3d(r_ecef, powered_mask, path, *, title="Trajectory in ECEF"
     return save_figure(fig, path)
 
 
-def plot_tracking(t, az_deg, el_deg, path, windows=None, *, title=None):
-    """Azimuth and elevation of the ground-station antenna vs time (2x1), visibility shaded.
+def plot_tracking(t, az_deg, el_deg, path, windows=None, *, title=None, slant_range_m=None):
+    """Azimuth, elevation and (given) slant range of the ground-station antenna vs time,
+    visibility shaded.
 
     Args:
       t: (n,) time [s].
       az_deg: (n,) azimuth, clockwise from north [deg], [0, 360).
       el_deg: (n,) elevation above the local horizontal [deg].
       path: output PNG.
-      windows: optional list of ``(rise_s, set_s)`` visibility windows, shaded on both panels.
+      windows: optional list of ``(rise_s, set_s)`` visibility windows, shaded on every panel.
       title: figure title.
+      slant_range_m: optional (n,) distance from the station [m], a third panel [km].
     """
     t = plottable(t)
-    fig = new_figure((10, 7))
-    ax_az, ax_el = fig.subplots(2, 1, sharex=True)
+    panels = 3 if slant_range_m is not None else 2
+    fig = new_figure((10, 7 if panels == 2 else 9.5))
+    axs = fig.subplots(panels, 1, sharex=True)
+    ax_az, ax_el = axs[0], axs[1]
     x, y = _break_jumps(t, plottable(az_deg), 180.0)
     ax_az.plot(x, y, lw=1.3)
     ax_az.set_ylabel("Azimuth (deg)")
@@ -536,24 +545,35 @@ def plot_tracking(t, az_deg, el_deg, path, windows=None, *, title=None):
     ax_el.plot(t, plottable(el_deg), lw=1.3)
     ax_el.axhline(0.0, color="k", lw=0.9, label="horizon (elevation 0)")
     ax_el.set_ylabel("Elevation (deg)")
-    ax_el.set_xlabel("Time (s)")
+    if panels == 3:
+        rng = plottable(slant_range_m) / 1e3
+        ax_r = axs[2]
+        if np.isfinite(rng).any():
+            _line(ax_r, t, rng, lw=1.3)
+        else:
+            _no_data(ax_r)
+        ax_r.set_ylabel("Slant range (km)")
+        ax_r.ticklabel_format(useOffset=False, axis="y")
+    axs[-1].set_xlabel("Time (s)")
     for i, (rise, set_) in enumerate(windows or []):
-        for ax in (ax_az, ax_el):
+        for ax in axs:
             ax.axvspan(rise, set_, color="tab:green", alpha=0.12, lw=0,
                        label="visible" if (i == 0 and ax is ax_el) else None)
-    for ax in (ax_az, ax_el):
+    for ax in axs:
         ax.grid(alpha=0.3)
         _set_time_axis(ax, t)
     ax_el.legend(loc="best", fontsize=9)
-    fig.suptitle(title or "Azimuth and elevation of the tracking antenna")
+    fig.suptitle(title or ("Azimuth, elevation and slant range of the tracking antenna"
+                           if panels == 3 else "Azimuth and elevation of the tracking antenna"))
     fig.tight_layout()
     return save_figure(fig, path)
 
 
 def _time_series(t, y, path, *, mark, mark_label, ylabel, title, legend_loc, burnout_t,
-                 ylim_bottom=None):
-    """One quantity against time, with an optional marked point and the burnout line (a mark or
-    burnout time that is not finite is left out)."""
+                 ylim_bottom=None, more_marks=()):
+    """One quantity against time, with an optional marked point (and ``more_marks``: (t, y,
+    label, colour) tuples) and the burnout line (a mark or burnout time that is not finite is left
+    out)."""
     t, y = plottable(t), plottable(y)
     fig = new_figure((9, 5.5))
     ax = fig.add_subplot()
@@ -564,7 +584,11 @@ def _time_series(t, y, path, *, mark, mark_label, ylabel, title, legend_loc, bur
     _mark_burnout(ax, burnout_t)
     shown = mark is not None and bool(np.all(np.isfinite(plottable(mark))))
     if shown:
-        ax.plot([mark[0]], [mark[1]], "o", color="tab:red", label=mark_label)
+        ax.plot([mark[0]], [mark[1]], "o", color="tab:red", label=mark_label, zorder=5)
+    for tm, ym, label, color in more_marks:
+        if np.all(np.isfinite(plottable([tm, ym]))):
+            ax.plot([tm], [ym], "o", color=color, label=label, zorder=5)
+            shown = True
     if shown or (burnout_t is not None and np.isfinite(burnout_t)):
         ax.legend(loc=legend_loc)
     _set_time_axis(ax, t)
@@ -579,8 +603,19 @@ def _time_series(t, y, path, *, mark, mark_label, ylabel, title, legend_loc, bur
     return save_figure(fig, path)
 
 
-def plot_dynamic_pressure(t, q, path, max_q=None, *, burnout_t=None):
-    """Dynamic pressure vs time [kPa], with the maximum marked.
+def ascent_peak(t, q, apogee_time_s):
+    """(t_s, q) of the largest sample of ``q`` before the apogee (the ascent's peak), or None."""
+    t, q = plottable(t), plottable(q)
+    before = np.isfinite(q) & np.isfinite(t) & (t <= apogee_time_s)
+    if not np.isfinite(apogee_time_s) or not before.any():
+        return None
+    i = int(np.flatnonzero(before)[np.argmax(q[before])])
+    return float(t[i]), float(q[i])
+
+
+def plot_dynamic_pressure(t, q, path, max_q=None, *, burnout_t=None, apogee_time_s=None):
+    """Dynamic pressure vs time [kPa], with the maximum marked and, given the apogee time, the
+    ascent's peak (the largest sample before the apogee) too.
 
     Args:
       t: (n,) time [s].
@@ -588,14 +623,20 @@ def plot_dynamic_pressure(t, q, path, max_q=None, *, burnout_t=None):
       path: output PNG.
       max_q: optional ``(t_s, q_pa)`` of the maximum.
       burnout_t: optional burnout time [s].
+      apogee_time_s: optional time of the apogee [s].
     """
     mark = label = None
     if max_q is not None:
         tq, qq = float(max_q[0]), float(max_q[1])
         mark, label = (tq, qq / 1e3), f"max q {qq / 1e3:.1f} kPa at {tq:.2f} s"
+    more = []
+    peak = ascent_peak(t, q, apogee_time_s) if apogee_time_s is not None else None
+    if peak is not None and (max_q is None or abs(peak[0] - float(max_q[0])) > 1e-6):
+        more.append((peak[0], peak[1] / 1e3,
+                     f"ascent peak {peak[1] / 1e3:.1f} kPa at {peak[0]:.2f} s", "tab:orange"))
     return _time_series(t, np.asarray(q, float) / 1e3, path, mark=mark, mark_label=label,
                         ylabel="Dynamic pressure (kPa)", title="Dynamic pressure variation",
-                        legend_loc="upper center", burnout_t=burnout_t)
+                        legend_loc="upper center", burnout_t=burnout_t, more_marks=more)
 
 
 def plot_altitude(t, alt, path, apogee=None, *, burnout_t=None):

@@ -42,6 +42,7 @@ NOMINAL_FILES = (
     "nominal.json",
 )
 MAX_MAP_POINTS = 5000  # footprint.kml/.geojson carry the landed samples only up to this many
+MAX_HISTOGRAM_INPUTS = 1_000_000  # histograms.png draws the inputs of at most this many samples
 
 
 # ---------------------------------------------------------------------------------------------
@@ -135,9 +136,11 @@ def write_nominal_files(result, out_dir) -> list:
                                  end_label="landing" if _ends_on_ground(result)
                                  else "end of flight"),
         plots.plot_tracking(t, view.az_deg, view.el_deg, out / "tracking.png", view.windows,
-                            title=f"Azimuth and elevation of the tracking antenna ({frame_word})"),
+                            title=("Azimuth, elevation and slant range of the tracking antenna "
+                                   f"({frame_word})"), slant_range_m=view.slant_range_m),
         plots.plot_dynamic_pressure(t, h.q_pa, out / "dynamic_pressure.png",
-                                    max_q=(doc["max_q_time_s"], doc["max_q_pa"]), burnout_t=tb),
+                                    max_q=(doc["max_q_time_s"], doc["max_q_pa"]), burnout_t=tb,
+                                    apogee_time_s=doc["apogee_time_s"]),
         plots.plot_altitude(t, alt, out / "altitude.png",
                             apogee=(doc["apogee_time_s"], doc["apogee_km"]), burnout_t=tb),
     ]
@@ -219,7 +222,15 @@ def write_footprint_files(result, out_dir) -> list:
     plot_footprint(out / "footprint.png", result)
     files.append("footprint.png")
     if result.samples is not None:
-        plot_histograms(out / "histograms.png", result.samples.outputs)
+        sm = result.samples
+        m = min(sm.n_kept, MAX_HISTOGRAM_INPUTS)
+        dispersed = [k for k in result.scenario.dispersion.names() if k in sm.names]
+        inputs = ({k: v for k, v in sm.rows(np.arange(m)).items() if k in dispersed}
+                  if dispersed and m else {})
+        note = f" (the first {m:,} samples)" if m < sm.n else ""
+        plot_histograms(out / "histograms.png", sm.outputs, nominal=result.nominal,
+                        inputs=inputs, input_nominal={k: float(getattr(sm.base, k))
+                                                      for k in inputs}, inputs_note=note)
         files.append("histograms.png")
     doc = footprint_document(result, result.samples is not None
                              and result.samples.n <= MAX_MAP_POINTS)

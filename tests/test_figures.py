@@ -1,0 +1,118 @@
+"""What the figures show (the Figure objects, captured before they are saved): the footprint with
+no landing, with no dispersion and in linear-only mode, its legend and drawing order, the ground
+track's markers, both dynamic-pressure peaks, the tracking panels, the histograms."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import rocketjax as rj
+from rocketjax.io import maps, plots, products
+
+SMALL = {"solver": {"powered_steps": 100, "coast_step_s": 4.0}}
+
+
+@pytest.fixture()
+def figures(monkeypatch):
+    """Every Figure saved, by file name."""
+    got = {}
+
+    def keep(fig, path):
+        got[str(path).rsplit("/", 1)[-1]] = fig
+        return path
+
+    monkeypatch.setattr(plots, "save_figure", keep)
+    monkeypatch.setattr(maps, "save_figure", keep)
+    return got
+
+
+def _footprint(tmp_path, figures, extra, n=24, method="mc", solver=SMALL):
+    sc = rj.scenario_from_dict({**solver, **extra})
+    result = rj.monte_carlo(sc, n, 1, method)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no matplotlib UserWarning (e.g. an empty legend)
+        products.write_footprint_files(result, tmp_path)
+    return sc, result, figures["footprint.png"]
+
+
+def test_footprint_without_a_landing_shows_the_launch_site(tmp_path, figures):
+    sc, result, fig = _footprint(tmp_path, figures, {"launch": {"elevation_deg": 5.0}})
+    assert result.statistics["n_landed"] == 0
+    ax = fig.axes[0]
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    lat, lon = sc.launch["latitude_deg"], sc.launch["longitude_deg"]
+    assert x0 < lon < x1 and y0 < lat < y1  # not 0 N 0 E
+    assert any("no sample landed" in t.get_text() for t in ax.texts)
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["launch site"]
+
+
+def test_footprint_legend_and_drawing_order(tmp_path, figures):
+    _, _, fig = _footprint(tmp_path, figures, {}, method="both")
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert len(labels) <= 5  # one entry per kind, not one per ellipse
+    assert sum("ellipses" in x for x in labels) == 2
+    samples = ax.collections[0]
+    rings = [line for line in ax.lines if line.get_color() in maps.COLORS.values()]
+    assert len(rings) == 6 and all(samples.get_zorder() > r.get_zorder() for r in rings)
+    assert all(r.get_linewidth() <= 1.5 for r in rings)  # thin outlines
+
+
+def test_footprint_of_no_dispersion_has_no_float_noise_axes(tmp_path, figures):
+    _, result, fig = _footprint(tmp_path, figures, {"dispersion": {}})
+    assert np.allclose(result.statistics["cov_en_km2"], 0.0, atol=1e-20)  # every sample alike
+    ax, local = fig.axes[0], fig.axes[1]
+    assert np.ptp(ax.get_xlim()) >= maps.MIN_MAP_SPAN_DEG * 0.99
+    assert np.ptp(local.get_xlim()) >= maps.MIN_LOCAL_SPAN_KM * 0.99
+    fig.canvas.draw()
+    for a in (ax, local):
+        assert a.xaxis.get_offset_text().get_text() == ""
+        assert a.yaxis.get_offset_text().get_text() == ""
+
+
+def test_linear_only_local_frame_says_what_its_centre_is(tmp_path, figures):
+    _, _, fig = _footprint(tmp_path, figures, {}, method="linear")
+    title = fig.axes[1].get_title()
+    assert "linear-covariance centre" in title and "mean" in title.split("(")[1]
+
+
+def test_histograms_show_the_nominal_and_the_dispersed_inputs(tmp_path, figures):
+    _, result, _ = _footprint(tmp_path, figures, {}, solver={})  # a trustworthy nominal
+    assert result.nominal["status"] == "landed"
+    fig = figures["histograms.png"]
+    visible = [a for a in fig.axes if a.get_visible()]
+    assert len(visible) == 4 + len(result.scenario.dispersion.names())
+    inputs = [a for a in visible if "(flown)" in a.get_xlabel()]
+    assert sorted(a.get_xlabel().split()[0] for a in inputs) == sorted(
+        result.scenario.dispersion.names())
+    red = [a for a in visible if any(line.get_color() == "tab:red" for line in a.lines)]
+    assert len(red) == len(visible)  # the nominal value on every panel
+
+
+@pytest.fixture(scope="module")
+def nominal_result():
+    return rj.nominal(rj.default_scenario())
+
+
+def test_ground_track_launch_is_drawn_over_the_station(tmp_path, figures, nominal_result):
+    products.write_nominal_files(nominal_result, tmp_path)
+    ax = figures["ground_track.png"].axes[0]
+    by = {line.get_label(): line for line in ax.lines}
+    assert by["launch"].get_zorder() > by["ground station"].get_zorder()
+    assert ax.lines.index(by["launch"]) > ax.lines.index(by["ground station"])
+
+
+def test_dynamic_pressure_marks_both_peaks_and_tracking_has_slant_range(tmp_path, figures,
+                                                                        nominal_result):
+    products.write_nominal_files(nominal_result, tmp_path)
+    ax = figures["dynamic_pressure.png"].axes[0]
+    labels = [line.get_label() for line in ax.lines]
+    assert any(x.startswith("max q") for x in labels)
+    ascent = [line for line in ax.lines if line.get_label().startswith("ascent peak")]
+    assert len(ascent) == 1
+    t_peak = float(ascent[0].get_xdata()[0])
+    assert 0.0 < t_peak < nominal_result.doc["apogee_time_s"]
+    tr = figures["tracking.png"]
+    assert [a.get_ylabel() for a in tr.axes] == ["Azimuth (deg)", "Elevation (deg)",
+                                                 "Slant range (km)"]
