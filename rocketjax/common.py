@@ -47,8 +47,9 @@ def wrap_360_deg(x):
 def is_landed(status):
     """Whether a flight landed: status ``landed`` only (it came down after burnout).
 
-    The footprint statistics, ellipses, plotted and exported landing points, ``n_landed`` and the
-    linear footprint's mean-input flight use this one.
+    The footprint statistics, ellipses, plotted and exported landing points, ``n_landed``, the
+    linear footprint's mean-input flight and the targeting iteration use this one; a flight
+    flagged ``inaccurate`` is not landed.
     """
     return status == LANDED
 
@@ -56,8 +57,11 @@ def is_landed(status):
 def has_impact_point(status):
     """Whether a flight has a ground impact point: status ``landed`` or ``impact_powered``.
 
-    Its landing latitude, longitude and range are kept (the runner sets them to NaN otherwise),
-    its landing Jacobian is finite (``batch_jacobian``), and the targeting iteration accepts it.
+    Its landing latitude, longitude and range are kept (the runner sets them to NaN otherwise)
+    and its landing Jacobian is finite (``batch_jacobian``). The other statuses have none:
+    ``no_impact``, ``nonfinite``, ``step_limit``, and ``inaccurate`` (the integration failed its
+    own check or its error estimate: no trustworthy landing point). The targeting iteration
+    accepts coasting landings only (:func:`is_landed`).
     """
     return (status == LANDED) | (status == IMPACT_POWERED)
 

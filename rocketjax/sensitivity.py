@@ -24,7 +24,7 @@ import numpy as np
 from . import integrator, linear
 from .common import has_impact_point, wrap_180_deg
 from .dispatch import block_size, shared_batch
-from .flight import as_params, fly, fly_jit
+from .flight import as_params, fly, fly_jit, fly_with_estimate_jit
 from .params import FlightParams, SolverConfig
 
 # Differentiable inputs, by scenario name (every numeric [launch] and [vehicle] key).
@@ -263,11 +263,12 @@ class SensitivityResult(NamedTuple):
     """Exact derivatives at a scenario's nominal flight (``INPUTS`` x ``OUTPUTS``, forward mode)."""
 
     scenario: object  # rocketjax.scenario.Scenario
-    status: str  # of the nominal flight
+    status: str  # of the nominal flight, judged by its error estimate ("inaccurate" possible)
     jacobian: np.ndarray  # (len(OUTPUTS), len(INPUTS)), in the named units
     nominal: dict  # OUTPUTS name -> value of the nominal flight
     variance_budget: dict | None  # linear.budget_summary of the dispersion (None without one)
     elapsed_s: float  # the flight and its Jacobian, compilation included
+    landing_error_estimate_m: float = float("nan")  # the nominal's, from fly_with_estimate
 
     def to_dict(self) -> dict:
         """The JSON document of ``rocketjax sensitivity``."""
@@ -281,6 +282,7 @@ class SensitivityResult(NamedTuple):
             "nominal": self.nominal,
             "mode": "jacfwd",
             "elapsed_s": self.elapsed_s,
+            "landing_error_estimate_m": self.landing_error_estimate_m,
         }
         if self.variance_budget is not None:
             doc["variance_budget"] = self.variance_budget
@@ -289,18 +291,21 @@ class SensitivityResult(NamedTuple):
 
 def sensitivities(scenario) -> SensitivityResult:
     """The Jacobian of ``OUTPUTS`` with respect to ``INPUTS`` at the scenario's nominal flight,
-    and the linear landing variance budget of its dispersion (``linear``)."""
+    and the linear landing variance budget of its dispersion (``linear``). The nominal is flown
+    with its error estimate (``flight.fly_with_estimate``), so its status is ``inaccurate``
+    where the integration misses the accuracy goals (its derivatives are then no better)."""
     cfg = scenario.solver
     p = as_params(scenario.params())
     t0 = time.perf_counter()
-    s = jax.device_get(fly_jit(p, cfg))
+    s, est = jax.device_get(fly_with_estimate_jit(p, cfg))
     status = integrator.STATUS_NAMES[int(s.status)]
     jac = np.asarray(jacobian(p, cfg, INPUTS, OUTPUTS, mode="fwd"))
     elapsed = time.perf_counter() - t0
     nominal = {k: float(getattr(s, k)) for k in OUTPUTS}
     budget = (landing_budget(jac, nominal["landing_lat_deg"], scenario.dispersion)
               if scenario.dispersion.entries else None)
-    return SensitivityResult(scenario, status, jac, nominal, budget, elapsed)
+    return SensitivityResult(scenario, status, jac, nominal, budget, elapsed,
+                             float(est.landing_m))
 
 
 __all__ = ["INPUTS", "OUTPUTS", "SensitivityResult", "jacobian", "batch_jacobian",

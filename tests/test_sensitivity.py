@@ -356,3 +356,22 @@ def test_sensitivity_out_says_what_it_wrote(tmp_path, capsys):
     out = capsys.readouterr().out
     assert f"Wrote {tmp_path / 'sensitivity.json'}" in out
     assert (tmp_path / "sensitivity.json").exists()
+
+
+def test_sensitivity_status_under_the_error_estimate(tmp_path, capsys):
+    import json
+
+    from rocketjax import cli
+
+    assert cli.main(["sensitivity", "--json"]) == 0
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)
+    assert doc["status"] == "landed" and 0 < doc["landing_error_estimate_m"] < 3.0
+    assert captured.err == ""
+    coarse = tmp_path / "coarse.toml"
+    coarse.write_text("[solver]\ntime_scale_fraction = 2.0\n")
+    assert cli.main(["sensitivity", str(coarse), "--json"]) == 0
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)
+    assert doc["status"] == "inaccurate" and doc["landing_error_estimate_m"] > 3.0
+    assert captured.err.startswith("rocketjax: warning:") and captured.err.count("\n") == 1

@@ -65,7 +65,11 @@ def run(scenario, args) -> CommandResult:
                 nominal["landing_lat_deg"], nominal["landing_lon_deg"], nominal["range_km"],
                 nominal["flight_time_s"]),
             "", "Jacobian (exact, jax.jacfwd through the located events):", ""]
-    if status != "landed":
+    if status == "inaccurate":
+        text.insert(2, "  note: the flight misses the integrator's accuracy goals (landing error "
+                       f"estimate {result.landing_error_estimate_m:.3g} m): its derivatives are "
+                       "not to be trusted either; refine [solver]")
+    elif status != "landed":
         text.insert(2, f"  note: the flight ends {status}, not landed: the landing rows are "
                        "derivatives of its final state")
     text.append(format_table(jac, INPUTS, OUTPUTS))
@@ -87,4 +91,8 @@ def run(scenario, args) -> CommandResult:
         write_json(path, doc)
         files.append(str(path))
         text.append(f"Wrote {path}")
-    return CommandResult(json=doc, text="\n".join(text), files=files)
+    warnings = ([f"the nominal flight misses the integrator's accuracy goals (landing error "
+                 f"estimate {result.landing_error_estimate_m:.3g} m): finer [solver] settings "
+                 "(e.g. a smaller time_scale_fraction or more powered_steps) bring it down"]
+                if status == "inaccurate" else [])
+    return CommandResult(json=doc, text="\n".join(text), files=files, warnings=warnings)
