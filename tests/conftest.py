@@ -18,3 +18,15 @@ def nominal_reference():
     from rocketjax.scenario import default_scenario
 
     return reference_flight(default_scenario().params())
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_functions():
+    """After each test module, drop the compiled functions it made (JAX's in-memory caches and the
+    shared batch functions): the persistent compilation cache reloads what a later module needs,
+    and the suite's memory stays that of one module instead of growing with every one."""
+    yield
+    from rocketjax import dispatch
+
+    dispatch._SHARED.clear()
+    jax.clear_caches()

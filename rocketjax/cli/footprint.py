@@ -268,7 +268,7 @@ def run(scenario, args) -> CommandResult:
             write_json(out / "run.json", record)
         files = write_footprint_files(result, out) + ["summary.json"]
         doc["files"] = files
-    if result.samples is not None:
+    if result.samples is not None and out is not None:
         doc["map_points_max"] = products.MAX_MAP_POINTS
         doc["map_points_left_out"] = result.samples.n > products.MAX_MAP_POINTS
     doc["elapsed_s"] = time.perf_counter() - t_start
