@@ -10,10 +10,15 @@ from ..io.jsonfile import write_json
 from ..sensitivity import INPUTS, OUTPUTS, sensitivities, unit_of
 from .shell import CommandResult
 
-__all__ = ["NAME", "HELP", "add_arguments", "format_table", "run"]
+__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "format_table", "run"]
 
 NAME = "sensitivity"
 HELP = "exact derivatives at the nominal flight"
+DESCRIPTION = ("Exact derivatives (forward mode through the located events) of the landing point, "
+               "range, flight time, apogee, maximum dynamic pressure and speed with respect to "
+               "every numeric [launch]/[vehicle] key at the nominal flight, and with a "
+               "[dispersion] the linear variance budget of the landing point. --out DIR writes "
+               "sensitivity.json.")
 
 
 def add_arguments(p) -> None:
@@ -60,7 +65,11 @@ def run(scenario, args) -> CommandResult:
                 nominal["landing_lat_deg"], nominal["landing_lon_deg"], nominal["range_km"],
                 nominal["flight_time_s"]),
             "", "Jacobian (exact, jax.jacfwd through the located events):", ""]
-    if status != "landed":
+    if status == "inaccurate":
+        text.insert(2, "  note: the flight misses the integrator's accuracy goals (landing error "
+                       f"estimate {result.landing_error_estimate_m:.3g} m): its derivatives are "
+                       "not to be trusted either; refine [solver]")
+    elif status != "landed":
         text.insert(2, f"  note: the flight ends {status}, not landed: the landing rows are "
                        "derivatives of its final state")
     text.append(format_table(jac, INPUTS, OUTPUTS))
@@ -81,4 +90,9 @@ def run(scenario, args) -> CommandResult:
         path = args.out / "sensitivity.json"
         write_json(path, doc)
         files.append(str(path))
-    return CommandResult(json=doc, text="\n".join(text), files=files)
+        text.append(f"Wrote {path}")
+    warnings = ([f"the nominal flight misses the integrator's accuracy goals (landing error "
+                 f"estimate {result.landing_error_estimate_m:.3g} m): finer [solver] settings "
+                 "(e.g. a smaller time_scale_fraction or more powered_steps) bring it down"]
+                if status == "inaccurate" else [])
+    return CommandResult(json=doc, text="\n".join(text), files=files, warnings=warnings)

@@ -1,20 +1,24 @@
 """What every command shares: exit statuses, the bad-input error, the result a command hands back,
-JSON output, option types and the compilation cache."""
+JSON output, option types, the help formatter and the compilation cache."""
 
 from __future__ import annotations
 
 import argparse
 import math
-import os
+import re
 from dataclasses import dataclass, field
 
+from ..cache import enable_compilation_cache
 from ..io.jsonfile import dumps
 
 __all__ = [
     "EXIT_OK",
     "EXIT_BAD_INPUT",
     "EXIT_UNREACHABLE",
+    "EXIT_NOT_CONVERGED",
+    "EXIT_TERMINATED",
     "UsageError",
+    "HelpFormatter",
     "CommandResult",
     "Parser",
     "dumps",
@@ -23,7 +27,8 @@ __all__ = [
     "enable_compilation_cache",
 ]
 
-EXIT_OK, EXIT_BAD_INPUT, EXIT_UNREACHABLE = 0, 2, 3
+EXIT_OK, EXIT_BAD_INPUT, EXIT_UNREACHABLE, EXIT_NOT_CONVERGED = 0, 2, 3, 4
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143  # Ctrl-C (SIGINT), SIGTERM: 128 + the signal
 
 
 class UsageError(ValueError):
@@ -38,13 +43,33 @@ class CommandResult:
     text: str
     exit_code: int = EXIT_OK
     files: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)  # one-line warnings, printed on stderr
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Help texts that keep their line breaks out and say every default once."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if ("(default" in text or action.default is None or action.default is False
+                or action.default is argparse.SUPPRESS):
+            return text
+        return text + " (default: %(default)s)"
+
+
+def _one_line(message: str) -> str:
+    """argparse's message without its "argument --x: " prefix where the rest names --x itself."""
+    m = re.match(r"argument ([^:]+): (.*)$", message, re.S)
+    if m and any(name in m.group(2) for name in m.group(1).split("/")):
+        message = m.group(2)
+    return " ".join(message.split())
 
 
 class Parser(argparse.ArgumentParser):
     """An ``ArgumentParser`` whose errors are one-line :class:`UsageError` (exit 2, no usage)."""
 
     def error(self, message):
-        raise UsageError(f"{self.prog}: {message}")
+        raise UsageError(_one_line(message))
 
 
 def _checked(name, convert, what, ok, must, shown):
@@ -70,19 +95,3 @@ def finite_float(name):
     """An argparse type: a finite number, else an error naming the option ``name``."""
     return _checked(name, float, "a number", math.isfinite, "finite",
                     lambda text, v: repr(text))
-
-
-def enable_compilation_cache():
-    """JAX's persistent compilation cache, so a second run starts without recompiling
-    (``ROCKETJAX_CACHE_DIR``, default ``~/.cache/rocketjax/jax``)."""
-    import jax
-
-    cache = os.environ.get("ROCKETJAX_CACHE_DIR",
-                           os.path.join(os.path.expanduser("~"), ".cache", "rocketjax", "jax"))
-    try:
-        os.makedirs(cache, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", cache)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    except OSError:
-        pass  # a read-only home: run without the cache

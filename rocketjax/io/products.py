@@ -14,6 +14,7 @@ import numpy as np
 
 from ..constants import R_EARTH_M
 from .geo import Document, Feature, Folder, Style, write_geojson, write_kml
+from .jsonfile import write_json
 from .tables import GROUND_TRACK_COLUMNS, TRAJECTORY_COLUMNS, write_samples_csv, write_table
 
 __all__ = [
@@ -38,8 +39,10 @@ NOMINAL_FILES = (
     "ground_track.csv",
     "ground_track.kml",
     "ground_track.geojson",
+    "nominal.json",
 )
 MAX_MAP_POINTS = 5000  # footprint.kml/.geojson carry the landed samples only up to this many
+MAX_HISTOGRAM_INPUTS = 1_000_000  # histograms.png draws the inputs of at most this many samples
 
 
 # ---------------------------------------------------------------------------------------------
@@ -56,14 +59,22 @@ def _phase_slices(powered):
     return np.arange(0, k + 1), np.arange(max(k, 0), n)
 
 
+def _ends_on_ground(result) -> bool:
+    """Whether the flight's last sample is a ground impact (landed or impact_powered)."""
+    return result.doc["status"] in ("landed", "impact_powered")
+
+
 def ground_track_document(result) -> Document:
     """The ground track of a ``report.NominalResult`` as a map document (7 decimals of degrees,
-    altitudes in metres above the sphere)."""
+    altitudes in metres above the sphere). Samples that are not finite are left out; the last
+    point is the landing (or impact) point, or the end of a flight that did not come down."""
     view, t, frame = result.view, result.flight.history.t_s, result.frame
     lat, lon, alt = view.lat_deg, view.lon_deg, result.altitude_m()
+    finite = np.isfinite(lat) & np.isfinite(lon) & np.isfinite(alt) & np.isfinite(t)
     items = []
     for phase, idx, color in zip(("powered", "coast"), _phase_slices(result.flight.history.powered),
                                  ("#d62728", "#1f77b4")):
+        idx = idx[finite[idx]]
         if len(idx) < 2:
             continue
         props = {"name": f"{phase} flight", "phase": phase, "frame": frame,
@@ -74,17 +85,25 @@ def ground_track_document(result) -> Document:
                              f"t = {t[idx[0]]:.3f} .. {t[idx[-1]]:.3f} s",
                              (("extrude", "0"), ("tessellate", "0"), ("altitudeMode", "absolute")),
                              digits=7))
-    launch = (float(lat[0]), float(lon[0]), float(t[0]))
-    landing = (view.landing_lat_deg, view.landing_lon_deg, float(result.doc["flight_time_s"]))
-    for name, (la, lo, ti) in (("launch", launch), ("landing", landing)):
+    points = [("launch", (float(lat[0]), float(lon[0]), float(t[0])))]
+    if _ends_on_ground(result):
+        points.append(("landing", (view.landing_lat_deg, view.landing_lon_deg,
+                                   float(result.doc["flight_time_s"]))))
+    elif finite.any():
+        k = int(np.flatnonzero(finite)[-1])
+        points.append(("end of flight", (float(lat[k]), float(lon[k]), float(t[k]))))
+    for name, (la, lo, ti) in points:
+        if not all(np.isfinite([la, lo, ti])):
+            continue
+        style = "landing" if name != "launch" else "launch"
         items.append(Feature(name, "Point", (lo, la), {"name": name, "t_s": ti, "frame": frame},
-                             name, f"t = {ti:.3f} s", (("altitudeMode", "clampToGround"),),
+                             style, f"t = {ti:.3f} s", (("altitudeMode", "clampToGround"),),
                              digits=7))
     styles = (Style("powered", "ff2827d6", "4"), Style("coast", "ffb4771f", "3"),
               Style("launch", icon_color="ff00a000"), Style("landing", icon_color="ff000000"))
     return Document("rocketjax nominal flight", items, styles,
                     f"Ground track in the {frame} Earth-fixed frame; altitudes above the "
-                    f"spherical Earth (R = {R_EARTH_M} m)")
+                    f"spherical Earth (R = {R_EARTH_M} m); status {result.doc['status']}")
 
 
 def write_nominal_files(result, out_dir) -> list:
@@ -106,15 +125,22 @@ def write_nominal_files(result, out_dir) -> list:
         plots.plot_ground_track(
             view.lat_deg, view.lon_deg, h.powered, out / "ground_track.png",
             launch=(view.lat_deg[0], view.lon_deg[0]),
-            landing=(view.landing_lat_deg, view.landing_lon_deg),
+            landing=(view.landing_lat_deg, view.landing_lon_deg) if _ends_on_ground(result)
+            else None,
             station=(gs["latitude_deg"], gs["longitude_deg"]),
-            title=f"Ground track ({frame_word}); range {view.range_km:.1f} km"),
+            title=f"Ground track ({frame_word}); " + (f"range {view.range_km:.1f} km"
+                                                        if _ends_on_ground(result)
+                                                        else f"no landing ({doc['status']})")),
         plots.plot_trajectory_3d(view.r_ecef_m, h.powered, out / "trajectory_3d.png",
-                                 title=f"Trajectory in ECEF ({frame_word})"),
+                                 title=f"Trajectory in ECEF ({frame_word})",
+                                 end_label="landing" if _ends_on_ground(result)
+                                 else "end of flight"),
         plots.plot_tracking(t, view.az_deg, view.el_deg, out / "tracking.png", view.windows,
-                            title=f"Azimuth and elevation of the tracking antenna ({frame_word})"),
+                            title=("Azimuth, elevation and slant range of the tracking antenna "
+                                   f"({frame_word})"), slant_range_m=view.slant_range_m),
         plots.plot_dynamic_pressure(t, h.q_pa, out / "dynamic_pressure.png",
-                                    max_q=(doc["max_q_time_s"], doc["max_q_pa"]), burnout_t=tb),
+                                    max_q=(doc["max_q_time_s"], doc["max_q_pa"]), burnout_t=tb,
+                                    apogee_time_s=doc["apogee_time_s"]),
         plots.plot_altitude(t, alt, out / "altitude.png",
                             apogee=(doc["apogee_time_s"], doc["apogee_km"]), burnout_t=tb),
     ]
@@ -129,8 +155,9 @@ def write_nominal_files(result, out_dir) -> list:
     track = ground_track_document(result)
     write_kml(out / "ground_track.kml", track)
     write_geojson(out / "ground_track.geojson", track)
+    write_json(out / "nominal.json", result.doc)
     return paths + [out / n for n in ("trajectory.csv", "ground_track.csv", "ground_track.kml",
-                                      "ground_track.geojson")]
+                                      "ground_track.geojson", "nominal.json")]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -167,8 +194,17 @@ def footprint_document(result, with_points: bool = True) -> Document:
                     {"name": f"sample {int(i)}", "sample": int(i)}, "pt")
             for la, lo, i in zip(*pts)]))
     styles = tuple(Style(f"{m}{k}", c, "2", poly_fill="0") for (m, k), c in _KML_COLORS.items())
+    n = result.samples.n if result.samples is not None else 0
+    if pts is not None:
+        note = f"every landed sample of the {n:,} as a point"
+    elif n:
+        note = (f"the landed samples are left out: points are written for runs of at most "
+                f"{MAX_MAP_POINTS:,} samples, and this one has {n:,} (samples.csv has them all)")
+    else:
+        note = "no Monte Carlo samples (linear covariance)"
     return Document("rocketjax landing footprint", items,
-                    styles + (Style("pt", icon_scale="0.4"),))
+                    styles + (Style("pt", icon_scale="0.4"),),
+                    f"Ellipses, nominal and mean landing; {note}")
 
 
 def write_footprint_files(result, out_dir) -> list:
@@ -186,7 +222,15 @@ def write_footprint_files(result, out_dir) -> list:
     plot_footprint(out / "footprint.png", result)
     files.append("footprint.png")
     if result.samples is not None:
-        plot_histograms(out / "histograms.png", result.samples.outputs)
+        sm = result.samples
+        m = min(sm.n_kept, MAX_HISTOGRAM_INPUTS)
+        dispersed = [k for k in result.scenario.dispersion.names() if k in sm.names]
+        inputs = ({k: v for k, v in sm.rows(np.arange(m)).items() if k in dispersed}
+                  if dispersed and m else {})
+        note = f" (the first {m:,} samples)" if m < sm.n else ""
+        plot_histograms(out / "histograms.png", sm.outputs, nominal=result.nominal,
+                        inputs=inputs, input_nominal={k: float(getattr(sm.base, k))
+                                                      for k in inputs}, inputs_note=note)
         files.append("histograms.png")
     doc = footprint_document(result, result.samples is not None
                              and result.samples.n <= MAX_MAP_POINTS)

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..dispersion import STATUS_NAMES
 from ..params import LAUNCH_KEYS, SCALE_KEYS, VEHICLE_KEYS, FlightParams
+from .jsonfile import temporary_path
 
 __all__ = [
     "CSV_INPUT_COLUMNS",
@@ -57,7 +58,7 @@ class SamplesCsv:
 
     def __init__(self, path: Path | str, base: FlightParams, names=()):
         self.path = Path(path)
-        self.tmp = self.path.with_name(f".{self.path.name}.tmp{os.getpid()}")
+        self.tmp = temporary_path(self.path)
         self._f = open(self.tmp, "w", newline="")
         columns = csv_columns(names)
         self._inputs = columns[1:columns.index("status")]
