@@ -8,11 +8,14 @@ blocks, fills the last block up with copies of a fill row, and dispatches every 
 fetches any result, so the host prepares the next block while the devices run. The Monte Carlo
 runner, ``batch_jacobian`` and ``solve_targets`` all go through it.
 
-The block size is :func:`block_size`: ``LANES_PER_DEVICE`` rows per device, or for a short batch
-the rows rounded up to ``LANE_QUANTUM`` per device. Rows held per device matter for the results'
-last bits, not only for speed: XLA's CPU code takes another path for lanes past the last full SIMD
-block and splits large loops over threads, so the runner, whose results must not depend on the
-chunk size or the device count, always uses the full block (``fixed=True``).
+The block size is :func:`block_size`: ``LANES_PER_DEVICE`` rows per device, or for a short batch the
+rows rounded up to ``LANE_QUANTUM`` per device. Rows held per device matter for the results' last
+bits, not only for speed: XLA's CPU code takes another path for lanes past the last full SIMD block
+and splits large loops over threads, so the runner, whose results must not depend on the chunk size
+or the device count, uses :func:`run_block_size`: a block of a size that depends on the run's number
+of flights only (``SMALL_LANES_PER_DEVICE`` per device below ``SMALL_RUN_FLIGHTS`` flights,
+``LANES_PER_DEVICE`` from there), never on the chunk or the device count. (Blocks of 256, 512 and
+1,024 lanes per device, over one or two devices, give bit-identical flights; tests check it.)
 """
 
 from __future__ import annotations
@@ -26,7 +29,10 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 __all__ = [
     "LANES_PER_DEVICE",
     "LANE_QUANTUM",
+    "SMALL_LANES_PER_DEVICE",
+    "SMALL_RUN_FLIGHTS",
     "block_size",
+    "run_block_size",
     "sharded_batch_jit",
     "BlockedBatch",
     "shared_batch",
@@ -34,6 +40,8 @@ __all__ = [
 
 LANES_PER_DEVICE = 1024  # rows per device of one compiled block: the one lane size
 LANE_QUANTUM = 64  # a short block holds a multiple of this many rows per device
+SMALL_LANES_PER_DEVICE = 256  # rows per device of a small run's block
+SMALL_RUN_FLIGHTS = 4096  # runs of fewer flights than this fly in the small blocks
 
 
 def block_size(n: int, n_devices: int, *, fixed: bool = False) -> int:
@@ -46,6 +54,18 @@ def block_size(n: int, n_devices: int, *, fixed: bool = False) -> int:
         return LANES_PER_DEVICE * n_devices
     per = -(-max(int(n), 1) // n_devices)
     per = min(LANES_PER_DEVICE, -(-per // LANE_QUANTUM) * LANE_QUANTUM)
+    return per * n_devices
+
+
+def run_block_size(n: int, n_devices: int) -> int:
+    """Rows of one compiled block of a Monte Carlo run of ``n`` flights over ``n_devices``.
+
+    ``SMALL_LANES_PER_DEVICE`` per device for runs of fewer than ``SMALL_RUN_FLIGHTS`` flights
+    (so that 1,000 flights do not pay for 1,024 lanes on every device), ``LANES_PER_DEVICE``
+    otherwise: a function of the run's size, not of its chunk, so a run's results do not depend
+    on how it is chunked.
+    """
+    per = SMALL_LANES_PER_DEVICE if int(n) < SMALL_RUN_FLIGHTS else LANES_PER_DEVICE
     return per * n_devices
 
 

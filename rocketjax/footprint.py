@@ -25,7 +25,7 @@ import jax
 import numpy as np
 
 from .common import has_impact_point, is_landed, surface_distance_km, to_east_north_km
-from .dispatch import block_size
+from .dispatch import run_block_size
 from .dispersion import STATUS_NAMES
 from .flight import ACCURACY_GOALS, RICHARDSON_RK4
 from .footprint_stats import ellipse_ring, linear_vs_mc, mc_statistics
@@ -190,7 +190,7 @@ def _nominal(scenario, cfg, devices, batch=None, samples=None):
     ``samples`` at half the steps. Returns (nominal dict, error_estimate dict or None)."""
     base = scenario.params()
     names = sample_names(scenario.dispersion)
-    batch = block_size(1, len(devices), fixed=True) if batch is None else batch
+    batch = run_block_size(1, len(devices)) if batch is None else batch
     idx = np.zeros(0, np.int64)
     if samples is not None:
         idx = np.flatnonzero(is_landed(samples.outputs["status"]))[:ESTIMATE_SAMPLES]

@@ -1,13 +1,13 @@
 """Monte Carlo flights in chunked, sharded batches, resumable from a store of finished chunks.
 
 :func:`run_batches` flies a stream of input chunks through one compiled batch function (``fly``
-vmapped over the chosen leaves, summary mode only; ``dispatch.BlockedBatch``, always in blocks of
-``dispatch.LANES_PER_DEVICE`` flights per device, the last one padded with the nominal), so the
-results are bit-identical whatever the chunk size or the device count. Memory is bounded by the
-chunk: only the per-sample summary values are kept. :func:`run_samples` feeds it the draws of
-``rocketjax.dispersion`` (sample i depends only on (seed, i)). With a :class:`ChunkStore` every
-finished chunk is written atomically to ``DIR/chunks/chunk_XXXXXX.npz`` and loaded instead of
-flown when the run is resumed.
+vmapped over the chosen leaves, summary mode only; ``dispatch.BlockedBatch``, in blocks whose size
+depends on the run's number of flights only, ``dispatch.run_block_size``, the last one padded with
+the nominal), so the results are bit-identical whatever the chunk size or the device count. Memory
+is bounded by the chunk: only the per-sample summary values are kept. :func:`run_samples` feeds it
+the draws of ``rocketjax.dispersion`` (sample i depends only on (seed, i)). With a
+:class:`ChunkStore` every finished chunk is written atomically to ``DIR/chunks/chunk_XXXXXX.npz``
+and loaded instead of flown when the run is resumed.
 """
 
 from __future__ import annotations
@@ -26,7 +26,13 @@ import numpy as np
 
 from . import dispersion, footprint_stats
 from .common import has_impact_point, is_landed
-from .dispatch import LANE_QUANTUM, LANES_PER_DEVICE, BlockedBatch, block_size, shared_batch
+from .dispatch import (
+    LANE_QUANTUM,
+    LANES_PER_DEVICE,
+    BlockedBatch,
+    run_block_size,
+    shared_batch,
+)
 from .dispersion import INVALID_INPUT
 from .flight import batch_axes, fly
 from .integrator import max_steps
@@ -101,8 +107,8 @@ class RunStats:
 def default_chunk(n: int, devices=None) -> int:
     """Automatic chunk size: 4 compiled batches (4 x 1,024 flights) per device, at most n.
 
-    The chunk is the unit of resuming and of the progress bar; it flies as batches of
-    ``LANES_PER_DEVICE`` per device, so it does not change the results."""
+    The chunk is the unit of resuming and of the progress bar; it flies as blocks of
+    ``dispatch.run_block_size``, so it does not change the results."""
     devices = list(devices or jax.devices())
     per = 4 * LANES_PER_DEVICE
     return max(1, min(int(n), per * len(devices)))
@@ -295,7 +301,7 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
       values_fn: ``(start, count) -> {name: (count,) values}``; must be a pure function of its
         arguments (resumed runs call it only for the chunks they fly).
       n: number of flights; ``chunk``: flights per chunk (a chunk flies as blocks of
-        ``dispatch.LANES_PER_DEVICE`` flights per device, the last one padded with the nominal).
+        ``dispatch.run_block_size(n, devices)`` flights, the last one padded with the nominal).
       cfg: static solver settings.
       store: finished chunks are saved there, and loaded instead of flown when present.
       progress: True: a tqdm bar on stderr; "lines": :class:`LineProgress`; False: none; None:
@@ -318,10 +324,10 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
     nd = len(devices)
     n, chunk = int(n), int(chunk)
     chunk = max(1, min(chunk, n)) if n else max(1, chunk)
-    # Every chunk flies as blocks of exactly LANES_PER_DEVICE lanes per device, whatever its size
-    # (dispatch.block_size(fixed=True)): one compiled shape keeps the results identical whatever
+    # Every chunk flies as blocks of one size per run, whatever the chunk (dispatch.run_block_size:
+    # small runs in small blocks): one compiled shape per run keeps the results identical whatever
     # the chunk size or the device count.
-    batch = block_size(n, nd, fixed=True)
+    batch = run_block_size(n, nd)
     if pad_to is not None:
         if pad_to % (nd * LANE_QUANTUM):
             raise ValueError("pad_to must be a multiple of the device count times LANE_QUANTUM")

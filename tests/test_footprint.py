@@ -8,10 +8,11 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import jax
 import numpy as np
 import pytest
 
-from rocketjax import cli, dispatch, runner
+from rocketjax import cli, dispatch, dispersion, runner
 from rocketjax.common import from_east_north_km, surface_distance_km, to_east_north_km
 from rocketjax.footprint_stats import (
     ellipse_axes,
@@ -616,3 +617,27 @@ def test_text_report_headers_and_even_columns(small_toml, capsys):
     text = capsys.readouterr().out
     assert "seed" not in text.splitlines()[0] and "linear covariance" in text.splitlines()[0]
     assert "orientation (major axis, clockwise from north)" in text  # the rows have a header
+
+
+def test_small_runs_fly_in_small_blocks_with_identical_flights():
+    """Runs under dispatch.SMALL_RUN_FLIGHTS fly in blocks of SMALL_LANES_PER_DEVICE lanes per
+    device (1,000 flights do not pay for 1,024 lanes on every device), and a flight's result does
+    not depend on the block it flies in."""
+    nd = len(jax.devices())
+    assert dispatch.run_block_size(1000, nd) == dispatch.SMALL_LANES_PER_DEVICE * nd
+    assert dispatch.run_block_size(dispatch.SMALL_RUN_FLIGHTS, nd) == dispatch.LANES_PER_DEVICE * nd
+    sc = default_scenario()
+    cfg = sc.solver._replace(powered_steps=100, coast_step_s=4.0)
+    spec, base = sc.dispersion, sc.params()
+    names = runner.sample_names(spec)
+
+    def values(s, c):
+        return dispersion.sample_inputs(spec, base, 5, s, c)
+
+    runs = []
+    for lanes in (dispatch.SMALL_LANES_PER_DEVICE, dispatch.LANES_PER_DEVICE):
+        chs = list(runner.run_batches(base, names, values, 600, 600, cfg, progress=False,
+                                      pad_to=lanes * nd))
+        runs.append({k: np.concatenate([c.outputs[k] for c in chs]) for k in chs[0].outputs})
+    for k in runs[0]:
+        np.testing.assert_array_equal(runs[0][k], runs[1][k])
