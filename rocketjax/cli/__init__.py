@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .._version import __version__
 from ..cpu import configure_cpu
-from . import footprint, nominal, sensitivity, sweep, target
+from . import footprint, iip, nominal, sensitivity, sweep, target
 from .shell import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
@@ -36,12 +36,13 @@ __all__ = ["main", "build_parser", "UsageError", "CommandResult", "dumps", "EXIT
            "EXIT_BAD_INPUT", "EXIT_UNREACHABLE", "EXIT_NOT_CONVERGED", "EXIT_INTERRUPTED",
            "EXIT_TERMINATED", "Terminated"]
 
-COMMANDS = (nominal, footprint, sweep, target, sensitivity)
-DESCRIPTION = ("Point-mass rocket flights to impact, their landing footprints, sweeps, targeting "
-               "and exact sensitivities. Every command takes an optional scenario file (TOML) "
-               "first; `rocketjax COMMAND --help` lists its options. Exit status: 0 success, "
-               "2 bad input, 3 target unreachable, 4 target not converged. Every command, option "
-               "and output: docs/commands.md and docs/outputs.md.")
+COMMANDS = (nominal, footprint, sweep, target, sensitivity, iip)
+DESCRIPTION = ("Point-mass rocket flights to impact, their landing footprints, sweeps, targeting, "
+               "exact sensitivities and instantaneous impact points. Every command takes an "
+               "optional scenario file (TOML) first; `rocketjax COMMAND --help` lists its "
+               "options. Exit status: 0 success, 2 bad input, 3 target unreachable, 4 target "
+               "not converged. Every command, option and output: docs/commands.md and "
+               "docs/outputs.md.")
 
 
 class Terminated(KeyboardInterrupt):

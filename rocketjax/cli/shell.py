@@ -24,6 +24,8 @@ __all__ = [
     "dumps",
     "positive_int",
     "finite_float",
+    "positive_float",
+    "open_probability",
     "enable_compilation_cache",
 ]
 
@@ -95,3 +97,15 @@ def finite_float(name):
     """An argparse type: a finite number, else an error naming the option ``name``."""
     return _checked(name, float, "a number", math.isfinite, "finite",
                     lambda text, v: repr(text))
+
+
+def positive_float(name):
+    """An argparse type: a finite number > 0, else an error naming the option ``name``."""
+    return _checked(name, float, "a number", lambda v: math.isfinite(v) and v > 0.0,
+                    "a finite number > 0", lambda text, v: repr(text))
+
+
+def open_probability(name):
+    """An argparse type: a probability strictly between 0 and 1, else an error naming ``name``."""
+    return _checked(name, float, "a number", lambda v: 0.0 < v < 1.0,
+                    "strictly between 0 and 1", lambda text, v: repr(text))

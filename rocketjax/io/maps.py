@@ -1,4 +1,4 @@
-"""Map figures of many flights: ``footprint.png``, ``histograms.png`` and ``sweep.png``.
+"""Map figures of many flights: ``footprint.png``, ``histograms.png``, ``sweep.png``, ``iip.png``.
 
 Built like every rocketjax figure (``plots.new_figure``: a ``Figure`` on an Agg canvas). Points are
 drawn in longitude/latitude degrees with a km scale bar, or on the whole plate carree world when
@@ -24,6 +24,8 @@ __all__ = [
     "plot_footprint",
     "plot_histograms",
     "plot_sweep",
+    "plot_iip",
+    "draw_zones",
 ]
 
 MAX_PLOT_POINTS = 20000  # footprint.png draws at most this many landed samples (a fixed subset)
@@ -36,7 +38,15 @@ COLORS = {("mc", 1): "tab:red", ("mc", 2): "tab:orange", ("mc", 3): "goldenrod",
 
 def ellipse_label(method, sigma, probability) -> str:
     """How an ellipse is named in the figures and the map files."""
-    return f"{method} {sigma}-sigma ({100 * probability:.1f} %)"
+    return f"{method} {sigma:.6g}-sigma ({100 * probability:.{_percent_digits(probability)}f} %)"
+
+
+def _percent_digits(probability) -> int:
+    """Decimals that show a probability in per cent without rounding it to 100 (99.9, 99.99)."""
+    d = 1
+    while d < 6 and round(100 * probability, d) >= 100.0:
+        d += 1
+    return d
 
 
 def _nice_length(x):
@@ -125,8 +135,8 @@ def _frame(doc):
 
 def _ellipse_style(method, k):
     mc = method == "mc"
-    return dict(color=COLORS[method, k], lw=1.3 if mc else 1.0, ls="-" if mc else "--",
-                alpha=0.9, zorder=3)
+    return dict(color=COLORS.get((method, k), "purple" if mc else "teal"), lw=1.3 if mc else 1.0,
+                ls="-" if mc else "--", alpha=0.9, zorder=3)
 
 
 def _method_label(method, d):
@@ -187,14 +197,15 @@ def _plot_local(ax, doc, lat, lon, idx):
     ax.grid(alpha=0.3)
 
 
-def plot_footprint(path, result):
+def plot_footprint(path, result, zones=None):
     """``footprint.png`` of a ``footprint.MonteCarloResult``: landed points, MC (solid) and linear
     (dashed) ellipses, the nominal and mean landing points.
 
     Left: the map in degrees (true shape, km scale bar). Right: along/cross-track km about the
     mean with independent axis scales, so a thin footprint's width stays visible. The samples are
     drawn over the thin ellipse outlines; the legend has one entry per kind. Without any landing
-    the map shows the launch site and says why.
+    the map shows the launch site and says why. ``zones`` (``zones.Zone``s) are outlined on the
+    map with their names (the map's extent stays the footprint's).
     """
     doc = result.to_dict()
     pts = result.landed_points()
@@ -258,6 +269,8 @@ def plot_footprint(path, result):
     elif (doc.get("linear") or {}).get("cep50_km") is not None:
         title += f"\nlinear CEP50 {doc['linear']['cep50_km']:.2f} km"
     ax.set_title(title, fontsize=11)
+    if zones:
+        draw_zones(ax, zones, show)
     ax.legend(fontsize=8, loc="upper right", framealpha=0.85)
     set_map_axes(ax, pts_lat, pts_lon, lat_c)
     if local:
@@ -356,5 +369,94 @@ def plot_sweep(path, result) -> None:
                      np.append(lon, site_lon) if shown_site else lon, lat_c)
     n, nl = len(landed), int(landed.sum())
     fig.suptitle(f"Sweep over {' x '.join(keys)}: {nl:,} of {n:,} flights landed")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def draw_zones(ax, zones, show=lambda x: x) -> None:
+    """Outline hazard zones (``zones.Zone``: name and shapely (Multi)Polygon in lon/lat [deg]) on
+    a lon/lat map: exteriors solid, holes dashed, the name at a point inside each part; the axes
+    limits are left alone (set them afterwards)."""
+    first = True
+    for z in zones:
+        parts = getattr(z.geometry, "geoms", [z.geometry])
+        for part in parts:
+            x, y = part.exterior.xy
+            ax.plot(show(np.asarray(x)), y, color="crimson", lw=1.2, zorder=2,
+                    label="zones" if first else None)
+            first = False
+            for hole in part.interiors:
+                hx, hy = hole.xy
+                ax.plot(show(np.asarray(hx)), hy, color="crimson", lw=0.9, ls="--", zorder=2)
+            ax.fill(show(np.asarray(x)), y, color="crimson", alpha=0.06, lw=0, zorder=1)
+            c = part.representative_point()
+            ax.annotate(z.name, (float(show(c.x)), c.y), color="crimson", fontsize=8,
+                        ha="center", va="center", zorder=2, annotation_clip=True)
+
+
+def plot_iip(path, trace, track=None, corridor=None, launch=None) -> None:
+    """``iip.png``: the instantaneous impact points of a ``corridor.IIPTrace`` coloured by cut
+    time, over the nominal ground track, with the dispersed corridor when given.
+
+    Args:
+      path: the PNG file.
+      trace: the IIP trace (cut times with no impact point are left out).
+      track: (lat [deg], lon [deg], powered bool) arrays of the nominal flight's ground track, or
+        None.
+      corridor: a ``corridor.IIPCorridor`` (its 3-sigma ellipses and envelope), or None.
+      launch: (lat, lon) of the launch site [deg], or None.
+    """
+    lat, lon, t = (np.asarray(a, float) for a in (trace.landing_lat_deg, trace.landing_lon_deg,
+                                                   trace.cut_time_s))
+    ok = np.isfinite(lat) & np.isfinite(lon)
+    env = corridor.envelope if corridor is not None else []
+    ells = [e for e in (corridor.ellipses if corridor is not None else []) if e]
+    t_lat = t_lon = None
+    if track is not None:
+        t_lat, t_lon = np.asarray(track[0], float), np.asarray(track[1], float)
+    show = display_lon(lon[ok], t_lon, *(r[1] for r in env),
+                       None if launch is None else launch[1])
+    fig = new_figure((10.0, 7.0), dpi=110)
+    ax = fig.subplots()
+    pts_lat, pts_lon = list(lat[ok]), list(show(lon[ok]))
+    for i, (elat, elon) in enumerate(env):
+        ax.fill(show(elon), elat, color="tab:orange", alpha=0.25, lw=0, zorder=1,
+                label="3-sigma corridor" if i == 0 else None)
+        pts_lat += list(elat)
+        pts_lon += list(show(elon))
+    for i, e in enumerate(ells):
+        rlat, rlon = e["ring"]
+        ax.plot(show(np.asarray(rlon)), rlat, color="tab:orange", lw=0.6, alpha=0.8, zorder=2,
+                label="3-sigma ellipse per cut time" if i == 0 else None)
+    if t_lat is not None:
+        powered = np.asarray(track[2], bool)
+        fin = np.isfinite(t_lat) & np.isfinite(t_lon)
+        k = int(np.flatnonzero(powered)[-1]) if powered.any() else 0
+        for idx, color, name in ((np.arange(0, k + 1), "tab:red", "ground track, powered"),
+                                 (np.arange(k, len(t_lat)), "tab:blue", "ground track, coast")):
+            idx = idx[fin[idx]]
+            if len(idx) > 1:
+                ax.plot(show(t_lon[idx]), t_lat[idx], color=color, lw=1.0, zorder=2, label=name)
+                pts_lat += list(t_lat[idx])
+                pts_lon += list(show(t_lon[idx]))
+    if ok.any():
+        ax.plot(show(lon[ok]), lat[ok], color="0.3", lw=0.7, zorder=3)
+        sc = ax.scatter(show(lon[ok]), lat[ok], c=t[ok], s=16, cmap="viridis", zorder=4,
+                        label="IIP (thrust cut at t)")
+        fig.colorbar(sc, ax=ax, label="cut time [s]", shrink=0.8)
+    if launch is not None:
+        lo = float(show(((launch[1] + 180.0) % 360.0) - 180.0))
+        ax.plot(lo, launch[0], marker="^", ms=10, color="tab:red", mec="k", ls="none",
+                label="launch site", zorder=5)
+        pts_lat.append(launch[0])
+        pts_lon.append(lo)
+    kind = "with drag" if trace.drag else "vacuum"
+    title = f"Instantaneous impact points ({kind}), {int(ok.sum())} of {len(t)} cut times impact"
+    if corridor is not None:
+        title += f"\n3-sigma corridor of {corridor.n_samples:,} Monte Carlo samples"
+    ax.set_title(title, fontsize=11)
+    ax.legend(fontsize=8, loc="best", framealpha=0.85)
+    lat_c = float(np.mean(pts_lat)) if pts_lat else 0.0
+    set_map_axes(ax, pts_lat, pts_lon, lat_c)
     fig.tight_layout()
     save_figure(fig, path)

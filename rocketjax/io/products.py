@@ -1,7 +1,9 @@
-"""The files of each result: what ``--out DIR`` holds after ``nominal``, ``footprint``, ``sweep``.
+"""The files of each result: what ``--out DIR`` holds after ``nominal``, ``footprint``, ``sweep``,
+``iip``.
 
 Each writer takes the library's result object (``report.NominalResult``,
-``footprint.MonteCarloResult``, ``sweep.SweepResult``) and a folder, and composes the formats of
+``footprint.MonteCarloResult``, ``sweep.SweepResult``, ``corridor.IIPTrace`` and
+``corridor.IIPCorridor``) and a folder, and composes the formats of
 this package (CSV tables, KML and GeoJSON maps, PNG figures). The files and their columns are
 listed in docs/outputs.md.
 """
@@ -25,6 +27,10 @@ __all__ = [
     "write_nominal_files",
     "write_footprint_files",
     "write_sweep_files",
+    "IIP_COLUMNS",
+    "iip_document",
+    "corridor_document",
+    "write_iip_files",
 ]
 
 NOMINAL_FILES = (
@@ -166,6 +172,7 @@ def write_nominal_files(result, out_dir) -> list:
 
 _KML_COLORS = {("mc", 1): "ff0000ff", ("mc", 2): "ff00a5ff", ("mc", 3): "ff00ffff",
                ("linear", 1): "ffff0000", ("linear", 2): "ffff8000", ("linear", 3): "ffffff00"}
+_KML_P_COLORS = {"mc": "ff800080", "linear": "ff808000"}  # ellipses of a given probability
 
 
 def footprint_document(result, with_points: bool = True) -> Document:
@@ -178,7 +185,8 @@ def footprint_document(result, with_points: bool = True) -> Document:
         label = ellipse_label(method, k, p)
         rings.append(Feature(label, "Polygon", np.stack([lo, la], axis=1),
                              {"name": label, "method": method, "sigma": k, "probability": p},
-                             f"{method}{k}", kml=(("tessellate", "1"),)))
+                             f"{method}{k}" if (method, k) in _KML_COLORS else f"{method}p",
+                             kml=(("tessellate", "1"),)))
     items = [Folder("ellipses", rings)]
     nom, stats = result.nominal, result.statistics
     if nom.get("landing_lat_deg") is not None:
@@ -194,6 +202,7 @@ def footprint_document(result, with_points: bool = True) -> Document:
                     {"name": f"sample {int(i)}", "sample": int(i)}, "pt")
             for la, lo, i in zip(*pts)]))
     styles = tuple(Style(f"{m}{k}", c, "2", poly_fill="0") for (m, k), c in _KML_COLORS.items())
+    styles += tuple(Style(f"{m}p", c, "2", poly_fill="0") for m, c in _KML_P_COLORS.items())
     n = result.samples.n if result.samples is not None else 0
     if pts is not None:
         note = f"every landed sample of the {n:,} as a point"
@@ -207,10 +216,11 @@ def footprint_document(result, with_points: bool = True) -> Document:
                     f"Ellipses, nominal and mean landing; {note}")
 
 
-def write_footprint_files(result, out_dir) -> list:
+def write_footprint_files(result, out_dir, zones=None) -> list:
     """Write ``samples.csv`` (with samples), ``footprint.png``, ``histograms.png`` (with
     samples), ``footprint.kml`` and ``footprint.geojson`` of a ``footprint.MonteCarloResult``
-    into ``out_dir``. Returns the file names in that order."""
+    into ``out_dir``; ``zones`` (``zones.Zone``s) are outlined on ``footprint.png``. Returns the
+    file names in that order."""
     from .maps import plot_footprint, plot_histograms
 
     out = Path(out_dir)
@@ -219,7 +229,7 @@ def write_footprint_files(result, out_dir) -> list:
     if result.samples is not None:
         write_samples_csv(out / "samples.csv", result.samples)
         files.append("samples.csv")
-    plot_footprint(out / "footprint.png", result)
+    plot_footprint(out / "footprint.png", result, zones=zones)
     files.append("footprint.png")
     if result.samples is not None:
         sm = result.samples
@@ -254,3 +264,125 @@ def write_sweep_files(result, out_dir) -> list:
     write_samples_csv(out / "samples.csv", result.samples)
     plot_sweep(out / "sweep.png", result)
     return ["samples.csv", "sweep.png"]
+
+
+# ---------------------------------------------------------------------------------------------
+# rocketjax iip
+# ---------------------------------------------------------------------------------------------
+
+IIP_COLUMNS = ("cut_time_s", "landing_lat_deg", "landing_lon_deg", "range_km", "flight_time_s",
+               "status")
+
+
+def _finite_runs(ok):
+    """Index arrays of the runs of consecutive True values of a bool array."""
+    idx = np.flatnonzero(ok)
+    if not idx.size:
+        return []
+    breaks = np.flatnonzero(np.diff(idx) > 1) + 1
+    return np.split(idx, breaks)
+
+
+def iip_document(trace, launch=None) -> Document:
+    """An IIP trace (``corridor.IIPTrace``) as a map document: the trace as a line (one per run
+    of consecutive cut times with an impact point; cut at the antimeridian by the writers), each
+    impact point with its cut time, and the launch site ``(lat, lon)`` when given."""
+    from ..flight import status_name
+
+    lat, lon = np.asarray(trace.landing_lat_deg, float), np.asarray(trace.landing_lon_deg, float)
+    t = np.asarray(trace.cut_time_s, float)
+    ok = np.isfinite(lat) & np.isfinite(lon)
+    kind = "with drag" if trace.drag else "vacuum"
+    lines = []
+    for run in _finite_runs(ok):
+        if len(run) < 2:
+            continue
+        lines.append(Feature("IIP trace", "LineString", np.stack([lon[run], lat[run]], axis=1),
+                             {"name": "IIP trace", "model": kind,
+                              "cut_time_start_s": float(t[run[0]]),
+                              "cut_time_end_s": float(t[run[-1]])}, "trace",
+                             f"impact points of thrust cuts at t = {t[run[0]]:.3f} .. "
+                             f"{t[run[-1]]:.3f} s ({kind})", (("tessellate", "1"),)))
+    points = [Feature(f"t = {t[i]:.3f} s", "Point", (float(lon[i]), float(lat[i])),
+                      {"name": f"cut at {t[i]:.3f} s", "cut_time_s": float(t[i]),
+                       "range_km": float(trace.range_km[i]),
+                       "flight_time_s": float(trace.flight_time_s[i]),
+                       "status": status_name(trace.status[i])}, "iip",
+                      f"impact {trace.flight_time_s[i]:.3f} s after launch, range "
+                      f"{trace.range_km[i]:.3f} km")
+              for i in np.flatnonzero(ok)]
+    items = list(lines) + [Folder("impact points", points)]
+    if launch is not None:
+        items.append(Feature("launch", "Point", (float(launch[1]), float(launch[0])),
+                             {"name": "launch"}, "launch"))
+    n_out = int((~ok).sum())
+    note = f"; {n_out} cut time(s) without an impact point left out" if n_out else ""
+    return Document("rocketjax instantaneous impact points", items,
+                    (Style("trace", "ff0000ff", "3"), Style("iip", icon_scale="0.5"),
+                     Style("launch", icon_color="ff00a000")),
+                    f"IIP trace ({kind}): where the vehicle comes down for a thrust cut at each "
+                    f"cut time{note}")
+
+
+def corridor_document(corridor) -> Document:
+    """A dispersed IIP corridor (``corridor.IIPCorridor``) as a map document: the envelope
+    (polygons), the 3-sigma ellipse of each cut time (polygons) and the mean IIP trace."""
+    env = [Feature("corridor", "Polygon", np.stack([lon, lat], axis=1),
+                   {"name": "corridor", "sigma": corridor.ellipses[0]["sigma"]
+                    if corridor.ellipses and corridor.ellipses[0] else None,
+                    "n_samples": corridor.n_samples},
+                   "envelope", kml=(("tessellate", "1"),))
+           for lat, lon in corridor.envelope]
+    ells = []
+    for t, n, e in zip(corridor.cut_time_s, corridor.n_impact, corridor.ellipses):
+        if not e:
+            continue
+        rlat, rlon = (np.asarray(a, float) for a in e["ring"])
+        ells.append(Feature(f"t = {t:.3f} s", "Polygon", np.stack([rlon, rlat], axis=1),
+                            {"name": f"cut at {t:.3f} s", "cut_time_s": float(t),
+                             "n_impact": int(n), "sigma": e["sigma"],
+                             "semi_major_km": e["semi_major_km"],
+                             "semi_minor_km": e["semi_minor_km"],
+                             "orientation_deg": e["orientation_deg"]}, "ellipse",
+                            kml=(("tessellate", "1"),)))
+    mlat, mlon = np.asarray(corridor.mean_lat_deg), np.asarray(corridor.mean_lon_deg)
+    ok = np.isfinite(mlat) & np.isfinite(mlon)
+    mean = [Feature("mean IIP trace", "LineString", np.stack([mlon[r], mlat[r]], axis=1),
+                    {"name": "mean IIP trace"}, "mean", kml=(("tessellate", "1"),))
+            for r in _finite_runs(ok) if len(r) > 1]
+    items = [Folder("corridor", env), Folder("3-sigma ellipses", ells)] + mean
+    kind = "with drag" if corridor.drag else "vacuum"
+    return Document("rocketjax IIP corridor", items,
+                    (Style("envelope", "ff0080ff", "2", poly_fill="0"),
+                     Style("ellipse", "800080ff", "1", poly_fill="0"),
+                     Style("mean", "ff000000", "2")),
+                    f"Dispersed IIP corridor ({kind}) of {corridor.n_samples:,} Monte Carlo "
+                    f"samples (seed {corridor.seed}): the 3-sigma ellipse of the IIP at each cut "
+                    "time and the area they sweep")
+
+
+def write_iip_files(out_dir, trace, track=None, corridor=None, launch=None) -> list:
+    """Write ``iip.csv``, ``iip.kml``, ``iip.geojson``, ``iip.png`` of a ``corridor.IIPTrace``
+    and, with ``corridor`` (``corridor.IIPCorridor``), ``corridor.geojson`` and ``corridor.kml``
+    into ``out_dir``. ``track``: the nominal ground track ``(lat, lon, powered)`` for the figure;
+    ``launch``: ``(lat, lon)`` [deg]. Returns the file names."""
+    from ..flight import status_name
+    from .maps import plot_iip
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_table(out / "iip.csv", IIP_COLUMNS, [
+        np.asarray(trace.cut_time_s, float), np.asarray(trace.landing_lat_deg, float),
+        np.asarray(trace.landing_lon_deg, float), np.asarray(trace.range_km, float),
+        np.asarray(trace.flight_time_s, float), [status_name(s) for s in trace.status]])
+    doc = iip_document(trace, launch)
+    write_kml(out / "iip.kml", doc)
+    write_geojson(out / "iip.geojson", doc)
+    plot_iip(out / "iip.png", trace, track, corridor, launch)
+    files = ["iip.csv", "iip.kml", "iip.geojson", "iip.png"]
+    if corridor is not None:
+        cdoc = corridor_document(corridor)
+        write_geojson(out / "corridor.geojson", cdoc)
+        write_kml(out / "corridor.kml", cdoc)
+        files += ["corridor.geojson", "corridor.kml"]
+    return files
