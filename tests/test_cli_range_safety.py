@@ -248,6 +248,27 @@ def test_probability_ellipses_in_the_text_and_the_maps(fp_run, files):
     assert "across 180" in text and "ring" in text and "linear" in text
 
 
+def test_zones_of_a_run_past_the_kept_samples(fp_run, files, monkeypatch):
+    """Past the samples kept in memory the zones count the kept ones, and say so."""
+    from rocketjax import footprint_stats
+
+    monkeypatch.setattr(footprint_stats, "SUBSAMPLE_MAX", 120)
+    code, out, err = run_cli(["footprint", files / "sc.toml", "--samples", FP_SAMPLES,
+                              "--zones", files / "zones.geojson", "--json"])
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["zones_n_samples"] == 120 and "120" in doc["zones_subsample"]
+    full = {z["name"]: z for z in fp_run[0]["zones"]}
+    rows = read_samples_csv(fp_run[1] / "samples.csv")[:120]  # the same draws
+    g = Polygon(ZONES["features"][1]["geometry"]["coordinates"][0],
+                ZONES["features"][1]["geometry"]["coordinates"][1:])
+    k = sum(r["status"] in ("landed", "impact_powered") and g.intersects(Point(
+        (r["landing_lon_deg"] + 180.0) % 360.0 - 180.0, r["landing_lat_deg"])) for r in rows)
+    ring = doc["zones"][1]
+    assert ring["n_inside"] == k and ring["p_inside"] == k / 120
+    assert ring["p_inside_linear"] == full["ring"]["p_inside_linear"]
+
+
 # ---------------------------------------------------------------------------------------------
 # Bad input
 

@@ -382,15 +382,15 @@ def draw_zones(ax, zones, show=lambda x: x) -> None:
         parts = getattr(z.geometry, "geoms", [z.geometry])
         for part in parts:
             x, y = part.exterior.xy
-            ax.plot(show(np.asarray(x)), y, color="crimson", lw=1.2, zorder=2,
+            ax.plot(show(np.asarray(x)), y, color="tab:brown", lw=1.2, zorder=2,
                     label="zones" if first else None)
             first = False
             for hole in part.interiors:
                 hx, hy = hole.xy
-                ax.plot(show(np.asarray(hx)), hy, color="crimson", lw=0.9, ls="--", zorder=2)
-            ax.fill(show(np.asarray(x)), y, color="crimson", alpha=0.06, lw=0, zorder=1)
+                ax.plot(show(np.asarray(hx)), hy, color="tab:brown", lw=0.9, ls="--", zorder=2)
+            ax.fill(show(np.asarray(x)), y, color="tab:brown", alpha=0.06, lw=0, zorder=1)
             c = part.representative_point()
-            ax.annotate(z.name, (float(show(c.x)), c.y), color="crimson", fontsize=8,
+            ax.annotate(z.name, (float(show(c.x)), c.y), color="tab:brown", fontsize=8,
                         ha="center", va="center", zorder=2, annotation_clip=True)
 
 
@@ -457,6 +457,26 @@ def plot_iip(path, trace, track=None, corridor=None, launch=None) -> None:
     ax.set_title(title, fontsize=11)
     ax.legend(fontsize=8, loc="best", framealpha=0.85)
     lat_c = float(np.mean(pts_lat)) if pts_lat else 0.0
-    set_map_axes(ax, pts_lat, pts_lon, lat_c)
+    if is_wide(pts_lat, pts_lon) and np.ptp(pts_lon) < 300.0 and np.ptp(pts_lat) < 120.0:
+        _box_axes(ax, pts_lat, pts_lon)  # a long trace: its own box, not the whole world
+    else:
+        set_map_axes(ax, pts_lat, pts_lon, lat_c)
     fig.tight_layout()
     save_figure(fig, path)
+
+
+def _box_axes(ax, lat_deg, lon_deg):
+    """Degrees axes about the points' box (5 % margins), aspect 1/cos of its middle latitude."""
+    la, lo = np.asarray(lat_deg, float), np.asarray(lon_deg, float)
+    ok = np.isfinite(la) & np.isfinite(lo)
+    la, lo = la[ok], lo[ok]
+    hx, hy = 0.55 * np.ptp(lo), 0.55 * np.ptp(la)
+    cx, cy = 0.5 * (lo.min() + lo.max()), 0.5 * (la.min() + la.max())
+    ax.set_xlim(cx - hx, cx + hx)
+    ax.set_ylim(max(cy - hy, -90.0), min(cy + hy, 90.0))
+    ax.set_xlabel("longitude [deg E]")
+    ax.set_ylabel("latitude [deg N]")
+    ax.grid(alpha=0.3)
+    ax.set_aspect(1.0 / max(math.cos(cy * DEG), 0.2), adjustable="box")
+    ax.text(0.01, 0.01, f"equirectangular, true scale at {cy:.0f} deg latitude",
+            transform=ax.transAxes, fontsize=8, va="bottom")
