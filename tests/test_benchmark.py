@@ -32,3 +32,34 @@ def test_worker_env_device_count():
 def test_elevations_share_prefix():
     b = _benchmark()
     assert (b.elevations(10)[:5] == b.elevations(5)).all()
+
+
+def _speed():
+    if "rj_speed" not in sys.modules:
+        spec = importlib.util.spec_from_file_location("rj_speed", STUDIES / "speed.py")
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules["rj_speed"] = mod
+        spec.loader.exec_module(mod)
+    return sys.modules["rj_speed"]
+
+
+def test_speed_study_scenarios_are_valid_and_render():
+    """studies/speed.py: every physics variant is a valid scenario with the section it names, and
+    the report renders from a result of the shape its workers write."""
+    from rocketjax import scenario_from_dict
+
+    s = _speed()
+    models = {name: scenario_from_dict(d).solver.model for name, d in s.variants().items()}
+    assert models["seed"] == scenario_from_dict({}).solver.model
+    assert models["seed, wgs84"].earth == "wgs84"
+    assert models["seed, ussa1976 + cd(Mach)"].atmosphere == "ussa1976"
+    run = {"n": 10, "mean_steps": 2.0, "wall_s": 1.0, "flights_per_s": 10.0, "ns_per_step": 5e7}
+    side = {"runs": {"footprint": run}, "n_devices": 2, "all_flights_per_s": [10.0],
+            "nominal_steps": 2, "nominal_landing_error_m": 1.0}
+    res = {"n": 10, "reps": 1, "loadavg_start": (0.0,), "loadavg_end": (0.0,), "commit_rev": "abc",
+           "commit": {"now": side, "then": side}, "total_s": 1.0,
+           "small": {"runs": {"1000": run, "100000": run}},
+           "jacobian": {"runs": {"forward": run, "batch_jacobian": run}},
+           "physics": {"runs": {name: run for name in s.variants()}}}
+    md = s.render(res)
+    assert "1.00x" in md and "Per-flight rate of 1,000 over 100,000: 1.00" in md

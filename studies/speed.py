@@ -1,0 +1,305 @@
+"""Speed against its goals, side by side in one run: the runner now and at an earlier commit, small
+runs, Jacobians, and the cost of the physics beyond the seed.
+
+    python3 studies/speed.py [--commit c30f753] [--reps 3] [--quick] [--out studies/out/speed]
+
+Every figure comes from fresh worker processes started by this script (the XLA device count is
+fixed when JAX starts), each timing the best of ``--reps`` repetitions after a first call that
+compiles; the measurements that are compared run interleaved (A, B, A, B, ...), so a change in
+the machine's load hits both sides alike. Rows:
+
+* the default footprint (the embedded default scenario and its default dispersion, seed 0, N =
+  10,000, ``runner.run_samples`` on one host device per core): this checkout against
+  ``--commit`` (exported with ``git archive`` into a temporary folder and imported from there),
+  flights per second, mean RK4 steps per flight, and the nominal's landing error against the
+  reference path (``reference_flight``, rtol 1e-13);
+* small runs: the per-flight rate of N = 1,000 over that of N = 100,000 (same runner, cores);
+* ``sensitivity.batch_jacobian`` of the landing (lat, lon) with respect to (azimuth, elevation)
+  over the forward runner of the same 10,000 flights (the same devices, interleaved);
+* the physics beyond the seed: the same footprint with ``[atmosphere] model = "ussa1976"`` and a
+  cd(Mach) table, on ``[earth] model = "wgs84"``, under a 50-level ``[wind]`` profile, and a
+  sounding rocket with all of them, each against the same vehicle in the seed's model: flights per
+  second (the cost ratio per flight) and per RK4 step (the flights differ in step count, since the
+  physics changes the trajectory).
+
+Prints a markdown report and writes it with the raw JSON under ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+MACH_TABLE = {"mach": [0.0, 0.8, 1.05, 1.3, 3.0, 6.0], "cd": [0.30, 0.32, 0.48, 0.42, 0.30, 0.25]}
+
+
+def _wind50():
+    import numpy as np
+
+    alt = np.linspace(0.0, 24500.0, 50)
+    return {"altitude_m": alt.tolist(), "east_mps": (20.0 * np.sin(alt / 4000.0)).tolist(),
+            "north_mps": (5.0 * np.cos(alt / 3000.0)).tolist()}
+
+
+SOUNDING = {
+    "vehicle": {"initial_mass_kg": 600.0, "fuel_mass_kg": 400.0, "mass_flow_kgps": 40.0,
+                "exhaust_velocity_mps": 2200.0, "reference_area_m2": 0.07, "cd": 0.3},
+    "launch": {"latitude_deg": 36.85, "longitude_deg": -76.29, "speed_mps": 45.0,
+               "azimuth_deg": 100.0, "elevation_deg": 82.0},
+    "dispersion": {"azimuth_deg": 0.5, "elevation_deg": 0.3},
+}
+
+
+def variants():
+    """name -> scenario dict (sections added to the default scenario or the sounding rocket)."""
+    wind = _wind50()
+    snd_all = {k: dict(v) for k, v in SOUNDING.items()}
+    snd_all["vehicle"] = {k: v for k, v in SOUNDING["vehicle"].items() if k != "cd"}
+    snd_all.update({"earth": {"model": "wgs84"}, "atmosphere": {"model": "ussa1976"},
+                    "aerodynamics": MACH_TABLE, "wind": wind})
+    return {
+        "seed": {},
+        "seed, ussa1976 + cd(Mach)": {"atmosphere": {"model": "ussa1976"},
+                                      "aerodynamics": MACH_TABLE},
+        "seed, wgs84": {"earth": {"model": "wgs84"}},
+        "seed, 50-level wind": {"wind": wind},
+        "sounding rocket": SOUNDING,
+        "sounding rocket, wgs84 + ussa1976 + cd(Mach) + 50-level wind": snd_all,
+    }
+
+
+# ------------------------------------------------------------------------------------------------
+# Worker (a fresh process; imports whichever rocketjax PYTHONPATH puts first)
+# ------------------------------------------------------------------------------------------------
+
+def _fps_runs(rj, tasks, reps):
+    """Interleaved timing: tasks is a list of (key, fn -> (n, outputs)); returns key -> dict."""
+    import numpy as np
+
+    res = {}
+    for key, fn in tasks:  # first calls: compile (or load)
+        t0 = time.perf_counter()
+        n, out = fn()
+        res[key] = {"first_call_s": time.perf_counter() - t0, "times_s": [], "n": n,
+                    "mean_steps": float(np.mean(out["n_steps"])),
+                    "landed": int(np.sum(out["status"] == 1))}
+    for _ in range(reps):
+        for key, fn in tasks:
+            t0 = time.perf_counter()
+            fn()
+            res[key]["times_s"].append(time.perf_counter() - t0)
+    for r in res.values():
+        r["wall_s"] = min(r["times_s"])
+        r["flights_per_s"] = r["n"] / r["wall_s"]
+        steps = r["n"] * r["mean_steps"]
+        r["ns_per_step"] = r["wall_s"] / steps * 1e9 if steps else None
+    return res
+
+
+def worker(spec_path):
+    spec = json.loads(Path(spec_path).read_text())
+    from rocketjax.cpu import configure_cpu
+
+    configure_cpu()
+    import jax
+    import numpy as np
+
+    import rocketjax as rj
+    from rocketjax.runner import RunStats, run_samples
+
+    out = {"rocketjax": str(Path(rj.__file__).parent), "n_devices": len(jax.devices())}
+
+    def footprint(sc, n):
+        def fn():
+            chunks = list(run_samples(sc, n, 0, stats=RunStats(), progress=False))
+            keys = ("n_steps", "status")
+            return n, {k: np.concatenate([c.outputs[k] for c in chunks]) for k in keys}
+        return fn
+
+    job = spec["job"]
+    if job == "commit":  # the default footprint and the nominal's accuracy
+        sc = rj.default_scenario()
+        s = jax.device_get(rj.fly_jit(rj.as_params(sc.params()), sc.solver))
+        out["nominal_steps"] = int(s.n_steps)
+        out["nominal_landing"] = [float(s.landing_lat_deg), float(s.landing_lon_deg)]
+        out["runs"] = _fps_runs(rj, [("footprint", footprint(sc, spec["n"]))], 1)
+    elif job == "small":
+        sc = rj.default_scenario()
+        out["runs"] = _fps_runs(rj, [(str(n), footprint(sc, n)) for n in spec["sizes"]],
+                                spec["reps"])
+    elif job == "jacobian":
+        from rocketjax.runner import run_batches
+        from rocketjax.sensitivity import batch_jacobian
+
+        sc = rj.default_scenario()
+        base, cfg, n = sc.params(), sc.solver, spec["n"]
+        rng = np.random.default_rng(1)
+        cols = {"azimuth_deg": float(base.azimuth_deg) + 0.05 * rng.standard_normal(n),
+                "elevation_deg": float(base.elevation_deg) + 0.01 * rng.standard_normal(n)}
+
+        def fwd():
+            chunks = list(run_batches(base, tuple(cols), lambda s, c: {
+                k: v[s:s + c] for k, v in cols.items()}, n, n, cfg, progress=False))
+            return n, {k: np.concatenate([c.outputs[k] for c in chunks])
+                       for k in ("n_steps", "status")}
+
+        def jac():
+            j = batch_jacobian(base, cols, cfg=cfg)
+            return n, {"n_steps": np.zeros(n), "status": np.isfinite(j[:, 0, 0]).astype(int)}
+
+        out["runs"] = _fps_runs(rj, [("forward", fwd), ("batch_jacobian", jac)], spec["reps"])
+    elif job == "physics":
+        tasks = []
+        for name, d in variants().items():
+            sc = rj.scenario_from_dict(d)
+            tasks.append((name, footprint(sc, spec["n"])))
+        out["runs"] = _fps_runs(rj, tasks, spec["reps"])
+    Path(spec["out"]).write_text(json.dumps(out, indent=2) + "\n")
+
+
+def run_worker(spec, tmp, pythonpath=None, n_devices=None):
+    sys.path.insert(0, str(HERE))
+    from benchmark import n_cores, worker_env
+
+    path = Path(tmp) / f"{spec['job']}_{spec.get('side', '')}_{time.time_ns()}.json"
+    spec = dict(spec, out=str(path.with_suffix(".out.json")))
+    path.write_text(json.dumps(spec))
+    env = worker_env(n_devices or n_cores())
+    env["PYTHONPATH"] = str(pythonpath or ROOT)
+    env["ROCKETJAX_CACHE"] = "0"  # every worker compiles: no cache shared between the trees
+    p = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", str(path)],
+                       env=env, cwd=tmp)
+    if p.returncode != 0:
+        raise RuntimeError(f"worker {spec['job']} exited with {p.returncode}")
+    return json.loads(Path(spec["out"]).read_text())
+
+
+def export_commit(commit, dest):
+    """The tree of ``commit`` of this repository, exported into ``dest`` (git archive)."""
+    arch = subprocess.run(["git", "-C", str(ROOT), "archive", commit], check=True,
+                          capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(dest)], input=arch, check=True)
+    rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", commit], check=True,
+                         capture_output=True, text=True).stdout.strip()
+    return rev
+
+
+def miss_m(a, b):
+    """Great-circle distance [m] between (lat, lon) pairs in degrees, on the seed's sphere."""
+    import math
+
+    la1, lo1, la2, lo2 = (math.radians(x) for x in (*a, *b))
+    h = (math.sin(0.5 * (la2 - la1)) ** 2
+         + math.cos(la1) * math.cos(la2) * math.sin(0.5 * (lo2 - lo1)) ** 2)
+    return 2 * 6378136.6 * math.asin(math.sqrt(h))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--commit", default="c30f753", help="the earlier commit to compare against")
+    ap.add_argument("--reps", type=int, default=3, help="repetitions of each timing (best kept)")
+    ap.add_argument("--quick", action="store_true", help="N = 2,000 instead of 10,000; 2 reps")
+    ap.add_argument("--out", default=str(HERE / "out" / "speed"), help="output folder")
+    ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.worker:
+        worker(args.worker)
+        return 0
+    sys.path.insert(0, str(ROOT))
+    from rocketjax.reference import reference_flight
+    from rocketjax.scenario import default_scenario
+
+    reps = 2 if args.quick else args.reps
+    n = 2000 if args.quick else 10_000
+    ref = reference_flight(default_scenario().params(), rtol=1e-13)
+    ref_ll = (ref["landing_lat_deg"], ref["landing_lon_deg"])
+    res = {"n": n, "reps": reps, "commit": args.commit, "loadavg_start": os.getloadavg()}
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="rj_speed_") as tmp:
+        old = Path(tmp) / "old"
+        old.mkdir()
+        res["commit_rev"] = export_commit(args.commit, old)
+        rows = {"now": [], "then": []}
+        for _ in range(reps):  # interleaved processes: now, then, now, then, ...
+            for side, pp in (("now", ROOT), ("then", old)):
+                print(f"[speed] default footprint, {side}", file=sys.stderr, flush=True)
+                rows[side].append(run_worker({"job": "commit", "n": n, "side": side}, tmp, pp))
+        res["commit"] = {}
+        for side, rs in rows.items():
+            best = max(rs, key=lambda r: r["runs"]["footprint"]["flights_per_s"])
+            best["all_flights_per_s"] = [r["runs"]["footprint"]["flights_per_s"] for r in rs]
+            best["nominal_landing_error_m"] = miss_m(best["nominal_landing"], ref_ll)
+            res["commit"][side] = best
+        print("[speed] small runs", file=sys.stderr, flush=True)
+        res["small"] = run_worker({"job": "small", "sizes": [1000, 100_000], "reps": reps}, tmp)
+        print("[speed] batch_jacobian", file=sys.stderr, flush=True)
+        res["jacobian"] = run_worker({"job": "jacobian", "n": n, "reps": reps}, tmp)
+        print("[speed] physics", file=sys.stderr, flush=True)
+        res["physics"] = run_worker({"job": "physics", "n": n, "reps": reps}, tmp)
+    res["loadavg_end"] = os.getloadavg()
+    res["total_s"] = time.perf_counter() - t0
+    md = render(res)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "speed.json").write_text(json.dumps(res, indent=2) + "\n")
+    (out / "speed.md").write_text(md)
+    print(md)
+    return 0
+
+
+def render(res):
+    c = res["commit"]
+    now, then = c["now"]["runs"]["footprint"], c["then"]["runs"]["footprint"]
+    nd = c["now"]["n_devices"]
+    lines = [f"# Speed, side by side ({res['n']:,} flights unless said; {nd} host devices; best of "
+             f"{res['reps']}; load average {res['loadavg_start'][0]:.2f} at the start, "
+             f"{res['loadavg_end'][0]:.2f} at the end)", "",
+             "## The default footprint against an earlier commit", "",
+             "| tree | flights/s (each process) | best | mean steps | ns per flight-step | "
+             "nominal steps | nominal landing error [m] |", "|---|---|---:|---:|---:|---:|---:|"]
+    for side, label in (("now", "this checkout"), ("then", f"commit {res['commit_rev']}")):
+        r = c[side]
+        f = r["runs"]["footprint"]
+        lines.append(f"| {label} | {', '.join(f'{x:,.0f}' for x in r['all_flights_per_s'])} | "
+                     f"{f['flights_per_s']:,.0f} | {f['mean_steps']:.1f} | {f['ns_per_step']:.1f} "
+                     f"| {r['nominal_steps']} | {r['nominal_landing_error_m']:.2f} |")
+    lines += ["", f"Ratio (flights/s, this checkout / {res['commit_rev']}): "
+              f"{now['flights_per_s'] / then['flights_per_s']:.2f}x", ""]
+    s = res["small"]["runs"]
+    small, big = s["1000"], s["100000"]
+    lines += ["## Small runs", "",
+              "| N | flights/s | mean steps |", "|---:|---:|---:|",
+              f"| 1,000 | {small['flights_per_s']:,.0f} | {small['mean_steps']:.1f} |",
+              f"| 100,000 | {big['flights_per_s']:,.0f} | {big['mean_steps']:.1f} |", "",
+              f"Per-flight rate of 1,000 over 100,000: "
+              f"{small['flights_per_s'] / big['flights_per_s']:.2f}", ""]
+    j = res["jacobian"]["runs"]
+    lines += ["## batch_jacobian", "",
+              f"Landing (lat, lon) w.r.t. (azimuth, elevation) of {res['n']:,} flights: "
+              f"{j['batch_jacobian']['wall_s']:.3f} s against {j['forward']['wall_s']:.3f} s for "
+              f"the forward runner: {j['batch_jacobian']['wall_s'] / j['forward']['wall_s']:.2f}x",
+              ""]
+    p = res["physics"]["runs"]
+    lines += ["## The physics beyond the seed (the footprint runner)", "",
+              "| scenario | flights/s | mean steps | ns per flight-step | cost per flight | "
+              "cost per step |", "|---|---:|---:|---:|---:|---:|"]
+    for name, r in p.items():
+        ref = p["seed"] if name.startswith("seed") else p["sounding rocket"]
+        lines.append(f"| {name} | {r['flights_per_s']:,.0f} | {r['mean_steps']:.1f} | "
+                     f"{r['ns_per_step']:.1f} | {ref['flights_per_s'] / r['flights_per_s']:.2f}x |"
+                     f" {r['ns_per_step'] / ref['ns_per_step']:.2f}x |")
+    lines += ["", f"Total {res['total_s']:.0f} s."]
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
