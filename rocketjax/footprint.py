@@ -24,11 +24,11 @@ from dataclasses import dataclass
 import jax
 import numpy as np
 
-from .common import has_impact_point, is_landed, surface_distance_km, to_east_north_km
+from .common import has_impact_point, is_landed, surface_distance_km
 from .dispatch import block_size
 from .dispersion import STATUS_NAMES
 from .flight import ACCURACY_GOALS, RICHARDSON_RK4
-from .footprint_stats import ellipse_ring, linear_vs_mc, mc_statistics
+from .footprint_stats import ellipse_ring, linear_vs_mc, local_map, mc_statistics
 from .integrator import IMPACT_POWERED, INACCURATE, LANDED, NO_IMPACT
 from .linear import linear_footprint
 from .runner import (
@@ -102,14 +102,16 @@ class MonteCarloResult:
 
     def ellipse_rings(self, n_points: int = 145) -> list:
         """Every ellipse as a closed ring on the map: a list of ``(method, sigma, probability, lat
-        [deg], lon [deg])``, Monte Carlo first, then linear."""
+        [deg], lon [deg])``, Monte Carlo first, then linear (mapped back with the scenario's
+        Earth, ``footprint_stats.local_map``)."""
+        earth = self.scenario.solver.model.earth
         out = []
         for method, d in (("mc", self.statistics), ("linear", self.linear or {})):
             if d.get("cov_en_km2") is None or d.get("mean_lat_deg") is None:
                 continue
             for el in d["ellipses"]:
                 lat, lon = ellipse_ring(d["cov_en_km2"], el["sigma"], d["mean_lat_deg"],
-                                        d["mean_lon_deg"], n_points)
+                                        d["mean_lon_deg"], n_points, earth)
                 out.append((method, el["sigma"], el["probability"], lat, lon))
         return out
 
@@ -120,15 +122,17 @@ class MonteCarloResult:
         doc["nominal"] = self.nominal
         mean, nom = doc.get("mean_lat_deg"), self.nominal
         if mean is not None and nom["landing_lat_deg"] is not None:
-            e, n = to_east_north_km(doc["mean_lat_deg"], doc["mean_lon_deg"],
-                                    nom["landing_lat_deg"], nom["landing_lon_deg"])
+            e, n = local_map(self.scenario.solver.model.earth)[0](
+                doc["mean_lat_deg"], doc["mean_lon_deg"], nom["landing_lat_deg"],
+                nom["landing_lon_deg"])
             doc["mean_offset_from_nominal_en_km"] = [float(e), float(n)]
         if self.linear is not None:
             doc["linear"] = self.linear
             if self.variance_budget is not None:
                 doc["variance_budget"] = self.variance_budget
             if self.method == "both":
-                doc["linear_vs_mc"] = linear_vs_mc(self.linear, self.statistics)
+                doc["linear_vs_mc"] = linear_vs_mc(self.linear, self.statistics,
+                                                   self.scenario.solver.model.earth)
         est = self.error_estimate or {}
         doc["landing_error_estimate_m"] = est.get("landing_error_estimate_m")
         if self.error_estimate is not None:
@@ -263,8 +267,8 @@ def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "
         chunks = run_samples(scenario, n, seed, chunk, cfg=cfg, store=store, progress=progress,
                              stats=stats, devices=devices)
         samples = collect_samples(chunks, n, scenario.params(), sample_names(scenario.dispersion),
-                                  chunk, store=store)
-        mc = mc_statistics(samples.outputs, beyond=samples.beyond)
+                                  chunk, store=store, earth=cfg.model.earth)
+        mc = mc_statistics(samples.outputs, beyond=samples.beyond, earth=cfg.model.earth)
     else:
         mc = mc_statistics({k: np.zeros(0, np.int32 if k == "status" else np.float64)
                             for k in OUTPUT_FIELDS}, bootstrap=False)

@@ -5,6 +5,11 @@ azimuthal equidistant map, the 1, 2, 3-sigma ellipses, the CEP50/R90/R95 radii, 
 intervals of the semi-axes and percentiles of apogee, maximum q, flight time and range
 (docs/numerics.md, "Footprint statistics"); :func:`linear_vs_mc` compares a linear footprint
 (``rocketjax.linear``) with them.
+
+The map is the local azimuthal equidistant projection about the mean: on the sphere
+(``common.to_east_north_km``, geocentric latitudes) for ``earth="sphere"``, on the WGS 84
+ellipsoid (``geodesy_host``, geographiclib's geodesics, geodetic latitudes) for ``earth="wgs84"``
+(:func:`local_map`).
 """
 
 
@@ -26,6 +31,7 @@ __all__ = [
     "PERCENTILES",
     "status_counts",
     "mean_point",
+    "local_map",
     "ellipse_axes",
     "ellipses",
     "ellipse_ring",
@@ -53,10 +59,12 @@ class BeyondSubsample:
     """Running sums over the samples after the first ``SUBSAMPLE_MAX`` (memory bounded for any
     number of samples): the status counts, and for the landed samples the sum of the landing unit
     vectors (the mean point, exactly) and the first and second moments of their (east, north) in
-    the azimuthal equidistant map about ``centre`` (the covariance)."""
+    the azimuthal equidistant map about ``centre`` (the covariance; ``earth`` as in
+    :func:`local_map`)."""
 
-    def __init__(self, centre):
+    def __init__(self, centre, earth: str = "sphere"):
         self.centre = (float(centre[0]), float(centre[1]))
+        self.earth = earth
         self.n = 0
         self.counts = np.zeros(0, np.int64)  # by status code + 1 (INVALID_INPUT is -1)
         self.xyz = np.zeros(3)
@@ -76,7 +84,7 @@ class BeyondSubsample:
         self.n_landed += int(landed.sum())
         self.xyz += [np.sum(np.cos(lat) * np.cos(lon)), np.sum(np.cos(lat) * np.sin(lon)),
                      np.sum(np.sin(lat))]
-        e, n = to_east_north_km(lat / DEG, lon / DEG, *self.centre)
+        e, n = local_map(self.earth)[0](lat / DEG, lon / DEG, *self.centre)
         self.moments += [e.sum(), n.sum(), (e * e).sum(), (n * n).sum(), (e * n).sum()]
 
     def count_of(self, code: int) -> int:
@@ -102,6 +110,20 @@ def mean_point(lat_deg, lon_deg) -> tuple[float, float]:
     return float(lat0), float(math.degrees(math.atan2(y, x)))
 
 
+def local_map(earth: str = "sphere"):
+    """(to_east_north_km, from_east_north_km, mean_point) of the footprint's local map: the
+    azimuthal equidistant projection on the sphere (``common``) or, for ``"wgs84"``, on the WGS 84
+    ellipsoid (``geodesy_host``: geodetic latitudes, geographiclib's geodesics). Each takes and
+    returns degrees and km as :func:`common.to_east_north_km` does."""
+    if earth == "wgs84":
+        from . import geodesy_host
+        return (geodesy_host.to_east_north_km, geodesy_host.from_east_north_km,
+                geodesy_host.mean_point)
+    if earth != "sphere":
+        raise ValueError(f"earth must be 'sphere' or 'wgs84', got {earth!r}")
+    return to_east_north_km, from_east_north_km, mean_point
+
+
 def ellipse_axes(cov) -> tuple[float, float, float]:
     """(1-sigma semi-major [km], semi-minor [km], orientation [deg]) of a 2x2 (east, north) cov.
 
@@ -124,15 +146,16 @@ def ellipses(cov) -> list[dict]:
              "semi_minor_km": k * b, "orientation_deg": o} for k in SIGMAS]
 
 
-def ellipse_ring(cov, k, lat0_deg, lon0_deg, n_points: int = 145):
+def ellipse_ring(cov, k, lat0_deg, lon0_deg, n_points: int = 145, earth: str = "sphere"):
     """Closed (lat, lon) ring [deg] of the k-sigma ellipse of a 2x2 (east, north) covariance
-    [km^2] about (lat0, lon0), mapped back through the azimuthal equidistant projection."""
+    [km^2] about (lat0, lon0), mapped back through the azimuthal equidistant projection (on the
+    sphere or the WGS 84 ellipsoid: ``earth``, :func:`local_map`)."""
     cov = np.asarray(cov, np.float64)
     w, v = np.linalg.eigh(0.5 * (cov + cov.T))
     w = np.sqrt(np.clip(w, 0.0, None))
     t = np.linspace(0.0, 2 * math.pi, n_points)
     pts = k * (np.outer(np.cos(t), w[1] * v[:, 1]) + np.outer(np.sin(t), w[0] * v[:, 0]))
-    return from_east_north_km(pts[:, 0], pts[:, 1], lat0_deg, lon0_deg)
+    return local_map(earth)[1](pts[:, 0], pts[:, 1], lat0_deg, lon0_deg)
 
 
 def radial_quantiles(east_km, north_km) -> dict:
@@ -200,7 +223,7 @@ def _percentiles(x) -> dict:
 
 
 def mc_statistics(outputs: dict, *, bootstrap: bool = True,
-                  beyond: BeyondSubsample | None = None) -> dict:
+                  beyond: BeyondSubsample | None = None, earth: str = "sphere") -> dict:
     """Footprint statistics of the landed samples (``common.is_landed``: status landed only).
 
     Args:
@@ -210,6 +233,7 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True,
         covariance (so the ellipses) too, taken in the map about ``beyond.centre`` (the first
         samples' mean point); the radial quantiles, percentiles and bootstrap come from the
         samples of ``outputs``, which ``subsample`` states.
+      earth: the map (:func:`local_map`): "sphere" or "wgs84" (the landing latitudes geodetic).
     Returns:
       dict of the footprint keys of docs/outputs.md (``mean_lat_deg`` ... ``r95_km``; None when
       fewer than 3 samples landed) plus ``percentiles``, ``bootstrap`` and ``subsample`` (None
@@ -233,8 +257,9 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True,
         doc.update(mean_lat_deg=None, mean_lon_deg=None, cov_en_km2=None, ellipses=None,
                    cep50_km=None, r90_km=None, r95_km=None, percentiles=None, bootstrap=None)
         return doc
-    lat0, lon0 = mean_point(lat, lon)
-    e, n = to_east_north_km(lat, lon, lat0, lon0)
+    to_en, _, mean_of = local_map(earth)
+    lat0, lon0 = mean_of(lat, lon)
+    e, n = to_en(lat, lon, lat0, lon0)
     cov = np.cov(np.stack([e, n]), ddof=1)
     if beyond is not None and beyond.n:
         la, lo = lat * DEG, lon * DEG
@@ -242,7 +267,7 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True,
                             np.sum(np.sin(la))]
         mean_all = (math.degrees(math.atan2(xyz[2], math.hypot(xyz[0], xyz[1]))),
                     math.degrees(math.atan2(xyz[1], xyz[0])))
-        ec, nc = to_east_north_km(lat, lon, *beyond.centre)
+        ec, nc = to_en(lat, lon, *beyond.centre)
         m = beyond.moments + [ec.sum(), nc.sum(), (ec * ec).sum(), (nc * nc).sum(),
                               (ec * nc).sum()]
         k = len(lat) + beyond.n_landed
@@ -266,16 +291,17 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True,
     return doc
 
 
-def linear_vs_mc(lin: dict, mc: dict) -> dict:
-    """Differences of the linear footprint to the Monte Carlo one (relative semi-axes, angles)."""
+def linear_vs_mc(lin: dict, mc: dict, earth: str = "sphere") -> dict:
+    """Differences of the linear footprint to the Monte Carlo one (relative semi-axes, angles;
+    the centre offset in the map of ``earth``, :func:`local_map`)."""
     if not lin.get("ellipses") or not mc.get("ellipses"):
         return None
     a_l, b_l = lin["ellipses"][0]["semi_major_km"], lin["ellipses"][0]["semi_minor_km"]
     a_m, b_m = mc["ellipses"][0]["semi_major_km"], mc["ellipses"][0]["semi_minor_km"]
     d_o = (lin["ellipses"][0]["orientation_deg"] - mc["ellipses"][0]["orientation_deg"] + 90.0) \
         % 180.0 - 90.0
-    e, n = to_east_north_km(lin["mean_lat_deg"], lin["mean_lon_deg"], mc["mean_lat_deg"],
-                            mc["mean_lon_deg"])
+    e, n = local_map(earth)[0](lin["mean_lat_deg"], lin["mean_lon_deg"], mc["mean_lat_deg"],
+                               mc["mean_lon_deg"])
     return {
         "semi_major_rel": a_l / a_m - 1.0 if a_m > 0 else None,
         "semi_minor_rel": b_l / b_m - 1.0 if b_m > 0 else None,

@@ -52,13 +52,24 @@ class LandingCovariance(NamedTuple):
     contribution_km2: np.ndarray  # (k,) each input's part of trace(cov_en_km2) [km^2]
 
 
-def east_north_jacobian_km(jac, outputs, landing_lat_deg) -> np.ndarray:
+def east_north_jacobian_km(jac, outputs, landing_lat_deg, earth: str = "sphere") -> np.ndarray:
     """(2, n) derivatives of the landing point in local east/north [km] from the landing
-    latitude and longitude rows of ``jac`` (rows named by ``outputs``, per input unit)."""
+    latitude and longitude rows of ``jac`` (rows named by ``outputs``, per input unit).
+
+    The tangent plane at the landing point, where the azimuthal equidistant map about it is an
+    isometry: the sphere's radius on "sphere"; on "wgs84" the ellipsoid's radii of curvature at
+    the geodetic latitude (east = N cos(lat) dlon, north = M dlat), the metric of the footprint
+    statistics' map on the ellipsoid.
+    """
     outputs = tuple(outputs)
     jac = np.asarray(jac)
     dlat = jac[outputs.index("landing_lat_deg")]
     dlon = jac[outputs.index("landing_lon_deg")]
+    if earth == "wgs84":
+        from .weighting import radii_of_curvature_m
+        m_m, n_m = radii_of_curvature_m(landing_lat_deg, "wgs84")
+        return np.stack([dlon * n_m / 1e3 * DEG * math.cos(landing_lat_deg * DEG),
+                         dlat * m_m / 1e3 * DEG])
     km_per_deg = R_EARTH_KM * DEG
     return np.stack([dlon * km_per_deg * math.cos(landing_lat_deg * DEG), dlat * km_per_deg])
 
@@ -171,7 +182,7 @@ def linear_footprint(scenario, cfg: SolverConfig | None = None) -> dict:
                 "no linear footprint"}
     lat0, lon0 = float(s.landing_lat_deg), float(s.landing_lon_deg)
     lc = landing_covariance(east_north_jacobian_km(jac, ("landing_lat_deg", "landing_lon_deg"),
-                                                   lat0), spec)
+                                                   lat0, cfg.model.earth), spec)
     cov = lc.cov_en_km2
     cep = gaussian_radial_quantiles(cov)
     return {

@@ -7,7 +7,13 @@ ECEF trajectory. Two frames are offered (docs/numerics.md, "Output frames"):
 * ``"rotating"`` (default): the true Earth-fixed frame, sidereal angle ``theta(t) = GMST0 +
   omega t`` at each sample (``FlightHistory.theta_rad``); the ``FlightSummary`` values.
 * ``"seed"``: the report's frozen output frame, one angle ``theta_out = GAST(JD(epoch))`` for every
-  sample (``timescales.gast_deg``), which reproduces the printed landing point and range.
+  sample (``timescales.gast_deg``), which reproduces the printed landing point and range. Defined
+  on the sphere only: refused (``ValueError``) on ``[earth] model = "wgs84"``.
+
+On the sphere, latitudes are geocentric and heights above the sphere of radius ``R_EARTH_M``; on
+WGS 84 they are geodetic and above the ellipsoid (``geodesy.ecef_to_geodetic``), the ground station
+and its look angles are in the local geodetic frame, distances along the ground are WGS 84
+geodesics (``geodesy_host``) and the coast orbit uses WGS 84's GM.
 
 The summary comes from ``flight.fly_with_estimate``: the flight and the same flight at half the
 step sizes in one compiled function, so the report carries the integrator's own error estimate
@@ -23,15 +29,16 @@ history and the frame view); ``rocketjax.io`` writes its figures and files.
 from __future__ import annotations
 
 import math
+from functools import partial
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import frames, timescales
+from . import air, dynamics, frames, geodesy, timescales
 from .common import DEG
-from .constants import R_EARTH_M
+from .constants import MU_EARTH_M3_S2, R_EARTH_M, WGS84_GM_M3_S2
 from .dynamics import air_velocity
 from .flight import (
     ACCURACY_GOALS,
@@ -44,10 +51,12 @@ from .flight import (
     status_name,
 )
 from .orbit import kepler_elements, kepler_elements_history
+from .params import ModelConfig
 from .tracking import track_history, visibility_windows
 
 __all__ = [
     "FRAMES",
+    "SEED_FRAME_SPHERE_ONLY",
     "COAST_DRAG_MPS2",
     "NominalFlight",
     "burnout_reached",
@@ -101,9 +110,38 @@ class FrameView(NamedTuple):
     range_km: float
 
 
-def _check_frame(frame):
+SEED_FRAME_SPHERE_ONLY = ("the seed report's frozen output frame is defined on the sphere only; "
+                          '[earth] model = "wgs84" is reported in the rotating frame')
+
+
+def _check_frame(frame, earth="sphere"):
     if frame not in FRAMES:
         raise ValueError(f"frame must be one of {FRAMES}, got {frame!r}")
+    if frame == "seed" and earth == "wgs84":
+        raise ValueError(SEED_FRAME_SPHERE_ONLY)
+
+
+def _earth(flight) -> str:
+    """The flight's Earth model: "sphere" or "wgs84"."""
+    return flight.scenario.solver.model.earth
+
+
+def _mu(earth) -> float:
+    return WGS84_GM_M3_S2 if earth == "wgs84" else MU_EARTH_M3_S2
+
+
+def _height_m(r_m, earth) -> float:
+    """Height of a position (ECI or ECEF) above the sphere or the ellipsoid [m] (host-side)."""
+    r = np.asarray(r_m, float)
+    if earth == "wgs84":
+        return float(jax.device_get(_geodetic_jit(jnp.asarray(r)))[2])
+    return float(np.linalg.norm(r)) - R_EARTH_M
+
+
+def _ground_distance_km(lat0_deg, lon0_deg, lat_deg, lon_deg) -> float:
+    """WGS 84 geodesic distance between two geodetic points [km] (geographiclib)."""
+    from .geodesy_host import surface_distance_km
+    return float(surface_distance_km(lat0_deg, lon0_deg, lat_deg, lon_deg))
 
 
 def fly_nominal(scenario) -> NominalFlight:
@@ -118,21 +156,25 @@ def fly_nominal(scenario) -> NominalFlight:
                          {k: float(v) for k, v in est._asdict().items()})
 
 
-_track_jit = jax.jit(track_history)
+_track_jit = jax.jit(track_history, static_argnames=("earth",))
 _kepler_jit = jax.jit(kepler_elements)
 _kepler_history_jit = jax.jit(kepler_elements_history)
 _landing_jit = jax.jit(landing_in_frame)
+_geodetic_jit = jax.jit(geodesy.ecef_to_geodetic)
 
 
-@jax.jit
-def _ecef_lla(theta_rad, r_eci_m):
+@partial(jax.jit, static_argnames=("earth",))
+def _ecef_lla(theta_rad, r_eci_m, earth="sphere"):
     r_ecef = frames.eci_to_ecef(theta_rad, r_eci_m)
-    return (r_ecef,) + frames.ecef_to_lla(r_ecef)
+    to_lla = geodesy.ecef_to_geodetic if earth == "wgs84" else frames.ecef_to_lla
+    return (r_ecef,) + to_lla(r_ecef)
 
 
 def frame_view(flight: NominalFlight, frame="rotating") -> FrameView:
-    """Earth-fixed histories and landing values of ``flight`` in ``frame`` ("rotating" | "seed")."""
-    _check_frame(frame)
+    """Earth-fixed histories and landing values of ``flight`` in ``frame`` ("rotating" | "seed";
+    "seed" on the sphere only)."""
+    earth = _earth(flight)
+    _check_frame(frame, earth)
     h, s = flight.history, flight.summary
     if frame == "rotating":
         theta = np.asarray(h.theta_rad, float)
@@ -143,22 +185,39 @@ def frame_view(flight: NominalFlight, frame="rotating") -> FrameView:
             flight.params, jnp.asarray(s["r_eci_land_m"]), jnp.asarray(s["flight_time_s"]),
             theta_out_rad=flight.theta_out_rad))
     r_ecef, lat, lon, _ = (np.asarray(x) for x in jax.device_get(
-        _ecef_lla(jnp.asarray(theta), jnp.asarray(h.r_eci_m))))
+        _ecef_lla(jnp.asarray(theta), jnp.asarray(h.r_eci_m), earth=earth)))
     gs = flight.scenario.ground_station
     look = jax.device_get(_track_jit(jnp.asarray(r_ecef), gs["latitude_deg"],
-                                     gs["longitude_deg"], gs["altitude_m"]))
+                                     gs["longitude_deg"], gs["altitude_m"], earth=earth))
     el = np.asarray(look.elevation_deg)
     return FrameView(frame, theta, r_ecef, lat / DEG, lon / DEG, np.asarray(look.azimuth_deg),
                      el, np.asarray(look.slant_range_m), visibility_windows(h.t_s, el),
                      float(lat_l), float(lon_l), float(rng))
 
 
-@jax.jit
-def _sub_point(theta_rad, r_eci_m, r0_ecef_m):
-    """(lat, lon, central angle from r0) of an ECI position at sidereal angle ``theta_rad``."""
+@partial(jax.jit, static_argnames=("earth",))
+def _sub_point(theta_rad, r_eci_m, r0_ecef_m, earth="sphere"):
+    """(lat, lon, central angle from r0) of an ECI position at sidereal angle ``theta_rad``
+    (geocentric on the sphere, geodetic on WGS 84)."""
     r_ecef = frames.eci_to_ecef(theta_rad, r_eci_m)
-    lat, lon, _ = frames.ecef_to_lla(r_ecef)
+    to_lla = geodesy.ecef_to_geodetic if earth == "wgs84" else frames.ecef_to_lla
+    lat, lon, _ = to_lla(r_ecef)
     return lat, lon, frames.central_angle_rad(r0_ecef_m, r_ecef)
+
+
+@partial(jax.jit, static_argnames=("earth",))
+def _wind_air_velocity(p, r_eci_m, v_eci_mps, earth="sphere"):
+    """Velocity relative to the moving air, v - omega x r - w (ECI), at a position of a flight with
+    a ``[wind]`` profile (the member, scale and direction of ``p``, as the kernel flies them)."""
+    model = ModelConfig(earth=earth)
+    a = dynamics.physics_from_params(p).air
+    x, y, z = r_eci_m[0], r_eci_m[1], r_eci_m[2]
+    _, alt = dynamics.gravity_and_height(x, y, z, model)
+    e, n, _, _ = air.wind(alt, a.wind_altitude_m, a.wind_east_mps, a.wind_north_mps,
+                          a.wind_scale, a.wind_direction_rad)
+    ev, nv = dynamics.local_east_north(x, y, z, model)
+    u = air_velocity(tuple(r_eci_m) + tuple(v_eci_mps))
+    return jnp.stack([ui - e * ei - n * ni for ui, ei, ni in zip(u, ev, nv)])
 
 
 def _elevation_deg(vec, up):
@@ -177,6 +236,7 @@ def burnout_reached(flight: NominalFlight) -> bool:
 
 def _burnout(flight: NominalFlight, view: FrameView) -> dict:
     s, p = flight.summary, flight.params
+    earth = _earth(flight)
     tb = float(s["burnout_time_s"])
     if not burnout_reached(flight):
         return {"reached": False, "time_s": tb, "altitude_km": None, "speed_inertial_mps": None,
@@ -185,18 +245,29 @@ def _burnout(flight: NominalFlight, view: FrameView) -> dict:
                 "downrange_km": None}
     r = np.asarray(s["r_eci_burnout_m"], float)
     v = np.asarray(s["v_eci_burnout_mps"], float)
-    u = np.array(air_velocity(tuple(r) + tuple(v)), float)
+    if flight.scenario.wind is not None:  # relative to the moving air, as the kernel flies it
+        u = np.asarray(jax.device_get(_wind_air_velocity(p, jnp.asarray(r), jnp.asarray(v),
+                                                         earth=earth)), float)
+    else:
+        u = np.array(air_velocity(tuple(r) + tuple(v)), float)
     rn = np.linalg.norm(r)
-    r_hat = r / rn if rn > 0 else r
+    if earth == "wgs84":  # the local vertical: the ellipsoid normal
+        r_hat = np.asarray(jax.device_get(geodesy.up_vector(jnp.asarray(r))), float)
+    else:
+        r_hat = r / rn if rn > 0 else r
     theta_b = (float(sidereal_angle_rad(p, tb)) if view.frame == "rotating"
                else flight.theta_out_rad)
     lat, lon, angle = jax.device_get(_sub_point(theta_b, jnp.asarray(r),
-                                                jnp.asarray(view.r_ecef_m[0])))
-    downrange = R_EARTH_M * float(angle) / 1e3
+                                                jnp.asarray(view.r_ecef_m[0]), earth=earth))
+    if earth == "wgs84":
+        downrange = _ground_distance_km(float(p.latitude_deg), float(p.longitude_deg),
+                                        float(lat) / DEG, float(lon) / DEG)
+    else:
+        downrange = R_EARTH_M * float(angle) / 1e3
     return {
         "reached": True,
         "time_s": tb,
-        "altitude_km": (rn - R_EARTH_M) / 1e3,
+        "altitude_km": _height_m(r, earth) / 1e3 if earth == "wgs84" else (rn - R_EARTH_M) / 1e3,
         "speed_inertial_mps": float(np.linalg.norm(v)),
         "speed_air_mps": float(np.linalg.norm(u)),
         "flight_path_angle_air_deg": _elevation_deg(u, r_hat),
@@ -235,17 +306,41 @@ def coast_point(flight: NominalFlight) -> tuple[int | None, bool]:
     return k_burn, False
 
 
+def _apsis_heights_km(r, v, a, e, earth):
+    """(perigee, apogee) heights [km] of the osculating ellipse: radius minus the sphere's on the
+    sphere; on WGS 84 the heights above the ellipsoid of the two apsis points (along the
+    eccentricity vector, or the position when the orbit is circular). The apogee is +inf for
+    an unbound orbit."""
+    bound = 0.0 <= e < 1.0
+    if earth != "wgs84":
+        return ((a * (1.0 - e) - R_EARTH_M) / 1e3,
+                (a * (1.0 + e) - R_EARTH_M) / 1e3 if bound else math.inf)
+    mu = _mu(earth)
+    e_vec = ((v @ v - mu / np.linalg.norm(r)) * r - (r @ v) * v) / mu
+    norm = np.linalg.norm(e_vec)
+    direction = e_vec / norm if norm > 1e-10 else r / np.linalg.norm(r)
+    perigee = _height_m(a * (1.0 - e) * direction, earth) / 1e3
+    apogee = _height_m(-a * (1.0 + e) * direction, earth) / 1e3 if bound else math.inf
+    return perigee, apogee
+
+
 def _kepler_coast(flight: NominalFlight) -> dict | None:
     k, out_of_air = coast_point(flight)
     if k is None:
         return None
+    earth = _earth(flight)
     h = flight.history
     r, v = np.asarray(h.r_eci_m[k], float), np.asarray(h.v_eci_mps[k], float)
-    el = jax.device_get(_kepler_jit(jnp.asarray(r), jnp.asarray(v)))
+    if earth == "wgs84":
+        el = jax.device_get(_kepler_jit(jnp.asarray(r), jnp.asarray(v), _mu(earth)))
+    else:
+        el = jax.device_get(_kepler_jit(jnp.asarray(r), jnp.asarray(v)))
     e, a = float(el.e), float(el.a_m)
+    perigee_km, apogee_km = _apsis_heights_km(r, v, a, e, earth)
     return {
         "time_s": float(h.t_s[k]),
-        "altitude_km": (float(np.linalg.norm(r)) - R_EARTH_M) / 1e3,
+        "altitude_km": (_height_m(r, earth) / 1e3 if earth == "wgs84"
+                        else (float(np.linalg.norm(r)) - R_EARTH_M) / 1e3),
         "out_of_atmosphere": out_of_air,
         "e": e,
         "a_km": a / 1e3,
@@ -255,8 +350,8 @@ def _kepler_coast(flight: NominalFlight) -> dict | None:
         "true_anomaly_deg": math.degrees(float(el.true_anomaly_rad)),
         "h_m2ps": float(el.h_m2ps),
         "period_s": float(el.period_s),
-        "perigee_alt_km": (a * (1.0 - e) - R_EARTH_M) / 1e3,
-        "apogee_alt_km": (a * (1.0 + e) - R_EARTH_M) / 1e3 if 0.0 <= e < 1.0 else math.inf,
+        "perigee_alt_km": perigee_km,
+        "apogee_alt_km": apogee_km,
     }
 
 
@@ -283,9 +378,11 @@ def _final_state(flight: NominalFlight, view: FrameView) -> dict:
     if not ok.size:
         return {"time_s": None, "lat_deg": None, "lon_deg": None, "altitude_km": None}
     k = int(ok[-1])
+    earth = _earth(flight)
+    alt_km = (_height_m(h.r_eci_m[k], earth) / 1e3 if earth == "wgs84"
+              else (float(np.linalg.norm(h.r_eci_m[k])) - R_EARTH_M) / 1e3)
     return {"time_s": float(h.t_s[k]), "lat_deg": float(view.lat_deg[k]),
-            "lon_deg": float(view.lon_deg[k]),
-            "altitude_km": (float(np.linalg.norm(h.r_eci_m[k])) - R_EARTH_M) / 1e3}
+            "lon_deg": float(view.lon_deg[k]), "altitude_km": alt_km}
 
 
 def nominal_outputs(scenario, frame="rotating", *, flight: NominalFlight | None = None) -> dict:
@@ -293,17 +390,22 @@ def nominal_outputs(scenario, frame="rotating", *, flight: NominalFlight | None 
 
     Args:
       scenario: ``rocketjax.scenario.Scenario``.
-      frame: "rotating" (true Earth-fixed frame) or "seed" (the report's frozen frame).
+      frame: "rotating" (true Earth-fixed frame) or "seed" (the report's frozen frame; on the
+        sphere only).
       flight: an already flown ``fly_nominal(scenario)``, to avoid flying again.
     Returns:
       dict of plain Python values; non-finite floats are left as they are (``io.jsonfile.dumps``
-      writes them as null).
+      writes them as null). On WGS 84 every latitude is geodetic, every height above the
+      ellipsoid, and ``other_frame`` is None (the seed frame is the sphere's).
     """
-    _check_frame(frame)
+    _check_frame(frame, scenario.solver.model.earth)
     flight = flight or fly_nominal(scenario)
     view = frame_view(flight, frame)
     other = "seed" if frame == "rotating" else "rotating"
-    if other == "rotating":
+    wgs84 = scenario.solver.model.earth == "wgs84"
+    if wgs84:
+        o_lat = o_lon = o_rng = math.nan
+    elif other == "rotating":
         o_lat, o_lon, o_rng = (float(flight.summary[k]) for k in
                                ("landing_lat_deg", "landing_lon_deg", "range_km"))
     else:
@@ -360,8 +462,9 @@ def nominal_outputs(scenario, frame="rotating", *, flight: NominalFlight | None 
         "n_steps": int(s["n_steps"]),
         "tracking": _tracking(flight, view),
         "kepler_coast": _kepler_coast(flight),
-        "other_frame": {"frame": other, "landing_lat_deg": landing(o_lat),
-                        "landing_lon_deg": landing(o_lon), "range_km": landing(o_rng)},
+        "other_frame": None if wgs84 else {
+            "frame": other, "landing_lat_deg": landing(o_lat), "landing_lon_deg": landing(o_lon),
+            "range_km": landing(o_rng)},
     }
 
 
@@ -380,23 +483,32 @@ class NominalResult(NamedTuple):
 
     def altitude_m(self) -> np.ndarray:
         """(n,) altitude history [m]: ``fly_history``'s, whose last sample is the landing point
-        (0 m), or above the sphere at the last state when the flight did not land."""
+        (0 m), or the height of the last state (above the sphere or the ellipsoid) when the
+        flight did not land."""
         h = self.flight.history
         alt = np.array(h.alt_m, float)
         if not has_landing(self.doc["status"]):
-            alt[-1] = float(np.linalg.norm(h.r_eci_m[-1])) - R_EARTH_M
+            earth = _earth(self.flight)
+            alt[-1] = (_height_m(h.r_eci_m[-1], earth) if earth == "wgs84"
+                       else float(np.linalg.norm(h.r_eci_m[-1])) - R_EARTH_M)
         return alt
 
     def kepler_history(self):
-        """``orbit.KeplerElements`` of (n,) arrays along the flight (two-body, osculating)."""
+        """``orbit.KeplerElements`` of (n,) arrays along the flight (two-body, osculating; the
+        Earth model's GM)."""
         h = self.flight.history
+        earth = _earth(self.flight)
+        if earth == "wgs84":
+            return jax.device_get(_kepler_history_jit(jnp.asarray(h.r_eci_m),
+                                                      jnp.asarray(h.v_eci_mps), _mu(earth)))
         return jax.device_get(_kepler_history_jit(jnp.asarray(h.r_eci_m),
                                                   jnp.asarray(h.v_eci_mps)))
 
 
 def nominal(scenario, frame: str = "rotating") -> NominalResult:
-    """Fly the scenario's nominal flight and report it in ``frame`` ("rotating" | "seed")."""
-    _check_frame(frame)
+    """Fly the scenario's nominal flight and report it in ``frame`` ("rotating" | "seed"; "seed"
+    on the sphere only: ValueError on WGS 84)."""
+    _check_frame(frame, scenario.solver.model.earth)
     flight = fly_nominal(scenario)
     doc = nominal_outputs(scenario, frame, flight=flight)
     return NominalResult(scenario, frame, flight, frame_view(flight, frame), doc)

@@ -529,11 +529,13 @@ class Samples:
 
 
 def collect_samples(chunks, n: int, base: FlightParams, names: tuple, chunk: int, *,
-                    store: ChunkStore | None = None, max_kept: int | None = None) -> Samples:
+                    store: ChunkStore | None = None, max_kept: int | None = None,
+                    earth: str = "sphere") -> Samples:
     """Gather a run's chunks into :class:`Samples`: the outputs of the first ``max_kept``
     samples (default ``footprint_stats.SUBSAMPLE_MAX``) in memory, the inputs too unless the run
     has a ``store``, whose chunk files then hold them; the samples past them only as the running
-    sums of a ``footprint_stats.BeyondSubsample`` (about the first samples' mean landing)."""
+    sums of a ``footprint_stats.BeyondSubsample`` (about the first samples' mean landing, in the
+    map of ``earth``)."""
     max_kept = footprint_stats.SUBSAMPLE_MAX if max_kept is None else int(max_kept)
     keep = store is None
     ins = {k: [] for k in names}
@@ -557,7 +559,7 @@ def collect_samples(chunks, n: int, base: FlightParams, names: tuple, chunk: int
                 centre = (footprint_stats.mean_point(
                     lat, np.concatenate(outs["landing_lon_deg"])[landed])
                     if lat is not None else (0.0, 0.0))
-                beyond = footprint_stats.BeyondSubsample(centre)
+                beyond = footprint_stats.BeyondSubsample(centre, earth)
             beyond.add({k: v[take:] for k, v in ch.outputs.items()})
     cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in outs.items()}
     inputs = ({k: np.concatenate(v) if v else np.zeros(0) for k, v in ins.items()}

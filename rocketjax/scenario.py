@@ -13,6 +13,7 @@ takes, :meth:`Scenario.replace` validated variants, and :meth:`Scenario.to_dict`
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import difflib
 import hashlib
@@ -109,6 +110,8 @@ class Scenario:
         wind: The ``[wind]`` profile or ensemble, or None (still air).
         source: Where it came from: the file path, ``"<default>"`` or ``"<dict>"``. Not part of
             equality (a scenario read back from its ``to_dict()`` equals the original).
+        source_file: The scenario file read (``sections.FileRecord``: path, SHA-256 of its
+            bytes) for a scenario from :func:`load_scenario`, else None. Not part of equality.
     """
 
     vehicle: Mapping[str, float]
@@ -121,6 +124,7 @@ class Scenario:
     atmosphere: sections.AtmosphereSpec = sections.AtmosphereSpec()
     aerodynamics: sections.AerodynamicsSpec | None = None
     wind: sections.WindSpec | None = None
+    source_file: sections.FileRecord | None = field(default=None, compare=False)
 
     def __post_init__(self):
         for name in ("vehicle", "launch", "ground_station"):
@@ -141,6 +145,7 @@ class Scenario:
                 self.atmosphere,
                 self.aerodynamics,
                 self.wind,
+                self.source_file,
             ),
         )
 
@@ -166,8 +171,11 @@ class Scenario:
 
     @property
     def files(self) -> tuple:
-        """Every file the scenario's sections read (``sections.FileRecord``: path, SHA-256)."""
-        out = tuple(self.atmosphere.files)
+        """Every file the scenario read (``sections.FileRecord``: section, path, SHA-256): the
+        scenario file itself first (section "scenario"; none for a scenario from a dict), then the
+        files of its sections (a wind, atmosphere or cd(Mach) CSV)."""
+        out = (self.source_file,) if self.source_file is not None else ()
+        out += tuple(self.atmosphere.files)
         for spec in (self.aerodynamics, self.wind):
             if spec is not None:
                 out += tuple(spec.files)
@@ -330,7 +338,8 @@ def load_scenario(path: str | os.PathLike | None) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(source, f"malformed TOML: {exc}") from None
-    return scenario_from_dict(data, source=source)
+    record = sections.FileRecord("scenario", source, hashlib.sha256(raw).hexdigest())
+    return dataclasses.replace(scenario_from_dict(data, source=source), source_file=record)
 
 
 def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scenario:

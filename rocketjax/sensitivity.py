@@ -250,11 +250,12 @@ def jacobian(params, cfg=SolverConfig(), inputs=INPUTS, outputs=OUTPUTS, mode="f
     return _jacobian(p, inputs, outputs, cfg, mode, None if n_max is None else int(n_max))
 
 
-def landing_budget(jac, landing_lat_deg, spec) -> dict:
+def landing_budget(jac, landing_lat_deg, spec, earth="sphere") -> dict:
     """The linear variance budget (``linear.budget_summary``) of the dispersion ``spec`` from
-    the ``(OUTPUTS, INPUTS)`` Jacobian of one flight landing at ``landing_lat_deg``."""
+    the ``(OUTPUTS, INPUTS)`` Jacobian of one flight landing at ``landing_lat_deg`` (east/north
+    in the tangent plane of ``earth``: ``linear.east_north_jacobian_km``)."""
     names = tuple(n for n in spec.names() if n in INPUTS)
-    jen = linear.east_north_jacobian_km(jac, OUTPUTS, landing_lat_deg)
+    jen = linear.east_north_jacobian_km(jac, OUTPUTS, landing_lat_deg, earth)
     jen = jen[:, [INPUTS.index(n) for n in names]]
     return linear.budget_summary(linear.landing_covariance(jen, spec, names))
 
@@ -302,7 +303,8 @@ def sensitivities(scenario) -> SensitivityResult:
     jac = np.asarray(jacobian(p, cfg, INPUTS, OUTPUTS, mode="fwd"))
     elapsed = time.perf_counter() - t0
     nominal = {k: float(getattr(s, k)) for k in OUTPUTS}
-    budget = (landing_budget(jac, nominal["landing_lat_deg"], scenario.dispersion)
+    budget = (landing_budget(jac, nominal["landing_lat_deg"], scenario.dispersion,
+                             cfg.model.earth)
               if scenario.dispersion.entries else None)
     return SensitivityResult(scenario, status, jac, nominal, budget, elapsed,
                              float(est.landing_m))

@@ -5,7 +5,9 @@ Source: the seed report, section 7 and Appendix A.3 (``ECEF2topo``): the station
 north, up) by the transpose of the seed's Eq. (2) matrix (``frames.enu_to_ecef_matrix``); then
 ``elevation = atan2(up, hypot(east, north))`` (the seed's ``asin(up / |rho|)``, accurate near
 +-90 deg) and ``azimuth = atan2(east, north)``, clockwise from north, wrapped to [0, 360).
-The station sits on the seed's spherical Earth at geocentric latitude (``frames.lla_to_ecef``).
+The station sits on the seed's spherical Earth at geocentric latitude (``frames.lla_to_ecef``),
+or with ``earth="wgs84"`` at geodetic latitude and height above the WGS 84 ellipsoid
+(``geodesy.geodetic_to_ecef``), its horizon the local geodetic one (up the ellipsoid normal).
 
 ``station_ecef``, ``look_angles`` and ``visible`` are JAX functions for one point (jit-, vmap- and
 grad-able; straight above the station the azimuth is set to 0 with a finite gradient);
@@ -18,6 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import geodesy
 from .frames import enu_to_ecef_matrix, lla_to_ecef
 from .frames import guarded_atan2 as _guarded_atan2
 from .frames import safe_norm as _safe_norm
@@ -45,7 +48,8 @@ def station_ecef(lat_deg, lon_deg, alt_m=0.0):
     return lla_to_ecef(jnp.deg2rad(lat_deg), jnp.deg2rad(lon_deg), alt_m)
 
 
-def look_angles(r_ecef_m, station_lat_deg, station_lon_deg, station_alt_m=0.0) -> LookAngles:
+def look_angles(r_ecef_m, station_lat_deg, station_lon_deg, station_alt_m=0.0,
+                earth="sphere") -> LookAngles:
     """Azimuth, elevation and slant range from a ground station to one point (seed A.3).
 
     Args:
@@ -53,14 +57,21 @@ def look_angles(r_ecef_m, station_lat_deg, station_lon_deg, station_alt_m=0.0) -
       station_lat_deg: station geocentric latitude [deg].
       station_lon_deg: station longitude [deg].
       station_alt_m: station altitude above the sphere [m].
+      earth: static, "sphere" or "wgs84" (then the latitude is geodetic, the altitude above the
+        ellipsoid and the horizon the local geodetic one).
 
     Returns:
       LookAngles of scalars.
     """
     lat = jnp.deg2rad(station_lat_deg)
     lon = jnp.deg2rad(station_lon_deg)
-    rho_ecef = jnp.asarray(r_ecef_m) - lla_to_ecef(lat, lon, station_alt_m)
-    east, north, up = enu_to_ecef_matrix(lat, lon).T @ rho_ecef
+    if earth == "wgs84":
+        station = geodesy.geodetic_to_ecef(lat, lon, station_alt_m)
+        enu = geodesy.enu_to_ecef_matrix(lat, lon)
+    else:
+        station, enu = lla_to_ecef(lat, lon, station_alt_m), enu_to_ecef_matrix(lat, lon)
+    rho_ecef = jnp.asarray(r_ecef_m) - station
+    east, north, up = enu.T @ rho_ecef
 
     horizontal = _safe_norm(jnp.stack([east, north]))
     off_zenith = horizontal > 0.0
@@ -75,18 +86,20 @@ def visible(elevation_deg, mask_deg=0.0):
     return jnp.asarray(elevation_deg) > mask_deg
 
 
-def track_history(r_ecef_m, station_lat_deg, station_lon_deg, station_alt_m=0.0) -> LookAngles:
+def track_history(r_ecef_m, station_lat_deg, station_lon_deg, station_alt_m=0.0,
+                  earth="sphere") -> LookAngles:
     """Look angles along a trajectory: ``look_angles`` vmapped over points.
 
     Args:
       r_ecef_m: (N, 3) positions in ECEF [m].
-      station_lat_deg, station_lon_deg, station_alt_m: the station, as in ``look_angles``.
+      station_lat_deg, station_lon_deg, station_alt_m, earth: the station, as in
+        ``look_angles``.
 
     Returns:
       LookAngles whose fields are (N,).
     """
-    return jax.vmap(look_angles, in_axes=(0, None, None, None))(
-        r_ecef_m, station_lat_deg, station_lon_deg, station_alt_m)
+    return jax.vmap(lambda r: look_angles(r, station_lat_deg, station_lon_deg, station_alt_m,
+                                          earth))(r_ecef_m)
 
 
 def visibility_windows(t_s, elevation_deg, mask_deg=0.0):

@@ -1,11 +1,13 @@
 """``rocketjax footprint``: the Monte Carlo and/or linear-covariance landing footprint.
 
-With ``--out DIR`` the run keeps ``DIR/run.json`` (its arguments and the scenario's hash) and its
-finished chunks under ``DIR/chunks``, so ``--resume`` completes an interrupted run identically.
+With ``--out DIR`` the run keeps ``DIR/run.json`` (its arguments, the scenario's hash and the
+SHA-256 of every file the scenario read) and its finished chunks under ``DIR/chunks``, so
+``--resume`` completes an interrupted run identically.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -61,7 +63,8 @@ def _prepare_store(out: Path, scenario, n, seed, chunk_arg, resume, devices):
     run_path = out / "run.json"
     record = {"command": "footprint", "format": 1, "n_samples": int(n), "seed": int(seed),
               "scenario_sha256": scenario_hash(scenario), "scenario_source": scenario.source,
-              "dispersed": list(sample_names(scenario.dispersion))}
+              "dispersed": list(sample_names(scenario.dispersion)),
+              "files": [dataclasses.asdict(f) for f in scenario.files]}
     if resume:
         if not run_path.exists():
             raise UsageError(f"--resume: no run to resume in {out} (no run.json)")

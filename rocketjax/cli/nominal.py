@@ -6,8 +6,8 @@ import math
 from pathlib import Path
 
 from ..io.products import write_nominal_files
-from ..report import FRAMES, nominal
-from .shell import CommandResult
+from ..report import FRAMES, SEED_FRAME_SPHERE_ONLY, nominal
+from .shell import CommandResult, UsageError
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "format_nominal",
            "format_estimate", "estimate_warnings"]
@@ -24,7 +24,8 @@ DESCRIPTION = ("One flight to impact, reported like the seed report: flight time
 def add_arguments(p) -> None:
     p.add_argument("--frame", choices=FRAMES, default="rotating",
                    help="Earth-fixed output frame: rotating (the true Earth-fixed frame) or seed "
-                        "(the report's frozen frame, which reproduces its printed numbers)")
+                        "(the report's frozen frame, which reproduces its printed numbers; sphere "
+                        "only, refused with [earth] model = \"wgs84\")")
 
 
 def _ns(x, pos, neg):
@@ -178,8 +179,11 @@ def format_nominal(doc: dict) -> str:
             f"to {tr['last_set_s']:.2f} seconds")
     lines.append(format_estimate(doc))
     lines += ["", f"Frame: {_FRAME_WORDS[doc['frame']]}"]
+    if doc["other_frame"] is None:  # WGS 84: the seed's frozen frame is the sphere's
+        lines.append("Earth: WGS 84 (geodetic latitudes, heights above the ellipsoid, not the "
+                     "geoid)")
     o = doc["other_frame"]
-    if ground:
+    if ground and o:
         lines.append(
             f"In the {o['frame']} frame (--frame {o['frame']}): "
             f"{'landing' if st == 'landed' else 'impact'} "
@@ -190,7 +194,10 @@ def format_nominal(doc: dict) -> str:
 
 def run(scenario, args) -> CommandResult:
     """``args.frame``, ``args.out`` (Path or None)."""
-    result = nominal(scenario, getattr(args, "frame", None) or "rotating")
+    frame = getattr(args, "frame", None) or "rotating"
+    if frame == "seed" and scenario.solver.model.earth == "wgs84":
+        raise UsageError(f"--frame seed: {SEED_FRAME_SPHERE_ONLY}")
+    result = nominal(scenario, frame)
     files = []
     text = format_nominal(result.doc)
     out = getattr(args, "out", None)

@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from ..common import DEG, R_EARTH_KM, is_landed, to_east_north_km
-from ..footprint_stats import PERCENTILES
+from ..common import DEG, R_EARTH_KM, is_landed
+from ..footprint_stats import PERCENTILES, local_map
 from .plots import new_figure, save_figure
 
 __all__ = [
@@ -136,8 +136,10 @@ def _method_label(method, d):
     return f"{name} {sigmas}-sigma ellipses ({probs} %)"
 
 
-def _plot_local(ax, doc, lat, lon, idx):
-    """Right panel: along-track (major axis) vs cross-track [km] about the centre, not to scale."""
+def _plot_local(ax, doc, lat, lon, idx, earth="sphere"):
+    """Right panel: along-track (major axis) vs cross-track [km] about the centre, not to scale
+    (the statistics' map of ``earth``, ``footprint_stats.local_map``)."""
+    to_east_north_km = local_map(earth)[0]
     lat0, lon0, orient = _frame(doc)
     mc_centre = doc.get("cov_en_km2") is not None and doc.get("mean_lat_deg") is not None
     t = math.radians(orient)
@@ -261,7 +263,7 @@ def plot_footprint(path, result):
     ax.legend(fontsize=8, loc="upper right", framealpha=0.85)
     set_map_axes(ax, pts_lat, pts_lon, lat_c)
     if local:
-        _plot_local(axes[0, 1], doc, lat, lon, idx)
+        _plot_local(axes[0, 1], doc, lat, lon, idx, result.scenario.solver.model.earth)
     fig.tight_layout()
     save_figure(fig, path)
 

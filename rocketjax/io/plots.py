@@ -30,6 +30,10 @@ __all__ = [
     "plot_tracking",
     "plot_dynamic_pressure",
     "plot_altitude",
+    "plot_density",
+    "plot_mach",
+    "plot_cd",
+    "plot_wind",
     "ascent_peak",
     "display_longitudes",
     "new_figure",
@@ -257,7 +261,7 @@ def _tick_step(span):
 
 
 def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, station=None,
-                      *, title="Ground track"):
+                      *, title="Ground track", latitude="geocentric"):
     """Ground track on a plain latitude/longitude grid: longitude on x, latitude on y [deg].
 
     The powered part is red, the rest blue. The view is zoomed to the track (and the markers) plus a
@@ -265,12 +269,13 @@ def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, s
     circles the globe is broken where it wraps.
 
     Args:
-      lat: (n,) geocentric latitude [deg].
+      lat: (n,) latitude [deg] (geocentric on the sphere, geodetic on WGS 84).
       lon: (n,) longitude [deg], any wrapping.
       powered_mask: (n,) bool, thrust on.
       path: output PNG.
       launch, landing, station: optional ``(lat_deg, lon_deg)`` markers.
       title: figure title.
+      latitude: what the latitudes are ("geocentric" or "geodetic"), for the axis label.
     """
     lat = plottable(lat)
     lon_d, offset = display_longitudes(lon)
@@ -356,7 +361,7 @@ def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, s
         if lon0 < lon_special < lon1:
             ax.axvline(lon_special, color="0.6", lw=0.8)
     ax.set_xlabel("Longitude (deg)")
-    ax.set_ylabel("Latitude (deg, geocentric)")
+    ax.set_ylabel(f"Latitude (deg, {latitude})")
     ax.set_title(title)
     if not np.isfinite(lat).any():
         _no_data(ax, "no finite position to draw")
@@ -656,3 +661,212 @@ def plot_altitude(t, alt, path, apogee=None, *, burnout_t=None):
     return _time_series(t, np.asarray(alt, float) / 1e3, path, mark=mark, mark_label=label,
                         ylabel="Altitude (km)", title="Altitude variation",
                         legend_loc="lower center", burnout_t=burnout_t, ylim_bottom=0.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# The air along the flight: density, Mach number, cd; the wind profile
+# ---------------------------------------------------------------------------------------------
+
+
+def _positive(x):
+    """``plottable(x)`` with values <= 0 also left out (for a logarithmic axis)."""
+    x = plottable(x)
+    with np.errstate(invalid="ignore"):
+        x[~(x > 0.0)] = np.nan
+    return x
+
+
+def _log_axis(ax, *ys, axis="y"):
+    """A logarithmic ``axis`` when any of ``ys`` has a positive finite value (else it stays
+    linear, so matplotlib has nothing to warn about)."""
+    if any(np.isfinite(_positive(y)).any() for y in ys):
+        (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
+        return True
+    return False
+
+
+def plot_density(t, alt_m, density_kgpm3, path, *, burnout_t=None, model=None):
+    """Air density met along the flight (the atmosphere model's, ``density_scale`` included):
+    against time and against altitude, logarithmic where there is air.
+
+    Args:
+      t: (n,) time [s].
+      alt_m: (n,) altitude of each sample [m].
+      density_kgpm3: (n,) density at each sample [kg/m^3] (0 where there is no air).
+      path: output PNG.
+      burnout_t: optional burnout time [s].
+      model: optional name of the atmosphere model, for the title.
+    """
+    t, alt, rho = plottable(t), plottable(np.asarray(alt_m, float) / 1e3), _positive(density_kgpm3)
+    fig = new_figure((14, 5.5))
+    ax_t, ax_h = fig.subplots(1, 2)
+    if np.isfinite(rho).any():
+        _line(ax_t, t, rho, lw=1.3)
+        _log_axis(ax_t, rho)
+        ok = np.isfinite(rho) & np.isfinite(alt)
+        if ok.any():
+            _line(ax_h, rho, alt, lw=1.3)
+            _log_axis(ax_h, rho, axis="x")
+        else:
+            _no_data(ax_h)
+    else:
+        _no_data(ax_t, "no air along the flight")
+        _no_data(ax_h, "no air along the flight")
+    _mark_burnout(ax_t, burnout_t)
+    _set_time_axis(ax_t, t)
+    ax_t.set_xlabel("Time (s)")
+    ax_t.set_ylabel("Density (kg/m$^3$)")
+    ax_t.set_title("Density along the flight")
+    ax_h.set_xlabel("Density (kg/m$^3$)")
+    ax_h.set_ylabel("Altitude (km)")
+    ax_h.set_title("Density against altitude (ascent and descent)")
+    for ax in (ax_t, ax_h):
+        ax.grid(alpha=0.3, which="both")
+    if burnout_t is not None and np.isfinite(burnout_t):
+        ax_t.legend(loc="best")
+    fig.suptitle("Air density met by the vehicle" + (f" ({model} atmosphere)" if model else ""))
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_mach(t, mach, path, *, burnout_t=None):
+    """Mach number along the flight: air-relative speed over the atmosphere model's speed of
+    sound, with its maximum marked and Mach 1 drawn.
+
+    Args:
+      t: (n,) time [s].
+      mach: (n,) Mach number (not finite where the model has no temperature, e.g. no air).
+      path: output PNG.
+      burnout_t: optional burnout time [s].
+    """
+    t, m = plottable(t), plottable(mach)
+    ok = np.isfinite(t) & np.isfinite(m)
+    mark = label = None
+    if ok.any():
+        i = int(np.flatnonzero(ok)[np.argmax(m[ok])])
+        mark, label = (float(t[i]), float(m[i])), f"max Mach {m[i]:.2f} at {t[i]:.2f} s"
+    path = _time_series(t, m, path, mark=mark, mark_label=label, ylabel="Mach number (-)",
+                        title="Mach number along the flight (speed relative to the air)",
+                        legend_loc="best", burnout_t=burnout_t, ylim_bottom=0.0)
+    return path
+
+
+def plot_cd(t, mach, cd, path, *, table=None, burnout_t=None):
+    """Drag coefficient along the flight (cd(Mach) of the ``[aerodynamics]`` table, times
+    ``cd_scale``): against time, and against Mach with the table's nodes.
+
+    Args:
+      t: (n,) time [s].
+      mach: (n,) Mach number at each sample.
+      cd: (n,) drag coefficient in force at each sample [-].
+      path: output PNG.
+      table: optional ``(mach_nodes, cd_nodes)`` of the table (as given, before ``cd_scale``).
+      burnout_t: optional burnout time [s].
+    """
+    t, m, c = plottable(t), plottable(mach), plottable(cd)
+    fig = new_figure((14, 5.5))
+    ax_t, ax_m = fig.subplots(1, 2)
+    if np.isfinite(c).any():
+        _line(ax_t, t, c, lw=1.3)
+    else:
+        _no_data(ax_t)
+    _mark_burnout(ax_t, burnout_t)
+    _set_time_axis(ax_t, t)
+    ax_t.set_xlabel("Time (s)")
+    ax_t.set_ylabel("cd (-)")
+    ax_t.set_title("Drag coefficient along the flight")
+    ok = np.isfinite(m) & np.isfinite(c)
+    if ok.any():
+        ax_m.plot(m[ok], c[ok], ".", ms=3, color="tab:blue", label="along the flight")
+    if table is not None:
+        tm, tc = plottable(table[0]), plottable(table[1])
+        if (np.isfinite(tm) & np.isfinite(tc)).any():
+            ax_m.plot(tm, tc, "o--", color="0.4", ms=5, lw=0.9, label="table nodes (cd_scale 1)")
+    if not ok.any() and table is None:
+        _no_data(ax_m)
+    ax_m.set_xlabel("Mach number (-)")
+    ax_m.set_ylabel("cd (-)")
+    ax_m.set_title("cd against Mach")
+    if ax_m.get_legend_handles_labels()[0]:
+        ax_m.legend(loc="best", fontsize=9)
+    for ax in (ax_t, ax_m):
+        ax.grid(alpha=0.3)
+    if burnout_t is not None and np.isfinite(burnout_t):
+        ax_t.legend(loc="best")
+    fig.suptitle("Drag coefficient cd(Mach)")
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_wind(altitude_m, east_mps, north_mps, path, *, member=0, top_m=None, title=None):
+    """The wind profile (east and north components against altitude) and its hodograph.
+
+    Linear between the nodes, the end values held above and below them (drawn dashed up to
+    ``top_m``). An ensemble's other members are drawn thin and grey behind the member flown.
+
+    Args:
+      altitude_m: (n,) node altitudes [m].
+      east_mps, north_mps: (n,) or (members, n) wind toward the east / north [m/s], as flown
+        (scale and direction applied).
+      path: output PNG.
+      member: the member flown (drawn in colour).
+      top_m: optional altitude up to which the held top value is drawn (e.g. the apogee) [m].
+      title: figure title.
+    """
+    z = plottable(np.asarray(altitude_m, float) / 1e3)
+    east = np.atleast_2d(plottable(east_mps))
+    north = np.atleast_2d(plottable(north_mps))
+    member = int(np.clip(member, 0, east.shape[0] - 1))
+    fig = new_figure((14, 6.2))
+    ax_p, ax_h = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.1, 1]})
+    top = None if top_m is None else float(plottable([top_m])[0]) / 1e3
+    z_ok = z[np.isfinite(z)]
+    for k in range(east.shape[0]):
+        if k == member:
+            continue
+        ax_p.plot(east[k], z, color="0.75", lw=0.7, zorder=1)
+        ax_p.plot(north[k], z, color="0.75", lw=0.7, ls="--", zorder=1)
+        ax_h.plot(east[k], north[k], color="0.75", lw=0.7, zorder=1)
+    e, n = east[member], north[member]
+    ax_p.plot(e, z, "o-", color="tab:red", ms=3, lw=1.4, label="east (toward)", zorder=3)
+    ax_p.plot(n, z, "s-", color="tab:blue", ms=3, lw=1.4, label="north (toward)", zorder=3)
+    if z_ok.size and top is not None and np.isfinite(top) and top > z_ok.max():
+        j = int(np.nanargmax(z))
+        span = max(float(z_ok.max() - z_ok.min()), 1e-3)
+        shown = min(top, float(z_ok.max()) + 0.2 * span)  # the profile stays readable
+        for comp, color in ((e, "tab:red"), (n, "tab:blue")):
+            ax_p.plot([comp[j], comp[j]], [z[j], shown], color=color, lw=1.0, ls=":", zorder=2)
+        ax_p.set_ylim(top=shown)
+        ax_p.text(0.02, 0.98, f"dotted: the top values held above {z_ok.max():g} km (the "
+                  f"flight reaches {top:.4g} km)", transform=ax_p.transAxes, va="top",
+                  fontsize=8, color="0.3")
+    ax_p.axvline(0.0, color="0.6", lw=0.8)
+    ax_p.set_xlabel("Wind speed component (m/s)")
+    ax_p.set_ylabel("Altitude (km)")
+    ax_p.set_title("Wind profile" + (f" (member {member} of {east.shape[0]}; others grey)"
+                                     if east.shape[0] > 1 else ""))
+    ax_p.legend(loc="lower right", fontsize=9)
+    ok = np.isfinite(e) & np.isfinite(n)
+    if ok.any():
+        ax_h.plot(e, n, "-", color="tab:purple", lw=1.4, zorder=3)
+        sc = ax_h.scatter(e[ok], n[ok], c=z[ok] if np.isfinite(z[ok]).all() else None, s=22,
+                          cmap="viridis", zorder=4)
+        if np.isfinite(z[ok]).all():
+            fig.colorbar(sc, ax=ax_h, label="Altitude (km)")
+        idx = np.flatnonzero(ok)
+        for i in idx[::max(1, len(idx) // 8)]:
+            if np.isfinite(z[i]):
+                ax_h.annotate(f"{z[i]:g} km", (e[i], n[i]), textcoords="offset points",
+                              xytext=(4, 4), fontsize=7, color="0.25")
+    else:
+        _no_data(ax_h)
+    ax_h.plot([0.0], [0.0], "k+", ms=10)
+    ax_h.set_aspect("equal", adjustable="datalim")
+    ax_h.set_xlabel("East (m/s)")
+    ax_h.set_ylabel("North (m/s)")
+    ax_h.set_title("Hodograph (the tip of the wind vector with altitude)")
+    for ax in (ax_p, ax_h):
+        ax.grid(alpha=0.3)
+    fig.suptitle(title or "Wind relative to the ground (velocity of the air, toward)")
+    fig.tight_layout()
+    return save_figure(fig, path)

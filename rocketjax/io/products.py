@@ -19,6 +19,8 @@ from .tables import GROUND_TRACK_COLUMNS, TRAJECTORY_COLUMNS, write_samples_csv,
 
 __all__ = [
     "NOMINAL_FILES",
+    "NOMINAL_OPTIONAL_FILES",
+    "earth_note",
     "MAX_MAP_POINTS",
     "ground_track_document",
     "footprint_document",
@@ -35,12 +37,17 @@ NOMINAL_FILES = (
     "tracking.png",
     "dynamic_pressure.png",
     "altitude.png",
+    "density.png",
+    "mach.png",
     "trajectory.csv",
     "ground_track.csv",
     "ground_track.kml",
     "ground_track.geojson",
     "nominal.json",
 )
+# Written besides NOMINAL_FILES when the scenario has an [aerodynamics] table (cd.png) or a [wind]
+# profile (wind.png).
+NOMINAL_OPTIONAL_FILES = ("cd.png", "wind.png")
 MAX_MAP_POINTS = 5000  # footprint.kml/.geojson carry the landed samples only up to this many
 MAX_HISTOGRAM_INPUTS = 1_000_000  # histograms.png draws the inputs of at most this many samples
 
@@ -59,6 +66,16 @@ def _phase_slices(powered):
     return np.arange(0, k + 1), np.arange(max(k, 0), n)
 
 
+def earth_note(earth: str) -> str:
+    """What the latitudes and heights of a map file are, by Earth model (its description)."""
+    if earth == "wgs84":
+        return ("latitudes geodetic on the WGS 84 ellipsoid; heights above the ellipsoid (not "
+                "the geoid)")
+    return (f"latitudes geocentric on the spherical Earth (R = {R_EARTH_M} m), not WGS 84 "
+            "geodetic (about 0.19 deg apart at mid-latitudes; [earth] model = \"wgs84\" for "
+            "real maps); altitudes above the sphere")
+
+
 def _ends_on_ground(result) -> bool:
     """Whether the flight's last sample is a ground impact (landed or impact_powered)."""
     return result.doc["status"] in ("landed", "impact_powered")
@@ -66,8 +83,9 @@ def _ends_on_ground(result) -> bool:
 
 def ground_track_document(result) -> Document:
     """The ground track of a ``report.NominalResult`` as a map document (7 decimals of degrees,
-    altitudes in metres above the sphere). Samples that are not finite are left out; the last
-    point is the landing (or impact) point, or the end of a flight that did not come down."""
+    altitudes in metres above the sphere or the WGS 84 ellipsoid, :func:`earth_note`). Samples
+    that are not finite are left out; the last point is the landing (or impact) point, or the end
+    of a flight that did not come down."""
     view, t, frame = result.view, result.flight.history.t_s, result.frame
     lat, lon, alt = view.lat_deg, view.lon_deg, result.altitude_m()
     finite = np.isfinite(lat) & np.isfinite(lon) & np.isfinite(alt) & np.isfinite(t)
@@ -102,8 +120,34 @@ def ground_track_document(result) -> Document:
     styles = (Style("powered", "ff2827d6", "4"), Style("coast", "ffb4771f", "3"),
               Style("launch", icon_color="ff00a000"), Style("landing", icon_color="ff000000"))
     return Document("rocketjax nominal flight", items, styles,
-                    f"Ground track in the {frame} Earth-fixed frame; altitudes above the "
-                    f"spherical Earth (R = {R_EARTH_M} m); status {result.doc['status']}")
+                    f"Ground track in the {frame} Earth-fixed frame; "
+                    f"{earth_note(result.scenario.solver.model.earth)}; "
+                    f"status {result.doc['status']}")
+
+
+def _physics_figures(result, out) -> list:
+    """``cd.png`` with an ``[aerodynamics]`` table and ``wind.png`` with a ``[wind]`` profile
+    (the wind as flown: the nominal member, scale and direction)."""
+    from . import plots
+
+    scenario, h, doc = result.scenario, result.flight.history, result.doc
+    p = result.flight.params
+    tb = doc["burnout_time_s"]
+    paths = []
+    if scenario.aerodynamics is not None:
+        paths.append(plots.plot_cd(h.t_s, h.mach, h.cd, out / "cd.png", burnout_t=tb,
+                                   table=(scenario.aerodynamics.mach, scenario.aerodynamics.cd)))
+    if scenario.wind is not None:
+        w = scenario.wind
+        theta, scale = np.radians(float(p.wind_direction_deg)), float(p.wind_scale)
+        east = scale * (w.east_mps * np.cos(theta) + w.north_mps * np.sin(theta))
+        north = scale * (w.north_mps * np.cos(theta) - w.east_mps * np.sin(theta))
+        alt = plots.plottable(h.alt_m)
+        alt = alt[np.isfinite(alt)]
+        top = float(alt.max()) if alt.size else None
+        paths.append(plots.plot_wind(w.altitude_m, east, north, out / "wind.png",
+                                     member=int(float(p.wind_member)), top_m=top))
+    return paths
 
 
 def write_nominal_files(result, out_dir) -> list:
@@ -119,6 +163,7 @@ def write_nominal_files(result, out_dir) -> list:
     t, tb, alt = h.t_s, doc["burnout_time_s"], result.altitude_m()
     frame_word = "rotating frame" if frame == "rotating" else "seed report's frozen frame"
     gs = scenario.ground_station
+    earth = scenario.solver.model.earth
     paths = [
         plots.plot_eci_state(t, h.r_eci_m, h.v_eci_mps, out / "eci_state.png", burnout_t=tb),
         plots.plot_kepler(t, result.kepler_history(), out / "kepler_elements.png", burnout_t=tb),
@@ -130,7 +175,8 @@ def write_nominal_files(result, out_dir) -> list:
             station=(gs["latitude_deg"], gs["longitude_deg"]),
             title=f"Ground track ({frame_word}); " + (f"range {view.range_km:.1f} km"
                                                         if _ends_on_ground(result)
-                                                        else f"no landing ({doc['status']})")),
+                                                        else f"no landing ({doc['status']})"),
+            latitude="geodetic" if earth == "wgs84" else "geocentric"),
         plots.plot_trajectory_3d(view.r_ecef_m, h.powered, out / "trajectory_3d.png",
                                  title=f"Trajectory in ECEF ({frame_word})",
                                  end_label="landing" if _ends_on_ground(result)
@@ -143,7 +189,11 @@ def write_nominal_files(result, out_dir) -> list:
                                     apogee_time_s=doc["apogee_time_s"]),
         plots.plot_altitude(t, alt, out / "altitude.png",
                             apogee=(doc["apogee_time_s"], doc["apogee_km"]), burnout_t=tb),
+        plots.plot_density(t, alt, h.density_kgpm3, out / "density.png", burnout_t=tb,
+                           model=scenario.solver.model.atmosphere),
+        plots.plot_mach(t, h.mach, out / "mach.png", burnout_t=tb),
     ]
+    paths += _physics_figures(result, out)
     paths = [Path(p) for p in paths]
     powered = np.asarray(h.powered, bool)
     write_table(out / "trajectory.csv", TRAJECTORY_COLUMNS, [
@@ -204,7 +254,8 @@ def footprint_document(result, with_points: bool = True) -> Document:
         note = "no Monte Carlo samples (linear covariance)"
     return Document("rocketjax landing footprint", items,
                     styles + (Style("pt", icon_scale="0.4"),),
-                    f"Ellipses, nominal and mean landing; {note}")
+                    f"Ellipses, nominal and mean landing; {note}; "
+                    f"{earth_note(result.scenario.solver.model.earth)}")
 
 
 def write_footprint_files(result, out_dir) -> list:
