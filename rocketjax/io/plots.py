@@ -645,7 +645,7 @@ def plot_dynamic_pressure(t, q, path, max_q=None, *, burnout_t=None, apogee_time
 
 
 def plot_altitude(t, alt, path, apogee=None, *, burnout_t=None):
-    """Altitude above the sphere vs time [km], with the apogee marked.
+    """Altitude (above the sphere, or the WGS 84 ellipsoid) vs time [km], with the apogee marked.
 
     Args:
       t: (n,) time [s].
