@@ -143,21 +143,27 @@ def linear_footprint(scenario, cfg: SolverConfig | None = None) -> dict:
     """Linear-covariance footprint: one forward-mode Jacobian at the mean inputs.
 
     The mean inputs are the nominal values of the normal inputs and the midpoints of the uniform
-    ones; the footprint exists when that flight lands (:func:`common.is_landed`).
+    ones; the footprint exists when that flight lands (:func:`common.is_landed`). Only the
+    differentiable entries count (``dispersion.linear_entries``): an ensemble member drawn by
+    ``wind_member`` is left out and the flight flies member 0 (named in ``excluded_inputs``).
 
     Returns:
       dict with ``status`` (of the mean-input flight), ``mean_lat_deg``, ``mean_lon_deg`` (its
       landing point), ``range_km``, ``flight_time_s``, ``apogee_km``, ``cov_en_km2``,
       ``ellipses``, ``cep50_km``/``r90_km``/``r95_km`` (of the Gaussian), ``inputs``,
-      ``input_mean``, ``input_covariance``, ``jacobian_en_km`` (2 x k, km per input unit; rows
-      east, north), ``variance_budget``, ``seconds``. When the flight does not land, only
-      ``status`` and ``error``.
+      ``excluded_inputs``, ``input_mean``, ``input_covariance``, ``jacobian_en_km`` (2 x k, km
+      per input unit; rows east, north), ``variance_budget``, ``seconds``. When the flight does
+      not land (or nothing differentiable is dispersed), only ``status``, ``error`` and
+      ``excluded_inputs``.
     """
-    spec = scenario.dispersion
+    spec = dispersion.linear_entries(scenario.dispersion)
+    excluded = [n for n in scenario.dispersion.names() if n not in spec.names()]
     cfg = scenario.solver if cfg is None else cfg
     names = spec.names()
     if not names:
-        return {"status": None, "error": "no dispersed inputs"}
+        return {"status": None, "error": "no differentiable dispersed inputs" + (
+            f" ({', '.join(excluded)} left out)" if excluded else ""),
+            "excluded_inputs": excluded}
     mean = dispersion.input_mean(spec, scenario.params())
     base = as_params(scenario.params()._replace(**mean))
     x0 = jnp.array([mean[k] for k in names], jnp.float64)
@@ -168,7 +174,7 @@ def linear_footprint(scenario, cfg: SolverConfig | None = None) -> dict:
     st = int(s.status)
     if not is_landed(st) or not np.all(np.isfinite(jac)):
         return {"status": STATUS_NAMES[st], "error": "the mean-input flight did not land; "
-                "no linear footprint"}
+                "no linear footprint", "excluded_inputs": excluded}
     lat0, lon0 = float(s.landing_lat_deg), float(s.landing_lon_deg)
     lc = landing_covariance(east_north_jacobian_km(jac, ("landing_lat_deg", "landing_lon_deg"),
                                                    lat0), spec)
@@ -187,6 +193,7 @@ def linear_footprint(scenario, cfg: SolverConfig | None = None) -> dict:
         "r90_km": cep[1],
         "r95_km": cep[2],
         "inputs": list(names),
+        "excluded_inputs": excluded,
         "input_mean": [mean[k] for k in names],
         "input_covariance": lc.input_covariance.tolist(),
         "jacobian_en_km": lc.jacobian_en_km.tolist(),

@@ -24,6 +24,7 @@ import numpy as np
 from . import integrator, linear
 from .common import has_impact_point, wrap_180_deg
 from .dispatch import block_size, shared_batch
+from .dispersion import linear_entries
 from .flight import as_params, fly, fly_jit, fly_with_estimate_jit
 from .params import FlightParams, SolverConfig
 
@@ -250,13 +251,36 @@ def jacobian(params, cfg=SolverConfig(), inputs=INPUTS, outputs=OUTPUTS, mode="f
     return _jacobian(p, inputs, outputs, cfg, mode, None if n_max is None else int(n_max))
 
 
-def landing_budget(jac, landing_lat_deg, spec) -> dict:
+# Scale factors that a scenario's sensitivity adds to its inputs when they are dispersed (the
+# ensemble member ``wind_member`` has no derivative and is never an input).
+SCALE_INPUTS = ("density_scale", "cd_scale", "wind_scale", "wind_direction_deg")
+
+
+def scenario_inputs(scenario) -> tuple:
+    """The differentiable inputs of a scenario's sensitivity: ``INPUTS``, with ``cd_scale``
+    in place of ``cd`` when an ``[aerodynamics]`` table replaces the constant cd, then every
+    dispersed key of ``SCALE_INPUTS`` not already there (so the variance budget covers it)."""
+    names = list(INPUTS)
+    if scenario.aerodynamics is not None:
+        names[names.index("cd")] = "cd_scale"
+    names += [n for n in scenario.dispersion.names() if n in SCALE_INPUTS and n not in names]
+    return tuple(names)
+
+
+def landing_budget(jac, landing_lat_deg, spec, inputs=INPUTS) -> dict:
     """The linear variance budget (``linear.budget_summary``) of the dispersion ``spec`` from
-    the ``(OUTPUTS, INPUTS)`` Jacobian of one flight landing at ``landing_lat_deg``."""
-    names = tuple(n for n in spec.names() if n in INPUTS)
+    the ``(OUTPUTS, inputs)`` Jacobian of one flight landing at ``landing_lat_deg``.
+
+    Only the differentiable entries count (``dispersion.linear_entries``: an ensemble member is
+    left out); the budget's ``excluded_inputs`` names the dispersed keys left out."""
+    inputs = tuple(inputs)
+    lin = linear_entries(spec)
+    names = tuple(n for n in lin.names() if n in inputs)
     jen = linear.east_north_jacobian_km(jac, OUTPUTS, landing_lat_deg)
-    jen = jen[:, [INPUTS.index(n) for n in names]]
-    return linear.budget_summary(linear.landing_covariance(jen, spec, names))
+    jen = jen[:, [inputs.index(n) for n in names]]
+    out = linear.budget_summary(linear.landing_covariance(jen, lin, names))
+    out["excluded_inputs"] = [n for n in spec.names() if n not in names]
+    return out
 
 
 class SensitivityResult(NamedTuple):
@@ -269,14 +293,16 @@ class SensitivityResult(NamedTuple):
     variance_budget: dict | None  # linear.budget_summary of the dispersion (None without one)
     elapsed_s: float  # the flight and its Jacobian, compilation included
     landing_error_estimate_m: float = float("nan")  # the nominal's, from fly_with_estimate
+    inputs: tuple = INPUTS  # the Jacobian's columns (``scenario_inputs``)
+    wind_weighting: list | None = None  # ``weighting.wind_weighting`` with a [wind] profile
 
     def to_dict(self) -> dict:
         """The JSON document of ``rocketjax sensitivity``."""
         doc = {
             "status": self.status,
-            "inputs": list(INPUTS),
+            "inputs": list(self.inputs),
             "outputs": list(OUTPUTS),
-            "input_units": [unit_of(k) for k in INPUTS],
+            "input_units": [unit_of(k) for k in self.inputs],
             "output_units": [unit_of(k) for k in OUTPUTS],
             "jacobian": self.jacobian.tolist(),
             "nominal": self.nominal,
@@ -286,28 +312,36 @@ class SensitivityResult(NamedTuple):
         }
         if self.variance_budget is not None:
             doc["variance_budget"] = self.variance_budget
+        if self.wind_weighting is not None:
+            doc["wind_weighting"] = self.wind_weighting
         return doc
 
 
 def sensitivities(scenario) -> SensitivityResult:
-    """The Jacobian of ``OUTPUTS`` with respect to ``INPUTS`` at the scenario's nominal flight,
-    and the linear landing variance budget of its dispersion (``linear``). The nominal is flown
-    with its error estimate (``flight.fly_with_estimate``), so its status is ``inaccurate``
-    where the integration misses the accuracy goals (its derivatives are then no better)."""
+    """The Jacobian of ``OUTPUTS`` with respect to the scenario's inputs
+    (:func:`scenario_inputs`) at its nominal flight, the linear landing variance budget of its
+    dispersion (``linear``) and, with a ``[wind]`` profile, the wind-weighting table
+    (``weighting.wind_weighting``, member 0 of an ensemble). The nominal is flown with its error
+    estimate (``flight.fly_with_estimate``), so its status is ``inaccurate`` where the
+    integration misses the accuracy goals (its derivatives are then no better)."""
+    from .weighting import wind_weighting  # weighting imports this module
+
     cfg = scenario.solver
     p = as_params(scenario.params())
+    inputs = scenario_inputs(scenario)
     t0 = time.perf_counter()
     s, est = jax.device_get(fly_with_estimate_jit(p, cfg))
     status = integrator.STATUS_NAMES[int(s.status)]
-    jac = np.asarray(jacobian(p, cfg, INPUTS, OUTPUTS, mode="fwd"))
+    jac = np.asarray(jacobian(p, cfg, inputs, OUTPUTS, mode="fwd"))
     elapsed = time.perf_counter() - t0
     nominal = {k: float(getattr(s, k)) for k in OUTPUTS}
-    budget = (landing_budget(jac, nominal["landing_lat_deg"], scenario.dispersion)
+    budget = (landing_budget(jac, nominal["landing_lat_deg"], scenario.dispersion, inputs)
               if scenario.dispersion.entries else None)
+    weights = wind_weighting(p, cfg) if scenario.wind is not None else None
     return SensitivityResult(scenario, status, jac, nominal, budget, elapsed,
-                             float(est.landing_m))
+                             float(est.landing_m), inputs, weights)
 
 
-__all__ = ["INPUTS", "OUTPUTS", "SensitivityResult", "jacobian", "batch_jacobian",
-           "summary_outputs", "split", "combine", "reverse_steps", "landing_budget",
-           "sensitivities", "unit_of"]
+__all__ = ["INPUTS", "OUTPUTS", "SCALE_INPUTS", "SensitivityResult", "scenario_inputs",
+           "jacobian", "batch_jacobian", "summary_outputs", "split", "combine", "reverse_steps",
+           "landing_budget", "sensitivities", "unit_of"]

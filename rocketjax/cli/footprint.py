@@ -175,6 +175,9 @@ def _text_report(doc) -> str:
                          f"{v['sigma_alone_km']:.4g} km (1 sigma)")
         else:
             L.append(f"  linear covariance: {lin.get('error')}")
+        if lin.get("excluded_inputs"):  # an ensemble member has no derivative
+            L.append(f"  linear covariance leaves out {', '.join(lin['excluded_inputs'])} (no "
+                     "derivative; it flies member 0); the Monte Carlo footprint draws it")
     est = doc.get("error_estimate")
     if est is not None:
         n_est = len(est["samples"])

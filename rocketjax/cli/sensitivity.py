@@ -7,17 +7,22 @@ import math
 import numpy as np
 
 from ..io.jsonfile import write_json
-from ..sensitivity import INPUTS, OUTPUTS, sensitivities, unit_of
+from ..sensitivity import OUTPUTS, sensitivities, unit_of
 from .shell import CommandResult
 
-__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "format_table", "run"]
+__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "format_table",
+           "format_wind_weighting", "run"]
 
 NAME = "sensitivity"
 HELP = "exact derivatives at the nominal flight"
 DESCRIPTION = ("Exact derivatives (forward mode through the located events) of the landing point, "
                "range, flight time, apogee, maximum dynamic pressure and speed with respect to "
-               "every numeric [launch]/[vehicle] key at the nominal flight, and with a "
-               "[dispersion] the linear variance budget of the landing point. --out DIR writes "
+               "every numeric [launch]/[vehicle] key at the nominal flight (cd_scale in place of "
+               "cd with an [aerodynamics] table, and every dispersed scale factor), with a "
+               "[dispersion] the linear variance budget of the landing point (an ensemble member "
+               "drawn by wind_member has no derivative and is left out), and with a [wind] "
+               "profile the wind-weighting table: the landing point's derivatives with respect "
+               "to every wind node and the classical wind-weighting fractions. --out DIR writes "
                "sensitivity.json.")
 
 
@@ -56,6 +61,26 @@ def format_table(jac, inputs, outputs, columns_per_block=6):
     return "\n".join(lines)
 
 
+def format_wind_weighting(rows) -> str:
+    """The wind-weighting table: per wind node, the landing shift [km] per m/s of its east and
+    north wind, and the classical wind-weighting fraction."""
+    lines = ["Wind weighting (exact; landing shift per m/s of wind at each node, member 0):",
+             f"  {'altitude m':>11}{'dE/dE_w':>12}{'dN/dE_w':>12}{'dE/dN_w':>12}{'dN/dN_w':>12}"
+             f"{'fraction':>10}",
+             f"  {'':>11}{'km per m/s':>12}{'km per m/s':>12}{'km per m/s':>12}"
+             f"{'km per m/s':>12}{'':>10}"]
+    for r in rows:
+        f = r["fraction"]
+        lines.append(f"  {r['altitude_m']:>11.1f}{_fmt(r['d_east_km_per_east_mps']):>12}"
+                     f"{_fmt(r['d_north_km_per_east_mps']):>12}"
+                     f"{_fmt(r['d_east_km_per_north_mps']):>12}"
+                     f"{_fmt(r['d_north_km_per_north_mps']):>12}"
+                     + (f"{100 * f:>9.2f}%" if f is not None else f"{'n/a':>10}"))
+    lines.append("  fraction: the node's share of the down-range shift per m/s of wind toward the "
+                 "launch azimuth (the fractions sum to 1)")
+    return "\n".join(lines)
+
+
 def run(scenario, args) -> CommandResult:
     """The Jacobian at the scenario's nominal flight and the variance budget of its dispersion."""
     result = sensitivities(scenario)
@@ -72,7 +97,7 @@ def run(scenario, args) -> CommandResult:
     elif status != "landed":
         text.insert(2, f"  note: the flight ends {status}, not landed: the landing rows are "
                        "derivatives of its final state")
-    text.append(format_table(jac, INPUTS, OUTPUTS))
+    text.append(format_table(jac, result.inputs, OUTPUTS))
     budget = result.variance_budget
     if budget is not None:
         text.append("Landing-point variance budget (linear, J Sigma J^T, east/north km):")
@@ -85,6 +110,11 @@ def run(scenario, args) -> CommandResult:
             text.append(f"  {r['name']:<22}{_fmt(r['sigma']):>12}{_fmt(r['east_km']):>12}"
                         f"{_fmt(r['north_km']):>12}{_fmt(r['variance_km2']):>12}"
                         f"{100 * r['share']:>8.2f}%")
+        if budget.get("excluded_inputs"):
+            text.append(f"  left out: {', '.join(budget['excluded_inputs'])} (an ensemble member "
+                        "has no derivative; the nominal flies member 0)")
+    if result.wind_weighting is not None:
+        text += ["", format_wind_weighting(result.wind_weighting)]
     files = []
     if getattr(args, "out", None) is not None:
         path = args.out / "sensitivity.json"
