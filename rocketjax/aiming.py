@@ -224,6 +224,14 @@ def wind_correction(scenario, target_lat_deg: float, target_lon_deg: float, *,
         raise AimInputError("--wind-correction needs a [wind] section")
     d = scenario.to_dict()
     d.pop("wind")
+    disp = d.get("dispersion")
+    if disp:  # the wind's dispersion keys (and their correlations) go with the profile
+        wind_keys = ("wind_scale", "wind_direction_deg", "wind_member")
+        d["dispersion"] = {k: v for k, v in disp.items() if k not in wind_keys}
+        if isinstance(disp.get("correlation"), dict):
+            d["dispersion"]["correlation"] = {
+                pair: rho for pair, rho in disp["correlation"].items()
+                if not any(k.strip() in wind_keys for k in pair.split(","))}
     still = scenario_from_dict(d, source=scenario.source)
     a = solve_target(scenario.params(), scenario.solver, target_lat_deg, target_lon_deg,
                      tol_m=tol_m, max_iter=max_iter)
