@@ -98,13 +98,13 @@ def files(tmp_path_factory):
 def robust(files):
     return _run(["target", str(files / "wind.toml"), "--lat", str(TARGET[0]), "--lon",
                  str(TARGET[1]), "--robust", "--samples", str(N), "--seed", str(SEED),
-                 "--wind-correction"])
+                 "--tol-m", "0.1", "--wind-correction"])
 
 
 def test_robust_mean_is_on_the_target_when_footprint_reflies_it(robust, files):
     doc = robust.json
     assert robust.exit_code == 0 and doc["status"] == "converged"
-    assert doc["flight_status"] == "landed" and doc["mean_miss_m"] < 1.0
+    assert doc["flight_status"] == "landed" and doc["mean_miss_m"] < 0.1
     assert doc["n_samples"] == N and doc["seed"] == SEED and doc["iterations"] >= 1
     assert [e["sigma"] for e in doc["ellipses"]] == [1, 2, 3]
     # the answer re-flown by `footprint` with the same N and S: its mean is on the target
@@ -113,6 +113,8 @@ def test_robust_mean_is_on_the_target_when_footprint_reflies_it(robust, files):
     code, fp = _main_json(["footprint", str(path), "--samples", str(N), "--seed", str(SEED)])
     assert code == 0
     assert _miss_m(fp["mean_lat_deg"], fp["mean_lon_deg"], *TARGET) < 1.0
+    assert _miss_m(fp["mean_lat_deg"], fp["mean_lon_deg"], doc["mean_lat_deg"],
+                   doc["mean_lon_deg"]) < 0.01  # the same samples, the same mean
     assert fp["n_landed"] == doc["n_landed"]
     for a, b in zip(fp["ellipses"][:3], doc["ellipses"]):
         assert a["semi_major_km"] == pytest.approx(b["semi_major_km"], rel=1e-6)
@@ -129,7 +131,7 @@ def test_robust_mean_is_on_the_target_when_footprint_reflies_it(robust, files):
 
 def test_robust_text(robust):
     t = robust.text
-    for needle in ("iteration  1: mean miss", "mean miss", f"of {N} samples landed",
+    for needle in ("accepted step  1: mean miss", "iterations (", f"of {N} samples landed",
                    "semi-major", "forward batches", "converged: azimuth"):
         assert needle in t, needle
     assert len([line for line in t.splitlines() if " deg" in line and "km" in line]) >= 3
@@ -137,7 +139,7 @@ def test_robust_text(robust):
 
 def test_wind_correction_equals_the_library(robust, files):
     wc = robust.json["wind_correction"]
-    ref = wind_correction(rj.load_scenario(files / "wind.toml"), *TARGET)
+    ref = wind_correction(rj.load_scenario(files / "wind.toml"), *TARGET, tol_m=0.1)
     assert wc["azimuth_deg"] == pytest.approx(ref["azimuth_deg"], abs=1e-9)
     assert wc["elevation_deg"] == pytest.approx(ref["elevation_deg"], abs=1e-9)
     assert wc["status"] == "converged" and abs(wc["azimuth_deg"]) > 0.1

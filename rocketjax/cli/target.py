@@ -290,10 +290,11 @@ def _robust(scenario, args, lat, lon, rng, tol_m, max_iter) -> CommandResult:
              f"  start (the nominal aim, {nom.status}): azimuth {nom.azimuth_deg:.6f} deg, "
              f"elevation {nom.elevation_deg:.6f} deg, mean miss {_fmt_miss(r.history[0])}"]
     for k, m in enumerate(r.history[1:], 1):
-        lines.append(f"  iteration {k:2d}: mean miss {_fmt_miss(m)}")
+        lines.append(f"  accepted step {k:2d}: mean miss {_fmt_miss(m)}")
     lines.append(f"{status}: azimuth {r.azimuth_deg:.8f} deg, elevation {r.elevation_deg:.8f} deg")
     lines.append(f"  mean landing {_fmt_latlon(r.mean_lat_deg, r.mean_lon_deg)}, mean miss "
-                 f"{_fmt_miss(r.mean_miss_m)} after {r.iterations} iterations; {r.n_landed:,} "
+                 f"{_fmt_miss(r.mean_miss_m)} after {r.iterations} iterations "
+                 f"({len(r.history) - 1} steps accepted); {r.n_landed:,} "
                  f"of {n:,} samples landed (" + (
                      f"the set of landing samples changed at {r.set_changes} iteration(s); a "
                      "step that did not reduce the mean miss was rejected)" if r.set_changes
