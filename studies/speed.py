@@ -66,6 +66,7 @@ def variants():
     snd_all["vehicle"] = {k: v for k, v in SOUNDING["vehicle"].items() if k != "cd"}
     snd_all.update({"earth": {"model": "wgs84"}, "atmosphere": {"model": "ussa1976"},
                     "aerodynamics": MACH_TABLE, "wind": wind})
+    snd_air = {k: v for k, v in snd_all.items() if k not in ("earth", "wind")}
     return {
         "seed": {},
         "seed, ussa1976 + cd(Mach)": {"atmosphere": {"model": "ussa1976"},
@@ -73,6 +74,9 @@ def variants():
         "seed, wgs84": {"earth": {"model": "wgs84"}},
         "seed, 50-level wind": {"wind": wind},
         "sounding rocket": SOUNDING,
+        "sounding rocket, ussa1976 + cd(Mach)": snd_air,
+        "sounding rocket, wgs84": dict(SOUNDING, earth={"model": "wgs84"}),
+        "sounding rocket, 50-level wind": dict(SOUNDING, wind=wind),
         "sounding rocket, wgs84 + ussa1976 + cd(Mach) + 50-level wind": snd_all,
     }
 
