@@ -116,3 +116,20 @@ def test_dynamic_pressure_marks_both_peaks_and_tracking_has_slant_range(tmp_path
     tr = figures["tracking.png"]
     assert [a.get_ylabel() for a in tr.axes] == ["Azimuth (deg)", "Elevation (deg)",
                                                  "Slant range (km)"]
+
+
+def test_world_map_keeps_points_moved_across_the_antimeridian():
+    """A wide set of landings straddling the antimeridian (display_lon moves it into [0, 360))
+    stays on the world map: its x axis runs 0 .. 360 instead of -180 .. 180."""
+    lat = np.array([20.0, 22.0, 25.0, -10.0, -5.0])
+    lon = np.array([30.6, 32.7, 87.3, -178.4, -166.4])
+    show = maps.display_lon(lon)
+    fig = plots.new_figure((6, 4))
+    ax = fig.add_subplot()
+    maps.set_map_axes(ax, lat, show(lon), 0.0)
+    x0, x1 = ax.get_xlim()
+    assert x0 <= show(lon).min() and show(lon).max() <= x1
+    fig2 = plots.new_figure((6, 4))
+    ax2 = fig2.add_subplot()
+    maps.set_map_axes(ax2, lat, lon, 0.0)  # as given: the usual -180 .. 180
+    assert ax2.get_xlim() == (-180.0, 180.0)

@@ -83,15 +83,21 @@ def is_wide(lat_deg, lon_deg) -> bool:
 
 def set_map_axes(ax, lat_deg, lon_deg, lat_c):
     """Degrees axes for a set of points: local (aspect 1/cos(lat), km scale bar) or, when the
-    points span more than 60 deg of longitude or 40 of latitude, the whole plate carree world."""
+    points span more than 60 deg of longitude or 40 of latitude, the whole plate carree world
+    (longitudes -180 .. 180, or 0 .. 360 where the points were moved there by ``display_lon``)."""
     wide = is_wide(lat_deg, lon_deg)
     ax.set_xlabel("longitude [deg E]")
     ax.set_ylabel("latitude [deg N]")
     ax.grid(alpha=0.3)
     if wide:
-        ax.set_xlim(-180.0, 180.0)
+        # the world from -180 to 180, or from 0 to 360 for longitudes that display_lon moved
+        # into [0, 360) (a set straddling the antimeridian), so that every point is on the map
+        lo = np.asarray(lon_deg, float)
+        lo = lo[np.isfinite(lo)]
+        x0 = 0.0 if lo.size and lo.max() > 180.0 else -180.0
+        ax.set_xlim(x0, x0 + 360.0)
         ax.set_ylim(-90.0, 90.0)
-        ax.set_xticks(np.arange(-180, 181, 60))
+        ax.set_xticks(np.arange(x0, x0 + 361.0, 60))
         ax.set_yticks(np.arange(-90, 91, 30))
         ax.set_aspect(1.0)
         ax.figure.canvas.draw()
