@@ -225,7 +225,7 @@ def _nominal(scenario, cfg, devices, batch=None, samples=None):
 
 def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "mc", *,
                 chunk: int | None = None, store: ChunkStore | None = None,
-                progress: bool | None = None, devices=None) -> MonteCarloResult:
+                progress: bool | None = None, devices=None, remote=None) -> MonteCarloResult:
     """The landing footprint of ``scenario`` under its ``[dispersion]``.
 
     Args:
@@ -240,6 +240,8 @@ def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "
         samples are then a handle on those files instead of arrays in memory.
       progress: a progress bar on stderr (None: when stderr is a terminal).
       devices: the devices to shard the batches over (default ``jax.devices()``).
+      remote: chunks flown by other processes (``runner.run_batches``'s ``remote``; the
+        command line's multi-process runs, ``rocketjax.distributed``).
     Returns:
       :class:`MonteCarloResult`.
     Raises:
@@ -261,7 +263,7 @@ def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "
     if method in ("mc", "both"):
         chunk = max(1, min(default_chunk(n, devices) if chunk is None else int(chunk), n))
         chunks = run_samples(scenario, n, seed, chunk, cfg=cfg, store=store, progress=progress,
-                             stats=stats, devices=devices)
+                             stats=stats, devices=devices, remote=remote)
         samples = collect_samples(chunks, n, scenario.params(), sample_names(scenario.dispersion),
                                   chunk, store=store)
         mc = mc_statistics(samples.outputs, beyond=samples.beyond)

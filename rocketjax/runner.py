@@ -88,6 +88,7 @@ class RunStats:
     loop_s: float = 0.0  # wall time of the chunk loop, compilation excluded
     n_flown: int = 0  # samples flown in this process (not loaded from the store)
     n_loaded: int = 0  # samples loaded from finished chunks
+    n_remote: int = 0  # samples flown by other processes (``run_batches(remote=...)``)
     n_chunks: int = 0
     chunk: int = 0
     batch: int = 0  # compiled batch size (chunk rounded to the device count)
@@ -95,7 +96,8 @@ class RunStats:
 
     @property
     def flights_per_s(self) -> float | None:
-        return self.n_flown / self.loop_s if self.n_flown and self.loop_s > 0 else None
+        flown = self.n_flown + self.n_remote
+        return flown / self.loop_s if flown and self.loop_s > 0 else None
 
 
 def default_chunk(n: int, devices=None) -> int:
@@ -169,6 +171,19 @@ class ChunkStore:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, self.path(chunk.index))
+
+    def has(self, index: int, start: int, count: int, names) -> bool:
+        """Whether a finished chunk matching (start, count, names) is stored (reads only the
+        file's small header arrays, not its samples)."""
+        p = self.path(index)
+        if not p.exists():
+            return False
+        try:
+            with np.load(p) as z:
+                return (int(z["start"]) == start and int(z["count"]) == count
+                        and list(z["names"]) == sorted(names))
+        except Exception:  # a truncated or foreign file: not finished
+            return False
 
     def load(self, index: int, start: int, count: int, names) -> Chunk | None:
         """The stored chunk if it exists and matches (start, count, names), else None."""
@@ -286,7 +301,7 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
                 chunk: int, cfg: SolverConfig, *, store: ChunkStore | None = None,
                 progress: bool | str | None = None, stats: RunStats | None = None,
                 devices=None, pad_to: int | None = None,
-                step_scales=None) -> Iterator[Chunk]:
+                step_scales=None, indices=None, remote=None) -> Iterator[Chunk]:
     """Fly ``n`` flights in chunks of ``chunk``, yielding each finished :class:`Chunk` in order.
 
     Args:
@@ -305,6 +320,11 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
         times ``LANE_QUANTUM``), e.g. to reuse the compiled function of another run.
       step_scales: (n,) step scale of each flight (default 1; 0.5 flies it at half the step
         sizes, for an error estimate), through the same compiled function.
+      indices: the chunks to fly and yield, in this order (default all of them); chunk i holds
+        the samples ``i * chunk .. min((i + 1) * chunk, n) - 1`` whatever the others.
+      remote: ``(index, start, count) -> Chunk | None``, asked for every chunk the store does
+        not hold before it is flown: a chunk flown by another process (``rocketjax.distributed``),
+        used as it is (and saved to the store), or None to fly it here.
 
     Samples without a ground impact point (``common.has_impact_point``: status no_impact,
     nonfinite or step_limit) get NaN landing latitude, longitude and range. Invalid inputs
@@ -329,13 +349,14 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
     stats = stats if stats is not None else RunStats()
     stats.chunk, stats.batch, stats.n_devices = chunk, batch, nd
     n_chunks = -(-n // chunk) if n else 0
+    order = list(range(n_chunks)) if indices is None else [int(i) for i in indices]
     base = FlightParams(*(np.asarray(v, np.float64) for v in base))
     base_vals = {k: float(getattr(base, k)) for k in names}
 
     t_loop = time.perf_counter()
     compile_s = 0.0
     fl = None
-    bar = _progress(n, progress)
+    bar = _progress(sum(min(chunk, n - i * chunk) for i in order), progress)
     pending = None  # (index, start, count, inputs, valid, device outputs)
 
     def start_chunk(i):
@@ -344,6 +365,10 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
         c = min(chunk, n - s)
         if store is not None:
             got = store.load(i, s, c, names)
+            if got is not None:
+                return got
+        if remote is not None:
+            got = remote(i, s, c)
             if got is not None:
                 return got
         inputs = {k: np.asarray(v, np.float64) for k, v in values_fn(s, c).items()}
@@ -361,7 +386,12 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
 
     def finish_chunk(item):
         if isinstance(item, Chunk):
-            stats.n_loaded += item.count
+            if item.from_store:
+                stats.n_loaded += item.count
+            else:  # flown by another process
+                if store is not None:
+                    store.save(item)
+                stats.n_remote += item.count
             return item
         i, s, c, inputs, valid, pending = item
         res = dict(zip(OUTPUT_FIELDS, BlockedBatch.fetch(pending)))
@@ -387,10 +417,10 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
         return ch
 
     try:
-        if n_chunks:
-            pending = start_chunk(0)
-        for i in range(n_chunks):
-            nxt = start_chunk(i + 1) if i + 1 < n_chunks else None
+        if order:
+            pending = start_chunk(order[0])
+        for k in range(len(order)):
+            nxt = start_chunk(order[k + 1]) if k + 1 < len(order) else None
             ch = finish_chunk(pending)
             pending = nxt
             stats.n_chunks += 1
@@ -409,13 +439,14 @@ def sample_names(spec) -> tuple:
 def run_samples(scenario, n: int, seed: int, chunk: int | None = None, *,
                 cfg: SolverConfig | None = None, store: ChunkStore | None = None,
                 progress: bool | None = None, stats: RunStats | None = None,
-                devices=None) -> Iterator[Chunk]:
+                devices=None, indices=None, remote=None) -> Iterator[Chunk]:
     """Monte Carlo flights of ``scenario`` under its dispersion, chunk by chunk (see module doc).
 
     Args:
       scenario: a ``Scenario``.
       n: number of samples; ``seed``: the run's seed; ``chunk``: flights per chunk (None: auto).
       cfg: solver settings (default ``scenario.solver``).
+      indices, remote: as :func:`run_batches` (a share of the chunks; chunks flown elsewhere).
     Yields:
       :class:`Chunk` with ``inputs`` the values flown of every dispersed key.
     """
@@ -438,7 +469,7 @@ def run_samples(scenario, n: int, seed: int, chunk: int | None = None, *,
         def values_fn(s, c):
             return {"cd": np.full(c, float(base.cd))}
     return run_batches(base, names, values_fn, n, chunk, cfg, store=store, progress=progress,
-                       stats=stats, devices=devices)
+                       stats=stats, devices=devices, indices=indices, remote=remote)
 
 
 def fly_rows(base: FlightParams, rows: dict, cfg: SolverConfig, chunk: int = 1024,

@@ -3,7 +3,8 @@
 Every command takes an optional scenario path first, ``--json`` (exactly one JSON document on
 stdout, nothing else there) and ``--out DIR``. Exit status: 0 success, 2 bad input (one line on
 stderr naming what is wrong, never a traceback), 3 target unreachable, 4 target not converged,
-130 interrupted (Ctrl-C), 143 terminated (SIGTERM). One module per command (``NAME``, ``HELP``,
+5 a process of a multi-process run stopped or the coordinator is out of reach, 130 interrupted
+(Ctrl-C), 143 terminated (SIGTERM). One module per command (``NAME``, ``HELP``,
 ``DESCRIPTION``, ``add_arguments`` and ``run``); ``shell`` holds what they share.
 """
 
@@ -22,11 +23,13 @@ from .shell import (
     EXIT_INTERRUPTED,
     EXIT_NOT_CONVERGED,
     EXIT_OK,
+    EXIT_PROCESS_LOST,
     EXIT_TERMINATED,
     EXIT_UNREACHABLE,
     CommandResult,
     HelpFormatter,
     Parser,
+    RunFailed,
     UsageError,
     dumps,
     enable_compilation_cache,
@@ -34,13 +37,14 @@ from .shell import (
 
 __all__ = ["main", "build_parser", "UsageError", "CommandResult", "dumps", "EXIT_OK",
            "EXIT_BAD_INPUT", "EXIT_UNREACHABLE", "EXIT_NOT_CONVERGED", "EXIT_INTERRUPTED",
-           "EXIT_TERMINATED", "Terminated"]
+           "EXIT_TERMINATED", "EXIT_PROCESS_LOST", "RunFailed", "Terminated"]
 
 COMMANDS = (nominal, footprint, sweep, target, sensitivity)
 DESCRIPTION = ("Point-mass rocket flights to impact, their landing footprints, sweeps, targeting "
                "and exact sensitivities. Every command takes an optional scenario file (TOML) "
                "first; `rocketjax COMMAND --help` lists its options. Exit status: 0 success, "
-               "2 bad input, 3 target unreachable, 4 target not converged. Every command, option "
+               "2 bad input, 3 target unreachable, 4 target not converged, 5 a process of a "
+               "multi-process run lost. Every command, option "
                "and output: docs/commands.md and docs/outputs.md.")
 
 
@@ -118,6 +122,7 @@ def main(argv=None) -> int:
             args = build_parser().parse_args(argv)
         except SystemExit as e:  # --help, --version
             return int(e.code or 0)
+        args.argv = [str(a) for a in (sys.argv[1:] if argv is None else argv)]
         scenario = load_scenario(args.scenario)
         if args.out is not None:
             args.out = Path(args.out)
@@ -128,6 +133,11 @@ def main(argv=None) -> int:
         _remove_if_empty(created)
         print(f"rocketjax: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except RunFailed as e:
+        _remove_if_empty(created)
+        if str(e):
+            print(f"rocketjax: error: {e}", file=sys.stderr)
+        return e.exit_code
     except Terminated:
         _remove_if_empty(created)
         print("rocketjax: terminated", file=sys.stderr)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import jax
 
-from .. import footprint_stats
+from .. import distributed, footprint_stats
 from ..footprint import METHODS, monte_carlo, run_estimate
 from ..io import products
 from ..io.jsonfile import remove_stale_temporaries, write_json
@@ -49,6 +49,7 @@ def add_arguments(p) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run in --out DIR with the same arguments "
                         "(finished chunks are loaded, the rest flown)")
+    distributed.add_arguments(p)
 
 
 def _prepare_store(out: Path, scenario, n, seed, chunk_arg, resume, devices):
@@ -239,7 +240,14 @@ def estimate_warnings(doc) -> list[str]:
 
 def run(scenario, args) -> CommandResult:
     """The command on parsed arguments (``samples``, ``seed``, ``chunk``, ``method``,
-    ``resume``, ``out``)."""
+    ``resume``, ``out``; a multi-process run: ``rocketjax.distributed``)."""
+    cluster = link = None
+    if distributed.requested(args):
+        if not distributed.in_child():  # the command watches a child that does the work
+            return distributed.supervise(args, distributed.resolve(args))
+        cluster, link = distributed.join(args)
+        if cluster.process_id:
+            return distributed.run_worker(scenario, args, cluster, link)
     t_start = time.perf_counter()
     method, n, seed = args.method, int(args.samples), int(args.seed)
     chunk_arg, resume = args.chunk, bool(args.resume)
@@ -250,7 +258,7 @@ def run(scenario, args) -> CommandResult:
         raise UsageError("--resume needs --out DIR (the directory of the interrupted run)")
     if resume and method == "linear":
         raise UsageError("--resume: --method linear has no Monte Carlo run to resume")
-    devices = jax.devices()
+    devices = jax.local_devices()
     store = record = None
     chunk = chunk_arg
     if out is not None and method != "linear":
@@ -258,9 +266,17 @@ def run(scenario, args) -> CommandResult:
     if method != "linear" and n >= LONG_RUN_SAMPLES:
         print(_cost_line(n, len(scenario.dispersion.names()) or 1, store is not None),
               file=sys.stderr, flush=True)
+    remote = None
+    if cluster is not None:  # process 0 of several: the others fly their share of the chunks
+        chunk = max(1, min(chunk or default_chunk(n, devices), n))
+        remote = distributed.Coordinator(cluster, link, scenario, n, seed, chunk, method,
+                                         sample_names(scenario.dispersion), store, out)
     result = monte_carlo(scenario, n, seed, method, chunk=chunk, store=store,
-                         progress=getattr(args, "progress", None), devices=devices)
+                         progress=getattr(args, "progress", None), devices=devices, remote=remote)
     doc = result.to_dict()
+    if remote is not None:
+        remote.finish()
+        doc.update(n_processes=cluster.num_processes, n_devices=jax.device_count())
     files = []
     if out is not None:
         if record is not None:

@@ -17,7 +17,9 @@ __all__ = [
     "EXIT_UNREACHABLE",
     "EXIT_NOT_CONVERGED",
     "EXIT_TERMINATED",
+    "EXIT_PROCESS_LOST",
     "UsageError",
+    "RunFailed",
     "HelpFormatter",
     "CommandResult",
     "Parser",
@@ -29,10 +31,21 @@ __all__ = [
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNREACHABLE, EXIT_NOT_CONVERGED = 0, 2, 3, 4
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143  # Ctrl-C (SIGINT), SIGTERM: 128 + the signal
+EXIT_PROCESS_LOST = 5  # a multi-process run: a process stopped or the coordinator is out of reach
 
 
 class UsageError(ValueError):
     """Bad command-line input; its message is one line naming the option."""
+
+
+class RunFailed(RuntimeError):
+    """A run that cannot go on (a process of a multi-process run stopped or is out of reach).
+
+    Its message is one line (empty: the line was printed already); ``exit_code`` the status."""
+
+    def __init__(self, message: str = "", exit_code: int = EXIT_PROCESS_LOST):
+        super().__init__(message)
+        self.exit_code = int(exit_code)
 
 
 @dataclass
