@@ -20,11 +20,12 @@ Failures. The runtime aborts a process that loses the coordinator (or that canno
 long log, so the command runs the distributed work in a child process and watches it: the user
 sees one line (``rocketjax: error: process I of N ...``), the runtime's log goes to a file named
 in that line, and the exit status is ``EXIT_PROCESS_LOST`` (5). A process other than 0 first
-waits, at most ``--distributed-timeout`` seconds, for the coordinator's port to answer. Process 0
-notices a process that stopped (the runtime's live-node list, its heartbeats), saves the chunks
-that reached it, tells the others to stop, and stops with one line; the finished chunks stay
+waits, at most ``--distributed-timeout`` seconds, for the coordinator's port to answer. The other
+processes send process 0 a heartbeat through the key-value store every :data:`HEARTBEAT_S`;
+process 0 counts one silent for ``--distributed-timeout`` as stopped, saves the chunks that
+reached it, tells the others to stop, and stops with one line; the finished chunks stay
 resumable. A process that loses process 0 stops as soon as the runtime notices (at once when the
-connection breaks, else after the heartbeat timeout, ``--distributed-timeout``).
+connection breaks, else after the runtime's heartbeat timeout, ``--distributed-timeout``).
 """
 
 from __future__ import annotations
@@ -220,10 +221,16 @@ def _failure_line(cl: Cluster, phase: str, rc: int, args) -> str:
         return (f"{cl.name()}: could not join the run at {cl.coordinator} within "
                 f"{cl.timeout_s:g} s (is process 0 running with --num-processes "
                 f"{cl.num_processes}?)")
-    if cl.process_id:
+    aborted = rc in (-signal.SIGABRT, 128 + signal.SIGABRT)  # the runtime's abort
+    if cl.process_id and aborted:
         return (f"{cl.name()}: lost the coordinator at {cl.coordinator} (process 0 stopped or "
                 "cannot be reached)")
-    text = f"{cl.name()}: the distributed runtime stopped the run ({how})"
+    if aborted:
+        text = f"{cl.name()}: the distributed runtime stopped the run ({how})"
+    else:
+        text = f"{cl.name()}: stopped unexpectedly ({how})"
+    if cl.process_id:
+        return text
     if getattr(args, "out", None) is not None:
         text += (f"; the finished chunks stay in {Path(args.out) / 'chunks'}: run the same "
                  "command with --resume")

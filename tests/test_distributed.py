@@ -123,6 +123,7 @@ def test_two_processes_byte_identical_to_one(scen, reference, tmp_path):
     assert "Traceback" not in e0 + e1 and "rocketjax-phase" not in e0 + e1
 
 
+@pytest.mark.slow  # three pairs of runs and a silent process's timeout: about a minute
 def test_stopped_processes_stop_the_others_and_the_run_resumes(scen, reference, tmp_path):
     out = tmp_path / "killed"
     # 1. process 0 dies: process 1 stops with one line, in bounded time
@@ -201,3 +202,14 @@ def test_bad_multi_process_options(extra, needle, monkeypatch, capsys):
             monkeypatch.delenv(k)
     assert main(["footprint", "--samples", "10", *extra]) == 2
     assert needle in _one_line(capsys.readouterr().err)
+
+
+def test_processes_with_other_arguments_stop_with_one_line(scen, tmp_path):
+    port = _free_port()
+    p0 = _start(scen, tmp_path / "a", 0, port)
+    p1 = _start(scen, tmp_path / "b", 1, port, "--seed", 8)  # the last --seed counts
+    _, e1 = p1.communicate(timeout=120)
+    _, e0 = p0.communicate(timeout=120)
+    assert p1.returncode == 2 and p0.returncode == 2, e0 + e1
+    for err in (e0, e1):
+        assert "process 1 of 2: --seed 8 differs from process 0's (--seed 7)" in _one_line(err)
