@@ -241,7 +241,7 @@ def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "
       progress: a progress bar on stderr (None: when stderr is a terminal).
       devices: the devices to shard the batches over (default ``jax.devices()``).
       remote: chunks flown by other processes (``runner.run_batches``'s ``remote``; the
-        command line's multi-process runs, ``rocketjax.distributed``).
+        command line's multi-process runs, ``rocketjax.cli.distributed``).
     Returns:
       :class:`MonteCarloResult`.
     Raises:

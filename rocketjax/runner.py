@@ -323,8 +323,8 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
       indices: the chunks to fly and yield, in this order (default all of them); chunk i holds
         the samples ``i * chunk .. min((i + 1) * chunk, n) - 1`` whatever the others.
       remote: ``(index, start, count) -> Chunk | None``, asked for every chunk the store does
-        not hold before it is flown: a chunk flown by another process (``rocketjax.distributed``),
-        used as it is (and saved to the store), or None to fly it here.
+        not hold before it is flown: a chunk flown by another process (the command line's
+        ``cli.distributed``), used as it is (and saved to the store), or None to fly it here.
 
     Samples without a ground impact point (``common.has_impact_point``: status no_impact,
     nonfinite or step_limit) get NaN landing latitude, longitude and range. Invalid inputs

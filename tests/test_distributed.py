@@ -1,4 +1,4 @@
-"""Multi-process footprints (rocketjax.distributed): two processes on this machine (CPU).
+"""Multi-process footprints (rocketjax.cli.distributed): two processes on this machine (CPU).
 
 Every run is a real pair of ``rocketjax footprint`` processes joined by ``jax.distributed`` on a
 free localhost port, on a coarse accepted [solver] so that the module stays lean.
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rocketjax.distributed import Cluster, Coordinator, _deal, chunk_from_bytes, chunk_to_bytes
+from rocketjax.cli.distributed import Cluster, _deal, chunk_from_bytes, chunk_to_bytes
 from rocketjax.runner import OUTPUT_FIELDS, Chunk
 
 REPO = Path(__file__).resolve().parents[1]
@@ -108,7 +108,7 @@ def test_chunk_bytes_round_trip():
 def test_chunks_dealt_out_in_turn_skipping_finished_ones():
     assert _deal(7, [], 3) == {0: 0, 1: 1, 2: 2, 3: 0, 4: 1, 5: 2, 6: 0}
     assert _deal(6, [0, 3, 4], 2) == {1: 0, 2: 1, 5: 0}
-    assert Cluster(4, 2, "h:1").name() == "process 2 of 4" and Coordinator  # noqa: B015
+    assert Cluster(4, 2, "h:1").name() == "process 2 of 4"
 
 
 def test_two_processes_byte_identical_to_one(scen, reference, tmp_path):

@@ -14,13 +14,14 @@ from pathlib import Path
 
 import jax
 
-from .. import distributed, footprint_stats
+from .. import footprint_stats
 from ..footprint import METHODS, monte_carlo, run_estimate
 from ..io import products
 from ..io.jsonfile import remove_stale_temporaries, write_json
 from ..io.products import write_footprint_files
 from ..runner import ChunkStore, default_chunk, sample_names
 from ..scenario import scenario_hash
+from . import distributed
 from .shell import CommandResult, UsageError, positive_int
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "estimate_warnings"]
@@ -240,7 +241,7 @@ def estimate_warnings(doc) -> list[str]:
 
 def run(scenario, args) -> CommandResult:
     """The command on parsed arguments (``samples``, ``seed``, ``chunk``, ``method``,
-    ``resume``, ``out``; a multi-process run: ``rocketjax.distributed``)."""
+    ``resume``, ``out``; a multi-process run: ``cli.distributed``)."""
     cluster = link = None
     if distributed.requested(args):
         if not distributed.in_child():  # the command watches a child that does the work
