@@ -255,7 +255,7 @@ def supervise(args, cl: Cluster) -> CommandResult:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                             preexec_fn=_die_with_parent if sys.platform.startswith("linux")
                             else None)
-    state = {"phase": "starting", "relay": True, "logged": 0}
+    state = {"phase": "starting", "relay": True}
     out = []
 
     def pump_stderr():
@@ -271,7 +271,6 @@ def supervise(args, cl: Cluster) -> CommandResult:
                 else:
                     log.write(line)
                     log.flush()
-                    state["logged"] += 1
 
     def pump_stdout():
         out.append(proc.stdout.read().decode("utf-8", errors="replace"))
@@ -284,22 +283,22 @@ def supervise(args, cl: Cluster) -> CommandResult:
     except KeyboardInterrupt as e:  # Ctrl-C or SIGTERM: the child stops too, then this command
         state["relay"] = False
         sig = signal.SIGINT if type(e) is KeyboardInterrupt else signal.SIGTERM
-        try:
-            proc.wait(timeout=3)
+        try:  # Ctrl-C reached the child too (one process group); SIGTERM is passed on
+            proc.wait(timeout=3 if sig == signal.SIGINT else 0.01)
         except subprocess.TimeoutExpired:
             proc.send_signal(sig)
-            try:
-                proc.wait(timeout=15)
+            try:  # a child inside the runtime's C++ (joining) does not see it: kill it then
+                proc.wait(timeout=5)
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+        log_path.unlink(missing_ok=True)
         raise
     for t in threads:
         t.join(timeout=10)
     text = out[0] if out else ""
-    if rc in _OWN_CODES:
-        if not state["logged"] or rc == EXIT_OK:
-            log_path.unlink(missing_ok=True)
+    if rc in _OWN_CODES:  # the child said what happened
+        log_path.unlink(missing_ok=True)
         if rc in (EXIT_OK, EXIT_UNREACHABLE, EXIT_NOT_CONVERGED):
             doc = json.loads(text) if getattr(args, "json", False) and text.strip() else {}
             return CommandResult(json=doc, text=text, exit_code=rc)
