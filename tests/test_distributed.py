@@ -23,12 +23,15 @@ REPO = Path(__file__).resolve().parents[1]
 SMALL_SOLVER = "[solver]\npowered_steps = 100\ncoast_step_s = 4.0\n"
 CHUNK = 1024
 N = 16 * CHUNK  # 16 chunks: long enough to stop a run part-way
+LOGS = {}  # the folder the runs' failure logs go to (TMPDIR), set by the scen fixture
 
 
 def _env():
     env = {k: v for k, v in os.environ.items()
            if not k.startswith(("SLURM_", "OMPI_", "PMI_", "JAX_COORDINATOR"))}
     env["ROCKETJAX_CPU_DEVICES"] = "1"
+    if "dir" in LOGS:
+        env["TMPDIR"] = str(LOGS["dir"])
     return env
 
 
@@ -80,6 +83,7 @@ def _one_line(err: str) -> str:
 def scen(tmp_path_factory):
     p = tmp_path_factory.mktemp("dist") / "small.toml"
     p.write_text(SMALL_SOLVER)
+    LOGS["dir"] = tmp_path_factory.mktemp("logs")
     return p
 
 
@@ -182,7 +186,10 @@ def test_process_zero_alone_one_line_in_bounded_time(scen, tmp_path):
                             "--distributed-timeout", 2),
                        capture_output=True, text=True, cwd=REPO, env=_env(), timeout=120)
     assert r.returncode == 5 and time.time() - t0 < 60
-    assert "not every process joined" in _one_line(r.stderr)
+    line = _one_line(r.stderr)
+    assert "not every process joined" in line
+    log = Path(line.rsplit("the runtime's log: ", 1)[1].rstrip(")"))
+    assert log.parent == LOGS["dir"] and log.read_text().strip()  # the runtime's own words
     assert not (tmp_path / "lone").exists()  # nothing written
 
 
