@@ -220,3 +220,14 @@ def test_processes_with_other_arguments_stop_with_one_line(scen, tmp_path):
     assert p1.returncode == 2 and p0.returncode == 2, e0 + e1
     for err in (e0, e1):
         assert "process 1 of 2: --seed 8 differs from process 0's (--seed 7)" in _one_line(err)
+
+
+def test_process_zero_refusing_its_input_stops_the_others_with_one_line(scen, tmp_path):
+    port = _free_port()
+    p0 = _start(scen, tmp_path / "empty", 0, port, "--resume")  # nothing there to resume
+    p1 = _start(scen, tmp_path / "w", 1, port)
+    _, e0 = p0.communicate(timeout=120)
+    _, e1 = p1.communicate(timeout=120)
+    assert p0.returncode == 2 and "--resume: no run to resume" in _one_line(e0)
+    assert p1.returncode == 5
+    assert "process 1 of 2: process 0 stopped before the run was complete" in _one_line(e1)

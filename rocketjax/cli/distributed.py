@@ -30,6 +30,7 @@ connection breaks, else after the runtime's heartbeat timeout, ``--distributed-t
 
 from __future__ import annotations
 
+import atexit
 import io
 import json
 import math
@@ -321,6 +322,7 @@ class _Link:
 
     def __init__(self, cl: Cluster, client):
         self.cl, self.client = cl, client
+        self.done = False  # process 0: the run ended here as planned (or told the others why not)
 
     def put(self, key: str, value: bytes | str) -> None:
         if isinstance(value, str):
@@ -383,7 +385,23 @@ def join(args) -> tuple[Cluster, _Link]:
     _phase("running")
     from jax._src.distributed import global_state
 
-    return cl, _Link(cl, global_state.client)
+    link = _Link(cl, global_state.client)
+    if cl.process_id == 0:
+        atexit.register(_abort_unless_done, link)  # runs before JAX's own shutdown
+    return cl, link
+
+
+def _abort_unless_done(link: _Link) -> None:
+    """At process 0's exit before the end of the run (bad input, an error, an interrupt): tell
+    the others, so that they stop with that line rather than by losing the coordinator."""
+    if link.done:
+        return
+    try:
+        link.put("abort", "process 0 stopped before the run was complete (its own output says "
+                          "why)")
+        time.sleep(2 * HEARTBEAT_S + POLL_MS / 1000)
+    except Exception:
+        pass
 
 
 def chunk_to_bytes(ch: Chunk) -> bytes:
@@ -470,7 +488,8 @@ class Coordinator:
                     if data is not None:
                         self.store.save(chunk_from_bytes(data, self.names))
                         saved += 1
-        self.link.put("abort", reason)
+        self.link.put("abort", f"process 0 stopped the run: {reason}")
+        self.link.done = True
         time.sleep(2 * HEARTBEAT_S)  # the others see it between their chunks
         text = reason
         if self.store is not None:
@@ -482,6 +501,7 @@ class Coordinator:
     def finish(self) -> None:
         """Every chunk is in: let the other processes go, and wait (briefly) until they have."""
         self.link.put("finished", b"1")
+        self.link.done = True
         deadline = time.monotonic() + min(30.0, self.cl.timeout_s)
         for i in range(1, self.cl.num_processes):
             while self.link.try_get(f"bye/{i}") is None and time.monotonic() < deadline:
@@ -501,8 +521,7 @@ def run_worker(scenario, args, cl: Cluster, link: _Link) -> CommandResult:
     def check():
         reason = link.try_get("abort")
         if reason is not None:
-            raise RunFailed(f"{cl.name()}: process 0 stopped the run: "
-                            f"{reason.decode(errors='replace')}")
+            raise RunFailed(f"{cl.name()}: {reason.decode(errors='replace')}")
 
     plan = json.loads(link.wait("plan", check))
     mine = _plan_of(scenario, args.samples, args.seed, plan["chunk"], args.method, plan["done"])
