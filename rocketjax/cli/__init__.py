@@ -44,8 +44,8 @@ DESCRIPTION = ("Point-mass rocket flights to impact, their landing footprints, s
                "exact sensitivities and instantaneous impact points. Every command takes an "
                "optional scenario file (TOML) first; `rocketjax COMMAND --help` lists its "
                "options. Exit status: 0 success, 2 bad input, 3 target unreachable, 4 target "
-               "not converged, 5 a process of a multi-process run lost. Every command, option and output: docs/commands.md and "
-               "docs/outputs.md.")
+               "not converged, 5 a process of a multi-process run lost. Every command, option "
+               "and output: docs/commands.md and docs/outputs.md.")
 
 
 class Terminated(KeyboardInterrupt):

@@ -54,8 +54,95 @@ def add_arguments(p) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run in --out DIR with the same arguments "
                         "(finished chunks are loaded, the rest flown)")
-from . import distributed
-from .shell import CommandResult, UsageError, open_probability, positive_int
+    add_range_safety_arguments(p)
+    distributed.add_arguments(p)
+
+
+def add_range_safety_arguments(p) -> None:
+    """``--zones FILE`` and ``--probability P`` (repeatable)."""
+    p.add_argument("--zones", metavar="FILE", default=None,
+                   help="GeoJSON FeatureCollection of Polygon/MultiPolygon hazard zones (lon, "
+                        "lat; a 'name' property each): per zone the Monte Carlo impacts inside "
+                        "with their exact 95 %% interval, and the linear-covariance probability")
+    p.add_argument("--probability", metavar="P", type=open_probability("--probability"),
+                   action="append", default=None,
+                   help="add the Gaussian ellipse holding probability P, 0 < P < 1 (repeatable, "
+                        "e.g. --probability 0.99 --probability 0.999), for Monte Carlo and "
+                        "linear alike (default: the 1, 2, 3-sigma ellipses only)")
+
+
+def load_zone_file(args):
+    """The zones of ``--zones`` (None without it); a bad file is a one-line UsageError."""
+    if getattr(args, "zones", None) is None:
+        return None
+    from ..zones import ZoneFileError, load_zones
+
+    try:
+        return load_zones(args.zones)
+    except ZoneFileError as e:
+        raise UsageError(f"--zones {e}") from None
+
+
+def with_probabilities(result, probabilities):
+    """The result with the ellipses of ``probabilities`` appended to its Monte Carlo and linear
+    ellipse lists (``zones.with_probability_ellipses``); the result itself without any."""
+    if not probabilities:
+        return result
+    import dataclasses
+
+    from ..zones import with_probability_ellipses
+
+    stats = dict(result.statistics)
+    stats["ellipses"] = with_probability_ellipses(stats.get("ellipses"), probabilities)
+    lin = result.linear
+    if lin is not None and lin.get("ellipses"):
+        lin = {**lin, "ellipses": with_probability_ellipses(lin["ellipses"], probabilities)}
+    return dataclasses.replace(result, statistics=stats, linear=lin)
+
+
+def zone_rows(result, zones):
+    """The JSON ``zones`` of a footprint (``zones.zone_table``): every sample with a ground
+    impact point counts where it hit, those without a trustworthy one (not flown, non-finite,
+    step limit, inaccurate) are unknown; the linear Gaussian is the result's, or computed here
+    when the method had none. Runs past the samples kept in memory count the kept ones (the
+    table says so in ``zones_subsample``)."""
+    from ..common import has_impact_point
+    from ..integrator import NO_IMPACT
+    from ..linear import linear_footprint
+    from ..zones import zone_table
+
+    lin = result.linear
+    if lin is None:
+        lin = linear_footprint(result.scenario, result.scenario.solver)
+    if result.samples is not None:
+        o = result.samples.outputs
+        status = np.asarray(o["status"])
+        lat, lon = o["landing_lat_deg"], o["landing_lon_deg"]
+        n = len(status)
+    else:
+        status, lat, lon, n = np.zeros(0, np.int32), np.zeros(0), np.zeros(0), 0
+    impact = has_impact_point(status)
+    unknown = ~impact & (status != NO_IMPACT)
+    return zone_table(zones, lat, lon, impact, unknown, n, lin, earth=result.scenario.earth)
+
+
+def zone_lines(doc) -> list[str]:
+    """The text report's lines of the zones table (none without zones)."""
+    rows = doc.get("zones")
+    if rows is None:
+        return []
+    n = doc.get("zones_n_samples", doc["n_samples"])
+    L = [f"  zones ({n:,} samples; 95 % Clopper-Pearson interval with the {rows[0]['n_unknown']:,}"
+         " unknown impact(s) outside for the low and inside for the high bound)"
+         if rows else "  zones: none",
+         f"    {'zone':<24} {'inside':>9} {'p_inside':>10} {'95 % interval':>23} "
+         f"{'linear':>10}"]
+    for z in rows:
+        p = "n/a" if z["p_inside"] is None else f"{z['p_inside']:.6f}"
+        lin = "n/a" if z["p_inside_linear"] is None else f"{z['p_inside_linear']:.6f}"
+        L.append(f"    {z['name'][:24]:<24} {z['n_inside']:>9,} {p:>10} "
+                 f"[{z['ci95_low']:.6f}, {z['ci95_high']:.6f}] {lin:>10}")
+    return L
 
 
 def _prepare_store(out: Path, scenario, n, seed, chunk_arg, resume, devices):
