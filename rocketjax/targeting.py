@@ -507,6 +507,22 @@ def _brackets(runs, target_km, tol_km):
     return out
 
 
+def _reach_at(reach, bounds, dist_km, az_deg, branch, tol_m):
+    """What a search along one azimuth says of a target ``dist_km`` away: (the coasting landing
+    ranges within ``bounds``, the brackets of that distance in them, the reason it is unreachable
+    or None when a bracket exists)."""
+    runs = _restrict(reach, bounds)
+    ranges = tuple((a, b) for a, b, _, _ in _intervals(runs))
+    brackets = _brackets(runs, dist_km, tol_m / 1e3)
+    reason = None
+    if not brackets:
+        where = f"on the {branch} branch " if branch else ""
+        reason = _unreachable_reason(runs, dist_km, az_deg, where)
+        if branch is not None and _brackets(reach.runs, dist_km, tol_m / 1e3):
+            reason += " (the other branch reaches it)"
+    return ranges, brackets, reason
+
+
 def _unreachable_reason(runs, target_km, az, where):
     """Why no coasting landing lies ``target_km`` from the site along azimuth ``az``."""
     if not runs:
@@ -668,15 +684,9 @@ def solve_target(params, cfg=SolverConfig(), target_lat_deg=0.0, target_lon_deg=
         az_t = wrap_360_deg(az_t)
         reach = reach_along_azimuth(p, cfg, az_t)
         n_eval += reach.evaluations
-        runs = _restrict(reach, bounds)
-        ranges = tuple((a, b) for a, b, _, _ in _intervals(runs))
-        brackets = _brackets(runs, dist_km, tol_m / 1e3)
-        if not brackets:
-            where = f"on the {branch} branch " if branch else ""
-            reason, unreachable = _unreachable_reason(runs, dist_km, az_t, where), True
-            if branch is not None and _brackets(reach.runs, dist_km, tol_m / 1e3):
-                reason += " (the other branch reaches it)"
-        else:
+        ranges, brackets, reason = _reach_at(reach, bounds, dist_km, az_t, branch, tol_m)
+        unreachable = not brackets
+        if brackets:
             # the elevation of the target's distance along that azimuth, then the 2-D iteration
             fl = _Flights(p, cfg, az_t)
             fl.cache.update({q.el: q for q in reach.points})
@@ -832,15 +842,9 @@ def solve_range(params, cfg=SolverConfig(), range_km=1000.0, *, tol_m=1.0, max_i
             consider(q)
         if el_max is None:
             el_max = reach.max_range_elevation_deg
-        runs = _restrict(reach, bounds)
-        ranges = tuple((a, b) for a, b, _, _ in _intervals(runs))
-        brackets = _brackets(runs, target_km, tol_m / 1e3)
-        if not brackets:
-            where = f"on the {branch} branch " if branch else ""
-            reason, unreachable = _unreachable_reason(runs, target_km, az, where), True
-            if branch is not None and _brackets(reach.runs, target_km, tol_m / 1e3):
-                reason += " (the other branch reaches it)"
-        else:
+        ranges, brackets, reason = _reach_at(reach, bounds, target_km, az, branch, tol_m)
+        unreachable = not brackets
+        if brackets:
             start_side = _branch_name(el_start, el_max, math.nan) if el_max is not None else None
             brackets.sort(key=lambda ab: _branch_name(ab[0].el, el_max, ab[0].g) != start_side)
             budget = int(max_iter)

@@ -7,13 +7,19 @@ from pathlib import Path
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
 
 
-def _benchmark():
-    if "rj_benchmark" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("rj_benchmark", STUDIES / "benchmark.py")
+def _study(name):
+    """The study script studies/NAME.py, imported once as the module rj_NAME."""
+    key = f"rj_{name}"
+    if key not in sys.modules:
+        spec = importlib.util.spec_from_file_location(key, STUDIES / f"{name}.py")
         mod = importlib.util.module_from_spec(spec)
-        sys.modules["rj_benchmark"] = mod
+        sys.modules[key] = mod
         spec.loader.exec_module(mod)
-    return sys.modules["rj_benchmark"]
+    return sys.modules[key]
+
+
+def _benchmark():
+    return _study("benchmark")
 
 
 def test_worker_env_device_count():
@@ -34,21 +40,12 @@ def test_elevations_share_prefix():
     assert (b.elevations(10)[:5] == b.elevations(5)).all()
 
 
-def _speed():
-    if "rj_speed" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("rj_speed", STUDIES / "speed.py")
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules["rj_speed"] = mod
-        spec.loader.exec_module(mod)
-    return sys.modules["rj_speed"]
-
-
 def test_speed_study_scenarios_are_valid_and_render():
     """studies/speed.py: every physics variant is a valid scenario with the section it names, and
     the report renders from a result of the shape its workers write."""
     from rocketjax import scenario_from_dict
 
-    s = _speed()
+    s = _study("speed")
     models = {name: scenario_from_dict(d).solver.model for name, d in s.variants().items()}
     assert models["seed"] == scenario_from_dict({}).solver.model
     assert models["seed, wgs84"].earth == "wgs84"
