@@ -36,8 +36,16 @@ def test_one_version_everywhere():
     assert re.fullmatch(r"\d+\.\d+\.\d+", version)
     assert importlib.metadata.version("rocketjax") == version
     assert importlib.metadata.metadata("rocketjax")["License-Expression"] == "Apache-2.0"
-    written = [p.relative_to(REPO).as_posix() for p in REPO.glob("**/*")
-               if p.suffix in (".py", ".toml", ".cfg") and ".venv" not in p.parts
+    # the project's own files: what git tracks (a build leaves build/lib copies behind)
+    ls = subprocess.run(["git", "-C", str(REPO), "ls-files"], capture_output=True, text=True)
+    if ls.returncode == 0:
+        files = [REPO / f for f in ls.stdout.split()]
+    else:  # not a git checkout: every file but the build products and environments
+        skip = {".venv", "build", "dist"}
+        files = [p for p in REPO.glob("**/*") if not skip & set(p.parts)
+                 and not any(x.endswith(".egg-info") for x in p.parts)]
+    written = [p.relative_to(REPO).as_posix() for p in files
+               if p.suffix in (".py", ".toml", ".cfg") and p.is_file()
                and f'"{version}"' in p.read_text(errors="replace")]
     assert written == ["rocketjax/_version.py"]
 
