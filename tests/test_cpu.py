@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import rocketjax as rj
 from rocketjax.sensitivity import batch_jacobian
@@ -37,6 +38,7 @@ def _child(code, env_extra):
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_three_devices_and_the_same_jacobians():
     code = CHILD.replace("AZ", repr(AZ)).replace("EL", repr(EL))
     out = _child(code, {})

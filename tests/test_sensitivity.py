@@ -194,6 +194,7 @@ def test_longitude_is_wrap_safe_at_the_antimeridian(jac_fwd):
         assert abs(j[0, INPUTS.index(name)] - d) <= 2e-3 * abs(d)
 
 
+@pytest.mark.slow
 def test_vmap_of_grad_equals_grad_in_a_loop():
     names = list(CASES)
     xs = jnp.stack([sensitivity.split(rj.as_params(params_of(CASES[n])), INPUTS)[0]
@@ -275,6 +276,7 @@ def vmap_jacfwd_4():
     return base, np.asarray(jax.jit(jax.vmap(jax.jacfwd(one)))(jnp.stack([_BJ_AZ, _BJ_EL], 1)))
 
 
+@pytest.mark.slow
 def test_batch_jacobian_matches_vmap_of_jacfwd(vmap_jacfwd_4):
     """The tangent-major batch Jacobian equals vmap(jacfwd) flight by flight."""
     from rocketjax.sensitivity import batch_jacobian
