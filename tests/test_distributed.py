@@ -231,3 +231,14 @@ def test_process_zero_refusing_its_input_stops_the_others_with_one_line(scen, tm
     assert p0.returncode == 2 and "--resume: no run to resume" in _one_line(e0)
     assert p1.returncode == 5
     assert "process 1 of 2: process 0 stopped before the run was complete" in _one_line(e1)
+
+
+def test_child_report_is_found_among_other_output():
+    """The supervisor takes the JSON document that starts a line of the child's stdout and
+    sends anything else there to the log (a stray line must not lose a finished run)."""
+    from rocketjax.cli.distributed import _json_report
+
+    assert _json_report('{"a": 1}\n') == ({"a": 1}, "")
+    doc, stray = _json_report('a stray line\n{"a": [1,\n 2]}\n')
+    assert doc == {"a": [1, 2]} and stray == "a stray line"
+    assert _json_report("no document")[0] is None

@@ -238,6 +238,21 @@ def _failure_line(cl: Cluster, phase: str, rc: int, args) -> str:
     return text
 
 
+def _json_report(text: str):
+    """(the JSON document on a child's stdout, whatever else was there): the document is the
+    one that starts at the start of a line; (None, text) when there is none."""
+    dec = json.JSONDecoder()
+    starts = [0] + [i + 1 for i, ch in enumerate(text) if ch == "\n"]
+    for i in starts:
+        if text[i:i + 1] in ("{", "["):
+            try:
+                doc, end = dec.raw_decode(text, i)
+            except ValueError:
+                continue
+            return doc, (text[:i] + text[end:]).strip()
+    return None, text
+
+
 def supervise(args, cl: Cluster) -> CommandResult:
     """Run this process's share in a watched child (``python -m rocketjax`` with the same
     arguments) and turn whatever becomes of it into one line and an exit status.
@@ -299,10 +314,21 @@ def supervise(args, cl: Cluster) -> CommandResult:
         t.join(timeout=10)
     text = out[0] if out else ""
     if rc in _OWN_CODES:  # the child said what happened
-        log_path.unlink(missing_ok=True)
         if rc in (EXIT_OK, EXIT_UNREACHABLE, EXIT_NOT_CONVERGED):
-            doc = json.loads(text) if getattr(args, "json", False) and text.strip() else {}
+            doc, stray = {}, ""
+            if getattr(args, "json", False) and text.strip():
+                doc, stray = _json_report(text)
+            if stray:  # anything else on the child's stdout goes to the log, not the user
+                with open(log_path, "a", encoding="utf-8") as log:
+                    log.write("\n[stdout]\n" + stray + "\n")
+            else:
+                log_path.unlink(missing_ok=True)
+            if doc is None:
+                raise RunFailed(f"process {cl.process_id} of {cl.num_processes}: its report was "
+                                f"not a JSON document (the runtime's log: {log_path})",
+                                EXIT_PROCESS_LOST)
             return CommandResult(json=doc, text=text, exit_code=rc)
+        log_path.unlink(missing_ok=True)
         raise RunFailed("", rc)  # the child printed its own line
     raise RunFailed(_failure_line(cl, state["phase"], rc, args) + f" (the runtime's log: "
                     f"{log_path})")
