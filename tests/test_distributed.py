@@ -241,4 +241,5 @@ def test_child_report_is_found_among_other_output():
     assert _json_report('{"a": 1}\n') == ({"a": 1}, "")
     doc, stray = _json_report('a stray line\n{"a": [1,\n 2]}\n')
     assert doc == {"a": [1, 2]} and stray == "a stray line"
+    assert _json_report('[progress]{\n "a": 2}')[0] == {"a": 2}
     assert _json_report("no document")[0] is None

@@ -240,9 +240,11 @@ def _failure_line(cl: Cluster, phase: str, rc: int, args) -> str:
 
 def _json_report(text: str):
     """(the JSON document on a child's stdout, whatever else was there): the document is the
-    one that starts at the start of a line; (None, text) when there is none."""
+    one that starts at the start of a line, or at a "{" that ends one (after text written without
+    a newline); (None, text) when there is none."""
     dec = json.JSONDecoder()
     starts = [0] + [i + 1 for i, ch in enumerate(text) if ch == "\n"]
+    starts += [i for i in range(len(text) - 1) if text[i] == "{" and text[i + 1] == "\n"]
     for i in starts:
         if text[i:i + 1] in ("{", "["):
             try:
