@@ -7,6 +7,10 @@ configure_cpu(devices=1)
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
+# Start the backend now, on that one device: a command line run in-process before the first
+# computation (the first test of a test process may be one) would otherwise set it up with one
+# device per core and leave that device count in XLA_FLAGS for every process started later.
+jax.devices()
 
 import pytest  # noqa: E402
 

@@ -30,6 +30,9 @@ def _env():
     env = {k: v for k, v in os.environ.items()
            if not k.startswith(("SLURM_", "OMPI_", "PMI_", "JAX_COORDINATOR"))}
     env["ROCKETJAX_CPU_DEVICES"] = "1"
+    # one device per process: an XLA_FLAGS device count left by an in-process command line run
+    # of another test (configure_cpu writes it for child processes) would win over the above
+    env.pop("XLA_FLAGS", None)
     if "dir" in LOGS:
         env["TMPDIR"] = str(LOGS["dir"])
     return env
