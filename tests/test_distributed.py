@@ -130,7 +130,8 @@ def test_two_processes_byte_identical_to_one(scen, reference, tmp_path):
     assert "Traceback" not in e0 + e1 and "rocketjax-phase" not in e0 + e1
 
 
-@pytest.mark.slow  # three pairs of runs and a silent process's timeout: about a minute
+# three pairs of runs and a silent process's timeout: about a minute (run in CI: it is the
+# multi-process resume and failure test)
 def test_stopped_processes_stop_the_others_and_the_run_resumes(scen, reference, tmp_path):
     out = tmp_path / "killed"
     # 1. process 0 dies: process 1 stops with one line, in bounded time
