@@ -115,6 +115,20 @@ def _mark_burnout(ax, burnout_t):
         ax.axvline(burnout_t, color="0.5", lw=0.8, ls=":", zorder=0, label="burnout")
 
 
+def _time_panel(ax, t, y, ylabel, title, burnout_t=None, **kw):
+    """``y`` against time on ``ax`` (or 'no finite values'), the burnout line, the time axis and
+    its labels."""
+    if np.isfinite(y).any():
+        _line(ax, t, y, **kw)
+    else:
+        _no_data(ax)
+    _mark_burnout(ax, burnout_t)
+    _set_time_axis(ax, t)
+    ax.set_xlabel("Time (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+
+
 def _break_jumps(x, y, jump):
     """Insert NaN between consecutive samples whose ``y`` differs by more than ``jump``."""
     x = np.asarray(x, float)
@@ -152,16 +166,7 @@ def plot_eci_state(t, r_eci, v_eci, path, *, burnout_t=None):
         (v[:, 2], "v_z (m/s)"),
     ]
     for ax, (y, label) in zip(axes.flat, series):
-        y = plottable(y)
-        if np.isfinite(y).any():
-            _line(ax, t, y, lw=1.2)
-        else:
-            _no_data(ax)
-        _mark_burnout(ax, burnout_t)
-        _set_time_axis(ax, t)
-        ax.set_xlabel("Time (s)")
-        ax.set_ylabel(label)
-        ax.set_title(label.split(" ")[0])
+        _time_panel(ax, t, plottable(y), label, label.split(" ")[0], burnout_t, lw=1.2)
         ax.grid(alpha=0.3)
     fig.suptitle("Time vs position and velocity in ECI"
                  + (" (dotted line: burnout)" if burnout_t is not None else ""))
@@ -766,15 +771,7 @@ def plot_cd(t, mach, cd, path, *, table=None, burnout_t=None):
     t, m, c = plottable(t), plottable(mach), plottable(cd)
     fig = new_figure((14, 5.5))
     ax_t, ax_m = fig.subplots(1, 2)
-    if np.isfinite(c).any():
-        _line(ax_t, t, c, lw=1.3)
-    else:
-        _no_data(ax_t)
-    _mark_burnout(ax_t, burnout_t)
-    _set_time_axis(ax_t, t)
-    ax_t.set_xlabel("Time (s)")
-    ax_t.set_ylabel("cd (-)")
-    ax_t.set_title("Drag coefficient along the flight")
+    _time_panel(ax_t, t, c, "cd (-)", "Drag coefficient along the flight", burnout_t, lw=1.3)
     ok = np.isfinite(m) & np.isfinite(c)
     if ok.any():
         ax_m.plot(m[ok], c[ok], ".", ms=3, color="tab:blue", label="along the flight")
