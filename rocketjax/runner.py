@@ -107,7 +107,7 @@ class RunStats:
 
 
 def default_chunk(n: int, devices=None) -> int:
-    """Automatic chunk size: 4 compiled batches (4 x 1,024 flights) per device, at most n.
+    """Automatic chunk size: 4 x ``LANES_PER_DEVICE`` (4,096) flights per device, at most n.
 
     The chunk is the unit of resuming and of the progress bar; it flies as blocks of
     ``dispatch.run_block_size``, so it does not change the results."""
