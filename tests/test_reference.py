@@ -34,7 +34,7 @@ def nominal():
     return reference_flight(SEED, epoch=SEED_EPOCH, n_dense=4001)
 
 
-def test_nominal_rotating_frame_matches_findings(nominal):
+def test_nominal_rotating_frame_matches_the_true_values(nominal):
     r = nominal
     assert r["status"] == "landed"
     assert r["burnout_time_s"] == 76.0
@@ -83,7 +83,7 @@ def test_maxima_are_refined_between_steps(nominal):
     assert h["t_s"][i - 1] < r["max_q_time_s"] < h["t_s"][i + 1]
 
 
-def test_frozen_frame_matches_findings_and_print(nominal):
+def test_frozen_frame_matches_the_report_and_its_print(nominal):
     r = nominal
     # latitude and range are the same in any frame that turns launch and landing alike
     assert r["seed_landing_lat_deg"] == pytest.approx(21.595405, abs=2e-6)

@@ -122,7 +122,7 @@ def test_shapes_and_names():
         sensitivity.jacobian(BASE, CFG, mode="rev", n_max=100)
 
 
-def test_seed_matches_findings(jac_fwd):
+def test_seed_matches_the_measured_sensitivities(jac_fwd):
     # The reference's central differences (docs/numerics.md, "The seed case is extremely
     # sensitive").
     j = jac_fwd["seed"]
