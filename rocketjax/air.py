@@ -39,6 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import atmosphere as _glenn
+from . import vecmath
 
 GLENN_GAS_CONSTANT_J_PER_KG_K = 286.9  # the seed report's R for the NASA Glenn fit
 STANDARD_GAS_CONSTANT_J_PER_KG_K = 287.0531  # R* / M0 of the 1976 standard ("ussa1976", "table")
@@ -171,7 +172,7 @@ def table_piece_bounds(piece, altitude_m):
 def table_piece_constants(piece, altitude_m, density_kgpm3, temperature_k, density_scale=1.0):
     """``TablePieceConstants`` of ``piece`` (0..n) of the table (three (n,) arrays)."""
     iv = _interval(piece, altitude_m)
-    ln0, ln1 = jnp.log(take(density_kgpm3, iv.i0)), jnp.log(take(density_kgpm3, iv.i1))
+    ln0, ln1 = vecmath.log(take(density_kgpm3, iv.i0)), vecmath.log(take(density_kgpm3, iv.i1))
     b = jnp.where(iv.interior, (ln1 - ln0) / iv.width, 0.0)
     t_ref, lapse = _linear(iv, temperature_k)
     scale = jnp.where(iv.top, 0.0, 1.0) * density_scale

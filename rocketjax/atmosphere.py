@@ -21,6 +21,7 @@ import math
 
 import jax.numpy as jnp
 
+from . import vecmath
 from .constants import STRATOPAUSE_M, TROPOPAUSE_M
 
 _R_AIR = 0.2869  # specific gas constant in the fit's units [kJ/(kg K)]
@@ -59,7 +60,7 @@ def density_from_constants(alt_m, consts):
     """(rho [kg/m^3], d rho / d h [kg/m^4]) from the constants of one layer."""
     a, b, n, t0, lapse = consts
     temp_k = t0 + lapse * alt_m
-    rho = jnp.exp(a + b * alt_m + n * jnp.log(temp_k))
+    rho = jnp.exp(a + b * alt_m + n * vecmath.log(temp_k))
     return rho, rho * (b + n * lapse / temp_k)
 
 

@@ -42,7 +42,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from . import geodesy
+from . import geodesy, vecmath
 from .constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from .dynamics import (
     atm_eval,
@@ -368,8 +368,8 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0):
     upper = ((cur.h > cfg.upper_altitude_m)
              & (cur.h + cur.hdot * du + 0.5 * hddot * du * du > cfg.upper_altitude_m))
     dt_coast = jnp.where(upper, du, cfg.coast_step_s * step_scale)
-    t_target = jnp.where(powered, ph.veh.burnout_time_s * frac ** cfg.grading_exponent,
-                         c.t + dt_coast)
+    graded = vecmath.pow_positive(frac, cfg.grading_exponent)  # (k / n)^p, exactly 1 at n
+    t_target = jnp.where(powered, ph.veh.burnout_time_s * graded, c.t + dt_coast)
     t_target = jnp.minimum(t_target, cfg.max_flight_time_s)  # the horizon is a step end too
     dt_sched = t_target - c.t
 

@@ -49,6 +49,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from . import vecmath
+
 # The standard's constants (U.S. Standard Atmosphere 1976, Part 1, Tables 1-4).
 R0_M = 6356766.0  # effective Earth radius for geopotential height [m]
 G0_MPS2 = 9.80665  # sea-level gravity [m/s^2]
@@ -198,7 +200,7 @@ def density_from_constants(alt_m, consts):
     s = R0_M / (R0_M + alt_m)
     dx = alt_m * s - consts.x_ref
     t_layer = consts.t_ref + consts.lapse * dx
-    ln_layer = consts.c + consts.b * dx + consts.n * jnp.log(t_layer)
+    ln_layer = consts.c + consts.b * dx + consts.n * vecmath.log(t_layer)
     dln_layer = (consts.b + consts.n * consts.lapse / t_layer) * (s * s)
     # the upper region: log-linear in density and linear in temperature between 1 km rows
     k = jnp.clip(jnp.floor((alt_m - LOWER_TOP_M) * (1.0 / TABLE_STEP_M)), 0,
