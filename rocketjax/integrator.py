@@ -199,24 +199,20 @@ def _hermite_max(t0, f0, d0, t1, f1, d1, smooth):
     """Interior maximum of the cubic Hermite interpolant on [t0, t1] (value, time).
 
     Only where the slope goes from positive to negative and the interval is smooth; else -inf.
+    The maximum is at the root in (0, 1) of the interpolant's derivative a s^2 + b s + m0 (in
+    the interval's unit time s), which is then the smaller root if a > 0 and the positive one if
+    a < 0: in both cases s = 2 m0 / (-b + sqrt(b^2 - 4 a m0)), the form without cancellation
+    (and, as a -> 0, the linear root -m0 / b). Closed form, so its derivatives are those of the
+    root itself.
     """
     dt = t1 - t0
     m0, m1 = d0 * dt, d1 * dt
     a = 6.0 * (f0 - f1) + 3.0 * (m0 + m1)
     b = 6.0 * (f1 - f0) - 4.0 * m0 - 2.0 * m1
     has = smooth & (m0 > 0) & (m1 < 0) & (dt > 0)
-
-    def newton(s, a, b, m0):  # Newton on p'(s) = a s^2 + b s + m0
-        dp = (a * s + b) * s + m0
-        ddp = 2.0 * a * s + b
-        return jnp.clip(s - jnp.where(has, dp / _safe(ddp), 0.0), 0.0, 1.0)
-
-    # From the secant guess, the first iteration on gradient-stopped coefficients and the last on
-    # the live ones: the same values, and (the root being converged) the implicit-function
-    # tangent ds = -dp'/p'' instead of the tangent of every iteration (see _time_to_level).
-    a_, b_, m0_ = (lax.stop_gradient(v) for v in (a, b, m0))
-    s = newton(jnp.where(has, m0_ / _safe(m0_ - lax.stop_gradient(m1)), 0.5), a_, b_, m0_)
-    s = newton(s, a, b, m0)
+    disc = jnp.where(has, b * b - 4.0 * a * m0, 1.0)
+    den = -b + jnp.sqrt(jnp.maximum(disc, 0.0))
+    s = jnp.clip(jnp.where(has, 2.0 * m0 / _safe(den), 0.5), 0.0, 1.0)
     s2, s3 = s * s, s * s * s
     val = ((2 * s3 - 3 * s2 + 1) * f0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * f1
            + (s3 - s2) * m1)
