@@ -243,6 +243,11 @@ def main(argv=None):
             best["all_flights_per_s"] = [r["runs"]["footprint"]["flights_per_s"] for r in rs]
             best["nominal_landing_error_m"] = miss_m(best["nominal_landing"], ref_ll)
             res["commit"][side] = best
+        # The machine's speed drifts between processes: the ratio of each interleaved pair (the
+        # two processes started one after the other) is steadier than the ratio of the bests.
+        pairs = [a["runs"]["footprint"]["flights_per_s"] / b["runs"]["footprint"]["flights_per_s"]
+                 for a, b in zip(rows["now"], rows["then"])]
+        res["commit"]["pair_ratios"] = pairs
         print("[speed] small runs", file=sys.stderr, flush=True)
         res["small"] = run_worker({"job": "small", "sizes": [1000, 100_000], "reps": reps}, tmp)
         print("[speed] batch_jacobian", file=sys.stderr, flush=True)
@@ -276,8 +281,12 @@ def render(res):
         lines.append(f"| {label} | {', '.join(f'{x:,.0f}' for x in r['all_flights_per_s'])} | "
                      f"{f['flights_per_s']:,.0f} | {f['mean_steps']:.1f} | {f['ns_per_step']:.1f} "
                      f"| {r['nominal_steps']} | {r['nominal_landing_error_m']:.2f} |")
-    lines += ["", f"Ratio (flights/s, this checkout / {res['commit_rev']}): "
-              f"{now['flights_per_s'] / then['flights_per_s']:.2f}x", ""]
+    pairs = sorted(c["pair_ratios"])
+    median = (pairs[len(pairs) // 2] if len(pairs) % 2
+              else 0.5 * (pairs[len(pairs) // 2 - 1] + pairs[len(pairs) // 2]))
+    lines += ["", f"Ratio (flights/s, this checkout / {res['commit_rev']}): best over best "
+              f"{now['flights_per_s'] / then['flights_per_s']:.2f}x; interleaved pairs "
+              f"{', '.join(f'{x:.2f}' for x in c['pair_ratios'])} (median {median:.2f}x)", ""]
     s = res["small"]["runs"]
     small, big = s["1000"], s["100000"]
     lines += ["## Small runs", "",

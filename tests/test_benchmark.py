@@ -54,9 +54,11 @@ def test_speed_study_scenarios_are_valid_and_render():
     side = {"runs": {"footprint": run}, "n_devices": 2, "all_flights_per_s": [10.0],
             "nominal_steps": 2, "nominal_landing_error_m": 1.0}
     res = {"n": 10, "reps": 1, "loadavg_start": (0.0,), "loadavg_end": (0.0,), "commit_rev": "abc",
-           "commit": {"now": side, "then": side}, "total_s": 1.0,
+           "commit": {"now": side, "then": side, "pair_ratios": [1.5, 0.9, 1.2]},
+           "total_s": 1.0,
            "small": {"runs": {"1000": run, "100000": run}},
            "jacobian": {"runs": {"forward": run, "batch_jacobian": run}},
            "physics": {"runs": {name: run for name in s.variants()}}}
     md = s.render(res)
     assert "1.00x" in md and "Per-flight rate of 1,000 over 100,000: 1.00" in md
+    assert "interleaved pairs 1.50, 0.90, 1.20 (median 1.20x)" in md
