@@ -10,6 +10,7 @@ and float arithmetic only, so that it vectorises like the rest of the step; its 
 unit in the last place (measured: at most 0.78 ulp against a 120-bit reference, where the C
 library's is 0.56), so a result differs from ``jnp.log``'s by at most one ulp.
 
+Only float64 takes this path (float32, under ``JAX_ENABLE_X64=0``, goes to ``jnp.log``).
 Special values as ``jnp.log``: log(0) = -inf, log(x < 0) = nan, log(inf) = inf, log(nan) = nan.
 Subnormal inputs count as zero (XLA's CPU backend flushes subnormals to zero in arithmetic).
 Derivatives are exact: d log(x) = dx / x (a custom JVP; the bit operations have none).
@@ -30,8 +31,11 @@ _TINY = 2.2250738585072014e-308  # the smallest normal float64
 
 @jax.custom_jvp
 def log(x):
-    """Natural logarithm of a float64 array, elementwise, vectorisable (see the module)."""
-    x = jnp.asarray(x, jnp.float64)
+    """Natural logarithm, elementwise: of a float64 array vectorisable (see the module); of any
+    other dtype (float32 under ``JAX_ENABLE_X64=0``, which XLA vectorises itself) ``jnp.log``."""
+    x = jnp.asarray(x)
+    if x.dtype != jnp.float64:
+        return jnp.log(x)
     bits = lax.bitcast_convert_type(x, jnp.int64)
     hx = bits >> 32
     k = (hx >> 20) - 1023
@@ -60,8 +64,8 @@ def log(x):
 @log.defjvp
 def _log_jvp(primals, tangents):
     (x,), (dx,) = primals, tangents
-    x = jnp.asarray(x, jnp.float64)
-    return log(x), jnp.asarray(dx, jnp.float64) / x
+    y = log(x)
+    return y, jnp.asarray(dx, y.dtype) / jnp.asarray(x, y.dtype)
 
 
 def pow_positive(x, p):

@@ -58,3 +58,13 @@ def test_pow_positive_matches_the_power_and_is_exact_at_one():
         bound = (np.abs(p * np.log(x)) + 2.0) * 2.3e-16  # the documented relative bound
         assert np.all(np.abs(got - ref) <= bound * np.abs(ref))
         assert float(vecmath.pow_positive(jnp.asarray(1.0), p)) == 1.0
+
+
+def test_log_of_other_dtypes_is_jnp_log():
+    """float32 (the ``JAX_ENABLE_X64=0`` experiments) takes jnp.log, which XLA vectorises; the
+    float64 bit manipulation would be wrong on 32-bit words."""
+    x = jnp.asarray([0.5, 1.0, 288.15, 1e-30], jnp.float32)
+    got = vecmath.log(x)
+    assert got.dtype == jnp.float32
+    assert np.array_equal(np.asarray(got), np.asarray(jnp.log(x)))
+    assert np.allclose(jax.grad(lambda v: vecmath.log(v))(jnp.float32(4.0)), 0.25)
