@@ -105,7 +105,8 @@ def landing_in_frame(p, r_eci_land_m, t_land_s, theta_out_rad=None, model=ModelC
     return lat / DEG, lon / DEG, rng
 
 
-def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, step_scale=1.0):
+def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, step_scale=1.0,
+        stage_loop=False):
     """Fly one trajectory to impact (or the horizon) and summarise it.
 
     Args:
@@ -120,6 +121,9 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, ste
         NaN): cheaper landing-point-only flights, e.g. for targeting and landing Jacobians.
       step_scale: multiplies every step size (0.5: the same flight at half the steps, for the
         error estimate); may be traced, so one compiled function serves both.
+      stage_loop: static; True runs the RK4 stages as a rolled loop: the same results, about
+        15 % slower on its own, but forward-mode derivatives (``jacfwd``, ``jvp``) through it
+        cost about a quarter less (``sensitivity.batch_jacobian`` uses it).
     Returns:
       ``FlightSummary``.
     """
@@ -128,7 +132,8 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, ste
         concrete = isinstance(step_scale, (int, float))
         n_max = integrator.max_steps(cfg, step_scale if concrete else 0.5)
     c, _ = integrator.run(initial_state(p, cfg.model), ph, cfg, early_exit=early_exit,
-                          n_max=n_max, extrema=extrema, step_scale=step_scale)
+                          n_max=n_max, extrema=extrema, step_scale=step_scale,
+                          stage_loop=stage_loop)
     c, t_land, r_land, v_land = integrator.finish(c, ph, cfg, extrema, step_scale)
     r_land = jnp.stack(r_land)
     lat, lon, rng = landing_in_frame(p, r_land, t_land, model=cfg.model)

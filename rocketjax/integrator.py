@@ -287,12 +287,32 @@ def _time_scale_step(t, cur, aux, m, fraction):
     return jnp.where(rate > 0, fraction / jnp.where(rate > 0, rate, 1.0), jnp.inf)
 
 
-def _rk4(t, y, k1, dt, m, ph, model):
-    k2 = rhs_mode(t + 0.5 * dt, _add(y, k1, 0.5 * dt), m, ph, model)[0]
-    k3 = rhs_mode(t + 0.5 * dt, _add(y, k2, 0.5 * dt), m, ph, model)[0]
-    k4 = rhs_mode(t + dt, _add(y, k3, dt), m, ph, model)[0]
-    return tuple(yi + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d)
-                 for yi, a, b, c, d in zip(y, k1, k2, k3, k4))
+_STAGE_C = (0.5, 0.5, 1.0)
+_STAGE_W = (2.0, 2.0, 1.0)
+
+
+def _rk4(t, y, k1, dt, m, ph, model, stage_loop=False):
+    """One RK4 step from k1. ``stage_loop`` (static) runs the three later stages as a rolled
+    loop: the same arithmetic in the same order (bit-identical results), but XLA then keeps each
+    stage's derivative in memory instead of fusing the whole step into every state component.
+    Without tangents that costs time; under forward-mode differentiation it saves much more, as
+    the fused tangent of the step is no longer recomputed for each of the six components."""
+    if not stage_loop:
+        k2 = rhs_mode(t + 0.5 * dt, _add(y, k1, 0.5 * dt), m, ph, model)[0]
+        k3 = rhs_mode(t + 0.5 * dt, _add(y, k2, 0.5 * dt), m, ph, model)[0]
+        k4 = rhs_mode(t + dt, _add(y, k3, dt), m, ph, model)[0]
+        return tuple(yi + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d)
+                     for yi, a, b, c, d in zip(y, k1, k2, k3, k4))
+
+    def stage(i, carry):
+        k, acc = carry
+        ci = jnp.asarray(_STAGE_C, dt.dtype)[i] * dt
+        wi = jnp.asarray(_STAGE_W, dt.dtype)[i]
+        k = rhs_mode(t + ci, _add(y, k, ci), m, ph, model)[0]
+        return k, tuple(a + wi * b for a, b in zip(acc, k))
+
+    _, acc = lax.fori_loop(0, 3, stage, (k1, k1))
+    return tuple(yi + dt / 6.0 * a for yi, a in zip(y, acc))
 
 
 def _piece_update(piece, lo_p, hi_p, lo, hi, h_new, event, ev_lo, ev_hi):
@@ -309,12 +329,14 @@ def _captured_burnout(c):
     return tuple(jnp.where(c.burn_pending, a, b) for a, b in zip(c.y, c.burnout_y))
 
 
-def step(c, ph, cfg, extrema=True, step_scale=1.0):
+def step(c, ph, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     """One RK4 step (cut on an event when one is predicted inside it). A no-op once landed.
 
     ``extrema=False`` (static) skips the tracking of apogee, speed and dynamic pressure maxima:
     the carry's ``ext`` then stays at its launch values (for landing-point-only uses such as
     targeting, where it saves the work and, under ``jacfwd``, the tangents of the extrema).
+    ``stage_loop`` (static): the RK4 stages as a rolled loop (see ``_rk4``; for forward-mode
+    derivatives).
     """
     active = c.status == FLYING
     n_pow = cfg.powered_steps
@@ -414,7 +436,7 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0):
         take_m = False
         dt = jnp.where(event, tau, dt_free)
 
-    y_new = _rk4(c.t, c.y, k1, dt, m_stage, ph, model)
+    y_new = _rk4(c.t, c.y, k1, dt, m_stage, ph, model, stage_loop)
     t_new = jnp.where(event | take_m | cut, c.t + dt, t_target)
     k_new = jnp.where(powered & ~event & ~take_m & ~cut, c.k + 1, c.k)
 
@@ -492,7 +514,7 @@ def initial_carry(y0, ph, cfg):
 
 
 def run(y0, ph, cfg, *, early_exit=True, history=False, n_max=None, extrema=True,
-        step_scale=1.0):
+        step_scale=1.0, stage_loop=False):
     """Integrate to impact or the horizon.
 
     Args:
@@ -507,6 +529,8 @@ def run(y0, ph, cfg, *, early_exit=True, history=False, n_max=None, extrema=True
         powered.
       n_max: static number of iterations; default ``max_steps(cfg)``.
       extrema: track the maxima (see ``step``).
+      stage_loop: the RK4 stages as a rolled loop (see ``step``): the same results, cheaper
+        forward-mode derivatives, a dearer plain flight.
     Returns:
       (final Carry, history or None).
     """
@@ -515,7 +539,7 @@ def run(y0, ph, cfg, *, early_exit=True, history=False, n_max=None, extrema=True
 
     def body(c, _):
         was_powered = c.k < cfg.powered_steps / step_scale
-        c = step(c, ph, cfg, extrema, step_scale)
+        c = step(c, ph, cfg, extrema, step_scale, stage_loop)
         out = None
         if history:
             out = (c.t, c.y, c.layer, c.wpiece, was_powered, c.status, c.n_steps)

@@ -136,7 +136,7 @@ def _batch_jacobian(p, names, wrt, outputs, cfg):
         axes = FlightParams(*(0 if f in names else None for f in FlightParams._fields))
 
         def one(qq):
-            s = fly(qq, cfg, extrema=extrema)
+            s = fly(qq, cfg, extrema=extrema, stage_loop=True)
             return summary_outputs(s, outputs), s.status
 
         return jax.vmap(one, in_axes=(axes,))(q)

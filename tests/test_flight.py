@@ -199,3 +199,36 @@ def test_atmosphere_matches_report_formulas():
     rho_in, drho = atmosphere.density_in_layer(11000.0 + 1.0, 0)
     rho_b, _ = atmosphere.density_in_layer(11000.0, 0)
     assert float(rho_in) == pytest.approx(float(rho_b + drho), rel=1e-6)
+
+
+_ALL_PHYSICS = dict(
+    earth={"model": "wgs84"}, atmosphere={"model": "ussa1976"},
+    vehicle={"initial_mass_kg": 600.0, "fuel_mass_kg": 400.0, "mass_flow_kgps": 40.0,
+             "exhaust_velocity_mps": 2200.0, "reference_area_m2": 0.07},
+    launch={"speed_mps": 40.0, "elevation_deg": 80.0},
+    aerodynamics={"mach": [0.0, 0.8, 1.05, 1.3, 3.0], "cd": [0.30, 0.32, 0.48, 0.42, 0.30]},
+    wind={"altitude_m": [0.0, 3000.0, 9000.0, 12000.0, 20000.0],
+          "east_mps": [2.0, 12.0, 40.0, 55.0, 20.0], "north_mps": [1.0, -3.0, 8.0, 15.0, 5.0]})
+
+
+@pytest.mark.parametrize("case", ["seed", "all_physics"])
+def test_stage_loop_flies_bit_for_bit(case):
+    """The rolled RK4 stages (``stage_loop``, which batch_jacobian's forward-mode derivatives fly
+    through) do the same arithmetic in the same order: every output identical, bit for bit."""
+    if case == "seed":
+        sc = rj.default_scenario()
+    else:
+        sc = rj.scenario_from_dict(_ALL_PHYSICS)
+    cfg = sc.solver._replace(powered_steps=120)
+    p = rj.as_params(sc.params())
+    az = float(p.azimuth_deg) + np.array([-20.0, 0.0, 35.0])
+    el = float(p.elevation_deg) + np.array([-3.0, 0.0, 2.0])
+
+    def flights(stage_loop):
+        return jax.device_get(jax.jit(jax.vmap(lambda a, e: rj.fly(
+            p._replace(azimuth_deg=a, elevation_deg=e), cfg, stage_loop=stage_loop)))(az, el))
+
+    plain, rolled = flights(False), flights(True)
+    assert np.all(plain.status == rj.integrator.LANDED)
+    for name, a, b in zip(plain._fields, plain, rolled):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=name)
