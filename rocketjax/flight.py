@@ -123,7 +123,9 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, ste
         error estimate); may be traced, so one compiled function serves both.
       stage_loop: static; True runs the RK4 stages as a rolled loop: the same results, about
         15 % slower on its own, but forward-mode derivatives (``jacfwd``, ``jvp``) through it
-        cost about a quarter less (``sensitivity.batch_jacobian`` uses it).
+        cost a fifth to a third less and compile faster. rocketjax's forward-mode derivatives
+        fly it: ``batch_jacobian``, ``jacobian(mode="fwd")``, targeting, robust aiming, wind
+        weighting and the linear covariance.
     Returns:
       ``FlightSummary``.
     """

@@ -144,7 +144,7 @@ def budget_summary(lc: LandingCovariance) -> dict:
 def _landing_jacobian_fn(names: tuple, cfg: SolverConfig):
     def f(x, base):
         p = base._replace(**{k: x[i] for i, k in enumerate(names)})
-        s = fly(p, cfg, early_exit=True)
+        s = fly(p, cfg, early_exit=True, stage_loop=True)
         return jnp.stack([s.landing_lat_deg, s.landing_lon_deg]), s
 
     return jax.jit(jax.jacfwd(f, has_aux=True))

@@ -105,7 +105,9 @@ def combine(x, rest, inputs):
 
 
 def _fn(x, rest, inputs, outputs, cfg, early_exit, n_max):
-    s = fly(combine(x, rest, inputs), cfg, early_exit=early_exit, n_max=n_max)
+    # forward mode (early_exit) flies the rolled RK4 stages: cheaper tangents, the same flight
+    s = fly(combine(x, rest, inputs), cfg, early_exit=early_exit, n_max=n_max,
+            stage_loop=early_exit)
     return summary_outputs(s, outputs)
 
 
