@@ -161,7 +161,7 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, ste
     )
 
 
-fly_jit = jax.jit(fly, static_argnames=("cfg", "early_exit", "n_max", "extrema"))
+fly_jit = jax.jit(fly, static_argnames=("cfg", "early_exit", "n_max", "extrema", "stage_loop"))
 
 
 # The accuracy goals a flight's error estimate is held against (landing point [m], flight time
