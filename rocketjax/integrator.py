@@ -287,6 +287,7 @@ def _time_scale_step(t, cur, aux, m, fraction):
     return jnp.where(rate > 0, fraction / jnp.where(rate > 0, rate, 1.0), jnp.inf)
 
 
+# RK4's stages after k1: k_i at t + c_i dt, y + c_i dt k_(i-1); step dt (k1 + sum w_i k_i) / 6.
 _STAGE_C = (0.5, 0.5, 1.0)
 _STAGE_W = (2.0, 2.0, 1.0)
 
@@ -297,21 +298,19 @@ def _rk4(t, y, k1, dt, m, ph, model, stage_loop=False):
     stage's derivative in memory instead of fusing the whole step into every state component.
     Without tangents that costs time; under forward-mode differentiation it saves much more, as
     the fused tangent of the step is no longer recomputed for each of the six components."""
-    if not stage_loop:
-        k2 = rhs_mode(t + 0.5 * dt, _add(y, k1, 0.5 * dt), m, ph, model)[0]
-        k3 = rhs_mode(t + 0.5 * dt, _add(y, k2, 0.5 * dt), m, ph, model)[0]
-        k4 = rhs_mode(t + dt, _add(y, k3, dt), m, ph, model)[0]
-        return tuple(yi + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d)
-                     for yi, a, b, c, d in zip(y, k1, k2, k3, k4))
+    def stage(c, w, k, acc):
+        cdt = c * dt
+        k = rhs_mode(t + cdt, _add(y, k, cdt), m, ph, model)[0]
+        return k, tuple(a + w * b for a, b in zip(acc, k))
 
-    def stage(i, carry):
-        k, acc = carry
-        ci = jnp.asarray(_STAGE_C, dt.dtype)[i] * dt
-        wi = jnp.asarray(_STAGE_W, dt.dtype)[i]
-        k = rhs_mode(t + ci, _add(y, k, ci), m, ph, model)[0]
-        return k, tuple(a + wi * b for a, b in zip(acc, k))
-
-    _, acc = lax.fori_loop(0, 3, stage, (k1, k1))
+    k, acc = k1, k1
+    if stage_loop:
+        c_arr, w_arr = (jnp.asarray(v, dt.dtype) for v in (_STAGE_C, _STAGE_W))
+        k, acc = lax.fori_loop(0, len(_STAGE_C),
+                               lambda i, ka: stage(c_arr[i], w_arr[i], *ka), (k, acc))
+    else:
+        for c, w in zip(_STAGE_C, _STAGE_W):
+            k, acc = stage(c, w, k, acc)
     return tuple(yi + dt / 6.0 * a for yi, a in zip(y, acc))
 
 

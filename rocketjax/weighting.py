@@ -57,8 +57,11 @@ def _landing_and_jacobian(p, cfg):
         return summary_outputs(s, ("landing_lat_deg", "landing_lon_deg")), s.status
 
     x = jnp.concatenate([e0, n0])
-    ll, status = landing(x)
-    jac = jax.jacfwd(lambda v: landing(v)[0])(x)
+    def with_aux(v):  # the landing and status from the Jacobian's own primal flight
+        out = landing(v)
+        return out[0], out
+
+    jac, (ll, status) = jax.jacfwd(with_aux, has_aux=True)(x)
     return ll, status, jac
 
 
