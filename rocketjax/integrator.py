@@ -77,6 +77,12 @@ NO_BURN_K = 2**30  # powered-step counter of a flight without a burn (never belo
 # (see _time_scale_step), and the drag acceleration above which steps shrink further [m/s^2].
 STEP_FRACTIONS = (0.125, 0.25, 0.05)
 DRAG_REF_MPS2 = 100.0
+# Below this drag acceleration [m/s^2] the density-change rate is weighed by
+# (D / DRAG_LOW_MPS2)^(1/4), but by no less than DRAG_LOW_FLOOR: thin air whose density changes
+# fast matters in proportion to its drag, and the floor keeps drag-free arcs as finely stepped
+# as they need (rotating-frame energy to 1e-9, a two-body fall's impact to centimetres).
+DRAG_LOW_MPS2 = 0.1
+DRAG_LOW_FLOOR = 0.7
 # In an unpowered coast through still air the rotating-frame energy |v_rel|^2/2 - mu/r -
 # (omega rho_axis)^2/2 can only fall (drag does negative work, Coriolis none). A rise above its
 # lowest value since burnout by more than this means the integration has failed: the flight
@@ -271,8 +277,13 @@ def _time_scale_step(t, cur, aux, m, fraction):
     which the thrust acceleration grows as the propellant burns, mdot / m. Each over its own
     fraction (``STEP_FRACTIONS``), summed; and where the drag acceleration D exceeds
     ``DRAG_REF_MPS2`` the rate grows as (D / DRAG_REF_MPS2)^(1/4), so that the local error per
-    unit time (about D (rate dt)^4 for RK4) stays bounded as the drag grows. The step is
-    ``fraction`` over that rate. Gradient-stopped: the tangents are those of the frozen steps.
+    unit time (about D (rate dt)^4 for RK4) stays bounded as the drag grows. Below
+    ``DRAG_LOW_MPS2`` the density-change rate is weighed by (D / DRAG_LOW_MPS2)^(1/4), at least
+    ``DRAG_LOW_FLOOR``, for the same reason: the density's change makes an error only through
+    the drag, so thin air (the seed's arc between 120 and 290 km, D from 1e-2 down to 1e-6
+    m/s^2) holds the steps less tightly to its density's time scale. The step is ``fraction``
+    over that rate.
+    Gradient-stopped: the tangents are those of the frozen steps.
     """
     rho, drho, u, half_cda = (lax.stop_gradient(v) for v in (
         aux.rho_kgpm3, aux.drho_dh, aux.u_mps, aux.half_cd_area_m2))
@@ -281,9 +292,10 @@ def _time_scale_step(t, cur, aux, m, fraction):
     dens = jnp.abs(lax.stop_gradient(cur.hdot) * drho) / jnp.where(rho > 0, rho, 1.0)
     burn = lax.stop_gradient(m.mass_rate_kgps) / mass
     f_drag, f_dens, f_burn = STEP_FRACTIONS
-    rate = lax.stop_gradient(lam / f_drag + dens / f_dens + burn / f_burn)
-    drag = 0.5 * lam * u
-    rate = rate * jnp.maximum(1.0, jnp.sqrt(jnp.sqrt(lax.stop_gradient(drag) / DRAG_REF_MPS2)))
+    drag_4 = jnp.sqrt(jnp.sqrt(0.5 * lam * u))  # D^(1/4)
+    dens = dens * jnp.clip(drag_4 * DRAG_LOW_MPS2 ** -0.25, DRAG_LOW_FLOOR, 1.0)
+    rate = lam / f_drag + dens / f_dens + burn / f_burn
+    rate = lax.stop_gradient(rate * jnp.maximum(1.0, drag_4 * DRAG_REF_MPS2 ** -0.25))
     return jnp.where(rate > 0, fraction / jnp.where(rate > 0, rate, 1.0), jnp.inf)
 
 

@@ -127,7 +127,7 @@ class SolverConfig(NamedTuple):
 
     powered_steps: int = 400
     grading_exponent: float = 3.5
-    coast_step_s: float = 2.0
+    coast_step_s: float = 4.0
     upper_coast_step_s: float = 20.0
     upper_altitude_m: float = 120000.0
     max_flight_time_s: float = 7200.0

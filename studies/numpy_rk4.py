@@ -85,7 +85,7 @@ def _density(alt, layer):
 
 # The time-scale cap (rocketjax.integrator): fractions of the drag relaxation, density-change and
 # burn time scales, and the drag acceleration above which the steps shrink further [m/s^2].
-_F_DRAG, _F_DENS, _F_BURN, _DRAG_REF = 0.125, 0.25, 0.05, 100.0
+_F_DRAG, _F_DENS, _F_BURN, _DRAG_REF, _DRAG_LOW, _LOW_FLOOR = 0.125, 0.25, 0.05, 100.0, 0.1, 0.7
 
 
 def _safe(x, eps=1e-300):
@@ -145,8 +145,10 @@ def _time_scale_step(aux, hdot, powered, v, fraction):
     lam = 2.0 * v.half_cda * rho * u / mass
     dens = np.abs(hdot * drho) / np.where(rho > 0, rho, 1.0)
     burn = np.where(powered, v.mdot, 0.0) / mass
+    drag_4 = np.sqrt(np.sqrt(0.5 * lam * u))  # D^(1/4)
+    dens = dens * np.clip(drag_4 * _DRAG_LOW ** -0.25, _LOW_FLOOR, 1.0)  # thin air: by its drag
     rate = lam / _F_DRAG + dens / _F_DENS + burn / _F_BURN
-    rate = rate * np.maximum(1.0, (0.5 * lam * u / _DRAG_REF) ** 0.25)
+    rate = rate * np.maximum(1.0, drag_4 * _DRAG_REF ** -0.25)
     return np.where(rate > 0, fraction / np.where(rate > 0, rate, 1.0), np.inf)
 
 
