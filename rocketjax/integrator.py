@@ -71,7 +71,10 @@ EVENT_TOL_M = 1e-3  # an aimed step ending this close to its level counts as on 
 MACH_TOL = 1e-6  # the same for a cd(Mach) node [-]
 EVENT_SLACK_STEPS = 48  # iterations reserved for event steps beyond the schedule
 BUDGET_STEP_S = 1.0  # the iteration budget allows coast steps this short on average [s]
-BLOCK_STEPS = 64  # early-exit granularity of the while-loop driver
+# Early-exit granularity of the while-loop driver (see run): a batch flies until its last flight
+# ends, rounded up to whole blocks. 64 rounded the seed footprint's 645 steps up to 704; 16 costs
+# no measurable overhead per step on one device and is the fastest on two (8 was slower there).
+BLOCK_STEPS = 16
 NO_BURN_K = 2**30  # powered-step counter of a flight without a burn (never below the grid size)
 # Fractions of the drag relaxation, density-change and burn time scales that one step may span
 # (see _time_scale_step), and the drag acceleration above which steps shrink further [m/s^2].
@@ -282,8 +285,7 @@ def _time_scale_step(t, cur, aux, m, fraction):
     ``DRAG_LOW_FLOOR``, for the same reason: the density's change makes an error only through
     the drag, so thin air (the seed's arc between 120 and 290 km, D from 1e-2 down to 1e-6
     m/s^2) holds the steps less tightly to its density's time scale. The step is ``fraction``
-    over that rate.
-    Gradient-stopped: the tangents are those of the frozen steps.
+    over that rate. Gradient-stopped: the tangents are those of the frozen steps.
     """
     rho, drho, u, half_cda = (lax.stop_gradient(v) for v in (
         aux.rho_kgpm3, aux.drho_dh, aux.u_mps, aux.half_cd_area_m2))
