@@ -19,9 +19,10 @@ shapes of the table leaves:
 
 Piecewise functions of the height (the atmosphere's layers or rows, the wind's nodes) are evaluated
 in the piece the integrator carries as a mode (``Mode``), so no RK4 stage straddles a kink or a
-jump: each piece's formula is extended analytically past its bounds. The state is a tuple of six
-scalars (x, y, z, vx, vy, vz) in ECI [m, m/s]: written for one trajectory, it vmaps to six (batch,)
-arrays, the layout XLA vectorises best.
+jump: each piece's formula is extended analytically past its bounds. cd(Mach) is evaluated from
+the whole table at every stage (its nodes are kinks only, and the integrator ends a step on every
+node it crosses). The state is a tuple of six scalars (x, y, z, vx, vy, vz) in ECI [m, m/s]:
+written for one trajectory, it vmaps to six (batch,) arrays, the layout XLA vectorises best.
 """
 
 from typing import NamedTuple
@@ -222,8 +223,6 @@ class Mode(NamedTuple):
 
     atm: tuple  # the atmosphere piece's constants (``atm_constants``)
     wind: tuple  # the wind piece's constants, or None without wind
-    drag: tuple  # the cd(Mach) piece's (mach_ref, half_cd_area_ref, slope), or None: the whole
-    #              table (at the step start, where the piece is decided) or a constant cd
     thrust_n: float  # thrust while powered, else 0 [N]
     mass0_kg: float  # mass = mass0_kg - mass_rate_kgps * t
     mass_rate_kgps: float
@@ -239,22 +238,12 @@ def mach_piece_bounds(piece, ph):
     return air.node_piece_bounds(piece, ph.veh.aero_mach)
 
 
-def drag_constants(piece, ph):
-    """(mach_ref, half_cd_area_ref, slope) of a cd(Mach) piece: 0.5 cd A cd_scale linear in
-    Mach inside it, extended past its bounds (end values held beyond the end nodes)."""
-    veh = ph.veh
-    c = air.drag_piece_constants(piece, veh.aero_mach, veh.aero_half_cd_area_m2)
-    return (c.mach_ref, c.cd_ref, c.slope)
-
-
-def mode(layer, powered, ph, model, wpiece=None, mpiece=None):
-    """``Mode`` for an atmosphere piece, a wind piece, a cd(Mach) piece (None: the whole table)
-    and the thrust switch."""
+def mode(layer, powered, ph, model, wpiece=None):
+    """``Mode`` for an atmosphere piece, a wind piece and the thrust switch."""
     veh = ph.veh
     return Mode(
         atm=atm_constants(layer, ph, model),
         wind=wind_constants(wpiece, ph) if has_wind(ph) else None,
-        drag=drag_constants(mpiece, ph) if mpiece is not None else None,
         thrust_n=jnp.where(powered, veh.thrust_n, 0.0),
         mass0_kg=jnp.where(powered, veh.initial_mass_kg, veh.dry_mass_kg),
         mass_rate_kgps=jnp.where(powered, veh.mass_flow_kgps, 0.0),
@@ -273,6 +262,7 @@ class Aux(NamedTuple):
     wind_shear: tuple  # d w / dh (ECI components) [1/s], or None without wind
     mach: jax.Array  # air speed over the speed of sound, or None without a cd(Mach) table
     speed_of_sound_mps: jax.Array  # or None without a cd(Mach) table
+    temperature_k: jax.Array = None  # the atmosphere's temperature [K] (with a cd(Mach) table)
 
 
 def local_east_north(x, y, z, model):
@@ -293,10 +283,28 @@ def local_east_north(x, y, z, model):
 def _wind_vector(x, y, z, alt, wind, model):
     """(w, d w / dh) in ECI components at the position (the profile piece ``wind``)."""
     e, n, de, dn = air.wind_from_constants(alt, wind)
-    ev, nv = local_east_north(x, y, z, model)
-    w = tuple(e * a + n * b for a, b in zip(ev, nv))
-    dw = tuple(de * a + dn * b for a, b in zip(ev, nv))
-    return w, dw
+    if model.earth == "wgs84":
+        ev, nv = local_east_north(x, y, z, model)
+        w = tuple(e * a + n * b for a, b in zip(ev, nv))
+        dw = tuple(de * a + dn * b for a, b in zip(ev, nv))
+        return w, dw
+    # The sphere's east (-y, x, 0) / rho and north (-z x / rho, -z y / rho, rho) / r (rho the
+    # distance from the axis, r = R + alt), the components folded in before the division by
+    # rho: one reciprocal square root and one division per evaluation instead of a unit vector
+    # pair (on the axis, east is that of longitude 0 as in ``local_east_north``).
+    rho2 = x * x + y * y
+    off = rho2 > 0
+    irho = jnp.where(off, jax.lax.rsqrt(jnp.where(off, rho2, 1.0)), 0.0)
+    ir = 1.0 / (alt + R_EARTH_M)
+
+    def vec(ev, nv):
+        a = nv * ir
+        za = z * a
+        return (jnp.where(off, -(y * ev + x * za) * irho, -za),
+                jnp.where(off, (x * ev - y * za) * irho, ev),
+                a * rho2 * irho)
+
+    return vec(e, n), vec(de, dn)
 
 
 def half_cd_area_at_mach(mach, veh):
@@ -348,11 +356,7 @@ def rhs_mode(t, y, m, ph, model):
     if has_mach_table(ph):
         sound = speed_of_sound_mps(temp, model)
         mach = u / sound
-        if m.drag is None:
-            half_cda = half_cd_area_at_mach(mach, veh)
-        else:
-            m_ref, c_ref, slope = m.drag
-            half_cda = c_ref + slope * (mach - m_ref)
+        half_cda = half_cd_area_at_mach(mach, veh)
     else:
         half_cda = veh.half_cd_area_m2
     if not model.drag_after_burnout:  # the vacuum impact point: a coast without drag
@@ -360,7 +364,8 @@ def rhs_mode(t, y, m, ph, model):
     mass = m.mass0_kg - m.mass_rate_kgps * t
     coef = (m.thrust_n / u - half_cda * rho * u) / mass
     dy = (vx, vy, vz, gx + coef * ux, gy + coef * uy, gz + coef * uz)
-    return dy, Aux(alt, rho, drho, u, half_cda, (ux, uy, uz), shear, mach, sound)
+    return dy, Aux(alt, rho, drho, u, half_cda, (ux, uy, uz), shear, mach, sound,
+                   None if mach is None else temp)
 
 
 def rhs(t, y, layer, powered, ph, model, wpiece=None):

@@ -45,11 +45,9 @@ from jax import lax
 from . import geodesy, vecmath
 from .constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from .dynamics import (
-    atm_eval,
     atm_piece_bounds,
     atm_piece_of,
     atm_temperature_rate,
-    drag_constants,
     has_mach_table,
     has_wind,
     mach_piece_bounds,
@@ -69,6 +67,7 @@ MAX_AIMS = 4  # consecutive event-cut steps after which the scheduled step is ta
 
 EVENT_TOL_M = 1e-3  # an aimed step ending this close to its level counts as on it [m]
 MACH_TOL = 1e-6  # the same for a cd(Mach) node [-]
+WIND_AIM_TOL_S = 1e-4  # the same for a wind node, in time: EVENT_TOL_M or |h'| times this
 EVENT_SLACK_STEPS = 48  # iterations reserved for event steps beyond the schedule
 BUDGET_STEP_S = 1.0  # the iteration budget allows coast steps this short on average [s]
 # Early-exit granularity of the while-loop driver (see run): a batch flies until its last flight
@@ -126,6 +125,8 @@ class Carry(NamedTuple):
     status: jax.Array  # int32
     n_steps: jax.Array  # int32 RK4 steps taken
     smooth: jax.Array  # bool: no mode change at the last step end
+    hsmooth: jax.Array  # bool: no atmosphere or thrust change at the last step end (h'' is
+    #                     continuous across a wind node); None without wind (then = smooth)
     aims: jax.Array  # int32 consecutive event-cut steps (a guard against Zeno stepping)
     prev: Point
     ext: Extrema
@@ -191,7 +192,7 @@ def _mach_rate(y, dy, aux, hdot, m, ph, model):
     arx, ary, arz = _air_acceleration(y, dy, aux, hdot)
     udot = (ux * arx + uy * ary + uz * arz) / aux.u_mps
     # a = sqrt(1.4 R T): a' / a = T' / (2 T), T' = dT/dh h'
-    temp = atm_eval(aux.alt_m, m.atm, ph, model)[2]
+    temp = aux.temperature_k
     rel = 0.5 * atm_temperature_rate(aux.alt_m, m.atm, model) * hdot / temp
     return lax.stop_gradient(udot / aux.speed_of_sound_mps - aux.mach * rel)
 
@@ -328,12 +329,14 @@ def _rk4(t, y, k1, dt, m, ph, model, stage_loop=False):
     return tuple(yi + dt / 6.0 * a for yi, a in zip(y, acc))
 
 
-def _piece_update(piece, lo_p, hi_p, lo, hi, h_new, event, ev_lo, ev_hi):
+def _piece_update(piece, lo_p, hi_p, lo, hi, h_new, event, ev_lo, ev_hi, aim_tol=EVENT_TOL_M):
     """A piece index after a step: up or down by one where the new height is past one of its
-    bounds (by EVENT_TOL_M for a step aimed at that bound, beyond it by that tolerance else)."""
+    bounds (within ``aim_tol`` of it for a step aimed at that bound, beyond it by EVENT_TOL_M
+    else)."""
     tol = EVENT_TOL_M
-    go_up = jnp.where(event & ev_hi & (hi_p == hi), h_new > hi_p - tol, h_new > hi_p + tol)
-    go_down = jnp.where(event & ev_lo & (lo_p == lo), h_new < lo_p + tol, h_new < lo_p - tol)
+    go_up = jnp.where(event & ev_hi & (hi_p == hi), h_new > hi_p - aim_tol, h_new > hi_p + tol)
+    go_down = jnp.where(event & ev_lo & (lo_p == lo), h_new < lo_p + aim_tol,
+                        h_new < lo_p - tol)
     return (piece + go_up.astype(jnp.int32) - go_down.astype(jnp.int32)).astype(jnp.int32)
 
 
@@ -359,21 +362,15 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     model = cfg.model
     wind = has_wind(ph)
     mach = has_mach_table(ph)
-    # k1 with the whole cd(Mach) table (the exact cd at the step start); the stages in the piece
-    # decided here (the node aimed at by the last step counts as crossed within MACH_TOL).
+    # cd(Mach) comes from the whole table at k1 and at every stage; its piece (decided here)
+    # only places the next node crossing, so that a step ends on every node it crosses.
     m = mode(c.layer, powered, ph, model, c.wpiece)
     k1, aux = rhs_mode(c.t, c.y, m, ph, model)
     aims = c.aims
     if mach:
-        mlo_last, mhi_last = mach_piece_bounds(c.mpiece, ph)
-        m_up = (c.maim > 0) & (aux.mach > mhi_last - MACH_TOL)
-        m_down = (c.maim < 0) & (aux.mach < mlo_last + MACH_TOL)
-        mpiece = jnp.where(m_up, c.mpiece + 1, jnp.where(
-            m_down, c.mpiece - 1, mach_piece_of(aux.mach, ph))).astype(jnp.int32)
-        aims = jnp.where(m_up | m_down, 0, aims)  # that aim succeeded
-        m_stage = m._replace(drag=drag_constants(mpiece, ph))
-    else:
-        m_stage = m
+        # the node the last step aimed at counts as crossed within MACH_TOL
+        mpiece = mach_piece_of(aux.mach + c.maim.astype(aux.mach.dtype) * MACH_TOL, ph)
+        aims = jnp.where((c.maim != 0) & (mpiece != c.mpiece), 0, aims)  # that aim succeeded
     # h'' at the step start, for the event and schedule predictions h + h' tau + h'' tau^2 / 2.
     cur, hddot = _point(c.t, c.y, k1, aux, model)
     ext = _update_extrema(c.ext, c.prev, cur, c.smooth, active) if extrema else c.ext
@@ -382,15 +379,21 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     energy_rose = False if wind else ~powered & (energy - c.energy_min > ENERGY_GAIN_TOL_JPKG)
 
     # The third derivative, from h' at the last step start (the quadratic in time through h' and
-    # h'' here and h' there; zero across a mode change), for a cubic crossing prediction: the
-    # quadratic alone misplaced re-entry crossings by centimetres.
+    # h'' here and h' there), for a cubic crossing prediction: the quadratic alone misplaced
+    # re-entry crossings by centimetres. Zero across an atmosphere piece's bound (the density
+    # may jump there) and burnout; a wind node or a cd(Mach) node is a kink in the drag's rate,
+    # not a jump in the drag, so h'' is continuous across it and the estimate holds
+    # (``hsmooth``). Without it, every step that followed a node crossing predicted the next
+    # node from the quadratic, fell centimetres short, and took a second step of microseconds.
     dt_last = c.t - c.prev.t
     smooth_last = c.smooth & (dt_last > 0)
-    if mach:
+    h_last = smooth_last if c.hsmooth is None else c.hsmooth & (dt_last > 0)
+    dth = jnp.where(h_last, dt_last, 1.0)
+    hjerk = lax.stop_gradient(jnp.where(
+        h_last, 2.0 * (c.prev.hdot - cur.hdot + hddot * dth) / (dth * dth), 0.0))
+    if mach:  # M' jumps where the wind's shear or the temperature's lapse does
         smooth_last = smooth_last & (mpiece == c.mpiece)
     dtl = jnp.where(smooth_last, dt_last, 1.0)
-    hjerk = lax.stop_gradient(jnp.where(
-        smooth_last, 2.0 * (c.prev.hdot - cur.hdot + hddot * dtl) / (dtl * dtl), 0.0))
 
     # The scheduled step: graded while powered; in coast the long step where it stays high.
     n_eff = n_pow / step_scale  # powered grid points (800 at half steps)
@@ -449,14 +452,19 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0, stage_loop=False):
         take_m = False
         dt = jnp.where(event, tau, dt_free)
 
-    y_new = _rk4(c.t, c.y, k1, dt, m_stage, ph, model, stage_loop)
+    y_new = _rk4(c.t, c.y, k1, dt, m, ph, model, stage_loop)
     t_new = jnp.where(event | take_m | cut, c.t + dt, t_target)
     k_new = jnp.where(powered & ~event & ~take_m & ~cut, c.k + 1, c.k)
 
     h_new = _height(y_new, model)
     hit_ground = h_new < jnp.where(event & ev_lo & (lo == 0.0), EVENT_TOL_M, 0.0)
     layer_new = _piece_update(c.layer, lo_a, hi_a, lo, hi, h_new, event, ev_lo, ev_hi)
-    wpiece_new = (_piece_update(c.wpiece, lo_w, hi_w, lo, hi, h_new, event, ev_lo, ev_hi)
+    # A wind node is a kink in the drag's rate only: an aimed step that ends within
+    # WIND_AIM_TOL_S of it in time counts as on it (the formula of the wrong side over that
+    # time changes the velocity by J dt^2 / 2, J the kink: below 1e-7 m/s), where the cubic
+    # prediction would otherwise leave a step of microseconds to the node.
+    wpiece_new = (_piece_update(c.wpiece, lo_w, hi_w, lo, hi, h_new, event, ev_lo, ev_hi,
+                                jnp.maximum(EVENT_TOL_M, WIND_AIM_TOL_S * jnp.abs(cur.hdot)))
                   if wind else None)
     # An aim that reached its level resets the count of consecutive aims (a guard against
     # Zeno stepping at one level, not a limit on crossing many levels in a row).
@@ -491,6 +499,7 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0, stage_loop=False):
         mach_last=sel(aux.mach, c.mach_last) if mach else None,
         smooth=sel((layer_new == c.layer) & ~burn & (True if not wind else wpiece_new == c.wpiece),
                    c.smooth),
+        hsmooth=sel((layer_new == c.layer) & ~burn, c.hsmooth) if wind else None,
         prev=(Point(*(sel(a, b) for a, b in zip(cur, c.prev))) if extrema
               else c.prev._replace(t=sel(cur.t, c.prev.t), hdot=sel(cur.hdot, c.prev.hdot))),
         ext=ext,
@@ -521,6 +530,7 @@ def initial_carry(y0, ph, cfg):
                  mach_last=aux.mach if mach else None,
                  status=jnp.asarray(FLYING, jnp.int32),
                  n_steps=jnp.asarray(0, jnp.int32), smooth=jnp.asarray(True),
+                 hsmooth=jnp.asarray(True) if has_wind(ph) else None,
                  aims=jnp.asarray(0, jnp.int32), prev=p0, ext=ext,
                  burnout_y=y0, burn_pending=jnp.asarray(False),
                  energy_min=jnp.asarray(jnp.inf, dtype))

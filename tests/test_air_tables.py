@@ -301,3 +301,26 @@ def test_reference_breakpoints(table, profile):
         lo = -math.inf if k == 0 else bps[k - 1]
         hi = math.inf if k == len(bps) else bps[k]
         assert lo <= a < hi
+
+
+def test_wind_vector_on_the_sphere_matches_the_local_axes():
+    """The sphere's wind vector (east and north folded in before one reciprocal square root)
+    equals east * e_hat + north * n_hat of ``local_east_north``, off the axis and on it."""
+    from rocketjax import dynamics
+    from rocketjax.params import ModelConfig
+
+    model = ModelConfig()
+    wind = air.WindPieceConstants(1000.0, 12.0, 3e-3, -7.0, -2e-3)
+    rng = np.random.default_rng(4)
+    pts = rng.normal(size=(64, 3))
+    pts = pts / np.linalg.norm(pts, axis=1, keepdims=True) * (6.4e6 + 3e4 * rng.random((64, 1)))
+    pts = np.vstack([pts, [[0.0, 0.0, 6.39e6], [0.0, 0.0, -6.39e6], [1e-3, 0.0, 6.39e6]]])
+    for x, y, z in pts:
+        alt = float(np.sqrt(x * x + y * y + z * z)) - dynamics.R_EARTH_M
+        w, dw = dynamics._wind_vector(x, y, z, alt, wind, model)
+        e, n, de, dn = air.wind_from_constants(alt, wind)
+        ev, nv = dynamics.local_east_north(x, y, z, model)
+        for got, (a, b) in ((w, (e, n)), (dw, (de, dn))):
+            want = np.array([a * u + b * v for u, v in zip(ev, nv)], dtype=float)
+            got = np.array([float(g) for g in got])
+            assert np.max(np.abs(got - want)) <= 1e-13 * max(1.0, np.max(np.abs(want)))

@@ -133,3 +133,28 @@ def test_seed_sensitivity_figures():
     d = rj.scenario_from_dict({"atmosphere": {"density_scale": 1.05}})
     j = jax.device_get(rj.fly_jit(rj.as_params(d.params()), d.solver))
     assert abs(float(j.range_km) - 4632.7) < 1.0
+
+
+def test_wind_nodes_are_located_in_one_step_each():
+    """Every crossing of a wind node ends a step (within 1e-4 s of the node in time: 1 mm, or
+    the climb or sink rate times 1e-4 s), and each costs one step: no step after lift-off
+    shorter than 1 ms except at the atmosphere's layer levels, whose aims keep their 1 mm
+    tolerance (a step aimed at a node used to fall centimetres short and leave a second step of
+    microseconds)."""
+    s, p = build("sounding_50_levels")
+    h = rj.fly_history(p, s.solver)
+    t, alt = np.asarray(h.t_s), np.asarray(h.alt_m)
+    dt = np.diff(t)
+    rate = np.abs(np.diff(alt)) / np.where(dt > 0, dt, 1.0)  # mean |h'| of each step
+    for node in SOUNDING50["altitude_m"][1:]:
+        d = alt - node
+        cross = np.where((d[:-1] > 0) != (d[1:] > 0))[0]
+        assert len(cross) == 2, node  # once up, once down
+        for j in cross:
+            near = min(abs(d[j]), abs(d[j + 1]))
+            tol = max(1e-3, 1e-4 * max(rate[max(j - 1, 0)], rate[j], rate[min(j + 1, len(dt) - 1)]))
+            assert near < tol, (node, d[j], d[j + 1], tol)
+    short = np.where((dt < 1e-3) & (t[:-1] > 1.0))[0]
+    layers = np.array([11000.0, 25000.0])
+    for j in short:
+        assert np.min(np.abs(alt[j + 1] - layers)) < 0.01, (t[j], dt[j], alt[j + 1])
