@@ -461,8 +461,9 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     layer_new = _piece_update(c.layer, lo_a, hi_a, lo, hi, h_new, event, ev_lo, ev_hi)
     # A wind node is a kink in the drag's rate only: an aimed step that ends within
     # WIND_AIM_TOL_S of it in time counts as on it (the formula of the wrong side over that
-    # time changes the velocity by J dt^2 / 2, J the kink: below 1e-7 m/s), where the cubic
-    # prediction would otherwise leave a step of microseconds to the node.
+    # time changes the velocity by J dt^2 / 2, J the kink's jump in the acceleration's rate:
+    # 2e-8 m/s for a jet-stream node under thrust, J ~ 4 m/s^3), where the cubic prediction
+    # would otherwise leave a step of microseconds to the node.
     wpiece_new = (_piece_update(c.wpiece, lo_w, hi_w, lo, hi, h_new, event, ev_lo, ev_hi,
                                 jnp.maximum(EVENT_TOL_M, WIND_AIM_TOL_S * jnp.abs(cur.hdot)))
                   if wind else None)
