@@ -262,7 +262,7 @@ class Aux(NamedTuple):
     wind_shear: tuple  # d w / dh (ECI components) [1/s], or None without wind
     mach: jax.Array  # air speed over the speed of sound, or None without a cd(Mach) table
     speed_of_sound_mps: jax.Array  # or None without a cd(Mach) table
-    temperature_k: jax.Array = None  # the atmosphere's temperature [K] (with a cd(Mach) table)
+    temperature_k: jax.Array = None  # the atmosphere's temperature [K]
 
 
 def local_east_north(x, y, z, model):
@@ -364,8 +364,7 @@ def rhs_mode(t, y, m, ph, model):
     mass = m.mass0_kg - m.mass_rate_kgps * t
     coef = (m.thrust_n / u - half_cda * rho * u) / mass
     dy = (vx, vy, vz, gx + coef * ux, gy + coef * uy, gz + coef * uz)
-    return dy, Aux(alt, rho, drho, u, half_cda, (ux, uy, uz), shear, mach, sound,
-                   None if mach is None else temp)
+    return dy, Aux(alt, rho, drho, u, half_cda, (ux, uy, uz), shear, mach, sound, temp)
 
 
 def rhs(t, y, layer, powered, ph, model, wpiece=None):

@@ -293,10 +293,9 @@ def _along(ph, model, ti, yi, li, wi, pi):
     """(height, q, density, air speed, Mach, 0.5 cd A) at a history point, in its modes."""
     m = dynamics.mode(li, pi, ph, model, wi)
     _, aux = dynamics.rhs_mode(ti, yi, m, ph, model)
-    temp = dynamics.atm_eval(aux.alt_m, m.atm, ph, model)[2]
     u = aux.u_mps
     return (aux.alt_m, 0.5 * aux.rho_kgpm3 * u * u, aux.rho_kgpm3, u,
-            u / dynamics.speed_of_sound_mps(temp, model), aux.half_cd_area_m2)
+            u / dynamics.speed_of_sound_mps(aux.temperature_k, model), aux.half_cd_area_m2)
 
 
 @partial(jax.jit, static_argnames=("cfg", "n_max"))

@@ -185,7 +185,7 @@ def _air_acceleration(y, dy, aux, hdot):
     return arx, ary, arz
 
 
-def _mach_rate(y, dy, aux, hdot, m, ph, model):
+def _mach_rate(y, dy, aux, hdot, m, model):
     """dM/dt at a step start: (u . du/dt) / (u a) - M a' / a, a' the speed of sound's rate along
     the climb or sink (gradient-stopped: it only places the step's end)."""
     ux, uy, uz = aux.u_vec
@@ -430,7 +430,7 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     tau = _time_to_level(level - cur.h, cur.hdot, hddot, hjerk, dt_free)
     if mach:
         # The next cd(Mach) node, predicted from M, M' and M'' (from M at the last step start).
-        mdot = _mach_rate(c.y, k1, aux, cur.hdot, m, ph, model)
+        mdot = _mach_rate(c.y, k1, aux, cur.hdot, m, model)
         mach0 = lax.stop_gradient(aux.mach)
         mddot = lax.stop_gradient(jnp.where(
             smooth_last, 2.0 * (c.mach_last - mach0 + mdot * dtl) / (dtl * dtl), 0.0))
