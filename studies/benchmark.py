@@ -74,7 +74,7 @@ import numpy_rk4  # noqa: E402
 
 import rocketjax as rj  # noqa: E402
 from rocketjax.cpu import DEVICE_FLAG, configure_cpu, cpu_cores, has_avx512  # noqa: E402
-from rocketjax.reference import _integrate, reference_flight  # noqa: E402
+from rocketjax.reference import _integrate, _SeedModel, reference_flight  # noqa: E402
 from rocketjax.runner import RunStats, default_chunk, run_batches  # noqa: E402
 
 SEED = 20250105
@@ -512,7 +512,7 @@ def bench_scipy(base, ref, n_flights, reps):
         return [reference_flight(p, rtol=chosen) for p in params]
 
     def loop_integrate():
-        return [_integrate(p, chosen, 7200.0) for p in params]
+        return [_integrate(_SeedModel(p), p, chosen, 7200.0) for p in params]
 
     best, times, res = best_of(loop_full, reps)
     best_i, times_i, _ = best_of(loop_integrate, reps)

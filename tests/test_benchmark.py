@@ -62,3 +62,18 @@ def test_speed_study_scenarios_are_valid_and_render():
     md = s.render(res)
     assert "1.00x" in md and "Per-flight rate of 1,000 over 100,000: 1.00" in md
     assert "interleaved pairs 1.50, 0.90, 1.20 (median 1.20x)" in md
+
+
+def test_scipy_rows_run():
+    """The SciPy rows of benchmark.py (the reference path in a loop, and its integration alone)
+    run against the reference path's current signatures, on two flights."""
+    bench = _benchmark()
+    import rocketjax as rj
+    from rocketjax.reference import reference_flight
+
+    base = rj.default_scenario().params()
+    ref = reference_flight(base, rtol=1e-13)
+    out = bench.bench_scipy(base, ref, 2, 1)
+    assert out["nominal_landing_error_m"] <= bench.LANDING_TOL_M
+    assert out["all_landed"] and out["flights_per_s"] > 0
+    assert out["integrate_only"]["flights_per_s"] > 0
