@@ -121,6 +121,22 @@ def node_piece_bounds(piece, nodes):
     return lo, hi
 
 
+def node_bounds_at(x, nodes):
+    """(lower, upper) bounds of the piece that ``x`` lies in among ``nodes`` (n,): the largest
+    node <= x (-inf below node 0) and the smallest node > x (+inf above the last real node),
+    the same as ``node_piece_bounds(node_piece_of(x, nodes), nodes)`` without the index."""
+    n = nodes.shape[-1]
+    if n <= UNROLL_NODES and nodes.ndim == 1:
+        lo = jnp.full(jnp.shape(x), -jnp.inf, nodes.dtype)
+        hi = jnp.full(jnp.shape(x), jnp.inf, nodes.dtype)
+        for j in range(n):
+            below = x >= nodes[j]
+            lo = jnp.where(below, nodes[j], lo)  # the nodes increase: the last one below wins
+            hi = jnp.where(below, hi, jnp.minimum(hi, nodes[j]))
+        return lo, hi
+    return node_piece_bounds(node_piece_of(x, nodes), nodes)
+
+
 def _linear(iv, values):
     """(value at x_ref, slope) of the piecewise-linear, end-held interpolant in piece ``iv``."""
     v0, v1 = take(values, iv.i0), take(values, iv.i1)

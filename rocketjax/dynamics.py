@@ -238,6 +238,11 @@ def mach_piece_bounds(piece, ph):
     return air.node_piece_bounds(piece, ph.veh.aero_mach)
 
 
+def mach_bounds_at(mach, ph):
+    """(lower, upper) Mach bounds of the cd(Mach) piece a Mach number lies in."""
+    return air.node_bounds_at(mach, ph.veh.aero_mach)
+
+
 def mode(layer, powered, ph, model, wpiece=None):
     """``Mode`` for an atmosphere piece, a wind piece and the thrust switch."""
     veh = ph.veh

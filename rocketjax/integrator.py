@@ -50,8 +50,7 @@ from .dynamics import (
     atm_temperature_rate,
     has_mach_table,
     has_wind,
-    mach_piece_bounds,
-    mach_piece_of,
+    mach_bounds_at,
     mode,
     rhs_mode,
     rotating_energy,
@@ -118,7 +117,8 @@ class Carry(NamedTuple):
     y: tuple  # (x, y, z, vx, vy, vz) ECI [m, m/s]
     layer: jax.Array  # int32 atmosphere mode (its piece: layer or row interval)
     wpiece: jax.Array  # int32 wind mode (its piece between nodes), or None without wind
-    mpiece: jax.Array  # int32 cd(Mach) mode of the last step, or None without a cd(Mach) table
+    mlo: jax.Array  # the lower Mach bound of the last step's cd(Mach) piece (which identifies
+    #                 the piece: -inf below the first node), or None without a cd(Mach) table
     maim: jax.Array  # int32 +1 / -1: the last step aimed at its upper / lower Mach node; else 0
     mach_last: float  # Mach number at the last step start (None without a table)
     k: jax.Array  # int32 powered steps done; powered while k < powered_steps
@@ -186,15 +186,33 @@ def _air_acceleration(y, dy, aux, hdot):
 
 
 def _mach_rate(y, dy, aux, hdot, m, model):
-    """dM/dt at a step start: (u . du/dt) / (u a) - M a' / a, a' the speed of sound's rate along
-    the climb or sink (gradient-stopped: it only places the step's end)."""
+    """dM/dt at a step start, gradient-stopped (it only places the step's end). With M = u / a,
+    u' = (u . du/dt) / u and a' / a = T' / (2 T) (a = sqrt(1.4 R T), T' = dT/dh h'):
+    M' = M (u . du/dt / u^2 - T' / (2 T)) = M (2 T u . du/dt - T' u^2) / (2 T u^2), one
+    division."""
     ux, uy, uz = aux.u_vec
     arx, ary, arz = _air_acceleration(y, dy, aux, hdot)
-    udot = (ux * arx + uy * ary + uz * arz) / aux.u_mps
-    # a = sqrt(1.4 R T): a' / a = T' / (2 T), T' = dT/dh h'
+    u_dot_a = ux * arx + uy * ary + uz * arz
+    u2 = ux * ux + uy * uy + uz * uz
     temp = aux.temperature_k
-    rel = 0.5 * atm_temperature_rate(aux.alt_m, m.atm, model) * hdot / temp
-    return lax.stop_gradient(udot / aux.speed_of_sound_mps - aux.mach * rel)
+    tdot = atm_temperature_rate(aux.alt_m, m.atm, model) * hdot
+    return lax.stop_gradient(aux.mach * (2.0 * temp * u_dot_a - tdot * u2)
+                             / _safe(2.0 * temp * u2))
+
+
+def _time_to_quadratic_level(d, v, a, dt):
+    """First tau in [0, dt] with v tau + a tau^2 / 2 = d, in closed form (one square root and
+    one division): moving towards the level (d v >= 0) the smaller root 2 d / (v + sgn(v) sqrt(v^2
+    + 2 a d)), else (the level reached after turning back) -(v + sgn(v) sqrt(...)) / a; neither
+    form cancels. Without a real root (no crossing: the caller's prediction says none) or a
+    root behind, the result is clipped into [0, dt]."""
+    disc = v * v + 2.0 * a * d
+    pos = disc > 0
+    sq = jnp.where(pos, jnp.sqrt(jnp.where(pos, disc, 1.0)), 0.0)
+    w = v + jnp.where(v >= 0, sq, -sq)
+    toward = d * v >= 0
+    tau = jnp.where(toward, 2.0 * d, -w) / _safe(jnp.where(toward, w, a))
+    return jnp.clip(tau, 0.0, dt)
 
 
 def _height(y, model):
@@ -369,8 +387,8 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     aims = c.aims
     if mach:
         # the node the last step aimed at counts as crossed within MACH_TOL
-        mpiece = mach_piece_of(aux.mach + c.maim.astype(aux.mach.dtype) * MACH_TOL, ph)
-        aims = jnp.where((c.maim != 0) & (mpiece != c.mpiece), 0, aims)  # that aim succeeded
+        mlo, mhi = mach_bounds_at(aux.mach + c.maim.astype(aux.mach.dtype) * MACH_TOL, ph)
+        aims = jnp.where((c.maim != 0) & (mlo != c.mlo), 0, aims)  # that aim succeeded
     # h'' at the step start, for the event and schedule predictions h + h' tau + h'' tau^2 / 2.
     cur, hddot = _point(c.t, c.y, k1, aux, model)
     ext = _update_extrema(c.ext, c.prev, cur, c.smooth, active) if extrema else c.ext
@@ -392,7 +410,7 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     hjerk = lax.stop_gradient(jnp.where(
         h_last, 2.0 * (c.prev.hdot - cur.hdot + hddot * dth) / (dth * dth), 0.0))
     if mach:  # M' jumps where the wind's shear or the temperature's lapse does
-        smooth_last = smooth_last & (mpiece == c.mpiece)
+        smooth_last = smooth_last & (mlo == c.mlo)
     dtl = jnp.where(smooth_last, dt_last, 1.0)
 
     # The scheduled step: graded while powered; in coast the long step where it stays high.
@@ -434,14 +452,12 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0, stage_loop=False):
         mach0 = lax.stop_gradient(aux.mach)
         mddot = lax.stop_gradient(jnp.where(
             smooth_last, 2.0 * (c.mach_last - mach0 + mdot * dtl) / (dtl * dtl), 0.0))
-        mlo, mhi = mach_piece_bounds(mpiece, ph)
         m_pred = mach0 + dt_free * (mdot + 0.5 * mddot * dt_free)
         ev_mlo = (m_pred < mlo) & ((mach0 > mlo) | (mdot < 0))
         ev_mhi = (m_pred > mhi) & ((mach0 < mhi) | (mdot > 0))
         m_event = (ev_mlo | ev_mhi) & cfg.locate_events & (aims < MAX_AIMS)
         m_level = jnp.where(ev_mlo, mlo, jnp.where(ev_mhi, mhi, 0.0))
-        # two iterations: a Mach aim that falls a little short is taken up by the next step
-        tau_m = _time_to_level(m_level - mach0, mdot, mddot, 0.0, dt_free, iterations=2)
+        tau_m = _time_to_quadratic_level(m_level - mach0, mdot, mddot, dt_free)
         take_m = m_event & (~event | (tau_m < tau))
         event = event & ~take_m  # a height event only where it comes first
         ev_lo, ev_hi = ev_lo & event, ev_hi & event
@@ -495,7 +511,7 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0, stage_loop=False):
         n_steps=c.n_steps + active.astype(jnp.int32),
         aims=sel(jnp.where((event & ~crossed) | take_m, aims + 1, 0), c.aims).astype(jnp.int32),
         wpiece=sel(wpiece_new, c.wpiece) if wind else None,
-        mpiece=sel(mpiece, c.mpiece) if mach else None,
+        mlo=sel(mlo, c.mlo) if mach else None,
         maim=sel(maim_new, c.maim).astype(jnp.int32) if mach else None,
         mach_last=sel(aux.mach, c.mach_last) if mach else None,
         smooth=sel((layer_new == c.layer) & ~burn & (True if not wind else wpiece_new == c.wpiece),
@@ -526,7 +542,7 @@ def initial_carry(y0, ph, cfg):
     ext = Extrema(p0.h, t0, p0.s, t0, p0.q, t0)
     mach = has_mach_table(ph)
     return Carry(t=t0, y=y0, layer=layer0, wpiece=wpiece0, k=k0,
-                 mpiece=mach_piece_of(aux.mach, ph) if mach else None,
+                 mlo=mach_bounds_at(aux.mach, ph)[0] if mach else None,
                  maim=jnp.asarray(0, jnp.int32) if mach else None,
                  mach_last=aux.mach if mach else None,
                  status=jnp.asarray(FLYING, jnp.int32),

@@ -324,3 +324,22 @@ def test_wind_vector_on_the_sphere_matches_the_local_axes():
             want = np.array([a * u + b * v for u, v in zip(ev, nv)], dtype=float)
             got = np.array([float(g) for g in got])
             assert np.max(np.abs(got - want)) <= 1e-13 * max(1.0, np.max(np.abs(want)))
+
+
+@pytest.mark.parametrize("n_nodes", [5, 12])
+def test_node_bounds_at_is_the_bounds_of_the_piece(n_nodes):
+    """``node_bounds_at`` (the integrator's cd(Mach) bounds, no piece index) equals the bounds of
+    the piece ``node_piece_of`` finds, at and between the nodes, beyond both ends and with +inf
+    padding; unrolled for short tables, through the piece index for long ones."""
+    rng = np.random.default_rng(n_nodes)
+    nodes = np.cumsum(rng.uniform(0.1, 1.0, n_nodes)) - 0.5
+    x = np.concatenate([rng.uniform(nodes[0] - 1, nodes[-1] + 1, 400), nodes,
+                        np.nextafter(nodes, -np.inf), [-1e9, 1e9]])
+    for table in (nodes, np.concatenate([nodes, [np.inf, np.inf]])):
+        t = jnp.asarray(table)
+        lo, hi = jax.vmap(lambda v, t=t: air.node_bounds_at(v, t))(jnp.asarray(x))
+        lo_p, hi_p = jax.vmap(lambda v, t=t: air.node_piece_bounds(air.node_piece_of(v, t), t))(
+            jnp.asarray(x))
+        np.testing.assert_array_equal(np.asarray(lo), np.asarray(lo_p))
+        np.testing.assert_array_equal(np.asarray(hi), np.asarray(hi_p))
+        assert np.all(np.asarray(lo) <= x) and np.all(x < np.asarray(hi))

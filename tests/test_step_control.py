@@ -175,3 +175,33 @@ def test_half_steps_halve_every_step():
     a = jax.device_get(rj.fly_jit(p, CFG))
     b = jax.device_get(rj.fly(p, CFG, step_scale=0.5))
     assert 1.9 < b.n_steps / a.n_steps < 2.1
+
+
+def test_quadratic_crossing_time_is_the_first_root_ahead():
+    """The cd(Mach) node's crossing time, in closed form: the first root in [0, dt] of
+    v tau + a tau^2 / 2 = d, moving towards the level or reaching it after turning back, against
+    NumPy's roots; clipped to dt where the root lies beyond the step."""
+    rng = np.random.default_rng(7)
+    d, v, a = rng.normal(size=(3, 4000)) * np.array([[1.0], [1.0], [2.0]])
+    a[:200] = 0.0  # linear: d / v
+    d[200:220] = 0.0  # on the level
+    want = np.full(d.shape, np.inf)
+    for i in range(len(d)):
+        r = np.roots([0.5 * a[i], v[i], -d[i]]) if a[i] != 0 else np.array(
+            [d[i] / v[i]] if v[i] != 0 else [])
+        r = r[np.isreal(r)].real
+        r = r[r >= -1e-15]
+        if r.size:
+            want[i] = max(r.min(), 0.0)
+    dt = 3.0
+    got = np.asarray(jax.vmap(lambda *z: integrator._time_to_quadratic_level(*z, dt))(
+        jnp.asarray(d), jnp.asarray(v), jnp.asarray(a)))
+    has = np.isfinite(want)
+    assert has.sum() > 2000 and (has & (want > 1.0) & (d * v < 0)).sum() > 200  # turning back
+    np.testing.assert_allclose(got[has], np.minimum(want[has], dt), rtol=1e-12, atol=1e-14)
+    # the tangent with respect to the level is the implicit one, 1 / (v + a tau)
+    i = np.flatnonzero(has & (want > 0.1) & (want < dt - 0.1))[:50]
+    g = jax.vmap(jax.grad(lambda dd, vv, aa: integrator._time_to_quadratic_level(dd, vv, aa, dt)))(
+        jnp.asarray(d[i]), jnp.asarray(v[i]), jnp.asarray(a[i]))
+    np.testing.assert_allclose(np.asarray(g), 1.0 / (v[i] + a[i] * want[i]), rtol=1e-9)
+
