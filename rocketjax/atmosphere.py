@@ -64,6 +64,12 @@ def density_from_constants(alt_m, consts):
     return rho, rho * (b + n * lapse / temp_k)
 
 
+def log_density_rate(alt_m):
+    """d ln rho / dh [1/m] of the model at ``alt_m`` (the layer it is in): B + N L / (T0 + L h)."""
+    _, b, n, t0, lapse = layer_constants(layer_of(alt_m))
+    return b + n * lapse / (t0 + lapse * alt_m)
+
+
 def density_in_layer(alt_m, layer):
     """Density [kg/m^3] from the formula of ``layer``, at any altitude (analytic extension).
 

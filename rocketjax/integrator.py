@@ -43,6 +43,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from . import geodesy, vecmath
+from .atmosphere import log_density_rate as glenn_log_density_rate
 from .constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from .dynamics import (
     atm_piece_bounds,
@@ -79,9 +80,13 @@ NO_BURN_K = 2**30  # powered-step counter of a flight without a burn (never belo
 STEP_FRACTIONS = (0.125, 0.25, 0.05)
 DRAG_REF_MPS2 = 100.0
 # Below this drag acceleration [m/s^2] the density-change rate is weighed by
-# (D / DRAG_LOW_MPS2)^(1/4), but by no less than DRAG_LOW_FLOOR: thin air whose density changes
-# fast matters in proportion to its drag, and the floor keeps drag-free arcs as finely stepped
-# as they need (rotating-frame energy to 1e-9, a two-body fall's impact to centimetres).
+# (D / DRAG_LOW_MPS2)^(1/4), but it is kept at least DRAG_LOW_FLOOR times the seed's Glenn fit's
+# density-change rate at that height: thin air whose density changes fast matters in proportion
+# to its drag, and the floor keeps drag-free arcs as finely stepped as they need (rotating-frame
+# energy to 1e-9, a two-body fall's impact to centimetres). The floor is a function of the
+# height and the climb rate alone, the same whatever the atmosphere model: a drag-free arc needs
+# no finer steps in air whose density falls faster (the 1976 standard's, 1.8 times the fit's
+# between 80 and 120 km), nor coarser ones where a model has no air.
 DRAG_LOW_MPS2 = 0.1
 DRAG_LOW_FLOOR = 0.7
 # In an unpowered coast through still air the rotating-frame energy |v_rel|^2/2 - mu/r -
@@ -290,7 +295,7 @@ def _time_to_level(d, v, a, j, dt, iterations=4):
     return newton(tau, d, v, a, j, dt)
 
 
-def _time_scale_step(t, cur, aux, m, fraction):
+def _time_scale_step(t, cur, aux, m, fraction, model):
     """The largest step the flight's own time scales allow [s] (inf in vacuum without thrust).
 
     The rates (1/s) are: the drag relaxation rate lambda = rho u cd A / m (how fast the drag
@@ -300,11 +305,13 @@ def _time_scale_step(t, cur, aux, m, fraction):
     fraction (``STEP_FRACTIONS``), summed; and where the drag acceleration D exceeds
     ``DRAG_REF_MPS2`` the rate grows as (D / DRAG_REF_MPS2)^(1/4), so that the local error per
     unit time (about D (rate dt)^4 for RK4) stays bounded as the drag grows. Below
-    ``DRAG_LOW_MPS2`` the density-change rate is weighed by (D / DRAG_LOW_MPS2)^(1/4), at least
-    ``DRAG_LOW_FLOOR``, for the same reason: the density's change makes an error only through
-    the drag, so thin air (the seed's arc between 120 and 290 km, D from 1e-2 down to 1e-6
-    m/s^2) holds the steps less tightly to its density's time scale. The step is ``fraction``
-    over that rate. Gradient-stopped: the tangents are those of the frozen steps.
+    ``DRAG_LOW_MPS2`` the density-change rate is weighed by (D / DRAG_LOW_MPS2)^(1/4), for the
+    same reason: the density's change makes an error only through the drag, so thin air (the
+    seed's arc between 120 and 290 km, D from 1e-2 down to 1e-6 m/s^2) holds the steps less
+    tightly to its density's time scale; but not below ``DRAG_LOW_FLOOR`` times the Glenn fit's
+    rate |h'| |d ln rho_Glenn / dh| at that height, whichever atmosphere is flown (for the Glenn
+    fit itself, the weight clipped at ``DRAG_LOW_FLOOR``). The step is ``fraction`` over that
+    rate. Gradient-stopped: the tangents are those of the frozen steps.
     """
     rho, drho, u, half_cda = (lax.stop_gradient(v) for v in (
         aux.rho_kgpm3, aux.drho_dh, aux.u_mps, aux.half_cd_area_m2))
@@ -314,7 +321,12 @@ def _time_scale_step(t, cur, aux, m, fraction):
     burn = lax.stop_gradient(m.mass_rate_kgps) / mass
     f_drag, f_dens, f_burn = STEP_FRACTIONS
     drag_4 = jnp.sqrt(jnp.sqrt(0.5 * lam * u))  # D^(1/4)
-    dens = dens * jnp.clip(drag_4 * DRAG_LOW_MPS2 ** -0.25, DRAG_LOW_FLOOR, 1.0)
+    if model.atmosphere == "glenn":  # the floor below in its own terms
+        dens = dens * jnp.clip(drag_4 * DRAG_LOW_MPS2 ** -0.25, DRAG_LOW_FLOOR, 1.0)
+    else:
+        floor = DRAG_LOW_FLOOR * jnp.abs(lax.stop_gradient(cur.hdot) * glenn_log_density_rate(
+            lax.stop_gradient(cur.h)))
+        dens = jnp.maximum(dens * jnp.clip(drag_4 * DRAG_LOW_MPS2 ** -0.25, 0.0, 1.0), floor)
     rate = lam / f_drag + dens / f_dens + burn / f_burn
     rate = lax.stop_gradient(rate * jnp.maximum(1.0, drag_4 * DRAG_REF_MPS2 ** -0.25))
     return jnp.where(rate > 0, fraction / jnp.where(rate > 0, rate, 1.0), jnp.inf)
@@ -430,7 +442,7 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     # lambda dt = 2.785) plus the rate at which the density changes along the climb or sink,
     # |h'| |d ln rho / dh|. The cap is a function of the state alone, with its derivative
     # stopped (the tangents are those of the frozen step sizes).
-    dt_cap = _time_scale_step(c.t, cur, aux, m, cfg.time_scale_fraction * step_scale)
+    dt_cap = _time_scale_step(c.t, cur, aux, m, cfg.time_scale_fraction * step_scale, model)
     cut = dt_cap < dt_sched
     dt_free = jnp.where(cut, dt_cap, dt_sched)
 

@@ -276,6 +276,11 @@ def test_glenn_triple_and_speed_of_sound():
     assert np.max(np.abs(np.asarray(t) - out[:, 1])) < 1e-10
     assert np.max(_rel(rho, [reference.atmosphere_density_kgpm3(float(a), int(k))
                              for a, k in zip(x, layer)])) < 1e-12
+    # the fit's d ln rho / dh, which the step control's drag-free floor uses for every model
+    x_hi = np.concatenate([x, rng.uniform(2e5, 2e6, 100)])
+    rate = np.asarray(glenn.log_density_rate(jnp.asarray(x_hi)))
+    r, dr = glenn.density_in_layer(jnp.asarray(x_hi), glenn.layer_of(jnp.asarray(x_hi)))
+    assert np.max(_rel(rate, np.asarray(dr) / np.asarray(r))) < 1e-12 and np.all(rate < 0)
     a = float(air.speed_of_sound_mps(288.15 - 0.1, air.GLENN_GAS_CONSTANT_J_PER_KG_K))
     assert a == pytest.approx(ref.speed_of_sound_mps(288.05))
     assert a == pytest.approx(math.sqrt(1.4 * 286.9 * 288.05))

@@ -205,3 +205,28 @@ def test_quadratic_crossing_time_is_the_first_root_ahead():
         jnp.asarray(d[i]), jnp.asarray(v[i]), jnp.asarray(a[i]))
     np.testing.assert_allclose(np.asarray(g), 1.0 / (v[i] + a[i] * want[i]), rtol=1e-9)
 
+
+def test_drag_free_steps_do_not_depend_on_the_atmosphere():
+    """The density-change term's floor is the same function of height and climb rate under every
+    atmosphere model: a drag-free ballistic arc to 240 km takes the seed fit's steps under the
+    1976 standard (whose density falls up to 1.8 times faster between 80 and 120 km: 143 steps
+    before, against 120) and in a table that ends at 100 km (109 before), give or take the event
+    steps of their own levels, and lands where they land."""
+    p = BASE._replace(fuel_mass_kg=0.0, cd=0.0, speed_mps=2400.0, elevation_deg=60.0)
+    out = {}
+    for name, sections in {"glenn": {},
+                           "ussa1976": {"atmosphere": {"model": "ussa1976"}},
+                           "table": {"atmosphere": {"model": "table", "altitude_m": [0, 5e4, 1e5],
+                                                    "density_kgpm3": [1.2, 1e-3, 5e-7],
+                                                    "temperature_k": [288, 270, 200]}}}.items():
+        sc = rj.scenario_from_dict(sections)
+        q = sc.params()._replace(**{k: getattr(p, k) for k in (
+            "fuel_mass_kg", "cd", "speed_mps", "elevation_deg")})
+        out[name] = jax.device_get(rj.fly_jit(rj.as_params(q), sc.solver))
+    g = out["glenn"]
+    assert rj.status_name(g.status) == "landed" and g.apogee_km > 200.0
+    for name in ("ussa1976", "table"):
+        s = out[name]
+        assert abs(int(s.n_steps) - int(g.n_steps)) <= 3, name
+        assert miss_m(g.landing_lat_deg, g.landing_lon_deg, s.landing_lat_deg,
+                      s.landing_lon_deg) < 1e-3
