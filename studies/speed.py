@@ -1,7 +1,8 @@
 """Speed against its goals, side by side in one run: the runner now and at an earlier commit, small
 runs, Jacobians, and the cost of the physics beyond the seed.
 
-    python3 studies/speed.py [--commit c30f753] [--reps 3] [--quick] [--out studies/out/speed]
+    python3 studies/speed.py [--commit c30f753] [--reps 3] [--quick] [--physics-only]
+                             [--out studies/out/speed]
 
 Every figure comes from fresh worker processes started by this script (the XLA device count is
 fixed when JAX starts), each timing the best of ``--reps`` repetitions after a first call that
@@ -20,7 +21,9 @@ the machine's load hits both sides alike. Rows:
   cd(Mach) table, on ``[earth] model = "wgs84"``, under a 50-level ``[wind]`` profile, and a
   sounding rocket with all of them, each against the same vehicle in the seed's model: flights per
   second (the cost ratio per flight) and per RK4 step (the flights differ in step count, since the
-  physics changes the trajectory).
+  physics changes the trajectory); on all cores, then again on one pinned core (one XLA device,
+  4,096 flights, best of at least 8), where the machine's drift matters least: those are the
+  rows to quote.
 
 Prints a markdown report and writes it with the raw JSON under ``--out``.
 """
@@ -37,6 +40,9 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+# The physics rows again on one pinned core (one XLA device): there the machine's drift, which
+# on both cores moved these ratios by up to a fifth from one process to the next, matters least.
+PINNED_N, PINNED_REPS = 4096, 8
 ROOT = HERE.parent
 
 MACH_TABLE = {"mach": [0.0, 0.8, 1.05, 1.3, 3.0, 6.0], "cd": [0.30, 0.32, 0.48, 0.42, 0.30, 0.25]}
@@ -111,9 +117,11 @@ def _fps_runs(rj, tasks, reps):
 
 def worker(spec_path):
     spec = json.loads(Path(spec_path).read_text())
+    if spec.get("pin"):  # one core for the whole process, before JAX starts its threads
+        os.sched_setaffinity(0, {max(os.sched_getaffinity(0))})
     from rocketjax.cpu import configure_cpu
 
-    configure_cpu()
+    configure_cpu(devices=1 if spec.get("pin") else None)
     import jax
     import numpy as np
 
@@ -212,6 +220,8 @@ def main(argv=None):
     ap.add_argument("--commit", default="c30f753", help="the earlier commit to compare against")
     ap.add_argument("--reps", type=int, default=3, help="repetitions of each timing (best kept)")
     ap.add_argument("--quick", action="store_true", help="N = 2,000 instead of 10,000; 2 reps")
+    ap.add_argument("--physics-only", action="store_true",
+                    help="only the physics rows (both cores, then one pinned core)")
     ap.add_argument("--out", default=str(HERE / "out" / "speed"), help="output folder")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -229,31 +239,13 @@ def main(argv=None):
     res = {"n": n, "reps": reps, "commit": args.commit, "loadavg_start": os.getloadavg()}
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="rj_speed_") as tmp:
-        old = Path(tmp) / "old"
-        old.mkdir()
-        res["commit_rev"] = export_commit(args.commit, old)
-        rows = {"now": [], "then": []}
-        for _ in range(reps):  # interleaved processes: now, then, now, then, ...
-            for side, pp in (("now", ROOT), ("then", old)):
-                print(f"[speed] default footprint, {side}", file=sys.stderr, flush=True)
-                rows[side].append(run_worker({"job": "commit", "n": n, "side": side}, tmp, pp))
-        res["commit"] = {}
-        for side, rs in rows.items():
-            best = max(rs, key=lambda r: r["runs"]["footprint"]["flights_per_s"])
-            best["all_flights_per_s"] = [r["runs"]["footprint"]["flights_per_s"] for r in rs]
-            best["nominal_landing_error_m"] = miss_m(best["nominal_landing"], ref_ll)
-            res["commit"][side] = best
-        # The machine's speed drifts between processes: the ratio of each interleaved pair (the
-        # two processes started one after the other) is steadier than the ratio of the bests.
-        pairs = [a["runs"]["footprint"]["flights_per_s"] / b["runs"]["footprint"]["flights_per_s"]
-                 for a, b in zip(rows["now"], rows["then"])]
-        res["commit"]["pair_ratios"] = pairs
-        print("[speed] small runs", file=sys.stderr, flush=True)
-        res["small"] = run_worker({"job": "small", "sizes": [1000, 100_000], "reps": reps}, tmp)
-        print("[speed] batch_jacobian", file=sys.stderr, flush=True)
-        res["jacobian"] = run_worker({"job": "jacobian", "n": n, "reps": reps}, tmp)
+        if not args.physics_only:
+            _against_commit(res, args, n, reps, tmp, ref_ll)
         print("[speed] physics", file=sys.stderr, flush=True)
         res["physics"] = run_worker({"job": "physics", "n": n, "reps": reps}, tmp)
+        print("[speed] physics, one pinned core", file=sys.stderr, flush=True)
+        res["physics_pinned"] = run_worker({"job": "physics", "n": PINNED_N, "pin": True,
+                                            "reps": max(reps, PINNED_REPS)}, tmp, n_devices=1)
     res["loadavg_end"] = os.getloadavg()
     res["total_s"] = time.perf_counter() - t0
     md = render(res)
@@ -265,14 +257,48 @@ def main(argv=None):
     return 0
 
 
+def _against_commit(res, args, n, reps, tmp, ref_ll):
+    """The default footprint against ``--commit``, small runs and batch_jacobian (into res)."""
+    old = Path(tmp) / "old"
+    old.mkdir()
+    res["commit_rev"] = export_commit(args.commit, old)
+    rows = {"now": [], "then": []}
+    for _ in range(reps):  # interleaved processes: now, then, now, then, ...
+        for side, pp in (("now", ROOT), ("then", old)):
+            print(f"[speed] default footprint, {side}", file=sys.stderr, flush=True)
+            rows[side].append(run_worker({"job": "commit", "n": n, "side": side}, tmp, pp))
+    res["commit"] = {}
+    for side, rs in rows.items():
+        best = max(rs, key=lambda r: r["runs"]["footprint"]["flights_per_s"])
+        best["all_flights_per_s"] = [r["runs"]["footprint"]["flights_per_s"] for r in rs]
+        best["nominal_landing_error_m"] = miss_m(best["nominal_landing"], ref_ll)
+        res["commit"][side] = best
+    # The machine's speed drifts between processes: the ratio of each interleaved pair (the
+    # two processes started one after the other) is steadier than the ratio of the bests.
+    pairs = [a["runs"]["footprint"]["flights_per_s"] / b["runs"]["footprint"]["flights_per_s"]
+             for a, b in zip(rows["now"], rows["then"])]
+    res["commit"]["pair_ratios"] = pairs
+    print("[speed] small runs", file=sys.stderr, flush=True)
+    res["small"] = run_worker({"job": "small", "sizes": [1000, 100_000], "reps": reps}, tmp)
+    print("[speed] batch_jacobian", file=sys.stderr, flush=True)
+    res["jacobian"] = run_worker({"job": "jacobian", "n": n, "reps": reps}, tmp)
+
+
 def render(res):
-    c = res["commit"]
-    now, then = c["now"]["runs"]["footprint"], c["then"]["runs"]["footprint"]
-    nd = c["now"]["n_devices"]
+    nd = res["physics"].get("n_devices")
     lines = [f"# Speed, side by side ({res['n']:,} flights unless said; {nd} host devices; best of "
              f"{res['reps']}; load average {res['loadavg_start'][0]:.2f} at the start, "
-             f"{res['loadavg_end'][0]:.2f} at the end)", "",
-             "## The default footprint against an earlier commit", "",
+             f"{res['loadavg_end'][0]:.2f} at the end)", ""]
+    if "commit" in res and isinstance(res["commit"], dict):
+        lines += _render_commit(res)
+    lines += _render_physics(res, nd)
+    return "\n".join(lines) + "\n"
+
+
+def _render_commit(res):
+    c = res["commit"]
+    now, then = c["now"]["runs"]["footprint"], c["then"]["runs"]["footprint"]
+    lines = ["## The default footprint against an earlier commit", "",
              "| tree | flights/s (each process) | best | mean steps | ns per flight-step | "
              "nominal steps | nominal landing error [m] |", "|---|---|---:|---:|---:|---:|---:|"]
     for side, label in (("now", "this checkout"), ("then", f"commit {res['commit_rev']}")):
@@ -301,17 +327,29 @@ def render(res):
               f"{j['batch_jacobian']['wall_s']:.3f} s against {j['forward']['wall_s']:.3f} s for "
               f"the forward runner: {j['batch_jacobian']['wall_s'] / j['forward']['wall_s']:.2f}x",
               ""]
-    p = res["physics"]["runs"]
-    lines += ["## The physics beyond the seed (the footprint runner)", "",
-              "| scenario | flights/s | mean steps | ns per flight-step | cost per flight | "
-              "cost per step |", "|---|---:|---:|---:|---:|---:|"]
-    for name, r in p.items():
-        ref = p["seed"] if name.startswith("seed") else p["sounding rocket"]
-        lines.append(f"| {name} | {r['flights_per_s']:,.0f} | {r['mean_steps']:.1f} | "
-                     f"{r['ns_per_step']:.1f} | {ref['flights_per_s'] / r['flights_per_s']:.2f}x |"
-                     f" {r['ns_per_step'] / ref['ns_per_step']:.2f}x |")
-    lines += ["", f"Total {res['total_s']:.0f} s."]
-    return "\n".join(lines) + "\n"
+    return lines
+
+
+def _render_physics(res, nd):
+    lines = []
+    for key, title in (("physics", f"the footprint runner, {nd} host devices"),
+                       ("physics_pinned", f"the footprint runner on one pinned core, "
+                                          f"{PINNED_N:,} flights, best of "
+                                          f"{max(res['reps'], PINNED_REPS)}")):
+        if key not in res:
+            continue
+        p = res[key]["runs"]
+        lines += [f"## The physics beyond the seed ({title})", "",
+                  "| scenario | flights/s | mean steps | ns per flight-step | cost per flight | "
+                  "cost per step |", "|---|---:|---:|---:|---:|---:|"]
+        for name, r in p.items():
+            ref = p["seed"] if name.startswith("seed") else p["sounding rocket"]
+            lines.append(f"| {name} | {r['flights_per_s']:,.0f} | {r['mean_steps']:.1f} | "
+                         f"{r['ns_per_step']:.1f} | "
+                         f"{ref['flights_per_s'] / r['flights_per_s']:.2f}x | "
+                         f"{r['ns_per_step'] / ref['ns_per_step']:.2f}x |")
+        lines.append("")
+    return lines + [f"Total {res['total_s']:.0f} s."]
 
 
 if __name__ == "__main__":

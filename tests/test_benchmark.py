@@ -58,10 +58,22 @@ def test_speed_study_scenarios_are_valid_and_render():
            "total_s": 1.0,
            "small": {"runs": {"1000": run, "100000": run}},
            "jacobian": {"runs": {"forward": run, "batch_jacobian": run}},
-           "physics": {"runs": {name: run for name in s.variants()}}}
+           "physics": {"runs": {name: run for name in s.variants()}, "n_devices": 2}}
     md = s.render(res)
     assert "1.00x" in md and "Per-flight rate of 1,000 over 100,000: 1.00" in md
     assert "interleaved pairs 1.50, 0.90, 1.20 (median 1.20x)" in md
+    assert "one pinned core" not in md
+    # --physics-only, with the pinned rows: the sounding rocket's wind row at twice the cost
+    slow = dict(run, flights_per_s=5.0, ns_per_step=1e8)
+    runs = {name: (slow if name == "sounding rocket, 50-level wind" else run)
+            for name in s.variants()}
+    only = {k: res[k] for k in ("n", "reps", "loadavg_start", "loadavg_end", "total_s")}
+    only.update(commit="c30f753", physics={"runs": runs, "n_devices": 2},
+                physics_pinned={"runs": runs, "n_devices": 1})
+    md = s.render(only)
+    assert "against an earlier commit" not in md and md.count("one pinned core") == 1
+    row = "| sounding rocket, 50-level wind | 5 | 2.0 | 100000000.0 | 2.00x | 2.00x |"
+    assert md.count(row) == 2
 
 
 def test_scipy_rows_run():
