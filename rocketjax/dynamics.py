@@ -228,18 +228,9 @@ class Mode(NamedTuple):
     mass_rate_kgps: float
 
 
-def mach_piece_of(mach, ph):
-    """The cd(Mach) piece a Mach number lies in: the number of table nodes at or below it."""
-    return air.node_piece_of(mach, ph.veh.aero_mach)
-
-
-def mach_piece_bounds(piece, ph):
-    """(lower, upper) Mach bounds of a cd(Mach) piece (-inf / +inf beyond the end nodes)."""
-    return air.node_piece_bounds(piece, ph.veh.aero_mach)
-
-
 def mach_bounds_at(mach, ph):
-    """(lower, upper) Mach bounds of the cd(Mach) piece a Mach number lies in."""
+    """(lower, upper) Mach bounds of the cd(Mach) piece a Mach number lies in (-inf / +inf
+    beyond the end nodes)."""
     return air.node_bounds_at(mach, ph.veh.aero_mach)
 
 
