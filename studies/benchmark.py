@@ -37,6 +37,10 @@ One run, the same flights for every method: the default scenario with the elevat
   ``fly_batch`` (extrema on) of the same size;
 * memory: peak resident set size against N for the footprint runner on all cores (fresh process
   per N, up to 1,000,000 when it is predicted to take under ~4 minutes);
+* the physics beyond the seed: ``studies/speed.py``'s variants (the 1976 atmosphere with a
+  cd(Mach) table, WGS84, a 50-level wind, all together) in the footprint runner, each against the
+  same vehicle in the seed's model, in one worker pinned to one core (4,096 flights, best of 8;
+  1,024 and 4 with ``--quick``);
 * ratios of throughput.
 
 Every timing is the best of several repetitions (3 by default; 1-2 with ``--quick``), the first
@@ -622,6 +626,39 @@ def bench_memory(sizes, big_n, n_devices):
 # Report
 # ------------------------------------------------------------------------------------------------
 
+def _speed_study():
+    """studies/speed.py as a module (its physics variants, worker and table)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("rj_speed_study", HERE / "speed.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def bench_physics(quick):
+    """The footprint runner with the physics beyond the seed against the same vehicle in the
+    seed's model, side by side in one worker pinned to one core (as ``studies/speed.py``)."""
+    speed = _speed_study()
+    n, reps = (1024, 4) if quick else (speed.PINNED_N, speed.PINNED_REPS)
+    with tempfile.TemporaryDirectory(prefix="rj_bench_physics_") as tmp:
+        out = speed.physics_pinned(tmp, n, reps)
+    out.update(n=n, reps=reps)
+    return out
+
+
+def physics_rows(res):
+    p = res.get("physics")
+    if not p:
+        return []
+    return ["", f"## The physics beyond the seed (footprint runner, one pinned core, "
+            f"{p['n']:,} flights with each scenario's dispersion, best of {p['reps']})", "",
+            "Each variant against the same vehicle in the seed's model (the seed's flight, or a "
+            "sounding rocket), timed in turn in one process; the goal is at most 1.3x per flight. "
+            "The physics changes the trajectory, hence the step counts.", ""] + \
+        _speed_study().physics_table(p["runs"])
+
+
 def fmt(x, nd=0):
     if x is None:
         return "-"
@@ -910,12 +947,13 @@ def render(res):
         lines.append(f"N = {mem['big_n']:,} not run (predicted {mem['predicted_big_s']:.0f} s > "
                      f"{mem['budget_s']:.0f} s budget): extrapolated linearly from the last two, "
                      f"peak RSS {mem['extrapolated_big_peak_rss_mib']:.0f} MiB.")
+    lines += physics_rows(res)
     return "\n".join(lines) + "\n"
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="small version, ~1.5 min")
+    ap.add_argument("--quick", action="store_true", help="small version, ~3 min")
     ap.add_argument("--out", default=str(HERE / "out" / "benchmark"), help="output folder")
     ap.add_argument("--results", default=None,
                     help=f"copy of the markdown report (default: {RESULTS_MD.relative_to(ROOT)} "
@@ -952,6 +990,8 @@ def main(argv=None):
     res["numpy"] = bench_numpy(base, cfg, ref, [1000, 10_000], 1 if quick else reps)
     res["memory"] = bench_memory([1000] if quick else [1000, 10_000, 100_000],
                                  0 if quick else 1_000_000, n_cores())
+    say("the physics beyond the seed, one pinned core (studies/speed.py's rows)")
+    res["physics"] = bench_physics(quick)
 
     res["headline"] = headline(res)
     res["ratios"] = compute_ratios(res)

@@ -244,8 +244,7 @@ def main(argv=None):
         print("[speed] physics", file=sys.stderr, flush=True)
         res["physics"] = run_worker({"job": "physics", "n": n, "reps": reps}, tmp)
         print("[speed] physics, one pinned core", file=sys.stderr, flush=True)
-        res["physics_pinned"] = run_worker({"job": "physics", "n": PINNED_N, "pin": True,
-                                            "reps": max(reps, PINNED_REPS)}, tmp, n_devices=1)
+        res["physics_pinned"] = physics_pinned(tmp, reps=max(reps, PINNED_REPS))
     res["loadavg_end"] = os.getloadavg()
     res["total_s"] = time.perf_counter() - t0
     md = render(res)
@@ -330,25 +329,35 @@ def _render_commit(res):
     return lines
 
 
+def physics_table(runs):
+    """Markdown rows of a physics worker's ``runs``: each variant against the same vehicle in the
+    seed's model (the seed's flight, or the sounding rocket)."""
+    lines = ["| scenario | flights/s | mean steps | ns per flight-step | cost per flight | "
+             "cost per step |", "|---|---:|---:|---:|---:|---:|"]
+    for name, r in runs.items():
+        ref = runs["seed"] if name.startswith("seed") else runs["sounding rocket"]
+        lines.append(f"| {name} | {r['flights_per_s']:,.0f} | {r['mean_steps']:.1f} | "
+                     f"{r['ns_per_step']:.1f} | "
+                     f"{ref['flights_per_s'] / r['flights_per_s']:.2f}x | "
+                     f"{r['ns_per_step'] / ref['ns_per_step']:.2f}x |")
+    return lines
+
+
+def physics_pinned(tmp, n=None, reps=None):
+    """The physics rows on one pinned core (one XLA device): a worker's result."""
+    return run_worker({"job": "physics", "n": n or PINNED_N, "pin": True,
+                       "reps": reps or PINNED_REPS}, tmp, n_devices=1)
+
+
 def _render_physics(res, nd):
     lines = []
     for key, title in (("physics", f"the footprint runner, {nd} host devices"),
                        ("physics_pinned", f"the footprint runner on one pinned core, "
                                           f"{PINNED_N:,} flights, best of "
                                           f"{max(res['reps'], PINNED_REPS)}")):
-        if key not in res:
-            continue
-        p = res[key]["runs"]
-        lines += [f"## The physics beyond the seed ({title})", "",
-                  "| scenario | flights/s | mean steps | ns per flight-step | cost per flight | "
-                  "cost per step |", "|---|---:|---:|---:|---:|---:|"]
-        for name, r in p.items():
-            ref = p["seed"] if name.startswith("seed") else p["sounding rocket"]
-            lines.append(f"| {name} | {r['flights_per_s']:,.0f} | {r['mean_steps']:.1f} | "
-                         f"{r['ns_per_step']:.1f} | "
-                         f"{ref['flights_per_s'] / r['flights_per_s']:.2f}x | "
-                         f"{r['ns_per_step'] / ref['ns_per_step']:.2f}x |")
-        lines.append("")
+        if key in res:
+            lines += [f"## The physics beyond the seed ({title})", ""]
+            lines += physics_table(res[key]["runs"]) + [""]
     return lines + [f"Total {res['total_s']:.0f} s."]
 
 

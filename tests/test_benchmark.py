@@ -89,3 +89,16 @@ def test_scipy_rows_run():
     assert out["nominal_landing_error_m"] <= bench.LANDING_TOL_M
     assert out["all_landed"] and out["flights_per_s"] > 0
     assert out["integrate_only"]["flights_per_s"] > 0
+
+
+def test_benchmark_physics_rows_render():
+    """benchmark.py's physics section: speed.py's table of its pinned worker's runs."""
+    b, s = _benchmark(), _study("speed")
+    run = {"n": 10, "mean_steps": 2.0, "wall_s": 1.0, "flights_per_s": 10.0, "ns_per_step": 5e7}
+    runs = {name: run for name in s.variants()}
+    runs["seed, 50-level wind"] = dict(run, flights_per_s=8.0, ns_per_step=6.25e7)
+    assert b.physics_rows({}) == []
+    md = "\n".join(b.physics_rows({"physics": {"runs": runs, "n": 1024, "reps": 4}}))
+    assert "one pinned core, 1,024 flights" in md and "best of 4" in md
+    assert "| seed, 50-level wind | 8 | 2.0 | 62500000.0 | 1.25x | 1.25x |" in md
+    assert md.count("| 1.00x | 1.00x |") == len(runs) - 1
