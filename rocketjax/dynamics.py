@@ -47,9 +47,10 @@ class Vehicle(NamedTuple):
     half_cd_area_m2: float  # 0.5 * cd * reference area * cd_scale [m^2]
     burnout_time_s: float  # fuel / mass_flow [s]
     aero_mach: jax.Array  # (k,) Mach nodes of cd(Mach), or (0,) for a constant cd
-    aero_half_cd_area_m2: jax.Array  # (k,) 0.5 * cd_k * area * cd_scale at the nodes [m^2]
-    aero_slope_m2: jax.Array  # (k - 1,) its slopes between nodes [m^2 per unit Mach]
+    aero_cd: jax.Array  # (k,) the table's cd at the nodes (unscaled) [-]
+    aero_slope: jax.Array  # (k - 1,) its slopes between nodes [per unit Mach]
     aero_width: jax.Array  # (k - 1,) node spacings [-]
+    aero_half_area_m2: float  # 0.5 * area * cd_scale: 0.5 cd(Mach) A cd_scale is this times cd
 
 
 class Air(NamedTuple):
@@ -92,7 +93,7 @@ def physics_from_params(p):
     if z.shape[-1] > 0:  # the member flown: one row of the (members, nodes) tables
         member = jnp.clip(jnp.asarray(p.wind_member).astype(jnp.int32), 0, east.shape[0] - 1)
         east, north = air.member_profile(east, north, member)
-    half_cda_nodes = half_area * jnp.asarray(p.aero_cd)
+    cd_nodes = jnp.asarray(p.aero_cd)
     width = mach[1:] - mach[:-1]
     veh = Vehicle(
         thrust_n=p.mass_flow_kgps * p.exhaust_velocity_mps,
@@ -102,9 +103,12 @@ def physics_from_params(p):
         half_cd_area_m2=0.5 * p.cd * p.reference_area_m2 * p.cd_scale,
         burnout_time_s=p.fuel_mass_kg / p.mass_flow_kgps,
         aero_mach=mach,
-        aero_half_cd_area_m2=half_cda_nodes,
-        aero_slope_m2=(half_cda_nodes[1:] - half_cda_nodes[:-1]) / jnp.where(width > 0, width, 1.0),
-        aero_width=width,
+        aero_cd=cd_nodes,
+        aero_slope=(cd_nodes[1:] - cd_nodes[:-1]) / jnp.where(width > 0, width, 1.0),
+        # 0 past the last real node of a table padded with +inf (whose slopes there are 0), so
+        # that no ramp is inf - inf
+        aero_width=jnp.where(jnp.isfinite(width), width, 0.0),
+        aero_half_area_m2=half_area,
     )
     atm = Air(
         density_scale=p.density_scale,
@@ -304,16 +308,17 @@ def _wind_vector(x, y, z, alt, wind, model):
 
 
 def half_cd_area_at_mach(mach, veh):
-    """0.5 cd(Mach) A cd_scale [m^2]: linear between the table's nodes, the end values held, as a
-    sum of clipped ramps (c_0 + sum_j slope_j clip(M - M_j, 0, M_j+1 - M_j)): no search and no
-    gather per evaluation, and exact derivatives with respect to the table values."""
+    """0.5 cd(Mach) A cd_scale [m^2]: cd linear between the table's nodes, the end values held, as
+    a sum of clipped ramps (c_0 + sum_j slope_j clip(M - M_j, 0, M_j+1 - M_j)), times 0.5 A
+    cd_scale: no search and no gather per evaluation, and exact derivatives with respect to the
+    table values. The ramps use the table alone, so that a dispersed cd_scale or area (the
+    default dispersion with a table) is one multiplication, not a table per flight."""
     # unrolled over the (static) nodes: scalar arithmetic per flight, which vectorises across a
     # batch; an array reduction per flight did not
-    out = veh.aero_half_cd_area_m2[0]
+    cd = veh.aero_cd[0]
     for j in range(veh.aero_mach.shape[-1] - 1):
-        out = out + veh.aero_slope_m2[j] * jnp.clip(mach - veh.aero_mach[j], 0.0,
-                                                     veh.aero_width[j])
-    return out
+        cd = cd + veh.aero_slope[j] * jnp.clip(mach - veh.aero_mach[j], 0.0, veh.aero_width[j])
+    return veh.aero_half_area_m2 * cd
 
 
 def gravity_and_height(x, y, z, model):

@@ -178,6 +178,32 @@ def test_cd_against_reference_and_end_rules():
     _same(cd2, cd)
 
 
+def test_half_cd_area_of_the_right_hand_side_with_dispersed_scale_and_area():
+    """The right-hand side's 0.5 cd(Mach) A cd_scale (the table's ramps times one per-flight
+    factor) against the reference's cd(Mach) for flights whose cd_scale and area differ, with
+    the table padded, and its derivative with respect to cd_scale."""
+    from rocketjax import default_scenario, dynamics
+
+    mp, cp = air.pad_nodes(7, MACH, CD)
+    base = default_scenario().params()._replace(aero_mach=tuple(mp), aero_cd=tuple(cp))
+    rng = np.random.default_rng(11)
+    m = np.concatenate([rng.uniform(-0.5, 5.0, 200), MACH, [20.0]])
+    scale = rng.uniform(0.8, 1.2, m.size)
+    area = rng.uniform(0.05, 0.5, m.size)
+
+    def one(mach, sc, a):
+        veh = dynamics.vehicle_from_params(base._replace(cd_scale=sc, reference_area_m2=a))
+        return dynamics.half_cd_area_at_mach(mach, veh)
+
+    got = np.asarray(jax.vmap(one)(jnp.asarray(m), jnp.asarray(scale), jnp.asarray(area)))
+    want = np.array([0.5 * a * ra.ReferenceDrag(MACH, CD, cd_scale=sc)(float(x))
+                     for x, sc, a in zip(m, scale, area)])
+    assert np.max(_rel(got, want)) < 1e-14
+    d = np.asarray(jax.vmap(jax.grad(one, argnums=1))(jnp.asarray(m), jnp.asarray(scale),
+                                                      jnp.asarray(area)))
+    np.testing.assert_allclose(d, want / scale, rtol=1e-13)
+
+
 # --------------------------------------------------------------------------------------------
 # Winds
 # --------------------------------------------------------------------------------------------
