@@ -306,12 +306,14 @@ def wind_piece_bounds(piece, altitude_m):
 
 
 def wind_piece_constants(piece, altitude_m, east_mps, north_mps, scale=1.0, direction_rad=0.0):
-    """``WindPieceConstants`` of ``piece`` (0..n) of the profile (three (n,) arrays)."""
+    """``WindPieceConstants`` of ``piece`` (0..n) of the profile (three (n,) arrays); ``scale``
+    None: the profile is taken as already scaled and turned."""
     iv = _interval(piece, altitude_m)
     e0, de = _linear(iv, east_mps)
     n0, dn = _linear(iv, north_mps)
-    e0, n0 = rotate_wind(e0, n0, scale, direction_rad)
-    de, dn = rotate_wind(de, dn, scale, direction_rad)
+    if scale is not None:
+        e0, n0 = rotate_wind(e0, n0, scale, direction_rad)
+        de, dn = rotate_wind(de, dn, scale, direction_rad)
     return WindPieceConstants(iv.x_ref, e0, de, n0, dn)
 
 

@@ -334,6 +334,29 @@ def test_reference_breakpoints(table, profile):
         assert lo <= a < hi
 
 
+def test_flight_wind_is_the_profile_scaled_and_turned_once(profile):
+    """A flight's profile is scaled and turned once, outside the loop: its piece constants give
+    the wind that ``air.wind`` gives from the raw profile with that scale and direction, at every
+    probe altitude, for flights whose scale and direction differ."""
+    from rocketjax import default_scenario, dynamics
+
+    z, e, n = profile
+    base = default_scenario().params()._replace(
+        wind_altitude_m=tuple(z), wind_east_mps=(tuple(e),), wind_north_mps=(tuple(n),))
+    rng = np.random.default_rng(21)
+    alt = _probe(z, rng, n=100)
+    for scale, direction in ((1.0, 0.0), (0.6, 35.0), (1.4, -170.0)):
+        ph = dynamics.physics_from_params(base._replace(wind_scale=scale,
+                                                        wind_direction_deg=direction))
+        assert ph.air.wind_scale == 1.0 and ph.air.wind_direction_rad == 0.0
+        got = np.array([[float(v) for v in air.wind_from_constants(
+            a, dynamics.wind_constants(dynamics.wind_piece_of(a, ph), ph))[:2]] for a in alt])
+        want = np.array([[float(v) for v in air.wind(
+            a, jnp.asarray(z), jnp.asarray(e), jnp.asarray(n), scale,
+            math.radians(direction))[:2]] for a in alt])
+        assert np.max(np.abs(got - want)) < 1e-12
+
+
 def test_wind_vector_on_the_sphere_matches_the_local_axes():
     """The sphere's wind vector (east and north folded in before one reciprocal square root)
     equals east * e_hat + north * n_hat of ``local_east_north``, off the axis and on it."""
