@@ -305,9 +305,9 @@ def wind_piece_bounds(piece, altitude_m):
     return node_piece_bounds(piece, altitude_m)
 
 
-def wind_piece_constants(piece, altitude_m, east_mps, north_mps, scale=1.0, direction_rad=0.0):
-    """``WindPieceConstants`` of ``piece`` (0..n) of the profile (three (n,) arrays); ``scale``
-    None: the profile is taken as already scaled and turned."""
+def wind_piece_constants(piece, altitude_m, east_mps, north_mps, scale=None, direction_rad=0.0):
+    """``WindPieceConstants`` of ``piece`` (0..n) of the profile (three (n,) arrays), scaled and
+    turned by ``scale`` and ``direction_rad``; ``scale`` None: the profile as it is."""
     iv = _interval(piece, altitude_m)
     e0, de = _linear(iv, east_mps)
     n0, dn = _linear(iv, north_mps)

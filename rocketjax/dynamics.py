@@ -61,12 +61,10 @@ class Air(NamedTuple):
     atm_density_kgpm3: jax.Array
     atm_temperature_k: jax.Array
     wind_altitude_m: jax.Array  # (w,) nodes of the member flown [m]
-    # (w,) the member flown, already times wind_scale and turned by wind_direction (once per
-    # flight, not per step): so wind_scale is 1 and wind_direction_rad 0 here
+    # (w,) the member flown, already times wind_scale and turned by wind_direction_deg (once
+    # per flight, not per step)
     wind_east_mps: jax.Array
     wind_north_mps: jax.Array
-    wind_scale: float
-    wind_direction_rad: float
 
 
 class Physics(NamedTuple):
@@ -120,8 +118,6 @@ def physics_from_params(p):
         wind_altitude_m=z,
         wind_east_mps=east,
         wind_north_mps=north,
-        wind_scale=1.0,
-        wind_direction_rad=0.0,
     )
     if z.shape[-1] > 0:
         east, north = air.rotate_wind(east, north, p.wind_scale, p.wind_direction_deg * DEG)
@@ -218,8 +214,7 @@ def wind_piece_bounds(piece, ph):
 
 def wind_constants(piece, ph):
     a = ph.air  # the profile is already scaled and turned
-    return air.wind_piece_constants(piece, a.wind_altitude_m, a.wind_east_mps, a.wind_north_mps,
-                                    None)
+    return air.wind_piece_constants(piece, a.wind_altitude_m, a.wind_east_mps, a.wind_north_mps)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -267,7 +267,7 @@ def _update_extrema(ext, prev, cur, smooth, active):
     return Extrema(apo, apo_t, vm, vm_t, qm, qm_t)
 
 
-def _time_to_level(d, v, a, j, dt, iterations=4):
+def _time_to_level(d, v, a, j, dt):
     """First tau in (0, dt] with v tau + a tau^2 / 2 + j tau^3 / 6 = d (a crossing predicted
     within the step from the altitude's first three time derivatives).
 
@@ -290,7 +290,7 @@ def _time_to_level(d, v, a, j, dt, iterations=4):
     away = (d_ * v_ < 0) & (disc > 0) & (a_ * d_ > 0)
     root = (-v_ + jnp.sign(d_) * jnp.sqrt(jnp.where(away, disc, 0.0))) / _safe(a_)
     tau = jnp.where(away, jnp.clip(root, 0.0, dt_), tau)
-    for _ in range(iterations - 1):
+    for _ in range(3):
         tau = newton(tau, d_, v_, a_, j_, dt_)
     return newton(tau, d, v, a, j, dt)
 

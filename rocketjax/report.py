@@ -213,8 +213,7 @@ def _wind_air_velocity(p, r_eci_m, v_eci_mps, earth="sphere"):
     a = dynamics.physics_from_params(p).air
     x, y, z = r_eci_m[0], r_eci_m[1], r_eci_m[2]
     _, alt = dynamics.gravity_and_height(x, y, z, model)
-    e, n, _, _ = air.wind(alt, a.wind_altitude_m, a.wind_east_mps, a.wind_north_mps,
-                          a.wind_scale, a.wind_direction_rad)
+    e, n, _, _ = air.wind(alt, a.wind_altitude_m, a.wind_east_mps, a.wind_north_mps)
     ev, nv = dynamics.local_east_north(x, y, z, model)
     u = air_velocity(tuple(r_eci_m) + tuple(v_eci_mps))
     return jnp.stack([ui - e * ei - n * ni for ui, ei, ni in zip(u, ev, nv)])

@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import functools
 import hashlib
 import json
 import os
@@ -626,8 +627,9 @@ def bench_memory(sizes, big_n, n_devices):
 # Report
 # ------------------------------------------------------------------------------------------------
 
+@functools.cache
 def _speed_study():
-    """studies/speed.py as a module (its physics variants, worker and table)."""
+    """studies/speed.py as a module (its physics variants, worker and table), loaded once."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("rj_speed_study", HERE / "speed.py")

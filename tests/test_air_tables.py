@@ -348,7 +348,6 @@ def test_flight_wind_is_the_profile_scaled_and_turned_once(profile):
     for scale, direction in ((1.0, 0.0), (0.6, 35.0), (1.4, -170.0)):
         ph = dynamics.physics_from_params(base._replace(wind_scale=scale,
                                                         wind_direction_deg=direction))
-        assert ph.air.wind_scale == 1.0 and ph.air.wind_direction_rad == 0.0
         got = np.array([[float(v) for v in air.wind_from_constants(
             a, dynamics.wind_constants(dynamics.wind_piece_of(a, ph), ph))[:2]] for a in alt])
         want = np.array([[float(v) for v in air.wind(
