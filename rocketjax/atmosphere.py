@@ -46,14 +46,9 @@ def layer_of(alt_m):
             + jnp.asarray(alt_m >= STRATOPAUSE_M, jnp.int32))
 
 
-def _pick(layer, values):
-    a, b, c = values
-    return jnp.where(layer == 0, a, jnp.where(layer == 1, b, c))
-
-
 def layer_constants(layer):
     """(A, B, N, T0, L) of ``layer`` for ``density_from_constants`` (select once, use often)."""
-    return tuple(_pick(layer, [lay[i] for lay in _LAYERS]) for i in range(5))
+    return tuple(vecmath.pick(layer, [lay[i] for lay in _LAYERS]) for i in range(5))
 
 
 def density_from_constants(alt_m, consts):

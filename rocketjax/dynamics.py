@@ -30,7 +30,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from . import air, geodesy, ussa1976
+from . import air, geodesy, ussa1976, vecmath
 from .atmosphere import LAYER_BOUNDS_M, density_from_constants, layer_constants, layer_of
 from .constants import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
 
@@ -138,11 +138,6 @@ _GLENN_LO = (-jnp.inf, LAYER_BOUNDS_M[1][0], LAYER_BOUNDS_M[2][0])  # the ground
 _GLENN_HI = (LAYER_BOUNDS_M[0][1], LAYER_BOUNDS_M[1][1], jnp.inf)
 
 
-def _pick3(i, values):
-    a, b, c = values
-    return jnp.where(i == 0, a, jnp.where(i == 1, b, c))
-
-
 def atm_piece_of(alt_m, ph, model):
     """The atmosphere piece (layer, row interval) an altitude lies in (int32)."""
     if model.atmosphere == "glenn":
@@ -155,7 +150,7 @@ def atm_piece_of(alt_m, ph, model):
 def atm_piece_bounds(piece, ph, model):
     """(lower, upper) altitude bounds of an atmosphere piece [m] (the ground is not one)."""
     if model.atmosphere == "glenn":
-        return _pick3(piece, _GLENN_LO), _pick3(piece, _GLENN_HI)
+        return vecmath.pick(piece, _GLENN_LO), vecmath.pick(piece, _GLENN_HI)
     if model.atmosphere == "ussa1976":
         return ussa1976.piece_bounds(piece)
     return air.table_piece_bounds(piece, ph.air.atm_altitude_m)

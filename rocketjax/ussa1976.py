@@ -166,19 +166,10 @@ def piece_of(alt_m):
     return jnp.asarray(count, jnp.int32)
 
 
-def _pick(i, values):
-    """``values[i]`` for a short static sequence of floats: unrolled selects, which vectorise
-    across a batch of flights (a gather per flight does not)."""
-    out = jnp.full(jnp.shape(i), float(values[0]))
-    for j in range(1, len(values)):
-        out = jnp.where(i == j, float(values[j]), out)
-    return out
-
-
 def piece_bounds(piece):
     """(lower, upper) altitude bounds [m] of ``piece`` (-inf below piece 0, +inf above piece 8)."""
     piece = jnp.asarray(piece, jnp.int32)
-    return _pick(piece, _LO), _pick(piece, _HI)
+    return vecmath.pick(piece, _LO), vecmath.pick(piece, _HI)
 
 
 def piece_constants(piece, density_scale=1.0):
@@ -187,7 +178,7 @@ def piece_constants(piece, density_scale=1.0):
     piece = jnp.asarray(piece, jnp.int32)
     layer = jnp.clip(piece, 0, N_LAYERS - 1)
     vac = piece == VACUUM_PIECE  # no air; the temperature held at its 1000 km value
-    cols = [jnp.where(vac, v, _pick(layer, _LAYER_COLS[j]))
+    cols = [jnp.where(vac, v, vecmath.pick(layer, _LAYER_COLS[j]))
             for j, v in enumerate((0.0, 0.0, 0.0, 0.0, float(_ROWS_NP[-1, 4]), 0.0))]
     scale = jnp.where(vac, 0.0, 1.0) * density_scale
     return PieceConstants(*cols, upper=piece == UPPER_PIECE, scale=scale)

@@ -73,3 +73,13 @@ def pow_positive(x, p):
     vectorisable; exactly 1 where x = 1; elsewhere within (|p log x| + 2) * 2.3e-16 relative
     of x ** p (the rounding of p log x, amplified by exp)."""
     return jnp.exp(p * log(x))
+
+
+def pick(i, values):
+    """``values[i]`` for a short static sequence of floats and an integer index of any shape
+    (traced or not): unrolled selects, which vectorise across a batch of flights where a gather
+    per flight does not. An index outside 0..len(values) - 1 gives ``values[0]``."""
+    out = jnp.full(jnp.shape(i), float(values[0]))
+    for j in range(1, len(values)):
+        out = jnp.where(i == j, float(values[j]), out)
+    return out

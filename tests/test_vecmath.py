@@ -68,3 +68,17 @@ def test_log_of_other_dtypes_is_jnp_log():
     assert got.dtype == jnp.float32
     assert np.array_equal(np.asarray(got), np.asarray(jnp.log(x)))
     assert np.allclose(jax.grad(lambda v: vecmath.log(v))(jnp.float32(4.0)), 0.25)
+
+
+def test_pick_selects_from_a_static_sequence_for_any_index_shape():
+    """``pick`` is indexing for in-range indices (scalar, array, traced under vmap), values[0]
+    outside the range, and float64 values bit for bit."""
+    values = (-math.inf, 11019.07, 0.1 + 0.2, -0.0, 7.5e-310)
+    idx = np.array([[0, 1, 2], [3, 4, 1]])
+    got = np.asarray(vecmath.pick(jnp.asarray(idx), values))
+    want = np.asarray(values)[idx]
+    assert got.dtype == np.float64
+    assert np.array_equal(got.view(np.int64), want.view(np.int64))
+    assert math.copysign(1.0, float(vecmath.pick(3, values))) < 0  # -0.0 stays -0.0
+    out = jax.jit(jax.vmap(lambda i: vecmath.pick(i, values)))(jnp.asarray([4, -1, 5, 2]))
+    assert np.array_equal(np.asarray(out), [values[4], values[0], values[0], values[2]])
