@@ -206,6 +206,32 @@ def test_zone_probabilities_against_a_direct_count(fp_run):
     assert json.loads((out / "summary.json").read_text())["zones"] == doc["zones"]
 
 
+def test_zones_in_the_map_files(fp_run):
+    """footprint.geojson and footprint.kml carry every zone as given (the split MultiPolygon, the
+    hole) with its row of the JSON ``zones`` table."""
+    doc, out = fp_run
+    gj = json.loads((out / "footprint.geojson").read_text())
+    rows = {z["name"]: z for z in doc["zones"]}
+    got = [f for f in gj["features"] if f["properties"].get("name") in rows]
+    assert [f["properties"]["name"] for f in got] == ["across 180", "ring"]
+    for f, want in zip(got, ZONES["features"], strict=True):
+        assert f["properties"] == rows[f["properties"]["name"]]
+        assert f["geometry"] == want["geometry"]  # as given: no cut, the hole kept
+    kml = ET.parse(out / "footprint.kml").getroot()
+    ns = "{http://www.opengis.net/kml/2.2}"
+    folder = [fo for fo in kml.iter(f"{ns}Folder") if fo.findtext("{*}name") == "hazard zones"]
+    assert len(folder) == 1
+    marks = {pm.findtext("{*}name"): pm for pm in folder[0].iter(f"{ns}Placemark")}
+    assert set(marks) == {"across 180", "ring"}
+    assert len(marks["across 180"].findall("{*}MultiGeometry/{*}Polygon")) == 2
+    ring = marks["ring"].find("{*}Polygon")
+    inner = ring.findtext("{*}innerBoundaryIs/{*}LinearRing/{*}coordinates").split()
+    hole = ZONES["features"][1]["geometry"]["coordinates"][1]
+    assert [tuple(float(v) for v in c.split(",")[:2]) for c in inner] == [tuple(p) for p in hole]
+    p = rows["ring"]["p_inside"]
+    assert f"P(impact inside) {p:.4g}" in marks["ring"].findtext("{*}description")
+
+
 def test_probability_ellipses(fp_run):
     doc, _ = fp_run
     for ells in (doc["ellipses"], doc["linear"]["ellipses"]):

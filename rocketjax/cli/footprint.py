@@ -389,7 +389,8 @@ def run(scenario, args) -> CommandResult:
         if record is not None:
             record["complete"] = True
             write_json(out / "run.json", record)
-        files = write_footprint_files(result, out, zones=zones) + ["summary.json"]
+        files = write_footprint_files(result, out, zones=zones,
+                                      zone_rows=doc.get("zones")) + ["summary.json"]
         doc["files"] = files
     if result.samples is not None and out is not None:
         doc["map_points_max"] = products.MAX_MAP_POINTS

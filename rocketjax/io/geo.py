@@ -6,7 +6,8 @@ and polygons where they cross the antimeridian (RFC 7946 section 3.1.9): a polyl
 MultiLineString (KML: a MultiGeometry of LineStrings) whose parts end exactly on +-180, a polygon
 becomes a MultiPolygon (KML: a MultiGeometry of Polygons) closed along the meridian. Edges are
 straight lines in longitude and latitude, as RFC 7946 defines them, so crossings are interpolated
-linearly.
+linearly. Areas that come already split (``"Polygons"`` features, with holes: hazard zones) are
+written as given.
 """
 
 from __future__ import annotations
@@ -53,8 +54,12 @@ class Feature(NamedTuple):
 
     Attributes:
       name: its name (KML ``name``; GeoJSON ``properties.name`` unless ``properties`` is given).
-      kind: ``"Point"``, ``"LineString"`` or ``"Polygon"``.
-      coords: a point ``(lon, lat[, alt])``, a polyline's points, or a polygon's closed outer ring.
+      kind: ``"Point"``, ``"LineString"``, ``"Polygon"`` or ``"Polygons"``.
+      coords: a point ``(lon, lat[, alt])``, a polyline's points, a polygon's closed outer ring,
+        or for ``"Polygons"`` a list of polygons, each a list of closed rings (the outer ring,
+        then its holes) as GeoJSON writes them. ``"Polygons"`` are written as given, without the
+        antimeridian cut (for areas that come already split at +-180 deg, such as hazard zones):
+        GeoJSON Polygon or MultiPolygon, KML Polygon(s) with inner boundaries.
       properties: GeoJSON properties (default ``{"name": name}``).
       style: KML style id.
       description: KML description.
@@ -201,6 +206,11 @@ def _parts(f: Feature):
     raise ValueError(f"unknown feature kind {f.kind!r}")
 
 
+def _polygons(f: Feature):
+    """The polygons of a ``"Polygons"`` feature: lists of rings (outer first) of positions."""
+    return [[[list(map(float, p)) for p in ring] for ring in poly] for poly in f.coords]
+
+
 def _features(items):
     for it in items:
         if isinstance(it, Folder):
@@ -224,6 +234,10 @@ def _round(p, digits):
 
 
 def _geojson_geometry(f: Feature) -> dict:
+    if f.kind == "Polygons":
+        polys = [[[_round(p, f.digits) for p in ring] for ring in poly] for poly in _polygons(f)]
+        return ({"type": "Polygon", "coordinates": polys[0]} if len(polys) == 1
+                else {"type": "MultiPolygon", "coordinates": polys})
     kind, parts = _parts(f)
     if kind == "Point":
         return {"type": "Point", "coordinates": _round(parts[0], f.digits)}
@@ -268,6 +282,18 @@ def _kml_coords(points, digits) -> str:
 
 
 def _kml_geometry(parent, f: Feature):
+    if f.kind == "Polygons":
+        polys = _polygons(f)
+        if len(polys) > 1:
+            parent = _sub(parent, "MultiGeometry")
+        for poly in polys:
+            g = _sub(parent, "Polygon")
+            for tag, text in f.kml:
+                _sub(g, tag, text)
+            for i, ring in enumerate(poly):
+                b = _sub(g, "outerBoundaryIs" if i == 0 else "innerBoundaryIs")
+                _sub(_sub(b, "LinearRing"), "coordinates", _kml_coords(ring, f.digits))
+        return
     kind, parts = _parts(f)
     if len(parts) > 1:
         parent = _sub(parent, "MultiGeometry")

@@ -225,9 +225,31 @@ _KML_COLORS = {("mc", 1): "ff0000ff", ("mc", 2): "ff00a5ff", ("mc", 3): "ff00fff
 _KML_P_COLORS = {"mc": "ff800080", "linear": "ff808000"}  # ellipses of a given probability
 
 
-def footprint_document(result, with_points: bool = True) -> Document:
+_KML_ZONE_COLOR = "ff2a2aa5"  # the brown of the zones on footprint.png (aabbggrr)
+
+
+def _zone_feature(zone, row) -> Feature:
+    """A hazard zone (``zones.Zone``) as a map feature, as given (holes kept, already split at
+    the antimeridian), with its row of the JSON ``zones`` table as properties."""
+    polys = [[list(p.exterior.coords), *[list(r.coords) for r in p.interiors]]
+             for p in getattr(zone.geometry, "geoms", [zone.geometry])]
+    props = {"name": zone.name, **{k: v for k, v in row.items() if k != "name"}}
+
+    def fmt(v):
+        return "n/a" if v is None else f"{v:.4g}"
+
+    desc = (f"P(impact inside) {fmt(row['p_inside'])}, 95 % interval {fmt(row['ci95_low'])} to "
+            f"{fmt(row['ci95_high'])} ({row['n_inside']:,} impacts inside, {row['n_unknown']:,} "
+            f"samples without a trustworthy impact point); linear Gaussian "
+            f"{fmt(row['p_inside_linear'])}")
+    return Feature(zone.name, "Polygons", polys, props, "zone", desc, kml=(("tessellate", "1"),))
+
+
+def footprint_document(result, with_points: bool = True, zones=None, zone_rows=None) -> Document:
     """The ellipses (polygons), the nominal and mean landing points and, with ``with_points``,
-    the landed samples of a ``footprint.MonteCarloResult`` as a map document."""
+    the landed samples of a ``footprint.MonteCarloResult`` as a map document; with ``zones``
+    (``zones.Zone``s) and their ``zone_rows`` (the JSON ``zones`` table, in zone order) also the
+    hazard zones, each with its impact probability."""
     from .maps import ellipse_label
 
     rings = []
@@ -238,6 +260,9 @@ def footprint_document(result, with_points: bool = True) -> Document:
                              f"{method}{k}" if (method, k) in _KML_COLORS else f"{method}p",
                              kml=(("tessellate", "1"),)))
     items = [Folder("ellipses", rings)]
+    if zones:
+        items.append(Folder("hazard zones", [_zone_feature(z, r)
+                                             for z, r in zip(zones, zone_rows, strict=True)]))
     nom, stats = result.nominal, result.statistics
     if nom.get("landing_lat_deg") is not None:
         items.append(Feature("nominal landing", "Point",
@@ -253,6 +278,8 @@ def footprint_document(result, with_points: bool = True) -> Document:
             for la, lo, i in zip(*pts)]))
     styles = tuple(Style(f"{m}{k}", c, "2", poly_fill="0") for (m, k), c in _KML_COLORS.items())
     styles += tuple(Style(f"{m}p", c, "2", poly_fill="0") for m, c in _KML_P_COLORS.items())
+    if zones:
+        styles += (Style("zone", _KML_ZONE_COLOR, "2", poly_fill="0"),)
     n = result.samples.n if result.samples is not None else 0
     if pts is not None:
         note = f"every landed sample of the {n:,} as a point"
@@ -267,11 +294,12 @@ def footprint_document(result, with_points: bool = True) -> Document:
                     f"{earth_note(result.scenario.solver.model.earth)}")
 
 
-def write_footprint_files(result, out_dir, zones=None) -> list:
+def write_footprint_files(result, out_dir, zones=None, zone_rows=None) -> list:
     """Write ``samples.csv`` (with samples), ``footprint.png``, ``histograms.png`` (with
     samples), ``footprint.kml`` and ``footprint.geojson`` of a ``footprint.MonteCarloResult``
-    into ``out_dir``; ``zones`` (``zones.Zone``s) are outlined on ``footprint.png``. Returns the
-    file names in that order."""
+    into ``out_dir``; ``zones`` (``zones.Zone``s) are outlined on ``footprint.png``, and with
+    their ``zone_rows`` (the JSON ``zones`` table) written into the KML and GeoJSON with their
+    probabilities. Returns the file names in that order."""
     from .maps import plot_footprint, plot_histograms
 
     out = Path(out_dir)
@@ -294,7 +322,8 @@ def write_footprint_files(result, out_dir, zones=None) -> list:
                                                       for k in inputs}, inputs_note=note)
         files.append("histograms.png")
     doc = footprint_document(result, result.samples is not None
-                             and result.samples.n <= MAX_MAP_POINTS)
+                             and result.samples.n <= MAX_MAP_POINTS,
+                             zones if zone_rows is not None else None, zone_rows)
     write_kml(out / "footprint.kml", doc)
     write_geojson(out / "footprint.geojson", doc)
     return files + ["footprint.kml", "footprint.geojson"]
