@@ -179,8 +179,11 @@ def _liftoff_invalid(values, base, n):
     north = np.asarray(base.wind_north_mps, np.float64).reshape(-1, z.shape[-1])
     member = np.clip(np.nan_to_num(col("wind_member")).astype(int), 0, east.shape[0] - 1)
     alt = col("altitude_m")
-    we = np.array([np.interp(a, z, east[k]) for a, k in zip(alt, member)])
-    wn = np.array([np.interp(a, z, north[k]) for a, k in zip(alt, member)])
+    we, wn = np.empty(n), np.empty(n)
+    for k in np.unique(member):  # one interpolation per member flown, not per sample
+        sel = member == k
+        we[sel] = np.interp(alt[sel], z, east[k])
+        wn[sel] = np.interp(alt[sel], z, north[k])
     th = np.radians(col("wind_direction_deg"))
     sc = col("wind_scale")
     we, wn = sc * (we * np.cos(th) + wn * np.sin(th)), sc * (wn * np.cos(th) - we * np.sin(th))

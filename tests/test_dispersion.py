@@ -96,6 +96,36 @@ def test_valid_mask_flags_unphysical_samples():
     assert dispersion.STATUS_NAMES[dispersion.INVALID_INPUT] == "invalid_input"
 
 
+def test_valid_mask_applies_the_liftoff_rule_per_sample_and_member():
+    """With a [wind] ensemble the lift-off rule of every sample uses its own member, altitude,
+    scale and direction: the mask equals the rule checked one sample at a time."""
+    from rocketjax.sections import liftoff_problem
+
+    z = [0.0, 500.0, 3000.0]
+    east = [[3.0, 9.0, 20.0], [-4.0, -12.0, 5.0], [0.0, 30.0, 1.0]]
+    north = [[1.0, -2.0, 0.0], [2.0, 8.0, -6.0], [-9.0, 0.5, 2.0]]
+    base = scenario_from_dict({"wind": {"altitude_m": z, "east_mps": east, "north_mps": north},
+                               "launch": {"azimuth_deg": 90.0}}).params()
+    rng = np.random.default_rng(4)
+    n = 400
+    vals = {"speed_mps": rng.uniform(0.0, 12.0, n), "altitude_m": rng.uniform(0.0, 800.0, n),
+            "elevation_deg": rng.uniform(-5.0, 90.0, n), "wind_member": rng.integers(0, 3, n),
+            "wind_scale": rng.uniform(0.0, 2.0, n), "wind_direction_deg": rng.uniform(0, 360, n)}
+    ok = dispersion.valid_mask(vals, base)
+    want = []
+    for i in range(n):
+        k = int(vals["wind_member"][i])
+        we = np.interp(vals["altitude_m"][i], z, east[k])
+        wn = np.interp(vals["altitude_m"][i], z, north[k])
+        th, sc = math.radians(vals["wind_direction_deg"][i]), vals["wind_scale"][i]
+        we, wn = sc * (we * math.cos(th) + wn * math.sin(th)), sc * (wn * math.cos(th) -
+                                                                    we * math.sin(th))
+        want.append(liftoff_problem(vals["speed_mps"][i], 90.0, vals["elevation_deg"][i], we,
+                                    wn) is None and vals["elevation_deg"][i] >= 0.0)
+    assert ok.tolist() == want
+    assert 20 < (~ok).sum() < n - 20  # both kinds occur
+
+
 def test_copula_correlation_limits():
     assert dispersion.copula_correlation("uniform", "uniform", 1.0) == pytest.approx(1.0)
     assert dispersion.copula_correlation("normal", "normal", -0.4) == -0.4
