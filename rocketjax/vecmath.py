@@ -14,6 +14,9 @@ Only float64 takes this path (float32, under ``JAX_ENABLE_X64=0``, goes to ``jnp
 Special values as ``jnp.log``: log(0) = -inf, log(x < 0) = nan, log(inf) = inf, log(nan) = nan.
 Subnormal inputs count as zero (XLA's CPU backend flushes subnormals to zero in arithmetic).
 Derivatives are exact: d log(x) = dx / x (a custom JVP; the bit operations have none).
+
+``pick`` looks a value up in a short static table by unrolled selects, for the same reason: a
+gather per flight does not vectorise across a batch.
 """
 
 import jax
