@@ -72,6 +72,10 @@ class MonteCarloResult:
         over the re-flown samples, None when none was re-flown or one of them does not land at
         half the steps; ``samples``, their indices; ``landing_m``, their estimates;
         ``not_landing_at_half_steps``; ``goal_landing_m``), or None without Monte Carlo.
+      landed_map: (east [km], north [km], (lat0, lon0) [deg]) of the landed samples of
+        ``samples.outputs`` (in ``landed_points`` order) in the statistics' local map about
+        (lat0, lon0), kept so that the figures need not project them again (on WGS 84 one
+        geodesic per sample); None when fewer than 3 landed.
     """
 
     scenario: object
@@ -84,6 +88,7 @@ class MonteCarloResult:
     samples: Samples | None
     run: RunStats
     error_estimate: dict | None = None
+    landed_map: tuple | None = None
 
     @property
     def ellipses(self):
@@ -274,7 +279,9 @@ def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "
     else:
         mc = mc_statistics({k: np.zeros(0, np.int32 if k == "status" else np.float64)
                             for k in OUTPUT_FIELDS}, bootstrap=False)
-    for private in ("_east_km", "_north_km"):
+    landed_map = ((mc["_east_km"], mc["_north_km"], mc["_map_centre_deg"])
+                  if "_east_km" in mc else None)
+    for private in ("_east_km", "_north_km", "_map_centre_deg"):
         mc.pop(private, None)
     lin = linear_footprint(scenario, cfg) if method in ("linear", "both") else None
     if (method == "linear" and lin.get("mean_lat_deg") is not None
@@ -288,5 +295,5 @@ def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "
         nominal, estimate = _nominal(scenario, cfg, devices, stats.batch or None, samples)
     budget = lin.pop("variance_budget", None) if lin is not None else None
     return MonteCarloResult(scenario, method, seed, mc, nominal, lin, budget, samples, stats,
-                            estimate)
+                            estimate, landed_map)
 

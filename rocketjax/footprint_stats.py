@@ -238,7 +238,7 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True,
       dict of the footprint keys of docs/outputs.md (``mean_lat_deg`` ... ``r95_km``; None when
       fewer than 3 samples landed) plus ``percentiles``, ``bootstrap`` and ``subsample`` (None
       when every sample was used); and private ``_east_km``, ``_north_km`` arrays of the landed
-      points of ``outputs`` (for plots).
+      points of ``outputs`` in the map about ``_map_centre_deg`` (lat, lon) (for plots).
     """
     status = np.asarray(outputs["status"])
     landed = is_landed(status)
@@ -260,6 +260,7 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True,
     to_en, _, mean_of = local_map(earth)
     lat0, lon0 = mean_of(lat, lon)
     e, n = to_en(lat, lon, lat0, lon0)
+    map_centre = (lat0, lon0)
     cov = np.cov(np.stack([e, n]), ddof=1)
     if beyond is not None and beyond.n:
         la, lo = lat * DEG, lon * DEG
@@ -288,6 +289,7 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True,
                           for k in ("apogee_km", "max_q_pa", "flight_time_s", "range_km")}
     doc["bootstrap"] = bootstrap_axes(e, n) if bootstrap else None
     doc["_east_km"], doc["_north_km"] = e, n
+    doc["_map_centre_deg"] = map_centre  # the centre of that map (the first samples' mean)
     return doc
 
 

@@ -247,6 +247,40 @@ def test_wgs84_footprint_statistics_are_the_ellipsoid_projection_of_samples(wgs_
     assert not np.allclose(np.cov(np.stack([es, ns]), ddof=1), cov, rtol=1e-4, atol=0)
 
 
+def test_wgs84_footprint_figure_reuses_the_statistics_map(folder, wgs_footprint, tmp_path,
+                                                           monkeypatch):
+    """The result keeps the landed samples' (east, north) of the statistics' map, and
+    footprint.png draws them from it instead of one geodesic per sample again: the same figure,
+    byte for byte, as when it projects them itself."""
+    import dataclasses
+
+    from rocketjax import geodesy_host
+    from rocketjax.footprint import monte_carlo
+    from rocketjax.io.maps import plot_footprint
+
+    sc = rj.load_scenario(folder / "wgs84.toml")
+    res = monte_carlo(sc, N_SAMPLES, 0, "both")  # the command's run: compiled once above
+    lat, lon, _ = res.landed_points()
+    e, n, centre = res.landed_map
+    assert centre == (res.statistics["mean_lat_deg"], res.statistics["mean_lon_deg"])
+    want = geodesy_host.to_east_north_km(lat, lon, *centre)
+    assert np.array_equal(e, want[0]) and np.array_equal(n, want[1])
+    sizes = []
+    project = geodesy_host.to_east_north_km
+
+    def counting(la, *args):
+        sizes.append(np.size(la))
+        return project(la, *args)
+
+    monkeypatch.setattr(geodesy_host, "to_east_north_km", counting)
+    plot_footprint(tmp_path / "kept.png", res)
+    assert max(sizes, default=0) <= 1  # only single points (nominal, linear centre)
+    sizes.clear()
+    plot_footprint(tmp_path / "again.png", dataclasses.replace(res, landed_map=None))
+    assert max(sizes) == len(lat) >= 3
+    assert (tmp_path / "kept.png").read_bytes() == (tmp_path / "again.png").read_bytes()
+
+
 def test_wgs84_ellipse_rings_map_back_with_the_ellipsoid(wgs_footprint):
     doc, out = wgs_footprint
     gj = json.loads((out / "footprint.geojson").read_text())

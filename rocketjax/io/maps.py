@@ -152,9 +152,10 @@ def _method_label(method, d):
     return f"{name} {sigmas}-sigma ellipses ({probs} %)"
 
 
-def _plot_local(ax, doc, lat, lon, idx, earth="sphere"):
+def _plot_local(ax, doc, lat, lon, idx, earth="sphere", landed_map=None):
     """Right panel: along-track (major axis) vs cross-track [km] about the centre, not to scale
-    (the statistics' map of ``earth``, ``footprint_stats.local_map``)."""
+    (the statistics' map of ``earth``, ``footprint_stats.local_map``; the points' (east, north)
+    taken from ``landed_map`` when it is that map about the same centre)."""
     to_east_north_km = local_map(earth)[0]
     lat0, lon0, orient = _frame(doc)
     mc_centre = doc.get("cov_en_km2") is not None and doc.get("mean_lat_deg") is not None
@@ -162,7 +163,11 @@ def _plot_local(ax, doc, lat, lon, idx, earth="sphere"):
     rot = np.array([[math.sin(t), math.cos(t)], [math.cos(t), -math.sin(t)]])  # (e,n)->(u,v)
     us, vs = [0.0], [0.0]
     if lat is not None and len(idx):
-        e, n = to_east_north_km(lat[idx], lon[idx], lat0, lon0)
+        if (landed_map is not None and tuple(landed_map[2]) == (lat0, lon0)
+                and len(landed_map[0]) == len(lat)):
+            e, n = np.asarray(landed_map[0])[idx], np.asarray(landed_map[1])[idx]
+        else:
+            e, n = to_east_north_km(lat[idx], lon[idx], lat0, lon0)
         u, v = rot @ np.stack([e, n])
         ax.scatter(u, v, s=5, c="0.25", alpha=0.6, lw=0, zorder=4)
         us += list(u)
@@ -282,7 +287,8 @@ def plot_footprint(path, result, zones=None):
     ax.legend(fontsize=8, loc="upper right", framealpha=0.85)
     set_map_axes(ax, pts_lat, pts_lon, lat_c)
     if local:
-        _plot_local(axes[0, 1], doc, lat, lon, idx, result.scenario.solver.model.earth)
+        _plot_local(axes[0, 1], doc, lat, lon, idx, result.scenario.solver.model.earth,
+                    getattr(result, "landed_map", None))
     fig.tight_layout()
     save_figure(fig, path)
 
