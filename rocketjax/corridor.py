@@ -31,7 +31,7 @@ from .common import has_impact_point
 from .flight import fly_batch
 from .footprint_stats import ellipse_axes, ellipse_ring, mean_point
 from .params import host_params
-from .runner import run_batches, sample_names
+from .runner import RunStats, run_batches, sample_names
 
 __all__ = ["IIPTrace", "cut_times", "iip_trace", "IIPCorridor", "iip_corridor"]
 
@@ -118,12 +118,17 @@ class IIPCorridor:
     ellipses: list
     envelope: list
     drag: bool
+    n_resumed: int = 0  # flights (sample x cut time) loaded from a resumed run's chunks
 
 
 def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float = 1.0,
-                 drag: bool = False, chunk: int | None = None, devices=None) -> IIPCorridor:
+                 drag: bool = False, chunk: int | None = None, devices=None,
+                 store=None) -> IIPCorridor:
     """The IIP corridor of ``n_samples`` Monte Carlo samples (the same draws as ``footprint``
-    with that seed) at the nominal's cut times; see the module docstring."""
+    with that seed) at the nominal's cut times; see the module docstring. The flights are the
+    (sample, cut time) pairs, sample-major, in chunks of ``chunk`` (default at most 8,192);
+    ``store`` (``runner.ChunkStore``): finished chunks are saved there, and loaded instead of
+    flown when present (a resumed run; the results do not depend on it)."""
     from shapely.geometry import Polygon
     from shapely.ops import unary_union
 
@@ -151,8 +156,9 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
         return vals
 
     n = int(n_samples) * k
+    stats = RunStats()
     chunks = run_batches(base, names, values_fn, n, chunk or min(n, 8192), _cfg(scenario, drag),
-                         devices=devices)
+                         devices=devices, store=store, stats=stats)
     lat = np.full(n, np.nan)
     lon = np.full(n, np.nan)
     for ch in chunks:
@@ -192,7 +198,7 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
             x, y = g.exterior.coords.xy
             envelope.append((np.asarray(y), (np.asarray(x) + 180.0) % 360.0 - 180.0))
     return IIPCorridor(t, int(n_samples), int(seed), n_imp, mlat, mlon, cov, ells, envelope,
-                       drag)
+                       drag, stats.n_loaded)
 
 
 def _unwrapped(lon_deg, lon0_deg, lat_deg):

@@ -165,6 +165,48 @@ def test_iip_files(iip_run):
     ET.parse(out / "corridor.kml")
 
 
+def test_iip_corridor_resume_after_interrupt_is_identical(iip_run, files, tmp_path,
+                                                          monkeypatch):
+    """An interrupted corridor run with --out keeps its finished chunks; --resume with the same
+    arguments loads them and flies the rest, to the same corridor as one uninterrupted run (and
+    a resume with other arguments is bad input)."""
+    from rocketjax import dispatch
+
+    out = tmp_path / "iip_resumed"
+    argv = ["iip", files / "sc.toml", "--every-s", EVERY_S, "--samples", IIP_SAMPLES, "--seed", 5,
+            "--chunk", 30, "--json", "--out", out]
+    real = dispatch.BlockedBatch.dispatch
+    calls = {"n": 0}
+
+    def interrupted(self, *args, **kw):
+        calls["n"] += 1
+        if calls["n"] > 3:
+            raise KeyboardInterrupt
+        return real(self, *args, **kw)
+
+    monkeypatch.setattr(dispatch.BlockedBatch, "dispatch", interrupted)
+    assert run_cli(argv)[0] == 130  # Ctrl-C
+    done = sorted((out / "chunks").glob("chunk_*.npz"))
+    assert 1 <= len(done) < -(-5 * IIP_SAMPLES // 30)
+    assert not (out / "iip.json").exists()
+    assert json.loads((out / "run.json").read_text())["complete"] is False
+    monkeypatch.setattr(dispatch.BlockedBatch, "dispatch", real)
+    for wrong, opt in ((["--seed", 6], "--seed"), (["--every-s", 38], "--every-s"),
+                       (["--drag"], "--drag")):
+        code, _, err = run_cli(argv + wrong + ["--resume"])
+        assert code == 2 and opt in err and len(err.strip().splitlines()) == 1, err
+    code, _, err = run_cli(argv[:-2] + ["--resume"])  # no --out
+    assert code == 2 and "--resume" in err
+    code, text, err = run_cli(argv + ["--resume"])
+    assert code == 0, err
+    cor, ref = json.loads(text)["corridor"], iip_run[0]["corridor"]
+    assert cor["n_resumed"] == 30 * len(done) and ref["n_resumed"] == 0
+    assert {k: v for k, v in cor.items() if k != "n_resumed"} == {
+        k: v for k, v in ref.items() if k != "n_resumed"}
+    assert json.loads((out / "run.json").read_text())["complete"] is True
+    assert (out / "corridor.geojson").read_bytes() == (iip_run[1] / "corridor.geojson").read_bytes()
+
+
 def test_iip_text_report(files):
     code, out, err = run_cli(["iip", files / "sc.toml", "--every-s", 38])
     assert code == 0 and err == ""

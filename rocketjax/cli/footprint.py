@@ -146,17 +146,32 @@ def zone_lines(doc) -> list[str]:
 
 
 def _prepare_store(out: Path, scenario, n, seed, chunk_arg, resume, devices):
-    """Validate or start ``run.json`` and the chunk store. Returns (store, chunk, record).
+    """Validate or start ``run.json`` and the chunk store. Returns (store, chunk, record)."""
+    return prepare_run_store(out, scenario, n, seed, chunk_arg, resume,
+                             default_chunk(n, devices), command="footprint",
+                             outputs=("samples.csv", "summary.json"))
 
-    Temporary files that a killed run left behind (``.samples.csv.tmpPID`` and the like, of
-    processes no longer running) are removed first."""
-    remove_stale_temporaries(out, ("samples.csv", "summary.json", "run.json"))
+
+def prepare_run_store(out: Path, scenario, n, seed, chunk_arg, resume, chunk_default, *,
+                      command, outputs, extra=None, rows=None):
+    """Validate (``resume``) or start the ``run.json`` of a chunked Monte Carlo run in ``out``
+    and its chunk store (``runner.ChunkStore``). Returns (store, chunk, record).
+
+    ``record`` holds the command, ``n_samples`` = ``n``, the seed, the scenario's hash, source,
+    dispersed keys and files, ``extra`` (name -> (value, option): settings a resumed run must
+    repeat, e.g. the cut times of ``iip``) and the chunk (``chunk_arg``, else ``chunk_default``,
+    at most ``rows`` (default ``n``), the number of flights). Temporary files that a killed run
+    left behind (of ``outputs``, ``run.json`` and the chunks; of processes no longer running)
+    are removed first. A resumed run with other arguments is a one-line UsageError."""
+    remove_stale_temporaries(out, tuple(outputs) + ("run.json",))
     remove_stale_temporaries(out / "chunks", ("chunk_*.npz",))
     run_path = out / "run.json"
-    record = {"command": "footprint", "format": 1, "n_samples": int(n), "seed": int(seed),
+    extra = dict(extra or {})
+    record = {"command": command, "format": 1, "n_samples": int(n), "seed": int(seed),
               "scenario_sha256": scenario_hash(scenario), "scenario_source": scenario.source,
               "dispersed": list(sample_names(scenario.dispersion)),
               "files": [dataclasses.asdict(f) for f in scenario.files]}
+    record.update({k: v for k, (v, _) in extra.items()})
     if resume:
         if not run_path.exists():
             raise UsageError(f"--resume: no run to resume in {out} (no run.json)")
@@ -164,9 +179,11 @@ def _prepare_store(out: Path, scenario, n, seed, chunk_arg, resume, devices):
             old = json.loads(run_path.read_text())
         except (OSError, ValueError):
             raise UsageError(f"--resume: {run_path} is unreadable") from None
-        if old.get("command") != "footprint" or old.get("format") != 1:
-            raise UsageError(f"--resume: {run_path} is not a footprint run")
-        for key, opt in (("n_samples", "--samples"), ("seed", "--seed")):
+        if old.get("command") != command or old.get("format") != 1:
+            raise UsageError(f"--resume: {run_path} is not a {command} run")
+        options = [("n_samples", "--samples"), ("seed", "--seed")]
+        options += [(k, opt) for k, (_, opt) in extra.items()]
+        for key, opt in options:
             if old.get(key) != record[key]:
                 raise UsageError(f"--resume: {opt} {record[key]} differs from the run in {out} "
                                  f"({opt} {old.get(key)})")
@@ -179,8 +196,8 @@ def _prepare_store(out: Path, scenario, n, seed, chunk_arg, resume, devices):
         store = ChunkStore(out)
         record["chunk"] = chunk
     else:
-        chunk = default_chunk(n, devices) if chunk_arg is None else int(chunk_arg)
-        chunk = max(1, min(chunk, n))
+        chunk = chunk_default if chunk_arg is None else int(chunk_arg)
+        chunk = max(1, min(chunk, int(n if rows is None else rows)))
         store = ChunkStore(out)
         store.clear()
         record["chunk"] = chunk

@@ -51,8 +51,12 @@ def add_arguments(p) -> None:
     p.add_argument("--seed", metavar="S", type=int, default=0,
                    help="seed of the draws, 0 <= S < 2**63; the same draws as footprint's")
     p.add_argument("--chunk", metavar="C", type=positive_int("--chunk"), default=None,
-                   help="flights (sample x cut time) per batch of the corridor; the results do "
-                        "not depend on it (default: at most 8,192)")
+                   help="flights (sample x cut time) per batch of the corridor, the unit of "
+                        "--resume; the results do not depend on it (default: at most 8,192)")
+    p.add_argument("--resume", action="store_true",
+                   help="with --samples and --out DIR: continue an interrupted corridor run in "
+                        "DIR with the same arguments (finished chunks are loaded, the rest "
+                        "flown)")
 
 
 @jax.jit
@@ -89,7 +93,8 @@ def corridor_dict(cor) -> dict:
                      "semi_major_km": e["semi_major_km"] if e else None,
                      "semi_minor_km": e["semi_minor_km"] if e else None,
                      "orientation_deg": e["orientation_deg"] if e else None})
-    return {"n_samples": cor.n_samples, "seed": cor.seed, "sigma": CORRIDOR_SIGMA,
+    return {"n_samples": cor.n_samples, "seed": cor.seed, "n_resumed": cor.n_resumed,
+            "sigma": CORRIDOR_SIGMA,
             "probability": 1.0 - math.exp(-0.5 * CORRIDOR_SIGMA ** 2),
             "envelope_parts": len(cor.envelope), "ellipses": rows}
 
@@ -153,6 +158,11 @@ def run(scenario, args) -> CommandResult:
     if burnout_s / every_s > 1e6:
         raise UsageError(f"--every-s {every_s:g} gives more than a million cut times before "
                          f"burnout at {burnout_s:.3f} s")
+    out = Path(args.out) if args.out is not None else None
+    resume = bool(getattr(args, "resume", False))
+    if resume and (out is None or args.samples is None):
+        raise UsageError("--resume needs --samples N and --out DIR (the directory of the "
+                         "interrupted corridor run)")
     trace = iip_trace(scenario, every_s, drag)
     points = trace.points()
     counts: dict = {}
@@ -161,11 +171,23 @@ def run(scenario, args) -> CommandResult:
     doc = {"scenario": scenario.source, "every_s": every_s, "drag": drag,
            "earth": scenario.earth, "burnout_time_s": burnout_s,
            "n_points": len(points), "status_counts": counts, "points": points}
-    cor = None
+    cor = record = None
     if args.samples is not None:
-        cor = iip_corridor(scenario, int(args.samples), seed, every_s, drag, chunk=args.chunk)
+        n = int(args.samples)
+        store, chunk = None, args.chunk
+        if out is not None:  # the chunks are kept, for --resume
+            from .footprint import prepare_run_store
+
+            rows = n * len(points)
+            store, chunk, record = prepare_run_store(
+                out, scenario, n, seed, args.chunk, resume, min(rows, 8192), command="iip",
+                outputs=("iip.json",), extra={"every_s": (every_s, "--every-s"),
+                                              "drag": (drag, "--drag")}, rows=rows)
+        cor = iip_corridor(scenario, n, seed, every_s, drag, chunk=chunk, store=store)
         doc["corridor"] = corridor_dict(cor)
-    out = Path(args.out) if args.out is not None else None
+        if record is not None:
+            record["complete"] = True
+            write_json(out / "run.json", record)
     files = []
     if out is not None:
         launch = (float(p.latitude_deg), float(p.longitude_deg))
