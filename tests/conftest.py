@@ -34,3 +34,29 @@ def _release_compiled_functions():
 
     dispatch._SHARED.clear()
     jax.clear_caches()
+
+
+@pytest.fixture
+def interrupt_dispatch(monkeypatch):
+    """Ctrl-C in the middle of a chunked run: ``interrupt_dispatch(n)`` lets the first n block
+    dispatches of ``dispatch.BlockedBatch`` run and makes the next one raise KeyboardInterrupt;
+    ``interrupt_dispatch(None)`` puts the real dispatch back."""
+    from rocketjax import dispatch
+
+    real = dispatch.BlockedBatch.dispatch
+
+    def arm(after):
+        if after is None:
+            monkeypatch.setattr(dispatch.BlockedBatch, "dispatch", real)
+            return
+        calls = {"n": 0}
+
+        def interrupted(self, *args, **kw):
+            calls["n"] += 1
+            if calls["n"] > after:
+                raise KeyboardInterrupt
+            return real(self, *args, **kw)
+
+        monkeypatch.setattr(dispatch.BlockedBatch, "dispatch", interrupted)
+
+    return arm

@@ -166,31 +166,20 @@ def test_iip_files(iip_run):
 
 
 def test_iip_corridor_resume_after_interrupt_is_identical(iip_run, files, tmp_path,
-                                                          monkeypatch):
+                                                          interrupt_dispatch):
     """An interrupted corridor run with --out keeps its finished chunks; --resume with the same
     arguments loads them and flies the rest, to the same corridor as one uninterrupted run (and
     a resume with other arguments is bad input)."""
-    from rocketjax import dispatch
-
     out = tmp_path / "iip_resumed"
     argv = ["iip", files / "sc.toml", "--every-s", EVERY_S, "--samples", IIP_SAMPLES, "--seed", 5,
             "--chunk", 30, "--json", "--out", out]
-    real = dispatch.BlockedBatch.dispatch
-    calls = {"n": 0}
-
-    def interrupted(self, *args, **kw):
-        calls["n"] += 1
-        if calls["n"] > 3:
-            raise KeyboardInterrupt
-        return real(self, *args, **kw)
-
-    monkeypatch.setattr(dispatch.BlockedBatch, "dispatch", interrupted)
+    interrupt_dispatch(3)
     assert run_cli(argv)[0] == 130  # Ctrl-C
     done = sorted((out / "chunks").glob("chunk_*.npz"))
     assert 1 <= len(done) < -(-5 * IIP_SAMPLES // 30)
     assert not (out / "iip.json").exists()
     assert json.loads((out / "run.json").read_text())["complete"] is False
-    monkeypatch.setattr(dispatch.BlockedBatch, "dispatch", real)
+    interrupt_dispatch(None)
     for wrong, opt in ((["--seed", 6], "--seed"), (["--every-s", 38], "--every-s"),
                        (["--drag"], "--drag")):
         code, _, err = run_cli(argv + wrong + ["--resume"])

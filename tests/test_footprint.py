@@ -292,26 +292,17 @@ def test_cli_json_prints_one_document(small_toml, capsys):
     assert isinstance(doc["elapsed_s"], float)
 
 
-def test_resume_after_interrupt_is_identical(chunk_runs, small_toml, tmp_path, monkeypatch,
-                                             capsys):
+def test_resume_after_interrupt_is_identical(chunk_runs, small_toml, tmp_path,
+                                             interrupt_dispatch, capsys):
     out = tmp_path / "resumed"
     argv = ["footprint", small_toml, "--samples", N, "--seed", 5, "--chunk", 7, "--out", out,
             "--json"]
-    real = dispatch.BlockedBatch.dispatch
-    calls = {"n": 0}
-
-    def interrupted(self, *args, **kw):
-        calls["n"] += 1
-        if calls["n"] > 4:
-            raise KeyboardInterrupt
-        return real(self, *args, **kw)
-
-    monkeypatch.setattr(dispatch.BlockedBatch, "dispatch", interrupted)
+    interrupt_dispatch(4)
     assert _run(argv) == 130  # Ctrl-C
     done = sorted(p.name for p in (out / "chunks").glob("chunk_*.npz"))
     assert 1 <= len(done) < N // 7
     assert not (out / "samples.csv").exists()
-    monkeypatch.setattr(dispatch.BlockedBatch, "dispatch", real)
+    interrupt_dispatch(None)
 
     # a mismatched resume is bad input
     assert _run(["footprint", small_toml, "--samples", N, "--seed", 6, "--chunk", 7, "--out", out,
