@@ -309,9 +309,8 @@ def _time_scale_step(t, cur, aux, m, fraction, model):
     same reason: the density's change makes an error only through the drag, so thin air (the
     seed's arc between 120 and 290 km, D from 1e-2 down to 1e-6 m/s^2) holds the steps less
     tightly to its density's time scale; but not below ``DRAG_LOW_FLOOR`` times the Glenn fit's
-    rate |h'| |d ln rho_Glenn / dh| at that height, whichever atmosphere is flown (for the Glenn
-    fit itself, the weight clipped at ``DRAG_LOW_FLOOR``). The step is ``fraction`` over that
-    rate. Gradient-stopped: the tangents are those of the frozen steps.
+    rate |h'| |d ln rho_Glenn / dh| at that height, whichever atmosphere is flown. The step is
+    ``fraction`` over that rate. Gradient-stopped: the tangents are those of the frozen steps.
     """
     rho, drho, u, half_cda = (lax.stop_gradient(v) for v in (
         aux.rho_kgpm3, aux.drho_dh, aux.u_mps, aux.half_cd_area_m2))
@@ -321,12 +320,12 @@ def _time_scale_step(t, cur, aux, m, fraction, model):
     burn = lax.stop_gradient(m.mass_rate_kgps) / mass
     f_drag, f_dens, f_burn = STEP_FRACTIONS
     drag_4 = jnp.sqrt(jnp.sqrt(0.5 * lam * u))  # D^(1/4)
-    if model.atmosphere == "glenn":  # the floor below in its own terms
-        dens = dens * jnp.clip(drag_4 * DRAG_LOW_MPS2 ** -0.25, DRAG_LOW_FLOOR, 1.0)
-    else:
-        floor = DRAG_LOW_FLOOR * jnp.abs(lax.stop_gradient(cur.hdot) * glenn_log_density_rate(
-            lax.stop_gradient(cur.h)))
-        dens = jnp.maximum(dens * jnp.clip(drag_4 * DRAG_LOW_MPS2 ** -0.25, 0.0, 1.0), floor)
+    # the floor's rate: the Glenn fit's at this height and climb rate (flying the Glenn fit, its
+    # own rate, already at hand)
+    glenn = (dens if model.atmosphere == "glenn" else jnp.abs(
+        lax.stop_gradient(cur.hdot) * glenn_log_density_rate(lax.stop_gradient(cur.h))))
+    dens = jnp.maximum(dens * jnp.clip(drag_4 * DRAG_LOW_MPS2 ** -0.25, 0.0, 1.0),
+                       DRAG_LOW_FLOOR * glenn)
     rate = lam / f_drag + dens / f_dens + burn / f_burn
     rate = lax.stop_gradient(rate * jnp.maximum(1.0, drag_4 * DRAG_REF_MPS2 ** -0.25))
     return jnp.where(rate > 0, fraction / jnp.where(rate > 0, rate, 1.0), jnp.inf)
