@@ -18,13 +18,33 @@ import jax as _jax
 if _os.environ.get("JAX_ENABLE_X64") is None:
     _jax.config.update("jax_enable_x64", True)
 
-from ._version import __version__  # noqa: E402, F401
-from .cache import enable_compilation_cache  # noqa: E402
+from rocketjax._version import __version__  # noqa: E402, F401
+from rocketjax.solver.cache import enable_compilation_cache  # noqa: E402
 
 enable_compilation_cache()
 
-from .cpu import configure_cpu  # noqa: E402
-from .flight import (  # noqa: E402
+from rocketjax.analysis.footprint import MonteCarloResult, monte_carlo  # noqa: E402
+from rocketjax.analysis.footprint_stats import mc_statistics  # noqa: E402
+from rocketjax.analysis.report import NominalResult, nominal  # noqa: E402
+from rocketjax.analysis.runner import run_samples  # noqa: E402
+from rocketjax.analysis.sensitivity import (  # noqa: E402
+    SensitivityResult,
+    batch_jacobian,
+    jacobian,
+    sensitivities,
+)
+from rocketjax.analysis.sweep import SweepResult, grid_sweep  # noqa: E402
+from rocketjax.analysis.targeting import AimResult, aim, solve_range, solve_target, solve_targets  # noqa: E402
+from rocketjax.core.params import FlightParams, SolverConfig  # noqa: E402
+from rocketjax.scenario.loader import (  # noqa: E402
+    Scenario,
+    ScenarioError,
+    default_scenario,
+    load_scenario,
+    scenario_from_dict,
+)
+from rocketjax.solver.cpu import configure_cpu  # noqa: E402
+from rocketjax.solver.flight import (  # noqa: E402
     FlightHistory,
     FlightSummary,
     as_params,
@@ -37,22 +57,7 @@ from .flight import (  # noqa: E402
     landing_in_frame,
     status_name,
 )
-from .footprint import MonteCarloResult, monte_carlo  # noqa: E402
-from .footprint_stats import mc_statistics  # noqa: E402
-from .integrator import STATUS_NAMES  # noqa: E402
-from .params import FlightParams, SolverConfig  # noqa: E402
-from .report import NominalResult, nominal  # noqa: E402
-from .runner import run_samples  # noqa: E402
-from .scenario import (  # noqa: E402
-    Scenario,
-    ScenarioError,
-    default_scenario,
-    load_scenario,
-    scenario_from_dict,
-)
-from .sensitivity import SensitivityResult, batch_jacobian, jacobian, sensitivities  # noqa: E402
-from .sweep import SweepResult, grid_sweep  # noqa: E402
-from .targeting import AimResult, aim, solve_range, solve_target, solve_targets  # noqa: E402
+from rocketjax.solver.integrator import STATUS_NAMES  # noqa: E402
 
 __all__ = [
     "AimResult",

@@ -65,7 +65,7 @@ ATM_ROWS, AERO_NODES, WIND_NODES = 8, 6, 6
 
 def _physics(rng, vehicle, launch):
     """Random sections beyond the seed, and the nominal scale factors to fly (``_params``)."""
-    from rocketjax.reference_air import ReferenceAtmosphere
+    from rocketjax.reference.air import ReferenceAtmosphere
 
     d, extra = {}, {}
     d["earth"] = {"model": "wgs84" if rng.uniform() < 0.5 else "sphere"}
@@ -100,7 +100,7 @@ def draw_scenarios(n: int, seed: int, physics: bool = False) -> list[dict]:
     """``n`` random scenarios as ``scenario_from_dict`` dicts (``[vehicle]`` and ``[launch]``;
     with ``physics`` the sections beyond the seed too, and under ``_params`` the nominal scale
     factors to fly). A draw whose wind breaks the lift-off rule is drawn again."""
-    from rocketjax.scenario import ScenarioError, scenario_from_dict
+    from rocketjax.scenario.loader import ScenarioError, scenario_from_dict
 
     rng = np.random.default_rng(seed)
     out = []
@@ -143,14 +143,14 @@ def draw_scenarios(n: int, seed: int, physics: bool = False) -> list[dict]:
 
 def scenario_and_params(data: dict):
     """(Scenario, FlightParams to fly) of a drawn scenario dict."""
-    from rocketjax.scenario import scenario_from_dict
+    from rocketjax.scenario.loader import scenario_from_dict
 
     s = scenario_from_dict({k: v for k, v in data.items() if k != "_params"})
     return s, s.params()._replace(**data.get("_params", {}))
 
 
 def _reference_one(data: dict) -> dict:
-    from rocketjax.reference import reference_flight
+    from rocketjax.reference.flight import reference_flight
 
     t0 = time.perf_counter()
     s, p = scenario_and_params(data)

@@ -78,9 +78,9 @@ import numpy as np  # noqa: E402
 import numpy_rk4  # noqa: E402
 
 import rocketjax as rj  # noqa: E402
-from rocketjax.cpu import DEVICE_FLAG, configure_cpu, cpu_cores, has_avx512  # noqa: E402
-from rocketjax.reference import _integrate, _SeedModel, reference_flight  # noqa: E402
-from rocketjax.runner import RunStats, default_chunk, run_batches  # noqa: E402
+from rocketjax.analysis.runner import RunStats, default_chunk, run_batches  # noqa: E402
+from rocketjax.reference.flight import _integrate, _SeedModel, reference_flight  # noqa: E402
+from rocketjax.solver.cpu import DEVICE_FLAG, configure_cpu, cpu_cores, has_avx512  # noqa: E402
 
 SEED = 20250105
 ELEV_DEG, ELEV_SIGMA_DEG = 60.0, 0.001
@@ -307,8 +307,8 @@ def bench_batch_jacobian(base, cfg, sizes, reps, runner):
     (forward, Jacobian, forward, ...) so both see the same machine, and divided by the best
     forward time seen (these runs or ``runner[n]``, the runner's records). Returns (records,
     {n: Jacobians})."""
-    from rocketjax.dispatch import block_size
-    from rocketjax.sensitivity import batch_jacobian
+    from rocketjax.analysis.sensitivity import batch_jacobian
+    from rocketjax.solver.dispatch import block_size
 
     out, arrays = {}, {}
     nd = len(jax.devices())

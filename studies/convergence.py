@@ -16,8 +16,8 @@ import jax
 import numpy as np
 
 import rocketjax as rj
-from rocketjax.common import surface_distance_km
-from rocketjax.reference import reference_flight
+from rocketjax.core.common import surface_distance_km
+from rocketjax.reference.flight import reference_flight
 
 
 def miss_m(lat0, lon0, lat1, lon1):

@@ -26,7 +26,7 @@ except ModuleNotFoundError:  # run from a checkout without installing
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from rocketjax import default_scenario, nominal  # noqa: E402
-from rocketjax.common import surface_distance_km  # noqa: E402
+from rocketjax.core.common import surface_distance_km  # noqa: E402
 from rocketjax.io import write_nominal_files  # noqa: E402
 
 # The report's printed outputs (seed report, section 7).

@@ -39,9 +39,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rocketjax.constants import (MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M, STRATOPAUSE_M,
+from rocketjax.core.constants import (MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M, STRATOPAUSE_M,
                                  TROPOPAUSE_M)
-from rocketjax.params import NUMERIC_KEYS, FlightParams, SolverConfig
+from rocketjax.core.params import NUMERIC_KEYS, FlightParams, SolverConfig
 
 FLYING, LANDED, NO_IMPACT, IMPACT_POWERED, NONFINITE = 0, 1, 2, 3, 4
 EVENT_TOL_M = 1e-3  # an aimed step ending this close to its level counts as on it [m]

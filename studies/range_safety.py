@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 
 import rocketjax as rj
-from rocketjax.common import has_impact_point
-from rocketjax.corridor import iip_corridor, iip_trace
-from rocketjax.zones import zone_table, zones_from_geojson
+from rocketjax.analysis.corridor import iip_corridor, iip_trace
+from rocketjax.analysis.zones import zone_table, zones_from_geojson
+from rocketjax.core.common import has_impact_point
 
 HERE = Path(__file__).parent
 

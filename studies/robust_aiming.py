@@ -19,8 +19,8 @@ from pathlib import Path
 import jax
 
 import rocketjax as rj
-from rocketjax.aiming import robust_aim, wind_correction
-from rocketjax.common import is_landed, surface_distance_km
+from rocketjax.analysis.aiming import robust_aim, wind_correction
+from rocketjax.core.common import is_landed, surface_distance_km
 
 HERE = Path(__file__).parent
 
@@ -67,7 +67,7 @@ def main(argv=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from rocketjax.common import to_east_north_km
+    from rocketjax.core.common import to_east_north_km
 
     fig, axes = plt.subplots(1, 2, figsize=(13, 5.5))
     for ax, (name, c) in zip(axes, cases.items()):

@@ -119,14 +119,14 @@ def worker(spec_path):
     spec = json.loads(Path(spec_path).read_text())
     if spec.get("pin"):  # one core for the whole process, before JAX starts its threads
         os.sched_setaffinity(0, {max(os.sched_getaffinity(0))})
-    from rocketjax.cpu import configure_cpu
+    from rocketjax.solver.cpu import configure_cpu
 
     configure_cpu(devices=1 if spec.get("pin") else None)
     import jax
     import numpy as np
 
     import rocketjax as rj
-    from rocketjax.runner import RunStats, run_samples
+    from rocketjax.analysis.runner import RunStats, run_samples
 
     out = {"rocketjax": str(Path(rj.__file__).parent), "n_devices": len(jax.devices())}
 
@@ -149,8 +149,8 @@ def worker(spec_path):
         out["runs"] = _fps_runs(rj, [(str(n), footprint(sc, n)) for n in spec["sizes"]],
                                 spec["reps"])
     elif job == "jacobian":
-        from rocketjax.runner import run_batches
-        from rocketjax.sensitivity import batch_jacobian
+        from rocketjax.analysis.runner import run_batches
+        from rocketjax.analysis.sensitivity import batch_jacobian
 
         sc = rj.default_scenario()
         base, cfg, n = sc.params(), sc.solver, spec["n"]
@@ -229,8 +229,8 @@ def main(argv=None):
         worker(args.worker)
         return 0
     sys.path.insert(0, str(ROOT))
-    from rocketjax.reference import reference_flight
-    from rocketjax.scenario import default_scenario
+    from rocketjax.reference.flight import reference_flight
+    from rocketjax.scenario.loader import default_scenario
 
     reps = 2 if args.quick else args.reps
     n = 2000 if args.quick else 10_000

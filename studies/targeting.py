@@ -35,9 +35,9 @@ except ModuleNotFoundError:  # run from a checkout without installing
 import numpy as np  # noqa: E402
 
 import rocketjax as rj  # noqa: E402
-from rocketjax import targeting  # noqa: E402
-from rocketjax.common import from_east_north_km, surface_distance_km  # noqa: E402
-from rocketjax.reference import reference_flight  # noqa: E402
+from rocketjax.analysis import targeting  # noqa: E402
+from rocketjax.core.common import from_east_north_km, surface_distance_km  # noqa: E402
+from rocketjax.reference.flight import reference_flight  # noqa: E402
 
 
 def best_of(fn, repeats):

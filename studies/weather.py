@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 import rocketjax as rj
-from rocketjax.inputs import DispersionEntry
-from rocketjax.weighting import wind_weighting
+from rocketjax.analysis.weighting import wind_weighting
+from rocketjax.scenario.ranges import DispersionEntry
 
 HERE = Path(__file__).parent
 
@@ -69,8 +69,8 @@ def main(argv=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from rocketjax.common import is_landed
-    from rocketjax.geodesy_host import to_east_north_km
+    from rocketjax.analysis.geodesy_host import to_east_north_km
+    from rocketjax.core.common import is_landed
 
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 5.5))
     lat0, lon0 = (runs["measured wind"].statistics[k] for k in ("mean_lat_deg", "mean_lon_deg"))

@@ -1,4 +1,4 @@
-from rocketjax.cpu import configure_cpu
+from rocketjax.solver.cpu import configure_cpu
 
 # The XLA CPU setup of the command line (512-bit vectors on AVX-512), on one device: tests that
 # need several devices start their own processes.
@@ -18,8 +18,8 @@ import pytest  # noqa: E402
 @pytest.fixture(scope="session")
 def nominal_reference():
     """The reference path's seed nominal flight (DOP853, rtol 1e-13), computed once."""
-    from rocketjax.reference import reference_flight
-    from rocketjax.scenario import default_scenario
+    from rocketjax.reference.flight import reference_flight
+    from rocketjax.scenario.loader import default_scenario
 
     return reference_flight(default_scenario().params())
 
@@ -30,7 +30,7 @@ def _release_compiled_functions():
     shared batch functions): the persistent compilation cache reloads what a later module needs,
     and the suite's memory stays that of one module instead of growing with every one."""
     yield
-    from rocketjax import dispatch
+    from rocketjax.solver import dispatch
 
     dispatch._SHARED.clear()
     jax.clear_caches()
@@ -41,7 +41,7 @@ def interrupt_dispatch(monkeypatch):
     """Ctrl-C in the middle of a chunked run: ``interrupt_dispatch(n)`` lets the first n block
     dispatches of ``dispatch.BlockedBatch`` run and makes the next one raise KeyboardInterrupt;
     ``interrupt_dispatch(None)`` puts the real dispatch back."""
-    from rocketjax import dispatch
+    from rocketjax.solver import dispatch
 
     real = dispatch.BlockedBatch.dispatch
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import rocketjax as rj
-from rocketjax.aiming import AimInputError, robust_aim, wind_correction
-from rocketjax.footprint import monte_carlo
-from rocketjax.reference import reference_flight
+from rocketjax.analysis.aiming import AimInputError, robust_aim, wind_correction
+from rocketjax.analysis.footprint import monte_carlo
+from rocketjax.reference.flight import reference_flight
 
 N, SEED = 300, 4
 

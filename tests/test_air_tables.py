@@ -8,9 +8,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rocketjax import air, reference
-from rocketjax import atmosphere as glenn
-from rocketjax import reference_air as ra
+from rocketjax.model import air
+from rocketjax.model import atmosphere as glenn
+from rocketjax.reference import air as ra
+from rocketjax.reference import flight as reference
 
 # Compiled once: tables are traced arguments, so one compilation per table shape.
 _table = jax.jit(jax.vmap(air.table_density, in_axes=(0, None, None, None, None)))
@@ -182,7 +183,8 @@ def test_half_cd_area_of_the_right_hand_side_with_dispersed_scale_and_area():
     """The right-hand side's 0.5 cd(Mach) A cd_scale (the table's ramps times one per-flight
     factor) against the reference's cd(Mach) for flights whose cd_scale and area differ, with
     the table padded, and its derivative with respect to cd_scale."""
-    from rocketjax import default_scenario, dynamics
+    from rocketjax import default_scenario
+    from rocketjax.model import dynamics
 
     mp, cp = air.pad_nodes(7, MACH, CD)
     base = default_scenario().params()._replace(aero_mach=tuple(mp), aero_cd=tuple(cp))
@@ -338,7 +340,8 @@ def test_flight_wind_is_the_profile_scaled_and_turned_once(profile):
     """A flight's profile is scaled and turned once, outside the loop: its piece constants give
     the wind that ``air.wind`` gives from the raw profile with that scale and direction, at every
     probe altitude, for flights whose scale and direction differ."""
-    from rocketjax import default_scenario, dynamics
+    from rocketjax import default_scenario
+    from rocketjax.model import dynamics
 
     z, e, n = profile
     base = default_scenario().params()._replace(
@@ -359,8 +362,8 @@ def test_flight_wind_is_the_profile_scaled_and_turned_once(profile):
 def test_wind_vector_on_the_sphere_matches_the_local_axes():
     """The sphere's wind vector (east and north folded in before one reciprocal square root)
     equals east * e_hat + north * n_hat of ``local_east_north``, off the axis and on it."""
-    from rocketjax import dynamics
-    from rocketjax.params import ModelConfig
+    from rocketjax.core.params import ModelConfig
+    from rocketjax.model import dynamics
 
     model = ModelConfig()
     wind = air.WindPieceConstants(1000.0, 12.0, 3e-3, -7.0, -2e-3)

@@ -81,7 +81,7 @@ def test_scipy_rows_run():
     run against the reference path's current signatures, on two flights."""
     bench = _benchmark()
     import rocketjax as rj
-    from rocketjax.reference import reference_flight
+    from rocketjax.reference.flight import reference_flight
 
     base = rj.default_scenario().params()
     ref = reference_flight(base, rtol=1e-13)

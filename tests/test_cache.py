@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from rocketjax.cache import cache_enabled, default_cache_dir
+from rocketjax.solver.cache import cache_enabled, default_cache_dir
 
 PROBE = """
 import json, jax, rocketjax

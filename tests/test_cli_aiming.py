@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 import rocketjax as rj
-from rocketjax.aiming import wind_correction
+from rocketjax.analysis.aiming import wind_correction
 from rocketjax.cli import build_parser, main
-from rocketjax.common import to_east_north_km
+from rocketjax.core.common import to_east_north_km
 
 N, SEED = 64, 3
 TARGET = (40.9, 30.2)

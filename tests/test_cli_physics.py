@@ -20,12 +20,13 @@ import pytest
 from geographiclib.geodesic import Geodesic
 
 import rocketjax as rj
-from rocketjax import common, reference_earth
+from rocketjax.analysis.footprint_stats import mc_statistics
 from rocketjax.cli import main
-from rocketjax.constants import R_EARTH_M, WGS84_GM_M3_S2
-from rocketjax.flight import fly_with_estimate_jit
-from rocketjax.footprint_stats import mc_statistics
+from rocketjax.core import common
+from rocketjax.core.constants import R_EARTH_M, WGS84_GM_M3_S2
 from rocketjax.io import plots
+from rocketjax.reference import earth as reference_earth
+from rocketjax.solver.flight import fly_with_estimate_jit
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 WIND_CSV = "altitude_m,east_mps,north_mps\n0,3,0\n1000,8,-2\n5000,15,4\n10000,30,10\n"
@@ -254,8 +255,8 @@ def test_wgs84_footprint_figure_reuses_the_statistics_map(folder, wgs_footprint,
     byte for byte, as when it projects them itself."""
     import dataclasses
 
-    from rocketjax import geodesy_host
-    from rocketjax.footprint import monte_carlo
+    from rocketjax.analysis import geodesy_host
+    from rocketjax.analysis.footprint import monte_carlo
     from rocketjax.io.maps import plot_footprint
 
     sc = rj.load_scenario(folder / "wgs84.toml")

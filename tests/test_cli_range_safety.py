@@ -19,10 +19,10 @@ from scipy.stats import chi2
 from shapely.geometry import MultiPolygon, Point, Polygon
 
 import rocketjax as rj
+from rocketjax.analysis.corridor import iip_trace
+from rocketjax.analysis.zones import clopper_pearson
 from rocketjax.cli import main
-from rocketjax.corridor import iip_trace
 from rocketjax.io.tables import read_samples_csv
-from rocketjax.zones import clopper_pearson
 
 # The seed's flight lands about 58.4 deg east of its launch (with drag; the vacuum IIP at burnout
 # about 68.7 deg): from 121.65 E both come down near or past the antimeridian.
@@ -307,7 +307,7 @@ def test_probability_ellipses_in_the_text_and_the_maps(fp_run, files):
 
 def test_zones_of_a_run_past_the_kept_samples(fp_run, files, monkeypatch):
     """Past the samples kept in memory the zones count the kept ones, and say so."""
-    from rocketjax import footprint_stats
+    from rocketjax.analysis import footprint_stats
 
     monkeypatch.setattr(footprint_stats, "SUBSAMPLE_MAX", 120)
     code, out, err = run_cli(["footprint", files / "sc.toml", "--samples", FP_SAMPLES,

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import rocketjax as rj
-from rocketjax.constants import R_EARTH_M
+from rocketjax.core.constants import R_EARTH_M
 
 
 @pytest.mark.slow

@@ -10,9 +10,9 @@ import pytest
 from shapely.geometry import Point, Polygon
 
 import rocketjax as rj
-from rocketjax import iip
-from rocketjax.corridor import cut_times, iip_corridor, iip_trace
-from rocketjax.reference import reference_flight
+from rocketjax.analysis.corridor import cut_times, iip_corridor, iip_trace
+from rocketjax.model import iip
+from rocketjax.reference.flight import reference_flight
 
 SC = rj.default_scenario()
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import rocketjax as rj
-from rocketjax.sensitivity import batch_jacobian
+from rocketjax.analysis.sensitivity import batch_jacobian
 
 CFG = rj.SolverConfig(powered_steps=100, coast_step_s=4.0)
 AZ = [89.0, 90.0, 91.5, 90.2, 90.7]

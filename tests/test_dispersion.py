@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from rocketjax import dispersion
-from rocketjax.scenario import scenario_from_dict
+from rocketjax.analysis import dispersion
+from rocketjax.scenario.loader import scenario_from_dict
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +99,7 @@ def test_valid_mask_flags_unphysical_samples():
 def test_valid_mask_applies_the_liftoff_rule_per_sample_and_member():
     """With a [wind] ensemble the lift-off rule of every sample uses its own member, altitude,
     scale and direction: the mask equals the rule checked one sample at a time."""
-    from rocketjax.sections import liftoff_problem
+    from rocketjax.scenario.sections import liftoff_problem
 
     z = [0.0, 500.0, 3000.0]
     east = [[3.0, 9.0, 20.0], [-4.0, -12.0, 5.0], [0.0, 30.0, 1.0]]

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rocketjax.analysis.runner import OUTPUT_FIELDS, Chunk
 from rocketjax.cli.distributed import Cluster, _deal, chunk_from_bytes, chunk_to_bytes
-from rocketjax.runner import OUTPUT_FIELDS, Chunk
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL_SOLVER = "[solver]\npowered_steps = 100\ncoast_step_s = 4.0\n"

@@ -37,7 +37,7 @@ def test_every_output_file_is_documented():
 
 
 def test_solver_keys_are_explained_with_their_accuracy_rule():
-    from rocketjax.inputs import SOLVER_RANGES
+    from rocketjax.scenario.ranges import SOLVER_RANGES
 
     scenario = (REPO / "docs" / "scenario.md").read_text()
     solver = section(scenario, "## `[solver]`")
@@ -50,7 +50,7 @@ def test_solver_keys_are_explained_with_their_accuracy_rule():
 
 
 def test_numerics_documents_step_control_energy_check_estimate_and_every_status():
-    from rocketjax.integrator import FLYING, STATUS_NAMES
+    from rocketjax.solver.integrator import FLYING, STATUS_NAMES
 
     numerics = (REPO / "docs" / "numerics.md").read_text()
     for heading in ("### The energy check", "### The error estimate", "### Statuses"):

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 import rocketjax as rj
-from rocketjax import atmosphere
-from rocketjax.constants import MU_EARTH_M3_S2, R_EARTH_M
-from rocketjax.params import FlightParams
-from rocketjax.reference import reference_flight
-from rocketjax.timescales import gast_deg, julian_day
+from rocketjax.core.constants import MU_EARTH_M3_S2, R_EARTH_M
+from rocketjax.core.params import FlightParams
+from rocketjax.core.timescales import gast_deg, julian_day
+from rocketjax.model import atmosphere
+from rocketjax.reference.flight import reference_flight
 
 BASE = rj.default_scenario().params()
 

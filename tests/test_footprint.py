@@ -12,9 +12,9 @@ import jax
 import numpy as np
 import pytest
 
-from rocketjax import cli, dispatch, dispersion, runner
-from rocketjax.common import from_east_north_km, surface_distance_km, to_east_north_km
-from rocketjax.footprint_stats import (
+from rocketjax import cli
+from rocketjax.analysis import dispersion, runner
+from rocketjax.analysis.footprint_stats import (
     ellipse_axes,
     ellipses,
     gaussian_radial_quantiles,
@@ -23,16 +23,18 @@ from rocketjax.footprint_stats import (
     mean_point,
     radial_quantiles,
 )
-from rocketjax.integrator import LANDED
+from rocketjax.analysis.linear import linear_footprint, variance_budget
+from rocketjax.core.common import from_east_north_km, surface_distance_km, to_east_north_km
+from rocketjax.core.params import NUMERIC_KEYS, FlightParams
 from rocketjax.io.tables import (
     CSV_INPUT_COLUMNS,
     CSV_OUTPUT_COLUMNS,
     SamplesCsv,
     read_samples_csv,
 )
-from rocketjax.linear import linear_footprint, variance_budget
-from rocketjax.params import NUMERIC_KEYS, FlightParams
-from rocketjax.scenario import default_scenario
+from rocketjax.scenario.loader import default_scenario
+from rocketjax.solver import dispatch
+from rocketjax.solver.integrator import LANDED
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL_SOLVER = "[solver]\npowered_steps = 100\ncoast_step_s = 4.0\n"
@@ -496,7 +498,7 @@ def test_footprint_error_estimate_default_solver(tmp_path, capsys):
     import jax
 
     import rocketjax as rj
-    from rocketjax.flight import fly_with_estimate_jit
+    from rocketjax.solver.flight import fly_with_estimate_jit
 
     out = tmp_path / "est"
     assert _run(["footprint", "--samples", 40, "--seed", 3, "--out", out, "--json"]) == 0
@@ -537,7 +539,7 @@ def test_coarse_footprint_warns(small_toml, capsys):
 
 def test_memory_bounded_past_the_subsample(small_toml, tmp_path, monkeypatch):
     import rocketjax as rj
-    from rocketjax import footprint_stats
+    from rocketjax.analysis import footprint_stats
     from rocketjax.io import products
 
     sc = rj.load_scenario(small_toml)

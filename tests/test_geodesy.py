@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from geographiclib.geodesic import Geodesic
 
-from rocketjax import geodesy as G
-from rocketjax import geodesy_host as H
-from rocketjax import reference_earth as R
-from rocketjax.constants import WGS84_A_M, WGS84_B_M, WGS84_E2, WGS84_GM_M3_S2, WGS84_J2
+from rocketjax.analysis import geodesy_host as H
+from rocketjax.core.constants import WGS84_A_M, WGS84_B_M, WGS84_E2, WGS84_GM_M3_S2, WGS84_J2
+from rocketjax.model import geodesy as G
+from rocketjax.reference import earth as R
 
 WGS84 = Geodesic.WGS84
 UM = 1e-6  # [m]

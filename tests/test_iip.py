@@ -7,10 +7,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rocketjax.constants import MU_EARTH_M3_S2 as MU
-from rocketjax.constants import OMEGA_EARTH_RAD_S
-from rocketjax.constants import R_EARTH_M as R
-from rocketjax.iip import (
+from rocketjax.core.constants import MU_EARTH_M3_S2 as MU
+from rocketjax.core.constants import OMEGA_EARTH_RAD_S
+from rocketjax.core.constants import R_EARTH_M as R
+from rocketjax.model.iip import (
     IIP_BELOW_SURFACE,
     IIP_ESCAPE,
     IIP_IMPACT,
@@ -21,7 +21,7 @@ from rocketjax.iip import (
     vacuum_iip,
     vacuum_iip_batch,
 )
-from rocketjax.reference_iip import reference_vacuum_iip
+from rocketjax.reference.iip import reference_vacuum_iip
 
 T_S, GMST0_DEG = 12.0, 30.0
 
@@ -253,8 +253,8 @@ def test_drag_free_flight_lands_at_the_iip_of_its_burnout_state(iip_jit):
     down) by the simulator's own integrator lands where the vacuum IIP of its burnout state
     says; the tolerance is the integrator's landing accuracy goal, not the IIP's."""
     import rocketjax as rj
-    from rocketjax.common import surface_distance_km
-    from rocketjax.flight import as_params, fly_jit
+    from rocketjax.core.common import surface_distance_km
+    from rocketjax.solver.flight import as_params, fly_jit
 
     scn = rj.default_scenario()
     p = scn.params()._replace(cd=0.0, fuel_mass_kg=2500.0)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import rocketjax as rj
+from rocketjax.analysis.runner import ChunkStore
 from rocketjax.io import geo, products, tables
-from rocketjax.runner import ChunkStore
 
 KML = "{http://www.opengis.net/kml/2.2}"
 SMALL = {"solver": {"powered_steps": 100, "coast_step_s": 4.0}}

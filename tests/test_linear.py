@@ -8,9 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from rocketjax import dispersion, linear
+from rocketjax.analysis import dispersion, linear
 from rocketjax.cli import main
-from rocketjax.scenario import load_scenario
+from rocketjax.scenario.loader import load_scenario
 
 # Correlated uniform inputs whose midpoints are the nominal values, so that the Jacobian at the
 # nominal (sensitivity) and at the mean inputs (footprint --method linear) is the same flight's.

@@ -8,8 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rocketjax.constants import MU_EARTH_M3_S2
-from rocketjax.orbit import KeplerElements, kepler_elements, kepler_elements_history
+from rocketjax.core.constants import MU_EARTH_M3_S2
+from rocketjax.model.orbit import KeplerElements, kepler_elements, kepler_elements_history
 
 MU = MU_EARTH_M3_S2
 TWO_PI = 2.0 * np.pi

@@ -12,8 +12,8 @@ import pytest
 from geographiclib.geodesic import Geodesic
 
 import rocketjax as rj
-from rocketjax.flight import ACCURACY_GOALS, fly_with_estimate_jit
-from rocketjax.reference import reference_flight
+from rocketjax.reference.flight import reference_flight
+from rocketjax.solver.flight import ACCURACY_GOALS, fly_with_estimate_jit
 
 MACH = {"mach": [0.0, 0.8, 1.05, 1.3, 3.0, 6.0], "cd": [0.30, 0.32, 0.48, 0.42, 0.30, 0.25]}
 SOUNDING = {"initial_mass_kg": 600.0, "fuel_mass_kg": 400.0, "mass_flow_kgps": 40.0,

@@ -11,10 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from rocketjax import reference, timescales
-from rocketjax.constants import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
-from rocketjax.params import FlightParams
-from rocketjax.reference import atmosphere_density_kgpm3, reference_flight
+from rocketjax.core import timescales
+from rocketjax.core.constants import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
+from rocketjax.core.params import FlightParams
+from rocketjax.reference import flight as reference
+from rocketjax.reference.flight import atmosphere_density_kgpm3, reference_flight
 
 SEED_EPOCH = "2021-01-11T09:15:30"
 SEED = FlightParams(cd=0.3, reference_area_m2=0.78, exhaust_velocity_mps=5000.,

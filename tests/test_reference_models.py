@@ -16,9 +16,7 @@ import numpy as np
 import pytest
 from geographiclib.geodesic import Geodesic
 
-from rocketjax import reference_air as ra
-from rocketjax import reference_earth as rearth
-from rocketjax.constants import (
+from rocketjax.core.constants import (
     OMEGA_EARTH_RAD_S,
     R_EARTH_M,
     WGS84_A_M,
@@ -26,8 +24,10 @@ from rocketjax.constants import (
     WGS84_GM_M3_S2,
     WGS84_J2,
 )
-from rocketjax.params import FlightParams, ModelConfig
-from rocketjax.reference import atmosphere_density_kgpm3, reference_flight
+from rocketjax.core.params import FlightParams, ModelConfig
+from rocketjax.reference import air as ra
+from rocketjax.reference import earth as rearth
+from rocketjax.reference.flight import atmosphere_density_kgpm3, reference_flight
 
 SEED = FlightParams(cd=0.3, reference_area_m2=0.78, exhaust_velocity_mps=5000.,
                     initial_mass_kg=4500., fuel_mass_kg=3800., mass_flow_kgps=50.,

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 import rocketjax
-from rocketjax import cli, report
+from rocketjax import cli
+from rocketjax.analysis import report
 from rocketjax.cli.nominal import format_nominal
 from rocketjax.io import geo, plots, products, tables
 

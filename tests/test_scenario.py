@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rocketjax import params
-from rocketjax.params import (
+from rocketjax.core import params
+from rocketjax.core.params import (
     LAUNCH_KEYS,
     NUMERIC_KEYS,
     SEED_GROUND_STATION,
@@ -27,7 +27,7 @@ from rocketjax.params import (
     FlightParams,
     SolverConfig,
 )
-from rocketjax.scenario import (
+from rocketjax.scenario.loader import (
     DEFAULT_DISPERSION,
     DispersionEntry,
     DispersionSpec,
@@ -672,7 +672,7 @@ def test_replace_validates(tmp_path):
 def timescales(monkeypatch):
     """The real rocketjax.timescales, or (until it exists) a stub of its two functions."""
     try:
-        from rocketjax import timescales as ts
+        from rocketjax.core import timescales as ts
     except ImportError:
         ts = types.ModuleType("rocketjax.timescales")
 

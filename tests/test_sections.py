@@ -7,8 +7,8 @@ import hashlib
 import numpy as np
 import pytest
 
-from rocketjax import sections as sec
-from rocketjax.scenario import ScenarioError
+from rocketjax.scenario import sections as sec
+from rocketjax.scenario.loader import ScenarioError
 
 ATM = {"model": "table", "altitude_m": [0.0, 1000.0, 5000.0],
        "density_kgpm3": [1.2, 1.1, 0.7], "temperature_k": [288.0, 281.0, 255.0]}

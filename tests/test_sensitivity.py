@@ -23,11 +23,12 @@ import numpy as np
 import pytest
 
 import rocketjax as rj
-from rocketjax import cli, sensitivity
-from rocketjax.constants import R_EARTH_M
-from rocketjax.flight import fly
-from rocketjax.reference import reference_flight
-from rocketjax.sensitivity import INPUTS, OUTPUTS
+from rocketjax import cli
+from rocketjax.analysis import sensitivity
+from rocketjax.analysis.sensitivity import INPUTS, OUTPUTS
+from rocketjax.core.constants import R_EARTH_M
+from rocketjax.reference.flight import reference_flight
+from rocketjax.solver.flight import fly
 
 SCEN = rj.default_scenario()
 BASE = SCEN.params()
@@ -279,7 +280,7 @@ def vmap_jacfwd_4():
 @pytest.mark.slow
 def test_batch_jacobian_matches_vmap_of_jacfwd(vmap_jacfwd_4):
     """The tangent-major batch Jacobian equals vmap(jacfwd) flight by flight."""
-    from rocketjax.sensitivity import batch_jacobian
+    from rocketjax.analysis.sensitivity import batch_jacobian
 
     base, jv = vmap_jacfwd_4
     jb = batch_jacobian(base, {"azimuth_deg": _BJ_AZ, "elevation_deg": _BJ_EL},
@@ -290,7 +291,8 @@ def test_batch_jacobian_matches_vmap_of_jacfwd(vmap_jacfwd_4):
 
 def test_batch_jacobian_blocks(vmap_jacfwd_4, monkeypatch):
     """Several compiled blocks (the last one padded) give each flight its own Jacobian."""
-    from rocketjax import dispatch, sensitivity
+    from rocketjax.analysis import sensitivity
+    from rocketjax.solver import dispatch
 
     monkeypatch.setattr(dispatch, "LANES_PER_DEVICE", 64)
     assert dispatch.block_size(130, 1) == 64
@@ -315,7 +317,7 @@ def test_batch_jacobian_blocks(vmap_jacfwd_4, monkeypatch):
 
 def test_batch_jacobian_nan_for_flights_that_do_not_land():
     """A flight still up at the horizon has no landing point: its Jacobian row is NaN."""
-    from rocketjax.sensitivity import batch_jacobian
+    from rocketjax.analysis.sensitivity import batch_jacobian
 
     cfg = _BJ_CFG._replace(max_flight_time_s=600.0)  # the seed flight lands at 1,075 s
     base = rj.as_params(rj.default_scenario().params())

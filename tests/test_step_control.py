@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 import rocketjax as rj
-from rocketjax import integrator
-from rocketjax.constants import R_EARTH_M
-from rocketjax.dynamics import vehicle_from_params
-from rocketjax.flight import ACCURACY_GOALS, fly_with_estimate_jit
-from rocketjax.reference import reference_flight
+from rocketjax.core.constants import R_EARTH_M
+from rocketjax.model.dynamics import vehicle_from_params
+from rocketjax.reference.flight import reference_flight
+from rocketjax.solver import integrator
+from rocketjax.solver.flight import ACCURACY_GOALS, fly_with_estimate_jit
 
 BASE = rj.default_scenario().params()
 CFG = rj.SolverConfig()

@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from rocketjax import cli, sweep
+from rocketjax import cli
+from rocketjax.analysis import sweep
 from rocketjax.cli.sweep import parse_grid
 from rocketjax.io.tables import CSV_COLUMNS, read_samples_csv
 

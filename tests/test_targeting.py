@@ -14,9 +14,11 @@ import numpy as np
 import pytest
 
 import rocketjax as rj
-from rocketjax import cli, dispatch, targeting
-from rocketjax.constants import R_EARTH_M
-from rocketjax.reference import reference_flight
+from rocketjax import cli
+from rocketjax.analysis import targeting
+from rocketjax.core.constants import R_EARTH_M
+from rocketjax.reference.flight import reference_flight
+from rocketjax.solver import dispatch
 
 SCEN = rj.default_scenario()
 BASE = SCEN.params()  # azimuth 90, elevation 60

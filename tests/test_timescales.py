@@ -5,7 +5,7 @@ import datetime as dt
 import numpy as np
 import pytest
 
-from rocketjax import timescales as ts
+from rocketjax.core import timescales as ts
 
 SEED_EPOCH = "2021-01-11T09:15:30"
 

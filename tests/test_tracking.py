@@ -6,9 +6,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rocketjax.constants import R_EARTH_M
-from rocketjax.frames import enu_to_ecef_matrix, lla_to_ecef, topocentric_vector
-from rocketjax.tracking import (
+from rocketjax.core.constants import R_EARTH_M
+from rocketjax.model.frames import enu_to_ecef_matrix, lla_to_ecef, topocentric_vector
+from rocketjax.model.tracking import (
     LookAngles,
     look_angles,
     station_ecef,

@@ -7,8 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rocketjax import reference_air as ra
-from rocketjax import ussa1976 as us
+from rocketjax.model import ussa1976 as us
+from rocketjax.reference import air as ra
 
 # Compiled once for the whole module: (n,) altitudes -> (n,) rho, drho/dz, T.
 _density = jax.jit(jax.vmap(us.density))

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rocketjax import vecmath
+from rocketjax.core import vecmath
 
 
 def _ulps(got, ref):

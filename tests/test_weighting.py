@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rocketjax.reference import reference_flight
-from rocketjax.weighting import radii_of_curvature_m, wind_jacobian, wind_weighting
+from rocketjax.analysis.weighting import radii_of_curvature_m, wind_jacobian, wind_weighting
+from rocketjax.reference.flight import reference_flight
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import test_physics  # noqa: E402  (the flights of the physics tests)

@@ -11,9 +11,9 @@ from scipy.special import erf, ndtr
 from scipy.stats import beta, chi2
 from shapely.geometry import MultiPolygon, Polygon, box
 
-from rocketjax import common, geodesy_host
-from rocketjax.footprint_stats import ellipses as sigma_ellipses
-from rocketjax.zones import (
+from rocketjax.analysis import geodesy_host
+from rocketjax.analysis.footprint_stats import ellipses as sigma_ellipses
+from rocketjax.analysis.zones import (
     Zone,
     ZoneFileError,
     clopper_pearson,
@@ -26,6 +26,7 @@ from rocketjax.zones import (
     zone_table,
     zones_from_geojson,
 )
+from rocketjax.core import common
 
 COV = np.array([[4.0, 1.5], [1.5, 2.0]])  # km^2, anisotropic and tilted
 

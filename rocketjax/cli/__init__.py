@@ -15,10 +15,9 @@ import sys
 import threading
 from pathlib import Path
 
-from .._version import __version__
-from ..cpu import configure_cpu
-from . import footprint, iip, nominal, sensitivity, sweep, target
-from .shell import (
+from rocketjax._version import __version__
+from rocketjax.cli import footprint, iip, nominal, sensitivity, sweep, target
+from rocketjax.cli.shell import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
     EXIT_NOT_CONVERGED,
@@ -34,6 +33,7 @@ from .shell import (
     dumps,
     enable_compilation_cache,
 )
+from rocketjax.solver.cpu import configure_cpu
 
 __all__ = ["main", "build_parser", "UsageError", "CommandResult", "dumps", "EXIT_OK",
            "EXIT_BAD_INPUT", "EXIT_UNREACHABLE", "EXIT_NOT_CONVERGED", "EXIT_INTERRUPTED",
@@ -111,7 +111,7 @@ def _on_sigterm(signum, frame):
 def main(argv=None) -> int:
     """Run one command; returns its exit status."""
     configure_cpu(strict=False)  # in-process calls (tests, scripts) keep JAX's running setup
-    from ..scenario import ScenarioError, load_scenario
+    from rocketjax.scenario.loader import ScenarioError, load_scenario
 
     created: list[Path] = []
     previous = None

@@ -47,8 +47,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..runner import OUTPUT_FIELDS, Chunk, ChunkStore
-from .shell import (
+from rocketjax.analysis.runner import OUTPUT_FIELDS, Chunk, ChunkStore
+from rocketjax.cli.shell import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
     EXIT_NOT_CONVERGED,
@@ -458,7 +458,7 @@ def _deal(n_chunks: int, done, num_processes: int) -> dict:
 
 
 def _plan_of(scenario, n, seed, chunk, method, done) -> dict:
-    from ..scenario import scenario_hash
+    from rocketjax.scenario.loader import scenario_hash
 
     return {"n_samples": int(n), "seed": int(seed), "chunk": int(chunk), "method": method,
             "scenario_sha256": scenario_hash(scenario), "done": sorted(int(i) for i in done)}
@@ -542,7 +542,7 @@ def run_worker(scenario, args, cl: Cluster, link: _Link) -> CommandResult:
     Writes no file. Returns its own small report (``process_id``, ``n_flown`` ...)."""
     import jax
 
-    from ..runner import RunStats, run_samples
+    from rocketjax.analysis.runner import RunStats, run_samples
 
     t0 = time.perf_counter()
 

@@ -17,15 +17,15 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from .. import footprint_stats
-from ..footprint import METHODS, monte_carlo, run_estimate
-from ..io import products
-from ..io.jsonfile import remove_stale_temporaries, write_json
-from ..io.products import write_footprint_files
-from ..runner import ChunkStore, default_chunk, sample_names
-from ..scenario import scenario_hash
-from . import distributed
-from .shell import CommandResult, UsageError, open_probability, positive_int
+from rocketjax.analysis import footprint_stats
+from rocketjax.analysis.footprint import METHODS, monte_carlo, run_estimate
+from rocketjax.analysis.runner import ChunkStore, default_chunk, sample_names
+from rocketjax.cli import distributed
+from rocketjax.cli.shell import CommandResult, UsageError, open_probability, positive_int
+from rocketjax.io import products
+from rocketjax.io.jsonfile import remove_stale_temporaries, write_json
+from rocketjax.io.products import write_footprint_files
+from rocketjax.scenario.loader import scenario_hash
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "estimate_warnings"]
 
@@ -75,7 +75,7 @@ def load_zone_file(args):
     """The zones of ``--zones`` (None without it); a bad file is a one-line UsageError."""
     if getattr(args, "zones", None) is None:
         return None
-    from ..zones import ZoneFileError, load_zones
+    from rocketjax.analysis.zones import ZoneFileError, load_zones
 
     try:
         return load_zones(args.zones)
@@ -90,7 +90,7 @@ def with_probabilities(result, probabilities):
         return result
     import dataclasses
 
-    from ..zones import with_probability_ellipses
+    from rocketjax.analysis.zones import with_probability_ellipses
 
     stats = dict(result.statistics)
     stats["ellipses"] = with_probability_ellipses(stats.get("ellipses"), probabilities)
@@ -106,10 +106,10 @@ def zone_rows(result, zones):
     step limit, inaccurate) are unknown; the linear Gaussian is the result's, or computed here
     when the method had none. Runs past the samples kept in memory count the kept ones (the
     table says so in ``zones_subsample``)."""
-    from ..common import has_impact_point
-    from ..integrator import NO_IMPACT
-    from ..linear import linear_footprint
-    from ..zones import zone_table
+    from rocketjax.analysis.linear import linear_footprint
+    from rocketjax.analysis.zones import zone_table
+    from rocketjax.core.common import has_impact_point
+    from rocketjax.solver.integrator import NO_IMPACT
 
     lin = result.linear
     if lin is None:

@@ -17,11 +17,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..common import DEG
-from ..corridor import CORRIDOR_SIGMA, iip_corridor, iip_trace
-from ..io.jsonfile import write_json
-from ..io.products import write_iip_files
-from .shell import CommandResult, UsageError, positive_float, positive_int
+from rocketjax.analysis.corridor import CORRIDOR_SIGMA, iip_corridor, iip_trace
+from rocketjax.cli.shell import CommandResult, UsageError, positive_float, positive_int
+from rocketjax.core.common import DEG
+from rocketjax.io.jsonfile import write_json
+from rocketjax.io.products import write_iip_files
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "corridor_dict"]
 
@@ -61,7 +61,7 @@ def add_arguments(p) -> None:
 
 @jax.jit
 def _track_lla(theta_rad, r_eci_m, geodetic):
-    from .. import frames, geodesy
+    from rocketjax.model import frames, geodesy
 
     r = frames.eci_to_ecef(theta_rad, r_eci_m)
     lat_c, lon, _ = frames.ecef_to_lla(r)
@@ -72,7 +72,7 @@ def _track_lla(theta_rad, r_eci_m, geodetic):
 def _ground_track(scenario):
     """(lat [deg], lon [deg], powered) of the nominal flight's ground track in the rotating
     frame (geodetic latitude on WGS 84, as the impact points)."""
-    from ..flight import as_params, fly_history
+    from rocketjax.solver.flight import as_params, fly_history
 
     h = fly_history(as_params(scenario.params()), scenario.solver)
     lat, lon = jax.device_get(_track_lla(jnp.asarray(h.theta_rad), jnp.asarray(h.r_eci_m),
@@ -176,7 +176,7 @@ def run(scenario, args) -> CommandResult:
         n = int(args.samples)
         store, chunk = None, args.chunk
         if out is not None:  # the chunks are kept, for --resume
-            from .footprint import prepare_run_store
+            from rocketjax.cli.footprint import prepare_run_store
 
             rows = n * len(points)
             store, chunk, record = prepare_run_store(

@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ..io.products import write_nominal_files
-from ..report import FRAMES, SEED_FRAME_SPHERE_ONLY, nominal
-from .shell import CommandResult, UsageError
+from rocketjax.analysis.report import FRAMES, SEED_FRAME_SPHERE_ONLY, nominal
+from rocketjax.cli.shell import CommandResult, UsageError
+from rocketjax.io.products import write_nominal_files
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "format_nominal",
            "format_estimate", "estimate_warnings"]

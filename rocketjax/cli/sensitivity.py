@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 
-from ..io.jsonfile import write_json
-from ..sensitivity import OUTPUTS, sensitivities, unit_of
-from .shell import CommandResult
+from rocketjax.analysis.sensitivity import OUTPUTS, sensitivities, unit_of
+from rocketjax.cli.shell import CommandResult
+from rocketjax.io.jsonfile import write_json
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "format_table",
            "format_wind_weighting", "run"]

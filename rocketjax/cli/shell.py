@@ -8,8 +8,8 @@ import math
 import re
 from dataclasses import dataclass, field
 
-from ..cache import enable_compilation_cache
-from ..io.jsonfile import dumps
+from rocketjax.io.jsonfile import dumps
+from rocketjax.solver.cache import enable_compilation_cache
 
 __all__ = [
     "EXIT_OK",

@@ -8,11 +8,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dispersion import STATUS_NAMES
-from ..io.jsonfile import remove_stale_temporaries, write_json
-from ..io.products import write_sweep_files
-from ..sweep import MAX_GRIDS, MAX_POINTS, check_grid_key, check_grid_values, grid_sweep
-from .shell import CommandResult, UsageError
+from rocketjax.analysis.dispersion import STATUS_NAMES
+from rocketjax.analysis.sweep import (
+    MAX_GRIDS,
+    MAX_POINTS,
+    check_grid_key,
+    check_grid_values,
+    grid_sweep,
+)
+from rocketjax.cli.shell import CommandResult, UsageError
+from rocketjax.io.jsonfile import remove_stale_temporaries, write_json
+from rocketjax.io.products import write_sweep_files
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "parse_grid", "grid_table", "run"]
 

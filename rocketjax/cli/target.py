@@ -7,13 +7,9 @@ import time
 
 import jax
 
-from ..aiming import AimInputError, robust_aim, wind_correction
-from ..common import from_east_north_km, surface_distance_km, wrap_180_deg
-from ..flight import as_params, fly_with_estimate_jit
-from ..integrator import STATUS_NAMES
-from ..io.jsonfile import write_json
-from ..targeting import MAX_RANGE_KM, aim
-from .shell import (
+from rocketjax.analysis.aiming import AimInputError, robust_aim, wind_correction
+from rocketjax.analysis.targeting import MAX_RANGE_KM, aim
+from rocketjax.cli.shell import (
     EXIT_NOT_CONVERGED,
     EXIT_OK,
     EXIT_UNREACHABLE,
@@ -22,6 +18,10 @@ from .shell import (
     finite_float,
     positive_int,
 )
+from rocketjax.core.common import from_east_north_km, surface_distance_km, wrap_180_deg
+from rocketjax.io.jsonfile import write_json
+from rocketjax.solver.flight import as_params, fly_with_estimate_jit
+from rocketjax.solver.integrator import STATUS_NAMES
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run"]
 
@@ -204,7 +204,7 @@ def _point_along_azimuth(scenario, range_km):
     p = scenario.params()
     lat0, lon0, az = float(p.latitude_deg), float(p.longitude_deg), float(p.azimuth_deg)
     if scenario.solver.model.earth == "wgs84":
-        from ..geodesy_host import geodesic_direct_deg
+        from rocketjax.analysis.geodesy_host import geodesic_direct_deg
         lat, lon = geodesic_direct_deg(lat0, lon0, az, range_km * 1e3)
     else:
         a = math.radians(az)

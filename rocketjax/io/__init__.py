@@ -6,10 +6,10 @@ and GeoJSON, cut at the antimeridian), ``tables`` the CSV files, ``jsonfile`` st
 ``plots`` and ``maps`` the figures (imported only when a figure is drawn: they load matplotlib).
 """
 
-from .geo import Document, Feature, Folder, Style, write_geojson, write_kml
-from .jsonfile import dumps, write_json
-from .products import write_footprint_files, write_nominal_files, write_sweep_files
-from .tables import SamplesCsv, read_samples_csv, write_samples_csv
+from rocketjax.io.geo import Document, Feature, Folder, Style, write_geojson, write_kml
+from rocketjax.io.jsonfile import dumps, write_json
+from rocketjax.io.products import write_footprint_files, write_nominal_files, write_sweep_files
+from rocketjax.io.tables import SamplesCsv, read_samples_csv, write_samples_csv
 
 __all__ = [
     "Document",

@@ -20,7 +20,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from ..common import wrap_180_deg
+from rocketjax.core.common import wrap_180_deg
 
 __all__ = [
     "KML_NS",

@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 
-from ..common import DEG, R_EARTH_KM, is_landed
-from ..footprint_stats import PERCENTILES, local_map
-from .plots import new_figure, save_figure
+from rocketjax.analysis.footprint_stats import PERCENTILES, local_map
+from rocketjax.core.common import DEG, R_EARTH_KM, is_landed
+from rocketjax.io.plots import new_figure, save_figure
 
 __all__ = [
     "MAX_PLOT_POINTS",

@@ -20,7 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, MultipleLocator
 
-from ..constants import R_EARTH_M
+from rocketjax.core.constants import R_EARTH_M
 
 __all__ = [
     "plot_eci_state",

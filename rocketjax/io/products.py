@@ -14,10 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..constants import R_EARTH_M
-from .geo import Document, Feature, Folder, Style, write_geojson, write_kml
-from .jsonfile import write_json
-from .tables import GROUND_TRACK_COLUMNS, TRAJECTORY_COLUMNS, write_samples_csv, write_table
+from rocketjax.core.constants import R_EARTH_M
+from rocketjax.io.geo import Document, Feature, Folder, Style, write_geojson, write_kml
+from rocketjax.io.jsonfile import write_json
+from rocketjax.io.tables import (
+    GROUND_TRACK_COLUMNS,
+    TRAJECTORY_COLUMNS,
+    write_samples_csv,
+    write_table,
+)
 
 __all__ = [
     "NOMINAL_FILES",
@@ -134,7 +139,7 @@ def ground_track_document(result) -> Document:
 def _physics_figures(result, out) -> list:
     """``cd.png`` with an ``[aerodynamics]`` table and ``wind.png`` with a ``[wind]`` profile
     (the wind as flown: the nominal member, scale and direction)."""
-    from . import plots
+    from rocketjax.io import plots
 
     scenario, h, doc = result.scenario, result.flight.history, result.doc
     p = result.flight.params
@@ -160,7 +165,7 @@ def write_nominal_files(result, out_dir) -> list:
     """Write the report's figures and the flight's files (``NOMINAL_FILES``) of a
     ``report.NominalResult`` into ``out_dir`` (created if needed); Earth-fixed values in the
     result's frame. Returns the written ``Path``s."""
-    from . import plots  # matplotlib only when figures are written
+    from rocketjax.io import plots  # matplotlib only when figures are written
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -250,7 +255,7 @@ def footprint_document(result, with_points: bool = True, zones=None, zone_rows=N
     the landed samples of a ``footprint.MonteCarloResult`` as a map document; with ``zones``
     (``zones.Zone``s) and their ``zone_rows`` (the JSON ``zones`` table, in zone order) also the
     hazard zones, each with its impact probability."""
-    from .maps import ellipse_label
+    from rocketjax.io.maps import ellipse_label
 
     rings = []
     for method, k, p, la, lo in result.ellipse_rings():
@@ -300,7 +305,7 @@ def write_footprint_files(result, out_dir, zones=None, zone_rows=None) -> list:
     into ``out_dir``; ``zones`` (``zones.Zone``s) are outlined on ``footprint.png``, and with
     their ``zone_rows`` (the JSON ``zones`` table) written into the KML and GeoJSON with their
     probabilities. Returns the file names in that order."""
-    from .maps import plot_footprint, plot_histograms
+    from rocketjax.io.maps import plot_footprint, plot_histograms
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -337,7 +342,7 @@ def write_footprint_files(result, out_dir, zones=None, zone_rows=None) -> list:
 def write_sweep_files(result, out_dir) -> list:
     """Write ``samples.csv`` and ``sweep.png`` of a ``sweep.SweepResult`` into ``out_dir``.
     Returns the file names."""
-    from .maps import plot_sweep
+    from rocketjax.io.maps import plot_sweep
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -367,7 +372,7 @@ def iip_document(trace, launch=None) -> Document:
     """An IIP trace (``corridor.IIPTrace``) as a map document: the trace as a line (one per run
     of consecutive cut times with an impact point; cut at the antimeridian by the writers), each
     impact point with its cut time, and the launch site ``(lat, lon)`` when given."""
-    from ..flight import status_name
+    from rocketjax.solver.flight import status_name
 
     lat, lon = np.asarray(trace.landing_lat_deg, float), np.asarray(trace.landing_lon_deg, float)
     t = np.asarray(trace.cut_time_s, float)
@@ -446,8 +451,8 @@ def write_iip_files(out_dir, trace, track=None, corridor=None, launch=None) -> l
     and, with ``corridor`` (``corridor.IIPCorridor``), ``corridor.geojson`` and ``corridor.kml``
     into ``out_dir``. ``track``: the nominal ground track ``(lat, lon, powered)`` for the figure;
     ``launch``: ``(lat, lon)`` [deg]. Returns the file names."""
-    from ..flight import status_name
-    from .maps import plot_iip
+    from rocketjax.io.maps import plot_iip
+    from rocketjax.solver.flight import status_name
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dispersion import STATUS_NAMES
-from ..params import LAUNCH_KEYS, SCALE_KEYS, VEHICLE_KEYS, FlightParams
-from .jsonfile import temporary_path
+from rocketjax.analysis.dispersion import STATUS_NAMES
+from rocketjax.core.params import LAUNCH_KEYS, SCALE_KEYS, VEHICLE_KEYS, FlightParams
+from rocketjax.io.jsonfile import temporary_path
 
 __all__ = [
     "CSV_INPUT_COLUMNS",

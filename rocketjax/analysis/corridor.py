@@ -1,0 +1,208 @@
+"""Instantaneous impact points along the powered flight, and their dispersed corridor.
+
+The IIP at a cut time t is where the vehicle comes down if its thrust stops at t. A thrust cut at
+t is the same flight with ``fuel_mass_kg = mass_flow_kgps * t`` (the same thrust and mass flow up
+to t, then the unburnt propellant stays on board), so the IIPs of every cut time are one vmapped
+batch of flights over that fuel mass (:func:`iip_trace`):
+
+* the classical (vacuum) IIP: the coast after the cut flown without drag
+  (``ModelConfig.drag_after_burnout = False``) under the Earth model's gravity (point mass on the
+  sphere, J2 on WGS84) down to height 0 on the rotating Earth; on the sphere this is the two-body
+  fall of ``rocketjax.iip.vacuum_iip``, which the tests check it against;
+* with ``drag=True``: the model flown on from t with the thrust off (atmosphere, cd, wind).
+
+:func:`iip_corridor` flies the trace of every Monte Carlo sample of the scenario's
+``[dispersion]`` (a cut time past a sample's burnout uses its burnout state) and gives, per cut
+time, the mean IIP, its east/north covariance about the mean and its 3-sigma ellipse, and the
+corridor they sweep (the union of the convex hulls of successive ellipses, ``shapely``). Cut
+times: every ``every_s`` seconds from 0, and burnout.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import jax
+import numpy as np
+
+from rocketjax.analysis import dispersion
+from rocketjax.analysis.footprint_stats import ellipse_axes, ellipse_ring, mean_point
+from rocketjax.analysis.runner import RunStats, run_batches, sample_names
+from rocketjax.core.common import has_impact_point
+from rocketjax.core.params import host_params
+from rocketjax.solver.flight import fly_batch
+
+__all__ = ["IIPTrace", "cut_times", "iip_trace", "IIPCorridor", "iip_corridor"]
+
+CORRIDOR_SIGMA = 3.0
+
+
+def cut_times(burnout_time_s: float, every_s: float = 1.0) -> np.ndarray:
+    """Cut times [s]: 0, every_s, 2 every_s, ... before burnout, and burnout."""
+    if not every_s > 0.0 or not math.isfinite(every_s):
+        raise ValueError(f"the cut interval must be a positive number of seconds, got {every_s}")
+    n = int(math.floor(burnout_time_s / every_s * (1.0 - 1e-12))) + 1
+    t = np.arange(n) * every_s
+    t = t[t < burnout_time_s]
+    return np.concatenate([t, [burnout_time_s]])
+
+
+def _cfg(scenario, drag: bool):
+    cfg = scenario.solver
+    return cfg._replace(model=cfg.model._replace(drag_after_burnout=bool(drag)))
+
+
+@dataclass
+class IIPTrace:
+    """The IIP at every cut time of one flight. Arrays of the cut times' length."""
+
+    cut_time_s: np.ndarray
+    landing_lat_deg: np.ndarray  # NaN where the status is not a ground impact
+    landing_lon_deg: np.ndarray
+    range_km: np.ndarray  # from the launch point
+    flight_time_s: np.ndarray  # impact time after launch
+    status: np.ndarray  # int32, rocketjax.STATUS_NAMES (no_impact: the cut is in orbit)
+    drag: bool
+
+    def points(self) -> list[dict]:
+        """The JSON ``points``: ``{cut_time_s, landing_lat_deg, landing_lon_deg, range_km,
+        flight_time_s, status}`` per cut time (status names)."""
+        from rocketjax.solver.flight import status_name
+
+        return [{"cut_time_s": float(self.cut_time_s[i]),
+                 "landing_lat_deg": float(self.landing_lat_deg[i]),
+                 "landing_lon_deg": float(self.landing_lon_deg[i]),
+                 "range_km": float(self.range_km[i]),
+                 "flight_time_s": float(self.flight_time_s[i]),
+                 "status": status_name(self.status[i])} for i in range(len(self.cut_time_s))]
+
+
+def iip_trace(scenario, every_s: float = 1.0, drag: bool = False, params=None) -> IIPTrace:
+    """The IIPs of the scenario's nominal flight (or of ``params``) at every cut time.
+
+    One vmapped batch over the cut times' fuel masses. The status of a cut is the flight's:
+    ``landed`` (came down unpowered), ``no_impact`` (in orbit at the horizon), or a failure.
+    """
+    p = host_params(params if params is not None else scenario.params())
+    tb = p.fuel_mass_kg / p.mass_flow_kgps
+    t = cut_times(tb, every_s)
+    fuel = np.minimum(p.mass_flow_kgps * t, p.fuel_mass_kg)
+    fuel[-1] = p.fuel_mass_kg  # burnout exactly
+    s = jax.device_get(fly_batch(p, {"fuel_mass_kg": fuel}, _cfg(scenario, drag), extrema=False))
+    st = np.asarray(s.status)
+    ok = has_impact_point(st)
+    nan = np.where(ok, 1.0, np.nan)
+    return IIPTrace(t, np.asarray(s.landing_lat_deg) * nan, np.asarray(s.landing_lon_deg) * nan,
+                    np.asarray(s.range_km) * nan, np.asarray(s.flight_time_s) * nan, st, drag)
+
+
+@dataclass
+class IIPCorridor:
+    """The dispersed IIP corridor: per cut time the Monte Carlo IIP statistics.
+
+    ``mean_lat_deg``/``mean_lon_deg`` (K,), ``cov_en_km2`` (K, 2, 2) east/north about the mean,
+    ``n_impact`` (K,) samples with an impact point, ``ellipses`` (K,) dicts of the 3-sigma
+    ellipse (semi-major/minor km, orientation deg, and its ``ring`` of (lat, lon)), and
+    ``envelope``: the corridor they sweep (the union of the convex hulls of successive ellipses)
+    as a list of (lat, lon) rings (outer boundaries).
+    """
+
+    cut_time_s: np.ndarray
+    n_samples: int
+    seed: int
+    n_impact: np.ndarray
+    mean_lat_deg: np.ndarray
+    mean_lon_deg: np.ndarray
+    cov_en_km2: np.ndarray
+    ellipses: list
+    envelope: list
+    drag: bool
+    n_resumed: int = 0  # flights (sample x cut time) loaded from a resumed run's chunks
+
+
+def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float = 1.0,
+                 drag: bool = False, chunk: int | None = None, devices=None,
+                 store=None) -> IIPCorridor:
+    """The IIP corridor of ``n_samples`` Monte Carlo samples (the same draws as ``footprint``
+    with that seed) at the nominal's cut times; see the module docstring. The flights are the
+    (sample, cut time) pairs, sample-major, in chunks of ``chunk`` (default at most 8,192);
+    ``store`` (``runner.ChunkStore``): finished chunks are saved there, and loaded instead of
+    flown when present (a resumed run; the results do not depend on it)."""
+    from shapely.geometry import Polygon
+    from shapely.ops import unary_union
+
+    from rocketjax.core.common import to_east_north_km
+
+    base = host_params(scenario.params())
+    t = cut_times(base.fuel_mass_kg / base.mass_flow_kgps, every_s)
+    k = len(t)
+    spec = scenario.dispersion
+    names = tuple(sorted(set(sample_names(spec)) | {"fuel_mass_kg"}))
+
+    def values_fn(start, count):
+        # rows are (sample, cut) pairs, sample-major: row = sample * K + cut
+        rows = np.arange(start, start + count)
+        i, j = rows // k, rows % k
+        s0, s1 = int(i.min()), int(i.max()) + 1
+        draws = (dispersion.sample_inputs(spec, base, seed, s0, s1 - s0) if spec.entries
+                 else {})
+        vals = {n: np.asarray(draws[n])[i - s0] if n in draws
+                else np.full(count, float(getattr(base, n))) for n in names}
+        mdot = vals.get("mass_flow_kgps", np.full(count, base.mass_flow_kgps))
+        fuel_total = vals["fuel_mass_kg"]
+        vals["fuel_mass_kg"] = np.where(j == k - 1, fuel_total,
+                                        np.minimum(mdot * t[j], fuel_total))
+        return vals
+
+    n = int(n_samples) * k
+    stats = RunStats()
+    chunks = run_batches(base, names, values_fn, n, chunk or min(n, 8192), _cfg(scenario, drag),
+                         devices=devices, store=store, stats=stats)
+    lat = np.full(n, np.nan)
+    lon = np.full(n, np.nan)
+    for ch in chunks:
+        sl = slice(ch.start, ch.start + ch.count)
+        ok = has_impact_point(ch.outputs["status"])
+        lat[sl] = np.where(ok, ch.outputs["landing_lat_deg"], np.nan)
+        lon[sl] = np.where(ok, ch.outputs["landing_lon_deg"], np.nan)
+    lat, lon = lat.reshape(n_samples, k), lon.reshape(n_samples, k)
+
+    mlat, mlon = np.full(k, np.nan), np.full(k, np.nan)
+    cov = np.full((k, 2, 2), np.nan)
+    n_imp = np.zeros(k, int)
+    ells, polys = [], []
+    for j in range(k):
+        ok = np.isfinite(lat[:, j]) & np.isfinite(lon[:, j])
+        n_imp[j] = int(ok.sum())
+        if n_imp[j] < 3:
+            ells.append(None)
+            continue
+        mlat[j], mlon[j] = mean_point(lat[ok, j], lon[ok, j])
+        e, nn = to_east_north_km(lat[ok, j], lon[ok, j], mlat[j], mlon[j])
+        cov[j] = np.cov(np.stack([e, nn]))
+        a, b, o = ellipse_axes(cov[j])
+        rlat, rlon = ellipse_ring(cov[j], CORRIDOR_SIGMA, mlat[j], mlon[j])
+        ells.append({"sigma": CORRIDOR_SIGMA, "semi_major_km": CORRIDOR_SIGMA * a,
+                     "semi_minor_km": CORRIDOR_SIGMA * b, "orientation_deg": o,
+                     "ring": (np.asarray(rlat), np.asarray(rlon))})
+        polys.append(Polygon(_unwrapped(np.asarray(rlon), base.longitude_deg, np.asarray(rlat))))
+    envelope = []
+    if polys:
+        # the corridor swept between consecutive cut times: the union of the convex hulls of
+        # each pair of successive ellipses
+        hulls = [polys[0].buffer(0)] + [unary_union([a, b]).convex_hull
+                                        for a, b in zip(polys[:-1], polys[1:])]
+        u = unary_union([pg.buffer(0) for pg in hulls])
+        for g in getattr(u, "geoms", [u]):
+            x, y = g.exterior.coords.xy
+            envelope.append((np.asarray(y), (np.asarray(x) + 180.0) % 360.0 - 180.0))
+    return IIPCorridor(t, int(n_samples), int(seed), n_imp, mlat, mlon, cov, ells, envelope,
+                       drag, stats.n_loaded)
+
+
+def _unwrapped(lon_deg, lon0_deg, lat_deg):
+    """(lon, lat) pairs with the longitudes unwrapped about ``lon0_deg`` (continuous across the
+    antimeridian, for the union in the plane)."""
+    lon = lon0_deg + ((lon_deg - lon0_deg + 180.0) % 360.0 - 180.0)
+    return list(zip(lon.tolist(), lat_deg.tolist()))

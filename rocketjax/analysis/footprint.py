@@ -1,0 +1,299 @@
+"""Landing footprints: Monte Carlo and linear covariance of a scenario's dispersion, as one result.
+
+:func:`monte_carlo` flies the samples of the scenario's ``[dispersion]`` through the runner
+(sample i depends only on (seed, i)), flies the nominal, computes the Monte Carlo statistics
+(``footprint_stats``) and the linear-covariance footprint (``linear``), and returns a
+:class:`MonteCarloResult`; ``rocketjax.io`` writes its files.
+
+The integrator's error estimate: the first ``ESTIMATE_SAMPLES`` landed samples are flown again at
+half the step sizes, in the block that flies the nominal (and the nominal at half the steps)
+through the run's own compiled function, so the estimate costs no compilation and about one
+block's time; the largest of their estimates (16/15 of the landing distance between the two
+flights) is the footprint's ``landing_error_estimate_m``.
+
+Memory is bounded for any number of samples: past ``footprint_stats.SUBSAMPLE_MAX`` samples only
+running sums are kept (``runner.collect_samples``); the counts, the mean point and the covariance
+stay exact over every sample, the quantiles, percentiles and bootstrap come from the first
+``SUBSAMPLE_MAX`` (stated under ``subsample``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import numpy as np
+
+from rocketjax.analysis.dispersion import STATUS_NAMES
+from rocketjax.analysis.footprint_stats import ellipse_ring, linear_vs_mc, local_map, mc_statistics
+from rocketjax.analysis.linear import linear_footprint
+from rocketjax.analysis.runner import (
+    OUTPUT_FIELDS,
+    ChunkStore,
+    RunStats,
+    Samples,
+    collect_samples,
+    default_chunk,
+    fly_rows,
+    run_samples,
+    sample_names,
+)
+from rocketjax.core.common import has_impact_point, is_landed, surface_distance_km
+from rocketjax.solver.dispatch import run_block_size
+from rocketjax.solver.flight import ACCURACY_GOALS, RICHARDSON_RK4
+from rocketjax.solver.integrator import IMPACT_POWERED, INACCURATE, LANDED, NO_IMPACT
+
+__all__ = ["METHODS", "ESTIMATE_SAMPLES", "MonteCarloResult", "monte_carlo", "run_estimate"]
+
+METHODS = ("mc", "linear", "both")
+ESTIMATE_SAMPLES = 8  # landed samples re-flown at half the steps for the error estimate
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    """A landing footprint: statistics, ellipses, the linear footprint, the samples.
+
+    Attributes:
+      scenario: the ``Scenario`` flown.
+      method: ``"mc"``, ``"linear"`` or ``"both"``.
+      seed: the seed of the draws.
+      statistics: the Monte Carlo statistics (``footprint_stats.mc_statistics``: ``n_samples``,
+        ``n_landed``, ``status_counts``, ``mean_lat_deg`` ... ``r95_km``, ``percentiles``,
+        ``bootstrap``; the landing values None when fewer than 3 samples landed; no samples for
+        ``method="linear"``).
+      nominal: the nominal flight's status, landing point, range, flight time and apogee.
+      linear: the linear footprint (``linear.linear_footprint`` without its variance budget),
+        or None for ``method="mc"``.
+      variance_budget: per-input shares of the linear landing variance, or None.
+      samples: the samples (``runner.Samples``: inputs and outputs in memory, or a handle on the
+        run's chunk files), or None for ``method="linear"``.
+      run: timings and counts of the run (``runner.RunStats``).
+      error_estimate: the integrator's error estimate (``landing_error_estimate_m``, the largest
+        over the re-flown samples, None when none was re-flown or one of them does not land at
+        half the steps; ``samples``, their indices; ``landing_m``, their estimates;
+        ``not_landing_at_half_steps``; ``goal_landing_m``), or None without Monte Carlo.
+      landed_map: (east [km], north [km], (lat0, lon0) [deg]) of the landed samples of
+        ``samples.outputs`` (in ``landed_points`` order) in the statistics' local map about
+        (lat0, lon0), kept so that the figures need not project them again (on WGS 84 one
+        geodesic per sample); None when fewer than 3 landed.
+    """
+
+    scenario: object
+    method: str
+    seed: int
+    statistics: dict
+    nominal: dict
+    linear: dict | None
+    variance_budget: list | None
+    samples: Samples | None
+    run: RunStats
+    error_estimate: dict | None = None
+    landed_map: tuple | None = None
+
+    @property
+    def ellipses(self):
+        """The Monte Carlo 1, 2, 3-sigma ellipses (None when fewer than 3 samples landed)."""
+        return self.statistics["ellipses"]
+
+    def landed_points(self):
+        """(lat [deg], lon [deg], sample index) arrays of the landed samples (``is_landed``);
+        None without samples."""
+        if self.samples is None:
+            return None
+        out = self.samples.outputs
+        landed = is_landed(out["status"])
+        return (out["landing_lat_deg"][landed], out["landing_lon_deg"][landed],
+                np.flatnonzero(landed))
+
+    def ellipse_rings(self, n_points: int = 145) -> list:
+        """Every ellipse as a closed ring on the map: a list of ``(method, sigma, probability, lat
+        [deg], lon [deg])``, Monte Carlo first, then linear (mapped back with the scenario's
+        Earth, ``footprint_stats.local_map``)."""
+        earth = self.scenario.solver.model.earth
+        out = []
+        for method, d in (("mc", self.statistics), ("linear", self.linear or {})):
+            if d.get("cov_en_km2") is None or d.get("mean_lat_deg") is None:
+                continue
+            for el in d["ellipses"]:
+                lat, lon = ellipse_ring(d["cov_en_km2"], el["sigma"], d["mean_lat_deg"],
+                                        d["mean_lon_deg"], n_points, earth)
+                out.append((method, el["sigma"], el["probability"], lat, lon))
+        return out
+
+    def to_dict(self) -> dict:
+        """The JSON document of ``rocketjax footprint`` (without ``files`` and ``elapsed_s``)."""
+        doc: dict = {"scenario": self.scenario.source, "method": self.method, "seed": self.seed}
+        doc.update(self.statistics)
+        doc["nominal"] = self.nominal
+        mean, nom = doc.get("mean_lat_deg"), self.nominal
+        if mean is not None and nom["landing_lat_deg"] is not None:
+            e, n = local_map(self.scenario.solver.model.earth)[0](
+                doc["mean_lat_deg"], doc["mean_lon_deg"], nom["landing_lat_deg"],
+                nom["landing_lon_deg"])
+            doc["mean_offset_from_nominal_en_km"] = [float(e), float(n)]
+        if self.linear is not None:
+            doc["linear"] = self.linear
+            if self.variance_budget is not None:
+                doc["variance_budget"] = self.variance_budget
+            if self.method == "both":
+                doc["linear_vs_mc"] = linear_vs_mc(self.linear, self.statistics,
+                                                   self.scenario.solver.model.earth)
+        est = self.error_estimate or {}
+        doc["landing_error_estimate_m"] = est.get("landing_error_estimate_m")
+        if self.error_estimate is not None:
+            doc["error_estimate"] = self.error_estimate
+        st = self.run
+        doc.update(n_devices=st.n_devices, chunk=st.chunk or None, compile_s=st.compile_s,
+                   flights_per_s=st.flights_per_s, n_flown=st.n_flown, n_resumed=st.n_loaded)
+        return doc
+
+
+def _estimate(full: dict, half: dict) -> dict:
+    """``flight.error_estimate`` and ``flight.judged_status`` on runner outputs, in NumPy (no
+    JAX dispatch on the host for a handful of flights): ``full`` and ``half`` map the output
+    names to (m,) arrays of the same flights at full and half steps. Returns ``landing_m``,
+    ``flight_time_s``, ``apogee_m`` and the judged ``status`` (INACCURATE where a trusted outcome
+    misses ``flight.ACCURACY_GOALS`` or the half-step flight ends otherwise)."""
+    k = RICHARDSON_RK4
+    fs, hs = np.asarray(full["status"]), np.asarray(half["status"])
+    impact = has_impact_point(fs) & (fs == hs)
+    with np.errstate(invalid="ignore"):
+        dist_m = 1e3 * surface_distance_km(full["landing_lat_deg"], full["landing_lon_deg"],
+                                           half["landing_lat_deg"], half["landing_lon_deg"])
+        est = {"landing_m": np.where(impact, k * dist_m, np.nan),
+               "flight_time_s": k * np.abs(full["flight_time_s"] - half["flight_time_s"]),
+               "apogee_m": k * 1e3 * np.abs(full["apogee_km"] - half["apogee_km"])}
+        g = ACCURACY_GOALS
+        miss = ((est["landing_m"] > g["landing_m"]) | (est["flight_time_s"] > g["flight_time_s"])
+                | (est["apogee_m"] > g["apogee_m"]) | (hs != fs))
+    trusted = (fs == LANDED) | (fs == IMPACT_POWERED) | (fs == NO_IMPACT)
+    est["status"] = np.where(trusted & miss, INACCURATE, fs).astype(np.int32)
+    return est
+
+
+# What a run holds, measured on the seed case (peak resident memory of runs of 0.1 and 0.4 million
+# samples, sizes of their files), for run_estimate: resident base, bytes per sample kept in memory
+# with the inputs (no store) or without them (a store holds them), bytes per sample on disk.
+_BASE_BYTES = 300e6
+_KEPT_BYTES = {False: 300.0, True: 150.0}
+_CSV_BYTES = 260.0
+
+
+def run_estimate(n_samples: int, n_dispersed: int, store: bool) -> dict:
+    """Estimated peak memory and disk of a Monte Carlo run of ``n_samples`` (memory is bounded:
+    past ``footprint_stats.SUBSAMPLE_MAX`` samples it no longer grows). ``store``: the run keeps
+    its chunk files (and so writes ``samples.csv``). Returns ``memory_bytes``, ``disk_bytes``
+    (0 without a store) and ``kept_samples``."""
+    from rocketjax.analysis.footprint_stats import SUBSAMPLE_MAX
+
+    kept = min(int(n_samples), SUBSAMPLE_MAX)
+    disk = n_samples * (_CSV_BYTES + 8.0 * (len(OUTPUT_FIELDS) + n_dispersed)) if store else 0.0
+    return {"memory_bytes": _BASE_BYTES + kept * _KEPT_BYTES[bool(store)],
+            "disk_bytes": disk, "kept_samples": kept}
+
+
+def _nominal(scenario, cfg, devices, batch=None, samples=None):
+    """The nominal flight and the error estimate, in one block of the Monte Carlo run's compiled
+    function: the nominal at full and half steps (its status judged by its estimate, as
+    ``flight.fly_with_estimate`` judges it) and the first ``ESTIMATE_SAMPLES`` landed samples of
+    ``samples`` at half the steps. Returns (nominal dict, error_estimate dict or None)."""
+    base = scenario.params()
+    names = sample_names(scenario.dispersion)
+    batch = run_block_size(1, len(devices)) if batch is None else batch
+    idx = np.zeros(0, np.int64)
+    if samples is not None:
+        idx = np.flatnonzero(is_landed(samples.outputs["status"]))[:ESTIMATE_SAMPLES]
+    picked = samples.rows(idx) if len(idx) else {k: np.zeros(0) for k in names}
+    rows = {k: np.concatenate([[float(getattr(base, k))] * 2, picked[k]]) for k in names}
+    scales = np.concatenate([[1.0, 0.5], np.full(len(idx), 0.5)])
+    out = fly_rows(base, rows, cfg, chunk=len(scales), devices=devices, pad_to=batch,
+                   step_scales=scales)
+    nom_est = _estimate({k: v[:1] for k, v in out.items()}, {k: v[1:2] for k, v in out.items()})
+    st = int(nom_est["status"][0])
+    landed = bool(is_landed(st))
+    nominal = {"status": STATUS_NAMES[st],
+               "landing_lat_deg": float(out["landing_lat_deg"][0]) if landed else None,
+               "landing_lon_deg": float(out["landing_lon_deg"][0]) if landed else None,
+               "range_km": float(out["range_km"][0]) if landed else None,
+               "flight_time_s": float(out["flight_time_s"][0]),
+               "apogee_km": float(out["apogee_km"][0]),
+               "max_q_pa": float(out["max_q_pa"][0]),
+               "landing_error_estimate_m": float(nom_est["landing_m"][0])}
+    if samples is None:
+        return nominal, None
+    est = _estimate({k: np.asarray(v)[idx] for k, v in samples.outputs.items()},
+                    {k: v[2:] for k, v in out.items()})
+    land = np.asarray(est["landing_m"], float)
+    failed = [int(i) for i, v in zip(idx, land) if not np.isfinite(v)]
+    largest = float(land.max()) if len(land) and not failed else None
+    return nominal, {"landing_error_estimate_m": largest, "samples": [int(i) for i in idx],
+                     "landing_m": [float(v) if np.isfinite(v) else None for v in land],
+                     "not_landing_at_half_steps": failed,
+                     "goal_landing_m": ACCURACY_GOALS["landing_m"]}
+
+
+def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "mc", *,
+                chunk: int | None = None, store: ChunkStore | None = None,
+                progress: bool | None = None, devices=None, remote=None) -> MonteCarloResult:
+    """The landing footprint of ``scenario`` under its ``[dispersion]``.
+
+    Args:
+      scenario: a ``Scenario``.
+      n_samples: Monte Carlo samples (ignored for ``method="linear"``).
+      seed: the seed of the draws, in [0, 2**63).
+      method: ``"mc"`` (Monte Carlo), ``"linear"`` (one Jacobian at the mean inputs) or
+        ``"both"``.
+      chunk: samples per chunk (default: ``runner.default_chunk``); it does not change results.
+      store: a ``runner.ChunkStore``: finished chunks are written there (and loaded instead of
+        flown when present, which resumes an interrupted run of the same arguments); the result's
+        samples are then a handle on those files instead of arrays in memory.
+      progress: a progress bar on stderr (None: when stderr is a terminal).
+      devices: the devices to shard the batches over (default ``jax.devices()``).
+      remote: chunks flown by other processes (``runner.run_batches``'s ``remote``; the
+        command line's multi-process runs, ``rocketjax.cli.distributed``).
+    Returns:
+      :class:`MonteCarloResult`.
+    Raises:
+      ValueError: an argument out of its range.
+    """
+    n, seed = int(n_samples), int(seed)
+    if method not in METHODS:
+        raise ValueError(f"method must be mc, linear or both, got {method}")
+    if n <= 0:
+        raise ValueError(f"n_samples must be positive, got {n}")
+    if chunk is not None and int(chunk) <= 0:
+        raise ValueError(f"chunk must be positive, got {chunk}")
+    if not 0 <= seed < 2**63:
+        raise ValueError(f"seed must be in [0, 2**63), got {seed}")
+    cfg = scenario.solver
+    devices = list(devices or jax.devices())
+    stats = RunStats(n_devices=len(devices))
+    samples = None
+    if method in ("mc", "both"):
+        chunk = max(1, min(default_chunk(n, devices) if chunk is None else int(chunk), n))
+        chunks = run_samples(scenario, n, seed, chunk, cfg=cfg, store=store, progress=progress,
+                             stats=stats, devices=devices, remote=remote)
+        samples = collect_samples(chunks, n, scenario.params(), sample_names(scenario.dispersion),
+                                  chunk, store=store, earth=cfg.model.earth)
+        mc = mc_statistics(samples.outputs, beyond=samples.beyond, earth=cfg.model.earth)
+    else:
+        mc = mc_statistics({k: np.zeros(0, np.int32 if k == "status" else np.float64)
+                            for k in OUTPUT_FIELDS}, bootstrap=False)
+    landed_map = ((mc["_east_km"], mc["_north_km"], mc["_map_centre_deg"])
+                  if "_east_km" in mc else None)
+    for private in ("_east_km", "_north_km", "_map_centre_deg"):
+        mc.pop(private, None)
+    lin = linear_footprint(scenario, cfg) if method in ("linear", "both") else None
+    if (method == "linear" and lin.get("mean_lat_deg") is not None
+            and all(e.kind == "normal" for e in scenario.dispersion.entries)):
+        # the mean-input flight of the Jacobian is the nominal: no batch function to compile
+        nominal = {"status": lin["status"], "landing_lat_deg": lin["mean_lat_deg"],
+                   "landing_lon_deg": lin["mean_lon_deg"], "range_km": lin["range_km"],
+                   "flight_time_s": lin["flight_time_s"], "apogee_km": lin["apogee_km"]}
+        estimate = None
+    else:
+        nominal, estimate = _nominal(scenario, cfg, devices, stats.batch or None, samples)
+    budget = lin.pop("variance_budget", None) if lin is not None else None
+    return MonteCarloResult(scenario, method, seed, mc, nominal, lin, budget, samples, stats,
+                            estimate, landed_map)
+

@@ -1,0 +1,399 @@
+"""Equations of motion of the point-mass rocket in ECI (seed report sections 4-6, and the physics
+beyond the seed).
+
+    r'' = g(r) + (F_thrust / m - 1/2 rho |v_rel| cd A / m) v_rel,   v_rel = v - omega x r - w
+
+Thrust F = mass_flow * exhaust_velocity along the velocity relative to the air (which co-rotates
+with the Earth and moves with the wind w), while the fuel lasts, mass m = m0 - mass_flow t, then
+zero thrust and constant mass. The models, chosen statically by ``params.ModelConfig`` and by the
+shapes of the table leaves:
+
+* Earth: "sphere" (the seed's: point-mass gravity, height |r| - R) or "wgs84" (J2 gravity,
+  height above the ellipsoid, ``rocketjax.geodesy``);
+* atmosphere: "glenn" (``rocketjax.atmosphere``), "ussa1976" (``rocketjax.ussa1976``) or "table"
+  (``rocketjax.air``), times ``density_scale``;
+* drag coefficient: constant ``cd``, or cd(Mach) from the ``[aerodynamics]`` table with the speed
+  of sound of the atmosphere; times ``cd_scale``;
+* wind: none, or the ``[wind]`` profile of the member flown (east/north against height, linear,
+  scaled and turned), in the local east/north at the vehicle.
+
+Piecewise functions of the height (the atmosphere's layers or rows, the wind's nodes) are evaluated
+in the piece the integrator carries as a mode (``Mode``), so no RK4 stage straddles a kink or a
+jump: each piece's formula is extended analytically past its bounds. cd(Mach) is evaluated from
+the whole table at every stage (its nodes are kinks only, and the integrator ends a step on every
+node it crosses). The state is a tuple of six scalars (x, y, z, vx, vy, vz) in ECI [m, m/s]:
+written for one trajectory, it vmaps to six (batch,) arrays, the layout XLA vectorises best.
+"""
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from rocketjax.core import vecmath
+from rocketjax.core.constants import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
+from rocketjax.model import air, geodesy, ussa1976
+from rocketjax.model.atmosphere import (
+    LAYER_BOUNDS_M,
+    density_from_constants,
+    layer_constants,
+    layer_of,
+)
+
+DEG = jnp.pi / 180.0
+
+
+class Vehicle(NamedTuple):
+    """Derived per-flight constants of the right-hand side (SI)."""
+
+    thrust_n: float  # mass_flow * exhaust_velocity [N]
+    initial_mass_kg: float
+    mass_flow_kgps: float
+    dry_mass_kg: float  # initial mass - fuel [kg]
+    half_cd_area_m2: float  # 0.5 * cd * reference area * cd_scale [m^2]
+    burnout_time_s: float  # fuel / mass_flow [s]
+    aero_mach: jax.Array  # (k,) Mach nodes of cd(Mach), or (0,) for a constant cd
+    aero_cd: jax.Array  # (k,) the table's cd at the nodes (unscaled) [-]
+    aero_slope: jax.Array  # (k - 1,) its slopes between nodes [per unit Mach]
+    aero_width: jax.Array  # (k - 1,) node spacings [-]
+    aero_half_area_m2: float  # 0.5 * area * cd_scale: 0.5 cd(Mach) A cd_scale is this times cd
+
+
+class Air(NamedTuple):
+    """The atmosphere and wind of one flight (tables empty when absent)."""
+
+    density_scale: float
+    atm_altitude_m: jax.Array  # (n,) "table" rows [m]
+    atm_density_kgpm3: jax.Array
+    atm_temperature_k: jax.Array
+    wind_altitude_m: jax.Array  # (w,) nodes of the member flown [m]
+    # (w,) the member flown, already times wind_scale and turned by wind_direction_deg (once
+    # per flight, not per step)
+    wind_east_mps: jax.Array
+    wind_north_mps: jax.Array
+
+
+class Physics(NamedTuple):
+    """Everything the right-hand side needs of one flight besides its state and the modes."""
+
+    veh: Vehicle
+    air: Air
+
+
+def has_wind(ph):
+    """Static: does the flight have a wind profile."""
+    return ph.air.wind_altitude_m.shape[-1] > 0
+
+
+def has_mach_table(ph):
+    """Static: is the drag coefficient a function of Mach."""
+    return ph.veh.aero_mach.shape[-1] > 0
+
+
+def physics_from_params(p):
+    """``Physics`` of a flight from its ``FlightParams`` (tables as JAX arrays)."""
+    mach = jnp.asarray(p.aero_mach)
+    half_area = 0.5 * p.reference_area_m2 * p.cd_scale
+    z = jnp.asarray(p.wind_altitude_m)
+    east, north = jnp.asarray(p.wind_east_mps), jnp.asarray(p.wind_north_mps)
+    if z.shape[-1] > 0:  # the member flown: one row of the (members, nodes) tables
+        member = jnp.clip(jnp.asarray(p.wind_member).astype(jnp.int32), 0, east.shape[0] - 1)
+        east, north = air.member_profile(east, north, member)
+    cd_nodes = jnp.asarray(p.aero_cd)
+    width = mach[1:] - mach[:-1]
+    veh = Vehicle(
+        thrust_n=p.mass_flow_kgps * p.exhaust_velocity_mps,
+        initial_mass_kg=p.initial_mass_kg,
+        mass_flow_kgps=p.mass_flow_kgps,
+        dry_mass_kg=p.initial_mass_kg - p.fuel_mass_kg,
+        half_cd_area_m2=0.5 * p.cd * p.reference_area_m2 * p.cd_scale,
+        burnout_time_s=p.fuel_mass_kg / p.mass_flow_kgps,
+        aero_mach=mach,
+        aero_cd=cd_nodes,
+        aero_slope=(cd_nodes[1:] - cd_nodes[:-1]) / jnp.where(width > 0, width, 1.0),
+        # 0 past the last real node of a table padded with +inf (whose slopes there are 0), so
+        # that no ramp is inf - inf
+        aero_width=jnp.where(jnp.isfinite(width), width, 0.0),
+        aero_half_area_m2=half_area,
+    )
+    atm = Air(
+        density_scale=p.density_scale,
+        atm_altitude_m=jnp.asarray(p.atm_altitude_m),
+        atm_density_kgpm3=jnp.asarray(p.atm_density_kgpm3),
+        atm_temperature_k=jnp.asarray(p.atm_temperature_k),
+        wind_altitude_m=z,
+        wind_east_mps=east,
+        wind_north_mps=north,
+    )
+    if z.shape[-1] > 0:
+        east, north = air.rotate_wind(east, north, p.wind_scale, p.wind_direction_deg * DEG)
+        atm = atm._replace(wind_east_mps=east, wind_north_mps=north)
+    return Physics(veh, atm)
+
+
+def vehicle_from_params(p):
+    """``Vehicle`` constants from ``FlightParams``."""
+    return physics_from_params(p).veh
+
+
+# ---------------------------------------------------------------------------------------------
+# Pieces of the height functions: the atmosphere's layers or rows, the wind's nodes
+# ---------------------------------------------------------------------------------------------
+
+_GLENN_LO = (-jnp.inf, LAYER_BOUNDS_M[1][0], LAYER_BOUNDS_M[2][0])  # the ground is its own level
+_GLENN_HI = (LAYER_BOUNDS_M[0][1], LAYER_BOUNDS_M[1][1], jnp.inf)
+
+
+def atm_piece_of(alt_m, ph, model):
+    """The atmosphere piece (layer, row interval) an altitude lies in (int32)."""
+    if model.atmosphere == "glenn":
+        return layer_of(alt_m)
+    if model.atmosphere == "ussa1976":
+        return ussa1976.piece_of(alt_m)
+    return air.table_piece_of(alt_m, ph.air.atm_altitude_m)
+
+
+def atm_piece_bounds(piece, ph, model):
+    """(lower, upper) altitude bounds of an atmosphere piece [m] (the ground is not one)."""
+    if model.atmosphere == "glenn":
+        return vecmath.pick(piece, _GLENN_LO), vecmath.pick(piece, _GLENN_HI)
+    if model.atmosphere == "ussa1976":
+        return ussa1976.piece_bounds(piece)
+    return air.table_piece_bounds(piece, ph.air.atm_altitude_m)
+
+
+def atm_constants(piece, ph, model):
+    """What the atmosphere's formula in ``piece`` needs, selected once per step."""
+    if model.atmosphere == "glenn":
+        return layer_constants(piece)
+    if model.atmosphere == "ussa1976":
+        return ussa1976.piece_constants(piece, ph.air.density_scale)
+    a = ph.air
+    return air.table_piece_constants(piece, a.atm_altitude_m, a.atm_density_kgpm3,
+                                     a.atm_temperature_k, a.density_scale)
+
+
+def atm_eval(alt_m, consts, ph, model):
+    """(rho [kg/m^3], d rho / dh [kg/m^4], temperature [K]) from one piece's constants."""
+    if model.atmosphere == "glenn":
+        rho, drho = density_from_constants(alt_m, consts)
+        s = ph.air.density_scale
+        return rho * s, drho * s, consts[3] + consts[4] * alt_m
+    if model.atmosphere == "ussa1976":
+        return ussa1976.density_from_constants(alt_m, consts)
+    return air.table_density_from_constants(alt_m, consts)
+
+
+def atm_temperature_rate(alt_m, consts, model):
+    """d T / dh [K/m] of one piece's formula at an altitude (no log or exp: every model's
+    temperature is linear in its height variable)."""
+    if model.atmosphere == "glenn":
+        return consts[4] + 0.0 * alt_m
+    if model.atmosphere == "table":
+        return consts.lapse + 0.0 * alt_m
+    s = ussa1976.R0_M / (ussa1976.R0_M + alt_m)
+    k = jnp.clip(jnp.floor((alt_m - ussa1976.LOWER_TOP_M) * (1.0 / ussa1976.TABLE_STEP_M)), 0,
+                 ussa1976.N_UPPER_INTERVALS - 1).astype(jnp.int32)
+    return jnp.where(consts.upper, jnp.asarray(ussa1976.upper_temperature_slopes())[k],
+                     consts.lapse * s * s)
+
+
+def speed_of_sound_mps(temperature_k, model):
+    """sqrt(1.4 R T) with the gas constant of the atmosphere model [m/s]."""
+    gas = (air.GLENN_GAS_CONSTANT_J_PER_KG_K if model.atmosphere == "glenn"
+           else air.STANDARD_GAS_CONSTANT_J_PER_KG_K)
+    return air.speed_of_sound_mps(temperature_k, gas)
+
+
+def wind_piece_of(alt_m, ph):
+    return air.wind_piece_of(alt_m, ph.air.wind_altitude_m)
+
+
+def wind_piece_bounds(piece, ph):
+    return air.wind_piece_bounds(piece, ph.air.wind_altitude_m)
+
+
+def wind_constants(piece, ph):
+    a = ph.air  # the profile is already scaled and turned
+    return air.wind_piece_constants(piece, a.wind_altitude_m, a.wind_east_mps, a.wind_north_mps)
+
+
+# ---------------------------------------------------------------------------------------------
+# Modes and the right-hand side
+# ---------------------------------------------------------------------------------------------
+
+
+class Mode(NamedTuple):
+    """What the right-hand side needs of the discrete modes, selected once per step."""
+
+    atm: tuple  # the atmosphere piece's constants (``atm_constants``)
+    wind: tuple  # the wind piece's constants, or None without wind
+    thrust_n: float  # thrust while powered, else 0 [N]
+    mass0_kg: float  # mass = mass0_kg - mass_rate_kgps * t
+    mass_rate_kgps: float
+
+
+def mach_bounds_at(mach, ph):
+    """(lower, upper) Mach bounds of the cd(Mach) piece a Mach number lies in (-inf / +inf
+    beyond the end nodes)."""
+    return air.node_bounds_at(mach, ph.veh.aero_mach)
+
+
+def mode(layer, powered, ph, model, wpiece=None):
+    """``Mode`` for an atmosphere piece, a wind piece and the thrust switch."""
+    veh = ph.veh
+    return Mode(
+        atm=atm_constants(layer, ph, model),
+        wind=wind_constants(wpiece, ph) if has_wind(ph) else None,
+        thrust_n=jnp.where(powered, veh.thrust_n, 0.0),
+        mass0_kg=jnp.where(powered, veh.initial_mass_kg, veh.dry_mass_kg),
+        mass_rate_kgps=jnp.where(powered, veh.mass_flow_kgps, 0.0),
+    )
+
+
+class Aux(NamedTuple):
+    """By-products of the right-hand side that the integrator uses."""
+
+    alt_m: jax.Array  # height (above the sphere, or the ellipsoid)
+    rho_kgpm3: jax.Array
+    drho_dh: jax.Array  # [kg/m^4]
+    u_mps: jax.Array  # air speed |v_rel|
+    half_cd_area_m2: jax.Array  # 0.5 cd A in force (cd(Mach) where tabulated)
+    u_vec: tuple  # v_rel (ECI components)
+    wind_shear: tuple  # d w / dh (ECI components) [1/s], or None without wind
+    mach: jax.Array  # air speed over the speed of sound, or None without a cd(Mach) table
+    speed_of_sound_mps: jax.Array  # or None without a cd(Mach) table
+    temperature_k: jax.Array = None  # the atmosphere's temperature [K]
+
+
+def local_east_north(x, y, z, model):
+    """Local east and north unit vectors at a position (ECI or ECEF components): the sphere's
+    geocentric or the ellipsoid's geodetic ones. On the axis, east is that of longitude 0."""
+    if model.earth == "wgs84":
+        e, n, _ = geodesy.enu_axes((x, y, z), steps=1)
+        return e, n
+    rho2 = x * x + y * y
+    off = rho2 > 0
+    irho = jnp.where(off, jax.lax.rsqrt(jnp.where(off, rho2, 1.0)), 0.0)
+    clon, slon = jnp.where(off, x * irho, 1.0), jnp.where(off, y * irho, 0.0)
+    ir = jax.lax.rsqrt(rho2 + z * z)
+    slat, clat = z * ir, rho2 * irho * ir
+    return (-slon, clon, 0.0 * z), (-slat * clon, -slat * slon, clat)
+
+
+def _wind_vector(x, y, z, alt, wind, model):
+    """(w, d w / dh) in ECI components at the position (the profile piece ``wind``)."""
+    e, n, de, dn = air.wind_from_constants(alt, wind)
+    if model.earth == "wgs84":
+        ev, nv = local_east_north(x, y, z, model)
+        w = tuple(e * a + n * b for a, b in zip(ev, nv))
+        dw = tuple(de * a + dn * b for a, b in zip(ev, nv))
+        return w, dw
+    # The sphere's east (-y, x, 0) / rho and north (-z x / rho, -z y / rho, rho) / r (rho the
+    # distance from the axis, r = R + alt), the components folded in before the division by
+    # rho: one reciprocal square root and one division per evaluation instead of a unit vector
+    # pair (on the axis, east is that of longitude 0 as in ``local_east_north``).
+    rho2 = x * x + y * y
+    off = rho2 > 0
+    irho = jnp.where(off, jax.lax.rsqrt(jnp.where(off, rho2, 1.0)), 0.0)
+    ir = 1.0 / (alt + R_EARTH_M)
+
+    def vec(ev, nv):
+        a = nv * ir
+        za = z * a
+        return (jnp.where(off, -(y * ev + x * za) * irho, -za),
+                jnp.where(off, (x * ev - y * za) * irho, ev),
+                a * rho2 * irho)
+
+    return vec(e, n), vec(de, dn)
+
+
+def half_cd_area_at_mach(mach, veh):
+    """0.5 cd(Mach) A cd_scale [m^2]: cd linear between the table's nodes, the end values held, as
+    a sum of clipped ramps (c_0 + sum_j slope_j clip(M - M_j, 0, M_j+1 - M_j)), times 0.5 A
+    cd_scale: no search and no gather per evaluation, and exact derivatives with respect to the
+    table values. The ramps use the table alone, so that a dispersed cd_scale or area (the
+    default dispersion with a table) is one multiplication, not a table per flight."""
+    # unrolled over the (static) nodes: scalar arithmetic per flight, which vectorises across a
+    # batch; an array reduction per flight did not
+    cd = veh.aero_cd[0]
+    for j in range(veh.aero_mach.shape[-1] - 1):
+        cd = cd + veh.aero_slope[j] * jnp.clip(mach - veh.aero_mach[j], 0.0, veh.aero_width[j])
+    return veh.aero_half_area_m2 * cd
+
+
+def gravity_and_height(x, y, z, model):
+    """(gravitational acceleration (3-tuple, ECI) [m/s^2], height [m]) at a position."""
+    if model.earth == "wgs84":
+        return geodesy.gravity_j2((x, y, z)), geodesy.geodetic_height_m((x, y, z))
+    r2 = x * x + y * y + z * z
+    r = jnp.sqrt(r2)
+    grav = -MU_EARTH_M3_S2 / (r2 * r)
+    return (grav * x, grav * y, grav * z), r - R_EARTH_M
+
+
+def air_velocity(y):
+    """Velocity relative to the co-rotating (still) air, v - omega x r (ECI components)."""
+    x, yy, _, vx, vy, vz = y
+    return vx + OMEGA_EARTH_RAD_S * yy, vy - OMEGA_EARTH_RAD_S * x, vz
+
+
+def rhs_mode(t, y, m, ph, model):
+    """Time derivative of the state in the modes ``m`` (a ``Mode``).
+
+    Returns:
+      (dy/dt as a 6-tuple, ``Aux``).
+    """
+    veh = ph.veh
+    x, yy, z, vx, vy, vz = y
+    (gx, gy, gz), alt = gravity_and_height(x, yy, z, model)
+    ux, uy, uz = air_velocity(y)
+    shear = None
+    if has_wind(ph):
+        (wx, wy, wz), shear = _wind_vector(x, yy, z, alt, m.wind, model)
+        ux, uy, uz = ux - wx, uy - wy, uz - wz
+    u = jnp.sqrt(ux * ux + uy * uy + uz * uz)
+    rho, drho, temp = atm_eval(alt, m.atm, ph, model)
+    mach = sound = None
+    if has_mach_table(ph):
+        sound = speed_of_sound_mps(temp, model)
+        mach = u / sound
+        half_cda = half_cd_area_at_mach(mach, veh)
+    else:
+        half_cda = veh.half_cd_area_m2
+    if not model.drag_after_burnout:  # the vacuum impact point: a coast without drag
+        half_cda = jnp.where(m.mass_rate_kgps > 0, half_cda, 0.0)
+    mass = m.mass0_kg - m.mass_rate_kgps * t
+    coef = (m.thrust_n / u - half_cda * rho * u) / mass
+    dy = (vx, vy, vz, gx + coef * ux, gy + coef * uy, gz + coef * uz)
+    return dy, Aux(alt, rho, drho, u, half_cda, (ux, uy, uz), shear, mach, sound, temp)
+
+
+def rhs(t, y, layer, powered, ph, model, wpiece=None):
+    """Time derivative of the state, evaluating the atmosphere in ``layer`` (and the wind in
+    ``wpiece``) and thrust iff ``powered``.
+
+    Args:
+      t: time since launch [s] (sets the mass while powered).
+      y: (x, y, z, vx, vy, vz) in ECI [m, m/s].
+      layer: atmosphere piece (int); ``wpiece``: wind piece (int, with a wind profile).
+      powered: bool, thrust on.
+      ph: ``Physics``; model: ``params.ModelConfig`` (static).
+    Returns:
+      (dy/dt as a 6-tuple, ``Aux``).
+    """
+    return rhs_mode(t, y, mode(layer, powered, ph, model, wpiece), ph, model)
+
+
+def rotating_energy(y, aux, model):
+    """Energy per unit mass in the Earth-fixed rotating frame [J/kg]: |v_rel|^2 / 2 - V(r) -
+    (omega rho_axis)^2 / 2 with V the gravitational potential (point mass, or with J2): the
+    Jacobi integral, constant in vacuum and falling under drag in still air."""
+    x, yy = y[0], y[1]
+    u = aux.u_mps
+    w = OMEGA_EARTH_RAD_S
+    if model.earth == "wgs84":
+        pot = geodesy.potential_j2((y[0], y[1], y[2]))
+    else:
+        pot = MU_EARTH_M3_S2 / (aux.alt_m + R_EARTH_M)
+    return 0.5 * u * u - pot - 0.5 * w * w * (x * x + yy * yy)

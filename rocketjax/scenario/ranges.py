@@ -1,0 +1,188 @@
+"""The inputs of a run as types: numeric ranges, the solver keys, and the dispersion model.
+
+Shared by the scenario parser (``rocketjax.scenario``), which builds them from a file, and the
+Monte Carlo sampler (``rocketjax.dispersion``), which draws from them. The keys and their ranges
+are listed in docs/scenario.md.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from rocketjax.core.params import SolverConfig
+
+__all__ = [
+    "NumericRange",
+    "NUMERIC_RANGES",
+    "SCALE_RANGES",
+    "DISPERSION_RANGES",
+    "SOLVER_RANGES",
+    "DEFAULT_DISPERSION",
+    "DispersionEntry",
+    "DispersionSpec",
+    "format_number",
+]
+
+
+def format_number(x: Any) -> str:
+    """A number as the user would write it: 4500 for 4500.0, 1000000 for 1e6, repr otherwise."""
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, numbers.Integral):
+        return str(int(x))
+    if isinstance(x, numbers.Real):
+        x = float(x)
+        if math.isfinite(x) and x == int(x) and abs(x) < 1e16:
+            return str(int(x))
+        return repr(x)
+    return repr(x)
+
+
+# Taken when the [dispersion] section is missing: one-sigma values (docs/scenario.md).
+DEFAULT_DISPERSION = {"azimuth_deg": 0.05, "elevation_deg": 0.01, "cd": 0.003}
+
+
+@dataclass(frozen=True)
+class NumericRange:
+    """An interval of allowed values; ``None`` for an open end at infinity."""
+
+    low: float | None
+    high: float | None
+    low_closed: bool = True
+    high_closed: bool = True
+
+    def contains(self, x: float) -> bool:
+        if self.low is not None and (x < self.low or (x == self.low and not self.low_closed)):
+            return False
+        if self.high is not None and (x > self.high or (x == self.high and not self.high_closed)):
+            return False
+        return True
+
+    def describe(self) -> str:
+        """E.g. ``in [0, 180]``, ``in (0, 20000)``, ``> 0``, ``>= 0``."""
+        if self.high is None and self.low is None:
+            return "finite"
+        if self.high is None:
+            return f"{'>=' if self.low_closed else '>'} {format_number(self.low)}"
+        if self.low is None:
+            return f"{'<=' if self.high_closed else '<'} {format_number(self.high)}"
+        lb = "[" if self.low_closed else "("
+        rb = "]" if self.high_closed else ")"
+        return f"in {lb}{format_number(self.low)}, {format_number(self.high)}{rb}"
+
+
+# Physical ranges of the numeric [vehicle] and [launch] keys (and [ground_station], same names).
+# fuel_mass_kg has the further constraint fuel_mass_kg < initial_mass_kg.
+NUMERIC_RANGES: Mapping[str, NumericRange] = MappingProxyType(
+    {
+        "cd": NumericRange(0.0, 100.0),
+        "reference_area_m2": NumericRange(0.0, None, low_closed=False),
+        "exhaust_velocity_mps": NumericRange(0.0, None, low_closed=False),
+        "initial_mass_kg": NumericRange(0.0, None, low_closed=False),
+        "fuel_mass_kg": NumericRange(0.0, None),
+        "mass_flow_kgps": NumericRange(0.0, None, low_closed=False),
+        "latitude_deg": NumericRange(-90.0, 90.0),
+        "longitude_deg": NumericRange(-180.0, 360.0),
+        # The flight ends at h = 0, so a start below the surface is meaningless; 1000 km caps it.
+        "altitude_m": NumericRange(0.0, 1.0e6, high_closed=False),
+        # The thrust points along the air-relative velocity, undefined at zero speed.
+        "speed_mps": NumericRange(0.0, 20000.0, low_closed=False, high_closed=False),
+        "azimuth_deg": NumericRange(0.0, 360.0),
+        "elevation_deg": NumericRange(0.0, 180.0),
+    }
+)
+
+# The scale factors of the physics beyond the seed (params.SCALE_KEYS), as dispersed keys.
+# wind_member is an ensemble member's index, drawn uniformly ("uniform", DispersionEntry kind
+# "member"): its range is that of the [wind] ensemble.
+SCALE_RANGES: Mapping[str, NumericRange] = MappingProxyType(
+    {
+        "density_scale": NumericRange(0.0, None),
+        "cd_scale": NumericRange(0.0, None),
+        "wind_scale": NumericRange(0.0, None),
+        "wind_direction_deg": NumericRange(None, None),
+        "wind_member": NumericRange(0.0, None),
+    }
+)
+# Every dispersable key's range.
+DISPERSION_RANGES: Mapping[str, NumericRange] = MappingProxyType(
+    {**NUMERIC_RANGES, **SCALE_RANGES})
+
+# [solver] keys: (type, range). The keys are exactly the fields of params.SolverConfig.
+SOLVER_RANGES: Mapping[str, tuple[type, NumericRange | None]] = MappingProxyType(
+    {
+        "powered_steps": (int, NumericRange(20, 100000)),
+        "grading_exponent": (float, NumericRange(1.0, 6.0)),
+        "coast_step_s": (float, NumericRange(0.0, 10.0, low_closed=False)),
+        "upper_coast_step_s": (float, NumericRange(0.0, 60.0, low_closed=False)),
+        "upper_altitude_m": (float, NumericRange(25000.0, 1.0e8)),
+        "max_flight_time_s": (float, NumericRange(0.0, 1.0e6, low_closed=False)),
+        "locate_events": (bool, None),
+        "time_scale_fraction": (float, NumericRange(0.0, 2.0, low_closed=False)),
+    }
+)
+assert tuple(SOLVER_RANGES) == SolverConfig._fields[:-1]  # all but the model choices
+
+
+@dataclass(frozen=True)
+class DispersionEntry:
+    """The distribution of one dispersed key.
+
+    Attributes:
+        name: A numeric ``[vehicle]`` or ``[launch]`` key, or a scale factor
+            (``params.SCALE_KEYS``).
+        kind: ``"normal"`` (the nominal value plus a zero-mean normal perturbation of standard
+            deviation ``sigma``), ``"uniform"`` (the value flown drawn uniformly from
+            ``[low, high]``: absolute values, not offsets from the nominal) or ``"member"`` (an
+            ensemble member's index drawn uniformly from the integers ``low .. high - 1``).
+        sigma: One-sigma of the normal perturbation (``kind == "normal"``), else ``None``.
+        low: Lower bound of the uniform distribution (``kind == "uniform"``), else ``None``.
+        high: Upper bound of the uniform distribution (``kind == "uniform"``), else ``None``.
+    """
+
+    name: str
+    kind: str
+    sigma: float | None = None
+    low: float | None = None
+    high: float | None = None
+
+
+@dataclass(frozen=True)
+class DispersionSpec:
+    """The ``[dispersion]`` section: per-key distributions and their correlations.
+
+    Attributes:
+        entries: One entry per dispersed key, in the order of ``params.NUMERIC_KEYS``.
+        correlation: ``(a, b, rho)`` triples; ``a`` precedes ``b`` in ``entries``, sorted by
+            position. Pairs not listed are uncorrelated.
+    """
+
+    entries: tuple[DispersionEntry, ...] = ()
+    correlation: tuple[tuple[str, str, float], ...] = ()
+
+    def names(self) -> tuple[str, ...]:
+        """The dispersed keys, in ``entries`` order."""
+        return tuple(e.name for e in self.entries)
+
+    def correlation_matrix(self) -> np.ndarray:
+        """The (k, k) correlation matrix in ``entries`` order: identity plus the listed rho's."""
+        names = self.names()
+        index = {n: i for i, n in enumerate(names)}
+        c = np.eye(len(names))
+        for a, b, rho in self.correlation:
+            c[index[a], index[b]] = c[index[b], index[a]] = rho
+        return c
+
+    def entry(self, name: str) -> DispersionEntry:
+        """The entry of a dispersed key (``KeyError`` if it is not dispersed)."""
+        for e in self.entries:
+            if e.name == name:
+                return e
+        raise KeyError(name)
