@@ -9,6 +9,20 @@ Importing rocketjax sets two JAX options for the whole process:
 * the persistent compilation cache in a user cache folder (``rocketjax.cache``), so a second
   process loads compiled flights instead of compiling them again; ``ROCKETJAX_CACHE=0`` turns it
   off, ``ROCKETJAX_CACHE_DIR`` moves it.
+
+The package is layered (each subpackage's docstring says what it may import):
+
+* ``rocketjax.core``: parameter types, constants, status codes, time scales, small helpers;
+* ``rocketjax.model``: the physics of one flight (frames, geodesy, atmospheres, air, dynamics);
+* ``rocketjax.solver``: the RK4 integrator with its located events, ``fly`` and its batches;
+* ``rocketjax.scenario``: scenario files, their sections and the input ranges;
+* ``rocketjax.analysis``: what is built from many flights (footprints, sensitivities,
+  targeting, sweeps, IIP corridors, zones, the report);
+* ``rocketjax.io`` (files and figures) and ``rocketjax.cli`` (the command line);
+* ``rocketjax.reference``: the independent NumPy/SciPy path that checks the JAX one.
+
+The flat module paths of earlier versions (``rocketjax.footprint``, ``rocketjax.integrator``)
+still import, as aliases of the moved modules.
 """
 
 import os as _os
@@ -23,6 +37,10 @@ from rocketjax.solver.cache import enable_compilation_cache  # noqa: E402
 
 enable_compilation_cache()
 
+from rocketjax import _compat  # noqa: E402
+
+_compat.install()
+
 from rocketjax.analysis.footprint import MonteCarloResult, monte_carlo  # noqa: E402
 from rocketjax.analysis.footprint_stats import mc_statistics  # noqa: E402
 from rocketjax.analysis.report import NominalResult, nominal  # noqa: E402
@@ -36,6 +54,7 @@ from rocketjax.analysis.sensitivity import (  # noqa: E402
 from rocketjax.analysis.sweep import SweepResult, grid_sweep  # noqa: E402
 from rocketjax.analysis.targeting import AimResult, aim, solve_range, solve_target, solve_targets  # noqa: E402
 from rocketjax.core.params import FlightParams, SolverConfig  # noqa: E402
+from rocketjax.core.status import STATUS_NAMES  # noqa: E402
 from rocketjax.scenario.loader import (  # noqa: E402
     Scenario,
     ScenarioError,
@@ -57,7 +76,6 @@ from rocketjax.solver.flight import (  # noqa: E402
     landing_in_frame,
     status_name,
 )
-from rocketjax.solver.integrator import STATUS_NAMES  # noqa: E402
 
 __all__ = [
     "AimResult",
@@ -99,3 +117,9 @@ __all__ = [
     "solve_targets",
     "status_name",
 ]
+
+
+def __getattr__(name):  # rocketjax.footprint etc.: the moved modules under their old names
+    if name in _compat.MOVED:
+        return _compat.module(name)
+    raise AttributeError(f"module 'rocketjax' has no attribute {name!r}")

@@ -66,7 +66,7 @@ def east_north_jacobian_km(jac, outputs, landing_lat_deg, earth: str = "sphere")
     dlat = jac[outputs.index("landing_lat_deg")]
     dlon = jac[outputs.index("landing_lon_deg")]
     if earth == "wgs84":
-        from rocketjax.analysis.weighting import radii_of_curvature_m
+        from rocketjax.model.geodesy import radii_of_curvature_m
         m_m, n_m = radii_of_curvature_m(landing_lat_deg, "wgs84")
         return np.stack([dlon * n_m / 1e3 * DEG * math.cos(landing_lat_deg * DEG),
                          dlat * m_m / 1e3 * DEG])

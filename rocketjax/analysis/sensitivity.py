@@ -23,11 +23,12 @@ import numpy as np
 
 from rocketjax.analysis import linear
 from rocketjax.analysis.dispersion import linear_entries
-from rocketjax.core.common import has_impact_point, wrap_180_deg
+from rocketjax.core.common import has_impact_point
 from rocketjax.core.params import FlightParams, SolverConfig
 from rocketjax.solver import integrator
 from rocketjax.solver.dispatch import block_size, shared_batch
 from rocketjax.solver.flight import as_params, fly, fly_jit, fly_with_estimate_jit
+from rocketjax.solver.flight import summary_outputs as _summary_outputs
 
 # Differentiable inputs, by scenario name (every numeric [launch] and [vehicle] key).
 INPUTS = (
@@ -72,18 +73,9 @@ def unit_of(name: str) -> str:
 
 
 def summary_outputs(s, outputs=OUTPUTS):
-    """The named outputs of a ``FlightSummary`` as one (len(outputs),) vector.
-
-    ``landing_lon_deg`` is taken in its wrap-safe form (same value, no +-180 jump in the path).
-    """
-    vals = []
-    for name in outputs:
-        v = getattr(s, name)
-        if name == "landing_lon_deg":
-            v0 = jax.lax.stop_gradient(v)
-            v = v0 + wrap_180_deg(v - v0)
-        vals.append(v)
-    return jnp.stack(vals)
+    """The named outputs of a ``FlightSummary`` as one (len(outputs),) vector
+    (``rocketjax.solver.flight.summary_outputs`` with ``OUTPUTS`` by default)."""
+    return _summary_outputs(s, outputs)
 
 
 def _check_names(inputs, outputs):

@@ -21,24 +21,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rocketjax.analysis.sensitivity import summary_outputs
 from rocketjax.core.common import DEG
-from rocketjax.core.constants import R_EARTH_M, WGS84_A_M, WGS84_E2
 from rocketjax.core.params import FlightParams, SolverConfig
-from rocketjax.solver.flight import as_params, fly
+from rocketjax.model.geodesy import radii_of_curvature_m
+from rocketjax.solver.flight import as_params, fly, summary_outputs
 
 __all__ = ["wind_jacobian", "wind_weighting", "radii_of_curvature_m"]
-
-
-def radii_of_curvature_m(lat_deg: float, earth: str = "sphere") -> tuple[float, float]:
-    """(meridional, prime-vertical) radii of curvature at a latitude [m]: the sphere's radius
-    twice on "sphere"; M = a (1 - e^2) / w^3 and N = a / w, w = sqrt(1 - e^2 sin^2 lat), on
-    "wgs84" (the local east/north distance per radian of latitude and of longitude / cos lat)."""
-    if earth != "wgs84":
-        return R_EARTH_M, R_EARTH_M
-    s = math.sin(math.radians(lat_deg))
-    w = math.sqrt(1.0 - WGS84_E2 * s * s)
-    return WGS84_A_M * (1.0 - WGS84_E2) / w ** 3, WGS84_A_M / w
 
 
 @partial(jax.jit, static_argnames=("cfg",))

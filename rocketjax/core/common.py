@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rocketjax.core.constants import R_EARTH_M
-from rocketjax.solver.integrator import IMPACT_POWERED, LANDED
+from rocketjax.core.status import IMPACT_POWERED, LANDED
 
 __all__ = [
     "DEG",

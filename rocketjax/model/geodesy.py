@@ -58,6 +58,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from rocketjax.core.constants import (
+    R_EARTH_M,
     WGS84_A_M,
     WGS84_B_M,
     WGS84_E2,
@@ -954,7 +955,19 @@ def _geodesic_inverse_jvp(primals, tangents):
     return out, (ds, dazi1, dazi2)
 
 
+def radii_of_curvature_m(lat_deg: float, earth: str = "sphere") -> tuple[float, float]:
+    """(meridional, prime-vertical) radii of curvature at a latitude [m]: the sphere's radius
+    twice on "sphere"; M = a (1 - e^2) / w^3 and N = a / w, w = sqrt(1 - e^2 sin^2 lat), on
+    "wgs84" (the local east/north distance per radian of latitude and of longitude / cos lat)."""
+    if earth != "wgs84":
+        return R_EARTH_M, R_EARTH_M
+    s = math.sin(math.radians(lat_deg))
+    w = math.sqrt(1.0 - WGS84_E2 * s * s)
+    return WGS84_A_M * (1.0 - WGS84_E2) / w ** 3, WGS84_A_M / w
+
+
 __all__ = [
+    "radii_of_curvature_m",
     "GEODESIC_ITERATIONS",
     "Vertical",
     "ecef_to_geodetic",

@@ -6,7 +6,7 @@ Written again from the definitions, sharing no code with the JAX models (``rocke
 ``rocketjax.air``); it reads the same committed 1976 table above 86 km
 (``rocketjax/data/ussa1976_86_1000km.csv``) with its own reader:
 
-* NASA Glenn: the seed report's Eqs. (3)-(5) through ``reference.atmosphere_density_kgpm3``;
+* NASA Glenn: the seed report's Eqs. (3)-(5) through ``reference.glenn.atmosphere_density_kgpm3``;
   temperature T_C + 273.1 K; speed of sound sqrt(1.4 * 286.9 * T).
 * U.S. Standard Atmosphere 1976 (NOAA-S/T 76-1562, Part 1, Eqs. 18, 33a, 33b, 42): geopotential
   height H = r0 z / (r0 + z), molecular-scale temperature T_M = T_b + L_b (H - H_b), pressure
@@ -32,7 +32,7 @@ import csv
 import math
 from importlib import resources
 
-from rocketjax.reference.flight import atmosphere_density_kgpm3 as _glenn_density
+from rocketjax.reference.glenn import atmosphere_density_kgpm3 as _glenn_density
 
 # ---------------------------------------------------------------------------------------------
 # U.S. Standard Atmosphere 1976 (constants as the standard gives them)

@@ -80,6 +80,7 @@ from rocketjax.core.constants import (
     TROPOPAUSE_M,
 )
 from rocketjax.core.params import FlightParams, ModelConfig
+from rocketjax.reference.glenn import atmosphere_density_kgpm3, layer_of_altitude
 
 _DEG = math.pi / 180.0
 _MACH_RATE_STEP_S = 1e-3  # time step of the Mach rate's central difference along the flow [s]
@@ -87,41 +88,6 @@ _MACH_RATE_STEP_S = 1e-3  # time step of the Mach rate's central difference alon
 # ---------------------------------------------------------------------------------------------
 # Model, in plain Python scalars (faster than NumPy on 3-vectors inside solve_ivp).
 # ---------------------------------------------------------------------------------------------
-
-
-def layer_of_altitude(alt_m: float) -> int:
-    """Atmosphere layer index of an altitude: 0 troposphere, 1 lower, 2 upper stratosphere."""
-    if alt_m < TROPOPAUSE_M:
-        return 0
-    if alt_m < STRATOPAUSE_M:
-        return 1
-    return 2
-
-
-def atmosphere_density_kgpm3(alt_m: float, layer: int) -> float:
-    """Seed Eqs. (3)-(5), literal form, evaluated with the given layer's formula.
-
-    Args:
-      alt_m: altitude above the sphere [m].
-      layer: 0 (h < 11 km, Eq. 5), 1 (11-25 km, Eq. 4) or 2 (h >= 25 km, Eq. 3).
-
-    Returns:
-      Air density [kg/m^3].
-    """
-    if layer == 0:
-        temp_c = 15.04 - 0.00649 * alt_m
-        if temp_c + 273.1 <= 0.0:  # the formula far past its layer (a trial stage): no air
-            return 0.0
-        p_kpa = 101.29 * ((temp_c + 273.1) / 288.08) ** 5.256
-    elif layer == 1:
-        temp_c = -56.46
-        p_kpa = 22.65 * math.exp(1.73 - 0.000157 * alt_m)
-    else:
-        temp_c = -131.21 + 0.00299 * alt_m
-        if temp_c + 273.1 <= 0.0:
-            return 0.0
-        p_kpa = 2.488 * ((temp_c + 273.1) / 216.6) ** -11.388
-    return p_kpa / (0.2869 * (temp_c + 273.1))
 
 
 def _burn_time_s(params: FlightParams) -> float:

@@ -43,6 +43,7 @@ from rocketjax.core.params import (
     SolverConfig,
 )
 from rocketjax.scenario import sections
+from rocketjax.scenario.errors import ScenarioError
 from rocketjax.scenario.ranges import (  # DEFAULT_DISPERSION: importable from here too
     DEFAULT_DISPERSION,
     DISPERSION_RANGES,
@@ -70,20 +71,6 @@ EARTH_MODELS = ("sphere", "wgs84")
 DISPERSION_KEYS = NUMERIC_KEYS + SCALE_KEYS
 GROUND_STATION_KEYS = ("latitude_deg", "longitude_deg", "altitude_m")
 EPOCH_YEAR_RANGE = (1901, 2099)  # validity of the seed report's Julian-day formula
-
-
-class ScenarioError(ValueError):
-    """Bad scenario input. ``str(err)`` is one line naming the file and/or ``[section] key``.
-
-    Attributes:
-        source: The file path (or ``"<default>"``, ``"<dict>"``) the input came from.
-        detail: The message without the ``source:`` prefix.
-    """
-
-    def __init__(self, source: str, detail: str):
-        self.source = str(source)
-        self.detail = " ".join(str(detail).split())  # one line, whatever the cause said
-        super().__init__(f"{self.source}: {self.detail}")
 
 
 def _frozen_mapping(d: Mapping[str, Any]) -> Mapping[str, Any]:

@@ -42,6 +42,8 @@ from typing import Any
 
 import numpy as np
 
+from rocketjax.scenario.errors import ScenarioError
+
 __all__ = [
     "ATMOSPHERE_MODELS",
     "AtmosphereSpec",
@@ -83,10 +85,6 @@ LIFTOFF_MIN_AIR_SPEED_MPS = 1.0
 
 
 def _error(source, detail):
-    from rocketjax.scenario.loader import (
-        ScenarioError,  # at call time: scenario imports this module
-    )
-
     return ScenarioError(source, detail)
 
 

@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rocketjax.core.common import DEG
+from rocketjax.core.common import DEG, wrap_180_deg
 from rocketjax.core.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from rocketjax.core.params import FlightParams, ModelConfig, SolverConfig
 from rocketjax.model import dynamics, frames, geodesy
@@ -349,6 +349,22 @@ def status_name(code):
     return integrator.STATUS_NAMES[int(code)]
 
 
+def summary_outputs(s, outputs):
+    """The named outputs of a ``FlightSummary`` as one (len(outputs),) vector.
+
+    ``landing_lon_deg`` is taken in its wrap-safe form (same value, no +-180 jump in the path).
+    """
+    vals = []
+    for name in outputs:
+        v = getattr(s, name)
+        if name == "landing_lon_deg":
+            v0 = jax.lax.stop_gradient(v)
+            v = v0 + wrap_180_deg(v - v0)
+        vals.append(v)
+    return jnp.stack(vals)
+
+
 __all__ = ["FlightSummary", "FlightHistory", "ErrorEstimate", "ACCURACY_GOALS", "fly", "fly_jit",
            "fly_with_estimate", "fly_with_estimate_jit", "fly_batch", "fly_history",
-           "initial_state", "landing_in_frame", "batch_axes", "as_params", "status_name"]
+           "initial_state", "landing_in_frame", "batch_axes", "as_params", "status_name",
+           "summary_outputs"]

@@ -44,6 +44,16 @@ from jax import lax
 
 from rocketjax.core import vecmath
 from rocketjax.core.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
+from rocketjax.core.status import (  # noqa: F401  (re-exported: integrator.LANDED etc.)
+    FLYING,
+    IMPACT_POWERED,
+    INACCURATE,
+    LANDED,
+    NO_IMPACT,
+    NONFINITE,
+    STATUS_NAMES,
+    STEP_LIMIT,
+)
 from rocketjax.model import geodesy
 from rocketjax.model.atmosphere import log_density_rate as glenn_log_density_rate
 from rocketjax.model.dynamics import (
@@ -60,10 +70,6 @@ from rocketjax.model.dynamics import (
     wind_piece_of,
 )
 
-FLYING, LANDED, NO_IMPACT, IMPACT_POWERED, NONFINITE, STEP_LIMIT, INACCURATE = range(7)
-STATUS_NAMES = {FLYING: "flying", LANDED: "landed", NO_IMPACT: "no_impact",
-                IMPACT_POWERED: "impact_powered", NONFINITE: "nonfinite",
-                STEP_LIMIT: "step_limit", INACCURATE: "inaccurate"}
 MAX_AIMS = 4  # consecutive event-cut steps after which the scheduled step is taken instead
 
 EVENT_TOL_M = 1e-3  # an aimed step ending this close to its level counts as on it [m]
