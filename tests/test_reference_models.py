@@ -490,23 +490,30 @@ def test_grazing_crossings_are_restarts_too(table):
 
 def test_the_reference_path_shares_no_code_with_the_jax_path():
     # the reference modules and everything of rocketjax they import, followed through the source
-    package = Path(__file__).resolve().parents[1] / "rocketjax"
-    jax_path = {"geodesy", "air", "ussa1976", "atmosphere", "dynamics", "integrator", "flight"}
-    seen, todo = set(), ["reference", "reference_air", "reference_earth"]
+    root = Path(__file__).resolve().parents[1]
+
+    def path_of(module):
+        p = root.joinpath(*module.split("."))
+        return p / "__init__.py" if p.is_dir() else p.with_suffix(".py")
+
+    seen, todo = set(), [f"rocketjax.reference.{m.stem}"
+                         for m in (root / "rocketjax" / "reference").glob("*.py")]
     while todo:
         name = todo.pop()
         if name in seen:
             continue
         seen.add(name)
-        for node in ast.walk(ast.parse((package / f"{name}.py").read_text())):
-            if isinstance(node, ast.ImportFrom) and node.level == 1:
-                todo += [node.module] if node.module else [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("rocketjax"):
-                todo.append(node.module.split(".")[1])
+        for node in ast.walk(ast.parse(path_of(name).read_text())):
+            if isinstance(node, ast.ImportFrom):
+                assert node.level == 0, name  # absolute imports only, so the walk sees them all
+                mod = node.module or ""
+                assert mod.split(".")[0] != "jax", name
+                if mod.startswith("rocketjax"):
+                    subs = [f"{mod}.{a.name}" for a in node.names]
+                    todo += [m for m in subs if path_of(m).exists()] or [mod]
             elif isinstance(node, ast.Import):
                 assert not any(a.name.split(".")[0] in ("jax", "rocketjax") for a in node.names)
-            if isinstance(node, ast.ImportFrom):
-                assert (node.module or "").split(".")[0] != "jax", name
-    assert seen == {"reference", "reference_air", "reference_earth", "timescales", "constants",
-                    "params"}
-    assert not seen & jax_path
+    outside = {m for m in seen if not m.startswith("rocketjax.reference")}
+    assert outside <= {"rocketjax.core.timescales", "rocketjax.core.constants",
+                       "rocketjax.core.params"}, outside
+    assert "rocketjax.reference.flight" in seen and "rocketjax.reference.air" in seen
