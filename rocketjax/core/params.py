@@ -4,10 +4,11 @@
 scenario name (units in the names, degrees at this edge only), the sidereal angle of the launch
 epoch, the scale factors of the physics beyond the seed (``density_scale``, ``cd_scale``,
 ``wind_scale``, ``wind_direction_deg``, ``wind_member``) and the tables of the ``[atmosphere]``,
-``[aerodynamics]`` and ``[wind]`` sections, each field prefixed by its section (empty arrays when
-the section is absent). Every field is a leaf, so any subset can be batched with ``vmap`` or
-differentiated. ``SolverConfig`` is hashable and passed statically: it fixes shapes, step counts
-and (``ModelConfig``) the choice of Earth and atmosphere models.
+``[aerodynamics]`` and ``[wind]`` sections, and the vehicle sections (``stage_*``, ``payload_*``,
+``guidance_*``, ``rail_length_m``, ``ground_height_m``), each field prefixed by its section (empty
+arrays when the section is absent). Every field is a leaf, so any subset can be batched with
+``vmap`` or differentiated. ``SolverConfig`` is hashable and passed statically: it fixes shapes,
+step counts and (``ModelConfig``) the choice of Earth, atmosphere and vehicle models.
 """
 
 from typing import NamedTuple
@@ -89,6 +90,43 @@ class FlightParams(NamedTuple):
     wind_altitude_m: tuple = ()  # [wind]: (w,) node altitudes, strictly increasing [m]
     wind_east_mps: tuple = ()  # (members, w) air velocity toward the east [m/s]
     wind_north_mps: tuple = ()  # (members, w) toward the north [m/s]
+    # The vehicle sections ([[stage]], [payload], [guidance], [launch] rail_length_m, [earth]
+    # ground_height_m; ModelConfig.vehicle != "seed"). S stages (bottom first), K thrust-curve
+    # points (padded by repeating a curve's last point), M cd(Mach) nodes (padded with +inf
+    # nodes holding the last value), G guidance points; () when absent.
+    stage_dry_mass_kg: tuple = ()  # (S,) [kg]
+    stage_propellant_mass_kg: tuple = ()  # (S,) [kg]
+    stage_cd: tuple = ()  # (S,) constant cd; 1 for a stage with a cd(Mach) table [-]
+    stage_cd_scale: tuple = ()  # (S,) the stage's own cd scale, nominal 1 [-]
+    stage_reference_area_m2: tuple = ()  # (S,) [m^2]
+    stage_aero_mach: tuple = ()  # (S, M) cd(Mach) nodes; M = 0 without stage tables [-]
+    stage_aero_cd: tuple = ()  # (S, M) cd at the nodes [-]
+    stage_mass_flow_kgps: tuple = ()  # (S,) constant-thrust form; 0 for a curve [kg/s]
+    stage_exhaust_velocity_mps: tuple = ()  # (S,) constant form; a curve's only checked [m/s]
+    stage_thrust_time_s: tuple = ()  # (S, K) curve times from ignition; zeros for constant [s]
+    stage_thrust_n: tuple = ()  # (S, K) curve thrust [N]
+    stage_thrust_scale: tuple = ()  # (S,) s: a curve flies s F(s tau), constant mdot s [-]
+    stage_isp_scale: tuple = ()  # (S,) k: thrust k F at the same mass flow [-]
+    stage_nozzle_exit_area_m2: tuple = ()  # (S,) A_e of the pressure term [m^2]
+    stage_reference_pressure_pa: tuple = ()  # (S,) pressure at which F holds [Pa]
+    stage_ignition_delay_s: tuple = ()  # (S,) from the previous separation (stage 1: t = 0) [s]
+    stage_separation_delay_s: tuple = ()  # (S,) burnout to separation [s]
+    stage_spent_cd: tuple = ()  # (S,) the dropped stage's cd [-]
+    stage_spent_reference_area_m2: tuple = ()  # (S,) [m^2]
+    stage_casualty_area_m2: tuple = ()  # (S,) [m^2]
+    stage_impact_height_m: tuple = ()  # (S,) the dropped stage's ground [m]
+    payload_mass_kg: float = 0.0  # [kg]
+    payload_cd: float = 0.0  # [-]
+    payload_reference_area_m2: float = 0.0  # [m^2]
+    payload_casualty_area_m2: float = 0.0  # [m^2]
+    payload_impact_height_m: float = 0.0  # [m]
+    guidance_time_s: tuple = ()  # (G,) from launch, strictly increasing [s]
+    guidance_elevation_deg: tuple = ()  # (G,) thrust elevation in the local ENU [deg]
+    guidance_azimuth_deg: tuple = ()  # (G,) thrust azimuth, clockwise from north [deg]
+    guidance_azimuth_ref_deg: float = 0.0  # the scenario's launch azimuth: offsets turn the table
+    guidance_elevation_ref_deg: float = 0.0  # the scenario's launch elevation [deg]
+    rail_length_m: float = 0.0  # used with ModelConfig.rail [m]
+    ground_height_m: float = 0.0  # impacts where a body descends through it (not "seed") [m]
 
 
 def host_params(p):
@@ -111,6 +149,15 @@ class ModelConfig(NamedTuple):
     # False: no drag once the thrust is off (the classical vacuum instantaneous impact point,
     # rocketjax.iip); not a scenario setting.
     drag_after_burnout: bool = True
+    # The vehicle: "seed" (no vehicle section: the seed's model, untouched), "vehicle" ([vehicle]
+    # with [guidance], a rail or a ground height: one non-separating stage built from the
+    # [vehicle] leaves, payload mass 0) or "stages" ([[stage]] and [payload]: the stage_* and
+    # payload_* leaves).
+    vehicle: str = "seed"
+    stage_thrust: tuple = ()  # per stage "constant" (mass flow x exhaust velocity) | "curve"
+    last_stage_separates: bool = False
+    rail: bool = False  # [launch] rail_length_m given
+    pressure_thrust: bool = False  # some stage has nozzle_exit_area_m2 > 0
 
 
 class SolverConfig(NamedTuple):
