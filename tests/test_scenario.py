@@ -702,7 +702,8 @@ def test_params(timescales):
     s = default_scenario().replace(azimuth_deg=45)
     p = s.params()
     assert isinstance(p, FlightParams)
-    assert p._fields == NUMERIC_KEYS + ("gmst0_deg",) + params.SCALE_KEYS + params.TABLE_KEYS
+    assert p._fields == (NUMERIC_KEYS + ("gmst0_deg",) + params.SCALE_KEYS + params.TABLE_KEYS
+                         + params.VEHICLE_SECTION_KEYS)
     for key in VEHICLE_KEYS:
         assert p._asdict()[key] == s.vehicle[key]
     for key in LAUNCH_KEYS:

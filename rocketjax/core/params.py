@@ -39,6 +39,19 @@ SCALE_NOMINAL = {"density_scale": 1.0, "cd_scale": 1.0, "wind_scale": 1.0,
 # Table leaves, by section (empty arrays when the section is absent).
 TABLE_KEYS = ("atm_altitude_m", "atm_density_kgpm3", "atm_temperature_k", "aero_mach", "aero_cd",
               "wind_altitude_m", "wind_east_mps", "wind_north_mps")
+# The vehicle sections' leaves ([[stage]], [payload], [guidance], rail, ground height).
+STAGE_LEAF_KEYS = ("dry_mass_kg", "propellant_mass_kg", "cd", "cd_scale", "reference_area_m2",
+                   "aero_mach", "aero_cd", "mass_flow_kgps", "exhaust_velocity_mps",
+                   "thrust_time_s", "thrust_n", "thrust_scale", "isp_scale",
+                   "nozzle_exit_area_m2", "reference_pressure_pa", "ignition_delay_s",
+                   "separation_delay_s", "spent_cd", "spent_reference_area_m2",
+                   "casualty_area_m2", "impact_height_m")
+VEHICLE_SECTION_KEYS = (tuple("stage_" + k for k in STAGE_LEAF_KEYS)
+                        + ("payload_mass_kg", "payload_cd", "payload_reference_area_m2",
+                           "payload_casualty_area_m2", "payload_impact_height_m",
+                           "guidance_time_s", "guidance_elevation_deg", "guidance_azimuth_deg",
+                           "guidance_azimuth_ref_deg", "guidance_elevation_ref_deg",
+                           "rail_length_m", "ground_height_m"))
 
 # The seed report's example (Appendix A.9): the embedded default scenario.
 SEED_VEHICLE = {
@@ -181,3 +194,6 @@ class SolverConfig(NamedTuple):
     locate_events: bool = True
     time_scale_fraction: float = 1.0
     model: ModelConfig = ModelConfig()  # set by the scenario's [earth] and [atmosphere]
+
+
+assert FlightParams._fields[-len(VEHICLE_SECTION_KEYS):] == VEHICLE_SECTION_KEYS

@@ -43,6 +43,7 @@ from rocketjax.core.params import (
     SolverConfig,
 )
 from rocketjax.scenario import sections
+from rocketjax.scenario import vehicle as vehicle_sections
 from rocketjax.scenario.errors import ScenarioError
 from rocketjax.scenario.ranges import (  # DEFAULT_DISPERSION: importable from here too
     DEFAULT_DISPERSION,
@@ -66,7 +67,8 @@ __all__ = [
 ]
 
 SECTIONS = ("vehicle", "launch", "ground_station", "dispersion", "solver", "earth", "atmosphere",
-            "aerodynamics", "wind")
+            "aerodynamics", "wind", "stage", "payload", "guidance", "parachute")
+ARRAY_SECTIONS = ("stage", "parachute")  # arrays of tables: [[stage]], [[parachute]]
 EARTH_MODELS = ("sphere", "wgs84")
 DISPERSION_KEYS = NUMERIC_KEYS + SCALE_KEYS
 GROUND_STATION_KEYS = ("latitude_deg", "longitude_deg", "altitude_m")
@@ -112,6 +114,8 @@ class Scenario:
     aerodynamics: sections.AerodynamicsSpec | None = None
     wind: sections.WindSpec | None = None
     source_file: sections.FileRecord | None = field(default=None, compare=False)
+    vehicle_spec: vehicle_sections.VehicleSpec | None = None
+    payload_casualty_area_m2: float | None = None  # [payload] beside [vehicle] (a risk input)
 
     def __post_init__(self):
         for name in ("vehicle", "launch", "ground_station"):
@@ -133,6 +137,8 @@ class Scenario:
                 self.aerodynamics,
                 self.wind,
                 self.source_file,
+                self.vehicle_spec,
+                self.payload_casualty_area_m2,
             ),
         )
 
@@ -148,6 +154,8 @@ class Scenario:
                 self.atmosphere,
                 self.aerodynamics,
                 self.wind,
+                self.vehicle_spec,
+                self.payload_casualty_area_m2,
             )
         )
 
@@ -166,6 +174,48 @@ class Scenario:
         for spec in (self.aerodynamics, self.wind):
             if spec is not None:
                 out += tuple(spec.files)
+        return out + vehicle_sections.files_of(self.vehicle_spec)
+
+    @property
+    def stage_names(self) -> tuple[str, ...]:
+        """The stages' names, bottom first: ``("vehicle",)`` for a ``[vehicle]`` flown with the
+        vehicle sections, ``()`` for the seed's model."""
+        return () if self.vehicle_spec is None else self.vehicle_spec.stage_names
+
+    def input_names(self) -> tuple[str, ...]:
+        """Every numeric input of the scenario by its name: the ``[launch]`` keys, the
+        ``[vehicle]`` keys (without ``[[stage]]``) and the vehicle inputs (``"stage.NAME.KEY"``,
+        ``"payload.KEY"``, ``rail_length_m``)."""
+        spec = self.vehicle_spec
+        out = tuple(LAUNCH_KEYS)
+        if spec is None or spec.mode != "stages":
+            out = tuple(VEHICLE_KEYS) + out
+        if spec is not None:
+            out += vehicle_sections.dispersion_keys(spec)
+        return out
+
+    def input_value(self, params: FlightParams, name: str) -> float:
+        """The value of the input ``name`` in ``params`` (a dotted name reads its stage's entry)."""
+        leaf, index = vehicle_sections.input_leaf(name, self.stage_names)
+        value = getattr(params, leaf)
+        return float(value if index is None else np.asarray(value)[index])
+
+    def batch_leaves(self, values: Mapping[str, Any], base: FlightParams | None = None) -> dict:
+        """``{field: array}`` for ``fly_batch`` from input values by name: a dotted stage input
+        becomes its whole ``stage_*`` leaf, (n, S), with the stage's column set (the other
+        columns from ``base``, default :meth:`params`); other names pass through."""
+        base = self.params() if base is None else base
+        out: dict[str, Any] = {}
+        for name, value in values.items():
+            leaf, index = vehicle_sections.input_leaf(name, self.stage_names)
+            if index is None:
+                out[leaf] = value
+                continue
+            v = np.asarray(value, np.float64)
+            if leaf not in out:
+                row = np.asarray(getattr(base, leaf), np.float64)
+                out[leaf] = np.array(np.broadcast_to(row, v.shape + row.shape))
+            out[leaf][..., index] = v
         return out
 
     def params(self) -> FlightParams:
@@ -196,6 +246,13 @@ class Scenario:
         if self.wind is not None:
             extra.update(wind_altitude_m=self.wind.altitude_m, wind_east_mps=self.wind.east_mps,
                          wind_north_mps=self.wind.north_mps)
+        spec = self.vehicle_spec
+        if spec is not None:
+            extra.update(spec.leaves(self.launch))
+            if spec.mode == "stages":  # no [vehicle]: its leaves are not flown
+                values.update({k: math.nan for k in VEHICLE_KEYS})
+        if self.payload_casualty_area_m2 is not None:
+            extra["payload_casualty_area_m2"] = float(self.payload_casualty_area_m2)
         return FlightParams(**{k: float(values[k]) for k in NUMERIC_KEYS}, gmst0_deg=gmst0,
                             **extra)
 
@@ -216,7 +273,11 @@ class Scenario:
         """
         data = self.to_dict()
         for key, value in numeric_overrides.items():
-            if key in VEHICLE_KEYS:
+            if self.vehicle_spec is not None and key in vehicle_sections.dispersion_keys(
+                    self.vehicle_spec):
+                _replace_vehicle_input(data, key, value)
+            elif key in VEHICLE_KEYS and not (self.vehicle_spec is not None
+                                              and self.vehicle_spec.mode == "stages"):
                 data["vehicle"][key] = value
             elif key in LAUNCH_KEYS:
                 data["launch"][key] = value
@@ -226,7 +287,8 @@ class Scenario:
                 extra = " (the epoch is not a numeric key)" if key == "epoch" else ""
                 raise ScenarioError(
                     self.source,
-                    f"replace(): unknown numeric key {key}{_suggest(key, NUMERIC_KEYS)}{extra}",
+                    f"replace(): unknown numeric key {key}"
+                    f"{_suggest(key, self.input_names())}{extra}",
                 )
         return scenario_from_dict(data, source=self.source)
 
@@ -270,6 +332,18 @@ class Scenario:
             out["vehicle"].pop("cd", None)  # [aerodynamics] replaces it
         if self.wind is not None:
             out["wind"] = self.wind.to_dict()
+        spec = self.vehicle_spec
+        if spec is not None:
+            out.update(spec.to_dict())
+            if spec.mode == "stages":
+                out.pop("vehicle")
+            if spec.rail_length_m is not None:
+                out["launch"]["rail_length_m"] = spec.rail_length_m
+            if spec.ground_height_given:
+                out.setdefault("earth", {"model": self.earth})["ground_height_m"] = (
+                    spec.ground_height_m)
+        if self.payload_casualty_area_m2 is not None:
+            out["payload"] = {"casualty_area_m2": self.payload_casualty_area_m2}
         return out
 
 
@@ -353,6 +427,8 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
             raise ScenarioError(
                 source, f"unknown section [{name}]{_suggest(name, SECTIONS, '[{}]')}"
             )
+        if name in ARRAY_SECTIONS:
+            continue  # checked by the vehicle sections
         if not isinstance(data[name], Mapping):
             raise ScenarioError(source, f"[{name}] must be a table, got {_describe(data[name])}")
 
@@ -362,11 +438,13 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
     solver_in = data.get("solver", {})
 
     _check_keys(source, "vehicle", vehicle_in, VEHICLE_KEYS)
-    _check_keys(source, "launch", launch_in, ("epoch",) + LAUNCH_KEYS)
+    _check_keys(source, "launch", launch_in, ("epoch",) + LAUNCH_KEYS + ("rail_length_m",))
     _check_keys(source, "ground_station", station_in, GROUND_STATION_KEYS)
     _check_keys(source, "solver", solver_in, tuple(SOLVER_RANGES))
     earth = _earth(source, data.get("earth", {}))
     base_dir = sections.base_dir_for(source if source not in ("<dict>", "<default>") else None)
+    vspec = vehicle_sections.parse_vehicle_sections(source, data, base_dir)
+    casualty = vehicle_sections.payload_casualty_area(source, data)
     atmosphere, aerodynamics, wind = sections.parse_air_sections(source, data, base_dir)
     sections.check_vehicle_cd(source, vehicle_in, aerodynamics)
 
@@ -374,16 +452,28 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         k: _number(source, "vehicle", k, vehicle_in.get(k, SEED_VEHICLE[k]), NUMERIC_RANGES[k])
         for k in VEHICLE_KEYS
     }
-    if not vehicle["fuel_mass_kg"] < vehicle["initial_mass_kg"]:
+    if vspec is not None and vspec.mode == "stages":
+        vehicle = {}  # [[stage]] replaces [vehicle]
+    elif not vehicle["fuel_mass_kg"] < vehicle["initial_mass_kg"]:
         raise ScenarioError(
             source,
             f"[vehicle] fuel_mass_kg = {format_number(vehicle['fuel_mass_kg'])} must be less than "
             f"initial_mass_kg = {format_number(vehicle['initial_mass_kg'])}",
         )
+    launch_ranges = dict(NUMERIC_RANGES)
+    launch_seed = {**SEED_LAUNCH, **vehicle_sections.launch_defaults(vspec, launch_in)}
+    if vspec is not None:
+        # a launch at rest is allowed where the thrust direction is defined there (checked
+        # below); a ground height lowers the lowest launch height to it
+        launch_ranges["speed_mps"] = NumericRange(0.0, 20000.0, high_closed=False)
+        low = min(0.0, vspec.ground_height_m)
+        launch_ranges["altitude_m"] = NumericRange(low, 1.0e6, high_closed=False)
     launch = {
-        k: _number(source, "launch", k, launch_in.get(k, SEED_LAUNCH[k]), NUMERIC_RANGES[k])
+        k: _number(source, "launch", k, launch_in.get(k, launch_seed[k]), launch_ranges[k])
         for k in LAUNCH_KEYS
     }
+    if vspec is not None:
+        vehicle_sections.check_launch(source, vspec, launch)
     epoch = _epoch(source, launch_in.get("epoch", SEED_LAUNCH["epoch"]))
     station = {
         k: _number(
@@ -395,15 +485,24 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         )
         for k in GROUND_STATION_KEYS
     }
-    solver = _solver(source, solver_in)._replace(
-        model=ModelConfig(earth=earth, atmosphere=atmosphere.model))
-    disp_in = data["dispersion"] if "dispersion" in data else sections.default_dispersion(
-        aerodynamics)
+    solver = _solver(source, solver_in)._replace(model=vehicle_sections.model_config(
+        ModelConfig(earth=earth, atmosphere=atmosphere.model), vspec))
+    if "dispersion" in data:
+        disp_in = data["dispersion"]
+    elif vspec is not None and vspec.mode == "stages":
+        disp_in = vehicle_sections.default_dispersion(vspec)
+    else:
+        disp_in = sections.default_dispersion(aerodynamics)
     if isinstance(disp_in, Mapping):
         sections.check_dispersion_keys(source, disp_in, aerodynamics, wind)
-    dispersion = _dispersion(source, disp_in, wind)
-    if wind is not None:  # in still air any launch speed above 0 is allowed (the seed's rule)
+        vehicle_sections.check_dispersion(source, disp_in, vspec)
+    extra_keys = () if vspec is None else vehicle_sections.dispersion_keys(vspec)
+    dispersion = _dispersion(source, disp_in, wind, extra_keys)
+    # in still air any launch speed above 0 is allowed (the seed's rule); the lift-off rule
+    # holds where the thrust follows the air-relative velocity at t = 0
+    if wind is not None and vehicle_sections.thrust_follows_air_at_launch(vspec):
         sections.check_liftoff(source, launch, wind)
+    vehicle_sections.refuse_unflown(source, vspec)
     return Scenario(
         vehicle=vehicle,
         launch=launch,
@@ -415,12 +514,31 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         atmosphere=atmosphere,
         aerodynamics=aerodynamics,
         wind=wind,
+        vehicle_spec=vspec,
+        payload_casualty_area_m2=casualty,
     )
+
+
+def _replace_vehicle_input(data: dict, key: str, value: float) -> None:
+    """Set a vehicle input (``"stage.NAME.KEY"``, ``"payload.KEY"``, ``rail_length_m``) in a
+    scenario dict (``Scenario.to_dict``). A stage's scales have no key of their own in the file:
+    they are refused here (give them as dispersions or batch values)."""
+    parts = key.split(".")
+    if key == "rail_length_m":
+        data["launch"]["rail_length_m"] = value
+    elif parts[0] == "payload":
+        data["payload"][parts[1]] = value
+    else:
+        if parts[2] in ("cd_scale", "thrust_scale", "isp_scale"):
+            raise ScenarioError("<replace>", f"replace(): {key} is a scale with no scenario key "
+                                             "(batch it instead)")
+        table = next(t for t in data["stage"] if t["name"] == parts[1])
+        table[parts[2]] = value
 
 
 def _earth(source: str, table: Mapping) -> str:
     """The ``[earth]`` section's model: "sphere" (default) or "wgs84"."""
-    _check_keys(source, "earth", table, ("model",))
+    _check_keys(source, "earth", table, ("model", "ground_height_m"))
     model = table.get("model", "sphere")
     if not isinstance(model, str) or model not in EARTH_MODELS:
         shown = f'"{model}"' if isinstance(model, str) else _describe(model)
@@ -599,12 +717,14 @@ def _solver(source: str, table: Mapping) -> SolverConfig:
     return SolverConfig(**values)
 
 
-def _dispersion(source: str, table: Mapping, wind=None) -> DispersionSpec:
-    """The ``[dispersion]`` section (see :class:`DispersionEntry`)."""
+def _dispersion(source: str, table: Mapping, wind=None, extra_keys=()) -> DispersionSpec:
+    """The ``[dispersion]`` section (see :class:`DispersionEntry`). ``extra_keys``: the vehicle
+    inputs of the scenario (``"stage.NAME.KEY"``, ``"payload.KEY"``, ``rail_length_m``)."""
     if not isinstance(table, Mapping):
         raise ScenarioError(source, f"[dispersion] must be a table, got {_describe(table)}")
+    keys = DISPERSION_KEYS + tuple(extra_keys)
     for key in table:
-        if key == "correlation" or key in DISPERSION_KEYS:
+        if key == "correlation" or key in keys:
             continue
         if key == "epoch":
             raise ScenarioError(
@@ -615,7 +735,7 @@ def _dispersion(source: str, table: Mapping, wind=None) -> DispersionSpec:
         raise ScenarioError(source, f"unknown key [dispersion] {key}{hint}")
 
     entries = []
-    for key in DISPERSION_KEYS:  # stable order
+    for key in keys:  # stable order
         if key not in table:
             continue
         if key == "wind_member":  # checked by sections.check_dispersion_keys
@@ -643,12 +763,12 @@ def _dispersion(source: str, table: Mapping, wind=None) -> DispersionSpec:
                 raise ScenarioError(source, f"{where}: wind_member (an ensemble member) cannot "
                                             "be correlated")
             if p not in names:
-                if p in DISPERSION_KEYS:
+                if p in keys:
                     raise ScenarioError(
                         source, f"{where}: {p} is not dispersed (give it a [dispersion] entry)"
                     )
                 raise ScenarioError(
-                    source, f"{where}: unknown key {p}{_suggest(p, names or DISPERSION_KEYS)}"
+                    source, f"{where}: unknown key {p}{_suggest(p, names or keys)}"
                 )
         a, b = parts
         if a == b:
@@ -700,7 +820,7 @@ def _dispersion_entry(source: str, key: str, value: Any) -> DispersionEntry:
                 f"{where}.uniform = [{format_number(arg[0])}, {format_number(arg[1])}] must have "
                 "low < high",
             )
-        allowed = DISPERSION_RANGES[key]
+        allowed = vehicle_sections.dispersion_range(key) or DISPERSION_RANGES[key]
         for bound, x in (("low", low), ("high", high)):
             if not allowed.contains(x):
                 raise ScenarioError(
