@@ -817,7 +817,7 @@ class VehicleFlight:
         if hmax is None or h_c > hmax:
             t_apo, hmax = t_c, h_c
             y_apo = next(seg.state(t_c) for seg in self.segments if seg.t0 <= t_c <= seg.t1)
-        if self.status != "orbit":
+        if self.apogees or self.status in ("landed", "impact_powered"):
             self._event("payload.apogee", t_apo, np.asarray(y_apo, float))
         if self.status in ("landed", "impact_powered"):
             r_rot = _rot_z(-(gmst0 + W * t_f), y_f[:3])
