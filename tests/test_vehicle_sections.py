@@ -64,7 +64,8 @@ def test_two_stage_leaves_and_model():
     s = scenario_from_dict(two_stage())
     m = s.solver.model
     assert m == ModelConfig(vehicle="stages", stage_thrust=("curve", "constant"),
-                            last_stage_separates=True, rail=True, pressure_thrust=False)
+                            last_stage_separates=True, rail=True, pressure_thrust=False,
+                            stage_names=("booster", "sustainer"))
     assert s.stage_names == ("booster", "sustainer")
     p = s.params()
     assert isinstance(p, FlightParams)
@@ -420,3 +421,86 @@ def test_bad_rse_and_missing_files(tmp_path):
     d["stage"][0] = {k: v for k, v in d["stage"][0].items() if not k.startswith("thrust")}
     d["stage"][0]["motor_file"] = "absent.eng"
     assert "absent.eng: no such file" in error_of(d, tmp_path)
+
+
+# --------------------------------------------------------------------------------------------
+# The vehicle inputs in the batch machinery (draws, validity, leaves, samples.csv columns)
+# --------------------------------------------------------------------------------------------
+
+
+def test_draws_validity_and_leaves_of_stage_inputs():
+    from rocketjax.analysis import dispersion
+    from rocketjax.core.inputs import with_inputs
+    from rocketjax.core.params import input_value
+    from rocketjax.io.tables import csv_columns
+
+    d = two_stage()
+    d["dispersion"] = {"stage.booster.thrust_scale": 0.3, "stage.sustainer.dry_mass_kg": 1.0,
+                       "rail_length_m": {"uniform": [7.0, 9.0]}}
+    s = scenario_from_dict(d)
+    base = s.params()
+    v = dispersion.sample_inputs(s.dispersion, base, 7, 0, 4000)
+    assert set(v) == {"stage.booster.thrust_scale", "stage.sustainer.dry_mass_kg",
+                      "rail_length_m"}
+    assert np.mean(v["stage.sustainer.dry_mass_kg"]) == pytest.approx(20.0, abs=0.1)
+    assert np.std(v["stage.booster.thrust_scale"]) == pytest.approx(0.3, rel=0.05)
+    assert 7.0 <= v["rail_length_m"].min() and v["rail_length_m"].max() <= 9.0
+    ok = dispersion.valid_mask(v, base)
+    # a drawn thrust_scale <= 0 is invalid_input (a 3.3-sigma tail: a few of 4000)
+    np.testing.assert_array_equal(ok, v["stage.booster.thrust_scale"] > 0.0)
+    assert 0 < np.sum(~ok) < 10
+    assert dispersion.input_mean(s.dispersion, base)["stage.sustainer.dry_mass_kg"] == 20.0
+    # the leaves a batch flies: whole stage_* leaves with the stage's column set
+    q, fields = with_inputs(base, {k: x[:3] for k, x in v.items()}, s.stage_names)
+    assert fields == ("stage_thrust_scale", "stage_dry_mass_kg", "rail_length_m")
+    np.testing.assert_array_equal(np.asarray(q.stage_dry_mass_kg)[:, 0], [60.0] * 3)
+    np.testing.assert_array_equal(np.asarray(q.stage_dry_mass_kg)[:, 1],
+                                  v["stage.sustainer.dry_mass_kg"][:3])
+    assert input_value(base, "stage.booster.thrust_scale", s.stage_names) == 1.0
+    # samples.csv: the [launch] keys, then every dispersed key; no [vehicle] keys with stages
+    cols = csv_columns(s.dispersion.names(), stages=True)
+    assert "cd" not in cols and "initial_mass_kg" not in cols
+    assert cols[cols.index("elevation_deg") + 1:cols.index("status")] == (
+        "stage.booster.thrust_scale", "stage.sustainer.dry_mass_kg", "rail_length_m")
+    assert csv_columns(("cd",)) == csv_columns()  # the seed's columns unchanged
+
+
+def test_sweep_and_sensitivity_names():
+    from rocketjax.analysis import sensitivity
+    from rocketjax.analysis.sweep import check_grid_values
+
+    s = scenario_from_dict(two_stage())
+    check_grid_values("stage.booster.propellant_mass_kg", [70.0, 90.0], s)
+    with pytest.raises(ValueError, match="must be > 0"):
+        check_grid_values("stage.booster.thrust_scale", [0.0, 1.0], s)
+    with pytest.raises(ValueError, match="not a numeric input of the scenario"):
+        check_grid_values("cd", [0.3, 0.4], s)
+    with pytest.raises(ValueError, match="not a numeric"):
+        check_grid_values("stage.booster.cd", [0.3, 0.4])  # no scenario: the seed's keys
+    names = sensitivity.scenario_inputs(s)
+    assert names[:3] == ("azimuth_deg", "elevation_deg", "rail_length_m")
+    assert "stage.sustainer.isp_scale" in names
+    sensitivity._check_names(names, ("range_km",), s.stage_names)
+    with pytest.raises(ValueError, match="not a differentiable input"):
+        sensitivity._check_names(("stage.core.cd",), ("range_km",), s.stage_names)
+    x, rest = sensitivity.split(s.params(), ("stage.sustainer.ignition_delay_s",
+                                             "payload.mass_kg"), s.stage_names)
+    np.testing.assert_array_equal(x, [2.0, 12.0])
+    q = sensitivity.combine(x + 1.0, rest, ("stage.sustainer.ignition_delay_s",
+                                            "payload.mass_kg"), s.stage_names)
+    np.testing.assert_array_equal(q.stage_ignition_delay_s, [0.0, 3.0])
+    assert float(q.payload_mass_kg) == 13.0
+
+
+def test_docs_give_every_vehicle_key():
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "scenario.md").read_text()
+    own = doc[doc.index("## Your own vehicle"):doc.index("## `[dispersion]`")]
+    for key in vehicle_sections.STAGE_KEYS:
+        shown = "[stage.aerodynamics]" if key == "aerodynamics" else key
+        assert f"`{shown}`" in own, key
+    for key in vehicle_sections.PAYLOAD_KEYS + vehicle_sections.GUIDANCE_KEYS:
+        assert f"`{key}`" in own, key
+    for key in vehicle_sections.STAGE_DISPERSION_KEYS:
+        assert f'"stage.NAME.{key}"' in own, key
+    for key in ("rail_length_m", "ground_height_m", '"payload.mass_kg"', "no_liftoff", "orbit"):
+        assert key in own, key

@@ -21,8 +21,8 @@ import numpy as np
 from jax.scipy.special import ndtr
 
 from rocketjax.core.common import wrap_180_deg, wrap_360_deg
-from rocketjax.core.params import FlightParams
-from rocketjax.scenario.ranges import DISPERSION_RANGES, DispersionSpec
+from rocketjax.core.params import FlightParams, input_value
+from rocketjax.scenario.ranges import DispersionSpec, drawn_range
 from rocketjax.solver import integrator
 
 __all__ = [
@@ -85,7 +85,7 @@ def _spec_arrays(spec: DispersionSpec, base: FlightParams):
     loc, scale = [], []
     for e in spec.entries:
         if e.kind == "normal":
-            loc.append(float(getattr(base, e.name)))
+            loc.append(input_value(base, e.name, spec.stage_names))
             scale.append(float(e.sigma))
         else:
             loc.append(float(e.low))
@@ -134,10 +134,13 @@ def sample_inputs(spec: DispersionSpec, base: FlightParams, key_seed: int, start
 def valid_mask(values: dict[str, np.ndarray], base: FlightParams) -> np.ndarray:
     """True where a sample's inputs are all finite and inside their physical ranges.
 
-    Checks every key in ``values`` against ``inputs.DISPERSION_RANGES``, when either mass is in
-    ``values``, ``fuel_mass_kg < initial_mass_kg``, and with a wind profile the lift-off rule
-    (the launch velocity relative to the wind at the launch altitude at least 1 m/s and not
-    below the horizontal). Keys not in ``values`` take ``base``.
+    Checks every key in ``values`` against its range (``ranges.drawn_range``: the scenario
+    ranges, and for the vehicle inputs a mass >= 0, a propellant mass, scale or rail length > 0,
+    a delay >= 0), when either mass is in ``values``, ``fuel_mass_kg < initial_mass_kg``, and
+    with a wind profile the lift-off rule (the launch velocity relative to the wind at the launch
+    altitude at least 1 m/s and not below the horizontal) where the thrust follows the
+    air-relative velocity at t = 0 (no rail, no guidance table covering t = 0). Keys not in
+    ``values`` take ``base``.
 
     Returns:
       (n,) bool array (n from the first array of ``values``; ``values`` must not be empty).
@@ -147,7 +150,7 @@ def valid_mask(values: dict[str, np.ndarray], base: FlightParams) -> np.ndarray:
     for name, x in values.items():
         x = np.asarray(x, np.float64)
         ok &= np.isfinite(x)
-        rng = DISPERSION_RANGES[name]
+        rng = drawn_range(name)
         with np.errstate(invalid="ignore"):
             if rng.low is not None:
                 ok &= (x >= rng.low) if rng.low_closed else (x > rng.low)
@@ -158,9 +161,18 @@ def valid_mask(values: dict[str, np.ndarray], base: FlightParams) -> np.ndarray:
         m0 = np.asarray(values.get("initial_mass_kg", base.initial_mass_kg), np.float64)
         with np.errstate(invalid="ignore"):
             ok &= fuel < m0
-    if np.size(base.wind_altitude_m) and any(k in values for k in _LIFTOFF_KEYS):
+    if (np.size(base.wind_altitude_m) and any(k in values for k in _LIFTOFF_KEYS)
+            and _thrust_follows_air_at_launch(base)):
         ok &= ~_liftoff_invalid(values, base, n)
     return ok
+
+
+def _thrust_follows_air_at_launch(base) -> bool:
+    """No rail and no guidance table covering t = 0 (then the lift-off rule applies)."""
+    if float(base.rail_length_m) > 0.0:
+        return False
+    g = np.asarray(base.guidance_time_s, np.float64)
+    return not (g.size and g[0] <= 0.0 < g[-1])
 
 
 _LIFTOFF_KEYS = ("speed_mps", "azimuth_deg", "elevation_deg", "altitude_m", "wind_scale",
@@ -194,7 +206,7 @@ def input_mean(spec: DispersionSpec, base: FlightParams) -> dict[str, float]:
     """The mean of each dispersed input: the nominal value (normal) or the midpoint (uniform).
     An ensemble member (kind "member") has no mean: linear-covariance results fly member 0 and
     leave it out (``linear_entries``)."""
-    return {e.name: float(getattr(base, e.name)) if e.kind == "normal"
+    return {e.name: input_value(base, e.name, spec.stage_names) if e.kind == "normal"
             else 0.5 * (float(e.low) + float(e.high)) for e in linear_entries(spec).entries}
 
 

@@ -204,7 +204,7 @@ def _nominal(scenario, cfg, devices, batch=None, samples=None):
     if samples is not None:
         idx = np.flatnonzero(is_landed(samples.outputs["status"]))[:ESTIMATE_SAMPLES]
     picked = samples.rows(idx) if len(idx) else {k: np.zeros(0) for k in names}
-    rows = {k: np.concatenate([[float(getattr(base, k))] * 2, picked[k]]) for k in names}
+    rows = {k: np.concatenate([[scenario.input_value(base, k)] * 2, picked[k]]) for k in names}
     scales = np.concatenate([[1.0, 0.5], np.full(len(idx), 0.5)])
     out = fly_rows(base, rows, cfg, chunk=len(scales), devices=devices, pad_to=batch,
                    step_scales=scales)

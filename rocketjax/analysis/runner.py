@@ -27,7 +27,13 @@ import numpy as np
 from rocketjax.analysis import dispersion, footprint_stats
 from rocketjax.analysis.dispersion import INVALID_INPUT
 from rocketjax.core.common import has_impact_point, is_landed
-from rocketjax.core.params import FlightParams, SolverConfig, host_params
+from rocketjax.core.inputs import with_inputs
+from rocketjax.core.params import (
+    FlightParams,
+    SolverConfig,
+    host_params,
+    input_value,
+)
 from rocketjax.solver.dispatch import (
     LANE_QUANTUM,
     LANES_PER_DEVICE,
@@ -122,13 +128,14 @@ def _kernel(base, vals, names, cfg):
     both fly through one compiled function; the iteration budget is the half steps' for every
     lane, as in ``flight.fly_with_estimate``."""
     *cols, scale = vals
-    p = base._replace(**dict(zip(names, cols)))
+    # a stage's input ("stage.NAME.KEY") sets its column of the whole stage_* leaf
+    p, fields = with_inputs(base, dict(zip(names, cols)), cfg.model.stage_names)
     n_max = max_steps(cfg, 0.5)
 
     def one(q, sc):
         return fly(q, cfg, early_exit=True, step_scale=sc, n_max=n_max)
 
-    s = jax.vmap(one, in_axes=(batch_axes(names), 0))(p, scale)
+    s = jax.vmap(one, in_axes=(batch_axes(fields), 0))(p, scale)
     return tuple(getattr(s, f) for f in OUTPUT_FIELDS)
 
 
@@ -357,7 +364,7 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
     n_chunks = -(-n // chunk) if n else 0
     order = list(range(n_chunks)) if indices is None else [int(i) for i in indices]
     base = FlightParams(*(np.asarray(v, np.float64) for v in base))
-    base_vals = {k: float(getattr(base, k)) for k in names}
+    base_vals = {k: input_value(base, k, cfg.model.stage_names) for k in names}
 
     t_loop = time.perf_counter()
     compile_s = 0.0

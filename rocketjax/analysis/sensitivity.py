@@ -24,7 +24,14 @@ import numpy as np
 from rocketjax.analysis import linear
 from rocketjax.analysis.dispersion import linear_entries
 from rocketjax.core.common import has_impact_point
-from rocketjax.core.params import FlightParams, SolverConfig
+from rocketjax.core.inputs import with_inputs
+from rocketjax.core.params import (
+    FlightParams,
+    SolverConfig,
+    input_leaf,
+    input_value,
+)
+from rocketjax.scenario import vehicle as vehicle_sections
 from rocketjax.solver import integrator
 from rocketjax.solver.dispatch import block_size, shared_batch
 from rocketjax.solver.flight import as_params, fly, fly_jit, fly_with_estimate_jit
@@ -78,8 +85,16 @@ def summary_outputs(s, outputs=OUTPUTS):
     return _summary_outputs(s, outputs)
 
 
-def _check_names(inputs, outputs):
-    bad_in = [k for k in inputs if k not in FlightParams._fields or k == "gmst0_deg"]
+def _is_input(name, stage_names) -> bool:
+    try:
+        leaf, _ = input_leaf(name, stage_names)
+    except KeyError:
+        return False
+    return leaf in FlightParams._fields and leaf != "gmst0_deg"
+
+
+def _check_names(inputs, outputs, stage_names=()):
+    bad_in = [k for k in inputs if not _is_input(k, stage_names)]
     if bad_in:
         raise ValueError(f"not a differentiable input: {bad_in}; choose from {INPUTS}")
     bad_out = [k for k in outputs if k not in OUTPUTS]
@@ -87,26 +102,33 @@ def _check_names(inputs, outputs):
         raise ValueError(f"not a differentiable output: {bad_out}; choose from {OUTPUTS}")
 
 
-def split(p, inputs):
-    """(x, rest): the ``inputs`` leaves of ``p`` as one (n,) vector, and ``p`` itself."""
-    return jnp.stack([jnp.asarray(getattr(p, k)) for k in inputs]), p
+def _leaf_value(p, name, stage_names):
+    leaf, index = input_leaf(name, stage_names)
+    v = jnp.asarray(getattr(p, leaf))
+    return v if index is None else v[..., index]
 
 
-def combine(x, rest, inputs):
-    """``rest`` with the ``inputs`` leaves replaced by the entries of ``x``."""
-    return rest._replace(**{k: x[i] for i, k in enumerate(inputs)})
+def split(p, inputs, stage_names=()):
+    """(x, rest): the ``inputs`` of ``p`` as one (n,) vector (a stage's input
+    ``"stage.NAME.KEY"`` is its entry of the ``stage_*`` leaf), and ``p`` itself."""
+    return jnp.stack([_leaf_value(p, k, stage_names) for k in inputs]), p
+
+
+def combine(x, rest, inputs, stage_names=()):
+    """``rest`` with the ``inputs`` replaced by the entries of ``x``."""
+    return with_inputs(rest, {k: x[i] for i, k in enumerate(inputs)}, stage_names)[0]
 
 
 def _fn(x, rest, inputs, outputs, cfg, early_exit, n_max):
     # forward mode (early_exit) flies the rolled RK4 stages: cheaper tangents, the same flight
-    s = fly(combine(x, rest, inputs), cfg, early_exit=early_exit, n_max=n_max,
-            stage_loop=early_exit)
+    s = fly(combine(x, rest, inputs, cfg.model.stage_names), cfg, early_exit=early_exit,
+            n_max=n_max, stage_loop=early_exit)
     return summary_outputs(s, outputs)
 
 
 @partial(jax.jit, static_argnames=("inputs", "outputs", "cfg", "mode", "n_max"))
 def _jacobian(p, inputs, outputs, cfg, mode, n_max):
-    x, rest = split(p, inputs)
+    x, rest = split(p, inputs, cfg.model.stage_names)
     if mode == "fwd":
         f = partial(_fn, rest=rest, inputs=inputs, outputs=outputs, cfg=cfg, early_exit=True,
                     n_max=n_max)
@@ -126,9 +148,12 @@ def _batch_jacobian(p, names, wrt, outputs, cfg):
     """(n, len(outputs), len(wrt)) Jacobians of the flights ``p`` (leaves ``names`` are (n,))."""
     extrema = any(o in _EXTREMA_OUTPUTS for o in outputs)
 
+    stage_names = cfg.model.stage_names
+
     def flights(xs):  # the (n,) values of ``wrt`` -> ((n, len(outputs)), status (n,))
-        q = p._replace(**dict(zip(wrt, xs)))
-        axes = FlightParams(*(0 if f in names else None for f in FlightParams._fields))
+        q, _ = with_inputs(p, dict(zip(wrt, xs)), stage_names)
+        fields = {input_leaf(k, stage_names)[0] for k in names}
+        axes = FlightParams(*(0 if f in fields else None for f in FlightParams._fields))
 
         def one(qq):
             s = fly(qq, cfg, extrema=extrema, stage_loop=True)
@@ -136,7 +161,7 @@ def _batch_jacobian(p, names, wrt, outputs, cfg):
 
         return jax.vmap(one, in_axes=(axes,))(q)
 
-    xs = tuple(getattr(p, f) for f in wrt)
+    xs = tuple(_leaf_value(p, f, stage_names) for f in wrt)
 
     def push(e):  # e: one-hot (len(wrt),); tangent of every flight along its own input
         # Only the ``wrt`` leaves carry tangents: the other parameters stay constants, so no
@@ -180,7 +205,7 @@ def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
       step_limit).
     """
     wrt, outputs = tuple(wrt), tuple(outputs)
-    _check_names(wrt, outputs)
+    _check_names(wrt, outputs, cfg.model.stage_names)
     missing = [k for k in wrt if k not in batched]
     if missing:
         raise ValueError(f"batch_jacobian: every input in wrt must be batched; missing {missing}")
@@ -196,17 +221,19 @@ def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
         return np.zeros((0, len(outputs), len(wrt)))
     devices = list(devices or jax.devices())
 
+    stage_names = cfg.model.stage_names
+
     def make():
         def f(base, cols):
-            return _batch_jacobian(base._replace(**dict(zip(names, cols))), names, wrt, outputs,
-                                   cfg)
+            q, _ = with_inputs(base, dict(zip(names, cols)), stage_names)
+            return _batch_jacobian(q, names, wrt, outputs, cfg)
         return f
 
     fn, _ = shared_batch(("jacobian", names, wrt, outputs, cfg), make,
                          block_size(n, len(devices)), devices)
     base_host = FlightParams(*(np.float64(v) for v in base))
     return fn(base_host, tuple(vals[k] for k in names),
-              fill=tuple(getattr(base_host, k) for k in names))
+              fill=tuple(input_value(base_host, k, stage_names) for k in names))
 
 
 def reverse_steps(n_steps: int) -> int:
@@ -233,7 +260,7 @@ def jacobian(params, cfg=SolverConfig(), inputs=INPUTS, outputs=OUTPUTS, mode="f
       (len(outputs), len(inputs)) float64 array: d output / d input in the named units.
     """
     inputs, outputs = tuple(inputs), tuple(outputs)
-    _check_names(inputs, outputs)
+    _check_names(inputs, outputs, cfg.model.stage_names)
     if mode not in ("fwd", "rev"):
         raise ValueError(f"mode must be 'fwd' or 'rev', got {mode!r}")
     p = as_params(params)
@@ -256,7 +283,10 @@ def scenario_inputs(scenario) -> tuple:
     in place of ``cd`` when an ``[aerodynamics]`` table replaces the constant cd, then every
     dispersed key of ``SCALE_INPUTS`` not already there (so the variance budget covers it)."""
     names = list(INPUTS)
-    if scenario.aerodynamics is not None:
+    staged = vehicle_sections.sensitivity_inputs(scenario.vehicle_spec)
+    if staged is not None:  # [[stage]]: the launch angles, speed or rail, each stage's keys
+        names = list(staged)
+    elif scenario.aerodynamics is not None:
         names[names.index("cd")] = "cd_scale"
     names += [n for n in scenario.dispersion.names() if n in SCALE_INPUTS and n not in names]
     return tuple(names)

@@ -19,7 +19,7 @@ from rocketjax.analysis.footprint_stats import status_counts
 from rocketjax.analysis.runner import RunStats, Samples, collect_samples, default_chunk, run_batches
 from rocketjax.core.common import is_landed
 from rocketjax.core.params import NUMERIC_KEYS
-from rocketjax.scenario.ranges import NUMERIC_RANGES
+from rocketjax.scenario.ranges import NUMERIC_RANGES, vehicle_range
 
 __all__ = ["MAX_GRIDS", "MAX_POINTS", "SweepResult", "check_grid_key", "check_grid_values",
            "grid_values", "grid_sweep"]
@@ -28,19 +28,24 @@ MAX_GRIDS = 2
 MAX_POINTS = 100_000_000  # combinations in one sweep
 
 
-def check_grid_key(key: str) -> None:
-    """Raise ``ValueError`` unless ``key`` is a numeric ``[launch]``/``[vehicle]`` key."""
-    if key not in NUMERIC_KEYS:
-        close = difflib.get_close_matches(key, NUMERIC_KEYS, n=1)
+def check_grid_key(key: str, scenario=None) -> None:
+    """Raise ``ValueError`` unless ``key`` is a numeric ``[launch]``/``[vehicle]`` key, or (with
+    ``scenario``) one of its inputs (``Scenario.input_names``: with ``[[stage]]`` the dotted
+    ``"stage.NAME.KEY"``, ``"payload.KEY"`` and ``rail_length_m``)."""
+    names = NUMERIC_KEYS if scenario is None else scenario.input_names()
+    if key not in names:
+        close = difflib.get_close_matches(key, names, n=1)
         hint = f" (did you mean {close[0]}?)" if close else ""
-        raise ValueError(f"{key!r} is not a numeric [launch] or [vehicle] key{hint}")
+        what = "a numeric [launch] or [vehicle] key" if scenario is None else (
+            "a numeric input of the scenario")
+        raise ValueError(f"{key!r} is not {what}{hint}")
 
 
-def check_grid_values(key: str, values) -> None:
+def check_grid_values(key: str, values, scenario=None) -> None:
     """Raise ``ValueError`` unless every value of the grid lies in the key's physical range."""
-    check_grid_key(key)
+    check_grid_key(key, scenario)
     values = np.asarray(values, np.float64)
-    rng = NUMERIC_RANGES[key]
+    rng = vehicle_range(key) or NUMERIC_RANGES[key]
     if not values.size or not all(rng.contains(float(v)) for v in (values.min(), values.max())):
         raise ValueError(f"{key} values must be {rng.describe()}")
 
@@ -113,7 +118,7 @@ def grid_sweep(scenario, grids, *, chunk: int | None = None, progress: bool | No
     if not 1 <= len(grids) <= MAX_GRIDS:
         raise ValueError(f"give 1 to {MAX_GRIDS} grids, got {len(grids)}")
     for k, v in grids:
-        check_grid_values(k, v)
+        check_grid_values(k, v, scenario)
     if len({k for k, _ in grids}) != len(grids):
         raise ValueError("a key is swept twice")
     n = int(np.prod([len(v) for _, v in grids]))

@@ -37,15 +37,17 @@ def add_arguments(p) -> None:
                         "flown, the first key varying slowest)")
 
 
-def parse_grid(text: str) -> tuple[str, np.ndarray]:
-    """``KEY=START:STOP:COUNT`` -> (key, ``numpy.linspace`` values). Raises ``UsageError``."""
+def parse_grid(text: str, scenario=None) -> tuple[str, np.ndarray]:
+    """``KEY=START:STOP:COUNT`` -> (key, ``numpy.linspace`` values); KEY a numeric input of
+    ``scenario`` (``Scenario.input_names``; without one, a ``[launch]``/``[vehicle]`` key).
+    Raises ``UsageError``."""
     where = f"--grid {text}"
     if "=" not in text:
         raise UsageError(f"{where}: expected KEY=START:STOP:COUNT")
     key, _, spec = text.partition("=")
     key = key.strip()
     try:
-        check_grid_key(key)
+        check_grid_key(key, scenario)
     except ValueError as e:
         raise UsageError(f"{where}: {e}") from None
     parts = spec.split(":")
@@ -68,7 +70,7 @@ def parse_grid(text: str) -> tuple[str, np.ndarray]:
                          f"{key}={parts[0]}:{parts[0]}:1, or COUNT 2 or more")
     values = np.linspace(start, stop, count)
     try:
-        check_grid_values(key, values)
+        check_grid_values(key, values, scenario)
     except ValueError as e:
         raise UsageError(f"{where}: {e}") from None
     return key, values
@@ -116,7 +118,7 @@ def run(scenario, args) -> CommandResult:
         raise UsageError("--grid: give at least one KEY=START:STOP:COUNT")
     if len(texts) > MAX_GRIDS:
         raise UsageError(f"--grid: at most {MAX_GRIDS} grids, got {len(texts)}")
-    grids = [parse_grid(t) for t in texts]
+    grids = [parse_grid(t, scenario) for t in texts]
     if len(grids) == 2 and grids[0][0] == grids[1][0]:
         raise UsageError(f"--grid {texts[1]}: {grids[0][0]} is already swept")
     n = int(np.prod([len(v) for _, v in grids]))

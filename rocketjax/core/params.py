@@ -171,6 +171,7 @@ class ModelConfig(NamedTuple):
     last_stage_separates: bool = False
     rail: bool = False  # [launch] rail_length_m given
     pressure_thrust: bool = False  # some stage has nozzle_exit_area_m2 > 0
+    stage_names: tuple = ()  # bottom first ("vehicle" in mode "vehicle"): resolves input names
 
 
 class SolverConfig(NamedTuple):
@@ -197,3 +198,33 @@ class SolverConfig(NamedTuple):
 
 
 assert FlightParams._fields[-len(VEHICLE_SECTION_KEYS):] == VEHICLE_SECTION_KEYS
+
+
+# --------------------------------------------------------------------------------------------
+# Input names: the scenario's names of the inputs a run varies, and the leaves they are
+# --------------------------------------------------------------------------------------------
+
+
+def input_leaf(name: str, stage_names=()) -> tuple[str, int | None]:
+    """The ``FlightParams`` field of an input name and, for a stage's input, the stage's index:
+    ``"stage.NAME.KEY"`` -> (``"stage_KEY"``, i), ``"payload.KEY"`` -> (``"payload_KEY"``,
+    None), any other name (a field) -> (it, None).
+
+    Raises:
+        KeyError: a stage name not in ``stage_names``.
+    """
+    parts = name.split(".")
+    if len(parts) == 3 and parts[0] == "stage":
+        if parts[1] not in stage_names:
+            raise KeyError(f"no stage named {parts[1]!r} (stages: {', '.join(stage_names)})")
+        return "stage_" + parts[2], tuple(stage_names).index(parts[1])
+    if len(parts) == 2 and parts[0] == "payload":
+        return "payload_" + parts[1], None
+    return name, None
+
+
+def input_value(p, name: str, stage_names=()) -> float:
+    """The host value (a float) of the input ``name`` in ``FlightParams`` ``p``."""
+    leaf, index = input_leaf(name, stage_names)
+    value = np.asarray(getattr(p, leaf), np.float64)
+    return float(value if index is None else value[..., index])

@@ -39,12 +39,16 @@ TRAJECTORY_COLUMNS = (
 GROUND_TRACK_COLUMNS = ("t_s", "lat_deg", "lon_deg", "alt_m", "powered")
 
 
-def csv_columns(names=()) -> tuple[str, ...]:
+def csv_columns(names=(), stages: bool = False) -> tuple[str, ...]:
     """The columns of ``samples.csv`` for a run whose batched keys are ``names``: ``CSV_COLUMNS``
     with a column for each dispersed scale factor (``params.SCALE_KEYS``: density_scale,
-    cd_scale, wind_scale, wind_direction_deg, wind_member) before ``status``."""
+    cd_scale, wind_scale, wind_direction_deg, wind_member) and each batched vehicle input
+    (``"stage.NAME.KEY"``, ``"payload.KEY"``, ``rail_length_m``, in ``names`` order) before
+    ``status``; with ``[[stage]]`` (``stages``) the ``[vehicle]`` keys are left out."""
     extra = tuple(k for k in SCALE_KEYS if k in names)
-    return ("sample",) + CSV_INPUT_COLUMNS + extra + ("status",) + CSV_OUTPUT_COLUMNS
+    extra += tuple(k for k in names if "." in k or k == "rail_length_m")
+    inputs = LAUNCH_KEYS if stages else CSV_INPUT_COLUMNS
+    return ("sample",) + inputs + extra + ("status",) + CSV_OUTPUT_COLUMNS
 
 
 class SamplesCsv:
@@ -60,10 +64,12 @@ class SamplesCsv:
         self.path = Path(path)
         self.tmp = temporary_path(self.path)
         self._f = open(self.tmp, "w", newline="")
-        columns = csv_columns(names)
+        columns = csv_columns(names, stages=np.size(base.stage_dry_mass_kg) > 0)
         self._inputs = columns[1:columns.index("status")]
         self._f.write(",".join(columns) + "\n")
-        self._base = {k: repr(float(getattr(base, k))) for k in self._inputs}
+        # the vehicle inputs have columns only when batched
+        self._base = {k: repr(float(getattr(base, k))) for k in self._inputs
+                      if k not in names or hasattr(base, k)}
 
     def write(self, chunk) -> None:
         c = chunk.count

@@ -41,6 +41,8 @@ from rocketjax.core.params import (
     FlightParams,
     ModelConfig,
     SolverConfig,
+    input_leaf,
+    input_value,
 )
 from rocketjax.scenario import sections
 from rocketjax.scenario import vehicle as vehicle_sections
@@ -196,9 +198,7 @@ class Scenario:
 
     def input_value(self, params: FlightParams, name: str) -> float:
         """The value of the input ``name`` in ``params`` (a dotted name reads its stage's entry)."""
-        leaf, index = vehicle_sections.input_leaf(name, self.stage_names)
-        value = getattr(params, leaf)
-        return float(value if index is None else np.asarray(value)[index])
+        return input_value(params, name, self.stage_names)
 
     def batch_leaves(self, values: Mapping[str, Any], base: FlightParams | None = None) -> dict:
         """``{field: array}`` for ``fly_batch`` from input values by name: a dotted stage input
@@ -207,7 +207,7 @@ class Scenario:
         base = self.params() if base is None else base
         out: dict[str, Any] = {}
         for name, value in values.items():
-            leaf, index = vehicle_sections.input_leaf(name, self.stage_names)
+            leaf, index = input_leaf(name, self.stage_names)
             if index is None:
                 out[leaf] = value
                 continue
@@ -498,6 +498,8 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         vehicle_sections.check_dispersion(source, disp_in, vspec)
     extra_keys = () if vspec is None else vehicle_sections.dispersion_keys(vspec)
     dispersion = _dispersion(source, disp_in, wind, extra_keys)
+    if vspec is not None:
+        dispersion = dataclasses.replace(dispersion, stage_names=vspec.stage_names)
     # in still air any launch speed above 0 is allowed (the seed's rule); the lift-off rule
     # holds where the thrust follows the air-relative velocity at t = 0
     if wind is not None and vehicle_sections.thrust_follows_air_at_launch(vspec):

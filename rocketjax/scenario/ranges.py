@@ -115,6 +115,41 @@ SCALE_RANGES: Mapping[str, NumericRange] = MappingProxyType(
 DISPERSION_RANGES: Mapping[str, NumericRange] = MappingProxyType(
     {**NUMERIC_RANGES, **SCALE_RANGES})
 
+# The vehicle inputs' ranges for drawn values ("stage.NAME.KEY" by KEY, "payload.KEY",
+# rail_length_m): a sample outside them is invalid_input (docs/scenario.md).
+_OPEN = NumericRange(0.0, None, low_closed=False)
+_NONNEG = NumericRange(0.0, None)
+STAGE_DRAWN_RANGES: Mapping[str, NumericRange] = MappingProxyType({
+    "dry_mass_kg": _NONNEG,
+    "propellant_mass_kg": _OPEN,
+    "ignition_delay_s": _NONNEG,
+    "separation_delay_s": _NONNEG,
+    "spent_cd": NumericRange(0.0, 100.0),
+    "cd": NumericRange(0.0, 100.0),
+    "cd_scale": _OPEN,
+    "thrust_scale": _OPEN,
+    "isp_scale": _OPEN,
+})
+OTHER_DRAWN_RANGES: Mapping[str, NumericRange] = MappingProxyType({
+    "payload.mass_kg": _NONNEG,
+    "payload.cd": NumericRange(0.0, 100.0),
+    "rail_length_m": _OPEN,
+})
+
+
+def vehicle_range(name: str) -> NumericRange | None:
+    """The range of a vehicle input's drawn values (None: not a vehicle input)."""
+    parts = name.split(".")
+    if len(parts) == 3 and parts[0] == "stage":
+        return STAGE_DRAWN_RANGES.get(parts[2])
+    return OTHER_DRAWN_RANGES.get(name)
+
+
+def drawn_range(name: str) -> NumericRange:
+    """The range a drawn value of any dispersable input must keep (``KeyError`` if none)."""
+    return vehicle_range(name) or DISPERSION_RANGES[name]
+
+
 # [solver] keys: (type, range). The keys are exactly the fields of params.SolverConfig.
 SOLVER_RANGES: Mapping[str, tuple[type, NumericRange | None]] = MappingProxyType(
     {
@@ -159,13 +194,16 @@ class DispersionSpec:
     """The ``[dispersion]`` section: per-key distributions and their correlations.
 
     Attributes:
-        entries: One entry per dispersed key, in the order of ``params.NUMERIC_KEYS``.
+        entries: One entry per dispersed key, in the order of ``params.NUMERIC_KEYS`` (then the
+            vehicle inputs ``"stage.NAME.KEY"``, ``"payload.KEY"``, ``rail_length_m``).
         correlation: ``(a, b, rho)`` triples; ``a`` precedes ``b`` in ``entries``, sorted by
             position. Pairs not listed are uncorrelated.
     """
 
     entries: tuple[DispersionEntry, ...] = ()
     correlation: tuple[tuple[str, str, float], ...] = ()
+    # the scenario's stages, bottom first, which resolve "stage.NAME.KEY" entries to leaves
+    stage_names: tuple[str, ...] = ()
 
     def names(self) -> tuple[str, ...]:
         """The dispersed keys, in ``entries`` order."""

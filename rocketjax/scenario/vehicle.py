@@ -25,11 +25,11 @@ from typing import Any
 
 import numpy as np
 
-from rocketjax.core.params import VEHICLE_KEYS, ModelConfig
+from rocketjax.core.params import VEHICLE_KEYS, ModelConfig, input_leaf
 from rocketjax.scenario import motors as motor_files
 from rocketjax.scenario import sections
 from rocketjax.scenario.errors import ScenarioError
-from rocketjax.scenario.ranges import NumericRange, format_number
+from rocketjax.scenario.ranges import NumericRange, format_number, vehicle_range
 
 __all__ = [
     "KERNEL_FLIES",
@@ -97,24 +97,6 @@ STAGE_DISPERSION_KEYS = ("dry_mass_kg", "propellant_mass_kg", "ignition_delay_s"
                          "separation_delay_s", "spent_cd", "cd", "cd_scale", "thrust_scale",
                          "isp_scale")
 PAYLOAD_DISPERSION_KEYS = ("mass_kg", "cd")
-STAGE_DRAWN_RANGES = {
-    "dry_mass_kg": _NONNEG,
-    "propellant_mass_kg": _OPEN,
-    "ignition_delay_s": _NONNEG,
-    "separation_delay_s": _NONNEG,
-    "spent_cd": NumericRange(0.0, 100.0),
-    "cd": NumericRange(0.0, 100.0),
-    "cd_scale": _OPEN,
-    "thrust_scale": _OPEN,
-    "isp_scale": _OPEN,
-}
-OTHER_DRAWN_RANGES = {
-    "payload.mass_kg": _NONNEG,
-    "payload.cd": NumericRange(0.0, 100.0),
-    "rail_length_m": _OPEN,
-}
-
-
 def _error(source, detail):
     return ScenarioError(source, detail)
 
@@ -329,7 +311,8 @@ class VehicleSpec:
             pressure = any(s.nozzle_exit_area_m2 > 0.0 for s in self.stages)
         return {"vehicle": self.mode, "stage_thrust": thrust,
                 "last_stage_separates": self.last_stage_separates,
-                "rail": self.rail_length_m is not None, "pressure_thrust": pressure}
+                "rail": self.rail_length_m is not None, "pressure_thrust": pressure,
+                "stage_names": self.stage_names}
 
     def leaves(self, launch: Mapping[str, float]) -> dict:
         """The ``FlightParams`` leaves of the vehicle sections (docs: the parameter layout)."""
@@ -821,24 +804,9 @@ def model_config(base: ModelConfig, spec: VehicleSpec | None) -> ModelConfig:
 # --------------------------------------------------------------------------------------------
 
 
-def input_leaf(name: str, stage_names=()) -> tuple[str, int | None]:
-    """The ``FlightParams`` field (and the stage index) of an input name: ``"stage.NAME.KEY"``
-    -> (``stage_KEY``, i), ``"payload.KEY"`` -> (``payload_KEY``, None), any other name -> (it,
-    None). Raises KeyError for a stage name not in ``stage_names``."""
-    parts = name.split(".")
-    if len(parts) == 3 and parts[0] == "stage":
-        return f"stage_{parts[2]}", list(stage_names).index(parts[1])
-    if len(parts) == 2 and parts[0] == "payload":
-        return f"payload_{parts[1]}", None
-    return name, None
-
-
 def dispersion_range(name: str) -> NumericRange | None:
     """The range a drawn value of a vehicle input must keep (None: not a vehicle input)."""
-    parts = name.split(".")
-    if len(parts) == 3 and parts[0] == "stage":
-        return STAGE_DRAWN_RANGES.get(parts[2])
-    return OTHER_DRAWN_RANGES.get(name)
+    return vehicle_range(name)
 
 
 def dispersion_keys(spec: VehicleSpec) -> tuple[str, ...]:
