@@ -246,3 +246,30 @@ def test_three_stage_launcher_reaches_orbit():
     assert r["status"] == "orbit" and r["flight_time_s"] == pytest.approx(383.0)
     assert r["orbit"]["perigee_km"] > 150.0
     assert math.isnan(r["landing_lat_deg"])
+
+
+def test_thrust_through_zero_in_a_tail_off_is_located():
+    """Stage two's nozzle term (0 - p) A_e outweighs its curve in the tail-off: the delivered
+    thrust is clamped at 0 from that crossing (an event, restarted once, not re-found)."""
+    import sys
+
+    sys.path.insert(0, str(SCENARIOS.parent))
+    import vehicle_accuracy
+
+    data = copy.deepcopy(vehicle_accuracy.THREE_STAGE_SUBORBITAL)
+    s = scenario_from_dict(data)
+    veh = rv.read_vehicle(data, s.params())
+    flight = rv.VehicleFlight(s.params(), s.solver.model, veh, max_time_s=60.0)
+    flight.fly()
+    second = [seg for seg in flight.segments if 23.0 < seg.t0 < 41.0]
+    ends = [seg.t1 for seg in second]
+    # the crossing: F(tau) = p A_e on the last piece of the curve (36 kN -> 0 over 2 s)
+    cross = [t for t in ends if 39.0 < t < 41.0 and t not in flight.sched.times()]
+    assert len(cross) == 1
+    t = cross[0]
+    seg = next(sg for sg in second if sg.t1 == t)
+    y = seg.state(t)
+    h = flight.air_model.height_m(y[:3])
+    rho, temp = flight.air_model.atm.in_piece(h, flight.air_model.atm.piece_of(h))
+    assert flight.thrust(t, 1, rho, temp) == pytest.approx(0.0, abs=1e-6)
+    assert flight.status == "no_impact" and len(flight.segments) < 40

@@ -558,7 +558,7 @@ class VehicleFlight:
                 fresh = False
             guided = veh.guidance is not None and veh.guidance[0][0] <= t < veh.guidance[0][-1]
             rhs = self.free_rhs(piece, n_sep, burning, clamped, guided)
-            evs, kinds = self._free_events(piece, n_sep, burning)
+            evs, kinds = self._free_events(piece, n_sep, burning, clamped)
             sol = solve_ivp(rhs, (t, t_end), y, method="DOP853", rtol=self.rtol, atol=atol6,
                             events=evs, dense_output=True, max_step=max_step)
             if sol.status < 0:
@@ -651,7 +651,7 @@ class VehicleFlight:
                       "inclination_deg": math.degrees(math.acos(hvec[2] / np.linalg.norm(hvec)))}
         return perigee > ORBIT_PERIGEE_M
 
-    def _free_events(self, piece, n_sep, burning):
+    def _free_events(self, piece, n_sep, burning, clamped=False):
         am = self.air_model
         j, p = piece
         frame, air = am._frame, am.air
@@ -700,7 +700,8 @@ class VehicleFlight:
             def thrust0(t, y):
                 _, rho, temp, *_ = air(y.tolist(), a_p, w_p)
                 return self.thrust(t, burning, rho, temp)
-            thrust0.terminal, thrust0.direction = True, 0
+            # the crossing that ends this clamp state (not the one it started on)
+            thrust0.terminal, thrust0.direction = True, (1 if clamped else -1)
             evs.append(thrust0)
             kinds.append("thrust0")
         return evs, kinds
@@ -768,7 +769,7 @@ class VehicleFlight:
                 h = self.air_model.height_m(r)
                 rho, temp = self.air_model.atm.in_piece(h, self.air_model.atm_piece[piece[0]])
                 return self.thrust(tt, burning, rho, temp)
-            thrust0.terminal, thrust0.direction = True, 0
+            thrust0.terminal, thrust0.direction = True, (1 if clamped else -1)
             evs.append(thrust0)
             kinds.append("thrust0")
         sol = solve_ivp(rhs, (t, t_next), [s, max(v, 0.0)], method="DOP853", rtol=self.rtol,

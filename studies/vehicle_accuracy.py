@@ -1,0 +1,153 @@
+"""Real vehicles: rocketjax's kernel against the independent reference path, case by case.
+
+Each case is a scenario with the vehicle sections (the study scenarios of studies/scenarios/ and
+variants written here), covering each feature alone and together: a rail and a motor's thrust
+curve; two stages with delays; three stages with a guidance table and pressure thrust; WGS84,
+the 1976 atmosphere and a wind with stages; [vehicle] flown as one stage with a rail, a ground
+height and guidance from rest; a launcher to orbit. Each is flown by rocketjax with its default
+solver and its own error estimate (``fly_with_estimate``) and by the reference path
+(``reference_vehicle_flight``: DOP853 at rtol 1e-12, restarted at every event), and the table
+prints the status, the landing miss, the flight-time and apogee differences and the steps.
+
+    python3 studies/vehicle_accuracy.py
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "studies" / "scenarios"
+TOLERANCES = {"landing_m": 3.0, "flight_time_s": 0.01, "apogee_m": 2.0}
+
+WIND = {"altitude_m": [0.0, 2000.0, 6000.0, 9000.0, 11000.0, 13000.0, 16000.0, 20000.0],
+        "east_mps": [4.0, 10.0, 25.0, 45.0, 60.0, 50.0, 25.0, 10.0],
+        "north_mps": [1.0, 3.0, 8.0, 12.0, 15.0, 10.0, 5.0, 2.0]}
+
+# A suborbital three-stage rocket from rest under a pitch programme, its first stage at sea level
+# with a nozzle exit area (vacuum thrust given) and the upper two on thrust curves.
+THREE_STAGE_SUBORBITAL = {
+    "stage": [
+        {"name": "first", "dry_mass_kg": 300.0, "propellant_mass_kg": 600.0, "cd": 0.35,
+         "reference_area_m2": 0.2, "mass_flow_kgps": 30.0, "exhaust_velocity_mps": 2600.0,
+         "nozzle_exit_area_m2": 0.12, "separation_delay_s": 1.0},
+        {"name": "second", "dry_mass_kg": 80.0, "propellant_mass_kg": 125.0, "cd": 0.3,
+         "reference_area_m2": 0.08, "ignition_delay_s": 2.0, "separation_delay_s": 3.0,
+         "thrust_time_s": [0.0, 0.3, 8.0, 16.0, 18.0],
+         "thrust_n": [0.0, 21000.0, 20000.0, 18000.0, 0.0],
+         "nozzle_exit_area_m2": 0.05},
+        {"name": "third", "dry_mass_kg": 25.0, "propellant_mass_kg": 60.0, "cd": 0.3,
+         "reference_area_m2": 0.03, "ignition_delay_s": 5.0,
+         "thrust_time_s": [0.0, 0.2, 10.0, 12.0], "thrust_n": [0.0, 15000.0, 13000.0, 0.0],
+         "separates": True},
+    ],
+    "payload": {"mass_kg": 20.0, "cd": 0.25, "reference_area_m2": 0.02},
+    "guidance": {"time_s": [0.0, 4.0, 15.0, 30.0, 45.0],
+                 "elevation_deg": [88.0, 87.0, 80.0, 72.0, 68.0],
+                 "azimuth_deg": [120.0, 120.0, 121.0, 122.0, 122.0]},
+    "launch": {"speed_mps": 0.0, "azimuth_deg": 120.0, "elevation_deg": 88.0,
+               "latitude_deg": 37.8, "longitude_deg": -75.5},
+}
+
+
+def _toml(name):
+    return tomllib.loads((SCENARIOS / f"{name}.toml").read_text())
+
+
+def cases() -> list[tuple[str, dict]]:
+    """(label, scenario dict) of every case; relative files resolve in studies/scenarios/."""
+    dart_air = _toml("two_stage_dart")
+    dart_air["earth"] = {"model": "wgs84"}
+    dart_air["atmosphere"] = {"model": "ussa1976"}
+    dart_air["wind"] = WIND
+    dart_air.pop("dispersion", None)
+    sounding = _toml("sounding_rocket")
+    sounding["launch"].pop("speed_mps")
+    sounding["launch"]["rail_length_m"] = 12.0
+    sounding["earth"]["ground_height_m"] = 30.0
+    guided = {"launch": {"speed_mps": 0.0},
+              "guidance": {"time_s": [0.0, 5.0, 40.0, 76.0], "elevation_deg": [89.0, 80.0, 45.0,
+                                                                                 30.0],
+                           "azimuth_deg": [90.0, 90.0, 95.0, 100.0]}}
+    return [
+        ("rail + M1670 curve + stage cd(Mach), WGS84, 1976, ground 1400 m", _toml("solid_m1670")),
+        ("two stages + delays + rail", _toml("two_stage_dart")),
+        ("three stages + guidance + pressure thrust, from rest", copy.deepcopy(
+            THREE_STAGE_SUBORBITAL)),
+        ("two stages, WGS84 + 1976 + wind", dart_air),
+        ("[vehicle] + rail + ground height (sounding rocket)", sounding),
+        ("[vehicle] + guidance, from rest (seed vehicle)", guided),
+        ("three-stage launcher to orbit", _toml("three_stage_launcher")),
+    ]
+
+
+def landing_distance_m(a, b, earth):
+    if earth == "wgs84":
+        from geographiclib.geodesic import Geodesic
+
+        return Geodesic.WGS84.Inverse(a[0], a[1], b[0], b[1])["s12"]
+    la0, lo0, la1, lo1 = (math.radians(x) for x in (*a, *b))
+    h = (math.sin((la1 - la0) / 2) ** 2
+         + math.cos(la0) * math.cos(la1) * math.sin((lo1 - lo0) / 2) ** 2)
+    return 2 * 6378136.6 * math.asin(math.sqrt(h))
+
+
+def compare(label, data, base_dir=SCENARIOS) -> dict:
+    """Fly one case both ways; the differences and steps."""
+    from rocketjax.reference import reference_vehicle_flight
+    from rocketjax.scenario.loader import scenario_from_dict
+    from rocketjax.solver.flight import as_params, fly_with_estimate_jit, status_name
+
+    s = scenario_from_dict(data, source=str(base_dir / "case.toml"))
+    p = s.params()
+    t0 = time.perf_counter()
+    jx, est = fly_with_estimate_jit(as_params(p), s.solver)
+    jx_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ref = reference_vehicle_flight(p, data, model=s.solver.model, base_dir=base_dir,
+                                   max_time_s=s.solver.max_flight_time_s)
+    ref_s = time.perf_counter() - t0
+    status = status_name(int(jx.status))
+    row = {"case": label, "status": status, "ref_status": ref["status"],
+           "n_steps": int(jx.n_steps), "jax_s": jx_s, "ref_s": ref_s,
+           "flight_time_s": abs(float(jx.flight_time_s) - ref["flight_time_s"]),
+           "apogee_m": abs(float(jx.apogee_km) - ref["apogee_km"]) * 1e3,
+           "est_landing_m": float(est.landing_m)}
+    if ref["status"] in ("landed", "impact_powered"):
+        row["landing_m"] = landing_distance_m(
+            (float(jx.landing_lat_deg), float(jx.landing_lon_deg)),
+            (ref["landing_lat_deg"], ref["landing_lon_deg"]), s.earth)
+    else:
+        row["landing_m"] = math.nan
+    row["within"] = (status == ref["status"]
+                     and not row["landing_m"] > TOLERANCES["landing_m"]
+                     and row["flight_time_s"] <= TOLERANCES["flight_time_s"]
+                     and row["apogee_m"] <= TOLERANCES["apogee_m"])
+    return row
+
+
+def main() -> int:
+    sys.path.insert(0, str(ROOT))
+    from rocketjax.scenario import vehicle as vehicle_sections
+
+    if not vehicle_sections.KERNEL_FLIES:
+        print("the kernel does not fly the vehicle sections yet (rocketjax.scenario.vehicle."
+              "KERNEL_FLIES is False)")
+        return 1
+    print(f"{'case':62s} {'status':>14s} {'landing m':>10s} {'t_f s':>9s} {'apogee m':>9s} "
+          f"{'steps':>6s} {'ok':>3s}")
+    rows = [compare(label, data) for label, data in cases()]
+    for r in rows:
+        st = r["status"] if r["status"] == r["ref_status"] else f"{r['status']}/{r['ref_status']}"
+        print(f"{r['case']:62s} {st:>14s} {r['landing_m']:10.3f} {r['flight_time_s']:9.2e} "
+              f"{r['apogee_m']:9.3f} {r['n_steps']:6d} {'yes' if r['within'] else 'NO':>3s}")
+    return 0 if all(r["within"] for r in rows) else 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
