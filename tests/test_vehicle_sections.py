@@ -504,3 +504,13 @@ def test_docs_give_every_vehicle_key():
         assert f'"stage.NAME.{key}"' in own, key
     for key in ("rail_length_m", "ground_height_m", '"payload.mass_kg"', "no_liftoff", "orbit"):
         assert key in own, key
+
+
+def test_nominal_report_prints_the_motor_case_mass():
+    from rocketjax.cli.nominal import format_motors, motor_checks
+
+    (m,) = motor_checks(load_scenario(SCENARIOS / "solid_m1670.toml"))
+    assert m["case_mass_kg"] == pytest.approx(2.13) and m["stage"] == "sustainer"
+    assert "implied case mass 2.13 kg" in format_motors([m])
+    assert motor_checks(scenario_from_dict(two_stage())) == []
+    assert motor_checks(scenario_from_dict({})) == []

@@ -192,6 +192,32 @@ def format_nominal(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def motor_checks(scenario) -> list[dict]:
+    """The motor file of each stage that has one, with the file's implied case mass (loaded
+    minus propellant), which the stage's ``dry_mass_kg`` should include."""
+    spec = scenario.vehicle_spec
+    out = []
+    for st in (spec.stages if spec is not None else ()):
+        m = st.motor
+        if m is None:
+            continue
+        out.append({"stage": st.name, "file": m.path, "motor": m.name,
+                    "manufacturer": m.manufacturer, "total_impulse_ns": st.total_impulse_ns,
+                    "burn_time_s": st.burn_time_s, "propellant_mass_kg": m.propellant_mass_kg,
+                    "loaded_mass_kg": m.total_mass_kg, "case_mass_kg": m.case_mass_kg,
+                    "stage_dry_mass_kg": st.dry_mass_kg})
+    return out
+
+
+def format_motors(motors: list[dict]) -> str:
+    return "".join(
+        f"Motor of stage {m['stage']}: {m['motor']} ({m['manufacturer']}), {m['file']}: impulse "
+        f"{m['total_impulse_ns']:.1f} N s over {m['burn_time_s']:.3f} s, propellant "
+        f"{m['propellant_mass_kg']:.4g} kg, loaded {m['loaded_mass_kg']:.4g} kg: implied case "
+        f"mass {m['case_mass_kg']:.4g} kg (the stage's dry_mass_kg "
+        f"{m['stage_dry_mass_kg']:.6g} kg should include it)\n" for m in motors)
+
+
 def run(scenario, args) -> CommandResult:
     """``args.frame``, ``args.out`` (Path or None)."""
     frame = getattr(args, "frame", None) or "rotating"
@@ -200,6 +226,10 @@ def run(scenario, args) -> CommandResult:
     result = nominal(scenario, frame)
     files = []
     text = format_nominal(result.doc)
+    motors = motor_checks(scenario)
+    if motors:  # the motor files' case masses, as a check of the stages' dry masses
+        result.doc["motors"] = motors
+        text += "\n" + format_motors(motors)
     out = getattr(args, "out", None)
     if out is not None:
         files = [str(p) for p in write_nominal_files(result, out)]
