@@ -21,6 +21,8 @@ import time
 import tomllib
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "studies" / "scenarios"
 TOLERANCES = {"landing_m": 3.0, "flight_time_s": 0.01, "apogee_m": 2.0}
@@ -151,3 +153,103 @@ def main() -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+# --------------------------------------------------------------------------------------------
+# Random vehicles (for the accuracy campaign): 1-3 stages, random curves, guidance, rails
+# --------------------------------------------------------------------------------------------
+
+MAX_DELTA_V_MPS = 4500.0  # ideal delta v cap: suborbital flights that come down within 2 h
+
+
+def _curve(rng, burn_s, mean_n):
+    """A random thrust curve from (0, 0): 4-30 points, a ramp, a random grain, a tail-off or a
+    cutoff; scaled to the mean thrust."""
+    k = int(rng.integers(4, 31))
+    inner = np.sort(rng.uniform(0.0, burn_s, k - 2))
+    t = np.concatenate([[0.0], inner, [burn_s]])
+    t = np.unique(np.round(t, 6))
+    f = rng.uniform(0.3, 1.0, t.size)
+    f[0] = rng.choice([0.0, rng.uniform(0.2, 1.0)])
+    f[-1] = 0.0 if rng.random() < 0.8 else rng.uniform(0.2, 1.0)
+    mean = np.trapezoid(f, t) / burn_s
+    return t.tolist(), (f * mean_n / mean).round(3).tolist()
+
+
+def random_vehicle(rng) -> dict:
+    """One random, valid vehicle scenario (a TOML-like dict)."""
+    n = int(rng.integers(1, 4))
+    payload = float(np.exp(rng.uniform(np.log(1.0), np.log(300.0))))
+    dv_share = MAX_DELTA_V_MPS * rng.uniform(0.4, 1.0) / n
+    stages, above = [], payload
+    for i in reversed(range(n)):  # sized from the top down
+        ve = float(rng.uniform(1800.0, 3200.0))
+        ratio = math.exp(dv_share / ve)  # m0 / m1 of this stage
+        dry_frac = rng.uniform(0.08, 0.2)  # dry / (dry + prop)
+        # m0 = above + dry + prop, m1 = above + dry: prop = (ratio - 1) (above + dry)
+        prop = (ratio - 1.0) * above / (1.0 - (ratio - 1.0) * dry_frac / (1.0 - dry_frac))
+        prop = max(prop, 0.5)
+        dry = dry_frac / (1.0 - dry_frac) * prop
+        m0 = above + dry + prop
+        tw = rng.uniform(3.0, 12.0) if i == 0 else rng.uniform(1.0, 6.0)
+        thrust = tw * m0 * 9.81
+        burn = ve * prop / thrust
+        area = float(np.pi * (0.5 * (m0 / 2000.0) ** (1 / 3)) ** 2)
+        st = {"name": f"s{i + 1}", "dry_mass_kg": round(dry, 4), "cd": round(rng.uniform(0.2,
+                                                                                         0.8), 3),
+              "reference_area_m2": round(area, 6)}
+        if rng.random() < 0.4:
+            st.update(mass_flow_kgps=round(prop / burn, 6), exhaust_velocity_mps=round(ve, 3),
+                      propellant_mass_kg=round(prop, 4))
+        else:
+            t, f = _curve(rng, burn, thrust)
+            st.update(thrust_time_s=t, thrust_n=f, propellant_mass_kg=round(prop, 4))
+        if rng.random() < 0.3:  # a nozzle exit area: sea-level loss up to a third of the thrust
+            st["nozzle_exit_area_m2"] = round(rng.uniform(0.05, 0.33) * thrust / 101325.0, 6)
+        if i > 0:
+            st["ignition_delay_s"] = round(float(rng.uniform(0.0, 4.0)), 3)
+        if i < n - 1:
+            st["separation_delay_s"] = round(float(rng.uniform(0.0, 2.0)), 3)
+        stages.insert(0, st)
+        above = m0
+    stages[-1]["separates"] = bool(rng.random() < 0.6)
+    data = {"stage": stages,
+            "payload": {"mass_kg": round(payload, 4), "cd": round(rng.uniform(0.2, 0.6), 3),
+                        "reference_area_m2": round(stages[-1]["reference_area_m2"] * 0.7, 6)},
+            "launch": {"latitude_deg": round(float(rng.uniform(-70, 70)), 4),
+                       "longitude_deg": round(float(rng.uniform(-180, 180)), 4),
+                       "azimuth_deg": round(float(rng.uniform(0, 360)), 3),
+                       "elevation_deg": round(float(rng.uniform(55, 89)), 3)}}
+    kind = rng.random()
+    el0, az0 = data["launch"]["elevation_deg"], data["launch"]["azimuth_deg"]
+    if kind < 0.5:
+        data["launch"]["rail_length_m"] = round(float(rng.uniform(2.0, 20.0)), 3)
+    elif kind < 0.75:
+        data["launch"]["speed_mps"] = round(float(rng.uniform(5.0, 60.0)), 3)
+    else:
+        data["launch"]["speed_mps"] = 0.0  # from rest: the table covers the first ignition
+    if kind >= 0.75 or rng.random() < 0.3:
+        g = int(rng.integers(2, 7))
+        t_end = float(rng.uniform(5.0, 60.0))
+        times = np.concatenate([[0.0], np.sort(rng.uniform(0.5, t_end, g - 1))])
+        times = np.unique(np.round(times, 4))
+        els = np.clip(el0 - np.cumsum(rng.uniform(0.0, 8.0, times.size)) + 4.0, 20.0, 89.9)
+        azs = az0 + np.cumsum(rng.uniform(-2.0, 2.0, times.size))
+        data["guidance"] = {"time_s": times.tolist(), "elevation_deg": els.round(3).tolist(),
+                            "azimuth_deg": azs.round(3).tolist()}
+    if rng.random() < 0.3:
+        data["earth"] = {"ground_height_m": round(float(rng.uniform(-100.0, 2000.0)), 2)}
+    if rng.random() < 0.3:
+        data.setdefault("earth", {})["model"] = "wgs84"
+        data["atmosphere"] = {"model": "ussa1976"}
+    if rng.random() < 0.25:
+        data["wind"] = {"altitude_m": [0.0, 3000.0, 10000.0, 20000.0],
+                        "east_mps": [round(float(x), 2) for x in rng.uniform(-20, 40, 4)],
+                        "north_mps": [round(float(x), 2) for x in rng.uniform(-20, 20, 4)]}
+    return data
+
+
+def random_vehicles(n: int, seed: int) -> list[dict]:
+    """``n`` random vehicle scenarios (``random_vehicle``), reproducible from ``seed``."""
+    rng = np.random.default_rng(seed)
+    return [random_vehicle(rng) for _ in range(n)]

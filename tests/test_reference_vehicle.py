@@ -273,3 +273,29 @@ def test_thrust_through_zero_in_a_tail_off_is_located():
     rho, temp = flight.air_model.atm.in_piece(h, flight.air_model.atm.piece_of(h))
     assert flight.thrust(t, 1, rho, temp) == pytest.approx(0.0, abs=1e-6)
     assert flight.status == "no_impact" and len(flight.segments) < 40
+
+
+def test_random_vehicles_are_valid_and_fly():
+    """The accuracy campaign's vehicle draws (1-3 stages, random curves, guidance, rails): every
+    one is a valid scenario and the reference flies it to a final status, events in order."""
+    import sys
+
+    sys.path.insert(0, str(SCENARIOS.parent))
+    import vehicle_accuracy
+
+    drawn = vehicle_accuracy.random_vehicles(12, 5)
+    assert drawn == vehicle_accuracy.random_vehicles(12, 5)
+    counts = {1: 0, 2: 0, 3: 0}
+    for data in drawn:
+        s = scenario_from_dict(data)
+        counts[len(s.stage_names)] += 1
+        r = rv.reference_vehicle_flight(s.params(), data, model=s.solver.model)
+        assert r["status"] in ("landed", "impact_powered", "no_liftoff", "no_impact")
+        times = [e["time_s"] for e in r["events"]]
+        assert times == sorted(times)
+        if r["status"] in ("landed", "impact_powered"):
+            assert r["events"][-1]["name"] == "payload.impact"
+            assert r["events"][-1]["time_s"] == r["flight_time_s"]
+            assert r["events"][-1]["altitude_m"] == pytest.approx(s.params().ground_height_m,
+                                                                  abs=1e-6)
+    assert all(counts.values())
