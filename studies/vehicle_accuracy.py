@@ -253,3 +253,37 @@ def random_vehicles(n: int, seed: int) -> list[dict]:
     """``n`` random vehicle scenarios (``random_vehicle``), reproducible from ``seed``."""
     rng = np.random.default_rng(seed)
     return [random_vehicle(rng) for _ in range(n)]
+
+
+# --------------------------------------------------------------------------------------------
+# Central differences of the reference (to check the kernel's exact derivatives)
+# --------------------------------------------------------------------------------------------
+
+FD_OUTPUTS = ("landing_lat_deg", "landing_lon_deg", "range_km", "flight_time_s", "apogee_km")
+
+
+def reference_central_differences(data: dict, inputs, steps, base_dir=SCENARIOS,
+                                  outputs=FD_OUTPUTS):
+    """(len(outputs), len(inputs)) central differences of the reference flight of ``data``:
+    input ``name`` moved by +-``steps[name]`` (a ``[launch]`` key in the parameters, a vehicle
+    input as a reference override), in the named units."""
+    from rocketjax.reference import reference_vehicle_flight
+    from rocketjax.scenario.loader import scenario_from_dict
+
+    s = scenario_from_dict(data, source=str(Path(base_dir) / "case.toml"))
+    p = s.params()
+    cols = []
+    for name in inputs:
+        h = float(steps[name])
+        vals = []
+        for sign in (1.0, -1.0):
+            if "." in name or name == "rail_length_m":
+                x = s.input_value(p, name) + sign * h
+                r = reference_vehicle_flight(p, data, model=s.solver.model, base_dir=base_dir,
+                                             overrides={name: x})
+            else:
+                q = p._replace(**{name: getattr(p, name) + sign * h})
+                r = reference_vehicle_flight(q, data, model=s.solver.model, base_dir=base_dir)
+            vals.append(np.array([r[k] for k in outputs], np.float64))
+        cols.append((vals[0] - vals[1]) / (2.0 * h))
+    return np.stack(cols, axis=1)
