@@ -514,3 +514,35 @@ def test_nominal_report_prints_the_motor_case_mass():
     assert "implied case mass 2.13 kg" in format_motors([m])
     assert motor_checks(scenario_from_dict(two_stage())) == []
     assert motor_checks(scenario_from_dict({})) == []
+
+
+CLI_BAD = [
+    ('[[stage]]\nname = "a"\ndry_mass_kg = 1\nreference_area_m2 = 0.1\ncd = 0.3\n'
+     'motor_file = "m.eng"\n[payload]\nmass_kg = 1\n', "m.eng: line 3: thrust = -2 N"),
+    ('[[stage]]\nname = "a"\n[payload]\nmass_kg = 1\n', '"a" needs dry_mass_kg'),
+    ("[[parachute]]\nname = \"drogue\"\n", "[[parachute]] is not supported yet"),
+    ('[dispersion]\nstage.a.cd = 0.1\n', "stage.a.cd must be quoted"),
+    ("[launch]\nrail_length_m = -3\n", "rail_length_m = -3"),
+]
+
+
+@pytest.mark.parametrize("text, needle", CLI_BAD, ids=[c[1][:24] for c in CLI_BAD])
+def test_command_line_bad_vehicle_input_exits_2(tmp_path, capsys, text, needle):
+    from rocketjax.cli import main
+
+    (tmp_path / "m.eng").write_text("X 10 100 0 0.01 0.02 Z\n0.1 3\n0.2 -2\n0.3 0\n")
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert main(["nominal", str(path)]) == 2
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert out == "" and len(lines) == 1 and needle in lines[0] and "Traceback" not in err
+
+
+def test_command_line_refuses_unflown_sections(tmp_path, capsys, monkeypatch):
+    from rocketjax.cli import main
+
+    monkeypatch.setattr(vehicle_sections, "KERNEL_FLIES", False)
+    assert main(["nominal", str(SCENARIOS / "two_stage_dart.toml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "[[stage]] is not flown yet" in err[0]
