@@ -226,8 +226,10 @@ def random_vehicle(rng) -> dict:
         data["launch"]["rail_length_m"] = round(float(rng.uniform(2.0, 20.0)), 3)
     elif kind < 0.75:
         data["launch"]["speed_mps"] = round(float(rng.uniform(5.0, 60.0)), 3)
-    else:
-        data["launch"]["speed_mps"] = 0.0  # from rest: the table covers the first ignition
+    else:  # from rest, the table covering the first ignition; released above the ground
+        # (from the ground, a curve that starts at 0 thrust would fall through it at once)
+        data["launch"]["speed_mps"] = 0.0
+        data["launch"]["altitude_m"] = round(float(rng.uniform(20.0, 500.0)), 3)
     if kind >= 0.75 or rng.random() < 0.3:
         g = int(rng.integers(2, 7))
         t_end = float(rng.uniform(5.0, 60.0))
@@ -238,7 +240,10 @@ def random_vehicle(rng) -> dict:
         data["guidance"] = {"time_s": times.tolist(), "elevation_deg": els.round(3).tolist(),
                             "azimuth_deg": azs.round(3).tolist()}
     if rng.random() < 0.3:
-        data["earth"] = {"ground_height_m": round(float(rng.uniform(-100.0, 2000.0)), 2)}
+        ground = round(float(rng.uniform(-100.0, 2000.0)), 2)
+        data["earth"] = {"ground_height_m": ground}
+        if "altitude_m" in data["launch"]:
+            data["launch"]["altitude_m"] = round(ground + data["launch"]["altitude_m"], 3)
     if rng.random() < 0.3:
         data.setdefault("earth", {})["model"] = "wgs84"
         data["atmosphere"] = {"model": "ussa1976"}

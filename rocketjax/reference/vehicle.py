@@ -711,6 +711,8 @@ class VehicleFlight:
         on_rail)."""
         veh = self.veh
         clamped = self._rail_clamped(t, s, v, piece, burning, t_next)
+        if v <= 0.0 and t >= self.sched.last_burnout:  # at rest with no thrust to come
+            return "no_liftoff", t, self.rail_state_eci(t, s, 0.0), s, 0.0, True
         if v <= 0.0:
             # at rest: the first time a . u > 0 in [t, t_next)
             def f(tt):
