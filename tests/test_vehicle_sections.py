@@ -546,3 +546,21 @@ def test_command_line_refuses_unflown_sections(tmp_path, capsys, monkeypatch):
     assert main(["nominal", str(SCENARIOS / "two_stage_dart.toml")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "[[stage]] is not flown yet" in err[0]
+
+
+def test_pad_vehicle_leaves_for_batches():
+    from rocketjax.core.params import pad_vehicle_leaves
+
+    d = two_stage()
+    d["guidance"] = {"time_s": [0.0, 10.0], "elevation_deg": [84.0, 70.0],
+                     "azimuth_deg": [90.0, 90.0]}
+    p = scenario_from_dict(d).params()
+    q = pad_vehicle_leaves(p, curve_points=6, cd_nodes=3, guidance_points=4)
+    np.testing.assert_array_equal(q.stage_thrust_time_s[0], [0.0, 0.1, 3.0, 4.0, 4.0, 4.0])
+    np.testing.assert_array_equal(q.stage_thrust_n[0], [0.0, 5e4, 5e4, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(q.stage_aero_mach, [[0.0, np.inf, np.inf]] * 2)
+    np.testing.assert_array_equal(q.stage_aero_cd, np.ones((2, 3)))
+    np.testing.assert_array_equal(q.guidance_time_s, [0.0, 10.0, 10.0, 10.0])
+    assert all(np.array_equal(a, b) for a, b in zip(pad_vehicle_leaves(p), p))
+    with pytest.raises(ValueError, match="cannot pad a table of 4 points to 3"):
+        pad_vehicle_leaves(p, curve_points=3)

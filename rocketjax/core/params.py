@@ -228,3 +228,49 @@ def input_value(p, name: str, stage_names=()) -> float:
     leaf, index = input_leaf(name, stage_names)
     value = np.asarray(getattr(p, leaf), np.float64)
     return float(value if index is None else value[..., index])
+
+
+def pad_vehicle_leaves(p, curve_points: int | None = None, cd_nodes: int | None = None,
+                       guidance_points: int | None = None):
+    """``p`` (host values) with its vehicle tables padded to common sizes, so that flights of
+    different tables batch together (the sizes are static): thrust curves to ``curve_points`` by
+    repeating each curve's last point, stage cd(Mach) tables to ``cd_nodes`` with +inf nodes
+    holding the last value, the guidance table to ``guidance_points`` by repeating its last point
+    (zero-width pieces: the flight is the same). None keeps a size.
+
+    Raises:
+        ValueError: a size smaller than the table's.
+    """
+    def grow(a, n, fill):
+        a = np.asarray(a, np.float64)
+        k = a.shape[-1]
+        if n is None or a.ndim == 0 or n == k:
+            return a
+        if n < k:
+            raise ValueError(f"cannot pad a table of {k} points to {n}")
+        if fill == "last":
+            if k == 0:
+                return np.zeros(a.shape[:-1] + (n,))
+            tail = np.repeat(a[..., -1:], n - k, axis=-1)
+        else:
+            tail = np.full(a.shape[:-1] + (n - k,), fill)
+        return np.concatenate([a, tail], axis=-1)
+
+    out = {}
+    if np.size(p.stage_dry_mass_kg):
+        out.update(stage_thrust_time_s=grow(p.stage_thrust_time_s, curve_points, "last"),
+                   stage_thrust_n=grow(p.stage_thrust_n, curve_points, "last"))
+        mach = np.asarray(p.stage_aero_mach, np.float64)
+        if cd_nodes is not None and mach.shape[-1] == 0 and cd_nodes > 0:
+            # constant cds as tables: [0, inf, ...] of ones (the cd stays in stage_cd)
+            mach = np.zeros(mach.shape[:-1] + (1,))
+            cd = np.ones_like(mach)
+        else:
+            cd = np.asarray(p.stage_aero_cd, np.float64)
+        out.update(stage_aero_mach=grow(mach, cd_nodes, np.inf), stage_aero_cd=grow(cd, cd_nodes,
+                                                                                   "last"))
+    if np.size(p.guidance_time_s):
+        out.update({k: grow(getattr(p, k), guidance_points, "last")
+                    for k in ("guidance_time_s", "guidance_elevation_deg",
+                              "guidance_azimuth_deg")})
+    return p._replace(**out)
