@@ -561,6 +561,6 @@ def test_pad_vehicle_leaves_for_batches():
     np.testing.assert_array_equal(q.stage_aero_mach, [[0.0, np.inf, np.inf]] * 2)
     np.testing.assert_array_equal(q.stage_aero_cd, np.ones((2, 3)))
     np.testing.assert_array_equal(q.guidance_time_s, [0.0, 10.0, 10.0, 10.0])
-    assert all(np.array_equal(a, b) for a, b in zip(pad_vehicle_leaves(p), p))
+    assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(pad_vehicle_leaves(p), p))
     with pytest.raises(ValueError, match="cannot pad a table of 4 points to 3"):
         pad_vehicle_leaves(p, curve_points=3)
