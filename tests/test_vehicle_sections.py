@@ -479,6 +479,8 @@ def test_sweep_and_sensitivity_names():
         check_grid_values("stage.booster.cd", [0.3, 0.4])  # no scenario: the seed's keys
     names = sensitivity.scenario_inputs(s)
     assert names[:3] == ("azimuth_deg", "elevation_deg", "rail_length_m")
+    rail = sensitivity.scenario_inputs(scenario_from_dict({"launch": {"rail_length_m": 5.0}}))
+    assert "rail_length_m" in rail and "speed_mps" not in rail and "cd" in rail
     assert "stage.sustainer.isp_scale" in names
     sensitivity._check_names(names, ("range_km",), s.stage_names)
     with pytest.raises(ValueError, match="not a differentiable input"):

@@ -288,6 +288,9 @@ def scenario_inputs(scenario) -> tuple:
         names = list(staged)
     elif scenario.aerodynamics is not None:
         names[names.index("cd")] = "cd_scale"
+    spec = scenario.vehicle_spec
+    if spec is not None and spec.rail_length_m is not None and "speed_mps" in names:
+        names[names.index("speed_mps")] = "rail_length_m"  # a rail launch starts at rest
     names += [n for n in scenario.dispersion.names() if n in SCALE_INPUTS and n not in names]
     return tuple(names)
 
