@@ -45,6 +45,8 @@ def test_seed_as_one_stage_matches_the_seed_reference():
     assert new["status"] == old["status"] == "landed"
     assert new["flight_time_s"] == pytest.approx(old["flight_time_s"], abs=1e-6)
     assert new["apogee_km"] == pytest.approx(old["apogee_km"], abs=1e-6)
+    assert new["max_q_pa"] == pytest.approx(old["max_q_pa"], rel=1e-9)
+    assert new["max_speed_mps"] == pytest.approx(old["max_speed_mps"], rel=1e-10)
     # landing within 1 mm on the ground
     assert abs(new["landing_lat_deg"] - old["landing_lat_deg"]) * 111e3 < 1e-3
     assert abs(new["landing_lon_deg"] - old["landing_lon_deg"]) * 111e3 < 2e-3

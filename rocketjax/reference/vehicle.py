@@ -846,6 +846,18 @@ class VehicleFlight:
             return y[3] ** 2 + y[4] ** 2 + y[5] ** 2
 
         t_v, v2 = self._refined_max(speed2)
+
+        def air_of(y, seg):
+            j = seg.piece[0]
+            return am.air([float(c) for c in np.asarray(y)[:6]], am.atm_piece[j],
+                          am.wind_piece[j])
+
+        def q_pa(y, seg):
+            air = air_of(y, seg)
+            return 0.5 * air[1] * air[4] * air[4]
+
+        t_q, q_max = self._refined_max(q_pa)
+        t_m, mach_max = self._refined_max(lambda y, seg: air_of(y, seg)[5])
         out = {
             "status": self.status,
             "flight_time_s": t_f,
@@ -855,6 +867,10 @@ class VehicleFlight:
             "apogee_above_ground_m": hmax - self.veh.ground,
             "max_speed_mps": math.sqrt(v2),
             "max_speed_time_s": t_v,
+            "max_q_pa": q_max,
+            "max_q_time_s": t_q,
+            "max_mach": mach_max,
+            "max_mach_time_s": t_m,
             "landing_lat_deg": lat,
             "landing_lon_deg": lon,
             "range_km": rng,
@@ -928,7 +944,8 @@ def reference_vehicle_flight(params: FlightParams, data: dict, *, model: ModelCo
       overrides: input values by their dotted names (see :func:`read_vehicle`).
     Returns:
       dict: ``status``, ``flight_time_s``, ``apogee_km``, ``apogee_time_s``,
-      ``apogee_above_ground_m``, ``max_speed_mps``, ``landing_lat_deg``, ``landing_lon_deg``,
+      ``apogee_above_ground_m``, ``max_speed_mps`` (inertial), ``max_q_pa``, ``max_mach`` (and
+      their times), ``landing_lat_deg``, ``landing_lon_deg``,
       ``range_km``, ``impact_speed_mps``, ``burnout_time_s`` (the last stage's), ``events``
       (``{name, body, time_s, altitude_m, speed_mps}`` in time order), ``schedule``,
       ``rail_exit_time_s``, ``rail_exit_speed_mps``, ``rail_exit_air_speed_mps``,
