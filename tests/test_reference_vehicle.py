@@ -181,6 +181,13 @@ def test_vacuum_two_stage_burnout_speed_is_the_rocket_equation():
     expected = c1 * math.log(m0 / (m0 - 300.0)) + 3000.0 * math.log(130.0 / 50.0)
     # the horizontal direction turns by v t / R (~ 1e-3 rad) over the burn: cos ~ 1 - 5e-7
     assert np.linalg.norm(dv) == pytest.approx(expected, rel=2e-6)
+    # along the table's direction: east (azimuth 90, elevation 0) of the local frame, which
+    # turns with the vehicle by the angle it travels around the Earth, ~ v t / R
+    r0, rb = np.asarray(y0[:3]), np.asarray(yb[:3])
+    mid = r0 + rb
+    east = np.array([-mid[1], mid[0], 0.0]) / np.hypot(mid[0], mid[1])
+    travelled = math.acos(float(r0 @ rb) / (np.linalg.norm(r0) * np.linalg.norm(rb)))
+    assert math.acos(float(dv @ east) / np.linalg.norm(dv)) < travelled
     assert [e["name"] for e in flight.events][:5] == [
         "one.ignition", "one.burnout", "one.separation", "two.ignition", "two.burnout"]
 
