@@ -32,12 +32,24 @@ import jax.numpy as jnp
 
 from rocketjax.core import vecmath
 from rocketjax.core.constants import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
+from rocketjax.core.status import IMPACT_POWERED, LANDED
 from rocketjax.model import air, geodesy, ussa1976
 from rocketjax.model.atmosphere import (
     LAYER_BOUNDS_M,
     density_from_constants,
     layer_constants,
     layer_of,
+)
+from rocketjax.model.events import (
+    HEIGHT,
+    JUMP_ACCELERATION,
+    JUMP_AIR_RATE,
+    KINK,
+    MACH,
+    SMOOTH,
+    TIME,
+    Event,
+    fixed_levels,
 )
 
 DEG = jnp.pi / 180.0
@@ -397,3 +409,76 @@ def rotating_energy(y, aux, model):
     else:
         pot = MU_EARTH_M3_S2 / (aux.alt_m + R_EARTH_M)
     return 0.5 * u * u - pot - 0.5 * w * w * (x * x + yy * yy)
+
+
+# ---------------------------------------------------------------------------------------------
+# The flight's model as the integrator sees it: modes, right-hand side, events
+# ---------------------------------------------------------------------------------------------
+
+
+class FlightModel:
+    """One flight's ``Physics`` bound to the static model choices: what the integrator asks of
+    the model (its events, the right-hand side's mode for the pieces it carries, the
+    right-hand side, the thrust phase, the height, the energy check). Built inside the traced
+    function (not a pytree); the integrator passes it instead of (physics, model) pairs.
+
+    Events, in this order (``events``; the integrator carries a piece for each HEIGHT event with
+    ``piece_of`` and the lower level of each MACH event, in ``Carry.pieces``):
+
+    * ``atmosphere`` (HEIGHT): the pieces of the atmosphere model (the Glenn fit's layers, the
+      1976 standard's layers and 1 km rows, a table's rows); the density may jump there;
+    * ``ground`` (HEIGHT, h = 0): the end of the flight, ``impact_powered`` before burnout,
+      ``landed`` after;
+    * ``wind`` (HEIGHT, with a profile): its nodes, where the shear (the air-relative
+      acceleration) jumps;
+    * ``drag`` (MACH, with a cd(Mach) table): its nodes, kinks of the drag;
+    * ``burnout`` (TIME): thrust and mass flow off.
+    """
+
+    def __init__(self, ph, model):
+        self.ph, self.model = ph, model
+        self.wind, self.mach_table = has_wind(ph), has_mach_table(ph)
+        t_b = ph.veh.burnout_time_s
+        evs = [
+            Event("atmosphere", HEIGHT, JUMP_ACCELERATION,
+                  levels=lambda piece: atm_piece_bounds(piece, ph, model),
+                  piece_of=lambda h: atm_piece_of(h, ph, model)),
+            Event("ground", HEIGHT, SMOOTH, levels=fixed_levels(0.0),
+                  end=lambda t: jnp.where(self.powered(t), IMPACT_POWERED, LANDED)),
+        ]
+        if self.wind:
+            evs.append(Event("wind", HEIGHT, JUMP_AIR_RATE,
+                             levels=lambda piece: wind_piece_bounds(piece, ph),
+                             piece_of=lambda h: wind_piece_of(h, ph)))
+        if self.mach_table:
+            evs.append(Event("drag", MACH, KINK, levels=lambda m: mach_bounds_at(m, ph)))
+        evs.append(Event("burnout", TIME, JUMP_ACCELERATION,
+                         levels=lambda t: (jnp.where(t < t_b, -jnp.inf, t_b),
+                                           jnp.where(t < t_b, t_b, jnp.inf))))
+        self.events = tuple(evs)
+        self.index = {e.name: i for i, e in enumerate(evs)}
+
+    def powered(self, t):
+        """Thrust on at time ``t`` (before burnout)."""
+        return t < self.ph.veh.burnout_time_s
+
+    def burnout_time(self):
+        return self.ph.veh.burnout_time_s
+
+    def piece(self, pieces, name):
+        """The carried piece of the event ``name`` (None where there is none)."""
+        i = self.index.get(name)
+        return None if i is None else pieces[i]
+
+    def mode(self, pieces, powered):
+        """``Mode`` of the right-hand side for the carried pieces and the thrust switch."""
+        return mode(pieces[0], powered, self.ph, self.model, self.piece(pieces, "wind"))
+
+    def rhs(self, t, y, m):
+        return rhs_mode(t, y, m, self.ph, self.model)
+
+    def temperature_rate(self, alt_m, m):
+        return atm_temperature_rate(alt_m, m.atm, self.model)
+
+    def energy(self, y, aux):
+        return rotating_energy(y, aux, self.model)

@@ -17,7 +17,7 @@ from rocketjax.core.common import DEG, wrap_180_deg
 from rocketjax.core.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from rocketjax.core.params import FlightParams, ModelConfig, SolverConfig
 from rocketjax.model import dynamics, frames, geodesy
-from rocketjax.model.dynamics import atm_piece_of, has_wind, physics_from_params, wind_piece_of
+from rocketjax.model.dynamics import physics_from_params
 from rocketjax.solver import integrator
 
 
@@ -290,13 +290,12 @@ class FlightHistory(NamedTuple):
     cd: np.ndarray  # drag coefficient in force (cd(Mach) with a table, times cd_scale)
 
 
-def _along(ph, model, ti, yi, li, wi, pi):
+def _along(fm, ti, yi, pieces, pi):
     """(height, q, density, air speed, Mach, 0.5 cd A) at a history point, in its modes."""
-    m = dynamics.mode(li, pi, ph, model, wi)
-    _, aux = dynamics.rhs_mode(ti, yi, m, ph, model)
+    _, aux = fm.rhs(ti, yi, fm.mode(pieces, pi))
     u = aux.u_mps
     return (aux.alt_m, 0.5 * aux.rho_kgpm3 * u * u, aux.rho_kgpm3, u,
-            u / dynamics.speed_of_sound_mps(aux.temperature_k, model), aux.half_cd_area_m2)
+            u / dynamics.speed_of_sound_mps(aux.temperature_k, fm.model), aux.half_cd_area_m2)
 
 
 @partial(jax.jit, static_argnames=("cfg", "n_max"))
@@ -306,11 +305,13 @@ def _history(p, cfg, n_max):
     y0 = initial_state(p, model)
     c, hist = integrator.run(y0, ph, cfg, history=True, n_max=n_max)
     c_fin, t_land, r_land, v_land = integrator.finish(c, ph, cfg)
-    t, y, layer, wpiece, powered, status, n_steps = hist
-    along = jax.vmap(partial(_along, ph, model))(t, y, layer, wpiece, powered)
+    t, y, pieces, powered, status, n_steps = hist
+    fm = dynamics.FlightModel(ph, model)
+    along = jax.vmap(partial(_along, fm))(t, y, pieces, powered)
     alt0 = integrator._height(y0, model)
-    w0 = wind_piece_of(alt0, ph) if has_wind(ph) else None
-    along0 = _along(ph, model, 0.0, y0, atm_piece_of(alt0, ph, model), w0, True)
+    pieces0 = tuple(e.piece_of(alt0) if e.piece_of is not None else None for e in fm.events)
+    along0 = _along(fm, 0.0, y0, pieces0, True)
+    layer = pieces[fm.index["atmosphere"]]
     alt_end = integrator._height(tuple(r_land) + tuple(v_land), model)
     return (t, y, layer, powered, n_steps, along, y0, along0,
             t_land, jnp.stack(r_land), jnp.stack(v_land), c_fin.n_steps, alt_end)

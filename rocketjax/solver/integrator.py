@@ -12,13 +12,16 @@ is the same whatever batch it flies in. The step is the shortest of:
   the drag relaxation rate rho u cd A / m, the rate at which the density changes along the climb or
   sink, and (powered) the rate at which the propellant burns; it shrinks further where the drag
   acceleration is large. A powered step cut short leaves its grid point to the next step;
-* the next event: before each step the time to the next layer boundary (11 km, 25 km, up or down)
-  or to the ground is predicted from h, h', h'' and h''' (the cubic solved by Newton) and a step
-  that would cross is cut to end on it. The atmosphere layer and the thrust switch are carried as
-  modes and change only at step ends, so no RK4 stage ever sees the other side of a discontinuity,
-  and an aim that falls a little short or long only extends one smooth layer formula over that
-  sliver. Impact ends the flight; the landing state is moved onto h = 0 by a last linear
-  correction.
+* the next event: the model's events (``FlightModel.events``, declared through
+  ``rocketjax.model.events``) and the horizon, located by ``rocketjax.solver.events``. A time
+  event (burnout, the horizon) moves the scheduled end onto it; for the height levels (the
+  atmosphere's pieces, the wind's nodes, the ground) the time to the nearest is predicted from h,
+  h', h'' and h''' (the cubic solved by Newton), for the Mach levels (cd(Mach) nodes) from M, M'
+  and M'', and a step that would cross one is cut to end on the first. The atmosphere piece, the
+  wind piece and the thrust switch are modes that change only at step ends, so no RK4 stage ever
+  sees the other side of a discontinuity, and an aim that falls a little short or long only
+  extends one smooth formula over that sliver. Impact ends the flight; the landing state is
+  moved onto h = 0 by a last linear correction.
 
 ``step_scale`` multiplies every step size (0.5 halves them all, for the error estimate of
 ``rocketjax.flight.fly_with_estimate``); it may be traced, so one compiled function serves both.
@@ -56,32 +59,34 @@ from rocketjax.core.status import (  # noqa: F401  (re-exported: integrator.LAND
 )
 from rocketjax.model import geodesy
 from rocketjax.model.atmosphere import log_density_rate as glenn_log_density_rate
-from rocketjax.model.dynamics import (
-    atm_piece_bounds,
-    atm_piece_of,
-    atm_temperature_rate,
-    has_mach_table,
-    has_wind,
-    mach_bounds_at,
-    mode,
-    rhs_mode,
-    rotating_energy,
-    wind_piece_bounds,
-    wind_piece_of,
+from rocketjax.model.dynamics import FlightModel
+from rocketjax.model.events import (
+    CLIMB,
+    HEIGHT,
+    JUMP_ACCELERATION,
+    JUMP_AIR_RATE,
+    MACH,
+    SMOOTH,
+    TIME,
+    Event,
+    fixed_levels,
 )
+from rocketjax.solver import events as locate
+from rocketjax.solver.events import (  # noqa: F401  (re-exported: the event tolerances)
+    EVENT_TOL_M,
+    MACH_TOL,
+    MAX_AIMS,
+    WIND_AIM_TOL_S,
+)
+from rocketjax.solver.events import time_to_level as _time_to_level  # noqa: F401
+from rocketjax.solver.events import time_to_quadratic_level as _time_to_quadratic_level  # noqa: F401
 
-MAX_AIMS = 4  # consecutive event-cut steps after which the scheduled step is taken instead
-
-EVENT_TOL_M = 1e-3  # an aimed step ending this close to its level counts as on it [m]
-MACH_TOL = 1e-6  # the same for a cd(Mach) node [-]
-WIND_AIM_TOL_S = 1e-4  # the same for a wind node, in time: EVENT_TOL_M or |h'| times this
 EVENT_SLACK_STEPS = 48  # iterations reserved for event steps beyond the schedule
 BUDGET_STEP_S = 1.0  # the iteration budget allows coast steps this short on average [s]
 # Early-exit granularity of the while-loop driver (see run): a batch flies until its last flight
 # ends, rounded up to whole blocks. 64 rounded the seed footprint's 645 steps up to 704; 16 costs
 # no measurable overhead per step on one device and is the fastest on two (8 was slower there).
 BLOCK_STEPS = 16
-NO_BURN_K = 2**30  # powered-step counter of a flight without a burn (never below the grid size)
 # Fractions of the drag relaxation, density-change and burn time scales that one step may span
 # (see _time_scale_step), and the drag acceleration above which steps shrink further [m/s^2].
 STEP_FRACTIONS = (0.125, 0.25, 0.05)
@@ -127,18 +132,20 @@ class Point(NamedTuple):
 class Carry(NamedTuple):
     t: float  # [s]
     y: tuple  # (x, y, z, vx, vy, vz) ECI [m, m/s]
-    layer: jax.Array  # int32 atmosphere mode (its piece: layer or row interval)
-    wpiece: jax.Array  # int32 wind mode (its piece between nodes), or None without wind
-    mlo: jax.Array  # the lower Mach bound of the last step's cd(Mach) piece (which identifies
-    #                 the piece: -inf below the first node), or None without a cd(Mach) table
-    maim: jax.Array  # int32 +1 / -1: the last step aimed at its upper / lower Mach node; else 0
-    mach_last: float  # Mach number at the last step start (None without a table)
-    k: jax.Array  # int32 powered steps done; powered while k < powered_steps
+    pieces: tuple  # one per event of the model (``FlightModel.events``): the int32 piece of a
+    #                HEIGHT event that carries one (the atmosphere's layer or row interval, the
+    #                wind's interval), the lower level of a MACH event's present piece at the
+    #                last step start (which identifies the piece: -inf below the first node),
+    #                None for the others
+    aim: dict  # quantity known at step starts (MACH, CLIMB) -> int32 +1 / -1: the last step
+    #            aimed at its upper / lower level; else 0
+    last: dict  # the same quantities' values at the last step start (for their second
+    #             derivative)
+    k: jax.Array  # int32 steps done on the powered grid
     status: jax.Array  # int32
     n_steps: jax.Array  # int32 RK4 steps taken
-    smooth: jax.Array  # bool: no mode change at the last step end
-    hsmooth: jax.Array  # bool: no atmosphere or thrust change at the last step end (h'' is
-    #                     continuous across a wind node); None without wind (then = smooth)
+    smooth: tuple  # bool per class of change (locate.smooth_flags): none of that class or a
+    #                stronger one at the last step end (None: the class does not occur)
     aims: jax.Array  # int32 consecutive event-cut steps (a guard against Zeno stepping)
     prev: Point
     ext: Extrema
@@ -197,7 +204,7 @@ def _air_acceleration(y, dy, aux, hdot):
     return arx, ary, arz
 
 
-def _mach_rate(y, dy, aux, hdot, m, model):
+def _mach_rate(y, dy, aux, hdot, m, fm):
     """dM/dt at a step start, gradient-stopped (it only places the step's end). With M = u / a,
     u' = (u . du/dt) / u and a' / a = T' / (2 T) (a = sqrt(1.4 R T), T' = dT/dh h'):
     M' = M (u . du/dt / u^2 - T' / (2 T)) = M (2 T u . du/dt - T' u^2) / (2 T u^2), one
@@ -207,24 +214,9 @@ def _mach_rate(y, dy, aux, hdot, m, model):
     u_dot_a = ux * arx + uy * ary + uz * arz
     u2 = ux * ux + uy * uy + uz * uz
     temp = aux.temperature_k
-    tdot = atm_temperature_rate(aux.alt_m, m.atm, model) * hdot
+    tdot = fm.temperature_rate(aux.alt_m, m) * hdot
     return lax.stop_gradient(aux.mach * (2.0 * temp * u_dot_a - tdot * u2)
                              / _safe(2.0 * temp * u2))
-
-
-def _time_to_quadratic_level(d, v, a, dt):
-    """First tau in [0, dt] with v tau + a tau^2 / 2 = d, in closed form (one square root and
-    one division): moving towards the level (d v >= 0) the smaller root 2 d / (v + sgn(v) sqrt(v^2
-    + 2 a d)), else (the level reached after turning back) -(v + sgn(v) sqrt(...)) / a; neither
-    form cancels. Without a real root (no crossing: the caller's prediction says none) or a
-    root behind, the result is clipped into [0, dt]."""
-    disc = v * v + 2.0 * a * d
-    pos = disc > 0
-    sq = jnp.where(pos, jnp.sqrt(jnp.where(pos, disc, 1.0)), 0.0)
-    w = v + jnp.where(v >= 0, sq, -sq)
-    toward = d * v >= 0
-    tau = jnp.where(toward, 2.0 * d, -w) / _safe(jnp.where(toward, w, a))
-    return jnp.clip(tau, 0.0, dt)
 
 
 def _height(y, model):
@@ -274,34 +266,6 @@ def _update_extrema(ext, prev, cur, smooth, active):
     return Extrema(apo, apo_t, vm, vm_t, qm, qm_t)
 
 
-def _time_to_level(d, v, a, j, dt):
-    """First tau in (0, dt] with v tau + a tau^2 / 2 + j tau^3 / 6 = d (a crossing predicted
-    within the step from the altitude's first three time derivatives).
-
-    Four Newton iterations from the secant guess: the first three on gradient-stopped values, the
-    last on the live ones. The values are those of four plain iterations; the tangent is that of
-    the last step alone, -dg / g' at the (converged) root, i.e. the implicit-function derivative
-    of the crossing time, instead of the tangent carried through every iteration (which made the
-    event logic most of a forward-mode Jacobian's cost).
-    """
-    def newton(tau, d, v, a, j, dt):
-        g = tau * (v + tau * (0.5 * a + tau * j / 6.0)) - d
-        return jnp.clip(tau - g / _safe(v + tau * (a + 0.5 * j * tau)), 0.0, dt)
-
-    d_, v_, a_, j_, dt_ = (lax.stop_gradient(x) for x in (d, v, a, j, dt))
-    g_end = dt_ * (v_ + dt_ * (0.5 * a_ + dt_ * j_ / 6.0))
-    tau = jnp.clip(dt_ * d_ / _safe(g_end), 0.0, dt_)
-    # Moving away from the level first (it is reached after turning back): the secant guess
-    # would lead Newton to the root behind, so start from the quadratic's forward root instead.
-    disc = v_ * v_ + 2.0 * a_ * d_
-    away = (d_ * v_ < 0) & (disc > 0) & (a_ * d_ > 0)
-    root = (-v_ + jnp.sign(d_) * jnp.sqrt(jnp.where(away, disc, 0.0))) / _safe(a_)
-    tau = jnp.where(away, jnp.clip(root, 0.0, dt_), tau)
-    for _ in range(3):
-        tau = newton(tau, d_, v_, a_, j_, dt_)
-    return newton(tau, d, v, a, j, dt)
-
-
 def _time_scale_step(t, cur, aux, m, fraction, model):
     """The largest step the flight's own time scales allow [s] (inf in vacuum without thrust).
 
@@ -343,7 +307,7 @@ _STAGE_C = (0.5, 0.5, 1.0)
 _STAGE_W = (2.0, 2.0, 1.0)
 
 
-def _rk4(t, y, k1, dt, m, ph, model, stage_loop=False):
+def _rk4(t, y, k1, dt, m, fm, stage_loop=False):
     """One RK4 step from k1. ``stage_loop`` (static) runs the three later stages as a rolled
     loop: the same arithmetic in the same order (bit-identical results), but XLA then keeps each
     stage's derivative in memory instead of fusing the whole step into every state component.
@@ -351,7 +315,7 @@ def _rk4(t, y, k1, dt, m, ph, model, stage_loop=False):
     the fused tangent of the step is no longer recomputed for each of the six components."""
     def stage(c, w, k, acc):
         cdt = c * dt
-        k = rhs_mode(t + cdt, _add(y, k, cdt), m, ph, model)[0]
+        k = fm.rhs(t + cdt, _add(y, k, cdt), m)[0]
         return k, tuple(a + w * b for a, b in zip(acc, k))
 
     k, acc = k1, k1
@@ -365,82 +329,87 @@ def _rk4(t, y, k1, dt, m, ph, model, stage_loop=False):
     return tuple(yi + dt / 6.0 * a for yi, a in zip(y, acc))
 
 
-def _piece_update(piece, lo_p, hi_p, lo, hi, h_new, event, ev_lo, ev_hi, aim_tol=EVENT_TOL_M):
-    """A piece index after a step: up or down by one where the new height is past one of its
-    bounds (within ``aim_tol`` of it for a step aimed at that bound, beyond it by EVENT_TOL_M
-    else)."""
-    tol = EVENT_TOL_M
-    go_up = jnp.where(event & ev_hi & (hi_p == hi), h_new > hi_p - aim_tol, h_new > hi_p + tol)
-    go_down = jnp.where(event & ev_lo & (lo_p == lo), h_new < lo_p + aim_tol,
-                        h_new < lo_p - tol)
-    return (piece + go_up.astype(jnp.int32) - go_down.astype(jnp.int32)).astype(jnp.int32)
-
-
 def _captured_burnout(c):
     """``c.burnout_y`` with the current state taken in when the last step ended at burnout."""
     return tuple(jnp.where(c.burn_pending, a, b) for a, b in zip(c.y, c.burnout_y))
 
 
-def step(c, ph, cfg, extrema=True, step_scale=1.0, stage_loop=False):
-    """One RK4 step (cut on an event when one is predicted inside it). A no-op once landed.
+def _events(fm, cfg):
+    """The flight's events: the model's, then the solver's own (the horizon, an end)."""
+    return fm.events + (Event("horizon", TIME, SMOOTH, fixed_levels(hi=cfg.max_flight_time_s),
+                              end=lambda _t: NO_IMPACT),)
 
-    ``extrema=False`` (static) skips the tracking of apogee, speed and dynamic pressure maxima:
-    the carry's ``ext`` then stays at its launch values (for landing-point-only uses such as
-    targeting, where it saves the work and, under ``jacfwd``, the tangents of the extrema).
-    ``stage_loop`` (static): the RK4 stages as a rolled loop (see ``_rk4``; for forward-mode
-    derivatives).
-    """
-    active = c.status == FLYING
-    n_pow = cfg.powered_steps
-    # Capture the burnout state one iteration late, so the select reads only carry values.
-    burnout_y = _captured_burnout(c)
-    powered = c.k < n_pow / step_scale
-    model = cfg.model
-    wind = has_wind(ph)
-    mach = has_mach_table(ph)
-    # cd(Mach) comes from the whole table at k1 and at every stage; its piece (decided here)
-    # only places the next node crossing, so that a step ends on every node it crosses.
-    m = mode(c.layer, powered, ph, model, c.wpiece)
-    k1, aux = rhs_mode(c.t, c.y, m, ph, model)
-    aims = c.aims
-    if mach:
-        # the node the last step aimed at counts as crossed within MACH_TOL
-        mlo, mhi = mach_bounds_at(aux.mach + c.maim.astype(aux.mach.dtype) * MACH_TOL, ph)
-        aims = jnp.where((c.maim != 0) & (mlo != c.mlo), 0, aims)  # that aim succeeded
-    # h'' at the step start, for the event and schedule predictions h + h' tau + h'' tau^2 / 2.
-    cur, hddot = _point(c.t, c.y, k1, aux, model)
-    ext = _update_extrema(c.ext, c.prev, cur, c.smooth, active) if extrema else c.ext
-    # The energy check holds in still air only (a wind can do work on the vehicle).
-    energy = None if wind else rotating_energy(c.y, aux, model)
-    energy_rose = False if wind else ~powered & (energy - c.energy_min > ENERGY_GAIN_TOL_JPKG)
 
-    # The third derivative, from h' at the last step start (the quadratic in time through h' and
-    # h'' here and h' there), for a cubic crossing prediction: the quadratic alone misplaced
-    # re-entry crossings by centimetres. Zero across an atmosphere piece's bound (the density
-    # may jump there) and burnout; a wind node or a cd(Mach) node is a kink in the drag's rate,
-    # not a jump in the drag, so h'' is continuous across it and the estimate holds
-    # (``hsmooth``). Without it, every step that followed a node crossing predicted the next
-    # node from the quadratic, fell centimetres short, and took a second step of microseconds.
-    dt_last = c.t - c.prev.t
-    smooth_last = c.smooth & (dt_last > 0)
-    h_last = smooth_last if c.hsmooth is None else c.hsmooth & (dt_last > 0)
-    dth = jnp.where(h_last, dt_last, 1.0)
-    hjerk = lax.stop_gradient(jnp.where(
-        h_last, 2.0 * (c.prev.hdot - cur.hdot + hddot * dth) / (dth * dth), 0.0))
-    if mach:  # M' jumps where the wind's shear or the temperature's lapse does
-        smooth_last = smooth_last & (mlo == c.mlo)
-    dtl = jnp.where(smooth_last, dt_last, 1.0)
-
-    # The scheduled step: graded while powered; in coast the long step where it stays high.
-    n_eff = n_pow / step_scale  # powered grid points (800 at half steps)
+def _schedule(c, cur, hddot, powered, fm, cfg, step_scale):
+    """The scheduled step end: the powered grid point (graded, from the burnout time) or the
+    coast step's end (the long one where the step stays high). Returns (t_target, n_eff)."""
+    n_eff = cfg.powered_steps / step_scale  # powered grid points (800 at half steps)
     frac = jnp.minimum(c.k + 1, n_eff).astype(c.t.dtype) / n_eff
     du = cfg.upper_coast_step_s * step_scale
     upper = ((cur.h > cfg.upper_altitude_m)
              & (cur.h + cur.hdot * du + 0.5 * hddot * du * du > cfg.upper_altitude_m))
     dt_coast = jnp.where(upper, du, cfg.coast_step_s * step_scale)
     graded = vecmath.pow_positive(frac, cfg.grading_exponent)  # (k / n)^p, exactly 1 at n
-    t_target = jnp.where(powered, ph.veh.burnout_time_s * graded, c.t + dt_coast)
-    t_target = jnp.minimum(t_target, cfg.max_flight_time_s)  # the horizon is a step end too
+    return jnp.where(powered, fm.burnout_time() * graded, c.t + dt_coast), n_eff
+
+
+def _height_jerk(c, cur, hddot, smooth_h):
+    """h''' at the step start, from h' at the last step start (the quadratic in time through h'
+    and h'' here and h' there), for a cubic crossing prediction: the quadratic alone misplaced
+    re-entry crossings by centimetres. Zero across a jump of the acceleration (an atmosphere
+    piece's bound, where the density may jump, or burnout); a wind node or a cd(Mach) node is a
+    kink in the drag's rate, not a jump in the drag, so h'' is continuous across it and the
+    estimate holds. Without it, every step that followed a node crossing predicted the next node
+    from the quadratic, fell centimetres short, and took a second step of microseconds."""
+    dt_last = c.t - c.prev.t
+    h_last = smooth_h & (dt_last > 0)
+    dth = jnp.where(h_last, dt_last, 1.0)
+    return lax.stop_gradient(jnp.where(
+        h_last, 2.0 * (c.prev.hdot - cur.hdot + hddot * dth) / (dth * dth), 0.0))
+
+
+def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
+    """One RK4 step (cut on an event when one is predicted inside it). A no-op once landed.
+
+    ``fm``: the flight's ``dynamics.FlightModel``. ``extrema=False`` (static) skips the tracking
+    of apogee, speed and dynamic pressure maxima: the carry's ``ext`` then stays at its launch
+    values (for landing-point-only uses such as targeting, where it saves the work and, under
+    ``jacfwd``, the tangents of the extrema). ``stage_loop`` (static): the RK4 stages as a rolled
+    loop (see ``_rk4``; for forward-mode derivatives).
+    """
+    active = c.status == FLYING
+    model = cfg.model
+    events = _events(fm, cfg)
+    # Capture the burnout state one iteration late, so the select reads only carry values.
+    burnout_y = _captured_burnout(c)
+    powered = fm.powered(c.t)
+    m = fm.mode(c.pieces, powered)
+    k1, aux = fm.rhs(c.t, c.y, m)
+    # h'' at the step start, for the event and schedule predictions h + h' tau + h'' tau^2 / 2.
+    cur, hddot = _point(c.t, c.y, k1, aux, model)
+    ext = _update_extrema(c.ext, c.prev, cur, c.smooth[1] if c.smooth[1] is not None
+                          else c.smooth[0], active) if extrema else c.ext
+    # The energy check holds in still air only (a wind can do work on the vehicle).
+    energy = None if fm.wind else fm.energy(c.y, aux)
+    energy_rose = False if fm.wind else ~powered & (energy - c.energy_min > ENERGY_GAIN_TOL_JPKG)
+
+    # The events at the start: their levels, the start-known pieces (Mach, climb) refreshed.
+    start = locate.at_start(events, c.pieces, c.t, {MACH: aux.mach, CLIMB: cur.hdot}, c.aim,
+                            c.aims)
+    if start.ended is not None:  # a start-known end reached: this step is a no-op
+        ended = jnp.where(active, start.ended, FLYING)
+        active = active & (ended == FLYING)
+
+    hjerk = _height_jerk(c, cur, hddot, locate.smooth_upto(c.smooth, JUMP_ACCELERATION))
+    # Hermite maxima and the Mach prediction need no change of the air-relative acceleration.
+    smooth_last = locate.smooth_upto(c.smooth, JUMP_AIR_RATE) & (c.t - c.prev.t > 0)
+    if MACH in start.changed:  # M' jumps where the wind's shear or the temperature's lapse does
+        smooth_last = smooth_last & ~start.changed[MACH]
+
+    # The scheduled step, its end moved onto the next time event (burnout, the horizon): the
+    # step then ends on it exactly.
+    t_grid, n_eff = _schedule(c, cur, hddot, powered, fm, cfg, step_scale)
+    t_target = locate.next_time(events, start.levels, t_grid)
     dt_sched = t_target - c.t
 
     # The flight's own time scales cap the step: the drag relaxation rate lambda = rho u cd A / m
@@ -452,127 +421,101 @@ def step(c, ph, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     cut = dt_cap < dt_sched
     dt_free = jnp.where(cut, dt_cap, dt_sched)
 
-    # The next event levels: the bounds of the atmosphere's and the wind's pieces, and the ground.
-    lo_a, hi_a = atm_piece_bounds(c.layer, ph, model)
-    lo, hi = jnp.maximum(lo_a, 0.0), hi_a
-    if wind:
-        lo_w, hi_w = wind_piece_bounds(c.wpiece, ph)
-        lo, hi = jnp.maximum(lo, lo_w), jnp.minimum(hi, hi_w)
-    h_pred = cur.h + dt_free * (cur.hdot + dt_free * (0.5 * hddot + dt_free * hjerk / 6.0))
-    ev_lo = (h_pred < lo) & ((cur.h > lo) | (cur.hdot < 0))
-    ev_hi = (h_pred > hi) & ((cur.h < hi) | (cur.hdot > 0))
-    event = (ev_lo | ev_hi) & cfg.locate_events & (aims < MAX_AIMS)
-    level = jnp.where(ev_lo, lo, jnp.where(ev_hi, hi, 0.0))
-    tau = _time_to_level(level - cur.h, cur.hdot, hddot, hjerk, dt_free)
-    if mach:
-        # The next cd(Mach) node, predicted from M, M' and M'' (from M at the last step start).
-        mdot = _mach_rate(c.y, k1, aux, cur.hdot, m, model)
-        mach0 = lax.stop_gradient(aux.mach)
-        mddot = lax.stop_gradient(jnp.where(
-            smooth_last, 2.0 * (c.mach_last - mach0 + mdot * dtl) / (dtl * dtl), 0.0))
-        m_pred = mach0 + dt_free * (mdot + 0.5 * mddot * dt_free)
-        ev_mlo = (m_pred < mlo) & ((mach0 > mlo) | (mdot < 0))
-        ev_mhi = (m_pred > mhi) & ((mach0 < mhi) | (mdot > 0))
-        m_event = (ev_mlo | ev_mhi) & cfg.locate_events & (aims < MAX_AIMS)
-        m_level = jnp.where(ev_mlo, mlo, jnp.where(ev_mhi, mhi, 0.0))
-        tau_m = _time_to_quadratic_level(m_level - mach0, mdot, mddot, dt_free)
-        take_m = m_event & (~event | (tau_m < tau))
-        event = event & ~take_m  # a height event only where it comes first
-        ev_lo, ev_hi = ev_lo & event, ev_hi & event
-        tau = jnp.where(take_m, tau_m, tau)
-        dt = jnp.where(event | take_m, tau, dt_free)
-        maim_new = jnp.where(take_m & ev_mhi, 1, jnp.where(take_m & ev_mlo, -1, 0))
-    else:
-        take_m = False
-        dt = jnp.where(event, tau, dt_free)
+    # Each quantity's crossing of its levels within the step; the first one cuts it.
+    derivs = {HEIGHT: (cur.h, cur.hdot, hddot, hjerk)}
+    if MACH in c.aim:
+        derivs[MACH] = _mach_derivatives(c, k1, aux, cur, m, fm, smooth_last)
+    if CLIMB in c.aim:
+        derivs[CLIMB] = (lax.stop_gradient(cur.hdot), lax.stop_gradient(hddot), hjerk)
+    loc = locate.locate(events, start.levels, derivs, dt_free,
+                        cfg.locate_events & (start.aims < MAX_AIMS))
+    dt = jnp.where(loc.event, loc.tau, dt_free)
 
-    y_new = _rk4(c.t, c.y, k1, dt, m, ph, model, stage_loop)
-    t_new = jnp.where(event | take_m | cut, c.t + dt, t_target)
-    k_new = jnp.where(powered & ~event & ~take_m & ~cut, c.k + 1, c.k)
+    y_new = _rk4(c.t, c.y, k1, dt, m, fm, stage_loop)
+    t_new = jnp.where(loc.event | cut, c.t + dt, t_target)
+    k_new = jnp.where(powered & ~loc.event & ~cut & ~(t_target < t_grid), c.k + 1, c.k)
 
-    h_new = _height(y_new, model)
-    hit_ground = h_new < jnp.where(event & ev_lo & (lo == 0.0), EVENT_TOL_M, 0.0)
-    layer_new = _piece_update(c.layer, lo_a, hi_a, lo, hi, h_new, event, ev_lo, ev_hi)
-    # A wind node is a kink in the drag's rate only: an aimed step that ends within
-    # WIND_AIM_TOL_S of it in time counts as on it (the formula of the wrong side over that
-    # time changes the velocity by J dt^2 / 2, J the kink's jump in the acceleration's rate:
-    # 2e-8 m/s for a jet-stream node under thrust, J ~ 4 m/s^3), where the cubic prediction
-    # would otherwise leave a step of microseconds to the node.
-    wpiece_new = (_piece_update(c.wpiece, lo_w, hi_w, lo, hi, h_new, event, ev_lo, ev_hi,
-                                jnp.maximum(EVENT_TOL_M, WIND_AIM_TOL_S * jnp.abs(cur.hdot)))
-                  if wind else None)
-    # An aim that reached its level resets the count of consecutive aims (a guard against
-    # Zeno stepping at one level, not a limit on crossing many levels in a row).
-    crossed = hit_ground | (layer_new != c.layer)
-    if wind:
-        crossed = crossed | (wpiece_new != c.wpiece)
-
+    # What the new state has passed: the carried pieces, the ends, the changes.
+    after = locate.after_step(events, start.levels, loc, start.pieces, c.t, t_new,
+                              _height(y_new, model), cur.hdot)
+    status = jnp.where(energy_rose, INACCURATE, after.status)
     # One reduction over the new state (finite iff every component is; no overflow at these scales).
-    finite = jnp.isfinite(sum(y_new))
-    status = jnp.where(hit_ground, jnp.where(powered, IMPACT_POWERED, LANDED), FLYING)
-    status = jnp.where((status == FLYING) & (t_new >= cfg.max_flight_time_s), NO_IMPACT, status)
-    status = jnp.where(energy_rose, INACCURATE, status)
-    status = jnp.where(finite, status, NONFINITE)
-    burn = powered & (k_new >= n_eff)
+    status = jnp.where(jnp.isfinite(sum(y_new)), status, NONFINITE)
+    burn = after.time_crossed["burnout"]
 
     # Each output is selected with ``active`` alone (a carry value), so XLA's fusions of the
     # selects read only their own new and old arrays instead of re-deriving shared decisions.
     def sel(new, old):
         return jnp.where(active, new, old)
 
+    status = sel(status, c.status)
+    if start.ended is not None:
+        status = jnp.where(ended != FLYING, ended, status)
     return Carry(
         t=sel(t_new, c.t),
         y=tuple(sel(a, b) for a, b in zip(y_new, c.y)),
-        layer=sel(layer_new, c.layer),
+        pieces=tuple(None if p is None else sel(p, q) for p, q in zip(after.pieces, c.pieces)),
+        aim={q: sel(a, c.aim[q]).astype(jnp.int32)
+             for q, a in locate.aims_after(loc, c.aim).items()},
+        last={q: sel(aux.mach, v) for q, v in c.last.items()},
         k=sel(k_new, c.k),
-        status=sel(status, c.status).astype(jnp.int32),
+        status=status.astype(jnp.int32),
         n_steps=c.n_steps + active.astype(jnp.int32),
-        aims=sel(jnp.where((event & ~crossed) | take_m, aims + 1, 0), c.aims).astype(jnp.int32),
-        wpiece=sel(wpiece_new, c.wpiece) if wind else None,
-        mlo=sel(mlo, c.mlo) if mach else None,
-        maim=sel(maim_new, c.maim).astype(jnp.int32) if mach else None,
-        mach_last=sel(aux.mach, c.mach_last) if mach else None,
-        smooth=sel((layer_new == c.layer) & ~burn & (True if not wind else wpiece_new == c.wpiece),
-                   c.smooth),
-        hsmooth=sel((layer_new == c.layer) & ~burn, c.hsmooth) if wind else None,
+        aims=sel(jnp.where(after.aims_open, start.aims + 1, 0), c.aims).astype(jnp.int32),
+        smooth=tuple(None if f is None else sel(f, g) for f, g in zip(after.smooth, c.smooth)),
         prev=(Point(*(sel(a, b) for a, b in zip(cur, c.prev))) if extrema
               else c.prev._replace(t=sel(cur.t, c.prev.t), hdot=sel(cur.hdot, c.prev.hdot))),
         ext=ext,
         burnout_y=burnout_y,
         burn_pending=active & burn,
-        energy_min=(c.energy_min if wind else sel(
+        energy_min=(c.energy_min if fm.wind else sel(
             jnp.where(powered, jnp.inf, jnp.minimum(c.energy_min, energy)), c.energy_min)),
     )
 
 
-def initial_carry(y0, ph, cfg):
+def _mach_derivatives(c, k1, aux, cur, m, fm, smooth_last):
+    """(M, M', M'') at a step start, gradient-stopped: M'' from M at the last step start (the
+    quadratic through M there and M, M' here), zero across a change of M'."""
+    dt_last = c.t - c.prev.t
+    dtl = jnp.where(smooth_last, dt_last, 1.0)
+    mdot = _mach_rate(c.y, k1, aux, cur.hdot, m, fm)
+    mach0 = lax.stop_gradient(aux.mach)
+    mddot = lax.stop_gradient(jnp.where(
+        smooth_last, 2.0 * (c.last[MACH] - mach0 + mdot * dtl) / (dtl * dtl), 0.0))
+    return mach0, mdot, mddot
+
+
+def initial_carry(y0, fm, cfg):
     """Carry at lift-off for the ECI state ``y0`` (6-tuple)."""
     model = cfg.model
     dtype = jnp.result_type(*y0)
     y0 = tuple(jnp.asarray(v, dtype) for v in y0)
     t0 = jnp.zeros((), dtype)
     h0 = _height(y0, model)
-    layer0 = atm_piece_of(h0, ph, model)
-    wpiece0 = wind_piece_of(h0, ph) if has_wind(ph) else None
-    k0 = jnp.where(ph.veh.burnout_time_s > 0, 0, NO_BURN_K).astype(jnp.int32)
-    k1, aux = rhs_mode(t0, y0, mode(layer0, k0 < NO_BURN_K, ph, model, wpiece0), ph, model)
+    events = fm.events
+    pieces = [e.piece_of(h0) if e.on == HEIGHT and e.piece_of is not None else None
+              for e in events]
+    k1, aux = fm.rhs(t0, y0, fm.mode(pieces, fm.powered(t0)))
     p0, _ = _point(t0, y0, k1, aux, model)
     ext = Extrema(p0.h, t0, p0.s, t0, p0.q, t0)
-    mach = has_mach_table(ph)
-    return Carry(t=t0, y=y0, layer=layer0, wpiece=wpiece0, k=k0,
-                 mlo=mach_bounds_at(aux.mach, ph)[0] if mach else None,
-                 maim=jnp.asarray(0, jnp.int32) if mach else None,
-                 mach_last=aux.mach if mach else None,
+    start_values = {MACH: aux.mach, CLIMB: p0.hdot}
+    start_q = [q for q in locate.START_KNOWN if any(e.on == q for e in events)]
+    pieces = [e.levels(start_values[e.on])[0] if e.on in start_q else p
+              for p, e in zip(pieces, events)]
+    smooth = locate.initial_smooth(_events(fm, cfg))
+    return Carry(t=t0, y=y0, pieces=tuple(pieces),
+                 aim={q: jnp.asarray(0, jnp.int32) for q in start_q},
+                 last={MACH: aux.mach} if MACH in start_q else {},
+                 k=jnp.asarray(0, jnp.int32),
                  status=jnp.asarray(FLYING, jnp.int32),
-                 n_steps=jnp.asarray(0, jnp.int32), smooth=jnp.asarray(True),
-                 hsmooth=jnp.asarray(True) if has_wind(ph) else None,
+                 n_steps=jnp.asarray(0, jnp.int32), smooth=smooth,
                  aims=jnp.asarray(0, jnp.int32), prev=p0, ext=ext,
                  burnout_y=y0, burn_pending=jnp.asarray(False),
                  energy_min=jnp.asarray(jnp.inf, dtype))
 
 
 def run(y0, ph, cfg, *, early_exit=True, history=False, n_max=None, extrema=True,
-        step_scale=1.0, stage_loop=False):
+        step_scale=1.0, stage_loop=False, fm=None):
     """Integrate to impact or the horizon.
 
     Args:
@@ -582,25 +525,28 @@ def run(y0, ph, cfg, *, early_exit=True, history=False, n_max=None, extrema=True
       early_exit: stop as soon as the flight (under vmap: every flight) has ended, in blocks of
         ``BLOCK_STEPS`` (a ``while_loop``; forward-mode differentiable). False runs the full
         static length in ``lax.scan``, which reverse mode (``jax.grad``) needs.
-      history: also return per-step (t, y, layer, wpiece, powered, status, n_steps) arrays of
-        length ``n_max``: the state after each step, its modes, and whether that step was
-        powered.
+      history: also return per-step (t, y, pieces, powered, status, n_steps) arrays of
+        length ``n_max``: the state after each step, the carried pieces (``Carry.pieces``), and
+        whether that step was powered.
       n_max: static number of iterations; default ``max_steps(cfg)``.
       extrema: track the maxima (see ``step``).
       stage_loop: the RK4 stages as a rolled loop (see ``step``): the same results, cheaper
         forward-mode derivatives, a dearer plain flight.
+      fm: the flight's model with its events (default ``FlightModel(ph, cfg.model)``; a
+        subclass may declare more events).
     Returns:
       (final Carry, history or None).
     """
     n_max = max_steps(cfg) if n_max is None else int(n_max)
-    c0 = initial_carry(y0, ph, cfg)
+    fm = FlightModel(ph, cfg.model) if fm is None else fm
+    c0 = initial_carry(y0, fm, cfg)
 
     def body(c, _):
-        was_powered = c.k < cfg.powered_steps / step_scale
-        c = step(c, ph, cfg, extrema, step_scale, stage_loop)
+        was_powered = fm.powered(c.t)
+        c = step(c, fm, cfg, extrema, step_scale, stage_loop)
         out = None
         if history:
-            out = (c.t, c.y, c.layer, c.wpiece, was_powered, c.status, c.n_steps)
+            out = (c.t, c.y, c.pieces, was_powered, c.status, c.n_steps)
         return c, out
 
     if history or not early_exit:
@@ -621,20 +567,22 @@ def run(y0, ph, cfg, *, early_exit=True, history=False, n_max=None, extrema=True
     return c, None
 
 
-def finish(c, ph, cfg, extrema=True, step_scale=1.0):
+def finish(c, ph, cfg, extrema=True, step_scale=1.0, fm=None):
     """Close the last interval of the extrema and put the landing state on h = 0.
 
     Returns (carry with final extrema, t_land, r_land (3-tuple), v_land (3-tuple)).
     """
     model = cfg.model
-    powered = c.k < cfg.powered_steps / step_scale
-    k1, aux = rhs_mode(c.t, c.y, mode(c.layer, powered, ph, model, c.wpiece), ph, model)
+    fm = FlightModel(ph, model) if fm is None else fm
+    powered = fm.powered(c.t)
+    k1, aux = fm.rhs(c.t, c.y, fm.mode(c.pieces, powered))
     cur, _ = _point(c.t, c.y, k1, aux, model)
-    ext = _update_extrema(c.ext, c.prev, cur, c.smooth, True) if extrema else c.ext
+    smooth = c.smooth[1] if c.smooth[1] is not None else c.smooth[0]
+    ext = _update_extrema(c.ext, c.prev, cur, smooth, True) if extrema else c.ext
     burnout_y = _captured_burnout(c)
     # The energy check over the last step too (it ended on the ground or at the horizon).
-    rose = (False if has_wind(ph) else
-            ~powered & (rotating_energy(c.y, aux, model) - c.energy_min > ENERGY_GAIN_TOL_JPKG))
+    rose = (False if fm.wind else
+            ~powered & (fm.energy(c.y, aux) - c.energy_min > ENERGY_GAIN_TOL_JPKG))
     impact = (c.status == LANDED) | (c.status == IMPACT_POWERED)
     dt = jnp.where(impact & (cur.hdot < 0), -cur.h / _safe(cur.hdot), 0.0)
     r_land = tuple(c.y[i] + dt * c.y[i + 3] for i in range(3))

@@ -1,0 +1,170 @@
+"""The event interface: what the model declares, and the integrator locating any declared event
+(a time, a height, a sign change of the height rate) through it."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import rocketjax as rj
+from rocketjax.core.constants import R_EARTH_M
+from rocketjax.core.status import LANDED, NO_IMPACT
+from rocketjax.model import dynamics
+from rocketjax.model.events import (
+    CLIMB,
+    HEIGHT,
+    JUMP_ACCELERATION,
+    JUMP_AIR_RATE,
+    KINK,
+    MACH,
+    SMOOTH,
+    TIME,
+    Event,
+)
+from rocketjax.solver import events as locate
+from rocketjax.solver import integrator
+from rocketjax.solver.flight import initial_state
+
+SOUNDING = {
+    "vehicle": {"initial_mass_kg": 600.0, "fuel_mass_kg": 400.0, "mass_flow_kgps": 40.0,
+                "exhaust_velocity_mps": 2200.0, "reference_area_m2": 0.07, "cd": 0.3},
+    "launch": {"latitude_deg": 36.85, "longitude_deg": -76.29, "speed_mps": 45.0,
+               "azimuth_deg": 100.0, "elevation_deg": 82.0},
+}
+WIND = {"altitude_m": [0.0, 3000.0, 9000.0], "east_mps": [2.0, 10.0, 25.0],
+        "north_mps": [0.0, -3.0, 4.0]}
+MACH_TABLE = {"mach": [0.0, 0.9, 1.2, 3.0], "cd": [0.3, 0.35, 0.5, 0.3]}
+
+
+def _events_of(d):
+    sc = rj.scenario_from_dict(d)
+    ph = dynamics.physics_from_params(rj.as_params(sc.params()))
+    return dynamics.FlightModel(ph, sc.solver.model).events
+
+
+def test_each_model_piece_declares_its_events():
+    names = [(e.name, e.on, e.jump, e.end is not None) for e in _events_of({})]
+    assert names == [("atmosphere", HEIGHT, JUMP_ACCELERATION, False),
+                     ("ground", HEIGHT, SMOOTH, True), ("burnout", TIME, JUMP_ACCELERATION, False)]
+    veh = {k: v for k, v in SOUNDING["vehicle"].items() if k != "cd"}
+    evs = _events_of(dict(SOUNDING, vehicle=veh, wind=WIND, aerodynamics=MACH_TABLE))
+    assert [(e.name, e.on, e.jump) for e in evs] == [
+        ("atmosphere", HEIGHT, JUMP_ACCELERATION), ("ground", HEIGHT, SMOOTH),
+        ("wind", HEIGHT, JUMP_AIR_RATE), ("drag", MACH, KINK),
+        ("burnout", TIME, JUMP_ACCELERATION)]
+    wind = evs[2]
+    piece = wind.piece_of(jnp.asarray(5000.0))
+    assert [float(v) for v in wind.levels(piece)] == [3000.0, 9000.0]
+    assert [float(v) for v in evs[3].levels(jnp.asarray(1.0))] == [0.9, 1.2]
+
+
+def test_levels_merge_to_the_nearest_pair():
+    lo, hi = locate.merge([(jnp.asarray(11000.0), jnp.asarray(25000.0)), (0.0, float("inf")),
+                           (jnp.asarray(12000.0), jnp.asarray(13500.0))])
+    assert (float(lo), float(hi)) == (12000.0, 13500.0)
+    # fixed infinite levels merge without arithmetic
+    assert locate.merge([(-float("inf"), float("inf")), (0.0, float("inf"))]) == (
+        0.0, float("inf"))
+
+
+def test_first_crossing_takes_the_earliest_and_ties_the_first():
+    t, f = jnp.asarray(True), jnp.asarray(False)
+
+    def pred(tau, down=t):
+        return locate.Prediction(0.0, 1.0, down, f, jnp.asarray(tau))
+
+    taken, tau = locate.first_crossing((pred(0.5), pred(0.2), pred(0.2)), t)
+    assert [bool(x) for x in taken] == [False, True, False] and float(tau) == 0.2
+    taken, tau = locate.first_crossing((pred(0.5), pred(0.2, down=f)), t)
+    assert [bool(x) for x in taken] == [True, False] and float(tau) == 0.5
+    taken, _ = locate.first_crossing((pred(0.5),), f)  # location off
+    assert not bool(taken[0])
+
+
+class _WithEvents(dynamics.FlightModel):
+    """The seed's flight model with more events declared through the same interface."""
+
+    def __init__(self, ph, model, extra):
+        super().__init__(ph, model)
+        self.events = self.events + tuple(extra(self))
+        self.index = {e.name: i for i, e in enumerate(self.events)}
+
+
+def _fly(d, extra, n_max=900):
+    sc = rj.scenario_from_dict(d)
+    p = rj.as_params(sc.params())
+    cfg = sc.solver
+
+    @jax.jit
+    def go(p):
+        ph = dynamics.physics_from_params(p)
+        fm = _WithEvents(ph, cfg.model, extra)
+        c, hist = integrator.run(initial_state(p, cfg.model), ph, cfg, history=True,
+                                 n_max=n_max, fm=fm)
+        t_end = integrator.finish(c, ph, cfg, fm=fm)[1]
+        return c, t_end, hist[0], hist[1]
+
+    c, t_end, t, y = jax.device_get(go(p))
+    n = int(c.n_steps)
+    h = np.linalg.norm(np.stack(y[:3], -1)[:n], axis=1) - R_EARTH_M
+    return c, float(t_end), np.asarray(t)[:n], h, jax.device_get(rj.fly_jit(p, cfg))
+
+
+@pytest.fixture(scope="module")
+def declared():
+    """The sounding rocket with a height level at 5 km (no mode: a located level only) and a
+    time at 20 s, declared by a model piece."""
+    def extra(fm):
+        level = 5000.0
+        return (Event("level_5km", HEIGHT, SMOOTH,
+                      levels=lambda piece: (jnp.where(piece > 0, level, -jnp.inf),
+                                            jnp.where(piece > 0, jnp.inf, level)),
+                      piece_of=lambda h: (h >= level).astype(jnp.int32)),
+                Event("t20", TIME, SMOOTH,
+                      levels=lambda t: (jnp.where(t < 20.0, -jnp.inf, 20.0),
+                                        jnp.where(t < 20.0, 20.0, jnp.inf))))
+    return _fly(SOUNDING, extra)
+
+
+def test_a_declared_height_level_ends_a_step_on_the_way_up_and_down(declared):
+    c, t_end, t, h, plain = declared
+    assert int(c.status) == LANDED
+    # one step end on it going up and one coming down (the cubic's aim within centimetres)
+    on = np.flatnonzero(np.abs(h - 5000.0) < 0.01)
+    assert len(on) == 2 and on[0] < np.argmax(h) < on[1]
+    # no step straddles it: every step lies on one side of it
+    side = np.where(np.abs(h - 5000.0) < 0.01, 0.0, np.sign(h - 5000.0))
+    assert np.all(side[1:] * side[:-1] >= 0)
+    # the level is no discontinuity: the same flight, to the integration's accuracy
+    assert abs(t_end - float(plain.flight_time_s)) < 1e-3
+    assert int(c.n_steps) > int(plain.n_steps)
+
+
+def test_a_declared_time_ends_a_step_on_it_exactly(declared):
+    t = declared[2]
+    assert 20.0 in t.tolist()  # to the bit: the scheduled end is moved onto it
+
+
+def test_a_declared_sign_change_of_the_height_rate_is_located():
+    """An end at apogee (h' through 0, start-known): the flight stops there."""
+    def extra(fm):
+        return (Event("apogee", CLIMB, SMOOTH,
+                      levels=lambda hdot: (jnp.where(hdot >= 0, 0.0, -jnp.inf),
+                                           jnp.where(hdot >= 0, jnp.inf, 0.0)),
+                      end=lambda _t: NO_IMPACT),)
+    c, t_end, t, h, plain = _fly(SOUNDING, extra)
+    assert int(c.status) == NO_IMPACT
+    assert t_end == float(c.t)
+    assert abs(float(c.t) - float(plain.apogee_time_s)) < 1e-3
+    assert abs(h[-1] - 1e3 * float(plain.apogee_km)) < 0.01  # the Hermite maximum's accuracy
+
+
+@pytest.mark.parametrize("cls", [JUMP_ACCELERATION, JUMP_AIR_RATE, KINK])
+def test_smoothness_flags_by_class(cls):
+    t, f = jnp.asarray(True), jnp.asarray(False)
+    flags = locate.smooth_flags([(JUMP_ACCELERATION, t), (cls, f)])
+    # the class changed, and every weaker class reads it
+    assert not bool(locate.smooth_upto(flags, KINK))
+    assert bool(locate.smooth_upto(flags, JUMP_ACCELERATION)) == (cls != JUMP_ACCELERATION)
+    # a class no event has reads as the next stronger one
+    assert (flags[KINK] is None) == (cls != KINK)
