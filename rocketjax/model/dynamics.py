@@ -33,7 +33,7 @@ import jax.numpy as jnp
 from rocketjax.core import vecmath
 from rocketjax.core.constants import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
 from rocketjax.core.status import IMPACT_POWERED, LANDED
-from rocketjax.model import air, geodesy, ussa1976
+from rocketjax.model import air, geodesy, stack, stages, ussa1976
 from rocketjax.model.atmosphere import (
     LAYER_BOUNDS_M,
     density_from_constants,
@@ -458,20 +458,32 @@ class FlightModel:
         self.events = tuple(evs)
         self.index = {e.name: i for i, e in enumerate(evs)}
 
+    ground_height_m = 0.0  # the ground's height (the seed's: 0)
+
     def powered(self, t):
         """Thrust on at time ``t`` (before burnout)."""
         return t < self.ph.veh.burnout_time_s
 
+    def before_last_burnout(self, t):
+        """Before the last burnout at ``t`` (an impact then is ``impact_powered``)."""
+        return self.powered(t)
+
     def burnout_time(self):
+        """The (last) burnout time [s]."""
         return self.ph.veh.burnout_time_s
+
+    def grid(self, t):
+        """(origin or None for 0, length) of the powered grid at ``t``."""
+        return None, self.ph.veh.burnout_time_s
 
     def piece(self, pieces, name):
         """The carried piece of the event ``name`` (None where there is none)."""
         i = self.index.get(name)
         return None if i is None else pieces[i]
 
-    def mode(self, pieces, powered):
-        """``Mode`` of the right-hand side for the carried pieces and the thrust switch."""
+    def mode(self, pieces, powered, t=None):
+        """``Mode`` of the right-hand side for the carried pieces and the thrust switch (a
+        staged vehicle's follows from the time ``t``)."""
         return mode(pieces[0], powered, self.ph, self.model, self.piece(pieces, "wind"))
 
     def rhs(self, t, y, m):
@@ -482,3 +494,226 @@ class FlightModel:
 
     def energy(self, y, aux):
         return rotating_energy(y, aux, self.model)
+
+
+# ---------------------------------------------------------------------------------------------
+# A staged vehicle ([[stage]], or [vehicle] flown as one stage)
+# ---------------------------------------------------------------------------------------------
+
+
+class StackPhysics(NamedTuple):
+    """Everything the right-hand side needs of a staged vehicle's flight."""
+
+    veh: stages.StackPieces
+    air: Air
+    aero: tuple  # the stages' cd(Mach) ramps (``stages.aero_rows``), or None
+    ground_height_m: float
+    guidance: tuple  # (time_s, elevation_rad, azimuth_rad) (G,) with the launch offsets, or None
+
+
+def stack_physics_from_params(p, model):
+    """``StackPhysics`` of a flight from its ``FlightParams`` (``model.vehicle`` != "seed")."""
+    st = stack.stack_from_params(p, model)
+    guidance = None
+    tg = jnp.asarray(p.guidance_time_s)
+    if tg.shape[-1] > 0:  # the launch angles' offsets turn the whole programme
+        el = jnp.asarray(p.guidance_elevation_deg) + (p.elevation_deg
+                                                      - p.guidance_elevation_ref_deg)
+        az = jnp.asarray(p.guidance_azimuth_deg) + (p.azimuth_deg - p.guidance_azimuth_ref_deg)
+        guidance = (tg, el * DEG, az * DEG)
+    return StackPhysics(stages.stack_pieces(st, model, p.cd_scale), physics_from_params(p).air,
+                        stages.aero_rows(st, model), jnp.asarray(p.ground_height_m), guidance)
+
+
+def flight_physics(p, model):
+    """The physics of a flight: ``Physics`` for the seed's vehicle, else ``StackPhysics``."""
+    if model.vehicle == "seed":
+        return physics_from_params(p)
+    return stack_physics_from_params(p, model)
+
+
+def flight_model(ph, model):
+    """The ``FlightModel`` of a flight's physics."""
+    return StackFlightModel(ph, model) if isinstance(ph, StackPhysics) else FlightModel(ph, model)
+
+
+class StackMode(NamedTuple):
+    """What the right-hand side needs of a staged vehicle's piece in time (``stages``), selected
+    once per step. ``mass0_kg - mass_rate_kgps * t`` is the mass's tangent at the step start (for
+    the time-scale cap); the right-hand side uses the piece's quadratic."""
+
+    atm: tuple
+    wind: tuple
+    t0: float  # the piece's time origin [s]
+    thrust0_n: float
+    thrust1_nps: float
+    mass_c0: float
+    mass_c1: float
+    mass_c2: float
+    exit_area_m2: float
+    pressure_thrust_n: float
+    half_cd_area_m2: float
+    aero: tuple  # the lowest stage's cd(Mach) ramps (nodes, cd, slope, width), or None
+    mass0_kg: float
+    mass_rate_kgps: float
+    guidance: tuple = None  # (on, t0, el0, el rate, az0, az rate) of the guidance piece, or None
+
+
+def _row(table, i):
+    """Row ``i`` (traced) of a (R, M) table: an unrolled select over the rows."""
+    out = table[0]
+    for r in range(1, table.shape[0]):
+        out = jnp.where(i == r, table[r], out)
+    return out
+
+
+def _mach_levels(m, nodes):
+    """(lower, upper) Mach levels around ``m`` among any nodes (unsorted; +inf padding)."""
+    lo = jnp.max(jnp.where(nodes <= m, nodes, -jnp.inf))
+    hi = jnp.min(jnp.where(nodes > m, nodes, jnp.inf))
+    return lo, hi
+
+
+class StackFlightModel(FlightModel):
+    """``FlightModel`` of a staged vehicle: thrust, mass and drag from its pieces in time
+    (``stages.stack_pieces``), and their events: the schedule (``stages``: ignitions, burnouts,
+    separations, where the acceleration jumps) and the thrust curves' points (``thrust_curve``:
+    kinks), TIME events; ``burnout`` the last stage's burnout (a time, for the burnout state);
+    the ground at ``ground_height_m``; the atmosphere's and the wind's pieces; every node of the
+    stages' cd(Mach) tables."""
+
+    def __init__(self, ph, model):
+        self.ph, self.model = ph, model
+        self.wind, self.mach_table = has_wind(ph), ph.aero is not None
+        sp = ph.veh
+        self.sp = sp
+        g, last = ph.ground_height_m, sp.last_burnout_s
+        self.ground_height_m = g
+        evs = [
+            Event("atmosphere", HEIGHT, JUMP_ACCELERATION,
+                  levels=lambda piece: atm_piece_bounds(piece, ph, model),
+                  piece_of=lambda h: atm_piece_of(h, ph, model)),
+            Event("ground", HEIGHT, SMOOTH, levels=lambda _p: (g, float("inf")),
+                  end=lambda t: jnp.where(t < last, IMPACT_POWERED, LANDED)),
+        ]
+        if self.wind:
+            evs.append(Event("wind", HEIGHT, JUMP_AIR_RATE,
+                             levels=lambda piece: wind_piece_bounds(piece, ph),
+                             piece_of=lambda h: wind_piece_of(h, ph)))
+        if self.mach_table:
+            nodes = jnp.ravel(ph.aero[0])
+            evs.append(Event("drag", MACH, KINK, levels=lambda m: _mach_levels(m, nodes)))
+        evs.append(Event("stages", TIME, JUMP_ACCELERATION,
+                         levels=lambda t: stages.next_after(t, sp.schedule)))
+        if sp.curve.shape[-1] > 0:
+            evs.append(Event("thrust_curve", TIME, KINK,
+                             levels=lambda t: stages.next_after(t, sp.curve)))
+        if ph.guidance is not None:  # its ends switch the direction; its points are kinks
+            tg = ph.guidance[0]
+            evs.append(Event("guidance_ends", TIME, JUMP_ACCELERATION,
+                             levels=lambda t: stages.next_after(t, jnp.stack([tg[0], tg[-1]]))))
+            if tg.shape[-1] > 2:
+                evs.append(Event("guidance", TIME, KINK,
+                                 levels=lambda t: stages.next_after(t, tg[1:-1])))
+        evs.append(Event("burnout", TIME, SMOOTH,
+                         levels=lambda t: (jnp.where(t < last, -jnp.inf, last),
+                                           jnp.where(t < last, last, jnp.inf))))
+        self.events = tuple(evs)
+        self.index = {e.name: i for i, e in enumerate(evs)}
+
+    def powered(self, t):
+        return stages.constants_at(t, self.sp)["bt"] > 0
+
+    def before_last_burnout(self, t):
+        return t < self.sp.last_burnout_s
+
+    def burnout_time(self):
+        return self.sp.last_burnout_s
+
+    def grid(self, t):
+        c = stages.constants_at(t, self.sp)
+        return c["bs"], c["bt"]
+
+    def mode(self, pieces, powered, t=None):
+        ph = self.ph
+        c = stages.constants_at(t, self.sp)
+        aero = None
+        if self.mach_table:
+            stage = c["stage"].astype(jnp.int32)
+            aero = tuple(_row(r, stage) for r in ph.aero)
+        return StackMode(
+            atm=atm_constants(pieces[0], ph, self.model),
+            wind=wind_constants(self.piece(pieces, "wind"), ph) if self.wind else None,
+            t0=c["t0"], thrust0_n=c["a0"], thrust1_nps=c["a1"], mass_c0=c["b0"],
+            mass_c1=c["b1"], mass_c2=c["b2"], exit_area_m2=c["ae"], pressure_thrust_n=c["pa"],
+            half_cd_area_m2=c["half"], aero=aero,
+            mass0_kg=c["b0"] - c["b1"] * c["t0"], mass_rate_kgps=-c["b1"],
+            guidance=None if ph.guidance is None else _guidance_piece(t, ph.guidance))
+
+    def rhs(self, t, y, m):
+        return rhs_stack(t, y, m, self.ph, self.model)
+
+
+def rhs_stack(t, y, m, ph, model):
+    """``rhs_mode`` of a staged vehicle in the mode ``m`` (a ``StackMode``): thrust along the
+    air-relative velocity, max(F + (p_ref - p) A_e, 0) with p = rho R T of the atmosphere."""
+    x, yy, z, vx, vy, vz = y
+    (gx, gy, gz), alt = gravity_and_height(x, yy, z, model)
+    ux, uy, uz = air_velocity(y)
+    shear = None
+    if has_wind(ph):
+        (wx, wy, wz), shear = _wind_vector(x, yy, z, alt, m.wind, model)
+        ux, uy, uz = ux - wx, uy - wy, uz - wz
+    u = jnp.sqrt(ux * ux + uy * uy + uz * uz)
+    rho, drho, temp = atm_eval(alt, m.atm, ph, model)
+    mach = sound = None
+    if m.aero is not None:
+        sound = speed_of_sound_mps(temp, model)
+        mach = u / sound
+        nodes, cd, slope, width = m.aero
+        c = cd[0]
+        for j in range(nodes.shape[-1] - 1):
+            c = c + slope[j] * jnp.clip(mach - nodes[j], 0.0, width[j])
+        half_cda = m.half_cd_area_m2 * c
+    else:
+        half_cda = m.half_cd_area_m2
+    tau = t - m.t0
+    thrust = m.thrust0_n + m.thrust1_nps * tau
+    if model.pressure_thrust:
+        gas = (air.GLENN_GAS_CONSTANT_J_PER_KG_K if model.atmosphere == "glenn"
+               else air.STANDARD_GAS_CONSTANT_J_PER_KG_K)
+        thrust = jnp.maximum(thrust + m.pressure_thrust_n - m.exit_area_m2 * rho * gas * temp,
+                             0.0)
+    mass = m.mass_c0 + tau * (m.mass_c1 + tau * m.mass_c2)
+    if m.guidance is None:
+        coef = (thrust / u - half_cda * rho * u) / mass
+        dy = (vx, vy, vz, gx + coef * ux, gy + coef * uy, gz + coef * uz)
+    else:  # thrust along the programme's direction while the table covers the time
+        on, tg0, el0, el1, az0, az1 = m.guidance
+        dtg = t - tg0
+        el, az = el0 + el1 * dtg, az0 + az1 * dtg
+        e, n = local_east_north(x, yy, z, model)
+        up = (e[1] * n[2] - e[2] * n[1], e[2] * n[0] - e[0] * n[2], e[0] * n[1] - e[1] * n[0])
+        ce, se, ca, sa = jnp.cos(el), jnp.sin(el), jnp.cos(az), jnp.sin(az)
+        u_safe = jnp.where(u > 0, u, 1.0)
+        f_m, d_m = thrust / mass, half_cda * rho * u / mass
+        acc = []
+        for i, (gi, ui) in enumerate(((gx, ux), (gy, uy), (gz, uz))):
+            d_i = ce * sa * e[i] + ce * ca * n[i] + se * up[i]
+            acc.append(gi + f_m * jnp.where(on, d_i, ui / u_safe) - d_m * ui)
+        dy = (vx, vy, vz) + tuple(acc)
+    return dy, Aux(alt, rho, drho, u, half_cda, (ux, uy, uz), shear, mach, sound, temp)
+
+
+def _guidance_piece(t, guidance):
+    """(on, t0, el0, el rate, az0, az rate) of the guidance table's piece at ``t``: linear in
+    time between its points; on for time_s[0] <= t < time_s[-1]."""
+    tg, el, az = guidance
+    g = jnp.sum(jnp.asarray(t >= tg, jnp.int32))
+    n = tg.shape[-1]
+    i0, i1 = jnp.clip(g - 1, 0, n - 2), jnp.clip(g, 1, n - 1)
+    t0, t1 = air.take(tg, i0), air.take(tg, i1)
+    e0, e1 = air.take(el, i0), air.take(el, i1)
+    a0, a1 = air.take(az, i0), air.take(az, i1)
+    w = t1 - t0
+    return ((g >= 1) & (g < n), t0, e0, (e1 - e0) / w, a0, (a1 - a0) / w)

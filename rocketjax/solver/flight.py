@@ -17,7 +17,7 @@ from rocketjax.core.common import DEG, wrap_180_deg
 from rocketjax.core.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from rocketjax.core.params import FlightParams, ModelConfig, SolverConfig
 from rocketjax.model import dynamics, frames, geodesy
-from rocketjax.model.dynamics import physics_from_params
+from rocketjax.model.dynamics import flight_physics
 from rocketjax.solver import integrator
 
 
@@ -130,7 +130,7 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, ste
     Returns:
       ``FlightSummary``.
     """
-    ph = physics_from_params(p)
+    ph = flight_physics(p, cfg.model)
     if n_max is None:
         concrete = isinstance(step_scale, (int, float))
         n_max = integrator.max_steps(cfg, step_scale if concrete else 0.5)
@@ -153,7 +153,7 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, ste
         max_speed_time_s=e.max_speed_time_s,
         max_q_pa=e.max_q_pa,
         max_q_time_s=e.max_q_time_s,
-        burnout_time_s=ph.veh.burnout_time_s,
+        burnout_time_s=dynamics.flight_model(ph, cfg.model).burnout_time(),
         r_eci_land_m=r_land,
         v_eci_land_mps=jnp.stack(v_land),
         r_eci_burnout_m=jnp.stack(c.burnout_y[:3]),
@@ -292,7 +292,7 @@ class FlightHistory(NamedTuple):
 
 def _along(fm, ti, yi, pieces, pi):
     """(height, q, density, air speed, Mach, 0.5 cd A) at a history point, in its modes."""
-    _, aux = fm.rhs(ti, yi, fm.mode(pieces, pi))
+    _, aux = fm.rhs(ti, yi, fm.mode(pieces, pi, ti))
     u = aux.u_mps
     return (aux.alt_m, 0.5 * aux.rho_kgpm3 * u * u, aux.rho_kgpm3, u,
             u / dynamics.speed_of_sound_mps(aux.temperature_k, fm.model), aux.half_cd_area_m2)
@@ -301,12 +301,12 @@ def _along(fm, ti, yi, pieces, pi):
 @partial(jax.jit, static_argnames=("cfg", "n_max"))
 def _history(p, cfg, n_max):
     model = cfg.model
-    ph = physics_from_params(p)
+    ph = flight_physics(p, model)
     y0 = initial_state(p, model)
     c, hist = integrator.run(y0, ph, cfg, history=True, n_max=n_max)
     c_fin, t_land, r_land, v_land = integrator.finish(c, ph, cfg)
     t, y, pieces, powered, status, n_steps = hist
-    fm = dynamics.FlightModel(ph, model)
+    fm = dynamics.flight_model(ph, model)
     along = jax.vmap(partial(_along, fm))(t, y, pieces, powered)
     alt0 = integrator._height(y0, model)
     pieces0 = tuple(e.piece_of(alt0) if e.piece_of is not None else None for e in fm.events)

@@ -59,7 +59,7 @@ from rocketjax.core.status import (  # noqa: F401  (re-exported: integrator.LAND
 )
 from rocketjax.model import geodesy
 from rocketjax.model.atmosphere import log_density_rate as glenn_log_density_rate
-from rocketjax.model.dynamics import FlightModel
+from rocketjax.model.dynamics import flight_model
 from rocketjax.model.events import (
     CLIMB,
     HEIGHT,
@@ -350,7 +350,9 @@ def _schedule(c, cur, hddot, powered, fm, cfg, step_scale):
              & (cur.h + cur.hdot * du + 0.5 * hddot * du * du > cfg.upper_altitude_m))
     dt_coast = jnp.where(upper, du, cfg.coast_step_s * step_scale)
     graded = vecmath.pow_positive(frac, cfg.grading_exponent)  # (k / n)^p, exactly 1 at n
-    return jnp.where(powered, fm.burnout_time() * graded, c.t + dt_coast), n_eff
+    origin, length = fm.grid(c.t)
+    t_burn = length * graded if origin is None else origin + length * graded
+    return jnp.where(powered, t_burn, c.t + dt_coast), n_eff
 
 
 def _height_jerk(c, cur, hddot, smooth_h):
@@ -383,7 +385,7 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     # Capture the burnout state one iteration late, so the select reads only carry values.
     burnout_y = _captured_burnout(c)
     powered = fm.powered(c.t)
-    m = fm.mode(c.pieces, powered)
+    m = fm.mode(c.pieces, powered, c.t)
     k1, aux = fm.rhs(c.t, c.y, m)
     # h'' at the step start, for the event and schedule predictions h + h' tau + h'' tau^2 / 2.
     cur, hddot = _point(c.t, c.y, k1, aux, model)
@@ -391,7 +393,8 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
                           else c.smooth[0], active) if extrema else c.ext
     # The energy check holds in still air only (a wind can do work on the vehicle).
     energy = None if fm.wind else fm.energy(c.y, aux)
-    energy_rose = False if fm.wind else ~powered & (energy - c.energy_min > ENERGY_GAIN_TOL_JPKG)
+    coasting = ~fm.before_last_burnout(c.t)
+    energy_rose = False if fm.wind else coasting & (energy - c.energy_min > ENERGY_GAIN_TOL_JPKG)
 
     # The events at the start: their levels, the start-known pieces (Mach, climb) refreshed.
     start = locate.at_start(events, c.pieces, c.t, {MACH: aux.mach, CLIMB: cur.hdot}, c.aim,
@@ -442,6 +445,8 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     # One reduction over the new state (finite iff every component is; no overflow at these scales).
     status = jnp.where(jnp.isfinite(sum(y_new)), status, NONFINITE)
     burn = after.time_crossed["burnout"]
+    if "stages" in after.time_crossed:  # each burn's grid starts afresh
+        k_new = jnp.where(after.time_crossed["stages"], 0, k_new)
 
     # Each output is selected with ``active`` alone (a carry value), so XLA's fusions of the
     # selects read only their own new and old arrays instead of re-deriving shared decisions.
@@ -469,7 +474,7 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
         burnout_y=burnout_y,
         burn_pending=active & burn,
         energy_min=(c.energy_min if fm.wind else sel(
-            jnp.where(powered, jnp.inf, jnp.minimum(c.energy_min, energy)), c.energy_min)),
+            jnp.where(coasting, jnp.minimum(c.energy_min, energy), jnp.inf), c.energy_min)),
     )
 
 
@@ -495,7 +500,7 @@ def initial_carry(y0, fm, cfg):
     events = fm.events
     pieces = [e.piece_of(h0) if e.on == HEIGHT and e.piece_of is not None else None
               for e in events]
-    k1, aux = fm.rhs(t0, y0, fm.mode(pieces, fm.powered(t0)))
+    k1, aux = fm.rhs(t0, y0, fm.mode(pieces, fm.powered(t0), t0))
     p0, _ = _point(t0, y0, k1, aux, model)
     ext = Extrema(p0.h, t0, p0.s, t0, p0.q, t0)
     start_values = {MACH: aux.mach, CLIMB: p0.hdot}
@@ -538,7 +543,7 @@ def run(y0, ph, cfg, *, early_exit=True, history=False, n_max=None, extrema=True
       (final Carry, history or None).
     """
     n_max = max_steps(cfg) if n_max is None else int(n_max)
-    fm = FlightModel(ph, cfg.model) if fm is None else fm
+    fm = flight_model(ph, cfg.model) if fm is None else fm
     c0 = initial_carry(y0, fm, cfg)
 
     def body(c, _):
@@ -573,18 +578,21 @@ def finish(c, ph, cfg, extrema=True, step_scale=1.0, fm=None):
     Returns (carry with final extrema, t_land, r_land (3-tuple), v_land (3-tuple)).
     """
     model = cfg.model
-    fm = FlightModel(ph, model) if fm is None else fm
+    fm = flight_model(ph, model) if fm is None else fm
     powered = fm.powered(c.t)
-    k1, aux = fm.rhs(c.t, c.y, fm.mode(c.pieces, powered))
+    k1, aux = fm.rhs(c.t, c.y, fm.mode(c.pieces, powered, c.t))
     cur, _ = _point(c.t, c.y, k1, aux, model)
     smooth = c.smooth[1] if c.smooth[1] is not None else c.smooth[0]
     ext = _update_extrema(c.ext, c.prev, cur, smooth, True) if extrema else c.ext
     burnout_y = _captured_burnout(c)
     # The energy check over the last step too (it ended on the ground or at the horizon).
     rose = (False if fm.wind else
-            ~powered & (fm.energy(c.y, aux) - c.energy_min > ENERGY_GAIN_TOL_JPKG))
+            ~fm.before_last_burnout(c.t)
+            & (fm.energy(c.y, aux) - c.energy_min > ENERGY_GAIN_TOL_JPKG))
     impact = (c.status == LANDED) | (c.status == IMPACT_POWERED)
-    dt = jnp.where(impact & (cur.hdot < 0), -cur.h / _safe(cur.hdot), 0.0)
+    g = fm.ground_height_m
+    h_rel = cur.h if isinstance(g, float) and g == 0.0 else cur.h - g
+    dt = jnp.where(impact & (cur.hdot < 0), -h_rel / _safe(cur.hdot), 0.0)
     r_land = tuple(c.y[i] + dt * c.y[i + 3] for i in range(3))
     v_land = tuple(c.y[i + 3] + dt * k1[i + 3] for i in range(3))
     status = jnp.where(c.status == FLYING, STEP_LIMIT, c.status)
