@@ -1,6 +1,7 @@
 """rocketjax's kernel against the independent reference path on the vehicle cases of
 studies/vehicle_accuracy.py (each feature alone and together): the status, the landing point
-within 3 m, the flight time within 0.01 s and the apogee within 2 m."""
+within 3 m, the flight time within 0.01 s and the apogee within 2 m. Two cases in the fast suite
+(each compiles its own kernel), the others marked slow."""
 
 import sys
 from pathlib import Path
@@ -13,12 +14,30 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "studies"))
 import vehicle_accuracy  # noqa: E402
 
 CASES = vehicle_accuracy.cases()
+FAST = ("three stages + guidance + pressure thrust, from rest",
+        "rail + M1670 curve + stage cd(Mach), WGS84, 1976, ground 1400 m")
+# what the kernel does not fly yet: the rail (lift-off, rail exit) and the orbit status
+NOT_YET = {label: "the kernel has no rail yet" for label, data in CASES
+           if "rail_length_m" in data.get("launch", {})}
+NOT_YET["three-stage launcher to orbit"] = "the kernel has no orbit status yet"
 
-pytestmark = pytest.mark.skipif(not vehicle_sections.KERNEL_FLIES,
-                                reason="the kernel does not fly the vehicle sections yet")
+
+@pytest.fixture(autouse=True)
+def _kernel_flies(monkeypatch):
+    monkeypatch.setattr(vehicle_sections, "KERNEL_FLIES", True)
 
 
-@pytest.mark.parametrize("label, data", CASES, ids=[c[0][:40] for c in CASES])
+def _params():
+    out = []
+    for label, data in CASES:
+        marks = [] if label in FAST else [pytest.mark.slow]
+        if label in NOT_YET:
+            marks.append(pytest.mark.skip(reason=NOT_YET[label]))
+        out.append(pytest.param(label, data, marks=marks, id=label[:40]))
+    return out
+
+
+@pytest.mark.parametrize("label, data", _params())
 def test_kernel_against_the_reference(label, data):
     row = vehicle_accuracy.compare(label, data)
     assert row["status"] == row["ref_status"], row
