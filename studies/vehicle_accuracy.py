@@ -68,6 +68,12 @@ def cases() -> list[tuple[str, dict]]:
     dart_air["atmosphere"] = {"model": "ussa1976"}
     dart_air["wind"] = WIND
     dart_air.pop("dispersion", None)
+    dart_free = _toml("two_stage_dart")  # off a launcher at 40 m/s instead of the rail
+    dart_free["launch"].pop("rail_length_m")
+    dart_free["launch"]["speed_mps"] = 40.0
+    dart_free_air = copy.deepcopy(dart_air)
+    dart_free_air["launch"].pop("rail_length_m")
+    dart_free_air["launch"]["speed_mps"] = 40.0
     sounding = _toml("sounding_rocket")
     sounding["launch"].pop("speed_mps")
     sounding["launch"]["rail_length_m"] = 12.0
@@ -82,6 +88,8 @@ def cases() -> list[tuple[str, dict]]:
         ("three stages + guidance + pressure thrust, from rest", copy.deepcopy(
             THREE_STAGE_SUBORBITAL)),
         ("two stages, WGS84 + 1976 + wind", dart_air),
+        ("two stages + delays, 40 m/s launch", dart_free),
+        ("two stages + delays, WGS84 + 1976 + wind, 40 m/s launch", dart_free_air),
         ("[vehicle] + rail + ground height (sounding rocket)", sounding),
         ("[vehicle] + guidance, from rest (seed vehicle)", guided),
         ("three-stage launcher to orbit", _toml("three_stage_launcher")),
