@@ -45,3 +45,24 @@ def test_kernel_against_the_reference(label, data):
         assert row["landing_m"] <= 3.0, row
     assert row["flight_time_s"] <= 0.01, row
     assert row["apogee_m"] <= 2.0, row
+
+
+@pytest.mark.slow
+def test_exact_derivatives_against_reference_central_differences():
+    """jacobian() through the stage kernel by the inputs' dotted names, against central
+    differences of the reference (measured: within 4e-6 relative; the contract asks 1 %)."""
+    import numpy as np
+
+    from rocketjax.analysis.sensitivity import jacobian
+    from rocketjax.scenario.loader import scenario_from_dict
+
+    label = "two stages + delays, 40 m/s launch"
+    data = dict(CASES)[label]
+    s = scenario_from_dict(data, source=str(vehicle_accuracy.SCENARIOS / "case.toml"))
+    steps = {"elevation_deg": 1e-3, "stage.booster.thrust_scale": 1e-4,
+             "stage.sustainer.ignition_delay_s": 1e-3, "stage.booster.dry_mass_kg": 1e-2,
+             "stage.sustainer.propellant_mass_kg": 1e-2}
+    inputs, outputs = tuple(steps), ("range_km", "flight_time_s", "apogee_km")
+    exact = np.asarray(jacobian(s.params(), s.solver, inputs=inputs, outputs=outputs))
+    fd = vehicle_accuracy.reference_central_differences(data, inputs, steps, outputs=outputs)
+    np.testing.assert_allclose(exact, fd, rtol=1e-4)
