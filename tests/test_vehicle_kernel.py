@@ -15,7 +15,8 @@ import vehicle_accuracy  # noqa: E402
 
 CASES = vehicle_accuracy.cases()
 FAST = ("three stages + guidance + pressure thrust, from rest",
-        "rail + M1670 curve + stage cd(Mach), WGS84, 1976, ground 1400 m")
+        "rail + M1670 curve + stage cd(Mach), WGS84, 1976, ground 1400 m",
+        "M1670 curve + stage cd(Mach), WGS84, 1976, ground 1400 m, 25 m/s")
 # what the kernel does not fly yet: the rail (lift-off, rail exit) and the orbit status
 NOT_YET = {label: "the kernel has no rail yet" for label, data in CASES
            if "rail_length_m" in data.get("launch", {})}

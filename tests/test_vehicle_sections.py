@@ -566,3 +566,17 @@ def test_pad_vehicle_leaves_for_batches():
     assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(pad_vehicle_leaves(p), p))
     with pytest.raises(ValueError, match="cannot pad a table of 4 points to 3"):
         pad_vehicle_leaves(p, curve_points=3)
+
+
+def test_the_features_the_kernel_flies(monkeypatch):
+    """Stages, guidance and the ground height fly (checked against the reference); the rail is
+    refused until the kernel flies it."""
+    monkeypatch.setattr(vehicle_sections, "KERNEL_FLIES",
+                        frozenset({"stages", "guidance", "ground_height"}))
+    d = two_stage()
+    del d["launch"]["rail_length_m"]
+    d["launch"]["speed_mps"] = 30.0
+    d["earth"] = {"ground_height_m": -10.0}
+    assert vehicle_sections.features_of(scenario_from_dict(d).vehicle_spec) == (
+        "stages", "ground_height")
+    assert "[launch] rail_length_m is not flown yet" in error_of(two_stage())

@@ -45,9 +45,10 @@ __all__ = [
     "dispersion_range",
 ]
 
-# False until the JAX kernel flies the new sections: a scenario that uses them is then refused
-# (one line) after it has been validated.
-KERNEL_FLIES = False
+# The vehicle features the JAX kernel flies (checked against the reference path); a scenario that
+# uses another is refused (one line) after it has been validated. True: all of them.
+FEATURES = ("stages", "guidance", "rail", "ground_height")
+KERNEL_FLIES = frozenset({"stages", "guidance", "ground_height"})
 
 NAME_RE = re.compile(r"[a-z0-9_]+")
 RESERVED_NAMES = ("payload", "any", "vehicle", "rail", "liftoff")
@@ -949,13 +950,24 @@ def files_of(spec: VehicleSpec | None) -> tuple:
     return tuple(out)
 
 
+def features_of(spec: VehicleSpec | None) -> tuple[str, ...]:
+    """The vehicle features (``FEATURES``) a scenario uses, with the section that names each."""
+    if spec is None:
+        return ()
+    used = {"stages": spec.mode == "stages", "guidance": spec.guidance is not None,
+            "rail": spec.rail_length_m is not None, "ground_height": spec.ground_height_given}
+    return tuple(f for f in FEATURES if used[f])
+
+
+_FEATURE_SECTIONS = {"stages": "[[stage]]", "guidance": "[guidance]",
+                     "rail": "[launch] rail_length_m", "ground_height": "[earth] ground_height_m"}
+
+
 def refuse_unflown(source: str, spec: VehicleSpec | None) -> None:
-    """Until the kernel flies the vehicle sections: one line naming the first one used."""
-    if spec is None or KERNEL_FLIES:
-        return
-    what = ("[[stage]]" if spec.mode == "stages" else "[guidance]" if spec.guidance is not None
-            else "[launch] rail_length_m" if spec.rail_length_m is not None
-            else "[earth] ground_height_m")
-    raise _error(source, f"{what} is not flown yet by this version of rocketjax (the scenario "
-                         "is valid)")
+    """A feature the kernel does not fly yet (not in ``KERNEL_FLIES``): one line naming it."""
+    flown = set(FEATURES) if KERNEL_FLIES is True else set(KERNEL_FLIES or ())
+    for f in features_of(spec):
+        if f not in flown:
+            raise _error(source, f"{_FEATURE_SECTIONS[f]} is not flown yet by this version of "
+                                 "rocketjax (the scenario is valid)")
 
