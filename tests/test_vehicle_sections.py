@@ -580,3 +580,22 @@ def test_the_features_the_kernel_flies(monkeypatch):
     assert vehicle_sections.features_of(scenario_from_dict(d).vehicle_spec) == (
         "stages", "ground_height")
     assert "[launch] rail_length_m is not flown yet" in error_of(two_stage())
+
+
+def test_readme_vehicle_example_is_a_valid_scenario(tmp_path):
+    import shutil
+    import tomllib
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    part = readme[readme.index("## Your own vehicle"):]
+    text = part[part.index("```toml") + 7:part.index("```", part.index("```toml") + 7)]
+    shutil.copytree(SCENARIOS / "motors", tmp_path / "motors")
+    (tmp_path / "rocket.toml").write_text(text)
+    s = load_scenario(tmp_path / "rocket.toml")
+    assert s.vehicle_spec.stages[0].motor.name == "M1670-BS"
+    # the same rocket as the study's, off a launcher instead of the rail
+    study = tomllib.loads((SCENARIOS / "solid_m1670.toml").read_text())
+    study["launch"].pop("rail_length_m")
+    study["launch"]["speed_mps"] = 25.0
+    same = scenario_from_dict(study, source=str(SCENARIOS / "x.toml"))
+    assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(s.params(), same.params()))
