@@ -67,3 +67,31 @@ def test_exact_derivatives_against_reference_central_differences():
     exact = np.asarray(jacobian(s.params(), s.solver, inputs=inputs, outputs=outputs))
     fd = vehicle_accuracy.reference_central_differences(data, inputs, steps, outputs=outputs)
     np.testing.assert_allclose(exact, fd, rtol=1e-4)
+
+
+@pytest.mark.slow
+def test_footprint_sensitivity_and_sweep_by_dotted_names(tmp_path, capsys):
+    """The batch commands on a two-stage scenario: dispersion keys "stage.NAME.KEY" in the
+    Monte Carlo and linear footprints and samples.csv, sensitivity's stage inputs, a sweep of a
+    stage's thrust_scale."""
+    import csv
+    import json
+
+    from rocketjax.cli import main
+
+    src = (vehicle_accuracy.SCENARIOS / "two_stage_dart.toml").read_text()
+    path = tmp_path / "dart.toml"
+    path.write_text(src.replace("rail_length_m = 8.0\n", "speed_mps = 40.0\n"))
+    assert main(["footprint", str(path), "--samples", "64", "--method", "both", "--json",
+                 "--out", str(tmp_path / "fp")]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["n_landed"] == 64 and doc["linear"]["ellipses"][0]["semi_major_km"] > 0
+    with open(tmp_path / "fp" / "samples.csv") as f:
+        head = next(csv.reader(f))
+    assert "stage.booster.thrust_scale" in head and "cd" not in head
+    assert main(["sensitivity", str(path), "--json"]) == 0
+    sens = json.loads(capsys.readouterr().out)
+    assert "stage.sustainer.propellant_mass_kg" in sens["inputs"]
+    assert main(["sweep", str(path), "--grid", "stage.booster.thrust_scale=0.95:1.05:3",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["n_landed"] == 3

@@ -31,7 +31,8 @@ import numpy as np
 
 from rocketjax.analysis import dispersion, footprint_stats
 from rocketjax.core.common import DEG, is_landed, to_east_north_km
-from rocketjax.core.params import host_params
+from rocketjax.core.inputs import with_inputs
+from rocketjax.core.params import host_params, input_leaf, input_value
 from rocketjax.solver.flight import as_params, batch_axes, fly, fly_batch
 
 __all__ = ["RobustAimResult", "robust_aim", "wind_correction", "AIMED_KEYS"]
@@ -84,13 +85,14 @@ def _mean_en(lat, lon, w, target):
 def _batch_mean(x, base, cols, offsets, valid, target, names, cfg):
     """(residual (2,), its Jacobian (2, 2) wrt (az, el), landed mask, mean lat, lon, per-sample
     lat, lon) of the samples flown at the aim ``x``."""
-    axes = batch_axes(names)
+    stage_names = cfg.model.stage_names
+    axes = batch_axes(tuple({input_leaf(n, stage_names)[0] for n in names}))
 
     def per_sample(aim):
         vals = dict(zip(names, cols))
         vals["azimuth_deg"] = aim[0] + offsets[0]
         vals["elevation_deg"] = aim[1] + offsets[1]
-        p = base._replace(**vals)
+        p, _ = with_inputs(base, vals, stage_names)
         s = jax.vmap(partial(fly, cfg=cfg, extrema=False, stage_loop=True), in_axes=(axes,))(p)
         return s
 
@@ -135,8 +137,8 @@ def robust_aim(scenario, target_lat_deg: float, target_lon_deg: float, n_samples
     off = np.stack([np.asarray(draws.get(k, np.full(n_samples, getattr(base, k)))) -
                     getattr(base, k) for k in AIMED_KEYS])
     names = tuple(sorted(set(names_all) - set(AIMED_KEYS)) + list(AIMED_KEYS))
-    cols = tuple(np.where(valid, draws[k], getattr(base, k)) if k in draws
-                 else np.full(n_samples, getattr(base, k)) for k in names[:-2])
+    cols = tuple(np.where(valid, draws[k], input_value(base, k, scenario.stage_names))
+                 if k in draws else np.full(n_samples, getattr(base, k)) for k in names[:-2])
     b = as_params(base)
     target = jnp.asarray([target_lat_deg, target_lon_deg], jnp.float64)
 

@@ -216,7 +216,8 @@ def linear_entries(spec: DispersionSpec) -> DispersionSpec:
     keep = tuple(e for e in spec.entries if e.kind != "member")
     names = {e.name for e in keep}
     return DispersionSpec(entries=keep, correlation=tuple(
-        c for c in spec.correlation if c[0] in names and c[1] in names))
+        c for c in spec.correlation if c[0] in names and c[1] in names),
+        stage_names=spec.stage_names)
 
 
 def copula_correlation(kind_a: str, kind_b: str, rho: float) -> float:

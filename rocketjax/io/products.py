@@ -323,8 +323,9 @@ def write_footprint_files(result, out_dir, zones=None, zone_rows=None) -> list:
                   if dispersed and m else {})
         note = f" (the first {m:,} samples)" if m < sm.n else ""
         plot_histograms(out / "histograms.png", sm.outputs, nominal=result.nominal,
-                        inputs=inputs, input_nominal={k: float(getattr(sm.base, k))
-                                                      for k in inputs}, inputs_note=note)
+                        inputs=inputs,
+                        input_nominal={k: result.scenario.input_value(sm.base, k)
+                                       for k in inputs}, inputs_note=note)
         files.append("histograms.png")
     doc = footprint_document(result, result.samples is not None
                              and result.samples.n <= MAX_MAP_POINTS,
