@@ -151,7 +151,7 @@ def test_a_declared_sign_change_of_the_height_rate_is_located():
         return (Event("apogee", CLIMB, SMOOTH,
                       levels=lambda hdot: (jnp.where(hdot >= 0, 0.0, -jnp.inf),
                                            jnp.where(hdot >= 0, jnp.inf, 0.0)),
-                      end=lambda _t: NO_IMPACT),)
+                      end=lambda _t, _y: NO_IMPACT),)
     c, t_end, t, h, plain = _fly(SOUNDING, extra)
     assert int(c.status) == NO_IMPACT
     assert t_end == float(c.t)

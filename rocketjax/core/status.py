@@ -5,10 +5,13 @@ Failures are values, not exceptions: every flight of a vmapped batch ends with o
 ``samples.csv`` print.
 """
 
-FLYING, LANDED, NO_IMPACT, IMPACT_POWERED, NONFINITE, STEP_LIMIT, INACCURATE = range(7)
+FLYING, LANDED, NO_IMPACT, IMPACT_POWERED, NONFINITE, STEP_LIMIT, INACCURATE, ORBIT = range(8)
 STATUS_NAMES = {FLYING: "flying", LANDED: "landed", NO_IMPACT: "no_impact",
                 IMPACT_POWERED: "impact_powered", NONFINITE: "nonfinite",
-                STEP_LIMIT: "step_limit", INACCURATE: "inaccurate"}
+                STEP_LIMIT: "step_limit", INACCURATE: "inaccurate", ORBIT: "orbit"}
+# A flight whose osculating orbit at the last burnout has its perigee this high above the Earth's
+# (equatorial) radius ends there with status ORBIT [m].
+ORBIT_PERIGEE_M = 150000.0
 
 __all__ = ["FLYING", "LANDED", "NO_IMPACT", "IMPACT_POWERED", "NONFINITE", "STEP_LIMIT",
-           "INACCURATE", "STATUS_NAMES"]
+           "INACCURATE", "ORBIT", "ORBIT_PERIGEE_M", "STATUS_NAMES"]

@@ -31,8 +31,14 @@ import jax
 import jax.numpy as jnp
 
 from rocketjax.core import vecmath
-from rocketjax.core.constants import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
-from rocketjax.core.status import IMPACT_POWERED, LANDED
+from rocketjax.core.constants import (
+    MU_EARTH_M3_S2,
+    OMEGA_EARTH_RAD_S,
+    R_EARTH_M,
+    WGS84_A_M,
+    WGS84_GM_M3_S2,
+)
+from rocketjax.core.status import FLYING, IMPACT_POWERED, LANDED, ORBIT, ORBIT_PERIGEE_M
 from rocketjax.model import air, geodesy, stack, stages, ussa1976
 from rocketjax.model.atmosphere import (
     LAYER_BOUNDS_M,
@@ -444,7 +450,7 @@ class FlightModel:
                   levels=lambda piece: atm_piece_bounds(piece, ph, model),
                   piece_of=lambda h: atm_piece_of(h, ph, model)),
             Event("ground", HEIGHT, SMOOTH, levels=fixed_levels(0.0),
-                  end=lambda t: jnp.where(self.powered(t), IMPACT_POWERED, LANDED)),
+                  end=lambda t, _y: jnp.where(self.powered(t), IMPACT_POWERED, LANDED)),
         ]
         if self.wind:
             evs.append(Event("wind", HEIGHT, JUMP_AIR_RATE,
@@ -559,6 +565,21 @@ class StackMode(NamedTuple):
     guidance: tuple = None  # (on, t0, el0, el rate, az0, az rate) of the guidance piece, or None
 
 
+def _in_orbit(y, model):
+    """Whether the osculating two-body orbit of the ECI state ``y`` has its perigee more than
+    ``ORBIT_PERIGEE_M`` above the Earth's (equatorial) radius (bound orbits only)."""
+    mu = WGS84_GM_M3_S2 if model.earth == "wgs84" else MU_EARTH_M3_S2
+    radius = WGS84_A_M if model.earth == "wgs84" else R_EARTH_M
+    x, yy, z, vx, vy, vz = (jax.lax.stop_gradient(v) for v in y)
+    r = jnp.sqrt(x * x + yy * yy + z * z)
+    energy = 0.5 * (vx * vx + vy * vy + vz * vz) - mu / r
+    bound = energy < 0
+    a = -mu / (2.0 * jnp.where(bound, energy, -1.0))
+    hx, hy, hz = yy * vz - z * vy, z * vx - x * vz, x * vy - yy * vx
+    e = jnp.sqrt(jnp.maximum(0.0, 1.0 - (hx * hx + hy * hy + hz * hz) / (mu * a)))
+    return bound & (a * (1.0 - e) - radius > ORBIT_PERIGEE_M)
+
+
 def _row(table, i):
     """Row ``i`` (traced) of a (R, M) table: an unrolled select over the rows."""
     out = table[0]
@@ -594,7 +615,7 @@ class StackFlightModel(FlightModel):
                   levels=lambda piece: atm_piece_bounds(piece, ph, model),
                   piece_of=lambda h: atm_piece_of(h, ph, model)),
             Event("ground", HEIGHT, SMOOTH, levels=lambda _p: (g, float("inf")),
-                  end=lambda t: jnp.where(t < last, IMPACT_POWERED, LANDED)),
+                  end=lambda t, _y: jnp.where(t < last, IMPACT_POWERED, LANDED)),
         ]
         if self.wind:
             evs.append(Event("wind", HEIGHT, JUMP_AIR_RATE,
@@ -615,9 +636,11 @@ class StackFlightModel(FlightModel):
             if tg.shape[-1] > 2:
                 evs.append(Event("guidance", TIME, KINK,
                                  levels=lambda t: stages.next_after(t, tg[1:-1])))
+        # the last burnout: the flight ends in orbit where its osculating perigee is high
         evs.append(Event("burnout", TIME, SMOOTH,
                          levels=lambda t: (jnp.where(t < last, -jnp.inf, last),
-                                           jnp.where(t < last, last, jnp.inf))))
+                                           jnp.where(t < last, last, jnp.inf)),
+                         end=lambda _t, y: jnp.where(_in_orbit(y, model), ORBIT, FLYING)))
         self.events = tuple(evs)
         self.index = {e.name: i for i, e in enumerate(evs)}
 

@@ -52,8 +52,9 @@ class Event(NamedTuple):
         at the step start (or None for fixed levels, such as the ground).
       piece_of: value -> int32 piece, for an event whose piece the integrator carries (the
         right-hand side's mode); None for an event whose levels follow from the value.
-      end: None, or the flight's end there: a function of the step start's time t giving the
-        status code (the ground: ``impact_powered`` before burnout, else ``landed``).
+      end: None, or the flight's end there: a function of the step start's time t and the new
+        state y giving the status code (the ground: ``impact_powered`` before burnout, else
+        ``landed``), or FLYING where the flight goes on after all (an orbit check at burnout).
     """
 
     name: str

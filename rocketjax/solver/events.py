@@ -283,7 +283,7 @@ def at_start(events, pieces, t, values, aim, aims):
             pieces[i] = levels[i][0]
             ch_q = ch if ch_q is False else ch_q | ch
             if e.end is not None:
-                ended = jnp.where(ch, e.end(t), FLYING if ended is None else ended)
+                ended = jnp.where(ch, e.end(t, None), FLYING if ended is None else ended)
         aims = jnp.where((aim[q] != 0) & ch_q, 0, aims)  # that aim succeeded
         changed[q] = ch_q
     for i, e in enumerate(events):
@@ -342,9 +342,9 @@ class After(NamedTuple):
     aims_open: object  # bool: the step aimed at a level it has not reached (as far as known)
 
 
-def after_step(events, levels, loc, pieces, t, t_new, h_new, hdot):
-    """The end-known events after a step from ``t`` to ``t_new`` (new height ``h_new``; ``hdot``
-    the height rate at the start, for the tolerances)."""
+def after_step(events, levels, loc, pieces, t, t_new, y_new, h_new, hdot):
+    """The end-known events after a step from ``t`` to ``t_new`` (new state ``y_new`` and height
+    ``h_new``; ``hdot`` the height rate at the start, for the tolerances)."""
     pieces = list(pieces)
     ph, aimed = loc.pred[HEIGHT], loc.took[HEIGHT]
     status, crossed, unchanged, time_crossed = FLYING, False, [], {}
@@ -368,8 +368,8 @@ def after_step(events, levels, loc, pieces, t, t_new, h_new, hdot):
         else:
             continue
         if e.end is not None:
-            status = (jnp.where(hit, e.end(t), FLYING) if status is FLYING
-                      else jnp.where((status == FLYING) & hit, e.end(t), status))
+            status = (jnp.where(hit, e.end(t, y_new), FLYING) if status is FLYING
+                      else jnp.where((status == FLYING) & hit, e.end(t, y_new), status))
     # An aim that reached its level resets the count of consecutive aims (a guard against Zeno
     # stepping at one level, not a limit on crossing many levels in a row); one on a quantity
     # known at the next start counts until then.

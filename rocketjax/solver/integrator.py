@@ -337,7 +337,7 @@ def _captured_burnout(c):
 def _events(fm, cfg):
     """The flight's events: the model's, then the solver's own (the horizon, an end)."""
     return fm.events + (Event("horizon", TIME, SMOOTH, fixed_levels(hi=cfg.max_flight_time_s),
-                              end=lambda _t: NO_IMPACT),)
+                              end=lambda _t, _y: NO_IMPACT),)
 
 
 def _schedule(c, cur, hddot, powered, fm, cfg, step_scale):
@@ -439,7 +439,7 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     k_new = jnp.where(powered & ~loc.event & ~cut & ~(t_target < t_grid), c.k + 1, c.k)
 
     # What the new state has passed: the carried pieces, the ends, the changes.
-    after = locate.after_step(events, start.levels, loc, start.pieces, c.t, t_new,
+    after = locate.after_step(events, start.levels, loc, start.pieces, c.t, t_new, y_new,
                               _height(y_new, model), cur.hdot)
     status = jnp.where(energy_rose, INACCURATE, after.status)
     # One reduction over the new state (finite iff every component is; no overflow at these scales).
