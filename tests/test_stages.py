@@ -1,6 +1,7 @@
 """The stage kernel (dynamics.StackFlightModel) against the independent reference path
-(reference/vehicle.py): stages with delays and curves, pressure thrust, guidance, a launch at
-rest, the ground height, [vehicle] flown as one stage; and its exact derivatives."""
+(reference/vehicle.py): stages with delays and curves, a motor file, the rail, pressure thrust,
+guidance, a launch at rest, the ground height, [vehicle] flown as one stage, orbit; and its
+exact derivatives."""
 
 import tomllib
 from pathlib import Path
@@ -66,8 +67,13 @@ def _vehicle():
             "earth": {"ground_height_m": 20.0}}
 
 
+def _dart_on_rail():
+    return tomllib.loads((SCEN / "two_stage_dart.toml").read_text())
+
+
 CASES = {
-    "two stages, curves, delays": _dart,
+    "two stages, curves, delays, rail": _dart_on_rail,
+    "one .eng motor on a rail": None,
     "wgs84 + 1976 + wind, pressure thrust, ground 300 m": _rich,
     "three stages, guidance, pressure thrust, at rest": _launcher,
     "[vehicle] as one stage, ground 20 m": _vehicle,
@@ -76,8 +82,12 @@ CASES = {
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_stage_kernel_against_the_reference(name):
-    d = CASES[name]()
-    sc = rj.scenario_from_dict(d)
+    if CASES[name] is None:  # the Cesaroni M1670 scenario file, its .eng motor beside it
+        path = SCEN / "solid_m1670.toml"
+        d, sc = tomllib.loads(path.read_text()), rj.load_scenario(str(path))
+    else:
+        d = CASES[name]()
+        sc = rj.scenario_from_dict(d)
     assert sc.solver.model.vehicle != "seed"
     s = jax.device_get(rj.fly_jit(rj.as_params(sc.params()), sc.solver))
     ref = reference_vehicle_flight(sc.params(), d, model=sc.solver.model, base_dir=str(SCEN))

@@ -38,8 +38,15 @@ from rocketjax.core.constants import (
     WGS84_A_M,
     WGS84_GM_M3_S2,
 )
-from rocketjax.core.status import FLYING, IMPACT_POWERED, LANDED, ORBIT, ORBIT_PERIGEE_M
-from rocketjax.model import air, geodesy, stack, stages, ussa1976
+from rocketjax.core.status import (
+    FLYING,
+    IMPACT_POWERED,
+    LANDED,
+    NO_LIFTOFF,
+    ORBIT,
+    ORBIT_PERIGEE_M,
+)
+from rocketjax.model import air, frames, geodesy, stack, stages, ussa1976
 from rocketjax.model.atmosphere import (
     LAYER_BOUNDS_M,
     density_from_constants,
@@ -515,6 +522,8 @@ class StackPhysics(NamedTuple):
     aero: tuple  # the stages' cd(Mach) ramps (``stages.aero_rows``), or None
     ground_height_m: float
     guidance: tuple  # (time_s, elevation_rad, azimuth_rad) (G,) with the launch offsets, or None
+    rail: tuple = None  # (u_ecef (3,), sidereal angle at t = 0 [rad], exit height [m], lift-off
+    #                     time [s]) of a rail launch, or None
 
 
 def stack_physics_from_params(p, model):
@@ -527,8 +536,66 @@ def stack_physics_from_params(p, model):
                                                       - p.guidance_elevation_ref_deg)
         az = jnp.asarray(p.guidance_azimuth_deg) + (p.azimuth_deg - p.guidance_azimuth_ref_deg)
         guidance = (tg, el * DEG, az * DEG)
-    return StackPhysics(stages.stack_pieces(st, model, p.cd_scale), physics_from_params(p).air,
-                        stages.aero_rows(st, model), jnp.asarray(p.ground_height_m), guidance)
+    sp = stages.stack_pieces(st, model, p.cd_scale)
+    return StackPhysics(sp, physics_from_params(p).air, stages.aero_rows(st, model),
+                        jnp.asarray(p.ground_height_m), guidance,
+                        _rail(p, model, sp) if model.rail else None)
+
+
+def _rail(p, model, sp):
+    """(u_ecef, theta0, exit height, lift-off time) of the rail: its direction (the launch
+    azimuth and elevation in the site's east-north-up frame), the height of its end, and the
+    first time a . u > 0 at rest, a = F u / m + g - omega x (omega x r) at the launch point
+    (drag at rest left out), each thrust piece's quadratic F + m c solved in closed form."""
+    lat, lon = p.latitude_deg * DEG, p.longitude_deg * DEG
+    if model.earth == "wgs84":
+        r0 = geodesy.geodetic_to_ecef(lat, lon, p.altitude_m)
+        enu = geodesy.enu_to_ecef_matrix(lat, lon)
+    else:
+        r0 = frames.lla_to_ecef(lat, lon, p.altitude_m)
+        enu = frames.enu_to_ecef_matrix(lat, lon)
+    el, az = p.elevation_deg * DEG, p.azimuth_deg * DEG
+    u = enu @ jnp.stack([jnp.cos(el) * jnp.sin(az), jnp.cos(el) * jnp.cos(az), jnp.sin(el)])
+    r1 = r0 + p.rail_length_m * u
+    h_exit = (geodesy.geodetic_height_m(tuple(r1)) if model.earth == "wgs84"
+              else jnp.linalg.norm(r1) - R_EARTH_M)
+    g0, _ = gravity_and_height(r0[0], r0[1], r0[2], model)
+    w2 = OMEGA_EARTH_RAD_S * OMEGA_EARTH_RAD_S
+    c = (g0[0] + w2 * r0[0]) * u[0] + (g0[1] + w2 * r0[1]) * u[1] + g0[2] * u[2]
+    t_lo = jnp.inf
+    k = sp.consts
+    col = {n: i for i, n in enumerate(stages.CONSTS)}
+    ends = list(sp.breaks) + [jnp.inf]
+    for j in range(k.shape[0] - 1, -1, -1):  # the first piece with a root wins
+        t0 = k[j, col["t0"]]
+        c0 = k[j, col["a0"]] + c * k[j, col["b0"]]
+        c1 = k[j, col["a1"]] + c * k[j, col["b1"]]
+        c2 = c * k[j, col["b2"]]
+        width = ends[j] - t0
+        tau = _first_rise(c0, c1, c2, width)
+        t_lo = jnp.where(jnp.isfinite(tau), t0 + tau, t_lo)
+    return u, p.gmst0_deg * DEG, h_exit, t_lo
+
+
+def _first_rise(c0, c1, c2, width):
+    """The first tau in [0, width) with c0 + c1 tau + c2 tau^2 > 0 rising through 0 (0 where it
+    is already positive), else inf."""
+    disc = c1 * c1 - 4.0 * c2 * c0
+    sq = jnp.sqrt(jnp.maximum(disc, 0.0))
+    lin = jnp.abs(c2) * width < 1e-12 * (jnp.abs(c1) + 1e-300)
+    den = jnp.where(c1 >= 0, -c1 - sq, -c1 + sq)
+    # the roots q / c2 and c0 / q (q = -(c1 + sgn(c1) sq) / 2), the smaller non-negative one
+    q = 0.5 * den
+    r1 = jnp.where(c2 != 0, q / jnp.where(c2 != 0, c2, 1.0), jnp.inf)
+    r2 = jnp.where(q != 0, c0 / jnp.where(q != 0, q, 1.0), jnp.inf)
+    r_lin = jnp.where(c1 > 0, -c0 / jnp.where(c1 != 0, c1, 1.0), jnp.inf)
+    cand = []
+    for r in (r1, r2):
+        ok = (disc >= 0) & (r >= 0) & (r < width) & (c1 + 2.0 * c2 * r > 0)
+        cand.append(jnp.where(ok, r, jnp.inf))
+    root = jnp.where(lin, jnp.where((r_lin >= 0) & (r_lin < width), r_lin, jnp.inf),
+                     jnp.minimum(cand[0], cand[1]))
+    return jnp.where(c0 > 0, 0.0, root)
 
 
 def flight_physics(p, model):
@@ -563,6 +630,7 @@ class StackMode(NamedTuple):
     mass0_kg: float
     mass_rate_kgps: float
     guidance: tuple = None  # (on, t0, el0, el rate, az0, az rate) of the guidance piece, or None
+    rail: tuple = None  # (on the rail, at rest, u_ecef, theta0) of a rail launch, or None
 
 
 def _in_orbit(y, model):
@@ -624,6 +692,15 @@ class StackFlightModel(FlightModel):
         if self.mach_table:
             nodes = jnp.ravel(ph.aero[0])
             evs.append(Event("drag", MACH, KINK, levels=lambda m: _mach_levels(m, nodes)))
+        if ph.rail is not None:  # lift-off (a time, precomputed) and the rail's end (a height)
+            t_lo, h_exit = ph.rail[3], ph.rail[2]
+            evs.append(Event("rail", HEIGHT, JUMP_ACCELERATION,
+                             levels=lambda piece: (-jnp.inf, jnp.where(piece > 0, jnp.inf,
+                                                                       h_exit)),
+                             piece_of=lambda h: (h >= h_exit).astype(jnp.int32)))
+            evs.append(Event("liftoff", TIME, KINK,
+                             levels=lambda t: (jnp.where(t < t_lo, -jnp.inf, t_lo),
+                                               jnp.where(t < t_lo, t_lo, jnp.inf))))
         evs.append(Event("stages", TIME, JUMP_ACCELERATION,
                          levels=lambda t: stages.next_after(t, sp.schedule)))
         if sp.curve.shape[-1] > 0:
@@ -640,9 +717,17 @@ class StackFlightModel(FlightModel):
         evs.append(Event("burnout", TIME, SMOOTH,
                          levels=lambda t: (jnp.where(t < last, -jnp.inf, last),
                                            jnp.where(t < last, last, jnp.inf)),
-                         end=lambda _t, y: jnp.where(_in_orbit(y, model), ORBIT, FLYING)))
+                         end=lambda _t, y: self._at_last_burnout(y)))
         self.events = tuple(evs)
         self.index = {e.name: i for i, e in enumerate(evs)}
+
+    def _at_last_burnout(self, y):
+        """The flight's end at the last burnout: still at rest on its rail (``no_liftoff``),
+        in orbit (``orbit``), else none (FLYING)."""
+        status = jnp.where(_in_orbit(y, self.model), ORBIT, FLYING)
+        if self.ph.rail is not None:
+            status = jnp.where(self.ph.rail[3] > self.sp.last_burnout_s, NO_LIFTOFF, status)
+        return status
 
     def powered(self, t):
         return stages.constants_at(t, self.sp)["bt"] > 0
@@ -671,7 +756,9 @@ class StackFlightModel(FlightModel):
             mass_c1=c["b1"], mass_c2=c["b2"], exit_area_m2=c["ae"], pressure_thrust_n=c["pa"],
             half_cd_area_m2=c["half"], aero=aero,
             mass0_kg=c["b0"] - c["b1"] * c["t0"], mass_rate_kgps=-c["b1"],
-            guidance=None if ph.guidance is None else _guidance_piece(t, ph.guidance))
+            guidance=None if ph.guidance is None else _guidance_piece(t, ph.guidance),
+            rail=None if ph.rail is None else (self.piece(pieces, "rail") == 0, t < ph.rail[3],
+                                               ph.rail[0], ph.rail[1]))
 
     def rhs(self, t, y, m):
         return rhs_stack(t, y, m, self.ph, self.model)
@@ -708,24 +795,55 @@ def rhs_stack(t, y, m, ph, model):
         thrust = jnp.maximum(thrust + m.pressure_thrust_n - m.exit_area_m2 * rho * gas * temp,
                              0.0)
     mass = m.mass_c0 + tau * (m.mass_c1 + tau * m.mass_c2)
+    if m.rail is not None:
+        dy = _rail_rhs(t, y, m, thrust, mass, half_cda, rho, u, (ux, uy, uz), (gx, gy, gz),
+                       model)
+    else:
+        u_div = u if m.guidance is None else jnp.where(u > 0, u, 1.0)
+        dy = (vx, vy, vz) + _free_acceleration(t, y, m, thrust, mass, half_cda, rho, u_div,
+                                               (ux, uy, uz), (gx, gy, gz), model)
+    return dy, Aux(alt, rho, drho, u, half_cda, (ux, uy, uz), shear, mach, sound, temp)
+
+
+def _rail_rhs(t, y, m, thrust, mass, half_cda, rho, u, u_air, grav, model):
+    """dy/dt with a rail: on it, the Earth-fixed motion along the rail's direction u (thrust
+    along u, a . u of the thrust, drag, gravity and the centrifugal term; at rest until
+    lift-off; Coriolis taken by the rail); off it, the free flight's (``_free_acceleration``)."""
+    on, rest, u_ecef, theta0 = m.rail
+    x, yy, z, vx, vy, vz = y
+    w = OMEGA_EARTH_RAD_S
+    th = theta0 + w * t
+    ct, st = jnp.cos(th), jnp.sin(th)
+    ue = (ct * u_ecef[0] - st * u_ecef[1], st * u_ecef[0] + ct * u_ecef[1], u_ecef[2])
+    u_safe = jnp.where(u > 0, u, 1.0)
+    f_m, d_m = thrust / mass, half_cda * rho * u / mass
+    # a = F u / m + drag / m + g - omega x (omega x r), its component along the rail
+    cent = (w * w * x, w * w * yy, 0.0 * z)  # -omega x (omega x r)
+    a = [f_m * ue[i] - d_m * u_air[i] + grav[i] + cent[i] for i in range(3)]
+    a_u = jnp.where(rest, 0.0, a[0] * ue[0] + a[1] * ue[1] + a[2] * ue[2])
+    vr = (vx + w * yy, vy - w * x, vz)  # Earth-relative velocity (ECI components)
+    rail_acc = (a_u * ue[0] - 2.0 * w * vr[1] - w * w * x,
+                a_u * ue[1] + 2.0 * w * vr[0] - w * w * yy, a_u * ue[2])
+    free = _free_acceleration(t, y, m, thrust, mass, half_cda, rho, u_safe, u_air, grav, model)
+    return (vx, vy, vz) + tuple(jnp.where(on, r, f) for r, f in zip(rail_acc, free))
+
+
+def _free_acceleration(t, y, m, thrust, mass, half_cda, rho, u, u_air, grav, model):
+    """The free flight's acceleration: thrust along the [guidance] direction while its table
+    covers the time, else along the air-relative velocity; drag against it; gravity."""
     if m.guidance is None:
         coef = (thrust / u - half_cda * rho * u) / mass
-        dy = (vx, vy, vz, gx + coef * ux, gy + coef * uy, gz + coef * uz)
-    else:  # thrust along the programme's direction while the table covers the time
-        on, tg0, el0, el1, az0, az1 = m.guidance
-        dtg = t - tg0
-        el, az = el0 + el1 * dtg, az0 + az1 * dtg
-        e, n = local_east_north(x, yy, z, model)
-        up = (e[1] * n[2] - e[2] * n[1], e[2] * n[0] - e[0] * n[2], e[0] * n[1] - e[1] * n[0])
-        ce, se, ca, sa = jnp.cos(el), jnp.sin(el), jnp.cos(az), jnp.sin(az)
-        u_safe = jnp.where(u > 0, u, 1.0)
-        f_m, d_m = thrust / mass, half_cda * rho * u / mass
-        acc = []
-        for i, (gi, ui) in enumerate(((gx, ux), (gy, uy), (gz, uz))):
-            d_i = ce * sa * e[i] + ce * ca * n[i] + se * up[i]
-            acc.append(gi + f_m * jnp.where(on, d_i, ui / u_safe) - d_m * ui)
-        dy = (vx, vy, vz) + tuple(acc)
-    return dy, Aux(alt, rho, drho, u, half_cda, (ux, uy, uz), shear, mach, sound, temp)
+        return tuple(g + coef * ui for g, ui in zip(grav, u_air))
+    x, yy, z = y[0], y[1], y[2]
+    on, tg0, el0, el1, az0, az1 = m.guidance
+    dtg = t - tg0
+    el, az = el0 + el1 * dtg, az0 + az1 * dtg
+    e, n = local_east_north(x, yy, z, model)
+    up = (e[1] * n[2] - e[2] * n[1], e[2] * n[0] - e[0] * n[2], e[0] * n[1] - e[1] * n[0])
+    ce, se, ca, sa = jnp.cos(el), jnp.sin(el), jnp.cos(az), jnp.sin(az)
+    f_m, d_m = thrust / mass, half_cda * rho * u / mass
+    return tuple(g + f_m * jnp.where(on, ce * sa * e[i] + ce * ca * n[i] + se * up[i], ui / u)
+                 - d_m * ui for i, (g, ui) in enumerate(zip(grav, u_air)))
 
 
 def _guidance_piece(t, guidance):
