@@ -17,12 +17,6 @@ CASES = vehicle_accuracy.cases()
 FAST = ("three stages + guidance + pressure thrust, from rest",
         "rail + M1670 curve + stage cd(Mach), WGS84, 1976, ground 1400 m",
         "M1670 curve + stage cd(Mach), WGS84, 1976, ground 1400 m, 25 m/s")
-# what the kernel does not fly yet: the rail (lift-off, rail exit) and the orbit status
-NOT_YET = {label: "the kernel has no rail yet" for label, data in CASES
-           if "rail_length_m" in data.get("launch", {})}
-NOT_YET["three-stage launcher to orbit"] = "the kernel has no orbit status yet"
-
-
 @pytest.fixture(autouse=True)
 def _kernel_flies(monkeypatch):
     monkeypatch.setattr(vehicle_sections, "KERNEL_FLIES", True)
@@ -32,8 +26,6 @@ def _params():
     out = []
     for label, data in CASES:
         marks = [] if label in FAST else [pytest.mark.slow]
-        if label in NOT_YET:
-            marks.append(pytest.mark.skip(reason=NOT_YET[label]))
         out.append(pytest.param(label, data, marks=marks, id=label[:40]))
     return out
 

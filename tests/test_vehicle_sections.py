@@ -569,8 +569,10 @@ def test_pad_vehicle_leaves_for_batches():
 
 
 def test_the_features_the_kernel_flies(monkeypatch):
-    """Stages, guidance and the ground height fly (checked against the reference); the rail is
-    refused until the kernel flies it."""
+    """Every feature flies (each checked against the reference); one not in KERNEL_FLIES is
+    refused in one line."""
+    monkeypatch.undo()  # the module's own value, not the autouse fixture's
+    assert vehicle_sections.KERNEL_FLIES == frozenset(vehicle_sections.FEATURES)
     monkeypatch.setattr(vehicle_sections, "KERNEL_FLIES",
                         frozenset({"stages", "guidance", "ground_height"}))
     d = two_stage()
@@ -584,7 +586,6 @@ def test_the_features_the_kernel_flies(monkeypatch):
 
 def test_readme_vehicle_example_is_a_valid_scenario(tmp_path):
     import shutil
-    import tomllib
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     part = readme[readme.index("## Your own vehicle"):]
@@ -593,9 +594,6 @@ def test_readme_vehicle_example_is_a_valid_scenario(tmp_path):
     (tmp_path / "rocket.toml").write_text(text)
     s = load_scenario(tmp_path / "rocket.toml")
     assert s.vehicle_spec.stages[0].motor.name == "M1670-BS"
-    # the same rocket as the study's, off a launcher instead of the rail
-    study = tomllib.loads((SCENARIOS / "solid_m1670.toml").read_text())
-    study["launch"].pop("rail_length_m")
-    study["launch"]["speed_mps"] = 25.0
-    same = scenario_from_dict(study, source=str(SCENARIOS / "x.toml"))
+    # the study's rocket
+    same = load_scenario(SCENARIOS / "solid_m1670.toml")
     assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(s.params(), same.params()))
