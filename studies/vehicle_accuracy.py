@@ -145,11 +145,34 @@ def compare(label, data, base_dir=SCENARIOS) -> dict:
     return row
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--campaign", type=int, default=0, metavar="N",
+                    help="also fly N random vehicles of each campaign structure")
+    ap.add_argument("--seed", type=int, default=3)
+    args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     from rocketjax.scenario import vehicle as vehicle_sections
 
     vehicle_sections.KERNEL_FLIES = True  # every case, also those the command line refuses
+    if args.campaign:
+        rows = campaign(args.campaign, args.seed)
+        classes = {c: sum(r["class"] == c for r in rows) for c in ("within", "flagged", "false")}
+        miss = np.array([r["landing_m"] for r in rows if r["class"] == "within"
+                         and math.isfinite(r["landing_m"])])
+        print(f"campaign: {len(rows)} random vehicles ({len(CAMPAIGN_STRUCTURES)} structures), "
+              f"{classes}; within {100.0 * classes['within'] / len(rows):.1f} %")
+        if miss.size:
+            print(f"  landing miss: median {np.median(miss):.3f} m, 90 % "
+                  f"{np.percentile(miss, 90):.3f} m, max {miss.max():.3f} m; statuses "
+                  f"{sorted({r['ref_status'] for r in rows})}; steps median "
+                  f"{int(np.median([r['n_steps'] for r in rows]))}")
+        for r in rows:
+            if r["class"] != "within":
+                print("  ", r)
+        return 0 if classes["false"] == 0 else 2
     print(f"{'case':62s} {'status':>14s} {'landing m':>10s} {'t_f s':>9s} {'apogee m':>9s} "
           f"{'steps':>6s} {'ok':>3s}")
     rows = [compare(label, data) for label, data in cases()]
@@ -160,8 +183,6 @@ def main() -> int:
     return 0 if all(r["within"] for r in rows) else 2
 
 
-if __name__ == "__main__":
-    sys.exit(main())
 
 
 # --------------------------------------------------------------------------------------------
@@ -185,9 +206,16 @@ def _curve(rng, burn_s, mean_n):
     return t.tolist(), (f * mean_n / mean).round(3).tolist()
 
 
-def random_vehicle(rng) -> dict:
-    """One random, valid vehicle scenario (a TOML-like dict)."""
-    n = int(rng.integers(1, 4))
+def random_vehicle(rng, structure: dict | None = None) -> dict:
+    """One random, valid vehicle scenario (a TOML-like dict).
+
+    ``structure`` fixes the static choices (so that vehicles batch together): ``n_stages``,
+    ``forms`` (per stage "constant" or "curve"), ``separates`` (the last stage), ``launch``
+    ("rail", "speed" or "rest"), ``guidance``, ``nozzle`` (every stage an exit area), ``ground``,
+    ``earth`` ("sphere" or "wgs84": with "wgs84" the 1976 atmosphere), ``wind``; the rest drawn.
+    """
+    fixed = structure or {}
+    n = int(fixed.get("n_stages", rng.integers(1, 4)))
     payload = float(np.exp(rng.uniform(np.log(1.0), np.log(300.0))))
     dv_share = MAX_DELTA_V_MPS * rng.uniform(0.4, 1.0) / n
     stages, above = [], payload
@@ -207,13 +235,15 @@ def random_vehicle(rng) -> dict:
         st = {"name": f"s{i + 1}", "dry_mass_kg": round(dry, 4), "cd": round(rng.uniform(0.2,
                                                                                          0.8), 3),
               "reference_area_m2": round(area, 6)}
-        if rng.random() < 0.4:
+        form = fixed["forms"][i] if "forms" in fixed else (
+            "constant" if rng.random() < 0.4 else "curve")
+        if form == "constant":
             st.update(mass_flow_kgps=round(prop / burn, 6), exhaust_velocity_mps=round(ve, 3),
                       propellant_mass_kg=round(prop, 4))
         else:
             t, f = _curve(rng, burn, thrust)
             st.update(thrust_time_s=t, thrust_n=f, propellant_mass_kg=round(prop, 4))
-        if rng.random() < 0.3:  # a nozzle exit area: sea-level loss up to a third of the thrust
+        if fixed.get("nozzle", rng.random() < 0.3):  # sea-level loss up to a third of the thrust
             st["nozzle_exit_area_m2"] = round(rng.uniform(0.05, 0.33) * thrust / 101325.0, 6)
         if i > 0:
             st["ignition_delay_s"] = round(float(rng.uniform(0.0, 4.0)), 3)
@@ -221,7 +251,7 @@ def random_vehicle(rng) -> dict:
             st["separation_delay_s"] = round(float(rng.uniform(0.0, 2.0)), 3)
         stages.insert(0, st)
         above = m0
-    stages[-1]["separates"] = bool(rng.random() < 0.6)
+    stages[-1]["separates"] = bool(fixed.get("separates", rng.random() < 0.6))
     data = {"stage": stages,
             "payload": {"mass_kg": round(payload, 4), "cd": round(rng.uniform(0.2, 0.6), 3),
                         "reference_area_m2": round(stages[-1]["reference_area_m2"] * 0.7, 6)},
@@ -229,17 +259,18 @@ def random_vehicle(rng) -> dict:
                        "longitude_deg": round(float(rng.uniform(-180, 180)), 4),
                        "azimuth_deg": round(float(rng.uniform(0, 360)), 3),
                        "elevation_deg": round(float(rng.uniform(55, 89)), 3)}}
-    kind = rng.random()
     el0, az0 = data["launch"]["elevation_deg"], data["launch"]["azimuth_deg"]
-    if kind < 0.5:
+    kind = rng.random()
+    launch = fixed.get("launch", "rail" if kind < 0.5 else "speed" if kind < 0.75 else "rest")
+    if launch == "rail":
         data["launch"]["rail_length_m"] = round(float(rng.uniform(2.0, 20.0)), 3)
-    elif kind < 0.75:
+    elif launch == "speed":
         data["launch"]["speed_mps"] = round(float(rng.uniform(5.0, 60.0)), 3)
     else:  # from rest, the table covering the first ignition; released above the ground
         # (from the ground, a curve that starts at 0 thrust would fall through it at once)
         data["launch"]["speed_mps"] = 0.0
         data["launch"]["altitude_m"] = round(float(rng.uniform(20.0, 500.0)), 3)
-    if kind >= 0.75 or rng.random() < 0.3:
+    if fixed.get("guidance", launch == "rest" or rng.random() < 0.3):
         g = int(rng.integers(2, 7))
         t_end = float(rng.uniform(5.0, 60.0))
         times = np.concatenate([[0.0], np.sort(rng.uniform(0.5, t_end, g - 1))])
@@ -248,25 +279,102 @@ def random_vehicle(rng) -> dict:
         azs = az0 + np.cumsum(rng.uniform(-2.0, 2.0, times.size))
         data["guidance"] = {"time_s": times.tolist(), "elevation_deg": els.round(3).tolist(),
                             "azimuth_deg": azs.round(3).tolist()}
-    if rng.random() < 0.3:
+    if fixed.get("ground", rng.random() < 0.3):
         ground = round(float(rng.uniform(-100.0, 2000.0)), 2)
         data["earth"] = {"ground_height_m": ground}
         if "altitude_m" in data["launch"]:
             data["launch"]["altitude_m"] = round(ground + data["launch"]["altitude_m"], 3)
-    if rng.random() < 0.3:
+    if fixed.get("earth", "wgs84" if rng.random() < 0.3 else "sphere") == "wgs84":
         data.setdefault("earth", {})["model"] = "wgs84"
         data["atmosphere"] = {"model": "ussa1976"}
-    if rng.random() < 0.25:
+    if fixed.get("wind", rng.random() < 0.25):
         data["wind"] = {"altitude_m": [0.0, 3000.0, 10000.0, 20000.0],
                         "east_mps": [round(float(x), 2) for x in rng.uniform(-20, 40, 4)],
                         "north_mps": [round(float(x), 2) for x in rng.uniform(-20, 20, 4)]}
     return data
 
 
-def random_vehicles(n: int, seed: int) -> list[dict]:
+def random_vehicles(n: int, seed: int, structure: dict | None = None) -> list[dict]:
     """``n`` random vehicle scenarios (``random_vehicle``), reproducible from ``seed``."""
     rng = np.random.default_rng(seed)
-    return [random_vehicle(rng) for _ in range(n)]
+    return [random_vehicle(rng, structure) for _ in range(n)]
+
+
+# The campaign's vehicle kinds: each a static structure (its vehicles batch together), the
+# values drawn. Together: 1-3 stages, both thrust forms, rails, launches at speed and at rest
+# under guidance tables, nozzle exit areas, ground heights, WGS84 + 1976 and winds.
+CAMPAIGN_STRUCTURES = (
+    {"n_stages": 1, "forms": ("curve",), "separates": False, "launch": "rail", "guidance": False,
+     "nozzle": False, "ground": True, "earth": "sphere", "wind": False},
+    {"n_stages": 2, "forms": ("curve", "constant"), "separates": True, "launch": "speed",
+     "guidance": True, "nozzle": True, "ground": False, "earth": "wgs84", "wind": True},
+    {"n_stages": 3, "forms": ("constant", "curve", "curve"), "separates": True, "launch": "rest",
+     "guidance": True, "nozzle": True, "ground": False, "earth": "sphere", "wind": False},
+    {"n_stages": 2, "forms": ("curve", "curve"), "separates": False, "launch": "rail",
+     "guidance": True, "nozzle": False, "ground": True, "earth": "wgs84", "wind": True},
+)
+TRUSTED = ("landed", "impact_powered", "no_impact", "orbit", "no_liftoff")
+
+
+def campaign_group(structure: dict, n: int, seed: int) -> list[dict]:
+    """Fly ``n`` random vehicles of one structure: rocketjax as one batch (tables padded to
+    common sizes, one compiled kernel, with its error estimate), the reference one by one; a row
+    per vehicle with its class: ``within`` (a trusted status equal to the reference's, within the
+    goals), ``flagged`` (rocketjax says it could not: inaccurate, nonfinite, step_limit) or
+    ``false``."""
+    from rocketjax.core.params import FlightParams, pad_vehicle_leaves
+    from rocketjax.reference import reference_vehicle_flight
+    from rocketjax.scenario.loader import scenario_from_dict
+    from rocketjax.solver.flight import fly_batch, status_name
+
+    drawn = random_vehicles(n, seed, structure)
+    scen = [scenario_from_dict(d) for d in drawn]
+    params = [s.params() for s in scen]
+    k = max(np.shape(p.stage_thrust_time_s)[-1] for p in params)
+    g = max(np.size(p.guidance_time_s) for p in params)
+    params = [pad_vehicle_leaves(p, curve_points=k, guidance_points=g or None) for p in params]
+    cfg = scen[0].solver
+    if structure.get("nozzle"):
+        cfg = cfg._replace(model=cfg.model._replace(pressure_thrust=True))
+    assert all(s.solver._replace(model=cfg.model) == cfg for s in scen)
+    fields = [f for f in FlightParams._fields
+              if any(not np.array_equal(getattr(p, f), getattr(params[0], f), equal_nan=True)
+                     for p in params)]
+    batched = {f: np.stack([np.asarray(getattr(p, f), np.float64) for p in params])
+               for f in fields}
+    t0 = time.perf_counter()
+    jx, est = fly_batch(params[0], batched, cfg, error_estimate=True)
+    jax_s = time.perf_counter() - t0
+    rows = []
+    for i, (data, s) in enumerate(zip(drawn, scen)):
+        ref = reference_vehicle_flight(s.params(), data, model=s.solver.model,
+                                       max_time_s=cfg.max_flight_time_s)
+        st = status_name(int(jx.status[i]))
+        row = {"group": "+".join(structure["forms"]) + f" {structure['launch']}",
+               "status": st, "ref_status": ref["status"], "n_steps": int(jx.n_steps[i]),
+               "flight_time_s": abs(float(jx.flight_time_s[i]) - ref["flight_time_s"]),
+               "apogee_m": abs(float(jx.apogee_km[i]) - ref["apogee_km"]) * 1e3,
+               "landing_m": math.nan, "jax_s": jax_s / n}
+        if ref["status"] in ("landed", "impact_powered") and st == ref["status"]:
+            row["landing_m"] = landing_distance_m(
+                (float(jx.landing_lat_deg[i]), float(jx.landing_lon_deg[i])),
+                (ref["landing_lat_deg"], ref["landing_lon_deg"]), s.earth)
+        if st not in TRUSTED:
+            row["class"] = "flagged"
+        else:
+            ok = (st == ref["status"] and not row["landing_m"] > TOLERANCES["landing_m"]
+                  and row["flight_time_s"] <= TOLERANCES["flight_time_s"]
+                  and row["apogee_m"] <= TOLERANCES["apogee_m"])
+            row["class"] = "within" if ok else "false"
+        rows.append(row)
+    return rows
+
+
+def campaign(n_per_group: int = 32, seed: int = 3) -> list[dict]:
+    rows = []
+    for j, structure in enumerate(CAMPAIGN_STRUCTURES):
+        rows += campaign_group(structure, n_per_group, seed + 1000 * j)
+    return rows
 
 
 # --------------------------------------------------------------------------------------------
@@ -301,3 +409,7 @@ def reference_central_differences(data: dict, inputs, steps, base_dir=SCENARIOS,
             vals.append(np.array([r[k] for k in outputs], np.float64))
         cols.append((vals[0] - vals[1]) / (2.0 * h))
     return np.stack(cols, axis=1)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
