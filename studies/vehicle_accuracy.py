@@ -351,6 +351,7 @@ def campaign_group(structure: dict, n: int, seed: int) -> list[dict]:
                                        max_time_s=cfg.max_flight_time_s)
         st = status_name(int(jx.status[i]))
         row = {"group": "+".join(structure["forms"]) + f" {structure['launch']}",
+               "seed": seed, "index": i,
                "status": st, "ref_status": ref["status"], "n_steps": int(jx.n_steps[i]),
                "flight_time_s": abs(float(jx.flight_time_s[i]) - ref["flight_time_s"]),
                "apogee_m": abs(float(jx.apogee_km[i]) - ref["apogee_km"]) * 1e3,
