@@ -314,7 +314,7 @@ def test_nominal_error_estimate_json_text_and_no_warning(docs, capsys):
 def test_coarse_solver_is_flagged_inaccurate_with_a_warning(tmp_path, capsys):
     path = tmp_path / "coarse.toml"
     path.write_text("[solver]\ntime_scale_fraction = 2.0\n")
-    assert cli.main(["nominal", str(path), "--json"]) == 0
+    assert cli.main(["nominal", str(path), "--json"]) == cli.EXIT_UNTRUSTED == 6
     out, err = capsys.readouterr()
     doc = json.loads(out)
     assert doc["status"] == "inaccurate"
@@ -324,7 +324,9 @@ def test_coarse_solver_is_flagged_inaccurate_with_a_warning(tmp_path, capsys):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("rocketjax: warning:")
     assert "time_scale_fraction" in lines[0] and "powered_steps" in lines[0]
-    assert "3 m" in lines[0]
+    assert "3 m" in lines[0] and "exit status 6" in lines[0]
+    text = format_nominal(doc)
+    assert "n/a m" not in text and re.search(r"Status: inaccurate: .*landing \d", text)
 
 
 NOT_LANDING = {
@@ -341,8 +343,15 @@ NOT_LANDING = {
 def test_reports_of_flights_that_do_not_land(status, tmp_path, capsys):
     path = tmp_path / "s.toml"
     path.write_text(NOT_LANDING[status])
-    assert cli.main(["nominal", str(path), "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out)
+    # a physical outcome exits 0, a state that is not finite 6; either is said on stderr
+    code = cli.main(["nominal", str(path), "--json"])
+    out, err = capsys.readouterr()
+    assert code == (cli.EXIT_UNTRUSTED if status == "nonfinite" else cli.EXIT_OK)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rocketjax: warning:")
+    assert f"status {status}" in lines[0]
+    assert ("exit status 6" in lines[0]) == (status == "nonfinite")
+    doc = json.loads(out)
     assert doc["status"] == status
     text = format_nominal(doc)
     assert "nan" not in text.lower().replace("nan s", "")  # no 'nan S , nan W'
@@ -362,6 +371,9 @@ def test_reports_of_flights_that_do_not_land(status, tmp_path, capsys):
         assert doc["landing_error_estimate_m"] is None  # it does not come down
     if status == "nonfinite":
         assert "not to be used" in text and "No burnout" in text
+    assert "n/a m" not in text  # the estimate line says why it has no landing estimate
+    if status != "impact_powered":
+        assert "landing not estimated" in text
 
 
 def test_nominal_out_writes_its_json(files, docs):

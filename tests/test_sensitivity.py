@@ -374,8 +374,9 @@ def test_sensitivity_status_under_the_error_estimate(tmp_path, capsys):
     assert captured.err == ""
     coarse = tmp_path / "coarse.toml"
     coarse.write_text("[solver]\ntime_scale_fraction = 2.0\n")
-    assert cli.main(["sensitivity", str(coarse), "--json"]) == 0
+    assert cli.main(["sensitivity", str(coarse), "--json"]) == cli.EXIT_UNTRUSTED == 6
     captured = capsys.readouterr()
     doc = json.loads(captured.out)
     assert doc["status"] == "inaccurate" and doc["landing_error_estimate_m"] > 3.0
     assert captured.err.startswith("rocketjax: warning:") and captured.err.count("\n") == 1
+    assert "exit status 6" in captured.err

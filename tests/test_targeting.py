@@ -287,3 +287,22 @@ def test_target_out_says_what_it_wrote(tmp_path):
     code, out, _ = _cli(["target", "--range-km", "4835.469", "--out", str(tmp_path)])
     assert code == 0 and f"Wrote {tmp_path / 'target.json'}" in out
     assert json.loads((tmp_path / "target.json").read_text())["status"] == "converged"
+
+
+def test_answer_flight_not_to_be_trusted_exits_6(tmp_path):
+    """A miss within --tol-m whose flight misses the integrator's accuracy goals is not an
+    answer: exit status 6 (it wins over 0), the JSON says not_converged and why."""
+    from rocketjax.cli.target import _exit_code
+
+    assert _exit_code("not_converged", "inaccurate", hit=True) == cli.EXIT_UNTRUSTED == 6
+    assert _exit_code("not_converged", "inaccurate", hit=False) == 4  # the limit came first
+    assert _exit_code("converged", "landed", hit=True) == 0
+    assert _exit_code("unreachable", "nonfinite", hit=False) == 3
+    coarse = tmp_path / "coarse.toml"
+    coarse.write_text("[solver]\npowered_steps = 20\n")
+    code, out, err = _cli(["target", str(coarse), "--lat", "21.6", "--lon", "87.3", "--json"])
+    doc = json.loads(out)
+    assert code == 6, err
+    assert doc["status"] == "not_converged" and doc["flight_status"] == "inaccurate"
+    assert doc["miss_m"] < 1.0 and "inaccurate" in doc["reason"]
+    assert "exit status 6" in err and len(err.strip().splitlines()) == 1

@@ -3,7 +3,8 @@
 Every command takes an optional scenario path first, ``--json`` (exactly one JSON document on
 stdout, nothing else there) and ``--out DIR``. Exit status: 0 success, 2 bad input (one line on
 stderr naming what is wrong, never a traceback), 3 target unreachable, 4 target not converged,
-5 a process of a multi-process run stopped or the coordinator is out of reach, 130 interrupted
+5 a process of a multi-process run stopped or the coordinator is out of reach, 6 the one flight
+a command reports is not to be trusted (status nonfinite, inaccurate, step_limit), 130 interrupted
 (Ctrl-C), 143 terminated (SIGTERM). One module per command (``NAME``, ``HELP``,
 ``DESCRIPTION``, ``add_arguments`` and ``run``); ``shell`` holds what they share.
 """
@@ -25,6 +26,7 @@ from rocketjax.cli.shell import (
     EXIT_PROCESS_LOST,
     EXIT_TERMINATED,
     EXIT_UNREACHABLE,
+    EXIT_UNTRUSTED,
     CommandResult,
     HelpFormatter,
     Parser,
@@ -37,14 +39,15 @@ from rocketjax.solver.cpu import configure_cpu
 
 __all__ = ["main", "build_parser", "UsageError", "CommandResult", "dumps", "EXIT_OK",
            "EXIT_BAD_INPUT", "EXIT_UNREACHABLE", "EXIT_NOT_CONVERGED", "EXIT_INTERRUPTED",
-           "EXIT_TERMINATED", "EXIT_PROCESS_LOST", "RunFailed", "Terminated"]
+           "EXIT_TERMINATED", "EXIT_PROCESS_LOST", "EXIT_UNTRUSTED", "RunFailed", "Terminated"]
 
 COMMANDS = (nominal, footprint, sweep, target, sensitivity, iip)
 DESCRIPTION = ("Point-mass rocket flights to impact, their landing footprints, sweeps, targeting, "
                "exact sensitivities and instantaneous impact points. Every command takes an "
                "optional scenario file (TOML) first; `rocketjax COMMAND --help` lists its "
                "options. Exit status: 0 success, 2 bad input, 3 target unreachable, 4 target "
-               "not converged, 5 a process of a multi-process run lost. Every command, option "
+               "not converged, 5 a process of a multi-process run lost, 6 the flight reported is "
+               "not to be trusted (nonfinite, inaccurate, step_limit). Every command, option "
                "and output: docs/commands.md and docs/outputs.md.")
 
 

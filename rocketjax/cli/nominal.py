@@ -6,7 +6,12 @@ import math
 from pathlib import Path
 
 from rocketjax.analysis.report import FRAMES, SEED_FRAME_SPHERE_ONLY, nominal
-from rocketjax.cli.shell import CommandResult, UsageError
+from rocketjax.cli.shell import (
+    CommandResult,
+    UsageError,
+    flight_exit_code,
+    flight_status_note,
+)
 from rocketjax.io.products import write_nominal_files
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "format_nominal",
@@ -72,22 +77,28 @@ def _status_line(doc) -> str | None:
     if st == "inaccurate":
         est = doc.get("error_estimate") or {}
         return ("Status: inaccurate: the integration misses its accuracy goals (error estimate: "
-                f"landing {_fmt(est.get('landing_m'), '.3g')} m, flight time "
+                f"{_landing_estimate(est.get('landing_m'))}, flight time "
                 f"{_fmt(est.get('flight_time_s'), '.3g')} s, apogee "
                 f"{_fmt(est.get('apogee_m'), '.3g')} m): no trustworthy landing point; finer "
                 "[solver] settings (e.g. a smaller time_scale_fraction, more powered_steps) fix it")
     return f"Status: {st}"
 
 
+def _landing_estimate(land) -> str:
+    """The landing part of an error-estimate line: the distance, or why there is none."""
+    if land is not None and math.isfinite(land):
+        return f"landing {land:.3g} m"
+    return ("landing not estimated (the flight and the same flight at half the steps do not both "
+            "come down at the ground)")
+
+
 def format_estimate(doc) -> str:
     """The error-estimate line of the text report."""
     est = doc.get("error_estimate") or {}
     goals = est.get("goals") or {}
-    land = est.get("landing_m")
-    land_text = (f"landing {_fmt(land, '.3g')} m" if land is not None and math.isfinite(land)
-                 else "landing n/a (the flight does not come down)")
     return (f"Error estimate (the same flight at half the steps, 16/15 of the difference): "
-            f"{land_text}, flight time {_fmt(est.get('flight_time_s'), '.3g')} s, apogee "
+            f"{_landing_estimate(est.get('landing_m'))}, flight time "
+            f"{_fmt(est.get('flight_time_s'), '.3g')} s, apogee "
             f"{_fmt(est.get('apogee_m'), '.3g')} m (goals {goals.get('landing_m', 3):g} m, "
             f"{goals.get('flight_time_s', 0.01):g} s, {goals.get('apogee_m', 2):g} m)")
 
@@ -101,10 +112,13 @@ def estimate_warnings(doc) -> list[str]:
     advice = ("finer [solver] settings (e.g. a smaller time_scale_fraction or more "
               "powered_steps) bring it down")
     if land is not None and math.isfinite(land) and land > goal:
+        flagged = (" (status inaccurate, exit status 6)" if doc["status"] == "inaccurate"
+                   else "")
         return [f"the integrator's landing error estimate is {land:.3g} m, above the {goal:g} m "
-                f"goal: {advice}"]
+                f"goal{flagged}: {advice}"]
     if doc["status"] == "inaccurate":
-        return [f"the flight misses the integrator's accuracy goals (status inaccurate): {advice}"]
+        return [f"the flight misses the integrator's accuracy goals (status inaccurate, exit "
+                f"status 6): {advice}"]
     return []
 
 
@@ -204,5 +218,11 @@ def run(scenario, args) -> CommandResult:
     if out is not None:
         files = [str(p) for p in write_nominal_files(result, out)]
         text += f"\nWrote {len(files)} files into {out}: {', '.join(Path(f).name for f in files)}\n"
-    return CommandResult(json=result.doc, text=text, files=files,
-                         warnings=estimate_warnings(result.doc))
+    warnings = estimate_warnings(result.doc)
+    status = result.doc["status"]
+    if status != "inaccurate":  # the estimate's warning says that one
+        note = flight_status_note(status)
+        if note:
+            warnings.append(note)
+    return CommandResult(json=result.doc, text=text, files=files, warnings=warnings,
+                         exit_code=flight_exit_code(status))

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from rocketjax.analysis.sensitivity import OUTPUTS, sensitivities, unit_of
-from rocketjax.cli.shell import CommandResult
+from rocketjax.cli.shell import CommandResult, flight_exit_code, flight_status_note
 from rocketjax.io.jsonfile import write_json
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "format_table",
@@ -122,7 +122,13 @@ def run(scenario, args) -> CommandResult:
         files.append(str(path))
         text.append(f"Wrote {path}")
     warnings = ([f"the nominal flight misses the integrator's accuracy goals (landing error "
-                 f"estimate {result.landing_error_estimate_m:.3g} m): finer [solver] settings "
+                 f"estimate {result.landing_error_estimate_m:.3g} m; exit status 6): finer "
+                 "[solver] settings "
                  "(e.g. a smaller time_scale_fraction or more powered_steps) bring it down"]
                 if status == "inaccurate" else [])
-    return CommandResult(json=doc, text="\n".join(text), files=files, warnings=warnings)
+    if status != "inaccurate":
+        note = flight_status_note(status)
+        if note:
+            warnings.append(note)
+    return CommandResult(json=doc, text="\n".join(text), files=files, warnings=warnings,
+                         exit_code=flight_exit_code(status))

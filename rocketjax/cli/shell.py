@@ -18,6 +18,11 @@ __all__ = [
     "EXIT_NOT_CONVERGED",
     "EXIT_TERMINATED",
     "EXIT_PROCESS_LOST",
+    "EXIT_UNTRUSTED",
+    "UNTRUSTED_STATUSES",
+    "PHYSICAL_STATUSES",
+    "flight_exit_code",
+    "flight_status_note",
     "UsageError",
     "RunFailed",
     "HelpFormatter",
@@ -34,6 +39,37 @@ __all__ = [
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNREACHABLE, EXIT_NOT_CONVERGED = 0, 2, 3, 4
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143  # Ctrl-C (SIGINT), SIGTERM: 128 + the signal
 EXIT_PROCESS_LOST = 5  # a multi-process run: a process stopped or the coordinator is out of reach
+EXIT_UNTRUSTED = 6  # the one flight a command reports is not to be trusted (UNTRUSTED_STATUSES)
+
+# The statuses of a flight whose numbers must not be used (exit status 6 where a command reports
+# one flight), and the physical outcomes that are not a landing (exit 0, said on stderr).
+UNTRUSTED_STATUSES = ("nonfinite", "inaccurate", "step_limit")
+PHYSICAL_STATUSES = ("landed", "no_impact", "impact_powered")
+
+
+def flight_exit_code(status: str | None) -> int:
+    """The exit status of a command that reports one flight of status ``status``: 6
+    (``EXIT_UNTRUSTED``) for a result that is not to be trusted, else 0."""
+    return EXIT_UNTRUSTED if status in UNTRUSTED_STATUSES else EXIT_OK
+
+
+_STATUS_NOTES = {
+    "no_impact": "the flight does not come down within max_flight_time_s (status no_impact): "
+                 "no landing point",
+    "impact_powered": "the vehicle hits the ground under thrust (status impact_powered): the "
+                      "point given is an impact, not a landing",
+    "nonfinite": "the state stopped being finite (status nonfinite): the result is not to be "
+                 "used (exit status 6)",
+    "step_limit": "the integrator's iteration budget ran out (status step_limit): the result is "
+                  "not to be used (exit status 6)",
+    "inaccurate": "the flight misses the integrator's accuracy goals (status inaccurate): the "
+                  "result is not to be trusted (exit status 6)",
+}
+
+
+def flight_status_note(status: str | None) -> str | None:
+    """The one-line stderr note of a flight that did not simply land (None after a landing)."""
+    return _STATUS_NOTES.get(status)
 
 
 class UsageError(ValueError):

@@ -13,6 +13,8 @@ from rocketjax.cli.shell import (
     EXIT_NOT_CONVERGED,
     EXIT_OK,
     EXIT_UNREACHABLE,
+    EXIT_UNTRUSTED,
+    UNTRUSTED_STATUSES,
     CommandResult,
     UsageError,
     finite_float,
@@ -164,12 +166,27 @@ def _plain(scenario, args, lat, lon, rng, tol_m, max_iter) -> CommandResult:
         lines.append(f"  unreachable: {res.reason}; the closest landing found is shown")
     elif res.status == "not_converged":
         lines.append(f"  not converged: {res.reason}; the closest landing found is shown")
-    return CommandResult(json=doc, text="\n".join(lines), exit_code=_exit_code(res.status))
+    hit = math.isfinite(res.miss_m) and res.miss_m < tol_m
+    return _result(doc, lines, res.status, res.flight_status, hit)
 
 
-def _exit_code(status):
+def _exit_code(status, flight_status=None, hit=False):
+    """0 converged, 3 unreachable, 4 not converged; 6 where the miss is within the tolerance
+    but the flight at the answer is not to be trusted (6 wins over 0)."""
+    if hit and flight_status in UNTRUSTED_STATUSES:
+        return EXIT_UNTRUSTED
     return {"converged": EXIT_OK, "unreachable": EXIT_UNREACHABLE}.get(status,
                                                                        EXIT_NOT_CONVERGED)
+
+
+def _result(doc, lines, status, flight_status, hit) -> CommandResult:
+    code = _exit_code(status, flight_status, hit)
+    warnings = []
+    if code == EXIT_UNTRUSTED:
+        warnings.append(f"the flight at the answer is {flight_status}: its miss is within "
+                        "--tol-m but the answer is not to be trusted (exit status 6); finer "
+                        "[solver] settings are needed")
+    return CommandResult(json=doc, text="\n".join(lines), exit_code=code, warnings=warnings)
 
 
 def _check_aiming_options(scenario, args, robust, wind_corr, rng) -> None:
@@ -310,7 +327,7 @@ def _robust(scenario, args, lat, lon, rng, tol_m, max_iter) -> CommandResult:
                  f"{r.compile_s:.1f} s excluded), {elapsed:.2f} s in all")
     if reason:
         lines.append(f"  {status.replace('_', ' ')}: {reason}")
-    return CommandResult(json=doc, text="\n".join(lines), exit_code=_exit_code(status))
+    return _result(doc, lines, status, flight_status, r.status == "converged")
 
 
 def _add_wind_correction(result, scenario, lat, lon, tol_m, max_iter) -> None:
