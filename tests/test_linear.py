@@ -39,9 +39,15 @@ def uniform_toml(tmp_path_factory):
 
 def _json(argv):
     buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        assert main(argv) == 0
-    return json.loads(buf.getvalue())
+    with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(io.StringIO()):
+        code = main(argv)
+    doc = json.loads(buf.getvalue())
+    # this coarse [solver]'s nominal flight may miss the accuracy goals: sensitivity says so by
+    # its exit status (6), a footprint exits 0
+    untrusted = argv[0] == "sensitivity" and doc["status"] in ("inaccurate", "nonfinite",
+                                                               "step_limit")
+    assert code == (6 if untrusted else 0)
+    return doc
 
 
 @pytest.fixture(scope="module")
