@@ -50,6 +50,11 @@ def test_missing_file(capsys):
     (["footprint", "--samples", "ten"], "--samples"),
     (["launch"], "launch"),
     (["target", "--lat", "nan", "--lon", "3"], "--lat"),
+    (["target", "--lat", "25", "--lon", "80", "--max-iter", "65"], "--max-iter"),
+    (["target", "--lat", "25", "--lon", "80", "--max-iter", "0"], "--max-iter"),
+    (["target", "--lat", "25", "--lon", "80", "--robust", "--max-iter", "100"], "--max-iter"),
+    (["target", "--lat", "25", "--lon", "80", "--tol-m", "1e9"], "--tol-m"),
+    (["target", "--range-km", "100", "--tol-m", "10001"], "--tol-m"),
 ])
 def test_bad_arguments_exit_2(capsys, argv, needle):
     assert main(argv) == 2

@@ -259,6 +259,10 @@ def test_iteration_limit_is_not_converged():
     assert code == cli.EXIT_NOT_CONVERGED == 4
     assert doc["status"] == "not_converged" and "iteration limit" in doc["reason"]
     assert doc["flight_status"] == "landed" and doc["iterations"] == len(doc["trials"])
+    # --max-iter counts every trial flight of the run (the reachability survey aside)
+    assert doc["iterations"] == 1 and doc["evaluations"] > 1
+    assert "after 1 iteration (trial flights;" in _cli(["target", "--lat", "25", "--lon", "80",
+                                                        "--max-iter", "1"])[1]
     # with more iterations the same target converges
     code, out, _ = _cli(["target", "--lat", "25", "--lon", "80", "--json"])
     assert code == 0 and json.loads(out)["status"] == "converged"

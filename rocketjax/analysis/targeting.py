@@ -58,7 +58,7 @@ class TargetResult(NamedTuple):
     landing_lat_deg: float  # where rocketjax's flight lands with those angles
     landing_lon_deg: float
     miss_m: float  # great-circle miss (``solve_range``: |range - target range|)
-    iterations: int  # trial flights after the first one
+    iterations: int  # trial flights after the first one (at most max_iter; searches excluded)
     history: tuple  # miss at the start and after each iteration [m]
     branch: str | None  # "lofted" | "depressed" (sign of d range / d elevation at the solution)
     range_km: float = math.nan  # range of the solution's flight
@@ -646,15 +646,17 @@ def solve_target(params, cfg=SolverConfig(), target_lat_deg=0.0, target_lon_deg=
     azimuth pointing at the target (corrected by the deflection of the closest landing) is
     examined with :func:`reach_along_azimuth`: when no coasting landing lies at the target's
     distance on either branch (or on ``branch``), the target is ``"unreachable"`` (the reason
-    says why); otherwise the iteration starts again (``max_iter`` more trials) from the
-    elevation of that distance, and ``"not_converged"`` means it ran out of trials.
+    says why); otherwise the iteration goes on, with the trials left of ``max_iter``: a
+    safeguarded Newton search for the elevation of that distance along that azimuth, then the
+    trust-region iteration from there; ``"not_converged"`` means it ran out of trials.
 
     Args:
       params: ``FlightParams``: the vehicle, site and the starting azimuth/elevation.
       cfg: ``SolverConfig`` (static; the miss is measured with this flight).
       target_lat_deg, target_lon_deg: the target [deg].
       tol_m: converged when the great-circle miss is below this [m].
-      max_iter: most trial flights of each iteration.
+      max_iter: most trial flights in all (``iterations``; the flights of the reach survey
+        along the azimuth, which decides reachability, are not trials).
       branch: None (the branch the iteration reaches from the start), ``"lofted"`` or
         ``"depressed"`` (elevation kept on that side of the maximum-range elevation along the
         starting azimuth, starting from the mirror image of the start elevation if needed).
@@ -694,25 +696,33 @@ def solve_target(params, cfg=SolverConfig(), target_lat_deg=0.0, target_lon_deg=
         n_eval += reach.evaluations
         ranges, brackets, reason = _reach_at(reach, bounds, dist_km, az_t, branch, tol_m)
         unreachable = not brackets
-        if brackets:
-            # the elevation of the target's distance along that azimuth, then the 2-D iteration
+        left = int(max_iter) - len(trials)
+        if brackets and left > 0:
+            # the elevation of the target's distance along that azimuth, then the 2-D iteration,
+            # with the trials left
             fl = _Flights(p, cfg, az_t)
             fl.cache.update({q.el: q for q in reach.points})
             near = []
             a, b = brackets[0]
-            _solve_bracket(fl, a, b, dist_km, 1e3 * max(tol_m, 1.0), max_iter, near.append)
+            got = _solve_bracket(fl, a, b, dist_km, 1e3 * max(tol_m, 1.0), left, near.append)
             best = min(near + [a, b], key=lambda q: abs(q.range_km - dist_km) if q.ok else 1e300)
             n_eval += len(near)
-            x1 = jnp.array([az_t, min(max(best.el, bounds[0]), bounds[1])], dtype=jnp.float64)
-            s2, trials2, history2, n = _lm(p, x1, tgt, cfg, tol_m, max_iter, delta0_deg, eb)
-            n_eval += n
-            trials += trials2
-            history += history2[1:]
-            if bool(s2.done) or not bool(s.ev.ok) or (bool(s2.ev.ok) and s2.miss < s.miss):
-                s = s2
-            if not bool(s.done):
-                reason = (f"the iteration limit came first (--max-iter {int(max_iter)}): the "
-                          "target lies within reach, start closer or allow more iterations")
+            for e, miss, q in got:  # trials of the search along the azimuth (range misses)
+                trials.append((az_t, e, miss, q is best))
+                history.append(history[-1])
+            left -= len(got)
+            if left > 0:
+                x1 = jnp.array([az_t, min(max(best.el, bounds[0]), bounds[1])],
+                               dtype=jnp.float64)
+                s2, trials2, history2, n = _lm(p, x1, tgt, cfg, tol_m, left, delta0_deg, eb)
+                n_eval += n
+                trials += trials2
+                history += history2[1:]
+                if bool(s2.done) or not bool(s.ev.ok) or (bool(s2.ev.ok) and s2.miss < s.miss):
+                    s = s2
+        if brackets and not bool(s.done):
+            reason = (f"the iteration limit came first (--max-iter {int(max_iter)}): the "
+                      "target lies within reach, start closer or allow more iterations")
     ok = bool(s.ev.ok)
     az, el = float(s.x[0]), float(s.x[1])
     status, flight_status, est, reason = _verdict(p, cfg, az, el, bool(s.done), reason,
@@ -855,7 +865,7 @@ def solve_range(params, cfg=SolverConfig(), range_km=1000.0, *, tol_m=1.0, max_i
         if brackets:
             start_side = _branch_name(el_start, el_max, math.nan) if el_max is not None else None
             brackets.sort(key=lambda ab: _branch_name(ab[0].el, el_max, ab[0].g) != start_side)
-            budget = int(max_iter)
+            budget = int(max_iter) - len(trials)  # the trials left
             for a, b in brackets:
                 if budget <= 0 or (best is not None and best[0] < tol_m):
                     break

@@ -42,6 +42,10 @@ DESCRIPTION = ("Launch azimuth and elevation that land on a target (or the eleva
                "--out DIR writes target.json.")
 
 
+MAX_ITER = 64  # --max-iter at most
+MAX_TOL_M = 10_000.0  # --tol-m at most [m]: a larger tolerance is no aim
+
+
 def add_arguments(p) -> None:
     p.add_argument("--lat", metavar="LAT", type=finite_float("--lat"), default=None,
                    help="target latitude [deg] in [-90, 90], with --lon")
@@ -56,9 +60,13 @@ def add_arguments(p) -> None:
                         "maximum range along the azimuth (default: the branch reached from the "
                         "scenario's angles, then the other one)")
     p.add_argument("--tol-m", metavar="M", dest="tol_m", type=finite_float("--tol-m"),
-                   default=1.0, help="converged when the miss is below M metres")
+                   default=1.0, help=f"converged when the miss is below M metres, 0 < M <= "
+                   f"{MAX_TOL_M:g}")
     p.add_argument("--max-iter", metavar="K", dest="max_iter", type=positive_int("--max-iter"),
-                   default=None, help="most trial flights of the iteration, 1 to 64 (default: "
+                   default=None, help=f"most iterations in all, 1 to {MAX_ITER}, each one trial "
+                   "flight (the trust-region steps, and when they do not converge the search "
+                   "along the azimuth that points at the target and the steps from there; the "
+                   "survey of that azimuth that decides reachability is not counted) (default: "
                    "10); with --robust, most Levenberg-Marquardt iterations (default: 20)")
     p.add_argument("--robust", action="store_true",
                    help="aim the Monte Carlo MEAN landing point of --samples draws of the "
@@ -113,11 +121,13 @@ def run(scenario, args) -> CommandResult:
         raise UsageError(f"target: --range-km must be in (0, {MAX_RANGE_KM:.3f}] (no point on "
                          f"the Earth is farther than half its circumference), got {rng:g}")
     tol_m = float(getattr(args, "tol_m", 1.0))
-    if not tol_m > 0:
-        raise UsageError(f"target: --tol-m must be positive, got {tol_m:g}")
+    if not 0 < tol_m <= MAX_TOL_M:
+        raise UsageError(f"target: --tol-m must be in (0, {MAX_TOL_M:g}] metres, got {tol_m:g}")
+    max_iter = getattr(args, "max_iter", None)
+    if max_iter is not None and not 1 <= max_iter <= MAX_ITER:
+        raise UsageError(f"target: --max-iter must be in [1, {MAX_ITER}], got {max_iter}")
     robust, wind_corr = getattr(args, "robust", False), getattr(args, "wind_correction", False)
     _check_aiming_options(scenario, args, robust, wind_corr, rng)
-    max_iter = getattr(args, "max_iter", None)
     if robust:
         result = _robust(scenario, args, lat, lon, rng, tol_m, max_iter or 20)
     else:
@@ -155,7 +165,9 @@ def _plain(scenario, args, lat, lon, rng, tol_m, max_iter) -> CommandResult:
                  f"{res.elevation_deg:.8f} deg ({res.branch or 'no'} branch)")
     lines.append(f"  lands at {_fmt_latlon(res.landing_lat_deg, res.landing_lon_deg)}, range "
                  f"{_fmt_km(res.range_km)}, miss {_fmt_miss(res.miss_m)} after {res.iterations} "
-                 f"iterations ({res.evaluations} flights, {result.elapsed_s:.2f} s)")
+                 f"iteration{'' if res.iterations == 1 else 's'} (trial flights; "
+                 f"{res.evaluations} flights in all, with the reachability survey, "
+                 f"{result.elapsed_s:.2f} s)")
     est = res.landing_error_estimate_m
     lines.append(f"  flight status {res.flight_status}" + (
         f", landing error estimate {est:.3g} m" if math.isfinite(est) else ""))
