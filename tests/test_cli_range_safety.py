@@ -297,9 +297,8 @@ def test_probability_ellipses_in_the_text_and_the_maps(fp_run, files):
     assert len(marks) == 2 and all(pm.find("{*}MultiGeometry") is not None for pm in marks)
     assert (out / "footprint.png").stat().st_size > 0
     # the text report: the ellipses of the given probabilities and the zones table
-    code, text, _ = run_cli(["footprint", files / "sc.toml", "--samples", FP_SAMPLES,
-                             "--method", "linear", "--zones", files / "zones.geojson",
-                             "--probability", 0.999])
+    code, text, _ = run_cli(["footprint", files / "sc.toml", "--method", "linear",
+                             "--zones", files / "zones.geojson", "--probability", 0.999])
     assert code == 0
     assert "3.717  0.9990" in text
     assert "across 180" in text and "ring" in text and "linear" in text

@@ -483,7 +483,7 @@ def test_sigterm_keeps_finished_chunks_and_leaves_no_temporaries(small_toml, tmp
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143, err
-    assert "terminated" in err and "Traceback" not in err
+    assert "terminated" in err and "Traceback" not in err and "done in" not in err
     assert list((out / "chunks").glob("chunk_*.npz"))
     assert not list(out.glob(".*.tmp*")) and not list((out / "chunks").glob(".*.tmp*"))
     assert not json.loads((out / "run.json").read_text())["complete"]

@@ -123,12 +123,13 @@ class IIPCorridor:
 
 def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float = 1.0,
                  drag: bool = False, chunk: int | None = None, devices=None,
-                 store=None) -> IIPCorridor:
+                 store=None, guard=None) -> IIPCorridor:
     """The IIP corridor of ``n_samples`` Monte Carlo samples (the same draws as ``footprint``
     with that seed) at the nominal's cut times; see the module docstring. The flights are the
     (sample, cut time) pairs, sample-major, in chunks of ``chunk`` (default at most 8,192);
     ``store`` (``runner.ChunkStore``): finished chunks are saved there, and loaded instead of
-    flown when present (a resumed run; the results do not depend on it)."""
+    flown when present (a resumed run; the results do not depend on it); ``guard``: as
+    ``runner.run_batches``'s (a check of the projected time)."""
     from shapely.geometry import Polygon
     from shapely.ops import unary_union
 
@@ -158,7 +159,7 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
     n = int(n_samples) * k
     stats = RunStats()
     chunks = run_batches(base, names, values_fn, n, chunk or min(n, 8192), _cfg(scenario, drag),
-                         devices=devices, store=store, stats=stats)
+                         devices=devices, store=store, stats=stats, guard=guard)
     lat = np.full(n, np.nan)
     lon = np.full(n, np.nan)
     for ch in chunks:

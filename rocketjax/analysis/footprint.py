@@ -234,7 +234,8 @@ def _nominal(scenario, cfg, devices, batch=None, samples=None):
 
 def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "mc", *,
                 chunk: int | None = None, store: ChunkStore | None = None,
-                progress: bool | None = None, devices=None, remote=None) -> MonteCarloResult:
+                progress: bool | None = None, devices=None, remote=None,
+                guard=None) -> MonteCarloResult:
     """The landing footprint of ``scenario`` under its ``[dispersion]``.
 
     Args:
@@ -251,6 +252,7 @@ def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "
       devices: the devices to shard the batches over (default ``jax.devices()``).
       remote: chunks flown by other processes (``runner.run_batches``'s ``remote``; the
         command line's multi-process runs, ``rocketjax.cli.distributed``).
+      guard: ``runner.run_batches``'s ``guard`` (a check of the projected time).
     Returns:
       :class:`MonteCarloResult`.
     Raises:
@@ -272,7 +274,7 @@ def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "
     if method in ("mc", "both"):
         chunk = max(1, min(default_chunk(n, devices) if chunk is None else int(chunk), n))
         chunks = run_samples(scenario, n, seed, chunk, cfg=cfg, store=store, progress=progress,
-                             stats=stats, devices=devices, remote=remote)
+                             stats=stats, devices=devices, remote=remote, guard=guard)
         samples = collect_samples(chunks, n, scenario.params(), sample_names(scenario.dispersion),
                                   chunk, store=store, earth=cfg.model.earth)
         mc = mc_statistics(samples.outputs, beyond=samples.beyond, earth=cfg.model.earth)

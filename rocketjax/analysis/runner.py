@@ -236,15 +236,16 @@ class LineProgress:
         self.total, self.unit = int(total), unit
         self.stream = stream if stream is not None else sys.stderr
         self.done = 0
+        self.flown = 0  # of ``done``: flown in this run (not loaded from a resumed run's chunks)
         self.t0 = time.perf_counter()
-        self.t_first = None  # after the first chunk (compilation excluded from the rate)
+        self.t_first = None  # after the first flown chunk (compilation excluded from the rate)
         self.n_first = 0
         self.last = None
 
     def _rate(self, now):
-        if self.t_first is None or now <= self.t_first or self.done <= self.n_first:
+        if self.t_first is None or now <= self.t_first or self.flown <= self.n_first:
             return None
-        return (self.done - self.n_first) / (now - self.t_first)
+        return (self.flown - self.n_first) / (now - self.t_first)
 
     def _line(self, now, final=False):
         rate = self._rate(now)
@@ -258,13 +259,18 @@ class LineProgress:
         print(text, file=self.stream, flush=True)
         self.last = now
 
-    def update(self, n: int) -> None:
+    def update(self, n: int, flown: bool = True) -> None:
+        """``n`` more flights done: flown here, or (``flown=False``) loaded from the finished
+        chunks of a resumed run, which count as done but not in the rate."""
         now = time.perf_counter()
         self.done += int(n)
+        if not flown:
+            return
+        self.flown += int(n)
         if self.done >= self.total:
             return
         if self.t_first is None:  # the first chunk carries the compilation: no rate yet
-            self.t_first, self.n_first = now, self.done
+            self.t_first, self.n_first = now, self.flown
             if now - self.t0 >= PROGRESS_EVERY_S:
                 self._line(now)
             return
@@ -276,17 +282,35 @@ class LineProgress:
         elif now - self.last >= PROGRESS_EVERY_S:
             self._line(now)
 
-    def close(self) -> None:
-        if self.last is not None:
+    def close(self, completed: bool = True) -> None:
+        """The last line ("done in ...") of a run that printed any; none for a run that stopped
+        before its end (an interrupt, an error: the command says what happened)."""
+        if self.last is not None and completed:
             self._line(time.perf_counter(), final=True)
 
 
 class _NoProgress:
-    def update(self, n):
+    def update(self, n, flown=True):
         pass
 
-    def close(self):
+    def close(self, completed=True):
         pass
+
+
+class _Bar:
+    """The tqdm bar, with the interface of :class:`LineProgress`."""
+
+    def __init__(self, total):
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, file=sys.stderr, unit="flight", dynamic_ncols=True,
+                        leave=False)
+
+    def update(self, n, flown=True):
+        self.bar.update(n)
+
+    def close(self, completed=True):
+        self.bar.close()
 
 
 def _progress(total, enabled):
@@ -298,16 +322,15 @@ def _progress(total, enabled):
         return LineProgress(total)
     if not enabled:
         return _NoProgress()
-    from tqdm import tqdm
-
-    return tqdm(total=total, file=sys.stderr, unit="flight", dynamic_ncols=True, leave=False)
+    return _Bar(total)
 
 
 def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int], dict], n: int,
                 chunk: int, cfg: SolverConfig, *, store: ChunkStore | None = None,
                 progress: bool | str | None = None, stats: RunStats | None = None,
                 devices=None, pad_to: int | None = None,
-                step_scales=None, indices=None, remote=None) -> Iterator[Chunk]:
+                step_scales=None, indices=None, remote=None,
+                guard: Callable[[int, float], None] | None = None) -> Iterator[Chunk]:
     """Fly ``n`` flights in chunks of ``chunk``, yielding each finished :class:`Chunk` in order.
 
     Args:
@@ -331,6 +354,9 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
       remote: ``(index, start, count) -> Chunk | None``, asked for every chunk the store does
         not hold before it is flown: a chunk flown by another process (the command line's
         ``cli.distributed``), used as it is (and saved to the store), or None to fly it here.
+      guard: ``(flights left, flights per second) -> None``, called after every chunk flown
+        here from the second one on (the first carries the compilation; chunks loaded from the
+        store are not in the rate); it raises to stop the run, e.g. one projected too long.
 
     Samples without a ground impact point (``common.has_impact_point``: status no_impact,
     nonfinite or step_limit) get NaN landing latitude, longitude and range. Invalid inputs
@@ -422,6 +448,11 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
         stats.n_flown += c
         return ch
 
+    completed = False
+    total = sum(min(chunk, n - i * chunk) for i in order)
+    done = flown = 0
+    t_first = None  # after the first chunk flown here (it carries the compilation)
+    n_first = 0
     try:
         if order:
             pending = start_chunk(order[0])
@@ -430,10 +461,19 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
             ch = finish_chunk(pending)
             pending = nxt
             stats.n_chunks += 1
-            bar.update(ch.count)
+            done += ch.count
+            bar.update(ch.count, flown=not ch.from_store)
+            if not ch.from_store:
+                flown += ch.count
+                now = time.perf_counter()
+                if t_first is None:
+                    t_first, n_first = now, flown
+                elif guard is not None and done < total and now > t_first:
+                    guard(total - done, (flown - n_first) / (now - t_first))
             yield ch
+        completed = True
     finally:
-        bar.close()
+        bar.close(completed)
         stats.loop_s += time.perf_counter() - t_loop - compile_s
 
 
@@ -445,14 +485,15 @@ def sample_names(spec) -> tuple:
 def run_samples(scenario, n: int, seed: int, chunk: int | None = None, *,
                 cfg: SolverConfig | None = None, store: ChunkStore | None = None,
                 progress: bool | None = None, stats: RunStats | None = None,
-                devices=None, indices=None, remote=None) -> Iterator[Chunk]:
+                devices=None, indices=None, remote=None, guard=None) -> Iterator[Chunk]:
     """Monte Carlo flights of ``scenario`` under its dispersion, chunk by chunk (see module doc).
 
     Args:
       scenario: a ``Scenario``.
       n: number of samples; ``seed``: the run's seed; ``chunk``: flights per chunk (None: auto).
       cfg: solver settings (default ``scenario.solver``).
-      indices, remote: as :func:`run_batches` (a share of the chunks; chunks flown elsewhere).
+      indices, remote, guard: as :func:`run_batches` (a share of the chunks; chunks flown
+        elsewhere; a check of the projected time).
     Yields:
       :class:`Chunk` with ``inputs`` the values flown of every dispersed key.
     """
@@ -475,7 +516,7 @@ def run_samples(scenario, n: int, seed: int, chunk: int | None = None, *,
         def values_fn(s, c):
             return {"cd": np.full(c, float(base.cd))}
     return run_batches(base, names, values_fn, n, chunk, cfg, store=store, progress=progress,
-                       stats=stats, devices=devices, indices=indices, remote=remote)
+                       stats=stats, devices=devices, indices=indices, remote=remote, guard=guard)
 
 
 def fly_rows(base: FlightParams, rows: dict, cfg: SolverConfig, chunk: int = 1024,

@@ -7,8 +7,6 @@ SHA-256 of every file the scenario read) and its finished chunks under ``DIR/chu
 
 from __future__ import annotations
 
-import dataclasses
-import json
 import math
 import sys
 import time
@@ -19,18 +17,20 @@ import numpy as np
 
 from rocketjax.analysis import footprint_stats
 from rocketjax.analysis.footprint import METHODS, monte_carlo, run_estimate
-from rocketjax.analysis.runner import ChunkStore, default_chunk, sample_names
-from rocketjax.cli import distributed
+from rocketjax.analysis.runner import default_chunk, sample_names
+from rocketjax.cli import distributed, runstore
+from rocketjax.cli.runstore import prepare_run_store
 from rocketjax.cli.shell import CommandResult, UsageError, open_probability, positive_int
 from rocketjax.io import products
-from rocketjax.io.jsonfile import remove_stale_temporaries, write_json
+from rocketjax.io.jsonfile import write_json
 from rocketjax.io.products import write_footprint_files
-from rocketjax.scenario.loader import scenario_hash
 
-__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "estimate_warnings"]
+__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "estimate_warnings",
+           "prepare_run_store"]
 
 NAME = "footprint"
 LONG_RUN_SAMPLES = 1_000_000  # runs of at least this many samples state their cost up front
+DEFAULT_SAMPLES = 10_000
 HELP = "Monte Carlo / linear-covariance landing footprint"
 DESCRIPTION = ("The landing footprint under the scenario's [dispersion]: Monte Carlo samples "
                "(sample i depends only on the seed and i) and/or the linear-covariance footprint "
@@ -41,10 +41,12 @@ DESCRIPTION = ("The landing footprint under the scenario's [dispersion]: Monte C
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--samples", metavar="N", type=positive_int("--samples"), default=10000,
-                   help="Monte Carlo samples")
-    p.add_argument("--seed", metavar="S", type=int, default=0,
-                   help="seed of the draws, 0 <= S < 2**63; sample i depends only on (S, i)")
+    p.add_argument("--samples", metavar="N", type=positive_int("--samples"), default=None,
+                   help=f"Monte Carlo samples, at most {runstore.MAX_SAMPLES:,} (default: "
+                        f"{DEFAULT_SAMPLES})")
+    p.add_argument("--seed", metavar="S", type=int, default=None,
+                   help="seed of the draws, 0 <= S < 2**63; sample i depends only on (S, i) "
+                        "(default: 0)")
     p.add_argument("--chunk", metavar="C", type=positive_int("--chunk"), default=None,
                    help="samples per chunk, the unit of --resume and of the progress lines; the "
                         "results do not depend on it (default: 4 x 1,024 per device, at most N)")
@@ -54,6 +56,7 @@ def add_arguments(p) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run in --out DIR with the same arguments "
                         "(finished chunks are loaded, the rest flown)")
+    runstore.add_arguments(p)
     add_range_safety_arguments(p)
     distributed.add_arguments(p)
 
@@ -145,65 +148,13 @@ def zone_lines(doc) -> list[str]:
     return L
 
 
-def _prepare_store(out: Path, scenario, n, seed, chunk_arg, resume, devices):
+def _prepare_store(out: Path, scenario, n, seed, chunk_arg, resume, devices, args, files):
     """Validate or start ``run.json`` and the chunk store. Returns (store, chunk, record)."""
     return prepare_run_store(out, scenario, n, seed, chunk_arg, resume,
                              default_chunk(n, devices), command="footprint",
-                             outputs=("samples.csv", "summary.json"))
-
-
-def prepare_run_store(out: Path, scenario, n, seed, chunk_arg, resume, chunk_default, *,
-                      command, outputs, extra=None, rows=None):
-    """Validate (``resume``) or start the ``run.json`` of a chunked Monte Carlo run in ``out``
-    and its chunk store (``runner.ChunkStore``). Returns (store, chunk, record).
-
-    ``record`` holds the command, ``n_samples`` = ``n``, the seed, the scenario's hash, source,
-    dispersed keys and files, ``extra`` (name -> (value, option): settings a resumed run must
-    repeat, e.g. the cut times of ``iip``) and the chunk (``chunk_arg``, else ``chunk_default``,
-    at most ``rows`` (default ``n``), the number of flights). Temporary files that a killed run
-    left behind (of ``outputs``, ``run.json`` and the chunks; of processes no longer running)
-    are removed first. A resumed run with other arguments is a one-line UsageError."""
-    remove_stale_temporaries(out, tuple(outputs) + ("run.json",))
-    remove_stale_temporaries(out / "chunks", ("chunk_*.npz",))
-    run_path = out / "run.json"
-    extra = dict(extra or {})
-    record = {"command": command, "format": 1, "n_samples": int(n), "seed": int(seed),
-              "scenario_sha256": scenario_hash(scenario), "scenario_source": scenario.source,
-              "dispersed": list(sample_names(scenario.dispersion)),
-              "files": [dataclasses.asdict(f) for f in scenario.files]}
-    record.update({k: v for k, (v, _) in extra.items()})
-    if resume:
-        if not run_path.exists():
-            raise UsageError(f"--resume: no run to resume in {out} (no run.json)")
-        try:
-            old = json.loads(run_path.read_text())
-        except (OSError, ValueError):
-            raise UsageError(f"--resume: {run_path} is unreadable") from None
-        if old.get("command") != command or old.get("format") != 1:
-            raise UsageError(f"--resume: {run_path} is not a {command} run")
-        options = [("n_samples", "--samples"), ("seed", "--seed")]
-        options += [(k, opt) for k, (_, opt) in extra.items()]
-        for key, opt in options:
-            if old.get(key) != record[key]:
-                raise UsageError(f"--resume: {opt} {record[key]} differs from the run in {out} "
-                                 f"({opt} {old.get(key)})")
-        if old.get("scenario_sha256") != record["scenario_sha256"]:
-            raise UsageError(f"--resume: the scenario differs from the one of the run in {out}")
-        chunk = old.get("chunk")
-        if chunk_arg is not None and chunk_arg != chunk:
-            raise UsageError(f"--resume: --chunk {chunk_arg} differs from the run in {out} "
-                             f"(--chunk {chunk})")
-        store = ChunkStore(out)
-        record["chunk"] = chunk
-    else:
-        chunk = chunk_default if chunk_arg is None else int(chunk_arg)
-        chunk = max(1, min(chunk, int(n if rows is None else rows)))
-        store = ChunkStore(out)
-        store.clear()
-        record["chunk"] = chunk
-    record["complete"] = False
-    write_json(run_path, record)
-    return store, chunk, record
+                             outputs=("samples.csv", "summary.json"),
+                             overwrite=bool(getattr(args, "overwrite", False)),
+                             arguments=runstore.run_arguments(args), files=files)
 
 
 _PERCENTILE_ROWS = (("apogee_km", "km", 1.0, "{:12.3f}"), ("max_q_pa", "kPa", 1e-3, "{:12.3f}"),
@@ -306,6 +257,9 @@ def _text_report(doc) -> str:
     if doc.get("map_points_left_out"):
         L.append(f"  footprint.kml/.geojson: the {doc['n_samples']:,} sample points are left out "
                  f"(written for runs of at most {doc['map_points_max']:,} samples)")
+    if doc.get("n_resumed"):
+        L.append(f"  resumed: {doc['n_resumed']:,} samples loaded from the run's finished chunks, "
+                 f"{doc['n_samples'] - doc['n_resumed']:,} flown now")
     if doc.get("flights_per_s"):
         L.append(f"  {doc['flights_per_s']:.0f} flights/s (compilation {doc['compile_s']:.2f} s "
                  f"excluded), {doc['n_devices']} device(s), chunk {doc['chunk']}")
@@ -353,9 +307,40 @@ def estimate_warnings(doc) -> list[str]:
     return []
 
 
+def check_options(args) -> None:
+    """Options that do nothing in the combination given, and out-of-range ones, are bad input;
+    fills in the defaults of ``samples`` (10,000) and ``seed`` (0)."""
+    linear = getattr(args, "method", "mc") == "linear"
+    out = getattr(args, "out", None)
+    given = [("--samples", getattr(args, "samples", None) is not None),
+             ("--seed", getattr(args, "seed", None) is not None),
+             ("--chunk", getattr(args, "chunk", None) is not None),
+             ("--resume", bool(getattr(args, "resume", False))),
+             ("--overwrite", bool(getattr(args, "overwrite", False))),
+             ("--yes", bool(getattr(args, "yes", False)))]
+    if linear:
+        for opt, on in given:
+            if on:
+                raise UsageError(f"{opt} does nothing with --method linear (no Monte Carlo "
+                                 "samples are flown)")
+    if getattr(args, "resume", False) and out is None:
+        raise UsageError("--resume needs --out DIR (the directory of the interrupted run)")
+    if getattr(args, "overwrite", False) and out is None:
+        raise UsageError("--overwrite needs --out DIR (the folder whose run it replaces)")
+    if getattr(args, "overwrite", False) and getattr(args, "resume", False):
+        raise UsageError("--overwrite and --resume: give one (replace the run in --out DIR, or "
+                         "continue it)")
+    if getattr(args, "samples", None) is None:
+        args.samples = DEFAULT_SAMPLES
+    if getattr(args, "seed", None) is None:
+        args.seed = 0
+    runstore.check_samples(int(args.samples))
+
+
 def run(scenario, args) -> CommandResult:
     """The command on parsed arguments (``samples``, ``seed``, ``chunk``, ``method``,
-    ``resume``, ``out``; a multi-process run: ``cli.distributed``)."""
+    ``resume``, ``overwrite``, ``yes``, ``out``; a multi-process run: ``cli.distributed``)."""
+    check_options(args)
     cluster = link = None
     if distributed.requested(args):
         if not distributed.in_child():  # the command watches a child that does the work
@@ -369,26 +354,29 @@ def run(scenario, args) -> CommandResult:
     out = Path(args.out) if args.out is not None else None
     if not 0 <= seed < 2**63:
         raise UsageError(f"--seed must be in [0, 2**63), got {seed}")
-    if resume and out is None:
-        raise UsageError("--resume needs --out DIR (the directory of the interrupted run)")
-    if resume and method == "linear":
-        raise UsageError("--resume: --method linear has no Monte Carlo run to resume")
     zones = load_zone_file(args)
+    files = [] if zones is None else [runstore.file_record("zones", args.zones)]
     devices = jax.local_devices()
     store = record = None
     chunk = chunk_arg
     if out is not None and method != "linear":
-        store, chunk, record = _prepare_store(out, scenario, n, seed, chunk_arg, resume, devices)
+        store, chunk, record = _prepare_store(out, scenario, n, seed, chunk_arg, resume, devices,
+                                              args, files)
+        if resume:
+            print(runstore.resume_line(out, runstore.finished_count(out, n, chunk), n),
+                  file=sys.stderr, flush=True)
     if method != "linear" and n >= LONG_RUN_SAMPLES:
         print(_cost_line(n, len(scenario.dispersion.names()) or 1, store is not None),
               file=sys.stderr, flush=True)
+    guard = runstore.long_run_guard(n, "flights", out, bool(getattr(args, "yes", False)))
     remote = None
     if cluster is not None:  # process 0 of several: the others fly their share of the chunks
         chunk = max(1, min(chunk or default_chunk(n, devices), n))
         remote = distributed.Coordinator(cluster, link, scenario, n, seed, chunk, method,
                                          sample_names(scenario.dispersion), store, out)
     result = monte_carlo(scenario, n, seed, method, chunk=chunk, store=store,
-                         progress=getattr(args, "progress", None), devices=devices, remote=remote)
+                         progress=getattr(args, "progress", None), devices=devices, remote=remote,
+                         guard=guard)
     doc_extra = {}
     if remote is not None:
         remote.finish()

@@ -10,6 +10,7 @@ area they sweep).
 from __future__ import annotations
 
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -18,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rocketjax.analysis.corridor import CORRIDOR_SIGMA, iip_corridor, iip_trace
+from rocketjax.cli import runstore
 from rocketjax.cli.shell import CommandResult, UsageError, positive_float, positive_int
 from rocketjax.core.common import DEG
 from rocketjax.io.jsonfile import write_json
@@ -48,8 +50,9 @@ def add_arguments(p) -> None:
     p.add_argument("--samples", metavar="N", type=positive_int("--samples"), default=None,
                    help="Monte Carlo samples of the scenario's [dispersion] for the dispersed "
                         "corridor (default: none, the nominal trace only)")
-    p.add_argument("--seed", metavar="S", type=int, default=0,
-                   help="seed of the draws, 0 <= S < 2**63; the same draws as footprint's")
+    p.add_argument("--seed", metavar="S", type=int, default=None,
+                   help="with --samples: seed of the draws, 0 <= S < 2**63; the same draws as "
+                        "footprint's (default: 0)")
     p.add_argument("--chunk", metavar="C", type=positive_int("--chunk"), default=None,
                    help="flights (sample x cut time) per batch of the corridor, the unit of "
                         "--resume; the results do not depend on it (default: at most 8,192)")
@@ -57,6 +60,7 @@ def add_arguments(p) -> None:
                    help="with --samples and --out DIR: continue an interrupted corridor run in "
                         "DIR with the same arguments (finished chunks are loaded, the rest "
                         "flown)")
+    runstore.add_arguments(p)
 
 
 @jax.jit
@@ -136,6 +140,9 @@ def _text_report(doc) -> str:
         L.append(f"  corridor: {cor['n_samples']:,} Monte Carlo samples (seed {cor['seed']}), "
                  f"{cor['sigma']:g}-sigma ellipses ({100 * cor['probability']:.1f} %) of the IIP "
                  f"at each cut time; their envelope has {cor['envelope_parts']} part(s)")
+        if cor.get("n_resumed"):
+            L.append(f"  resumed: {cor['n_resumed']:,} flights (sample x cut time) loaded from "
+                     "the run's finished chunks")
         few = [e["cut_time_s"] for e in cor["ellipses"] if e["semi_major_km"] is None]
         if few:
             L.append(f"  fewer than 3 samples impact for the cut(s) at {few} s: no ellipse there")
@@ -145,10 +152,38 @@ def _text_report(doc) -> str:
     return "\n".join(L) + "\n"
 
 
+def _check_options(args) -> None:
+    """Options that do nothing without --samples (or --out) are bad input; ``seed`` defaults
+    to 0."""
+    samples, out = getattr(args, "samples", None), getattr(args, "out", None)
+    resume = bool(getattr(args, "resume", False))
+    overwrite = bool(getattr(args, "overwrite", False))
+    if resume and (out is None or samples is None):
+        raise UsageError("--resume needs --samples N and --out DIR (the directory of the "
+                         "interrupted corridor run)")
+    if samples is None:
+        for opt, on in (("--seed", getattr(args, "seed", None) is not None),
+                        ("--chunk", getattr(args, "chunk", None) is not None),
+                        ("--overwrite", overwrite), ("--yes", bool(getattr(args, "yes", False)))):
+            if on:
+                raise UsageError(f"{opt} does nothing without --samples N (the nominal trace "
+                                 "flies no Monte Carlo samples)")
+    else:
+        runstore.check_samples(int(samples))
+    if overwrite and out is None:
+        raise UsageError("--overwrite needs --out DIR (the folder whose run it replaces)")
+    if overwrite and resume:
+        raise UsageError("--overwrite and --resume: give one (replace the run in --out DIR, or "
+                         "continue it)")
+    if getattr(args, "seed", None) is None:
+        args.seed = 0
+
+
 def run(scenario, args) -> CommandResult:
     """The command on parsed arguments (``every_s``, ``drag``, ``samples``, ``seed``, ``chunk``,
     ``out``)."""
     t_start = time.perf_counter()
+    _check_options(args)
     seed = int(args.seed)
     if not 0 <= seed < 2**63:
         raise UsageError(f"--seed must be in [0, 2**63), got {seed}")
@@ -160,9 +195,6 @@ def run(scenario, args) -> CommandResult:
                          f"burnout at {burnout_s:.3f} s")
     out = Path(args.out) if args.out is not None else None
     resume = bool(getattr(args, "resume", False))
-    if resume and (out is None or args.samples is None):
-        raise UsageError("--resume needs --samples N and --out DIR (the directory of the "
-                         "interrupted corridor run)")
     trace = iip_trace(scenario, every_s, drag)
     points = trace.points()
     counts: dict = {}
@@ -176,14 +208,20 @@ def run(scenario, args) -> CommandResult:
         n = int(args.samples)
         store, chunk = None, args.chunk
         if out is not None:  # the chunks are kept, for --resume
-            from rocketjax.cli.footprint import prepare_run_store
-
             rows = n * len(points)
-            store, chunk, record = prepare_run_store(
+            store, chunk, record = runstore.prepare_run_store(
                 out, scenario, n, seed, args.chunk, resume, min(rows, 8192), command="iip",
                 outputs=("iip.json",), extra={"every_s": (every_s, "--every-s"),
-                                              "drag": (drag, "--drag")}, rows=rows)
-        cor = iip_corridor(scenario, n, seed, every_s, drag, chunk=chunk, store=store)
+                                              "drag": (drag, "--drag")}, rows=rows,
+                overwrite=bool(getattr(args, "overwrite", False)),
+                arguments=runstore.run_arguments(args))
+            if resume:
+                print(runstore.resume_line(out, runstore.finished_count(out, rows, chunk), rows,
+                                           "flights (sample x cut time)"),
+                      file=sys.stderr, flush=True)
+        guard = runstore.long_run_guard(n, "flights", out, bool(getattr(args, "yes", False)))
+        cor = iip_corridor(scenario, n, seed, every_s, drag, chunk=chunk, store=store,
+                           guard=guard)
         doc["corridor"] = corridor_dict(cor)
         if record is not None:
             record["complete"] = True
