@@ -247,3 +247,25 @@ def test_child_report_is_found_among_other_output():
     assert doc == {"a": [1, 2]} and stray == "a stray line"
     assert _json_report('[progress]{\n "a": 2}')[0] == {"a": 2}
     assert _json_report("no document")[0] is None
+
+
+def test_text_report_alone_on_stdout_with_several_devices_per_process(scen, tmp_path):
+    """Two devices per process start the runtime's CPU collectives (Gloo), whose C++ code writes
+    "[Gloo] Rank 0 is connected ..." to the process's stdout file descriptor: stdout must hold
+    the report alone (the runtime's lines go to its log)."""
+    env = _env()
+    env["ROCKETJAX_CPU_DEVICES"] = "2"
+    port = _free_port()
+    procs = [subprocess.Popen(
+        [sys.executable, "-m", "rocketjax", "footprint", str(scen), "--samples", str(2 * CHUNK),
+         "--chunk", str(CHUNK), "--num-processes", "2", "--process-id", str(pid),
+         "--coordinator", f"localhost:{port}", "--distributed-timeout", "60"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env)
+        for pid in (0, 1)]
+    (o0, e0), (o1, e1) = [p.communicate(timeout=300) for p in procs]
+    assert procs[0].returncode == 0 and procs[1].returncode == 0, e0 + e1
+    assert "Gloo" not in o0 + o1 and "Gloo" not in e0 + e1
+    assert o0.startswith("Landing footprint: ")
+    assert all(ln.startswith(("Landing footprint: ", "  ")) for ln in o0.splitlines()), o0
+    assert o1.splitlines() == [o1.strip()] and o1.startswith("rocketjax footprint: process 1 of 2")
+    assert "on 2 device(s)" in o1

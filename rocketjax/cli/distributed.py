@@ -386,11 +386,26 @@ class _Link:
             return []
 
 
+def _stdout_for_the_report_only() -> None:
+    """Keep this process's stdout for the command's report: the runtime's C++ code writes to file
+    descriptor 1 directly (the CPU collectives' Gloo prints "[Gloo] Rank 0 is connected to 1 peer
+    ranks ..." as the processes connect), so descriptor 1 becomes a copy of stderr, whose lines
+    the watching command sends to the runtime's log, and ``sys.stdout`` writes to a duplicate of
+    the original stdout, which only the report reaches."""
+    sys.stdout.flush()
+    report = os.dup(1)
+    os.dup2(2, 1)
+    sys.stdout = open(report, "w", encoding=sys.stdout.encoding or "utf-8",
+                      errors=sys.stdout.errors or "strict", closefd=True)
+
+
 def join(args) -> tuple[Cluster, _Link]:
     """Join the run (in the watched child): ``jax.distributed.initialize`` with the cluster the
-    watching command resolved. Call it before the first JAX computation."""
+    watching command resolved. Call it before the first JAX computation. From then on only the
+    report reaches this process's stdout (:func:`_stdout_for_the_report_only`)."""
     import jax
 
+    _stdout_for_the_report_only()
     cl = Cluster(**json.loads(os.environ[CHILD_ENV]))
     cl = Cluster(cl.num_processes, cl.process_id, cl.coordinator, cl.timeout_s,
                  tuple(cl.local_device_ids) if cl.local_device_ids else None)
