@@ -191,6 +191,7 @@ def test_run_projected_above_a_day_needs_yes(small_toml, tmp_path, capsys, monke
     (["iip", "--overwrite", "--out", "x"], "--overwrite"),
     (["iip", "--samples", "4", "--overwrite"], "--overwrite"),
     (["iip", "--resume", "--out", "x"], "--resume"),
+    (["iip", "--samples", "10000000", "--out", "x"], "more than 100,000,000"),  # x 77 cut times
 ])
 def test_options_that_do_nothing_are_refused(argv, needle, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

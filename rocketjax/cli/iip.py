@@ -38,6 +38,7 @@ DESCRIPTION = ("Instantaneous impact points (IIP): for a thrust cut at each cut 
                "ellipse of the IIP at each cut time and the area they sweep). --out DIR writes "
                "iip.csv, iip.kml, iip.geojson, iip.png, iip.json and, with --samples, "
                "corridor.geojson and corridor.kml.")
+MAX_CORRIDOR_FLIGHTS = 100_000_000  # --samples x cut times at most (16 bytes each in memory)
 TEXT_ROWS_MAX = 200  # the text lists at most this many cut times (evenly spread); JSON has all
 
 
@@ -206,6 +207,11 @@ def run(scenario, args) -> CommandResult:
     cor = record = None
     if args.samples is not None:
         n = int(args.samples)
+        if n * len(points) > MAX_CORRIDOR_FLIGHTS:
+            raise UsageError(f"--samples {n:,}: {n * len(points):,} flights ({n:,} samples x "
+                             f"{len(points)} cut times), more than {MAX_CORRIDOR_FLIGHTS:,} (the "
+                             "corridor holds every impact point in memory): fewer samples or a "
+                             "larger --every-s")
         store, chunk = None, args.chunk
         if out is not None:  # the chunks are kept, for --resume
             rows = n * len(points)
