@@ -55,6 +55,7 @@ def test_missing_file(capsys):
     (["target", "--lat", "25", "--lon", "80", "--robust", "--max-iter", "100"], "--max-iter"),
     (["target", "--lat", "25", "--lon", "80", "--tol-m", "1e9"], "--tol-m"),
     (["target", "--range-km", "100", "--tol-m", "10001"], "--tol-m"),
+    (["target", "--range-km", "100", "--robust", "--samples", "1000001"], "--samples"),
 ])
 def test_bad_arguments_exit_2(capsys, argv, needle):
     assert main(argv) == 2

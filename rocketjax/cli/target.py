@@ -44,6 +44,7 @@ DESCRIPTION = ("Launch azimuth and elevation that land on a target (or the eleva
 
 MAX_ITER = 64  # --max-iter at most
 MAX_TOL_M = 10_000.0  # --tol-m at most [m]: a larger tolerance is no aim
+MAX_ROBUST_SAMPLES = 1_000_000  # --robust --samples at most (all held in memory, every iteration)
 
 
 def add_arguments(p) -> None:
@@ -75,7 +76,8 @@ def add_arguments(p) -> None:
                         "S; the aimed angles' dispersion must be normal; with --range-km the "
                         "target is the point R km along the scenario's azimuth")
     p.add_argument("--samples", metavar="N", type=positive_int("--samples"), default=None,
-                   help="with --robust: Monte Carlo samples (default: 1000)")
+                   help=f"with --robust: Monte Carlo samples, at most {MAX_ROBUST_SAMPLES:,} "
+                        "(default: 1000)")
     p.add_argument("--seed", metavar="S", type=int, default=None,
                    help="with --robust: seed of the draws, 0 <= S < 2**63 (default: 0)")
     p.add_argument("--wind-correction", dest="wind_correction", action="store_true",
@@ -212,6 +214,10 @@ def _check_aiming_options(scenario, args, robust, wind_corr, rng) -> None:
         if getattr(args, "branch", None):
             raise UsageError("target: --branch does not go with --robust (the robust iteration "
                              "starts from the nominal aim)")
+        n = getattr(args, "samples", None)
+        if n is not None and n > MAX_ROBUST_SAMPLES:
+            raise UsageError(f"target: --samples must be at most {MAX_ROBUST_SAMPLES:,} with "
+                             f"--robust (every iteration flies them all at once), got {n:,}")
         seed = getattr(args, "seed", None)
         if seed is not None and not 0 <= seed < 2 ** 63:
             raise UsageError(f"target: --seed must be in [0, 2**63), got {seed}")
