@@ -185,6 +185,7 @@ def test_run_projected_above_a_day_needs_yes(small_toml, tmp_path, capsys, monke
     (["footprint", "--method", "linear", "--chunk", "8"], "--chunk"),
     (["footprint", "--method", "linear", "--yes"], "--yes"),
     (["footprint", "--method", "linear", "--resume", "--out", "x"], "--resume"),
+    (["footprint", "--samples", "8", "--distributed-timeout", "30"], "--distributed-timeout"),
     (["iip", "--chunk", "10"], "--chunk"),
     (["iip", "--seed", "3"], "--seed"),
     (["iip", "--yes"], "--yes"),

@@ -120,9 +120,10 @@ def add_arguments(p) -> None:
     g.add_argument("--distributed", action="store_true",
                    help="take N, I and the coordinator from the cluster "
                         "(jax.distributed.initialize's detection: SLURM, Open MPI, ...)")
-    g.add_argument("--distributed-timeout", metavar="S", type=float, default=DEFAULT_TIMEOUT_S,
+    g.add_argument("--distributed-timeout", metavar="S", type=float, default=None,
                    help="seconds to wait for every process to join (and for the coordinator to "
-                        "answer); a process silent this long counts as stopped")
+                        "answer); a process silent this long counts as stopped (default: "
+                        f"{DEFAULT_TIMEOUT_S:g})")
 
 
 def requested(args) -> bool:
@@ -147,7 +148,8 @@ def _host_port(text: str) -> tuple[str, int]:
 
 def resolve(args) -> Cluster:
     """The cluster of the command line (bad input: a one-line ``UsageError``)."""
-    timeout = float(args.distributed_timeout)
+    given = getattr(args, "distributed_timeout", None)
+    timeout = DEFAULT_TIMEOUT_S if given is None else float(given)
     if not (math.isfinite(timeout) and timeout > 0):
         raise UsageError(f"--distributed-timeout must be positive, got {args.distributed_timeout}")
     if getattr(args, "method", "mc") == "linear":

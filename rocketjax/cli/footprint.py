@@ -325,6 +325,10 @@ def check_options(args) -> None:
                                  "samples are flown)")
     if getattr(args, "resume", False) and out is None:
         raise UsageError("--resume needs --out DIR (the directory of the interrupted run)")
+    if getattr(args, "distributed_timeout", None) is not None and not distributed.requested(args):
+        raise UsageError("--distributed-timeout does nothing without a multi-process run "
+                         "(--num-processes N --process-id I --coordinator HOST:PORT, or "
+                         "--distributed)")
     if getattr(args, "overwrite", False) and out is None:
         raise UsageError("--overwrite needs --out DIR (the folder whose run it replaces)")
     if getattr(args, "overwrite", False) and getattr(args, "resume", False):
