@@ -137,3 +137,19 @@ def test_failed_command_leaves_no_out_directory(tmp_path, capsys):
     assert main(["footprint", "--seed", "-1", "--out", str(kept)]) == 2
     assert kept.is_dir()  # a folder that was there before stays
     capsys.readouterr()
+
+
+def test_exit_status_of_every_flight_status():
+    """6 for the results not to be trusted, 0 for the physical outcomes (said on stderr when not
+    a landing), for every status a flight can end with."""
+    from rocketjax.cli.shell import flight_exit_code, flight_status_note
+    from rocketjax.core.status import STATUS_NAMES
+
+    codes = {name: flight_exit_code(name) for name in STATUS_NAMES.values() if name != "flying"}
+    assert codes == {"landed": 0, "no_impact": 0, "impact_powered": 0, "nonfinite": 6,
+                     "step_limit": 6, "inaccurate": 6}
+    assert flight_status_note("landed") is None
+    for name in codes:
+        if name != "landed":
+            note = flight_status_note(name)
+            assert f"status {name}" in note and ("exit status 6" in note) == (codes[name] == 6)
