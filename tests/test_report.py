@@ -276,9 +276,11 @@ def test_figures_cope_with_any_accepted_flight(name, tmp_path, capsys, recwarn):
     path = tmp_path / f"{name}.toml"
     path.write_text(EXTREME[name])
     out = tmp_path / "out"
-    assert cli.main(["nominal", str(path), "--out", str(out)]) == 0
+    code = cli.main(["nominal", str(path), "--out", str(out)])
     text, err = capsys.readouterr()
     assert "Traceback" not in err
+    status = json.loads((out / "nominal.json").read_text())["status"]  # exit 6: not to be trusted
+    assert code == (6 if status in ("nonfinite", "inaccurate", "step_limit") else 0), status
     assert not [w for w in recwarn if "matplotlib" in str(w.filename) or
                 issubclass(w.category, UserWarning)], [str(w.message) for w in recwarn]
     for f in products.NOMINAL_FILES:
@@ -371,7 +373,7 @@ def test_reports_of_flights_that_do_not_land(status, tmp_path, capsys):
         assert doc["landing_error_estimate_m"] is None  # it does not come down
     if status == "nonfinite":
         assert "not to be used" in text and "No burnout" in text
-    assert "n/a m" not in text  # the estimate line says why it has no landing estimate
+    assert "n/a m" not in text and "n/a s" not in text  # no unit after a missing number
     if status != "impact_powered":
         assert "landing not estimated" in text
 

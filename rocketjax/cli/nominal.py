@@ -78,10 +78,15 @@ def _status_line(doc) -> str | None:
         est = doc.get("error_estimate") or {}
         return ("Status: inaccurate: the integration misses its accuracy goals (error estimate: "
                 f"{_landing_estimate(est.get('landing_m'))}, flight time "
-                f"{_fmt(est.get('flight_time_s'), '.3g')} s, apogee "
-                f"{_fmt(est.get('apogee_m'), '.3g')} m): no trustworthy landing point; finer "
+                f"{_unit(est.get('flight_time_s'), 's')}, apogee "
+                f"{_unit(est.get('apogee_m'), 'm')}): no trustworthy landing point; finer "
                 "[solver] settings (e.g. a smaller time_scale_fraction, more powered_steps) fix it")
     return f"Status: {st}"
+
+
+def _unit(x, unit) -> str:
+    """An estimate with its unit ("n/a (not finite)" without one)."""
+    return "n/a (not finite)" if x is None or not math.isfinite(x) else f"{x:.3g} {unit}"
 
 
 def _landing_estimate(land) -> str:
@@ -98,8 +103,8 @@ def format_estimate(doc) -> str:
     goals = est.get("goals") or {}
     return (f"Error estimate (the same flight at half the steps, 16/15 of the difference): "
             f"{_landing_estimate(est.get('landing_m'))}, flight time "
-            f"{_fmt(est.get('flight_time_s'), '.3g')} s, apogee "
-            f"{_fmt(est.get('apogee_m'), '.3g')} m (goals {goals.get('landing_m', 3):g} m, "
+            f"{_unit(est.get('flight_time_s'), 's')}, apogee "
+            f"{_unit(est.get('apogee_m'), 'm')} (goals {goals.get('landing_m', 3):g} m, "
             f"{goals.get('flight_time_s', 0.01):g} s, {goals.get('apogee_m', 2):g} m)")
 
 
