@@ -261,8 +261,8 @@ def test_iteration_limit_is_not_converged():
     assert doc["flight_status"] == "landed" and doc["iterations"] == len(doc["trials"])
     # --max-iter counts every trial flight of the run (the reachability survey aside)
     assert doc["iterations"] == 1 and doc["evaluations"] > 1
-    assert "after 1 iteration (trial flights;" in _cli(["target", "--lat", "25", "--lon", "80",
-                                                        "--max-iter", "1"])[1]
+    text = _cli(["target", "--lat", "25", "--lon", "80", "--max-iter", "1"])[1]
+    assert "after 1 iteration (one trial flight each;" in text
     # with more iterations the same target converges
     code, out, _ = _cli(["target", "--lat", "25", "--lon", "80", "--json"])
     assert code == 0 and json.loads(out)["status"] == "converged"

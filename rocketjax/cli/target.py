@@ -167,9 +167,8 @@ def _plain(scenario, args, lat, lon, rng, tol_m, max_iter) -> CommandResult:
                  f"{res.elevation_deg:.8f} deg ({res.branch or 'no'} branch)")
     lines.append(f"  lands at {_fmt_latlon(res.landing_lat_deg, res.landing_lon_deg)}, range "
                  f"{_fmt_km(res.range_km)}, miss {_fmt_miss(res.miss_m)} after {res.iterations} "
-                 f"iteration{'' if res.iterations == 1 else 's'} (trial flights; "
-                 f"{res.evaluations} flights in all, with the reachability survey, "
-                 f"{result.elapsed_s:.2f} s)")
+                 f"iteration{'' if res.iterations == 1 else 's'} (one trial flight each; "
+                 f"{res.evaluations} flights in all, {result.elapsed_s:.2f} s)")
     est = res.landing_error_estimate_m
     lines.append(f"  flight status {res.flight_status}" + (
         f", landing error estimate {est:.3g} m" if math.isfinite(est) else ""))
