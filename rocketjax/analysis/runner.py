@@ -307,7 +307,11 @@ class _Bar:
                         leave=False)
 
     def update(self, n, flown=True):
-        self.bar.update(n)
+        if flown:
+            self.bar.update(n)
+        else:  # loaded from a resumed run's chunks: done, but not in the rate
+            self.bar.n += n  # shown with the next flown chunk
+            self.bar.last_print_n = self.bar.n
 
     def close(self, completed=True):
         self.bar.close()
