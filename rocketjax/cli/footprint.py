@@ -18,7 +18,7 @@ import numpy as np
 from rocketjax.analysis import footprint_stats
 from rocketjax.analysis.footprint import METHODS, monte_carlo, run_estimate
 from rocketjax.analysis.runner import default_chunk, sample_names
-from rocketjax.cli import distributed, runstore
+from rocketjax.cli import distributed, risk, runstore
 from rocketjax.cli.runstore import prepare_run_store
 from rocketjax.cli.shell import CommandResult, UsageError, open_probability, positive_int
 from rocketjax.io import products
@@ -58,6 +58,7 @@ def add_arguments(p) -> None:
                         "(finished chunks are loaded, the rest flown)")
     runstore.add_arguments(p)
     add_range_safety_arguments(p)
+    risk.add_arguments(p)  # --population, --rare (cli.risk)
     distributed.add_arguments(p)
 
 
@@ -141,6 +142,7 @@ def zone_lines(doc) -> list[str]:
          f"    {'zone':<24} {'inside':>9} {'p_inside':>10} {'95 % interval':>23} "
          f"{'linear':>10}"]
     for z in rows:
+        z = {**z, **z.get("mc", {})}  # --rare: the Monte Carlo counts here (cli.risk)
         p = "n/a" if z["p_inside"] is None else f"{z['p_inside']:.6f}"
         lin = "n/a" if z["p_inside_linear"] is None else f"{z['p_inside_linear']:.6f}"
         L.append(f"    {z['name'][:24]:<24} {z['n_inside']:>9,} {p:>10} "
@@ -360,6 +362,9 @@ def run(scenario, args) -> CommandResult:
         raise UsageError(f"--seed must be in [0, 2**63), got {seed}")
     zones = load_zone_file(args)
     files = [] if zones is None else [runstore.file_record("zones", args.zones)]
+    risk_run = risk.prepare(args, scenario, zones)  # checked before anything flies
+    if getattr(args, "population", None) is not None:
+        files.append(runstore.file_record("population", args.population))
     devices = jax.local_devices()
     store = record = None
     chunk = chunk_arg
@@ -393,13 +398,15 @@ def run(scenario, args) -> CommandResult:
         if result.samples is not None and result.samples.n_kept < result.samples.n:
             doc["zones_n_samples"] = result.samples.n_kept
             doc["zones_subsample"] = f"the first {result.samples.n_kept:,} samples"
+    risk_files, risk_warnings = risk.finish(risk_run, result, doc, zones, out, seed=seed,
+                                            chunk=chunk, devices=devices)
     files = []
     if out is not None:
         if record is not None:
             record["complete"] = True
             write_json(out / "run.json", record)
         files = write_footprint_files(result, out, zones=zones,
-                                      zone_rows=doc.get("zones")) + ["summary.json"]
+                                      zone_rows=doc.get("zones")) + risk_files + ["summary.json"]
         doc["files"] = files
     if result.samples is not None and out is not None:
         doc["map_points_max"] = products.MAX_MAP_POINTS
@@ -407,6 +414,10 @@ def run(scenario, args) -> CommandResult:
     doc["elapsed_s"] = time.perf_counter() - t_start
     if out is not None:
         write_json(out / "summary.json", doc)
-    return CommandResult(json=doc, text=_text_report(doc), exit_code=0,
+    text = _text_report(doc)
+    if risk_run is not None:  # the risk lines before the timing lines
+        head, sep, tail = text.partition("  elapsed ")
+        text = head + "".join(f"{line}\n" for line in risk.text_lines(doc)) + sep + tail
+    return CommandResult(json=doc, text=text, exit_code=0,
                          files=[str(out / f) for f in files] if out is not None else [],
-                         warnings=estimate_warnings(doc))
+                         warnings=estimate_warnings(doc) + risk_warnings)
