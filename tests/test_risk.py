@@ -288,3 +288,96 @@ def test_rare_is_deterministic_whatever_the_chunking(near_linear):
     assert np.array_equal(a.samples["weight"], b.samples["weight"])
     c = rare_zone_probability(sc, zone, 600, 8, chunk=600)
     assert c.row["p_inside"] != a.row["p_inside"]
+
+
+def test_cli_rare_rows_fallback_and_rare_csv(tmp_path):
+    """--rare on the command line: the far zone by importance sampling, a zone about the nominal
+    landing by plain Monte Carlo (its design point the latent origin), rare.csv's weights."""
+    sc = scenario_from_dict({"solver": SOLVER, "dispersion": {
+        "azimuth_deg": 0.0005, "elevation_deg": 0.0001, "cd": 0.00003}})
+    far, p_lin = far_zone(sc, 5.0)
+    lin = linear_footprint(sc)
+    la, lo = lin["mean_lat_deg"], lin["mean_lon_deg"]
+    near = [[lo - 1, la - 1], [lo + 1, la - 1], [lo + 1, la + 1], [lo - 1, la + 1],
+            [lo - 1, la - 1]]
+    feats = [{"type": "Feature", "properties": {"name": "far"},
+              "geometry": {"type": "Polygon",
+                           "coordinates": [[list(c) for c in far.geometry.exterior.coords]]}},
+             {"type": "Feature", "properties": {"name": "near"},
+              "geometry": {"type": "Polygon", "coordinates": [near]}}]
+    (tmp_path / "z.geojson").write_text(json.dumps({"type": "FeatureCollection",
+                                                    "features": feats}))
+    (tmp_path / "sc.toml").write_text(SCENARIO + "[dispersion]\nazimuth_deg = 0.0005\n"
+                                      "elevation_deg = 0.0001\ncd = 0.00003\n")
+    code, out, err = run_cli(["footprint", tmp_path / "sc.toml", "--samples", 200,
+                              "--zones", tmp_path / "z.geojson", "--rare", "--rare-samples", 400,
+                              "--json", "--out", tmp_path / "out"])
+    assert code == 0, err
+    doc = json.loads(out)
+    far_row, near_row = doc["zones"]
+    assert far_row["method"] == "importance_sampling" and far_row["n_rare_samples"] == 400
+    assert far_row["ci95_low"] <= p_lin <= far_row["ci95_high"]
+    assert far_row["mc"]["n_inside"] == 0  # 200 plain samples see nothing at 3e-7
+    assert near_row["method"] == "monte_carlo" and near_row["beta"] == 0.0
+    assert near_row["p_inside"] == near_row["mc"]["p_inside"] == 1.0
+    assert near_row["design_point"]["cd"] == pytest.approx(0.3)
+    with open(tmp_path / "out" / "rare.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 400 and {r["zone"] for r in rows} == {"far"}
+    p = sum(float(r["weight"]) * int(r["inside"]) for r in rows) / 400
+    assert p == pytest.approx(far_row["p_inside"], rel=1e-12)
+    assert "rare.csv" in doc["files"]
+
+
+def test_rare_mixture_over_two_regions(near_linear):
+    """A MultiPolygon with a part on each side of the footprint: one design point per part, the
+    flights shared between them, the estimate the sum of the two linear probabilities."""
+    sc, zone, p_far = near_linear
+    lin = linear_footprint(sc)
+    lat0, lon0 = lin["mean_lat_deg"], lin["mean_lon_deg"]
+    ring = np.asarray(zone.geometry.exterior.coords)
+    # the far box mirrored through the mean (in lon/lat: the footprint is a few km across)
+    mirror = np.stack([2 * lon0 - ring[:, 0], 2 * lat0 - ring[:, 1]], axis=1)[::-1]
+    both = zones_from_geojson({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"name": "both sides"},
+         "geometry": {"type": "MultiPolygon", "coordinates": [[ring.tolist()],
+                                                              [mirror.tolist()]]}}]})[0]
+    p_lin = gaussian_zone_probability(both.geometry, lat0, lon0, lin["cov_en_km2"])
+    assert p_lin == pytest.approx(2 * p_far, rel=0.05)
+    r = rare_zone_probability(sc, both, 1000, 3)
+    parts = sorted(d["part"] for d in r.row["design_points"] if d["n_samples"])
+    assert parts == [0, 1]
+    assert all(300 <= d["n_samples"] <= 700 for d in r.row["design_points"] if d["n_samples"])
+    assert r.row["ci95_low"] <= p_lin <= r.row["ci95_high"]
+
+
+def test_rare_stratifies_ensemble_members():
+    """A two-member wind ensemble (calm, and a light westerly aloft): each member gets half the
+    flights and its own design point, and the estimate is the mean of the members' linear
+    probabilities (each member's own near-linear Gaussian)."""
+    alt = [0.0, 5000.0, 15000.0]
+    calm, west = [0.0, 0.0, 0.0], [0.0, 0.03, 0.03]  # the flight is very sensitive aloft
+    disp = {"azimuth_deg": 0.0005, "elevation_deg": 0.0001, "cd": 0.00003}
+
+    def scen(east, north, member=False):
+        d = dict(disp, **({"wind_member": "uniform"} if member else {}))
+        return scenario_from_dict({"solver": SOLVER, "dispersion": d, "wind": {
+            "altitude_m": alt, "east_mps": east, "north_mps": north}})
+
+    ens = scen([calm, west], [calm, calm], member=True)
+    one = [scen(calm, calm), scen(west, calm)]
+    zone, _ = far_zone(one[0], 4.0)
+    p = []
+    for sc in one:
+        lin = linear_footprint(sc)
+        p.append(gaussian_zone_probability(zone.geometry, lin["mean_lat_deg"],
+                                           lin["mean_lon_deg"], lin["cov_en_km2"]))
+    lm = LatentMap(ens.dispersion, ens.params())
+    assert lm.n_members == 2 and lm.dim == 3 and lm.member == "wind_member"
+    r = rare_zone_probability(ens, zone, 800, 1)
+    members = {d["member"]: d["n_samples"] for d in r.row["design_points"] if d["n_samples"]}
+    assert sum(v for k, v in members.items() if k == 0) == 400
+    assert np.array_equal(np.unique(r.samples["wind_member"]), [0.0, 1.0])
+    assert np.count_nonzero(r.samples["wind_member"] == 1.0) == 400
+    p_strat = 0.5 * (p[0] + p[1])
+    assert r.row["ci95_low"] <= p_strat <= r.row["ci95_high"]

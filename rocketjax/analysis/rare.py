@@ -325,7 +325,7 @@ def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int 
       :class:`RareResult`, or None when the zone holds the landing of u = 0 (plain Monte Carlo).
     """
     from rocketjax.analysis.linear import _landing_jacobian_fn, east_north_jacobian_km
-    from rocketjax.analysis.runner import default_chunk, run_batches, sample_names
+    from rocketjax.analysis.runner import RunStats, default_chunk, run_batches, sample_names
     from rocketjax.solver.flight import as_params
 
     t0 = time.perf_counter()
@@ -436,8 +436,9 @@ def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int 
     chunk = default_chunk(n, devices) if chunk is None else int(chunk)
     outs = {"status": [], "landing_lat_deg": [], "landing_lon_deg": []}
     ins = {k: [] for k in names}
+    stats = RunStats()
     for ch in run_batches(base, names, values_fn, n, chunk, cfg, progress=progress,
-                          devices=devices):
+                          devices=devices, stats=stats):
         for k in outs:
             outs[k].append(ch.outputs[k])
         for k in names:
@@ -517,4 +518,6 @@ def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int 
     for j, name in enumerate(lm.names):
         samples[f"u_{name}"] = u_all[:, j]
     return RareResult(row, samples, uniq, {"design_s": t_design, "flights_s": t_fly,
+                                           "compile_s": stats.compile_s,
+                                           "flights_per_s": stats.flights_per_s,
                                            "design_evaluations": n_evals})

@@ -4,7 +4,7 @@
   ``nrows``, ``xllcorner`` or ``xllcenter``, ``yllcorner`` or ``yllcenter``, ``cellsize`` (or
   ``dx`` and ``dy``), optionally ``NODATA_value``; then one line per grid row, from north to
   south) of people per cell on WGS 84 geodetic longitude/latitude. The values are parsed by
-  NumPy's ``loadtxt`` (about 0.2 s for 4 million cells); any defect is a
+  NumPy's ``loadtxt`` (about 1 s for 4 million cells, 2 s for 10 million); any defect is a
   :class:`PopulationGridError` whose one line names the file and the line.
 * :func:`cell_area_m2`: the exact area of a longitude/latitude cell on the WGS 84 ellipsoid,
   ``A = b^2 dlon / 2 [q(lat2) - q(lat1)]`` with ``q(phi) = sin(phi) / (1 - e^2 sin^2(phi)) +

@@ -37,7 +37,7 @@ def plot_risk(path, grid, ce, zones=None):
 
     from rocketjax.io.maps import draw_zones
 
-    fig = new_figure((8.0, 6.4))
+    fig = new_figure((8.0, 6.4), layout="constrained")
     ax = fig.add_subplot(1, 1, 1)
     lats = np.concatenate([h[0] for h in ce.hits.values()] or [np.zeros(0)])
     lons = np.concatenate([h[1] for h in ce.hits.values()] or [np.zeros(0)])
@@ -64,7 +64,7 @@ def plot_risk(path, grid, ce, zones=None):
         mesh = ax.pcolormesh(x_edges[c0:c1 + 1], y_edges[r0:r1 + 1], shown, cmap="YlOrRd",
                              norm=LogNorm(vmin=lo, vmax=max(hi, lo * 1.0001)), shading="flat",
                              zorder=0)
-        fig.colorbar(mesh, ax=ax, label="people per km$^2$")
+        fig.colorbar(mesh, ax=ax, label="people per km$^2$", shrink=0.8)
     nod = np.isnan(grid.people[r0:r1, c0:c1])
     if nod.any():
         ax.pcolormesh(x_edges[c0:c1 + 1], y_edges[r0:r1 + 1],
