@@ -68,7 +68,7 @@ def casualty_areas(scenario, args) -> dict:
             area = None
     if area is None:
         raise UsageError("--population needs the payload's casualty area: --casualty-area-m2 A "
-                         "(m^2, its debris plus a person)")
+                         "(m^2, its debris plus a person) or [payload] casualty_area_m2")
     return {"payload": float(area)}
 
 
@@ -96,7 +96,7 @@ def prepare(args, scenario, zones) -> RiskRun | None:
         run.areas = casualty_areas(scenario, args)
         if not any(a > 0 for a in run.areas.values()):
             raise UsageError("--population: every casualty area is 0 (give the payload's with "
-                             "--casualty-area-m2 A)")
+                             "--casualty-area-m2 A or [payload] casualty_area_m2)")
         try:
             run.grid = load_population(pop)
         except PopulationGridError as e:
