@@ -381,3 +381,64 @@ def test_rare_stratifies_ensemble_members():
     assert np.count_nonzero(r.samples["wind_member"] == 1.0) == 400
     p_strat = 0.5 * (p[0] + p[1])
     assert r.row["ci95_low"] <= p_strat <= r.row["ci95_high"]
+
+
+def test_rare_agrees_with_plain_monte_carlo_on_a_nonlinear_case():
+    """The seed's default dispersion (a footprint 270 km long, curved): a zone of P ~ 1e-2, 500
+    importance samples against 3,000 plain ones; the intervals overlap. (The 1e-4 case against
+    2,000,000 plain flights is studies/risk.py.)"""
+    from rocketjax.analysis.footprint import monte_carlo
+    from rocketjax.analysis.rare import zone_contains
+    from rocketjax.analysis.zones import clopper_pearson
+
+    sc = scenario_from_dict({"solver": SOLVER})
+    zone, p_lin = far_zone(sc, 2.3)
+    assert 3e-3 < p_lin < 3e-2
+    mc = monte_carlo(sc, 3000, 5, progress=False)
+    o = mc.samples.outputs
+    k = int(np.count_nonzero(zone_contains(zone.geometry, o["landing_lat_deg"],
+                                           o["landing_lon_deg"])))
+    lo, hi = clopper_pearson(k, 3000)
+    r = rare_zone_probability(sc, zone, 500, 5).row
+    assert r["ci95_low"] <= hi and lo <= r["ci95_high"]
+    assert r["standard_error"] < 0.5 * math.sqrt(k / 3000 * (1 - k / 3000) / 3000)
+
+
+def test_accumulator_in_chunks_equals_one_pass():
+    from rocketjax.analysis.risk import CasualtyAccumulator
+
+    rng = np.random.default_rng(8)
+    people = np.round(rng.gamma(0.6, 300.0, (20, 30)), 1)
+    people[0, :5] = -9999.0
+    g = read_population_text(grid_text(people, 10.0, 40.0, 0.1), "g.asc")
+    n = 1000
+    lat, lon = rng.normal(41.0, 0.6, n), rng.normal(11.5, 0.8, n)
+    imp = rng.random(n) > 0.05
+    unk = ~imp & (rng.random(n) > 0.5)
+    one = casualty_expectation(g, [RiskBody("payload", 6.0, lat, lon, imp, unk)], n, "sphere")
+    acc = CasualtyAccumulator(g, {"payload": 6.0}, "sphere")
+    for a, b in ((0, 7), (7, 400), (400, 1000)):
+        acc.add([RiskBody("payload", 6.0, lat[a:b], lon[a:b], imp[a:b], unk[a:b])])
+    parts = acc.result()
+    for k in ("ec", "ec_ci95_low", "ec_ci95_high"):
+        assert parts.doc[k] == pytest.approx(one.doc[k], rel=1e-12), k
+    for k in ("n_outside", "n_nodata", "n_untrustworthy", "n_samples"):
+        assert parts.doc[k] == one.doc[k], k
+    assert all(np.array_equal(parts.cells[k], one.cells[k]) for k in one.cells)
+
+
+def test_ec_past_the_samples_kept_reads_the_chunk_files(ec_run, monkeypatch):
+    """A run longer than the samples kept in memory: Ec from every sample, read back from the
+    run's chunks (here: 100 kept of 300), equal to the run that kept them all."""
+    from rocketjax.analysis import footprint_stats
+
+    doc, d, _ = ec_run
+    monkeypatch.setattr(footprint_stats, "SUBSAMPLE_MAX", 100)
+    code, out, err = run_cli(["footprint", d / "sc.toml", "--samples", N_SAMPLES, "--seed", 4,
+                              "--chunk", 100, "--population", d / "pop.asc",
+                              "--casualty-area-m2", AREA_M2, "--json", "--out", d / "out2"])
+    assert code == 0, err
+    r = json.loads(out)["risk"]
+    assert "subsample" not in r and r["n_samples"] == N_SAMPLES
+    for k in ("ec", "ec_ci95_low", "ec_ci95_high"):
+        assert r[k] == pytest.approx(doc["risk"][k], rel=1e-12), k

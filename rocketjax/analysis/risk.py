@@ -43,6 +43,8 @@ __all__ = [
     "cell_area_m2",
     "geocentric_to_geodetic_deg",
     "casualty_expectation",
+    "CasualtyAccumulator",
+    "MAX_PLOT_POINTS",
     "Z95",
 ]
 
@@ -334,19 +336,147 @@ class CasualtyExpectation(NamedTuple):
     hits: dict  # body name -> (lat [deg] geodetic, lon [deg]) of its impacts on the grid
 
 
-def _interval(contrib, n, no_hit_high):
-    """(ec, low, high) from the (n,) per-sample contributions (module docstring)."""
-    ec = float(contrib.sum() / n) if n else 0.0
-    if not np.any(contrib > 0.0) or n < 2:
-        return ec, 0.0, float(max(no_hit_high, ec)) if n < 2 else float(no_hit_high)
-    s = float(np.std(contrib, ddof=1))
-    half = Z95 * s / math.sqrt(n)
-    return ec, max(0.0, ec - half), ec + half
+MAX_PLOT_POINTS = 200_000  # impacts per body kept for risk.png
+
+
+class _Moments:
+    """Count, sum, mean and sum of squared deviations of per-sample values, merged chunk by chunk
+    (T. F. Chan, G. H. Golub, R. J. LeVeque, 1979: the pairwise update)."""
+
+    def __init__(self):
+        self.n, self.total, self.mean, self.m2, self.any = 0, 0.0, 0.0, 0.0, False
+
+    def add(self, x):
+        x = np.asarray(x, np.float64)
+        nb = len(x)
+        if not nb:
+            return
+        mb = float(x.mean())
+        m2b = float(np.sum((x - mb) ** 2))
+        n = self.n + nb
+        d = mb - self.mean
+        self.mean += d * nb / n
+        self.m2 += m2b + d * d * self.n * nb / n
+        self.n = n
+        self.total += float(x.sum())
+        self.any |= bool(np.any(x > 0.0))
+
+    def interval(self, no_hit_high):
+        """(ec, low, high) (module docstring)."""
+        n = self.n
+        ec = self.total / n if n else 0.0
+        if not self.any or n < 2:
+            return ec, 0.0, float(max(no_hit_high, ec))
+        half = Z95 * math.sqrt(self.m2 / (n - 1)) / math.sqrt(n)
+        return ec, max(0.0, ec - half), ec + half
+
+
+class CasualtyAccumulator:
+    """Ec over samples given chunk by chunk (memory bounded for any number of samples): per
+    body and in total the moments of the per-sample contributions, the counts, the impacts per
+    grid cell. :func:`casualty_expectation` is one chunk of it.
+
+    Args:
+      grid: the population.
+      areas: body name -> casualty area [m^2], the payload first.
+      earth: "sphere" (geocentric latitudes: converted to geodetic for the lookup) or "wgs84".
+    Raises:
+      ValueError: every casualty area 0 (or one negative or not finite).
+    """
+
+    def __init__(self, grid: PopulationGrid, areas: dict, earth: str = "sphere"):
+        self.grid, self.earth = grid, earth
+        self.areas = {k: float(v) for k, v in areas.items()}
+        vals = list(self.areas.values())
+        if any(not (math.isfinite(a) and a >= 0.0) for a in vals) or not any(a > 0 for a in vals):
+            raise ValueError("casualty areas must be finite and >= 0, and not all 0")
+        self.rho_max = grid.max_density_per_m2()
+        self.row_area = grid.row_areas_m2()
+        self.total = _Moments()
+        self.body = {k: _Moments() for k in self.areas}
+        self.counts = {k: {"n_impacts": 0, "n_outside": 0, "n_nodata": 0, "n_untrustworthy": 0}
+                       for k in self.areas}
+        self.hits_by_cell: dict = {}
+        self.hits = {k: ([], []) for k in self.areas}
+        self._kept = dict.fromkeys(self.areas, 0)
+
+    def add(self, bodies) -> None:
+        """One chunk: a :class:`RiskBody` per body (every body of ``areas``, arrays of one
+        length: the chunk's samples)."""
+        grid = self.grid
+        bodies = list(bodies)
+        if sorted(b.name for b in bodies) != sorted(self.areas):
+            raise ValueError(f"bodies {[b.name for b in bodies]}, expected {list(self.areas)}")
+        m = len(bodies[0].impact)
+        total = np.zeros(m)
+        for b in bodies:
+            area = self.areas[b.name]
+            imp = np.asarray(b.impact, bool)
+            unk = np.asarray(b.unknown, bool)
+            lat = np.asarray(b.lat_deg, np.float64)
+            lon = np.asarray(b.lon_deg, np.float64)
+            if not (len(imp) == len(unk) == len(lat) == len(lon) == m):
+                raise ValueError(f"body {b.name}: arrays of length {len(imp)}, expected {m}")
+            finite = np.isfinite(lat) & np.isfinite(lon)
+            unk = unk | (imp & ~finite)
+            imp = imp & finite
+            glat = geocentric_to_geodetic_deg(lat) if self.earth == "sphere" else lat
+            row, col, on = grid.cell_of(np.where(imp, glat, 0.0), np.where(imp, lon, 0.0))
+            on &= imp
+            people = np.zeros(m)
+            people[on] = grid.people[row[on], col[on]]
+            nodata = on & np.isnan(people)
+            people = np.where(nodata, 0.0, people)
+            contrib = np.where(on, area * people / self.row_area[row], 0.0)
+            total += contrib
+            self.body[b.name].add(contrib)
+            c = self.counts[b.name]
+            c["n_impacts"] += int(np.count_nonzero(imp))
+            c["n_outside"] += int(np.count_nonzero(imp & ~on)) + int(np.count_nonzero(nodata))
+            c["n_nodata"] += int(np.count_nonzero(nodata))
+            c["n_untrustworthy"] += int(np.count_nonzero(unk))
+            good = on & ~nodata
+            cells, counts = np.unique(row[good] * grid.ncols + col[good], return_counts=True)
+            for cell, k in zip(cells.tolist(), counts.tolist()):
+                d = self.hits_by_cell.setdefault(cell, {})
+                d[b.name] = d.get(b.name, 0) + k
+            room = MAX_PLOT_POINTS - self._kept[b.name]
+            if room > 0:
+                self.hits[b.name][0].append(glat[imp][:room])
+                self.hits[b.name][1].append(lon[imp][:room])
+                self._kept[b.name] += min(room, int(np.count_nonzero(imp)))
+        self.total.add(total)
+
+    def result(self) -> CasualtyExpectation:
+        """The ``risk`` block, risk.csv's cells and the impacts for the figure."""
+        n = self.total.n
+        by_body = {}
+        for name, area in self.areas.items():
+            ec, lo, hi = self.body[name].interval(3.0 * self.rho_max * area / n if n else 0.0)
+            by_body[name] = {"casualty_area_m2": area, "ec": ec, "ec_ci95_low": lo,
+                             "ec_ci95_high": hi, **self.counts[name]}
+        ec, lo, hi = self.total.interval(
+            3.0 * self.rho_max * sum(self.areas.values()) / n if n else 0.0)
+        tot = {k: sum(c[k] for c in self.counts.values())
+               for k in ("n_outside", "n_nodata", "n_untrustworthy")}
+        grid = self.grid
+        doc = {"ec": ec, "ec_ci95_low": lo, "ec_ci95_high": hi, **tot, "n_samples": n,
+               "interval": "normal 95 % from the per-sample contributions (ddof 1), clipped at "
+                           "0; no hit: [0, 3 x the largest density x the casualty areas / N]",
+               "max_density_per_km2": self.rho_max * 1e6, "by_body": by_body,
+               "grid": {"source": grid.source, "ncols": grid.ncols, "nrows": grid.nrows,
+                        "xllcorner": grid.x0_deg, "yllcorner": grid.y0_deg,
+                        "cellsize_deg": [grid.dx_deg, grid.dy_deg]}}
+        hits = {k: (np.concatenate(v[0]) if v[0] else np.zeros(0),
+                    np.concatenate(v[1]) if v[1] else np.zeros(0)) for k, v in self.hits.items()}
+        cells = _cell_table(grid, self.row_area, self.hits_by_cell, self.areas, n)
+        return CasualtyExpectation(doc, cells, hits)
 
 
 def casualty_expectation(grid: PopulationGrid, bodies, n_samples: int,
                          earth: str = "sphere") -> CasualtyExpectation:
-    """Ec of the samples' impacts on ``grid`` (module docstring).
+    """Ec of the samples' impacts on ``grid`` (module docstring), all in one chunk of
+    :class:`CasualtyAccumulator`.
 
     Args:
       grid: the population.
@@ -359,64 +489,17 @@ def casualty_expectation(grid: PopulationGrid, bodies, n_samples: int,
     Raises:
       ValueError: every casualty area 0 (or one negative), or arrays of other lengths.
     """
-    n = int(n_samples)
-    areas = [float(b.casualty_area_m2) for b in bodies]
-    if any(not (math.isfinite(a) and a >= 0.0) for a in areas) or not any(a > 0 for a in areas):
-        raise ValueError("casualty areas must be finite and >= 0, and not all 0")
-    rho_max = grid.max_density_per_m2()
-    row_area = grid.row_areas_m2()
-    total = np.zeros(n)
-    by_body = {}
-    hits_by_cell = {}
-    hits = {}
-    n_out = n_unt = n_nodata = 0
-    for b, area in zip(bodies, areas):
-        imp = np.asarray(b.impact, bool)
-        unk = np.asarray(b.unknown, bool)
-        lat = np.asarray(b.lat_deg, np.float64)
-        lon = np.asarray(b.lon_deg, np.float64)
-        if not (len(imp) == len(unk) == len(lat) == len(lon) == n):
-            raise ValueError(f"body {b.name}: arrays of length {len(imp)}, expected {n}")
-        finite = np.isfinite(lat) & np.isfinite(lon)
-        unk = unk | (imp & ~finite)
-        imp = imp & finite
-        glat = geocentric_to_geodetic_deg(lat) if earth == "sphere" else lat
-        row, col, on = grid.cell_of(np.where(imp, glat, 0.0), np.where(imp, lon, 0.0))
-        on &= imp
-        people = np.zeros(n)
-        people[on] = grid.people[row[on], col[on]]
-        nodata = on & np.isnan(people)
-        people = np.where(nodata, 0.0, people)
-        contrib = np.where(on, area * people / row_area[row], 0.0)
-        total += contrib
-        outside = int(np.count_nonzero(imp & ~on)) + int(np.count_nonzero(nodata))
-        ec, lo, hi = _interval(contrib, n, 3.0 * rho_max * area / n if n else 0.0)
-        by_body[b.name] = {"casualty_area_m2": area, "ec": ec, "ec_ci95_low": lo,
-                           "ec_ci95_high": hi, "n_impacts": int(np.count_nonzero(imp)),
-                           "n_outside": outside, "n_nodata": int(np.count_nonzero(nodata)),
-                           "n_untrustworthy": int(np.count_nonzero(unk))}
-        n_out += outside
-        n_nodata += int(np.count_nonzero(nodata))
-        n_unt += int(np.count_nonzero(unk))
-        good = on & ~nodata
-        cells, counts = np.unique(row[good] * grid.ncols + col[good], return_counts=True)
-        for c, k in zip(cells.tolist(), counts.tolist()):
-            hits_by_cell.setdefault(c, {})[b.name] = k
-        hits[b.name] = (glat[imp], lon[imp])
-    ec, lo, hi = _interval(total, n, 3.0 * rho_max * sum(areas) / n if n else 0.0)
-    doc = {"ec": ec, "ec_ci95_low": lo, "ec_ci95_high": hi, "n_outside": n_out,
-           "n_nodata": n_nodata, "n_untrustworthy": n_unt, "n_samples": n,
-           "interval": "normal 95 % from the per-sample contributions (ddof 1), clipped at 0; "
-                       "no hit: [0, 3 x the largest density x the casualty areas / N]",
-           "max_density_per_km2": rho_max * 1e6, "by_body": by_body,
-           "grid": {"source": grid.source, "ncols": grid.ncols, "nrows": grid.nrows,
-                    "xllcorner": grid.x0_deg, "yllcorner": grid.y0_deg,
-                    "cellsize_deg": [grid.dx_deg, grid.dy_deg]}}
-    return CasualtyExpectation(doc, _cell_table(grid, row_area, hits_by_cell, bodies, areas, n),
-                               hits)
+    bodies = list(bodies)
+    acc = CasualtyAccumulator(grid, {b.name: b.casualty_area_m2 for b in bodies}, earth)
+    for b in bodies:
+        if len(b.impact) != int(n_samples):
+            raise ValueError(f"body {b.name}: arrays of length {len(b.impact)}, expected "
+                             f"{int(n_samples)}")
+    acc.add(bodies)
+    return acc.result()
 
 
-def _cell_table(grid, row_area, hits_by_cell, bodies, areas, n):
+def _cell_table(grid, row_area, hits_by_cell, areas, n):
     """risk.csv's columns for every cell hit: its centre, row/col, people, area, impacts per
     body, the individual risk (sum over bodies of A_b x impact probability / area) and its Ec
     (individual risk x people)."""
@@ -431,10 +514,10 @@ def _cell_table(grid, row_area, hits_by_cell, bodies, areas, n):
            "people": grid.people[rows, cols] if m else np.zeros(0),
            "area_m2": row_area[rows] if m else np.zeros(0)}
     ir = np.zeros(m)
-    for b, a in zip(bodies, areas):
-        k = np.array([hits_by_cell[c].get(b.name, 0) for c in keys], np.int64)
-        out[f"{b.name}_impacts"] = k
-        out[f"{b.name}_impact_probability"] = k / n if n else k * 0.0
+    for name, a in areas.items():
+        k = np.array([hits_by_cell[c].get(name, 0) for c in keys], np.int64)
+        out[f"{name}_impacts"] = k
+        out[f"{name}_impact_probability"] = k / n if n else k * 0.0
         ir += a * (k / n if n else 0.0)
     out["individual_risk"] = ir / out["area_m2"] if m else ir
     out["ec"] = out["individual_risk"] * out["people"]

@@ -13,7 +13,8 @@ import numpy as np
 
 from rocketjax.cli.shell import UsageError, positive_int
 
-__all__ = ["add_arguments", "prepare", "finish", "text_lines", "casualty_areas", "RiskRun"]
+__all__ = ["add_arguments", "prepare", "finish", "text_lines", "casualty_areas", "casualty_of",
+           "RiskRun"]
 
 
 def _area(text):
@@ -107,19 +108,41 @@ def prepare(args, scenario, zones) -> RiskRun | None:
     return run
 
 
-def _bodies(result, areas):
-    """The bodies' impacts (``analysis.risk.RiskBody``): the payload (the samples' own landing).
-    Spent stages slot in here with their ``<body>_...`` outputs."""
+def _bodies(outputs, areas):
+    """The bodies' impacts (``analysis.risk.RiskBody``) of a run's outputs (``OUTPUT_FIELDS``
+    arrays): the payload, the samples' own landing. Spent stages slot in here with their
+    ``<body>_...`` outputs."""
     from rocketjax.analysis.risk import RiskBody
     from rocketjax.core.common import has_impact_point
     from rocketjax.core.status import NO_IMPACT
 
-    o = result.samples.outputs
-    st = np.asarray(o["status"])
+    st = np.asarray(outputs["status"])
     imp = has_impact_point(st)
-    bodies = [RiskBody("payload", areas["payload"], np.asarray(o["landing_lat_deg"]),
-                       np.asarray(o["landing_lon_deg"]), imp, ~imp & (st != NO_IMPACT))]
-    return bodies
+    return [RiskBody("payload", areas["payload"], np.asarray(outputs["landing_lat_deg"]),
+                     np.asarray(outputs["landing_lon_deg"]), imp, ~imp & (st != NO_IMPACT))]
+
+
+def casualty_of(result, grid, areas):
+    """The casualty expectation of a footprint's samples (``analysis.risk``): every sample, from
+    memory or, past the samples kept in memory, from the run's chunk files; without those, the
+    kept ones (said under ``subsample``)."""
+    from rocketjax.analysis.risk import CasualtyAccumulator
+
+    s = result.samples
+    acc = CasualtyAccumulator(grid, areas, result.scenario.earth)
+    subsample = None
+    if s.n_kept == s.n:
+        acc.add(_bodies(s.outputs, areas))
+    elif s.store is not None:
+        for ch in s.chunks():
+            acc.add(_bodies(ch.outputs, areas))
+    else:
+        acc.add(_bodies(s.outputs, areas))
+        subsample = f"the first {s.n_kept:,} samples (the others were not kept: use --out)"
+    ce = acc.result()
+    if subsample:
+        ce.doc["subsample"] = subsample
+    return ce
 
 
 def finish(run: RiskRun | None, result, doc, zones, out, *, seed, chunk, devices):
@@ -129,20 +152,8 @@ def finish(run: RiskRun | None, result, doc, zones, out, *, seed, chunk, devices
         return [], []
     files, warnings = [], []
     if run.grid is not None:
-        from rocketjax.analysis.risk import casualty_expectation
-
-        s = result.samples
-        n = s.n
-        bodies = _bodies(result, run.areas)
-        if s.n_kept < s.n:
-            n = s.n_kept
-            doc_sub = f"the first {s.n_kept:,} samples"
-        else:
-            doc_sub = None
-        ce = casualty_expectation(run.grid, bodies, n, result.scenario.earth)
+        ce = casualty_of(result, run.grid, run.areas)
         doc["risk"] = ce.doc
-        if doc_sub:
-            doc["risk"]["subsample"] = doc_sub
         r = ce.doc
         if r["n_outside"]:
             warnings.append(f"{r['n_outside']:,} impact(s) fell outside the population grid or "
