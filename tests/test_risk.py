@@ -229,9 +229,16 @@ def test_latent_map_is_the_samplers():
     key = jax.random.PRNGKey(11)
     eps = np.stack([np.asarray(jax.random.normal(jax.random.fold_in(key, i), (3,)))
                     for i in range(1000, 1040)])
-    mapped = LatentMap(spec, base).values(eps)
+    lm = LatentMap(spec, base)
+    mapped = lm.values(eps)
     for k in spec.names():
         assert np.allclose(mapped[k], drawn[k], rtol=1e-13, atol=1e-12), k
+    # the map's exact derivative (the design point's gradients) against central differences
+    u, h = eps[3], 1e-6
+    fd = np.stack([(np.array([lm.values(u + h * e)[k][0] for k in lm.names])
+                    - np.array([lm.values(u - h * e)[k][0] for k in lm.names])) / (2 * h)
+                   for e in np.eye(3)], axis=1)
+    assert np.allclose(lm.dx_du(u), fd, rtol=1e-6, atol=1e-12)
 
 
 def far_zone(sc, k_sigma):
@@ -383,16 +390,20 @@ def test_rare_stratifies_ensemble_members():
     assert r.row["ci95_low"] <= p_strat <= r.row["ci95_high"]
 
 
-def test_rare_agrees_with_plain_monte_carlo_on_a_nonlinear_case():
-    """The seed's default dispersion (a footprint 270 km long, curved): a zone of P ~ 1e-2, 500
-    importance samples against 3,000 plain ones; the intervals overlap. (The 1e-4 case against
-    2,000,000 plain flights is studies/risk.py.)"""
+@pytest.mark.parametrize("disp", [None, {
+    "azimuth_deg": 0.05, "elevation_deg": {"uniform": [59.98, 60.02]}, "cd": 0.003,
+    "correlation": {"elevation_deg,cd": 0.6}}], ids=["default", "uniform-correlated"])
+def test_rare_agrees_with_plain_monte_carlo_on_a_nonlinear_case(disp):
+    """The seed's default dispersion (a footprint 270 km long, curved), and one with a uniform
+    elevation correlated with cd: a zone of P ~ 1e-2, 500 importance samples against 3,000 plain
+    ones; the intervals overlap. (The 1e-4 case against 2,000,000 plain flights is
+    studies/risk.py.)"""
     from rocketjax.analysis.footprint import monte_carlo
     from rocketjax.analysis.rare import zone_contains
     from rocketjax.analysis.zones import clopper_pearson
 
-    sc = scenario_from_dict({"solver": SOLVER})
-    zone, p_lin = far_zone(sc, 2.3)
+    sc = scenario_from_dict({"solver": SOLVER, **({"dispersion": disp} if disp else {})})
+    zone, p_lin = far_zone(sc, 2.3 if disp is None else 2.5)
     assert 3e-3 < p_lin < 3e-2
     mc = monte_carlo(sc, 3000, 5, progress=False)
     o = mc.samples.outputs
