@@ -45,7 +45,7 @@ def plot_risk(path, grid, ce, zones=None):
     x_edges = grid.x0_deg + grid.dx_deg * np.arange(grid.ncols + 1)
     y_edges = np.concatenate([[north[0]], south])  # north to south
     if len(lats):
-        pad_y = max(3 * grid.dy_deg, 0.1 * (np.ptp(lats) + 1e-9))
+        pad_y = max(3 * grid.dy_deg, 0.25 * (np.ptp(lats) + 1e-9))
         pad_x = max(3 * grid.dx_deg, 0.1 * (np.ptp(lons) + 1e-9))
         lon_lo, lon_hi = lons.min() - pad_x, lons.max() + pad_x
         lat_lo, lat_hi = lats.min() - pad_y, lats.max() + pad_y
@@ -84,7 +84,7 @@ def plot_risk(path, grid, ce, zones=None):
     r = ce.doc
     ax.set_title(f"Casualty expectation Ec = {r['ec']:.3g} (95 % [{r['ec_ci95_low']:.3g}, "
                  f"{r['ec_ci95_high']:.3g}]), {r['n_samples']:,} samples", fontsize=10)
-    ax.legend(loc="upper right", fontsize=8, markerscale=6)
+    ax.legend(loc="lower left", fontsize=8, markerscale=6, framealpha=0.8)
     save_figure(fig, path)
     return path
 
