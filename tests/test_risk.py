@@ -334,6 +334,8 @@ def test_cli_rare_rows_fallback_and_rare_csv(tmp_path):
     p = sum(float(r["weight"]) * int(r["inside"]) for r in rows) / 400
     assert p == pytest.approx(far_row["p_inside"], rel=1e-12)
     assert "rare.csv" in doc["files"]
+    kml = (tmp_path / "out" / "footprint.kml").read_text()
+    assert "by importance sampling" in kml and "plain Monte Carlo 0 impacts inside" in kml
 
 
 def test_rare_mixture_over_two_regions(near_linear):

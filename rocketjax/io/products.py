@@ -247,6 +247,12 @@ def _zone_feature(zone, row) -> Feature:
             f"{fmt(row['ci95_high'])} ({row['n_inside']:,} impacts inside, {row['n_unknown']:,} "
             f"samples without a trustworthy impact point); linear Gaussian "
             f"{fmt(row['p_inside_linear'])}")
+    if row.get("method") == "importance_sampling":  # --rare (cli.risk)
+        desc = (f"P(impact inside) by importance sampling {fmt(row['p_inside'])}, 95 % interval "
+                f"{fmt(row['ci95_low'])} to {fmt(row['ci95_high'])} ({row['n_rare_samples']:,} "
+                f"flights about the design point, beta {row['beta']:.3f}); plain Monte Carlo "
+                f"{row['mc']['n_inside']:,} impacts inside; linear Gaussian "
+                f"{fmt(row['p_inside_linear'])}")
     return Feature(zone.name, "Polygons", polys, props, "zone", desc, kml=(("tessellate", "1"),))
 
 
