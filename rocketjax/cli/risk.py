@@ -14,7 +14,9 @@ import numpy as np
 from rocketjax.cli.shell import UsageError, positive_int
 
 __all__ = ["add_arguments", "prepare", "finish", "text_lines", "casualty_areas", "casualty_of",
-           "RiskRun"]
+           "RiskRun", "ESS_WARN"]
+
+ESS_WARN = 30  # fewer effective samples inside a zone than this: a warning
 
 
 def _area(text):
@@ -184,6 +186,14 @@ def finish(run: RiskRun | None, result, doc, zones, out, *, seed, chunk, devices
             row.update(rr.row)
             row["mc"] = mc
             rare_tables.append((z.name, rr.samples))
+            if any(d["n_samples"] and not d["converged"] for d in rr.row["design_points"]):
+                warnings.append(f"zone {z.name!r}: the design-point search did not converge; "
+                                "the estimate stays unbiased (its weights are exact) but its "
+                                "interval may be wide")
+            if rr.row["effective_samples"] < ESS_WARN:
+                warnings.append(f"zone {z.name!r}: only {rr.row['effective_samples']:.0f} "
+                                "effective samples inside: the normal interval is rough; more "
+                                "--rare-samples tighten it")
         doc["rare"] = {"n_samples_per_zone": run.rare_samples,
                        "method": "design point by HL-RF with an Armijo step on exact landing "
                                  "gradients; importance sampling from unit normals about the "
