@@ -9,7 +9,8 @@ payload is its only body; spent stages join ``by_body`` when a multi-stage scena
 population is synthetic (written to ``--out``/town.asc by :func:`synthetic_population`): a town of
 a few ten thousand people north-east of the footprint on 0.01 deg cells, a rural floor of 5
 people per cell, NODATA (sea) east of 75.80 W. The lane is a 0.03 deg wide north-south band east
-of the footprint, about 3.7 sigma out (P about 1e-4).
+of the footprint, about 3.7 sigma out (P about 1e-4); a far lane of the same width about 5.3
+sigma out (P about 1e-7) has importance sampling only (plain Monte Carlo sees nothing there).
 
 It prints, side by side in one run:
 * plain Monte Carlo of ``--mc-samples`` flights: Ec with its 95 % interval, the lane's P with
@@ -54,6 +55,7 @@ HERE = Path(__file__).parent
 SCENARIO = HERE / "scenarios" / "sounding_rocket.toml"
 Z95 = 1.959963984540054
 LANE = (-75.8267, -75.7967, 36.0, 37.0)  # lon west, lon east, lat south, lat north [deg]
+FAR_LANE = (-75.7460, -75.7160, 36.0, 37.0)  # about 5.3 sigma out: P about 1e-7
 
 
 def synthetic_population(path, lat_lo=36.25, lat_hi=36.65, lon_lo=-76.30, lon_hi=-75.70,
@@ -79,11 +81,12 @@ def synthetic_population(path, lat_lo=36.25, lat_hi=36.65, lon_lo=-76.30, lon_hi
 
 
 def lane_zones():
-    w, e, s, n = LANE
-    ring = [[w, s], [e, s], [e, n], [w, n], [w, s]]
-    return {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"name": "shipping lane"},
-         "geometry": {"type": "Polygon", "coordinates": [ring]}}]}
+    feats = []
+    for name, (w, e, s, n) in (("shipping lane", LANE), ("far lane", FAR_LANE)):
+        ring = [[w, s], [e, s], [e, n], [w, n], [w, s]]
+        feats.append({"type": "Feature", "properties": {"name": name},
+                      "geometry": {"type": "Polygon", "coordinates": [ring]}})
+    return {"type": "FeatureCollection", "features": feats}
 
 
 def main(argv=None):
@@ -99,7 +102,7 @@ def main(argv=None):
     sc = rj.load_scenario(SCENARIO)
     grid = load_population(synthetic_population(out / "town.asc"))
     (out / "zones.geojson").write_text(json.dumps(lane_zones()))
-    lane = zones_from_geojson(lane_zones(), "lane")[0]
+    lane, far = zones_from_geojson(lane_zones(), "lanes")
     print(f"scenario {SCENARIO.name} (single stage; the payload is its only body), "
           f"{jax.device_count()} XLA CPU device(s)")
 
@@ -169,6 +172,20 @@ def main(argv=None):
           f"{n_dp_flights} flights: one primal and one tangent per input per evaluation), "
           f"{is_s:.1f} s without compilation: {n_eq / is_flights:,.0f}x fewer flights, "
           f"{t_eq / is_s:,.0f}x less time")
+    # a lane far out, where plain Monte Carlo sees nothing
+    k_far = int(np.count_nonzero(imp & zone_contains(far.geometry, o["landing_lat_deg"],
+                                                     o["landing_lon_deg"])))
+    p_lin_far = gaussian_zone_probability(far.geometry, lin["mean_lat_deg"],
+                                          lin["mean_lon_deg"], lin["cov_en_km2"], earth=sc.earth)
+    rf = rare_zone_probability(sc, far, a.rare_samples, a.seed, zone_index=1)
+    f = rf.row
+    print(f"far lane: plain Monte Carlo {k_far} of {n:,} inside (Clopper-Pearson high "
+          f"{clopper_pearson(k_far, n)[1]:.3g}); importance sampling P {f['p_inside']:.4g}  95 % "
+          f"[{f['ci95_low']:.4g}, {f['ci95_high']:.4g}]  beta {f['beta']:.3f}  ESS "
+          f"{f['effective_samples']:.0f}  ({rf.seconds['design_s'] + rf.seconds['flights_s']:.1f}"
+          f" s); linear Gaussian {p_lin_far:.4g}; plain Monte Carlo would need "
+          f"{f['plain_mc_equivalent']:,.0f} flights ({f['plain_mc_equivalent'] / rate / 86400:,.1f}"
+          " days at this rate) for that interval")
     s_ec = (ce["ec_ci95_high"] - ce["ec"]) / Z95 * math.sqrt(n)
     n10 = (Z95 * s_ec / (0.1 * ce["ec"])) ** 2 if ce["ec"] > 0 else None
     if n10:
@@ -182,7 +199,9 @@ def main(argv=None):
            "p_linear": p_lin, "overlap": overlap, "combined_sigma": diff / both,
            "plain_mc_equivalent_flights": n_eq, "plain_mc_equivalent_s": t_eq,
            "ratio_flights": n_eq / is_flights, "ratio_seconds": t_eq / is_s,
-           "ec_flights_for_10_percent": n10}
+           "ec_flights_for_10_percent": n10,
+           "far_lane": {"mc_inside": k_far, "p_linear": p_lin_far, "rare": f,
+                        "seconds": rf.seconds}}
     (out / "risk_study.json").write_text(json.dumps(doc, indent=1, default=float))
     print(f"wrote {out / 'risk_study.json'}")
 
