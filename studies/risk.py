@@ -2,11 +2,12 @@
 probability of a shipping lane by plain Monte Carlo beside importance sampling (``--rare``).
 
     python3 studies/risk.py [--mc-samples 2000000] [--rare-samples 10000] [--seed 0]
-                            [--casualty-area-m2 10] [--out studies/out/risk]
+                            [--casualty-area-m2 10] [--out studies/out/risk] [--regenerate]
 
 The vehicle is the single-stage sounding rocket of studies/scenarios/sounding_rocket.toml (the
 payload is its only body; spent stages join ``by_body`` when a multi-stage scenario exists). The
-population is synthetic (written to ``--out``/town.asc by :func:`synthetic_population`): a town of
+population is synthetic (studies/scenarios/town.asc, written by :func:`synthetic_population`;
+``--regenerate`` writes it and studies/scenarios/lanes.geojson again): a town of
 a few ten thousand people north-east of the footprint on 0.01 deg cells, a rural floor of 5
 people per cell, NODATA (sea) east of 75.80 W. The lane is a 0.03 deg wide north-south band east
 of the footprint, about 3.7 sigma out (P about 1e-4); a far lane of the same width about 5.3
@@ -23,7 +24,7 @@ It prints, side by side in one run:
   importance sampling (P (1 - P) / se^2 flights, at the plain run's flights per second) against
   the importance sampling's flights and seconds; and for Ec the flights plain Monte Carlo needs
   for a 10 % half-width.
-Writes risk_study.json (and town.asc, zones.geojson) under ``--out``.
+Writes risk_study.json under ``--out``.
 """
 
 import argparse
@@ -46,13 +47,15 @@ from rocketjax.analysis.risk import RiskBody, casualty_expectation, load_populat
 from rocketjax.analysis.zones import (  # noqa: E402
     clopper_pearson,
     gaussian_zone_probability,
-    zones_from_geojson,
+    load_zones,
 )
 from rocketjax.core.common import has_impact_point  # noqa: E402
 from rocketjax.core.status import NO_IMPACT  # noqa: E402
 
 HERE = Path(__file__).parent
 SCENARIO = HERE / "scenarios" / "sounding_rocket.toml"
+TOWN = HERE / "scenarios" / "town.asc"
+LANES = HERE / "scenarios" / "lanes.geojson"
 Z95 = 1.959963984540054
 LANE = (-75.8267, -75.7967, 36.0, 37.0)  # lon west, lon east, lat south, lat north [deg]
 FAR_LANE = (-75.7460, -75.7160, 36.0, 37.0)  # about 5.3 sigma out: P about 1e-7
@@ -96,13 +99,17 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--casualty-area-m2", type=float, default=10.0)
     ap.add_argument("--out", default=str(HERE / "out" / "risk"))
+    ap.add_argument("--regenerate", action="store_true",
+                    help="write studies/scenarios/town.asc and lanes.geojson again first")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     sc = rj.load_scenario(SCENARIO)
-    grid = load_population(synthetic_population(out / "town.asc"))
-    (out / "zones.geojson").write_text(json.dumps(lane_zones()))
-    lane, far = zones_from_geojson(lane_zones(), "lanes")
+    if a.regenerate:
+        synthetic_population(TOWN)
+        LANES.write_text(json.dumps(lane_zones(), indent=1))
+    grid = load_population(TOWN)
+    lane, far = load_zones(LANES)
     print(f"scenario {SCENARIO.name} (single stage; the payload is its only body), "
           f"{jax.device_count()} XLA CPU device(s)")
 

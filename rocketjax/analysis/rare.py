@@ -263,7 +263,9 @@ def _whitened_starts(dist: _PartDistance, en0, c_lin):
         return None, lc
     cands = []
     for r in rings:
-        pts = np.asarray(shapely.segmentize(shapely.LinearRing(r), 0.02).coords)[:-1]
+        ring = shapely.LinearRing(r)
+        step = max(0.02, ring.length / 20000.0)  # at most about 20,000 points a ring
+        pts = np.asarray(shapely.segmentize(ring, step).coords)[:-1]
         rad = np.hypot(pts[:, 0], pts[:, 1])
         m = len(rad)
         prev, nxt = np.roll(rad, 1), np.roll(rad, -1)
@@ -299,8 +301,8 @@ class RareResult:
 
 
 def _allocation(weights, n):
-    """Integer counts summing to n, proportional to weights (largest remainders; every
-    positive weight gets at least one where n allows)."""
+    """Integer counts summing to n, proportional to weights (largest remainders). A component
+    that gets none is left out of the mixture (whose weights are the counts: still exact)."""
     w = np.asarray(weights, np.float64)
     w = w / w.sum()
     raw = w * n
@@ -311,8 +313,7 @@ def _allocation(weights, n):
 
 
 def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int = 0,
-                          chunk: int | None = None, devices=None, cfg=None, progress=False,
-                          u0_landing=None):
+                          chunk: int | None = None, devices=None, cfg=None, progress=False):
     """The probability that a flight of ``scenario`` lands in ``zone`` (module docstring).
 
     Args:
@@ -369,6 +370,9 @@ def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int 
         j_en = east_north_jacobian_km(jac_m, ("landing_lat_deg", "landing_lon_deg"), la,
                                       earth) @ lm.dx_du(np.zeros(lm.dim))
         c_lin = j_en @ j_en.T
+        # one input (or inputs that move the landing along one line): a rank-1 covariance,
+        # made definite so that the whitening stays finite
+        c_lin = c_lin + 1e-10 * max(np.trace(c_lin), 1e-30) * np.eye(2)
         for k, dist in enumerate(dists):
             en_m = dist.en(la, lo)
             starts, lc = _whitened_starts(dist, en_m, c_lin)
