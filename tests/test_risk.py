@@ -455,3 +455,31 @@ def test_ec_past_the_samples_kept_reads_the_chunk_files(ec_run, monkeypatch):
     assert "subsample" not in r and r["n_samples"] == N_SAMPLES
     for k in ("ec", "ec_ci95_low", "ec_ci95_high"):
         assert r[k] == pytest.approx(doc["risk"][k], rel=1e-12), k
+
+
+def test_bodies_slot_in_by_name():
+    """A spent stage with its own outputs and casualty area is a second body: its own Ec under
+    by_body, the total their sum (the bodies of a multi-stage vehicle, once its runs carry them)."""
+    from rocketjax.analysis.risk import CasualtyAccumulator
+    from rocketjax.cli.risk import _bodies, body_names
+
+    people = np.full((10, 10), 50.0)
+    g = read_population_text(grid_text(people, 0.0, 0.0, 0.1), "g.asc")
+    rng = np.random.default_rng(2)
+    n = 400
+    outputs = {"status": np.full(n, 1), "landing_lat_deg": rng.uniform(0.2, 0.8, n),
+               "landing_lon_deg": rng.uniform(0.2, 0.8, n),
+               "booster_status": np.where(rng.random(n) < 0.1, 6, 1),
+               "booster_landing_lat_deg": rng.uniform(0.0, 1.5, n),
+               "booster_landing_lon_deg": rng.uniform(0.0, 1.0, n)}
+    areas = {"payload": 2.0, "booster": 30.0, "sustainer": 5.0}
+    assert body_names(outputs, areas) == ["payload", "booster"]
+    areas = {k: areas[k] for k in body_names(outputs, areas)}
+    acc = CasualtyAccumulator(g, areas, "wgs84")
+    acc.add(_bodies(outputs, areas))
+    r = acc.result().doc
+    b = r["by_body"]
+    assert list(b) == ["payload", "booster"]
+    assert r["ec"] == pytest.approx(b["payload"]["ec"] + b["booster"]["ec"], rel=1e-12)
+    assert b["booster"]["n_untrustworthy"] == int(np.count_nonzero(outputs["booster_status"] == 6))
+    assert b["booster"]["n_outside"] > 0 and b["payload"]["n_outside"] == 0

@@ -14,7 +14,7 @@ import numpy as np
 from rocketjax.cli.shell import UsageError, positive_int
 
 __all__ = ["add_arguments", "prepare", "finish", "text_lines", "casualty_areas", "casualty_of",
-           "RiskRun", "ESS_WARN"]
+           "body_names", "RiskRun", "ESS_WARN"]
 
 ESS_WARN = 30  # fewer effective samples inside a zone than this: a warning
 
@@ -62,7 +62,9 @@ class RiskRun:
 
 def casualty_areas(scenario, args) -> dict:
     """Body name -> casualty area [m^2]: the payload's from ``--casualty-area-m2``, else from the
-    scenario (a ``payload_casualty_area_m2`` parameter, where the scenario has one)."""
+    scenario (a ``payload_casualty_area_m2`` parameter, where the scenario has one); then every
+    stage of a scenario with stages whose ``stage_casualty_area_m2`` is above 0 (a spent stage is
+    a body where the run's outputs carry its impacts, ``<stage>_status`` ...)."""
     area = getattr(args, "casualty_area_m2", None)
     if area is None:
         try:
@@ -72,7 +74,16 @@ def casualty_areas(scenario, args) -> dict:
     if area is None:
         raise UsageError("--population needs the payload's casualty area: --casualty-area-m2 A "
                          "(m^2, its debris plus a person) or [payload] casualty_area_m2")
-    return {"payload": float(area)}
+    areas = {"payload": float(area)}
+    names = tuple(getattr(scenario.solver.model, "stage_names", ()) or ())
+    try:
+        stage_areas = np.atleast_1d(np.asarray(scenario.params().stage_casualty_area_m2, float))
+    except (AttributeError, TypeError, ValueError):
+        stage_areas = np.zeros(0)
+    for name, a in zip(names, stage_areas):
+        if a > 0:
+            areas[name] = float(a)
+    return areas
 
 
 def prepare(args, scenario, zones) -> RiskRun | None:
@@ -110,18 +121,30 @@ def prepare(args, scenario, zones) -> RiskRun | None:
     return run
 
 
+def body_names(outputs, areas) -> list:
+    """The bodies of ``areas`` that a run's outputs carry: the payload (the samples' own
+    landing) and every other body with ``<body>_status``, ``<body>_landing_lat_deg`` and
+    ``<body>_landing_lon_deg`` outputs."""
+    return [k for k in areas if k == "payload" or all(
+        f"{k}_{f}" in outputs for f in ("status", "landing_lat_deg", "landing_lon_deg"))]
+
+
 def _bodies(outputs, areas):
     """The bodies' impacts (``analysis.risk.RiskBody``) of a run's outputs (``OUTPUT_FIELDS``
-    arrays): the payload, the samples' own landing. Spent stages slot in here with their
-    ``<body>_...`` outputs."""
+    arrays and, for spent stages, their ``<body>_...`` columns), for :func:`body_names`."""
     from rocketjax.analysis.risk import RiskBody
     from rocketjax.core.common import has_impact_point
     from rocketjax.core.status import NO_IMPACT
 
-    st = np.asarray(outputs["status"])
-    imp = has_impact_point(st)
-    return [RiskBody("payload", areas["payload"], np.asarray(outputs["landing_lat_deg"]),
-                     np.asarray(outputs["landing_lon_deg"]), imp, ~imp & (st != NO_IMPACT))]
+    out = []
+    for name in body_names(outputs, areas):
+        pre = "" if name == "payload" else f"{name}_"
+        st = np.asarray(outputs[pre + "status"])
+        imp = has_impact_point(st)
+        out.append(RiskBody(name, areas[name], np.asarray(outputs[pre + "landing_lat_deg"]),
+                            np.asarray(outputs[pre + "landing_lon_deg"]), imp,
+                            ~imp & (st != NO_IMPACT)))
+    return out
 
 
 def casualty_of(result, grid, areas):
@@ -131,6 +154,7 @@ def casualty_of(result, grid, areas):
     from rocketjax.analysis.risk import CasualtyAccumulator
 
     s = result.samples
+    areas = {k: areas[k] for k in body_names(s.outputs, areas)}
     acc = CasualtyAccumulator(grid, areas, result.scenario.earth)
     subsample = None
     if s.n_kept == s.n:
