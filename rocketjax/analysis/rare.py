@@ -30,10 +30,10 @@ Per zone and member:
    depend only on (N, seed), whatever the chunking.
 3. The estimate ``P = (1/N) sum_i w_i I_i`` with a normal 95 % interval from the weighted
    indicators (per member stratum, ddof 1), the low bound with the untrustworthy flights outside
-   and the high bound with them inside, clipped at 0; with no flight inside, the high bound is
-   ``3 max(w) / N``. The Kish effective sample size of the weighted indicators,
-   ``(sum w I)^2 / sum (w I)^2``, and the plain Monte Carlo flights that would give the same
-   interval, ``P (1 - P) / se^2``.
+   and the high bound with them inside, clipped at 0; with no flight inside and none
+   untrustworthy, the high bound is ``3 max(w) / N``. The Kish effective sample size of the
+   weighted indicators, ``(sum w I)^2 / sum (w I)^2``, and the plain Monte Carlo flights that
+   would give the same interval, ``P (1 - P) / se^2``.
 
 A zone that holds the landing of ``u = 0`` (the nominal, or the uniform inputs' midpoints) has its
 design point there: plain Monte Carlo is the right estimator, and the zone falls back to it.
