@@ -13,6 +13,8 @@ from rocketjax.cli.shell import (
     EXIT_NOT_CONVERGED,
     EXIT_OK,
     EXIT_UNREACHABLE,
+    EXIT_UNTRUSTED,
+    UNTRUSTED_STATUSES,
     CommandResult,
     UsageError,
     finite_float,
@@ -40,6 +42,11 @@ DESCRIPTION = ("Launch azimuth and elevation that land on a target (or the eleva
                "--out DIR writes target.json.")
 
 
+MAX_ITER = 64  # --max-iter at most
+MAX_TOL_M = 10_000.0  # --tol-m at most [m]: a larger tolerance is no aim
+MAX_ROBUST_SAMPLES = 1_000_000  # --robust --samples at most (all held in memory, every iteration)
+
+
 def add_arguments(p) -> None:
     p.add_argument("--lat", metavar="LAT", type=finite_float("--lat"), default=None,
                    help="target latitude [deg] in [-90, 90], with --lon")
@@ -54,9 +61,13 @@ def add_arguments(p) -> None:
                         "maximum range along the azimuth (default: the branch reached from the "
                         "scenario's angles, then the other one)")
     p.add_argument("--tol-m", metavar="M", dest="tol_m", type=finite_float("--tol-m"),
-                   default=1.0, help="converged when the miss is below M metres")
+                   default=1.0, help=f"converged when the miss is below M metres, 0 < M <= "
+                   f"{MAX_TOL_M:g}")
     p.add_argument("--max-iter", metavar="K", dest="max_iter", type=positive_int("--max-iter"),
-                   default=None, help="most trial flights of the iteration, 1 to 64 (default: "
+                   default=None, help=f"most iterations in all, 1 to {MAX_ITER}, each one trial "
+                   "flight (the trust-region steps, and when they do not converge the search "
+                   "along the azimuth that points at the target and the steps from there; the "
+                   "survey of that azimuth that decides reachability is not counted) (default: "
                    "10); with --robust, most Levenberg-Marquardt iterations (default: 20)")
     p.add_argument("--robust", action="store_true",
                    help="aim the Monte Carlo MEAN landing point of --samples draws of the "
@@ -65,7 +76,8 @@ def add_arguments(p) -> None:
                         "S; the aimed angles' dispersion must be normal; with --range-km the "
                         "target is the point R km along the scenario's azimuth")
     p.add_argument("--samples", metavar="N", type=positive_int("--samples"), default=None,
-                   help="with --robust: Monte Carlo samples (default: 1000)")
+                   help=f"with --robust: Monte Carlo samples, at most {MAX_ROBUST_SAMPLES:,} "
+                        "(default: 1000)")
     p.add_argument("--seed", metavar="S", type=int, default=None,
                    help="with --robust: seed of the draws, 0 <= S < 2**63 (default: 0)")
     p.add_argument("--wind-correction", dest="wind_correction", action="store_true",
@@ -111,11 +123,13 @@ def run(scenario, args) -> CommandResult:
         raise UsageError(f"target: --range-km must be in (0, {MAX_RANGE_KM:.3f}] (no point on "
                          f"the Earth is farther than half its circumference), got {rng:g}")
     tol_m = float(getattr(args, "tol_m", 1.0))
-    if not tol_m > 0:
-        raise UsageError(f"target: --tol-m must be positive, got {tol_m:g}")
+    if not 0 < tol_m <= MAX_TOL_M:
+        raise UsageError(f"target: --tol-m must be in (0, {MAX_TOL_M:g}] metres, got {tol_m:g}")
+    max_iter = getattr(args, "max_iter", None)
+    if max_iter is not None and not 1 <= max_iter <= MAX_ITER:
+        raise UsageError(f"target: --max-iter must be in [1, {MAX_ITER}], got {max_iter}")
     robust, wind_corr = getattr(args, "robust", False), getattr(args, "wind_correction", False)
     _check_aiming_options(scenario, args, robust, wind_corr, rng)
-    max_iter = getattr(args, "max_iter", None)
     if robust:
         result = _robust(scenario, args, lat, lon, rng, tol_m, max_iter or 20)
     else:
@@ -153,7 +167,8 @@ def _plain(scenario, args, lat, lon, rng, tol_m, max_iter) -> CommandResult:
                  f"{res.elevation_deg:.8f} deg ({res.branch or 'no'} branch)")
     lines.append(f"  lands at {_fmt_latlon(res.landing_lat_deg, res.landing_lon_deg)}, range "
                  f"{_fmt_km(res.range_km)}, miss {_fmt_miss(res.miss_m)} after {res.iterations} "
-                 f"iterations ({res.evaluations} flights, {result.elapsed_s:.2f} s)")
+                 f"iteration{'' if res.iterations == 1 else 's'} (one trial flight each; "
+                 f"{res.evaluations} flights in all, {result.elapsed_s:.2f} s)")
     est = res.landing_error_estimate_m
     lines.append(f"  flight status {res.flight_status}" + (
         f", landing error estimate {est:.3g} m" if math.isfinite(est) else ""))
@@ -164,12 +179,27 @@ def _plain(scenario, args, lat, lon, rng, tol_m, max_iter) -> CommandResult:
         lines.append(f"  unreachable: {res.reason}; the closest landing found is shown")
     elif res.status == "not_converged":
         lines.append(f"  not converged: {res.reason}; the closest landing found is shown")
-    return CommandResult(json=doc, text="\n".join(lines), exit_code=_exit_code(res.status))
+    hit = math.isfinite(res.miss_m) and res.miss_m < tol_m
+    return _result(doc, lines, res.status, res.flight_status, hit)
 
 
-def _exit_code(status):
+def _exit_code(status, flight_status=None, hit=False):
+    """0 converged, 3 unreachable, 4 not converged; 6 where the miss is within the tolerance
+    but the flight at the answer is not to be trusted (6 wins over 0)."""
+    if hit and flight_status in UNTRUSTED_STATUSES:
+        return EXIT_UNTRUSTED
     return {"converged": EXIT_OK, "unreachable": EXIT_UNREACHABLE}.get(status,
                                                                        EXIT_NOT_CONVERGED)
+
+
+def _result(doc, lines, status, flight_status, hit) -> CommandResult:
+    code = _exit_code(status, flight_status, hit)
+    warnings = []
+    if code == EXIT_UNTRUSTED:
+        warnings.append(f"the flight at the answer is {flight_status}: its miss is within "
+                        "--tol-m but the answer is not to be trusted (exit status 6); finer "
+                        "[solver] settings are needed")
+    return CommandResult(json=doc, text="\n".join(lines), exit_code=code, warnings=warnings)
 
 
 def _check_aiming_options(scenario, args, robust, wind_corr, rng) -> None:
@@ -183,6 +213,10 @@ def _check_aiming_options(scenario, args, robust, wind_corr, rng) -> None:
         if getattr(args, "branch", None):
             raise UsageError("target: --branch does not go with --robust (the robust iteration "
                              "starts from the nominal aim)")
+        n = getattr(args, "samples", None)
+        if n is not None and n > MAX_ROBUST_SAMPLES:
+            raise UsageError(f"target: --samples must be at most {MAX_ROBUST_SAMPLES:,} with "
+                             f"--robust (every iteration flies them all at once), got {n:,}")
         seed = getattr(args, "seed", None)
         if seed is not None and not 0 <= seed < 2 ** 63:
             raise UsageError(f"target: --seed must be in [0, 2**63), got {seed}")
@@ -310,7 +344,7 @@ def _robust(scenario, args, lat, lon, rng, tol_m, max_iter) -> CommandResult:
                  f"{r.compile_s:.1f} s excluded), {elapsed:.2f} s in all")
     if reason:
         lines.append(f"  {status.replace('_', ' ')}: {reason}")
-    return CommandResult(json=doc, text="\n".join(lines), exit_code=_exit_code(status))
+    return _result(doc, lines, status, flight_status, r.status == "converged")
 
 
 def _add_wind_correction(result, scenario, lat, lon, tol_m, max_iter) -> None:
