@@ -276,9 +276,11 @@ def test_figures_cope_with_any_accepted_flight(name, tmp_path, capsys, recwarn):
     path = tmp_path / f"{name}.toml"
     path.write_text(EXTREME[name])
     out = tmp_path / "out"
-    assert cli.main(["nominal", str(path), "--out", str(out)]) == 0
+    code = cli.main(["nominal", str(path), "--out", str(out)])
     text, err = capsys.readouterr()
     assert "Traceback" not in err
+    status = json.loads((out / "nominal.json").read_text())["status"]  # exit 6: not to be trusted
+    assert code == (6 if status in ("nonfinite", "inaccurate", "step_limit") else 0), status
     assert not [w for w in recwarn if "matplotlib" in str(w.filename) or
                 issubclass(w.category, UserWarning)], [str(w.message) for w in recwarn]
     for f in products.NOMINAL_FILES:
@@ -314,7 +316,7 @@ def test_nominal_error_estimate_json_text_and_no_warning(docs, capsys):
 def test_coarse_solver_is_flagged_inaccurate_with_a_warning(tmp_path, capsys):
     path = tmp_path / "coarse.toml"
     path.write_text("[solver]\ntime_scale_fraction = 2.0\n")
-    assert cli.main(["nominal", str(path), "--json"]) == 0
+    assert cli.main(["nominal", str(path), "--json"]) == cli.EXIT_UNTRUSTED == 6
     out, err = capsys.readouterr()
     doc = json.loads(out)
     assert doc["status"] == "inaccurate"
@@ -324,7 +326,9 @@ def test_coarse_solver_is_flagged_inaccurate_with_a_warning(tmp_path, capsys):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("rocketjax: warning:")
     assert "time_scale_fraction" in lines[0] and "powered_steps" in lines[0]
-    assert "3 m" in lines[0]
+    assert "3 m" in lines[0] and "exit status 6" in lines[0]
+    text = format_nominal(doc)
+    assert "n/a m" not in text and re.search(r"Status: inaccurate: .*landing \d", text)
 
 
 NOT_LANDING = {
@@ -341,8 +345,15 @@ NOT_LANDING = {
 def test_reports_of_flights_that_do_not_land(status, tmp_path, capsys):
     path = tmp_path / "s.toml"
     path.write_text(NOT_LANDING[status])
-    assert cli.main(["nominal", str(path), "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out)
+    # a physical outcome exits 0, a state that is not finite 6; either is said on stderr
+    code = cli.main(["nominal", str(path), "--json"])
+    out, err = capsys.readouterr()
+    assert code == (cli.EXIT_UNTRUSTED if status == "nonfinite" else cli.EXIT_OK)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rocketjax: warning:")
+    assert f"status {status}" in lines[0]
+    assert ("exit status 6" in lines[0]) == (status == "nonfinite")
+    doc = json.loads(out)
     assert doc["status"] == status
     text = format_nominal(doc)
     assert "nan" not in text.lower().replace("nan s", "")  # no 'nan S , nan W'
@@ -362,6 +373,9 @@ def test_reports_of_flights_that_do_not_land(status, tmp_path, capsys):
         assert doc["landing_error_estimate_m"] is None  # it does not come down
     if status == "nonfinite":
         assert "not to be used" in text and "No burnout" in text
+    assert "n/a m" not in text and "n/a s" not in text  # no unit after a missing number
+    if status != "impact_powered":
+        assert "landing not estimated" in text
 
 
 def test_nominal_out_writes_its_json(files, docs):

@@ -259,6 +259,10 @@ def test_iteration_limit_is_not_converged():
     assert code == cli.EXIT_NOT_CONVERGED == 4
     assert doc["status"] == "not_converged" and "iteration limit" in doc["reason"]
     assert doc["flight_status"] == "landed" and doc["iterations"] == len(doc["trials"])
+    # --max-iter counts every trial flight of the run (the reachability survey aside)
+    assert doc["iterations"] == 1 and doc["evaluations"] > 1
+    text = _cli(["target", "--lat", "25", "--lon", "80", "--max-iter", "1"])[1]
+    assert "after 1 iteration (one trial flight each;" in text
     # with more iterations the same target converges
     code, out, _ = _cli(["target", "--lat", "25", "--lon", "80", "--json"])
     assert code == 0 and json.loads(out)["status"] == "converged"
@@ -287,3 +291,22 @@ def test_target_out_says_what_it_wrote(tmp_path):
     code, out, _ = _cli(["target", "--range-km", "4835.469", "--out", str(tmp_path)])
     assert code == 0 and f"Wrote {tmp_path / 'target.json'}" in out
     assert json.loads((tmp_path / "target.json").read_text())["status"] == "converged"
+
+
+def test_answer_flight_not_to_be_trusted_exits_6(tmp_path):
+    """A miss within --tol-m whose flight misses the integrator's accuracy goals is not an
+    answer: exit status 6 (it wins over 0), the JSON says not_converged and why."""
+    from rocketjax.cli.target import _exit_code
+
+    assert _exit_code("not_converged", "inaccurate", hit=True) == cli.EXIT_UNTRUSTED == 6
+    assert _exit_code("not_converged", "inaccurate", hit=False) == 4  # the limit came first
+    assert _exit_code("converged", "landed", hit=True) == 0
+    assert _exit_code("unreachable", "nonfinite", hit=False) == 3
+    coarse = tmp_path / "coarse.toml"
+    coarse.write_text("[solver]\npowered_steps = 20\n")
+    code, out, err = _cli(["target", str(coarse), "--lat", "21.6", "--lon", "87.3", "--json"])
+    doc = json.loads(out)
+    assert code == 6, err
+    assert doc["status"] == "not_converged" and doc["flight_status"] == "inaccurate"
+    assert doc["miss_m"] < 1.0 and "inaccurate" in doc["reason"]
+    assert "exit status 6" in err and len(err.strip().splitlines()) == 1
