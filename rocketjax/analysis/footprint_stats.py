@@ -38,6 +38,8 @@ __all__ = [
     "radial_quantiles",
     "gaussian_radial_quantiles",
     "bootstrap_axes",
+    "ellipse_containment",
+    "CONTAINMENT_WARN_POINTS",
     "mc_statistics",
     "linear_vs_mc",
     "SUBSAMPLE_MAX",
@@ -47,6 +49,9 @@ __all__ = [
 SIGMAS = (1, 2, 3)
 # 2-D chi-square: P(r^2 <= k^2) = 1 - exp(-k^2 / 2)
 CHI2_PROBABILITIES = {k: round(1.0 - math.exp(-0.5 * k * k), 6) for k in SIGMAS}
+# The containment report warns when an ellipse's empirical share of the landed samples differs
+# from its nominal probability by more than this many percentage points.
+CONTAINMENT_WARN_POINTS = 5.0
 BOOTSTRAP_RESAMPLES = 200
 BOOTSTRAP_SEED = 20240611
 PERCENTILES = (5, 50, 95)
@@ -214,6 +219,38 @@ def bootstrap_axes(east_km, north_km, n_resamples: int = BOOTSTRAP_RESAMPLES,
             "semi_minor_km_95": [float(x) for x in np.percentile(minors, [2.5, 97.5])]}
 
 
+def ellipse_containment(east_km, north_km, centre_en_km, cov) -> dict | None:
+    """How well the Gaussian ellipses of ``cov`` (about ``centre_en_km``) describe landed points:
+    the share of the points inside each k-sigma ellipse (Mahalanobis distance at most k) beside
+    its nominal probability 1 - exp(-k^2 / 2).
+
+    Args:
+      east_km, north_km: (m,) the landed points in the map [km].
+      centre_en_km: (east, north) of the ellipses' centre in the same map [km].
+      cov: 2x2 (east, north) covariance of the ellipses [km^2].
+    Returns:
+      ``{"n_points", "rows": [{"sigma", "nominal", "empirical", "n_inside"}, ...],
+      "max_deviation_points"}`` (the largest |empirical - nominal| in percentage points), or
+      None for fewer than 3 points or a degenerate covariance (its smaller axis below 1e-9 of
+      the larger: the scatter lies on a line and no ellipse has an inside).
+    """
+    e = np.asarray(east_km, np.float64) - float(centre_en_km[0])
+    n = np.asarray(north_km, np.float64) - float(centre_en_km[1])
+    cov = np.asarray(cov, np.float64)
+    w, v = np.linalg.eigh(0.5 * (cov + cov.T))
+    if len(e) < 3 or not np.all(np.isfinite(w)) or w[1] <= 0.0 or w[0] <= 1e-18 * w[1]:
+        return None
+    p = np.stack([e, n], axis=1) @ v  # coordinates along the eigenvectors
+    d2 = p[:, 0] ** 2 / w[0] + p[:, 1] ** 2 / w[1]
+    rows = []
+    for k in SIGMAS:
+        inside = int(np.count_nonzero(d2 <= k * k))
+        rows.append({"sigma": k, "nominal": CHI2_PROBABILITIES[k],
+                     "empirical": inside / len(d2), "n_inside": inside})
+    dev = max(abs(r["empirical"] - r["nominal"]) for r in rows) * 100.0
+    return {"n_points": int(len(d2)), "rows": rows, "max_deviation_points": float(dev)}
+
+
 def _percentiles(x) -> dict:
     x = np.asarray(x, np.float64)
     x = x[np.isfinite(x)]
@@ -255,7 +292,8 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True,
     doc["subsample"] = None
     if landed.sum() < 3:
         doc.update(mean_lat_deg=None, mean_lon_deg=None, cov_en_km2=None, ellipses=None,
-                   cep50_km=None, r90_km=None, r95_km=None, percentiles=None, bootstrap=None)
+                   containment=None, cep50_km=None, r90_km=None, r95_km=None, percentiles=None,
+                   bootstrap=None)
         return doc
     to_en, _, mean_of = local_map(earth)
     lat0, lon0 = mean_of(lat, lon)
@@ -279,12 +317,15 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True,
         doc["subsample"] = {
             "n_samples": int(len(status)), "n_landed": int(len(lat)),
             "what": f"the first {len(status):,} samples",
-            "used_for": ["cep50_km", "r90_km", "r95_km", "percentiles", "bootstrap"],
+            "used_for": ["cep50_km", "r90_km", "r95_km", "percentiles", "bootstrap",
+                         "containment"],
             "covariance_map_centre_deg": list(beyond.centre),
         }
     doc.update(mean_lat_deg=lat0, mean_lon_deg=lon0, cov_en_km2=cov.tolist(),
                ellipses=ellipses(cov))
     doc.update(radial_quantiles(e, n))
+    centre = (0.0, 0.0) if map_centre == (lat0, lon0) else to_en(lat0, lon0, *map_centre)
+    doc["containment"] = ellipse_containment(e, n, centre, cov)
     doc["percentiles"] = {k: _percentiles(np.asarray(outputs[k])[landed])
                           for k in ("apogee_km", "max_q_pa", "flight_time_s", "range_km")}
     doc["bootstrap"] = bootstrap_axes(e, n) if bootstrap else None

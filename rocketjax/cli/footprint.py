@@ -194,6 +194,7 @@ def _text_report(doc) -> str:
             L.append("  ellipses (Monte Carlo, about the mean)")
             L.append(_ELLIPSE_HEAD)
             L += _ellipse_rows(doc["ellipses"])
+            L += containment_lines(doc)
             b = doc["bootstrap"]
             if b:
                 L.append(f"  1-sigma semi-axes, bootstrap 95 %: major "
@@ -290,6 +291,29 @@ def _cost_line(n: int, n_dispersed: int, store: bool) -> str:
     if store:
         text += f"; disk about {_size(est['disk_bytes'])} for chunks/ and samples.csv"
     return text + "; the time left follows the first chunks"
+
+
+def containment_lines(doc) -> list[str]:
+    """The text line of the ellipses' containment: the share of the landed samples inside the 1,
+    2 and 3-sigma Monte Carlo ellipses beside their nominal probabilities."""
+    c = doc.get("containment")
+    if not c:
+        return []
+    cells = ", ".join(f"{r['sigma']:g}-sigma {100 * r['empirical']:.1f} % "
+                      f"({100 * r['nominal']:.1f})" for r in c["rows"])
+    return [f"  landed samples inside (nominal): {cells}"]
+
+
+def containment_warnings(doc) -> list[str]:
+    """The one-line warning when an ellipse's share of the landed samples is more than
+    ``footprint_stats.CONTAINMENT_WARN_POINTS`` points off its nominal probability."""
+    c = doc.get("containment")
+    if not c or c["max_deviation_points"] <= footprint_stats.CONTAINMENT_WARN_POINTS:
+        return []
+    cells = ", ".join(f"{100 * r['empirical']:.1f} % inside the {r['sigma']:g}-sigma ellipse "
+                      f"(nominal {100 * r['nominal']:.1f} %)" for r in c["rows"])
+    return [f"the Gaussian ellipses describe the landing scatter poorly: {cells}; the scatter "
+            "is not Gaussian (read CEP50/R90/R95 and the samples instead)"]
 
 
 def estimate_warnings(doc) -> list[str]:
@@ -420,4 +444,5 @@ def run(scenario, args) -> CommandResult:
         text = head + "".join(f"{line}\n" for line in risk.text_lines(doc)) + sep + tail
     return CommandResult(json=doc, text=text, exit_code=0,
                          files=[str(out / f) for f in files] if out is not None else [],
-                         warnings=estimate_warnings(doc) + risk_warnings)
+                         warnings=estimate_warnings(doc) + containment_warnings(doc)
+                         + risk_warnings)

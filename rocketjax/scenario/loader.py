@@ -49,10 +49,12 @@ from rocketjax.scenario.ranges import (  # DEFAULT_DISPERSION: importable from h
     DISPERSION_RANGES,
     NUMERIC_RANGES,
     SOLVER_RANGES,
+    SIGMA_AT_MOST_NOMINAL,
     DispersionEntry,
     DispersionSpec,
     NumericRange,
     format_number,
+    sigma_limit,
 )
 
 __all__ = [
@@ -401,7 +403,10 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         aerodynamics)
     if isinstance(disp_in, Mapping):
         sections.check_dispersion_keys(source, disp_in, aerodynamics, wind)
-    dispersion = _dispersion(source, disp_in, wind)
+    nominal = ({**vehicle, **launch, **SCALE_NOMINAL,
+                "density_scale": float(atmosphere.density_scale)}
+               if "dispersion" in data else None)  # the default dispersion is not checked
+    dispersion = _dispersion(source, disp_in, wind, nominal)
     if wind is not None:  # in still air any launch speed above 0 is allowed (the seed's rule)
         sections.check_liftoff(source, launch, wind)
     return Scenario(
@@ -599,8 +604,9 @@ def _solver(source: str, table: Mapping) -> SolverConfig:
     return SolverConfig(**values)
 
 
-def _dispersion(source: str, table: Mapping, wind=None) -> DispersionSpec:
-    """The ``[dispersion]`` section (see :class:`DispersionEntry`)."""
+def _dispersion(source: str, table: Mapping, wind=None, nominal=None) -> DispersionSpec:
+    """The ``[dispersion]`` section (see :class:`DispersionEntry`); a normal entry's one-sigma
+    is at most ``ranges.sigma_limit`` of the key (``nominal``: the nominal values by key)."""
     if not isinstance(table, Mapping):
         raise ScenarioError(source, f"[dispersion] must be a table, got {_describe(table)}")
     for key in table:
@@ -623,6 +629,8 @@ def _dispersion(source: str, table: Mapping, wind=None) -> DispersionSpec:
                                            high=float(wind.n_members)))
         else:
             entries.append(_dispersion_entry(source, key, table[key]))
+            if nominal is not None:
+                _check_sigma(source, entries[-1], table[key], nominal.get(key))
     names = [e.name for e in entries]
 
     correlation = []
@@ -712,6 +720,29 @@ def _dispersion_entry(source: str, key: str, value: Any) -> DispersionEntry:
     if _is_number(value):
         return _normal(source, where, key, value)
     raise ScenarioError(source, f"{where} must be {usage}, got {_describe(value)}")
+
+
+def _check_sigma(source: str, entry: DispersionEntry, value: Any, nominal) -> None:
+    """Refuse a normal entry's one-sigma beyond its key's limit (``ranges.sigma_limit``)."""
+    if entry.kind != "normal":
+        return
+    key = entry.name
+    limit = sigma_limit(key, nominal)
+    if entry.sigma <= limit:
+        return
+    where = f"[dispersion] {key}" + (".normal" if isinstance(value, Mapping) else "")
+    shown = format_number(entry.sigma)
+    if key in SIGMA_AT_MOST_NOMINAL:
+        raise ScenarioError(
+            source, f"{where} = {shown} is beyond the key's physical range: a one-sigma must be "
+                    f"at most the nominal {key} ({format_number(limit)}; a larger one puts more "
+                    "than 16 % of the draws at or below zero)")
+    raise ScenarioError(
+        source, f"{where} = {shown} is beyond the key's physical range: a one-sigma must be at "
+                f"most {format_number(limit)} {_UNITS.get(key.rsplit('_', 1)[-1], '')}".rstrip())
+
+
+_UNITS = {"deg": "deg", "m": "m", "mps": "m/s"}
 
 
 def _normal(source: str, where: str, key: str, value: Any) -> DispersionEntry:

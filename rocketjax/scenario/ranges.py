@@ -23,6 +23,9 @@ __all__ = [
     "NUMERIC_RANGES",
     "SCALE_RANGES",
     "DISPERSION_RANGES",
+    "SIGMA_MAX",
+    "SIGMA_AT_MOST_NOMINAL",
+    "sigma_limit",
     "SOLVER_RANGES",
     "DEFAULT_DISPERSION",
     "DispersionEntry",
@@ -114,6 +117,37 @@ SCALE_RANGES: Mapping[str, NumericRange] = MappingProxyType(
 # Every dispersable key's range.
 DISPERSION_RANGES: Mapping[str, NumericRange] = MappingProxyType(
     {**NUMERIC_RANGES, **SCALE_RANGES})
+
+# The largest one-sigma of a normal [dispersion] entry (docs/scenario.md, "[dispersion]"). An
+# angle's spread beyond half its circle (azimuth, longitude, wind direction: 180 deg; latitude and
+# elevation: 90 deg) wraps its draws into a nearly uniform ring, and half the allowed interval
+# bounds the launch altitude and speed; beyond these the Gaussian footprint statistics describe
+# nothing. The keys that must stay positive (SIGMA_AT_MOST_NOMINAL) take their nominal value as
+# the limit: a larger one-sigma puts more than 16 % of the draws at or below zero.
+SIGMA_MAX: Mapping[str, float] = MappingProxyType(
+    {
+        "azimuth_deg": 180.0,
+        "elevation_deg": 90.0,
+        "latitude_deg": 90.0,
+        "longitude_deg": 180.0,
+        "wind_direction_deg": 180.0,
+        "altitude_m": 5.0e5,
+        "speed_mps": 1.0e4,
+    }
+)
+SIGMA_AT_MOST_NOMINAL = ("cd", "reference_area_m2", "exhaust_velocity_mps", "initial_mass_kg",
+                         "fuel_mass_kg", "mass_flow_kgps", "density_scale", "cd_scale",
+                         "wind_scale")
+
+
+def sigma_limit(key: str, nominal: float | None = None) -> float:
+    """The largest allowed one-sigma of a normal dispersion of ``key`` (:data:`SIGMA_MAX`, or
+    the key's ``nominal`` value for :data:`SIGMA_AT_MOST_NOMINAL`); inf for a key without one."""
+    if key in SIGMA_MAX:
+        return SIGMA_MAX[key]
+    if key in SIGMA_AT_MOST_NOMINAL and nominal is not None:
+        return abs(float(nominal))
+    return math.inf
 
 # [solver] keys: (type, range). The keys are exactly the fields of params.SolverConfig.
 SOLVER_RANGES: Mapping[str, tuple[type, NumericRange | None]] = MappingProxyType(

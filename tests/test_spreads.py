@@ -1,0 +1,95 @@
+"""Dispersions a footprint can describe: one-sigma values beyond a key's physical range are
+refused, and the footprint says how well its Gaussian ellipses hold the landed samples."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rocketjax.analysis.footprint_stats import CHI2_PROBABILITIES, ellipse_containment
+from rocketjax.cli import main
+from rocketjax.cli.footprint import containment_lines, containment_warnings
+from rocketjax.scenario.errors import ScenarioError
+from rocketjax.scenario.loader import scenario_from_dict
+from rocketjax.scenario.ranges import DISPERSION_RANGES, SIGMA_AT_MOST_NOMINAL, SIGMA_MAX
+
+
+def test_every_dispersible_key_has_a_sigma_limit():
+    for key in DISPERSION_RANGES:
+        if key == "wind_member":  # an ensemble member: drawn uniformly, no sigma
+            continue
+        assert key in SIGMA_MAX or key in SIGMA_AT_MOST_NOMINAL, key
+
+
+@pytest.mark.parametrize("key,bad,good", [
+    ("azimuth_deg", 1e300, 180.0), ("azimuth_deg", 180.5, 10.0), ("elevation_deg", 90.01, 90.0),
+    ("latitude_deg", 91.0, 1.0), ("longitude_deg", 181.0, 1.0), ("altitude_m", 6e5, 10.0),
+    ("speed_mps", 1.5e4, 1.0), ("cd", 0.31, 0.3), ("initial_mass_kg", 5000.0, 100.0),
+    ("density_scale", 1.5, 0.05)])
+def test_a_sigma_beyond_the_physical_range_is_refused_naming_the_key(key, bad, good):
+    scenario_from_dict({"dispersion": {key: good}})  # at the limit and below: accepted
+    for value in (bad, {"normal": bad}):
+        with pytest.raises(ScenarioError) as e:
+            scenario_from_dict({"dispersion": {key: value}})
+        text = str(e.value)
+        assert "\n" not in text and f"[dispersion] {key}" in text and "at most" in text
+
+
+def test_the_nominal_limit_follows_the_scenario():
+    # the nominal cd is the vehicle's, the nominal density_scale the [atmosphere]'s
+    scenario_from_dict({"vehicle": {"cd": 0.8}, "dispersion": {"cd": 0.5}})
+    with pytest.raises(ScenarioError, match="nominal density_scale"):
+        scenario_from_dict({"atmosphere": {"model": "glenn", "density_scale": 0.5},
+                            "dispersion": {"density_scale": 0.6}})
+
+
+def test_the_command_line_refuses_a_huge_spread_with_exit_2(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text("[dispersion]\nazimuth_deg = 1e300\n")
+    assert main(["footprint", str(path), "--samples", "10"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "azimuth_deg" in err[0] and "at most 180 deg" in err[0]
+
+
+def test_containment_of_gaussian_points_is_near_nominal():
+    rng = np.random.default_rng(1)
+    cov = np.array([[9.0, 2.0], [2.0, 1.0]])
+    pts = rng.multivariate_normal([5.0, -3.0], cov, 20000)
+    c = ellipse_containment(pts[:, 0], pts[:, 1], (5.0, -3.0), cov)
+    assert c["n_points"] == 20000
+    for row in c["rows"]:
+        assert row["nominal"] == CHI2_PROBABILITIES[row["sigma"]]
+        # binomial standard error at n = 20000 is at most 0.35 points
+        assert abs(row["empirical"] - row["nominal"]) < 0.015, row
+    assert c["max_deviation_points"] < 1.5
+
+
+def test_containment_of_a_ring_is_far_from_nominal_and_warned():
+    t = np.linspace(0, 2 * math.pi, 5000, endpoint=False)
+    e, n = 100 * np.cos(t), 100 * np.sin(t)  # a ring: every point at radius sqrt(2) sigma
+    cov = np.cov(np.stack([e, n]))
+    c = ellipse_containment(e, n, (0.0, 0.0), cov)
+    assert c["rows"][0]["empirical"] == 0.0 and c["rows"][1]["empirical"] == 1.0
+    assert c["max_deviation_points"] > 30
+    doc = {"containment": c}
+    (line,) = containment_lines(doc)
+    assert "1-sigma 0.0 % (39.3)" in line and "2-sigma 100.0 % (86.5)" in line
+    (warning,) = containment_warnings(doc)
+    assert "poorly" in warning and "0.0 % inside the 1-sigma ellipse (nominal 39.3 %)" in warning
+    assert ellipse_containment(e, 0 * n, (0.0, 0.0), np.cov(np.stack([e, 0 * n]))) is None
+
+
+def test_a_footprint_reports_its_containment_in_text_and_json(capsys):
+    import json
+
+    assert main(["footprint", "--samples", "300", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    c = doc["containment"]
+    assert c["n_points"] == doc["n_landed"] == 300
+    assert [r["sigma"] for r in c["rows"]] == [1, 2, 3]
+    # the seed's default dispersion is close to Gaussian at the landing: within 5 points
+    assert c["max_deviation_points"] < 5.0
+    assert main(["footprint", "--samples", "300"]) == 0
+    captured = capsys.readouterr()
+    assert "landed samples inside (nominal): 1-sigma" in captured.out
+    assert "poorly" not in captured.err
