@@ -93,3 +93,34 @@ def test_a_footprint_reports_its_containment_in_text_and_json(capsys):
     captured = capsys.readouterr()
     assert "landed samples inside (nominal): 1-sigma" in captured.out
     assert "poorly" not in captured.err
+
+
+def test_without_ground_station_the_station_is_at_a_new_launch_site():
+    from rocketjax.core.params import SEED_GROUND_STATION
+
+    seed = scenario_from_dict({})
+    assert seed.ground_station == SEED_GROUND_STATION
+    # [launch] at the seed's latitude and longitude (written or not): the seed's station
+    same = scenario_from_dict({"launch": {"latitude_deg": 41.0605, "longitude_deg": 29.0118,
+                                          "altitude_m": 5.0}})
+    assert same.ground_station == SEED_GROUND_STATION
+    moved = scenario_from_dict({"launch": {"latitude_deg": 36.85, "longitude_deg": -76.29,
+                                           "altitude_m": 3.0}})
+    assert moved.ground_station == {"latitude_deg": 36.85, "longitude_deg": -76.29,
+                                    "altitude_m": 3.0}
+    assert scenario_from_dict(moved.to_dict()).ground_station == moved.ground_station
+    given = scenario_from_dict({"launch": {"longitude_deg": -76.29},
+                                "ground_station": {"latitude_deg": 10.0}})
+    assert given.ground_station["latitude_deg"] == 10.0  # a [ground_station] is taken as given
+    assert given.ground_station["longitude_deg"] == SEED_GROUND_STATION["longitude_deg"]
+
+
+def test_the_shipped_sounding_rocket_is_tracked_from_its_own_site():
+    from pathlib import Path
+
+    from rocketjax.scenario.loader import load_scenario
+
+    path = Path(__file__).resolve().parents[1] / "studies" / "scenarios" / "sounding_rocket.toml"
+    s = load_scenario(path)
+    assert (s.ground_station["latitude_deg"], s.ground_station["longitude_deg"]) == (
+        s.launch["latitude_deg"], s.launch["longitude_deg"])

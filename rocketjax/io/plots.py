@@ -319,7 +319,7 @@ def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, s
         all_lat, all_lon, ok = np.array([-90.0, 90.0]), np.array([-180.0, 180.0]), np.ones(2, bool)
     lat0, lat1 = float(all_lat[ok].min()), float(all_lat[ok].max())
     lon0, lon1 = float(all_lon[ok].min()), float(all_lon[ok].max())
-    pad = max(0.12 * max(lat1 - lat0, lon1 - lon0), 1.0)
+    pad = max(0.12 * max(lat1 - lat0, lon1 - lon0), 0.15)
     lat0, lat1, lon0, lon1 = lat0 - pad, lat1 + pad, lon0 - pad, lon1 + pad
     lat_mid = 0.5 * (lat0 + lat1)
     coslat = max(math.cos(math.radians(np.clip(lat_mid, -80.0, 80.0))), 0.17)

@@ -387,12 +387,18 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         for k in LAUNCH_KEYS
     }
     epoch = _epoch(source, launch_in.get("epoch", SEED_LAUNCH["epoch"]))
+    station_default = dict(SEED_GROUND_STATION)
+    if "ground_station" not in data and any(
+            launch[k] != SEED_LAUNCH[k] for k in ("latitude_deg", "longitude_deg")):
+        # no [ground_station], and the launch is not the seed's site: the station is at the
+        # launch site (the seed's station, 4.6 km from its site, would be anywhere on Earth)
+        station_default = {k: launch[k] for k in GROUND_STATION_KEYS}
     station = {
         k: _number(
             source,
             "ground_station",
             k,
-            station_in.get(k, SEED_GROUND_STATION[k]),
+            station_in.get(k, station_default[k]),
             NUMERIC_RANGES[k],
         )
         for k in GROUND_STATION_KEYS
