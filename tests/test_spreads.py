@@ -124,3 +124,25 @@ def test_the_shipped_sounding_rocket_is_tracked_from_its_own_site():
     s = load_scenario(path)
     assert (s.ground_station["latitude_deg"], s.ground_station["longitude_deg"]) == (
         s.launch["latitude_deg"], s.launch["longitude_deg"])
+
+
+def test_latitudes_and_longitudes_have_one_text_form():
+    from rocketjax.cli.latlon import lat_text, latlon_text, lon_text
+
+    assert latlon_text(36.4412, -76.0144) == "36.441200 N 76.014400 W"
+    assert latlon_text(-21.5, 87.25, "  ") == "21.500000 S  87.250000 E"
+    assert lon_text(283.9856) == "76.014400 W" and lon_text(-1e-9) == "0.000000 E"
+    assert lat_text(float("nan")) == "n/a" and lon_text(None) == "n/a"
+
+
+def test_west_longitudes_print_with_w_in_every_report(tmp_path, capsys):
+    import re
+
+    path = tmp_path / "west.toml"
+    path.write_text("[launch]\nlongitude_deg = -100.0\n[dispersion]\nazimuth_deg = 0.05\n")
+    for argv in (["footprint", str(path), "--samples", "20"],
+                 ["sweep", str(path), "--grid", "elevation_deg=59:61:2"]):
+        assert main(argv) == 0
+        out = capsys.readouterr().out
+        assert re.search(r"\d+\.\d{6} W", out), out
+        assert not re.search(r"-\d+\.\d+ [NSEW]\b", out), out

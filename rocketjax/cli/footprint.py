@@ -19,6 +19,7 @@ from rocketjax.analysis import footprint_stats
 from rocketjax.analysis.footprint import METHODS, monte_carlo, run_estimate
 from rocketjax.analysis.runner import default_chunk, sample_names
 from rocketjax.cli import distributed, risk, runstore
+from rocketjax.cli.latlon import latlon_text
 from rocketjax.cli.runstore import prepare_run_store
 from rocketjax.cli.shell import CommandResult, UsageError, open_probability, positive_int
 from rocketjax.io import products
@@ -178,16 +179,17 @@ def _text_report(doc) -> str:
     L.append(head + (f", seed {doc['seed']})" if mc else ": linear covariance, no samples)"))
     nom = doc.get("nominal") or {}
     if nom.get("landing_lat_deg") is not None:
-        L.append(f"  nominal landing        {nom['landing_lat_deg']:.6f} N  "
-                 f"{nom['landing_lon_deg']:.6f} E  range {nom['range_km']:.3f} km")
+        L.append(f"  nominal landing        "
+                 f"{latlon_text(nom['landing_lat_deg'], nom['landing_lon_deg'], '  ')}  "
+                 f"range {nom['range_km']:.3f} km")
     elif nom.get("status"):
         L.append(f"  nominal flight         {nom['status']}: no landing point")
     if doc["n_samples"]:
         counts = ", ".join(f"{k} {v:,}" for k, v in doc["status_counts"].items() if v)
         L.append(f"  samples                {doc['n_samples']:,} ({counts})")
         if doc.get("mean_lat_deg") is not None:
-            L.append(f"  mean landing           {doc['mean_lat_deg']:.6f} N  "
-                     f"{doc['mean_lon_deg']:.6f} E")
+            L.append(f"  mean landing           "
+                     f"{latlon_text(doc['mean_lat_deg'], doc['mean_lon_deg'], '  ')}")
             c = doc["cov_en_km2"]
             L.append(f"  cov east/north [km^2]  [[{c[0][0]:.6g}, {c[0][1]:.6g}], "
                      f"[{c[1][0]:.6g}, {c[1][1]:.6g}]]")
@@ -222,7 +224,7 @@ def _text_report(doc) -> str:
     if lin is not None:
         if lin.get("ellipses"):
             L.append(f"  linear covariance (Jacobian at the mean inputs), centre "
-                     f"{lin['mean_lat_deg']:.6f} N {lin['mean_lon_deg']:.6f} E")
+                     f"{latlon_text(lin['mean_lat_deg'], lin['mean_lon_deg'])}")
             L.append(_ELLIPSE_HEAD)
             L += _ellipse_rows(lin["ellipses"])
             L.append(f"  linear CEP50 {lin['cep50_km']:.3f} km   R90 {lin['r90_km']:.3f} km   "

@@ -20,6 +20,7 @@ import numpy as np
 
 from rocketjax.analysis.corridor import CORRIDOR_SIGMA, iip_corridor, iip_trace
 from rocketjax.cli import runstore
+from rocketjax.cli.latlon import lat_text, lon_text
 from rocketjax.cli.shell import CommandResult, UsageError, positive_float, positive_int
 from rocketjax.core.common import DEG
 from rocketjax.io.jsonfile import write_json
@@ -121,15 +122,15 @@ def _text_report(doc) -> str:
         rows = sorted(set(np.linspace(0, len(pts) - 1, TEXT_ROWS_MAX).round().astype(int)))
         L.append(f"  ({len(rows)} of {len(pts)} cut times shown, evenly spread; the JSON and "
                  "iip.csv have them all)")
-    head = (f"  {'cut_s':>9} {'IIP lat':>11} {'IIP lon':>12} {'range_km':>10} "
+    head = (f"  {'cut_s':>9} {'IIP lat':>12} {'IIP lon':>13} {'range_km':>10} "
             f"{'flight_s':>10}  {'status':<15}")
     if cor:
         head += f"{'3-sigma a x b [km]':>21} {'orient':>7}"
     L.append(head)
     for i in rows:
         p = pts[i]
-        line = (f"  {p['cut_time_s']:9.3f} {_fmt(p['landing_lat_deg'], '11.6f'):>11} "
-                f"{_fmt(p['landing_lon_deg'], '12.6f'):>12} {_fmt(p['range_km'], '10.3f'):>10} "
+        line = (f"  {p['cut_time_s']:9.3f} {lat_text(p['landing_lat_deg']):>12} "
+                f"{lon_text(p['landing_lon_deg']):>13} {_fmt(p['range_km'], '10.3f'):>10} "
                 f"{_fmt(p['flight_time_s'], '10.2f'):>10}  {p['status']:<15}")
         if cor:
             e = cor["ellipses"][i]

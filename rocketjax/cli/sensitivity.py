@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from rocketjax.analysis.sensitivity import OUTPUTS, sensitivities, unit_of
+from rocketjax.cli.latlon import latlon_text
 from rocketjax.cli.shell import CommandResult, flight_exit_code, flight_status_note
 from rocketjax.io.jsonfile import write_json
 
@@ -86,9 +87,9 @@ def run(scenario, args) -> CommandResult:
     result = sensitivities(scenario)
     doc, status, nominal, jac = result.to_dict(), result.status, result.nominal, result.jacobian
     text = [f"Sensitivity at the nominal flight ({status}; {scenario.source})",
-            "  landing {:.6f} N {:.6f} E, range {:.3f} km, flight time {:.2f} s".format(
-                nominal["landing_lat_deg"], nominal["landing_lon_deg"], nominal["range_km"],
-                nominal["flight_time_s"]),
+            "  landing {}, range {:.3f} km, flight time {:.2f} s".format(
+                latlon_text(nominal["landing_lat_deg"], nominal["landing_lon_deg"]),
+                nominal["range_km"], nominal["flight_time_s"]),
             "", "Jacobian (exact, jax.jacfwd through the located events):", ""]
     if status == "inaccurate":
         text.insert(2, "  note: the flight misses the integrator's accuracy goals (landing error "

@@ -16,6 +16,7 @@ from rocketjax.analysis.sweep import (
     check_grid_values,
     grid_sweep,
 )
+from rocketjax.cli.latlon import lat_text, lon_text
 from rocketjax.cli.shell import CommandResult, UsageError
 from rocketjax.io.jsonfile import remove_stale_temporaries, write_json
 from rocketjax.io.products import write_sweep_files
@@ -90,14 +91,14 @@ def grid_table(result, max_rows: int | None = None) -> list[str]:
     step = max(1, -(-n // max_rows))
     widths = [max(14, len(k) + 2) for k in keys]
     head = "".join(k.rjust(w) for k, w in zip(keys, widths))
-    head += f"{'status':>16}{'lat_deg':>12}{'lon_deg':>13}{'range_km':>12}{'flight_time_s':>15}"
+    head += f"{'status':>16}{'latitude':>14}{'longitude':>15}{'range_km':>12}{'flight_time_s':>15}"
     head += f"{'apogee_km':>12}"
     lines = ["  " + head]
     for i in range(0, n, step):
         row = "".join(_cell(float(result.values[k][i]), ".6g", w) for k, w in zip(keys, widths))
         row += STATUS_NAMES.get(int(out["status"][i]), str(out["status"][i])).rjust(16)
-        row += _cell(float(out["landing_lat_deg"][i]), ".6f", 12)
-        row += _cell(float(out["landing_lon_deg"][i]), ".6f", 13)
+        row += lat_text(float(out["landing_lat_deg"][i])).rjust(14)
+        row += lon_text(float(out["landing_lon_deg"][i])).rjust(15)
         row += _cell(float(out["range_km"][i]), ".3f", 12)
         row += _cell(float(out["flight_time_s"][i]), ".2f", 15)
         row += _cell(float(out["apogee_km"][i]), ".3f", 12)
