@@ -171,11 +171,16 @@ def _estimate(full: dict, half: dict) -> dict:
     return est
 
 
-# What a run holds, measured on the seed case (peak resident memory of runs of 0.1 and 0.4 million
-# samples, sizes of their files), for run_estimate: resident base, bytes per sample kept in memory
-# with the inputs (no store) or without them (a store holds them), bytes per sample on disk.
-_BASE_BYTES = 300e6
-_KEPT_BYTES = {False: 300.0, True: 150.0}
+# What a run holds, for run_estimate: an upper bound of the peak resident memory, fitted above
+# `/usr/bin/time -v` of `rocketjax footprint` on the seed case (2 XLA host devices, 2026-12-24):
+# with --out 380 / 411 / 536 MB at 0.1 / 0.3 / 1 million samples with a warm compilation cache,
+# 537 / 707 MB at 0.1 / 1 million compiling (an empty cache adds 157-171 MB); without --out
+# 345 / 390 / 611 MB warm. Resident base (compilation included), bytes per sample kept in memory
+# with a store (its chunk files hold the inputs) or without one (plus 8 bytes per dispersed key:
+# the inputs flown), bytes per sample on disk.
+_BASE_BYTES = 560e6
+_KEPT_BYTES = {False: 280.0, True: 190.0}
+_INPUT_BYTES = 8.0
 _CSV_BYTES = 260.0
 
 
@@ -188,7 +193,8 @@ def run_estimate(n_samples: int, n_dispersed: int, store: bool) -> dict:
 
     kept = min(int(n_samples), SUBSAMPLE_MAX)
     disk = n_samples * (_CSV_BYTES + 8.0 * (len(OUTPUT_FIELDS) + n_dispersed)) if store else 0.0
-    return {"memory_bytes": _BASE_BYTES + kept * _KEPT_BYTES[bool(store)],
+    per_sample = _KEPT_BYTES[bool(store)] + (0.0 if store else _INPUT_BYTES * n_dispersed)
+    return {"memory_bytes": _BASE_BYTES + kept * per_sample,
             "disk_bytes": disk, "kept_samples": kept}
 
 

@@ -1,0 +1,35 @@
+"""The memory a footprint announces before a long run is an upper bound of what it takes."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from rocketjax.analysis.footprint import run_estimate
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_the_estimate_bounds_the_measured_peak_of_a_run(tmp_path):
+    # A fresh process as the command line runs it (one XLA device per core, the user's
+    # compilation cache); its peak resident memory (ru_maxrss, kB on Linux) must stay below the
+    # estimate announced for a run of that size with --out.
+    n = 20000
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    wrapper = ("import atexit, resource, runpy, sys\n"
+               "atexit.register(lambda: print('maxrss_kb', resource.getrusage("
+               "resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr))\n"
+               "sys.argv = ['rocketjax'] + sys.argv[1:]\n"
+               "runpy.run_module('rocketjax', run_name='__main__')\n")
+    done = subprocess.run([sys.executable, "-c", wrapper, "footprint", "--samples", str(n),
+                           "--out", str(tmp_path / "run")], env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    line = [x for x in done.stderr.splitlines() if x.startswith("maxrss_kb")][-1]
+    peak = int(line.split()[1]) * 1024
+    est = run_estimate(n, 3, store=True)["memory_bytes"]
+    assert peak <= est, (peak, est)
+    # and the bound grows with the samples kept: 1,000,000 with --out measured 536 MB with a
+    # warm compilation cache and 707 MB compiling; the estimate is above both
+    assert run_estimate(1_000_000, 3, store=True)["memory_bytes"] >= 707e6
+    assert run_estimate(1_000_000, 3, store=False)["memory_bytes"] >= 611e6
