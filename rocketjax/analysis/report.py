@@ -109,6 +109,8 @@ class FrameView(NamedTuple):
     landing_lat_deg: float
     landing_lon_deg: float
     range_km: float
+    v_ecef_mps: np.ndarray | None = None  # (n, 3) Earth-relative velocity v - omega x r, axes
+    #                                       of the frame (the frame's angle at each sample)
 
 
 SEED_FRAME_SPHERE_ONLY = ("the seed report's frozen output frame is defined on the sphere only; "
@@ -164,6 +166,9 @@ _landing_jit = jax.jit(landing_in_frame)
 _geodetic_jit = jax.jit(geodesy.ecef_to_geodetic)
 
 
+_eci_to_ecef_jit = jax.jit(frames.eci_to_ecef)
+
+
 @partial(jax.jit, static_argnames=("earth",))
 def _ecef_lla(theta_rad, r_eci_m, earth="sphere"):
     r_ecef = frames.eci_to_ecef(theta_rad, r_eci_m)
@@ -191,9 +196,11 @@ def frame_view(flight: NominalFlight, frame="rotating") -> FrameView:
     look = jax.device_get(_track_jit(jnp.asarray(r_ecef), gs["latitude_deg"],
                                      gs["longitude_deg"], gs["altitude_m"], earth=earth))
     el = np.asarray(look.elevation_deg)
+    _, v_ecef = jax.device_get(_eci_to_ecef_jit(jnp.asarray(theta), jnp.asarray(h.r_eci_m),
+                                                jnp.asarray(h.v_eci_mps)))
     return FrameView(frame, theta, r_ecef, lat / DEG, lon / DEG, np.asarray(look.azimuth_deg),
                      el, np.asarray(look.slant_range_m), visibility_windows(h.t_s, el),
-                     float(lat_l), float(lon_l), float(rng))
+                     float(lat_l), float(lon_l), float(rng), np.asarray(v_ecef))
 
 
 @partial(jax.jit, static_argnames=("earth",))
@@ -220,6 +227,13 @@ def _wind_air_velocity(p, r_eci_m, v_eci_mps, earth="sphere"):
     return jnp.stack([ui - e * ei - n * ni for ui, ei, ni in zip(u, ev, nv)])
 
 
+@partial(jax.jit, static_argnames=("earth",))
+def _east_north_jit(r_m, earth="sphere"):
+    """Local east and north unit vectors (ECI components) at a position (``earth``'s frame)."""
+    e, n = dynamics.local_east_north(r_m[0], r_m[1], r_m[2], ModelConfig(earth=earth))
+    return jnp.stack(e), jnp.stack(n)
+
+
 def _elevation_deg(vec, up):
     """Angle of ``vec`` above the plane normal to the unit vector ``up`` [deg]; NaN if vec = 0."""
     horizontal = np.linalg.norm(vec - (vec @ up) * up)
@@ -240,16 +254,21 @@ def _burnout(flight: NominalFlight, view: FrameView) -> dict:
     tb = float(s["burnout_time_s"])
     if not burnout_reached(flight):
         return {"reached": False, "time_s": tb, "altitude_km": None, "speed_inertial_mps": None,
-                "speed_air_mps": None, "flight_path_angle_air_deg": None,
+                "speed_air_mps": None, "speed_ground_mps": None, "heading_ground_deg": None,
+                "flight_path_angle_ground_deg": None, "flight_path_angle_air_deg": None,
                 "flight_path_angle_inertial_deg": None, "lat_deg": None, "lon_deg": None,
                 "downrange_km": None}
     r = np.asarray(s["r_eci_burnout_m"], float)
     v = np.asarray(s["v_eci_burnout_mps"], float)
+    g = np.array(air_velocity(tuple(r) + tuple(v)), float)  # relative to the ground
     if flight.scenario.wind is not None:  # relative to the moving air, as the kernel flies it
         u = np.asarray(jax.device_get(_wind_air_velocity(p, jnp.asarray(r), jnp.asarray(v),
                                                          earth=earth)), float)
     else:
-        u = np.array(air_velocity(tuple(r) + tuple(v)), float)
+        u = g
+    east, north = (np.asarray(a, float) for a in jax.device_get(
+        _east_north_jit(jnp.asarray(r), earth=earth)))
+    heading = math.degrees(math.atan2(float(g @ east), float(g @ north))) % 360.0
     rn = np.linalg.norm(r)
     if earth == "wgs84":  # the local vertical: the ellipsoid normal
         r_hat = np.asarray(jax.device_get(geodesy.up_vector(jnp.asarray(r))), float)
@@ -270,6 +289,9 @@ def _burnout(flight: NominalFlight, view: FrameView) -> dict:
         "altitude_km": _height_m(r, earth) / 1e3 if earth == "wgs84" else (rn - R_EARTH_M) / 1e3,
         "speed_inertial_mps": float(np.linalg.norm(v)),
         "speed_air_mps": float(np.linalg.norm(u)),
+        "speed_ground_mps": float(np.linalg.norm(g)),
+        "heading_ground_deg": heading,
+        "flight_path_angle_ground_deg": _elevation_deg(g, r_hat),
         "flight_path_angle_air_deg": _elevation_deg(u, r_hat),
         "flight_path_angle_inertial_deg": _elevation_deg(v, r_hat),
         "lat_deg": float(lat) / DEG,

@@ -169,10 +169,13 @@ def format_nominal(doc: dict) -> str:
         lines += [
             f"Burnout at {b['time_s']:.2f} seconds: altitude {_fmt(b['altitude_km'], '.4f')} km, "
             f"downrange {_fmt(b['downrange_km'], '.4f')} km",
-            f"  inertial speed {_fmt(b['speed_inertial_mps'], '.4f')} m/s, air-relative speed "
-            f"{_fmt(b['speed_air_mps'], '.4f')} m/s",
+            f"  inertial speed {_fmt(b['speed_inertial_mps'], '.4f')} m/s, ground-relative "
+            f"speed {_fmt(b['speed_ground_mps'], '.4f')} m/s heading "
+            f"{_fmt(b['heading_ground_deg'], '.4f')} deg (clockwise from north), air-relative "
+            f"speed {_fmt(b['speed_air_mps'], '.4f')} m/s",
             f"  flight-path angle {_fmt(b['flight_path_angle_air_deg'], '.4f')} deg relative to "
-            f"the air, {_fmt(b['flight_path_angle_inertial_deg'], '.4f')} deg inertial",
+            f"the air, {_fmt(b['flight_path_angle_ground_deg'], '.4f')} deg to the ground, "
+            f"{_fmt(b['flight_path_angle_inertial_deg'], '.4f')} deg inertial",
         ]
     else:
         lines.append(f"No burnout: the flight ended at "

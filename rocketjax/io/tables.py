@@ -19,6 +19,7 @@ __all__ = [
     "CSV_OUTPUT_COLUMNS",
     "CSV_COLUMNS",
     "csv_columns",
+    "has_aero_table",
     "TRAJECTORY_COLUMNS",
     "GROUND_TRACK_COLUMNS",
     "SamplesCsv",
@@ -33,18 +34,28 @@ CSV_OUTPUT_COLUMNS = ("landing_lat_deg", "landing_lon_deg", "range_km", "flight_
 CSV_COLUMNS = ("sample",) + CSV_INPUT_COLUMNS + ("status",) + CSV_OUTPUT_COLUMNS
 TRAJECTORY_COLUMNS = (
     "t_s", "x_eci_m", "y_eci_m", "z_eci_m", "vx_eci_mps", "vy_eci_mps", "vz_eci_mps",
-    "x_ecef_m", "y_ecef_m", "z_ecef_m", "lat_deg", "lon_deg", "alt_m", "q_pa", "powered", "layer",
+    "x_ecef_m", "y_ecef_m", "z_ecef_m", "vx_ecef_mps", "vy_ecef_mps", "vz_ecef_mps",
+    "lat_deg", "lon_deg", "alt_m", "q_pa", "powered", "layer",
     "track_az_deg", "track_el_deg", "track_slant_range_m",
 )
 GROUND_TRACK_COLUMNS = ("t_s", "lat_deg", "lon_deg", "alt_m", "powered")
 
 
-def csv_columns(names=()) -> tuple[str, ...]:
+def csv_columns(names=(), aero_table: bool = False) -> tuple[str, ...]:
     """The columns of ``samples.csv`` for a run whose batched keys are ``names``: ``CSV_COLUMNS``
     with a column for each dispersed scale factor (``params.SCALE_KEYS``: density_scale,
-    cd_scale, wind_scale, wind_direction_deg, wind_member) before ``status``."""
+    cd_scale, wind_scale, wind_direction_deg, wind_member) before ``status``; with
+    ``aero_table`` (an ``[aerodynamics]`` cd(Mach) table replaces ``cd``, which is then neither
+    flown nor dispersed) without the ``cd`` column."""
     extra = tuple(k for k in SCALE_KEYS if k in names)
-    return ("sample",) + CSV_INPUT_COLUMNS + extra + ("status",) + CSV_OUTPUT_COLUMNS
+    inputs = tuple(k for k in CSV_INPUT_COLUMNS
+                   if not (aero_table and k == "cd" and k not in names))
+    return ("sample",) + inputs + extra + ("status",) + CSV_OUTPUT_COLUMNS
+
+
+def has_aero_table(base: FlightParams) -> bool:
+    """Whether a flight's parameters carry an ``[aerodynamics]`` cd(Mach) table."""
+    return bool(np.size(getattr(base, "aero_mach", ())))
 
 
 class SamplesCsv:
@@ -60,7 +71,7 @@ class SamplesCsv:
         self.path = Path(path)
         self.tmp = temporary_path(self.path)
         self._f = open(self.tmp, "w", newline="")
-        columns = csv_columns(names)
+        columns = csv_columns(names, has_aero_table(base))
         self._inputs = columns[1:columns.index("status")]
         self._f.write(",".join(columns) + "\n")
         self._base = {k: repr(float(getattr(base, k))) for k in self._inputs}
