@@ -76,3 +76,18 @@ def test_samples_csv_drops_cd_when_an_aerodynamics_table_replaces_it(tmp_path):
         assert ("cd" in header) == has_cd
         assert ("cd_scale" in header) == (not has_cd)  # what is dispersed instead
         assert tuple(header) == csv_columns(names, aero_table=not has_cd)
+
+
+def test_altitude_figure_is_drawn_from_the_dense_output():
+    from rocketjax.analysis.report import nominal
+
+    r = nominal(default_scenario())
+    t, alt = r.dense_altitude()
+    hist_t, hist_alt = r.flight.history.t_s, r.altitude_m()
+    k = np.searchsorted(t, hist_t)
+    np.testing.assert_allclose(alt[k], hist_alt, atol=1e-6)  # through every sample
+    # the 20 s upper steps cut the top of the arc; the interpolant reaches the apogee
+    apogee_m = 1e3 * r.doc["apogee_km"]
+    assert apogee_m - hist_alt.max() > 50.0
+    assert abs(alt.max() - apogee_m) < 1.0
+    assert abs(t[np.argmax(alt)] - r.doc["apogee_time_s"]) < 1.0

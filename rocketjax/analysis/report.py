@@ -515,6 +515,35 @@ class NominalResult(NamedTuple):
                        else float(np.linalg.norm(h.r_eci_m[-1])) - R_EARTH_M)
         return alt
 
+    def dense_altitude(self, per_step: int = 16) -> tuple[np.ndarray, np.ndarray]:
+        """(t [s], altitude [m]) between the history's samples from the RK4 step's own dense
+        output: the cubic Hermite interpolant of the position through the positions and
+        velocities at both ends of each step, ``per_step`` points per step (the samples
+        themselves included), the height taken above the sphere or the ellipsoid. Steps with a
+        non-finite end are left out."""
+        h = self.flight.history
+        t = np.asarray(h.t_s, float)
+        r, v = np.asarray(h.r_eci_m, float), np.asarray(h.v_eci_mps, float)
+        ok = np.isfinite(t) & np.isfinite(r).all(axis=1) & np.isfinite(v).all(axis=1)
+        t, r, v = t[ok], r[ok], v[ok]
+        if len(t) < 2:
+            return t, self.altitude_m()[ok]
+        s = np.linspace(0.0, 1.0, per_step + 1)[:-1][None, :, None]
+        dt = np.diff(t)[:, None, None]
+        h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+        h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+        r0, r1, v0, v1 = r[:-1, None], r[1:, None], v[:-1, None], v[1:, None]
+        rd = h00 * r0 + h10 * dt * v0 + h01 * r1 + h11 * dt * v1  # (steps, per_step, 3)
+        td = (t[:-1, None] + s[..., 0] * dt[..., 0]).ravel()
+        rd = np.concatenate([rd.reshape(-1, 3), r[-1:]])
+        td = np.concatenate([td, t[-1:]])
+        if _earth(self.flight) == "wgs84":
+            alt = np.array(jax.device_get(_geodetic_jit(jnp.asarray(rd)))[2], float)
+        else:
+            alt = np.linalg.norm(rd, axis=1) - R_EARTH_M
+        alt[-1] = self.altitude_m()[ok][-1]  # the landing point's height (0 after a landing)
+        return td, alt
+
     def kepler_history(self):
         """``orbit.KeplerElements`` of (n,) arrays along the flight (two-body, osculating; the
         Earth model's GM)."""

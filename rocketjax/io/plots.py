@@ -649,7 +649,7 @@ def plot_dynamic_pressure(t, q, path, max_q=None, *, burnout_t=None, apogee_time
                         legend_loc="upper center", burnout_t=burnout_t, more_marks=more)
 
 
-def plot_altitude(t, alt, path, apogee=None, *, burnout_t=None):
+def plot_altitude(t, alt, path, apogee=None, *, burnout_t=None, dense=None):
     """Altitude (above the sphere, or the WGS 84 ellipsoid) vs time [km], with the apogee marked.
 
     Args:
@@ -658,11 +658,15 @@ def plot_altitude(t, alt, path, apogee=None, *, burnout_t=None):
       path: output PNG.
       apogee: optional ``(t_s, h_km)`` of the apogee (kilometres, as the report prints it).
       burnout_t: optional burnout time [s].
+      dense: optional ``(t_s, alt_m)`` of the dense output between the samples (e.g.
+        ``NominalResult.dense_altitude``), drawn instead of straight lines between them.
     """
     mark = label = None
     if apogee is not None:
         ta, ha = float(apogee[0]), float(apogee[1])
         mark, label = (ta, ha), f"apogee {ha:.1f} km at {ta:.2f} s"
+    if dense is not None:
+        t, alt = dense
     return _time_series(t, np.asarray(alt, float) / 1e3, path, mark=mark, mark_label=label,
                         ylabel="Altitude (km)", title="Altitude variation",
                         legend_loc="lower center", burnout_t=burnout_t, ylim_bottom=0.0)
