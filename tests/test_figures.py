@@ -44,19 +44,39 @@ def test_footprint_without_a_landing_shows_the_launch_site(tmp_path, figures):
     lat, lon = sc.launch["latitude_deg"], sc.launch["longitude_deg"]
     assert x0 < lon < x1 and y0 < lat < y1  # not 0 N 0 E
     assert any("no sample landed" in t.get_text() for t in ax.texts)
-    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["launch site"]
+    # the legend is below the panels (off the samples)
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["launch site"]
 
 
 def test_footprint_legend_and_drawing_order(tmp_path, figures):
     _, _, fig = _footprint(tmp_path, figures, {}, method="both")
     ax = fig.axes[0]
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert len(labels) <= 5  # one entry per kind, not one per ellipse
-    assert sum("ellipses" in x for x in labels) == 2
+    assert ax.get_legend() is None  # the legend is below the panels, off the samples
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert sum("sigma" in x for x in labels) == 6  # one entry per ellipse
     samples = ax.collections[0]
-    rings = [line for line in ax.lines if line.get_color() in maps.COLORS.values()]
+    rings = [line for line in ax.lines if "sigma" in line.get_label()]
     assert len(rings) == 6 and all(samples.get_zorder() > r.get_zorder() for r in rings)
     assert all(r.get_linewidth() <= 1.5 for r in rings)  # thin outlines
+    assert len({r.get_color() for r in rings}) == 6  # each told apart
+
+
+def test_footprint_ellipses_of_any_probability_each_have_a_colour(tmp_path, figures):
+    from rocketjax.cli.footprint import with_probabilities
+
+    sc = rj.scenario_from_dict(SMALL)
+    result = with_probabilities(rj.monte_carlo(sc, 24, 1, "both"), [0.5, 0.9, 0.999, 0.9999])
+    maps.plot_footprint(tmp_path / "footprint.png", result)
+    fig = figures["footprint.png"]
+    rings = [line for line in fig.axes[0].lines if "sigma" in line.get_label()]
+    assert len(rings) == 14 and len({r.get_color() for r in rings}) == 14
+    # the local panel is to scale: one km is as long across as along
+    local = fig.axes[1]
+    fig.canvas.draw()
+    box = local.get_window_extent()
+    (x0, x1), (y0, y1) = local.get_xlim(), local.get_ylim()
+    assert (box.width / (x1 - x0)) == pytest.approx(box.height / (y1 - y0), rel=1e-6)
+    assert "to scale" in local.get_title()
 
 
 def test_footprint_of_no_dispersion_has_no_float_noise_axes(tmp_path, figures):
@@ -83,9 +103,10 @@ def test_histograms_show_the_nominal_and_the_dispersed_inputs(tmp_path, figures)
     fig = figures["histograms.png"]
     visible = [a for a in fig.axes if a.get_visible()]
     assert len(visible) == 4 + len(result.scenario.dispersion.names())
-    inputs = [a for a in visible if "(flown)" in a.get_xlabel()]
-    assert sorted(a.get_xlabel().split()[0] for a in inputs) == sorted(
-        result.scenario.dispersion.names())
+    inputs = [a for a in visible if " flown [" in a.get_xlabel()]
+    assert sorted(a.get_xlabel() for a in inputs) == sorted(
+        maps.input_label(k, " flown") for k in result.scenario.dispersion.names())
+    assert "launch azimuth flown [deg]" in [a.get_xlabel() for a in inputs]
     red = [a for a in visible if any(line.get_color() == "tab:red" for line in a.lines)]
     assert len(red) == len(visible)  # the nominal value on every panel
 
@@ -133,3 +154,38 @@ def test_world_map_keeps_points_moved_across_the_antimeridian():
     ax2 = fig2.add_subplot()
     maps.set_map_axes(ax2, lat, lon, 0.0)  # as given: the usual -180 .. 180
     assert ax2.get_xlim() == (-180.0, 180.0)
+
+
+def test_one_key_sweep_draws_its_outputs_against_the_swept_value(tmp_path, figures):
+    from rocketjax.analysis.sweep import grid_sweep
+
+    sc = rj.scenario_from_dict(SMALL)
+    result = grid_sweep(sc, [("elevation_deg", np.array([20.0, 50.0, 60.0, 70.0]))])
+    maps.plot_sweep(tmp_path / "sweep.png", result)
+    fig = figures["sweep.png"]
+    assert [a.get_ylabel() for a in fig.axes] == ["range [km]", "flight time [s]",
+                                                  "landing latitude [deg N]",
+                                                  "landing longitude [deg E]"]
+    assert fig.axes[-1].get_xlabel() == "launch elevation [deg]"
+    labels = [line.get_label() for line in fig.axes[0].lines]
+    assert "landed" in labels
+    assert any("not landed" in x for x in labels)  # 20 deg comes down under thrust
+    fig.canvas.draw()  # constrained layout: every label inside the figure
+    width = fig.bbox.width
+    for a in fig.axes:
+        box = a.xaxis.label.get_window_extent()
+        assert box.x0 >= 0 and box.x1 <= width and box.y0 >= 0
+
+
+def test_iip_colour_bar_is_as_tall_as_the_map(tmp_path, figures):
+    from rocketjax.analysis.corridor import iip_trace
+
+    sc = rj.scenario_from_dict(SMALL)
+    maps.plot_iip(tmp_path / "iip.png", iip_trace(sc, every_s=10.0),
+                  launch=(sc.launch["latitude_deg"], sc.launch["longitude_deg"]))
+    fig = figures["iip.png"]
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    (cax,) = ax.child_axes  # the colour bar, an inset of the map
+    a, c = ax.get_window_extent(), cax.get_window_extent()
+    assert c.height == pytest.approx(a.height, abs=1.0) and c.y0 == pytest.approx(a.y0, abs=1.0)

@@ -23,6 +23,8 @@ __all__ = [
     "display_lon",
     "plot_footprint",
     "plot_histograms",
+    "INPUT_LABELS",
+    "input_label",
     "plot_sweep",
     "plot_iip",
     "draw_zones",
@@ -34,6 +36,33 @@ MIN_LOCAL_SPAN_KM = 1.0  # the along/across-track panel spans at least this much
 
 COLORS = {("mc", 1): "tab:red", ("mc", 2): "tab:orange", ("mc", 3): "goldenrod",
           ("linear", 1): "navy", ("linear", 2): "royalblue", ("linear", 3): "deepskyblue"}
+# The ellipses of --probability P after the 1, 2, 3-sigma ones: one colour each, told apart
+# from the first three and from the other method's (warm for Monte Carlo, cool for linear).
+EXTRA_COLORS = {"mc": ("tab:purple", "tab:brown", "tab:pink", "darkred", "olive", "magenta"),
+                "linear": ("tab:green", "tab:cyan", "darkslategray", "lime", "slateblue",
+                           "teal")}
+
+
+# Readable names and units of the keys that can be dispersed or swept, for axis labels.
+INPUT_LABELS = {
+    "latitude_deg": ("launch latitude", "deg"), "longitude_deg": ("launch longitude", "deg"),
+    "altitude_m": ("launch altitude", "m"), "speed_mps": ("launch speed", "m/s"),
+    "azimuth_deg": ("launch azimuth", "deg"), "elevation_deg": ("launch elevation", "deg"),
+    "cd": ("drag coefficient cd", "-"), "reference_area_m2": ("reference area", "m$^2$"),
+    "exhaust_velocity_mps": ("exhaust velocity", "m/s"),
+    "initial_mass_kg": ("initial mass", "kg"), "fuel_mass_kg": ("fuel mass", "kg"),
+    "mass_flow_kgps": ("mass flow", "kg/s"), "density_scale": ("density scale factor", "-"),
+    "cd_scale": ("cd scale factor", "-"), "wind_scale": ("wind scale factor", "-"),
+    "wind_direction_deg": ("wind direction turned", "deg"),
+    "wind_member": ("wind ensemble member", "index"),
+}
+
+
+def input_label(key, suffix="") -> str:
+    """A key's axis label with its unit: ``launch azimuth [deg]`` (``suffix`` after the name,
+    e.g. " flown"); the key itself for one not in ``INPUT_LABELS``."""
+    name, unit = INPUT_LABELS.get(key, (key, None))
+    return f"{name}{suffix}" + (f" [{unit}]" if unit else "")
 
 
 def ellipse_label(method, sigma, probability) -> str:
@@ -139,17 +168,15 @@ def _frame(doc):
     return None
 
 
-def _ellipse_style(method, k):
+def _ellipse_style(method, k, index=0):
+    """Line style of the ``index``-th ellipse of ``method`` (sigma ``k``): the 1, 2, 3-sigma
+    colours of ``COLORS``, then one of ``EXTRA_COLORS`` each; Monte Carlo solid, linear dashed."""
     mc = method == "mc"
-    return dict(color=COLORS.get((method, k), "purple" if mc else "teal"), lw=1.3 if mc else 1.0,
-                ls="-" if mc else "--", alpha=0.9, zorder=3)
-
-
-def _method_label(method, d):
-    probs = "/".join(f"{100 * el['probability']:.1f}" for el in d["ellipses"])
-    sigmas = "/".join(f"{el['sigma']:g}" for el in d["ellipses"])
-    name = "Monte Carlo" if method == "mc" else "linear covariance"
-    return f"{name} {sigmas}-sigma ellipses ({probs} %)"
+    color = COLORS.get((method, k)) if index < 3 else None
+    if color is None:
+        extra = EXTRA_COLORS[method if method in EXTRA_COLORS else "mc"]
+        color = extra[max(index - 3, 0) % len(extra)]
+    return dict(color=color, lw=1.4 if mc else 1.2, ls="-" if mc else "--", alpha=0.9, zorder=3)
 
 
 def _plot_local(ax, doc, lat, lon, idx, earth="sphere", landed_map=None):
@@ -180,11 +207,11 @@ def _plot_local(ax, doc, lat, lon, idx, earth="sphere", landed_map=None):
         w, vec = np.linalg.eigh(0.5 * (c + c.T))
         w = np.sqrt(np.clip(w, 0.0, None))
         off = rot @ np.array(to_east_north_km(d["mean_lat_deg"], d["mean_lon_deg"], lat0, lon0))
-        for el in d["ellipses"]:
+        for i, el in enumerate(d["ellipses"]):
             k = el["sigma"]
             ring = k * (np.outer(np.cos(tt), w[1] * vec[:, 1])
                         + np.outer(np.sin(tt), w[0] * vec[:, 0]))
-            ax.plot(ring[:, 0] + off[0], ring[:, 1] + off[1], **_ellipse_style(method, k))
+            ax.plot(ring[:, 0] + off[0], ring[:, 1] + off[1], **_ellipse_style(method, k, i))
             us += list(ring[:, 0] + off[0])
             vs += list(ring[:, 1] + off[1])
     nom = doc.get("nominal") or {}
@@ -201,12 +228,18 @@ def _plot_local(ax, doc, lat, lon, idx, earth="sphere", landed_map=None):
         lo, hi = float(x.min()), float(x.max())
         half = max(0.55 * (hi - lo), 0.5 * MIN_LOCAL_SPAN_KM)
         setter(0.5 * (lo + hi) - half, 0.5 * (lo + hi) + half)
+    ax.set_aspect("equal", adjustable="datalim")  # to scale: 1 km is 1 km both ways
     ax.ticklabel_format(useOffset=False)
     ax.set_xlabel(f"along the major axis [km] (bearing {orient:.1f} deg)")
     ax.set_ylabel(f"across [km] (bearing {(orient + 90.0) % 360.0:.1f} deg)")
-    centre = ("the Monte Carlo mean" if mc_centre else
-              "the linear-covariance centre (the mean-input flight's landing)")
-    ax.set_title(f"Local frame about {centre}, axes not to scale", fontsize=10)
+    centre = ("Monte Carlo mean" if mc_centre else
+              "linear-covariance centre (the mean-input flight's landing)")
+    d = doc if mc_centre else doc.get("linear") or {}
+    el = (d.get("ellipses") or [{}])[0]
+    axes = (f"; 1-sigma {el['semi_major_km']:.4g} x {el['semi_minor_km']:.4g} km"
+            if el.get("semi_major_km") is not None else "")
+    ax.set_title(f"Along and across the major axis about the {centre},\nto scale{axes}",
+                 fontsize=10)
     ax.grid(alpha=0.3)
 
 
@@ -230,7 +263,7 @@ def plot_footprint(path, result, zones=None):
     show = display_lon(lon, *(r[-1] for r in rings), nom.get("landing_lon_deg"),
                        doc.get("mean_lon_deg"))
     local = _frame(doc) is not None
-    fig = new_figure((15.5 if local else 8.5, 7.2), dpi=110)
+    fig = new_figure((15.5 if local else 8.5, 8.4), dpi=110, layout="constrained")
     axes = fig.subplots(1, 2 if local else 1, squeeze=False,
                         gridspec_kw={"width_ratios": [1.15, 1]} if local else None)
     ax = axes[0, 0]
@@ -242,12 +275,12 @@ def plot_footprint(path, result, zones=None):
         ax.scatter(show(lon[idx]), lat[idx], s=5, c="0.25", alpha=0.6, lw=0, zorder=4,
                    label=f"landed samples ({len(idx):,}" + (f" of {n_pts:,})" if len(idx) < n_pts
                                                              else ")"))
-    labelled = set()
-    for method, k, _, la, lo in rings:
-        d = doc if method == "mc" else doc.get("linear") or {}
-        label = None if method in labelled else _method_label(method, d)
-        labelled.add(method)
-        ax.plot(show(lo), la, label=label, **_ellipse_style(method, k))
+    index = {}
+    for method, k, p, la, lo in rings:
+        i = index[method] = index.get(method, -1) + 1
+        name = "Monte Carlo" if method == "mc" else "linear"
+        label = f"{name} {k:.4g}-sigma ({100 * p:.{_percent_digits(p)}f} %)"
+        ax.plot(show(lo), la, label=label, **_ellipse_style(method, k, i))
     if nom.get("landing_lat_deg") is not None:
         ax.plot(show(nom["landing_lon_deg"]), nom["landing_lat_deg"], marker="*", ms=16,
                 color="tab:blue", mec="k", ls="none", label="nominal landing", zorder=6)
@@ -284,12 +317,14 @@ def plot_footprint(path, result, zones=None):
     ax.set_title(title, fontsize=11)
     if zones:
         draw_zones(ax, zones, show)
-    ax.legend(fontsize=8, loc="upper right", framealpha=0.85)
+    handles, labels = ax.get_legend_handles_labels()
+    # below the panels, off the samples: one entry per ellipse, each in its own colour
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(4, max(1, len(labels))),
+               fontsize=8, framealpha=0.9)
     set_map_axes(ax, pts_lat, pts_lon, lat_c)
     if local:
         _plot_local(axes[0, 1], doc, lat, lon, idx, result.scenario.solver.model.earth,
                     getattr(result, "landed_map", None))
-    fig.tight_layout()
     save_figure(fig, path)
 
 
@@ -339,7 +374,7 @@ def plot_histograms(path, outputs, nominal=None, inputs=None, input_nominal=None
         ax.set_visible(False)
     flat = [ax for r in grid[1:] for ax in r]
     for ax, (k, v) in zip(flat, inputs.items()):
-        hist(ax, v, f"{k} (flown)", (input_nominal or {}).get(k), percentiles=False)
+        hist(ax, v, input_label(k, " flown"), (input_nominal or {}).get(k), percentiles=False)
     for ax in flat[n_in:]:
         ax.set_visible(False)
     title = (f"Landed samples: {int(landed.sum()):,} (black lines: 5, 50, 95 % percentiles; red: "
@@ -351,12 +386,66 @@ def plot_histograms(path, outputs, nominal=None, inputs=None, input_nominal=None
     save_figure(fig, path)
 
 
+def _colorbar(fig, ax, mappable, label):
+    """A colour bar beside ``ax`` exactly as tall as its drawn box (an inset in axes
+    coordinates, so it follows the box that the map's fixed aspect leaves)."""
+    cax = ax.inset_axes([1.03, 0.0, 0.035, 1.0])
+    return fig.colorbar(mappable, cax=cax, label=label)
+
+
+_NOT_LANDED_MARKERS = ("x", "v", "s", "D", "P", "*")
+
+
+def _sweep_1d(fig, key, x, outputs, landed, status_names):
+    """The panels of a one-key sweep: range, flight time and the landing latitude and
+    longitude against the swept value, each non-landing point marked by its status."""
+    axes = fig.subplots(2, 2, sharex=True)
+    order = np.argsort(x, kind="stable")
+    x = np.asarray(x, float)[order]
+    landed = landed[order]
+    status = np.asarray(outputs["status"])[order]
+    panels = (("range_km", "range [km]"), ("flight_time_s", "flight time [s]"),
+              ("landing_lat_deg", "landing latitude [deg N]"),
+              ("landing_lon_deg", "landing longitude [deg E]"))
+    for ax, (k, label) in zip(axes.flat, panels):
+        y = np.asarray(outputs[k], float)[order]
+        if landed.any():
+            ax.plot(x[landed], y[landed], "o-", ms=3.5, lw=1.2, color="tab:blue",
+                    label="landed")
+        for m, code in zip(_NOT_LANDED_MARKERS, sorted(set(status[~landed].tolist()))):
+            sel = status == code
+            name = status_names.get(int(code), str(code))
+            ax.plot(x[sel], np.zeros(int(sel.sum())), ls="none", marker=m, ms=7,
+                    color="tab:red", label=f"{name} ({int(sel.sum())}; not landed)",
+                    transform=ax.get_xaxis_transform(), clip_on=False, zorder=5)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.ticklabel_format(useOffset=False, axis="y")
+    for ax in axes[1]:
+        ax.set_xlabel(input_label(key))
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    if handles:
+        axes[0, 0].legend(handles, labels, fontsize=8, loc="best")
+
+
 def plot_sweep(path, result) -> None:
-    """``sweep.png`` of a ``sweep.SweepResult``: landing points over lon/lat, coloured by each
-    swept key (one panel each)."""
+    """``sweep.png`` of a ``sweep.SweepResult``. One swept key: range, flight time and the
+    landing latitude and longitude against the swept value, the points that did not land marked
+    by their status. Two keys: the landing points over lon/lat, coloured by each swept key (one
+    panel each)."""
+    from ..analysis.dispersion import STATUS_NAMES
+
     values, outputs, scenario = result.values, result.samples.outputs, result.scenario
     landed = is_landed(outputs["status"])
     keys = list(values)
+    n, nl = len(landed), int(landed.sum())
+    title = f"Sweep over {' x '.join(input_label(k) for k in keys)}: {nl:,} of {n:,} landed"
+    if len(keys) == 1:
+        fig = new_figure((12.0, 7.5), dpi=110, layout="constrained")
+        _sweep_1d(fig, keys[0], values[keys[0]], outputs, landed, STATUS_NAMES)
+        fig.suptitle(title)
+        save_figure(fig, path)
+        return
     lat, lon = outputs["landing_lat_deg"][landed], outputs["landing_lon_deg"][landed]
     show = display_lon(lon)
     lon = show(lon)
@@ -365,25 +454,23 @@ def plot_sweep(path, result) -> None:
     site_lon = float(show(site[1] if site[1] <= 180 else site[1] - 360))
     near = landed.any() and (lat.min() - 2 <= site[0] <= lat.max() + 2
                              and lon.min() - 2 <= site_lon <= lon.max() + 2)
-    size = (9.0, 5.2) if wide else (7.5, 6.5)
-    fig = new_figure((size[0] * len(keys), size[1]), dpi=110)
+    size = (9.0, 5.6) if wide else (7.5, 7.0)
+    fig = new_figure((size[0] * len(keys), size[1]), dpi=110, layout="constrained")
     axes = fig.subplots(1, len(keys), squeeze=False)
     for ax, k in zip(axes[0], keys):
+        shown_site = wide or near or not landed.any()
+        lat_c = float(np.mean(lat)) if landed.any() else site[0]
+        set_map_axes(ax, np.append(lat, site[0]) if shown_site else lat,
+                     np.append(lon, site_lon) if shown_site else lon, lat_c)
         if landed.any():
             sc = ax.scatter(lon, lat, c=values[k][landed], s=8, cmap="viridis", lw=0)
-            fig.colorbar(sc, ax=ax, label=k, shrink=0.75 if wide else 1.0)
-        if wide or near or not landed.any():
+            _colorbar(fig, ax, sc, input_label(k))
+        if shown_site:
             ax.plot(site_lon, site[0], marker="^", ms=10, color="tab:red", mec="k", ls="none",
                     label="launch site")
             ax.legend(loc="upper right", fontsize=8)
-        lat_c = float(np.mean(lat)) if landed.any() else site[0]
-        ax.set_title(f"landing points coloured by {k}")
-        shown_site = wide or near or not landed.any()
-        set_map_axes(ax, np.append(lat, site[0]) if shown_site else lat,
-                     np.append(lon, site_lon) if shown_site else lon, lat_c)
-    n, nl = len(landed), int(landed.sum())
-    fig.suptitle(f"Sweep over {' x '.join(keys)}: {nl:,} of {n:,} flights landed")
-    fig.tight_layout()
+        ax.set_title(f"coloured by {input_label(k)}", fontsize=10)
+    fig.suptitle(title)
     save_figure(fig, path)
 
 
@@ -430,8 +517,9 @@ def plot_iip(path, trace, track=None, corridor=None, launch=None) -> None:
         t_lat, t_lon = np.asarray(track[0], float), np.asarray(track[1], float)
     show = display_lon(lon[ok], t_lon, *(r[1] for r in env),
                        None if launch is None else launch[1])
-    fig = new_figure((10.0, 7.0), dpi=110)
+    fig = new_figure((10.0, 7.0), dpi=110, layout="constrained")
     ax = fig.subplots()
+    cbar = None
     pts_lat, pts_lon = list(lat[ok]), list(show(lon[ok]))
     for i, (elat, elon) in enumerate(env):
         ax.fill(show(elon), elat, color="tab:orange", alpha=0.25, lw=0, zorder=1,
@@ -457,7 +545,7 @@ def plot_iip(path, trace, track=None, corridor=None, launch=None) -> None:
         ax.plot(show(lon[ok]), lat[ok], color="0.3", lw=0.7, zorder=3)
         sc = ax.scatter(show(lon[ok]), lat[ok], c=t[ok], s=16, cmap="viridis", zorder=4,
                         label="IIP (thrust cut at t)")
-        fig.colorbar(sc, ax=ax, label="cut time [s]", shrink=0.8)
+        cbar = (sc, "cut time [s]")
     if launch is not None:
         lo = float(show(((launch[1] + 180.0) % 360.0) - 180.0))
         ax.plot(lo, launch[0], marker="^", ms=10, color="tab:red", mec="k", ls="none",
@@ -475,7 +563,8 @@ def plot_iip(path, trace, track=None, corridor=None, launch=None) -> None:
         _box_axes(ax, pts_lat, pts_lon)  # a long trace: its own box, not the whole world
     else:
         set_map_axes(ax, pts_lat, pts_lon, lat_c)
-    fig.tight_layout()
+    if cbar is not None:
+        _colorbar(fig, ax, *cbar)
     save_figure(fig, path)
 
 
