@@ -82,7 +82,9 @@ def test_sweep_one_key_text(small_toml, capsys):
     head = next(k for k, line in enumerate(lines) if "status" in line and "range_km" in line)
     rows = lines[head + 1:head + 4]
     assert [float(r.split()[0]) for r in rows] == [55.0, 60.0, 65.0]
-    assert all(r.split()[1] == "landed" and float(r.split()[4]) > 100 for r in rows)
+    # latitude and longitude are written as "36.441200 N" "76.014400 W": range is the 7th
+    assert all(r.split()[1] == "landed" and r.split()[3] in "NS" and r.split()[5] in "EW"
+               and float(r.split()[6]) > 100 for r in rows)
 
 
 def test_sweep_table_of_many_points_is_spread(small_toml, capsys, monkeypatch):
@@ -94,7 +96,7 @@ def test_sweep_table_of_many_points_is_spread(small_toml, capsys, monkeypatch):
     assert "(one grid point in every 3 of 9;" in text
     values = [float(line.split()[0]) for line in text.splitlines()
               if line.strip() and line.split()[0].replace(".", "").isdigit()
-              and len(line.split()) == 7]
+              and len(line.split()) == 9]
     assert values == [55.0, 58.75, 62.5]
 
 
