@@ -73,10 +73,21 @@ def test_containment_of_a_ring_is_far_from_nominal_and_warned():
     assert c["max_deviation_points"] > 30
     doc = {"containment": c}
     (line,) = containment_lines(doc)
-    assert "1-sigma 0.0 % (39.3)" in line and "2-sigma 100.0 % (86.5)" in line
+    assert "1-sigma 0.0 % (nominal 39.3)" in line and "2-sigma 100.0 % (86.5)" in line
     (warning,) = containment_warnings(doc)
     assert "poorly" in warning and "0.0 % inside the 1-sigma ellipse (nominal 39.3 %)" in warning
     assert ellipse_containment(e, 0 * n, (0.0, 0.0), np.cov(np.stack([e, 0 * n]))) is None
+
+
+def test_few_gaussian_samples_off_by_their_noise_are_not_warned():
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for _ in range(20):  # 40 samples: a 1-sigma share's standard error is 7.7 points
+        pts = rng.multivariate_normal([0.0, 0.0], np.eye(2), 40)
+        c = ellipse_containment(pts[:, 0], pts[:, 1], (0.0, 0.0), np.eye(2))
+        worst = max(worst, c["max_deviation_points"])
+        assert not c["poor"] and containment_warnings({"containment": c}) == []
+    assert worst > 5.0  # the 5-point rule alone would have warned
 
 
 def test_a_footprint_reports_its_containment_in_text_and_json(capsys):
@@ -91,7 +102,7 @@ def test_a_footprint_reports_its_containment_in_text_and_json(capsys):
     assert c["max_deviation_points"] < 5.0
     assert main(["footprint", "--samples", "300"]) == 0
     captured = capsys.readouterr()
-    assert "landed samples inside (nominal): 1-sigma" in captured.out
+    assert "inside the ellipses    1-sigma" in captured.out
     assert "poorly" not in captured.err
 
 

@@ -40,6 +40,7 @@ __all__ = [
     "bootstrap_axes",
     "ellipse_containment",
     "CONTAINMENT_WARN_POINTS",
+    "CONTAINMENT_WARN_SIGMA",
     "mc_statistics",
     "linear_vs_mc",
     "SUBSAMPLE_MAX",
@@ -52,6 +53,8 @@ CHI2_PROBABILITIES = {k: round(1.0 - math.exp(-0.5 * k * k), 6) for k in SIGMAS}
 # The containment report warns when an ellipse's empirical share of the landed samples differs
 # from its nominal probability by more than this many percentage points.
 CONTAINMENT_WARN_POINTS = 5.0
+# ... and by more than this many binomial standard errors (fewer samples: not their noise).
+CONTAINMENT_WARN_SIGMA = 3.0
 BOOTSTRAP_RESAMPLES = 200
 BOOTSTRAP_SEED = 20240611
 PERCENTILES = (5, 50, 95)
@@ -230,7 +233,9 @@ def ellipse_containment(east_km, north_km, centre_en_km, cov) -> dict | None:
       cov: 2x2 (east, north) covariance of the ellipses [km^2].
     Returns:
       ``{"n_points", "rows": [{"sigma", "nominal", "empirical", "n_inside"}, ...],
-      "max_deviation_points"}`` (the largest |empirical - nominal| in percentage points), or
+      "max_deviation_points", "max_deviation_sigma", "poor"}`` (the largest |empirical -
+      nominal| in percentage points and in binomial standard errors; ``poor`` when it exceeds
+      both ``CONTAINMENT_WARN_POINTS`` and ``CONTAINMENT_WARN_SIGMA``), or
       None for fewer than 3 points or a degenerate covariance (its smaller axis below 1e-9 of
       the larger: the scatter lies on a line and no ellipse has an inside).
     """
@@ -248,7 +253,12 @@ def ellipse_containment(east_km, north_km, centre_en_km, cov) -> dict | None:
         rows.append({"sigma": k, "nominal": CHI2_PROBABILITIES[k],
                      "empirical": inside / len(d2), "n_inside": inside})
     dev = max(abs(r["empirical"] - r["nominal"]) for r in rows) * 100.0
-    return {"n_points": int(len(d2)), "rows": rows, "max_deviation_points": float(dev)}
+    # the deviation in binomial standard errors of n points: beyond 3, not sampling noise
+    z = max(abs(r["empirical"] - r["nominal"])
+            / math.sqrt(r["nominal"] * (1.0 - r["nominal"]) / len(d2)) for r in rows)
+    return {"n_points": int(len(d2)), "rows": rows, "max_deviation_points": float(dev),
+            "max_deviation_sigma": float(z),
+            "poor": bool(dev > CONTAINMENT_WARN_POINTS and z > CONTAINMENT_WARN_SIGMA)}
 
 
 def _percentiles(x) -> dict:

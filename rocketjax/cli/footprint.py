@@ -302,15 +302,17 @@ def containment_lines(doc) -> list[str]:
     if not c:
         return []
     cells = ", ".join(f"{r['sigma']:g}-sigma {100 * r['empirical']:.1f} % "
-                      f"({100 * r['nominal']:.1f})" for r in c["rows"])
-    return [f"  landed samples inside (nominal): {cells}"]
+                      f"({'nominal ' if r is c['rows'][0] else ''}{100 * r['nominal']:.1f})"
+                      for r in c["rows"])
+    return [f"  inside the ellipses    {cells} of the landed samples"]
 
 
 def containment_warnings(doc) -> list[str]:
     """The one-line warning when an ellipse's share of the landed samples is more than
-    ``footprint_stats.CONTAINMENT_WARN_POINTS`` points off its nominal probability."""
+    ``footprint_stats.CONTAINMENT_WARN_POINTS`` points off its nominal probability (and more
+    than ``CONTAINMENT_WARN_SIGMA`` binomial standard errors: not the noise of few samples)."""
     c = doc.get("containment")
-    if not c or c["max_deviation_points"] <= footprint_stats.CONTAINMENT_WARN_POINTS:
+    if not c or not c.get("poor"):
         return []
     cells = ", ".join(f"{100 * r['empirical']:.1f} % inside the {r['sigma']:g}-sigma ellipse "
                       f"(nominal {100 * r['nominal']:.1f} %)" for r in c["rows"])

@@ -222,13 +222,18 @@ def _plot_local(ax, doc, lat, lon, idx, earth="sphere", landed_map=None):
         us.append(float(u))
         vs.append(float(v))
     ax.plot(0.0, 0.0, marker="+", ms=14, mew=2, color="k", ls="none", zorder=6)
-    for values, setter in ((us, ax.set_xlim), (vs, ax.set_ylim)):
+    # to scale: a square of equal spans in a square box, so 1 km is as long both ways
+    mids, halves = [], []
+    for values in (us, vs):
         x = np.asarray(values, float)
         x = x[np.isfinite(x)]
         lo, hi = float(x.min()), float(x.max())
-        half = max(0.55 * (hi - lo), 0.5 * MIN_LOCAL_SPAN_KM)
-        setter(0.5 * (lo + hi) - half, 0.5 * (lo + hi) + half)
-    ax.set_aspect("equal", adjustable="datalim")  # to scale: 1 km is 1 km both ways
+        mids.append(0.5 * (lo + hi))
+        halves.append(max(0.55 * (hi - lo), 0.5 * MIN_LOCAL_SPAN_KM))
+    half = max(halves)
+    ax.set_xlim(mids[0] - half, mids[0] + half)
+    ax.set_ylim(mids[1] - half, mids[1] + half)
+    ax.set_aspect("equal", adjustable="box")
     ax.ticklabel_format(useOffset=False)
     ax.set_xlabel(f"along the major axis [km] (bearing {orient:.1f} deg)")
     ax.set_ylabel(f"across [km] (bearing {(orient + 90.0) % 360.0:.1f} deg)")
