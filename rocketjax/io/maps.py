@@ -10,10 +10,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from matplotlib.ticker import FuncFormatter, MaxNLocator
 
 from rocketjax.analysis.footprint_stats import PERCENTILES, local_map
 from rocketjax.core.common import DEG, R_EARTH_KM, is_landed
-from rocketjax.io.plots import new_figure, save_figure
+from rocketjax.io.plots import _lat_label, _lon_label, new_figure, save_figure
 
 __all__ = [
     "MAX_PLOT_POINTS",
@@ -103,6 +104,12 @@ def add_scale_bar(ax, lat0_deg):
             bbox={"facecolor": "white", "alpha": 0.7, "edgecolor": "none", "pad": 1})
 
 
+def _hemisphere_ticks(ax):
+    """Degree ticks written as the text reports write them: 76.2°W, 36.4°N (not -76.2)."""
+    ax.xaxis.set_major_formatter(FuncFormatter(_lon_label))
+    ax.yaxis.set_major_formatter(FuncFormatter(_lat_label))
+
+
 def is_wide(lat_deg, lon_deg) -> bool:
     """Whether points span more than 60 deg of longitude or 40 deg of latitude."""
     lat_deg, lon_deg = np.asarray(lat_deg, float), np.asarray(lon_deg, float)
@@ -115,8 +122,8 @@ def set_map_axes(ax, lat_deg, lon_deg, lat_c):
     points span more than 60 deg of longitude or 40 of latitude, the whole plate carree world
     (longitudes -180 .. 180, or 0 .. 360 where the points were moved there by ``display_lon``)."""
     wide = is_wide(lat_deg, lon_deg)
-    ax.set_xlabel("longitude [deg E]")
-    ax.set_ylabel("latitude [deg N]")
+    ax.set_xlabel("longitude")
+    ax.set_ylabel("latitude")
     ax.grid(alpha=0.3)
     if wide:
         # the world from -180 to 180, or from 0 to 360 for longitudes that display_lon moved
@@ -128,6 +135,7 @@ def set_map_axes(ax, lat_deg, lon_deg, lat_c):
         ax.set_ylim(-90.0, 90.0)
         ax.set_xticks(np.arange(x0, x0 + 361.0, 60))
         ax.set_yticks(np.arange(-90, 91, 30))
+        _hemisphere_ticks(ax)
         ax.set_aspect(1.0)
         ax.figure.canvas.draw()
         ax.text(0.01, 0.01, "plate carree; 10 deg = 1113 km along the equator and meridians",
@@ -142,7 +150,8 @@ def set_map_axes(ax, lat_deg, lon_deg, lat_c):
         cx, cy = 0.5 * (lo[ok].min() + lo[ok].max()), 0.5 * (la[ok].min() + la[ok].max())
         ax.set_xlim(cx - half_x, cx + half_x)
         ax.set_ylim(max(cy - half_y, -90.0), min(cy + half_y, 90.0))
-    ax.ticklabel_format(useOffset=False)
+    ax.xaxis.set_major_locator(MaxNLocator(6))  # room for each label
+    _hemisphere_ticks(ax)
     ax.set_aspect(1.0 / max(math.cos(lat_c * DEG), 1e-3), adjustable="box")
     ax.figure.canvas.draw()
     add_scale_bar(ax, lat_c)
@@ -582,8 +591,9 @@ def _box_axes(ax, lat_deg, lon_deg):
     cx, cy = 0.5 * (lo.min() + lo.max()), 0.5 * (la.min() + la.max())
     ax.set_xlim(cx - hx, cx + hx)
     ax.set_ylim(max(cy - hy, -90.0), min(cy + hy, 90.0))
-    ax.set_xlabel("longitude [deg E]")
-    ax.set_ylabel("latitude [deg N]")
+    ax.set_xlabel("longitude")
+    ax.set_ylabel("latitude")
+    _hemisphere_ticks(ax)
     ax.grid(alpha=0.3)
     ax.set_aspect(1.0 / max(math.cos(cy * DEG), 0.2), adjustable="box")
     ax.text(0.01, 0.01, f"equirectangular, true scale at {cy:.0f} deg latitude",
