@@ -13,11 +13,12 @@ Two kinds of example are found in README.md:
   (in a temporary folder, for the files it writes) and the second block is everything it
   prints.
 
-Timings vary from run to run and are compared as ``<t>`` (``TIMINGS``: ``(4 flights, 2.16 s)``,
-``elapsed 1.23 s``, ``12345 flights/s (compilation 2.10 s excluded)``); every other digit is
-compared exactly. ``--write`` keeps each block's structure (its ``...`` lines, the lines it
-shows) and takes every shown line from the printed output: the printed line matched to it by
-its shape (the line with every number masked and the spaces collapsed).
+Timings vary from run to run and are compared as ``<t>`` (``TIMINGS``: ``4 flights in all,
+2.16 s)``, ``elapsed 1.23 s``, ``12345 flights/s (compilation 2.10 s excluded)``); every other
+digit is compared exactly. ``--write`` keeps each block's structure (its ``...`` lines) and
+replaces each run of shown lines by the printed lines from the one of its first line's shape to
+the one of its last line's shape (the shape: the line with every number masked and the spaces
+collapsed), keeping the README's timings.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ README = REPO / "README.md"
 
 TIMINGS = (
     re.compile(r"(?<=flights, )\d+(?:\.\d+)? s\)"),
+    re.compile(r"(?<=flights in all, )\d+(?:\.\d+)? s\)"),
     re.compile(r"(?<=elapsed )\d+(?:\.\d+)? s"),
     re.compile(r"\d+ flights/s \(compilation \d+(?:\.\d+)? s excluded\)"),
 )
@@ -218,8 +220,8 @@ def refreshed(expected: list[str], printed: list[str]) -> list[str]:
             out += seg
             continue
         new = list(printed[start:end + 1])
-        if len(new) == len(seg):  # a line that differs only in its timings keeps the README's
-            new = [a if mask_timings(a) == mask_timings(b) else b for a, b in zip(seg, new)]
+        if len(new) == len(seg):  # a refreshed line keeps the README's timings
+            new = [_keep_timings(a, b) for a, b in zip(seg, new)]
         prefix = _prefix(seg[-1])
         if prefix is not None:
             n, pos = prefix.count(","), -1
@@ -229,6 +231,15 @@ def refreshed(expected: list[str], printed: list[str]) -> list[str]:
             new[-1] = head.rstrip() + " ..."
         out += new
     return out + expected[last:]
+
+
+def _keep_timings(old: str, new: str) -> str:
+    """``new`` with each timing (``TIMINGS``) that ``old`` also shows taken from ``old``."""
+    for pattern in TIMINGS:
+        mo, mn = pattern.search(old), pattern.search(new)
+        if mo and mn:
+            new = new[:mn.start()] + mo.group() + new[mn.end():]
+    return new
 
 
 def main(argv=None) -> int:
