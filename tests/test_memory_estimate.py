@@ -29,7 +29,8 @@ def test_the_estimate_bounds_the_measured_peak_of_a_run(tmp_path):
     peak = int(line.split()[1]) * 1024
     est = run_estimate(n, 3, store=True)["memory_bytes"]
     assert peak <= est, (peak, est)
-    # and the bound grows with the samples kept: 1,000,000 with --out measured 536 MB with a
-    # warm compilation cache and 707 MB compiling; the estimate is above both
-    assert run_estimate(1_000_000, 3, store=True)["memory_bytes"] >= 707e6
-    assert run_estimate(1_000_000, 3, store=False)["memory_bytes"] >= 611e6
+    # and the bound grows with the samples kept: 1,000,000 with --out measured 549 MB with a
+    # warm compilation cache and 724 MB compiling (625 MB without --out, warm); the estimate is
+    # above them
+    assert run_estimate(1_000_000, 3, store=True)["memory_bytes"] >= 724e6
+    assert run_estimate(1_000_000, 3, store=False)["memory_bytes"] >= 625e6

@@ -172,14 +172,15 @@ def _estimate(full: dict, half: dict) -> dict:
 
 
 # What a run holds, for run_estimate: an upper bound of the peak resident memory, fitted above
-# `/usr/bin/time -v` of `rocketjax footprint` on the seed case (2 XLA host devices, 2026-12-24):
-# with --out 380 / 411 / 536 MB at 0.1 / 0.3 / 1 million samples with a warm compilation cache,
-# 537 / 707 MB at 0.1 / 1 million compiling (an empty cache adds 157-171 MB); without --out
-# 345 / 390 / 611 MB warm. Resident base (compilation included), bytes per sample kept in memory
-# with a store (its chunk files hold the inputs) or without one (plus 8 bytes per dispersed key:
-# the inputs flown), bytes per sample on disk.
-_BASE_BYTES = 560e6
-_KEPT_BYTES = {False: 280.0, True: 190.0}
+# the maximum resident set (`/usr/bin/time -v`, KiB converted to bytes) of `rocketjax footprint`
+# on the seed case (2 XLA host devices, 2026-12-24): with --out 389 / 421 / 549 MB at 0.1 / 0.3 /
+# 1 million samples with a warm compilation cache, 570 / 550 / 724 MB at 0.02 / 0.1 / 1 million
+# compiling (an empty cache adds 160-175 MB); without --out 354 / 399 / 625 MB warm. Resident
+# base (compilation included), bytes per sample kept in memory with a store (its chunk files
+# hold the inputs) or without one (plus 8 bytes per dispersed key: the inputs flown), bytes per
+# sample on disk.
+_BASE_BYTES = 620e6
+_KEPT_BYTES = {False: 300.0, True: 200.0}
 _INPUT_BYTES = 8.0
 _CSV_BYTES = 260.0
 
