@@ -11,11 +11,11 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def test_the_estimate_bounds_the_measured_peak_of_a_run(tmp_path):
-    # A fresh process as the command line runs it (one XLA device per core, the user's
-    # compilation cache); its peak resident memory (ru_maxrss, kB on Linux) must stay below the
-    # estimate announced for a run of that size with --out.
+    # A fresh process as the command line runs it (one XLA device per core), compiling
+    # everything (no compilation cache: the largest peak); its peak resident memory (ru_maxrss,
+    # KiB on Linux) must stay below the estimate announced for a run of that size with --out.
     n = 20000
-    env = dict(os.environ, PYTHONPATH=str(REPO))
+    env = dict(os.environ, PYTHONPATH=str(REPO), ROCKETJAX_CACHE="0")  # compiling: the worst
     wrapper = ("import atexit, resource, runpy, sys\n"
                "atexit.register(lambda: print('maxrss_kb', resource.getrusage("
                "resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr))\n"
