@@ -5,8 +5,10 @@
 
 Two kinds of example are found in README.md:
 
-* a fenced block whose first line is ``$ rocketjax ARGS``: the command is run (in this process,
-  through ``rocketjax.cli.main``) and the block's other lines are its printed stdout. A line
+* a fenced block whose first line is ``$ rocketjax ARGS`` (continued on the next line after a
+  trailing backslash): the command is run (in this process, through ``rocketjax.cli.main``)
+  and the block's other lines are its printed stdout (a block of the command alone is left
+  out). A line
   ``...`` (indented or not) stands for any number of printed lines, and a line ending in
   ``, ...`` or `` ...`` for a printed line that starts with the text before it;
 * a ```` ```python ```` block followed by a line ``prints`` and a fenced block: the code is run
@@ -64,8 +66,13 @@ def find_examples(text: str) -> list[Example]:
         if lines[i].strip() == "```" and i + 1 < len(lines) and lines[i + 1].startswith(
                 "$ rocketjax"):
             j = lines.index("```", i + 1)
-            argv = lines[i + 1][len("$ rocketjax"):].split()
-            out.append(Example("command", argv, lines[i + 2:j], i + 2, j))
+            k = i + 1  # the command, with its continuation lines (a trailing backslash)
+            command = lines[k][len("$ rocketjax"):]
+            while command.rstrip().endswith("\\") and k + 1 < j:
+                k += 1
+                command = command.rstrip()[:-1] + " " + lines[k]
+            if k + 1 < j:  # a command shown without its output is not compared
+                out.append(Example("command", command.split(), lines[k + 1:j], k + 1, j))
             i = j + 1
             continue
         if lines[i].strip() == "```python":
