@@ -209,9 +209,9 @@ def write_nominal_files(result, out_dir) -> list:
     paths = [Path(p) for p in paths]
     powered = np.asarray(h.powered, bool)
     write_table(out / "trajectory.csv", TRAJECTORY_COLUMNS, [
-        t, *h.r_eci_m.T, *h.v_eci_mps.T, *view.r_ecef_m.T, *view.v_ecef_mps.T, view.lat_deg,
+        t, *h.r_eci_m.T, *h.v_eci_mps.T, *view.r_ecef_m.T, view.lat_deg,
         view.lon_deg, alt, h.q_pa, powered.astype(int), np.asarray(h.layer, int), view.az_deg,
-        view.el_deg, view.slant_range_m])
+        view.el_deg, view.slant_range_m, *view.v_ecef_mps.T])
     write_table(out / "ground_track.csv", GROUND_TRACK_COLUMNS,
                 [t, view.lat_deg, view.lon_deg, alt, powered.astype(int)])
     track = ground_track_document(result)

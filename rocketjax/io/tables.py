@@ -34,9 +34,10 @@ CSV_OUTPUT_COLUMNS = ("landing_lat_deg", "landing_lon_deg", "range_km", "flight_
 CSV_COLUMNS = ("sample",) + CSV_INPUT_COLUMNS + ("status",) + CSV_OUTPUT_COLUMNS
 TRAJECTORY_COLUMNS = (
     "t_s", "x_eci_m", "y_eci_m", "z_eci_m", "vx_eci_mps", "vy_eci_mps", "vz_eci_mps",
-    "x_ecef_m", "y_ecef_m", "z_ecef_m", "vx_ecef_mps", "vy_ecef_mps", "vz_ecef_mps",
+    "x_ecef_m", "y_ecef_m", "z_ecef_m",
     "lat_deg", "lon_deg", "alt_m", "q_pa", "powered", "layer",
     "track_az_deg", "track_el_deg", "track_slant_range_m",
+    "vx_ecef_mps", "vy_ecef_mps", "vz_ecef_mps",  # added last: earlier columns keep their place
 )
 GROUND_TRACK_COLUMNS = ("t_s", "lat_deg", "lon_deg", "alt_m", "powered")
 
