@@ -199,7 +199,8 @@ def write_nominal_files(result, out_dir) -> list:
                                     max_q=(doc["max_q_time_s"], doc["max_q_pa"]), burnout_t=tb,
                                     apogee_time_s=doc["apogee_time_s"]),
         plots.plot_altitude(t, alt, out / "altitude.png",
-                            apogee=(doc["apogee_time_s"], doc["apogee_km"]), burnout_t=tb),
+                            apogee=(doc["apogee_time_s"], doc["apogee_km"]), burnout_t=tb,
+                            dense=result.dense_altitude()),
         plots.plot_density(t, alt, h.density_kgpm3, out / "density.png", burnout_t=tb,
                            model=scenario.solver.model.atmosphere),
         plots.plot_mach(t, h.mach, out / "mach.png", burnout_t=tb),
@@ -208,9 +209,9 @@ def write_nominal_files(result, out_dir) -> list:
     paths = [Path(p) for p in paths]
     powered = np.asarray(h.powered, bool)
     write_table(out / "trajectory.csv", TRAJECTORY_COLUMNS, [
-        t, *h.r_eci_m.T, *h.v_eci_mps.T, *view.r_ecef_m.T, view.lat_deg, view.lon_deg, alt,
-        h.q_pa, powered.astype(int), np.asarray(h.layer, int), view.az_deg, view.el_deg,
-        view.slant_range_m])
+        t, *h.r_eci_m.T, *h.v_eci_mps.T, *view.r_ecef_m.T, view.lat_deg,
+        view.lon_deg, alt, h.q_pa, powered.astype(int), np.asarray(h.layer, int), view.az_deg,
+        view.el_deg, view.slant_range_m, *view.v_ecef_mps.T])
     write_table(out / "ground_track.csv", GROUND_TRACK_COLUMNS,
                 [t, view.lat_deg, view.lon_deg, alt, powered.astype(int)])
     track = ground_track_document(result)
