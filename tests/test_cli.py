@@ -147,7 +147,7 @@ def test_exit_status_of_every_flight_status():
 
     codes = {name: flight_exit_code(name) for name in STATUS_NAMES.values() if name != "flying"}
     assert codes == {"landed": 0, "no_impact": 0, "impact_powered": 0, "nonfinite": 6,
-                     "step_limit": 6, "inaccurate": 6}
+                     "step_limit": 6, "inaccurate": 6, "orbit": 0, "no_liftoff": 0}
     assert flight_status_note("landed") is None
     for name in codes:
         if name != "landed":

@@ -64,6 +64,9 @@ _STATUS_NOTES = {
                   "not to be used (exit status 6)",
     "inaccurate": "the flight misses the integrator's accuracy goals (status inaccurate): the "
                   "result is not to be trusted (exit status 6)",
+    "orbit": "the vehicle reaches a lasting orbit at its last burnout (status orbit, perigee "
+             "above 150 km): no landing point",
+    "no_liftoff": "the vehicle never leaves the rail (status no_liftoff): no flight",
 }
 
 
