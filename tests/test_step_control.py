@@ -230,3 +230,34 @@ def test_drag_free_steps_do_not_depend_on_the_atmosphere():
         assert abs(int(s.n_steps) - int(g.n_steps)) <= 3, name
         assert miss_m(g.landing_lat_deg, g.landing_lon_deg, s.landing_lat_deg,
                       s.landing_lon_deg) < 1e-3
+
+
+# A near-orbital vehicle (exhaust velocity 4.1 km/s, propellant fraction 0.92, a 28 s burn) that
+# burns out at 8.4 km/s low in the air and then climbs through it with an hour still to fly: the
+# time-to-go term of the cap (integrator.DRAG_TIME_REF_MPS) tightens that climb; without it the
+# landing is 15 m off.
+NEAR_ORBITAL = {
+    "vehicle": {"cd": 0.39147616064614604, "reference_area_m2": 0.2488129516711162,
+                "exhaust_velocity_mps": 4149.145507544595, "initial_mass_kg": 15332.028224072686,
+                "fuel_mass_kg": 14073.79991889443, "mass_flow_kgps": 497.9429226787163},
+    "launch": {"epoch": "2071-10-31T18:08:06", "latitude_deg": -4.743691331641499,
+               "longitude_deg": -70.16921642112831, "altitude_m": 0.0015536852603379118,
+               "speed_mps": 6.442522513991257, "azimuth_deg": 260.5843771658596,
+               "elevation_deg": 35.39056179050325}}
+
+
+def test_near_orbital_climb_needs_the_time_to_go_term(monkeypatch):
+    p = rj.scenario_from_dict(NEAR_ORBITAL).params()
+    ref = reference_flight(p)
+    s = jax.device_get(rj.fly(rj.as_params(p), CFG))
+    miss = miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
+                  s.landing_lon_deg)
+    assert rj.status_name(s.status) == ref["status"] == "landed"
+    assert miss < ACCURACY_GOALS["landing_m"]
+    assert abs(s.flight_time_s - ref["flight_time_s"]) < ACCURACY_GOALS["flight_time_s"]
+    assert abs(s.apogee_km - ref["apogee_km"]) * 1e3 < ACCURACY_GOALS["apogee_m"]
+    monkeypatch.setattr(integrator, "DRAG_TIME_REF_MPS", float("inf"))
+    old = jax.device_get(rj.fly(rj.as_params(p), CFG))
+    assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], old.landing_lat_deg,
+                  old.landing_lon_deg) > 5 * ACCURACY_GOALS["landing_m"]
+    assert old.n_steps < s.n_steps

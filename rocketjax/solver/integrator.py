@@ -46,7 +46,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from rocketjax.core import vecmath
-from rocketjax.core.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
+from rocketjax.core.constants import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
 from rocketjax.core.status import (  # noqa: F401  (re-exported: integrator.LANDED etc.)
     FLYING,
     IMPACT_POWERED,
@@ -101,6 +101,14 @@ DRAG_REF_MPS2 = 100.0
 # between 80 and 120 km), nor coarser ones where a model has no air.
 DRAG_LOW_MPS2 = 0.1
 DRAG_LOW_FLOOR = 0.7
+# A velocity error made at time t moves the landing point by about that error times the time
+# still to fly, so the drag's steps shrink also where D times the time to go (``_time_to_go_s``)
+# exceeds DRAG_TIME_REF_MPS [m/s]: the rates grow as (D t_go / DRAG_TIME_REF_MPS)^(1/4) when that
+# is more than (D / DRAG_REF_MPS2)^(1/4). It tightens the hypersonic climb through dense air of a
+# near-orbital vehicle (an hour still to fly), not a re-entry (seconds to go). The time to go is
+# capped at TIME_TO_GO_MAX_S (orbital arcs).
+DRAG_TIME_REF_MPS = 20000.0
+TIME_TO_GO_MAX_S = 3000.0
 # In an unpowered coast through still air the rotating-frame energy |v_rel|^2/2 - mu/r -
 # (omega rho_axis)^2/2 can only fall (drag does negative work, Coriolis none). A rise above its
 # lowest value since burnout by more than this means the integration has failed: the flight
@@ -266,6 +274,21 @@ def _update_extrema(ext, prev, cur, smooth, active):
     return Extrema(apo, apo_t, vm, vm_t, qm, qm_t)
 
 
+def _time_to_go_s(cur):
+    """A cheap upper estimate of the time still to fly from a step point [s], gradient-stopped:
+    the ballistic fall from height h with climb rate h' under gravity less the centrifugal
+    acceleration of the horizontal inertial speed, g_eff = mu / r^2 - (s^2 - h'^2) / r, so that
+    it grows without bound as the speed approaches the circular one; at most TIME_TO_GO_MAX_S
+    (g_eff kept above 2 (|h'| + 1 m/s) / TIME_TO_GO_MAX_S for that). Drag is left out (it only
+    shortens the flight)."""
+    hd, s = lax.stop_gradient(cur.hdot), lax.stop_gradient(cur.s)
+    h = jnp.maximum(lax.stop_gradient(cur.h), 0.0)
+    r = h + R_EARTH_M
+    g_eff = MU_EARTH_M3_S2 / (r * r) - jnp.maximum(s * s - hd * hd, 0.0) / r
+    g_eff = jnp.maximum(g_eff, 2.0 * (jnp.abs(hd) + 1.0) / TIME_TO_GO_MAX_S)
+    return jnp.minimum((hd + jnp.sqrt(hd * hd + 2.0 * g_eff * h)) / g_eff, TIME_TO_GO_MAX_S)
+
+
 def _time_scale_step(t, cur, aux, m, fraction, model):
     """The largest step the flight's own time scales allow [s] (inf in vacuum without thrust).
 
@@ -275,7 +298,10 @@ def _time_scale_step(t, cur, aux, m, fraction, model):
     which the thrust acceleration grows as the propellant burns, mdot / m. Each over its own
     fraction (``STEP_FRACTIONS``), summed; and where the drag acceleration D exceeds
     ``DRAG_REF_MPS2`` the rate grows as (D / DRAG_REF_MPS2)^(1/4), so that the local error per
-    unit time (about D (rate dt)^4 for RK4) stays bounded as the drag grows. Below
+    unit time (about D (rate dt)^4 for RK4) stays bounded as the drag grows; and where D times
+    the time still to fly (``_time_to_go_s``) exceeds ``DRAG_TIME_REF_MPS``, as
+    (D t_go / DRAG_TIME_REF_MPS)^(1/4) if that is more, so that the landing error the local
+    velocity error makes (about that error times the time to go) stays bounded too. Below
     ``DRAG_LOW_MPS2`` the density-change rate is weighed by (D / DRAG_LOW_MPS2)^(1/4), for the
     same reason: the density's change makes an error only through the drag, so thin air (the
     seed's arc between 120 and 290 km, D from 1e-2 down to 1e-6 m/s^2) holds the steps less
@@ -298,7 +324,10 @@ def _time_scale_step(t, cur, aux, m, fraction, model):
     dens = jnp.maximum(dens * jnp.clip(drag_4 * DRAG_LOW_MPS2 ** -0.25, 0.0, 1.0),
                        DRAG_LOW_FLOOR * glenn)
     rate = lam / f_drag + dens / f_dens + burn / f_burn
-    rate = lax.stop_gradient(rate * jnp.maximum(1.0, drag_4 * DRAG_REF_MPS2 ** -0.25))
+    # D^(1/4) over the larger of DRAG_REF_MPS2^(1/4) and (DRAG_TIME_REF_MPS / t_go)^(1/4)
+    weight = jnp.maximum(DRAG_REF_MPS2 ** -0.25,
+                         jnp.sqrt(jnp.sqrt(_time_to_go_s(cur) / DRAG_TIME_REF_MPS)))
+    rate = lax.stop_gradient(rate * jnp.maximum(1.0, drag_4 * weight))
     return jnp.where(rate > 0, fraction / jnp.where(rate > 0, rate, 1.0), jnp.inf)
 
 
