@@ -13,10 +13,19 @@ every discontinuity), and sorts every flight into one of three classes:
   energy check says so, ``nonfinite``, ``step_limit``);
 * ``false``: a trustworthy status with a wrong status or values outside the goals. The goal is none.
 
+Two modes: ``estimate`` (default) flies every flight with its error estimate (the same flight at
+half the steps, as ``rocketjax nominal`` does), ``batch`` flies them as a footprint or a sweep flies
+its samples (``fly_batch`` without an estimate), so that ``flagged`` only comes from the statuses
+the integrator gives by itself. ``--near-orbital N`` adds N flights of the near-orbital class
+(``NEAR_ORBITAL``: exhaust velocity 4,000-4,500 m/s, propellant fraction 0.86-0.92, elevation 5-45
+deg, the rest over ``RANGES``; hypersonic low in the air after burnout, long coasts, re-entry at
+6-7 km/s), where the step control is hardest.
+
 Prints the classes, the landing-miss median / 90th / 99th percentile / maximum, steps per flight and
 the time of each path, and writes every flight to ``studies/out/accuracy_campaign/flights.csv``.
 
     python3 studies/accuracy_campaign.py [--n 500] [--seed 2] [--workers 2]
+                                         [--near-orbital 500] [--mode estimate|batch]
 """
 
 from __future__ import annotations
@@ -49,6 +58,12 @@ RANGES = {
     "longitude_deg": ("lin", -180.0, 180.0),
     "altitude_m": ("log", 0.001, 3000.0),
     "epoch_year": ("lin", 1901.0, 2099.0),
+}
+# The near-orbital class: these ranges replace RANGES' own for its draws.
+NEAR_ORBITAL = {
+    "exhaust_velocity_mps": ("lin", 4000.0, 4500.0),
+    "fuel_fraction": ("lin", 0.86, 0.92),
+    "elevation_deg": ("lin", 5.0, 45.0),
 }
 TRUSTED = ("landed", "impact_powered", "no_impact")
 TOLERANCES = {"landing_m": 3.0, "flight_time_s": 0.01, "apogee_m": 2.0}
@@ -96,17 +111,20 @@ def _physics(rng, vehicle, launch):
     return d, extra
 
 
-def draw_scenarios(n: int, seed: int, physics: bool = False) -> list[dict]:
+def draw_scenarios(n: int, seed: int, physics: bool = False,
+                   ranges: dict | None = None) -> list[dict]:
     """``n`` random scenarios as ``scenario_from_dict`` dicts (``[vehicle]`` and ``[launch]``;
     with ``physics`` the sections beyond the seed too, and under ``_params`` the nominal scale
-    factors to fly). A draw whose wind breaks the lift-off rule is drawn again."""
+    factors to fly). ``ranges`` replace entries of ``RANGES`` (e.g. ``NEAR_ORBITAL``). A draw
+    whose wind breaks the lift-off rule is drawn again."""
     from rocketjax.scenario.loader import ScenarioError, scenario_from_dict
 
     rng = np.random.default_rng(seed)
+    all_ranges = {**RANGES, **(ranges or {})}
     out = []
     while len(out) < n:
         u = {}
-        for k, (kind, lo, hi) in RANGES.items():
+        for k, (kind, lo, hi) in all_ranges.items():
             x = rng.uniform()
             if kind == "log":
                 u[k] = math.exp(math.log(lo) + x * (math.log(hi) - math.log(lo)))
@@ -171,13 +189,23 @@ def reference_flights(scenarios: list[dict], workers: int = 1) -> list[dict]:
         return list(ex.map(_reference_one, scenarios, chunksize=4))
 
 
-def jax_flights(scenarios: list[dict], cfg=None) -> dict:
-    """rocketjax flights of every scenario in one batch, each with its error estimate (the same
-    flight at half the steps, ``fly_batch(..., error_estimate=True)``): a dict of NumPy arrays.
-    The status is ``inaccurate`` where the estimate misses the accuracy goals."""
+def near_orbital_scenarios(n: int, seed: int) -> list[dict]:
+    """``n`` draws of the near-orbital class (another stream than ``draw_scenarios(n, seed)``)."""
+    return draw_scenarios(n, seed + 7919, ranges=NEAR_ORBITAL)
+
+
+def jax_flights(scenarios: list[dict], cfg=None, mode: str = "estimate") -> dict:
+    """rocketjax flights of every scenario in one batch: with ``mode="estimate"`` each with its
+    error estimate (the same flight at half the steps, ``fly_batch(..., error_estimate=True)``;
+    the status is ``inaccurate`` where the estimate misses the accuracy goals), with
+    ``mode="batch"`` as a footprint or sweep flies them (``fly_batch`` alone; the ``est_*``
+    values NaN). A dict of NumPy arrays."""
+    if mode not in ("estimate", "batch"):
+        raise ValueError(f"mode must be 'estimate' or 'batch', not {mode!r}")
     import jax
 
     import rocketjax as rj
+    from rocketjax.solver.flight import ErrorEstimate
 
     cfg = cfg or rj.SolverConfig()
     drawn = [scenario_and_params(d) for d in scenarios]
@@ -193,12 +221,16 @@ def jax_flights(scenarios: list[dict], cfg=None) -> dict:
         c = cfg._replace(model=model)
         batched = {f: np.array([np.asarray(getattr(p, f), np.float64) for p in ps])
                    for f in rj.FlightParams._fields}
-        jax.block_until_ready(rj.fly_batch(ps[0], batched, c, error_estimate=True))
+        with_est = mode == "estimate"
+        jax.block_until_ready(rj.fly_batch(ps[0], batched, c, error_estimate=with_est))
         t0 = time.perf_counter()
-        s, est = jax.device_get(rj.fly_batch(ps[0], batched, c, error_estimate=True))
+        out_b = jax.device_get(rj.fly_batch(ps[0], batched, c, error_estimate=with_est))
         elapsed += time.perf_counter() - t0
-        res = {**{k: np.asarray(v) for k, v in s._asdict().items()},
-               **{"est_" + k: np.asarray(v) for k, v in est._asdict().items()}}
+        s, est = out_b if with_est else (out_b, None)
+        res = {k: np.asarray(v) for k, v in s._asdict().items()}
+        for k in ErrorEstimate._fields:
+            res["est_" + k] = (np.asarray(getattr(est, k)) if with_est
+                               else np.full(len(idx), np.nan))
         for k, v in res.items():
             if k not in out:
                 out[k] = np.zeros((len(drawn),) + v.shape[1:], v.dtype)
@@ -275,6 +307,11 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=2, help="random seed of the draw (default 2)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                     help="processes for the reference flights (default: one per core)")
+    ap.add_argument("--near-orbital", type=int, default=0, metavar="N",
+                    help="also N flights of the near-orbital class (default 0)")
+    ap.add_argument("--mode", choices=("estimate", "batch"), default="estimate",
+                    help="estimate: every flight with its half-step error estimate (default); "
+                         "batch: as footprints and sweeps fly them, without it")
     ap.add_argument("--physics", action="store_true",
                     help="also draw the Earth, atmosphere, cd(Mach) table and wind")
     ap.add_argument("--solver", action="append", default=[], metavar="KEY=VALUE",
@@ -290,8 +327,9 @@ def main(argv=None) -> int:
         solver[key] = type(getattr(rj.SolverConfig(), key))(value)
     cfg = rj.SolverConfig(**solver)
     scenarios = draw_scenarios(args.n, args.seed, args.physics)
+    scenarios += near_orbital_scenarios(args.near_orbital, args.seed)
     t0 = time.perf_counter()
-    jx = jax_flights(scenarios, cfg)
+    jx = jax_flights(scenarios, cfg, args.mode)
     t_jax_total = time.perf_counter() - t0
     t0 = time.perf_counter()
     refs = reference_flights(scenarios, args.workers)
@@ -308,15 +346,16 @@ def main(argv=None) -> int:
             w.writerow({**r, "scenario": repr(d)})
 
     print(f"accuracy campaign: {s['n']} random scenarios (seed {args.seed}"
-          f"{', random physics beyond the seed' if args.physics else ''}), rocketjax "
-          f"{rj.__version__} default solver vs the reference path")
+          f"{', random physics beyond the seed' if args.physics else ''}"
+          f"{f', {args.near_orbital} of them near-orbital' if args.near_orbital else ''}), "
+          f"rocketjax {rj.__version__} default solver, {args.mode} mode, vs the reference path")
     print(f"  within tolerance  {s['within']:5d}  ({100 * s['within'] / s['n']:.1f} %)")
     print(f"  flagged           {s['flagged']:5d}  ({100 * s['flagged'] / s['n']:.1f} %)")
     print(f"  false             {s['false']:5d}  ({100 * s['false'] / s['n']:.1f} %)")
     print(f"  landing miss (both landed): median {s['miss_median_m']:.3g} m, 90th "
           f"{s['miss_p90_m']:.3g} m, 99th {s['miss_p99_m']:.3g} m, max {s['miss_max_m']:.3g} m")
     print(f"  RK4 steps per flight: mean {s['steps_mean']:.0f}, max {s['steps_max']}")
-    print(f"  time: rocketjax with error estimates {jx['elapsed_s']:.2f} s in {jx['n_batches']} "
+    print(f"  time: rocketjax ({args.mode} mode) {jx['elapsed_s']:.2f} s in {jx['n_batches']} "
           f"batch(es) (with compilation {t_jax_total:.1f} s); reference {t_ref:.1f} s on "
           f"{args.workers} workers")
     statuses = {}

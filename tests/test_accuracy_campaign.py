@@ -12,19 +12,50 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "studies"))
 import accuracy_campaign  # noqa: E402
 
 N, SEED = 120, 1001  # the study draws 500 with seed 2
+N_NEAR = 120  # near-orbital flights beside them
 
 
 @pytest.fixture(scope="module")
-def rows():
+def campaign():
+    """The general draw and a near-orbital class (exhaust velocity 4-4.5 km/s, propellant
+    fraction 0.86-0.92, elevation 5-45 deg): scenarios and their reference flights."""
     scenarios = accuracy_campaign.draw_scenarios(N, SEED)
-    jx = accuracy_campaign.jax_flights(scenarios)
-    refs = accuracy_campaign.reference_flights(scenarios, workers=1)
-    return accuracy_campaign.classify(jx, refs)
+    near = accuracy_campaign.near_orbital_scenarios(N_NEAR, SEED)
+    refs = accuracy_campaign.reference_flights(scenarios + near, workers=1)
+    return scenarios, near, refs[:N], refs[N:]
+
+
+@pytest.fixture(scope="module")
+def rows(campaign):
+    scenarios, _, refs, _ = campaign
+    return accuracy_campaign.classify(accuracy_campaign.jax_flights(scenarios), refs)
 
 
 def test_no_false_result(rows):
     false = [r for r in rows if r["class"] == "false"]
     assert not false, false
+
+
+def test_no_false_result_in_batch_mode(campaign):
+    """Flown as a footprint or a sweep flies its samples (no half-step estimate), the general
+    draw is still never wrong."""
+    scenarios, _, refs, _ = campaign
+    batch = accuracy_campaign.classify(accuracy_campaign.jax_flights(scenarios, mode="batch"),
+                                       refs)
+    false = [r for r in batch if r["class"] == "false"]
+    assert not false, false
+
+
+def test_near_orbital_class_with_its_estimate(campaign):
+    """The near-orbital class: no false result with the error estimate, and with the time-to-go
+    term of the cap almost all within the goals even without it (batch mode)."""
+    _, near, _, refs = campaign
+    est = accuracy_campaign.classify(accuracy_campaign.jax_flights(near), refs)
+    false = [r for r in est if r["class"] == "false"]
+    assert not false, false
+    batch = accuracy_campaign.summarise(accuracy_campaign.classify(
+        accuracy_campaign.jax_flights(near, mode="batch"), refs))
+    assert batch["within"] >= 0.97 * N_NEAR, batch
 
 
 def test_almost_all_within_the_goals(rows):
