@@ -261,3 +261,41 @@ def test_near_orbital_climb_needs_the_time_to_go_term(monkeypatch):
     assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], old.landing_lat_deg,
                   old.landing_lon_deg) > 5 * ACCURACY_GOALS["landing_m"]
     assert old.n_steps < s.n_steps
+
+
+# Launched at 0.58 m/s: gravity turns the velocity over in the first 0.1 s while the thrust
+# multiplies the air speed; the turn term of the cap (integrator.TURN_FRACTION) holds those
+# steps, without it the landing is 35 m off.
+SLOW_LAUNCH = {
+    "vehicle": {"cd": 1.07558804054465, "reference_area_m2": 0.02008101779678886,
+                "exhaust_velocity_mps": 4369.594411890727, "initial_mass_kg": 16983.797551364692,
+                "fuel_mass_kg": 15358.920673215043, "mass_flow_kgps": 487.3291311517572},
+    "launch": {"epoch": "1916-06-29T23:39:49", "latitude_deg": 14.864236326156698,
+               "longitude_deg": 157.7138507173936, "altitude_m": 0.0021437966938877835,
+               "speed_mps": 0.5781082787864356, "azimuth_deg": 313.99381120736905,
+               "elevation_deg": 40.21652674752963}}
+
+
+def test_slow_launch_turn_over_needs_the_turn_term(monkeypatch):
+    p = rj.scenario_from_dict(SLOW_LAUNCH).params()
+    ref = reference_flight(p)
+    s = jax.device_get(rj.fly(rj.as_params(p), CFG))
+    assert rj.status_name(s.status) == ref["status"] == "landed"
+    assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
+                  s.landing_lon_deg) < ACCURACY_GOALS["landing_m"]
+    assert abs(s.flight_time_s - ref["flight_time_s"]) < ACCURACY_GOALS["flight_time_s"]
+    assert abs(s.apogee_km - ref["apogee_km"]) * 1e3 < ACCURACY_GOALS["apogee_m"]
+    monkeypatch.setattr(integrator, "TURN_FRACTION", float("inf"))
+    old = jax.device_get(rj.fly(rj.as_params(p), CFG))
+    assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], old.landing_lat_deg,
+                  old.landing_lon_deg) > 5 * ACCURACY_GOALS["landing_m"]
+    assert old.n_steps < s.n_steps
+
+
+def test_the_turn_term_leaves_the_seed_alone(monkeypatch):
+    """The seed's flight (launched at 10 m/s) takes the same steps with and without it."""
+    s = jax.device_get(rj.fly(rj.as_params(BASE), CFG))
+    monkeypatch.setattr(integrator, "TURN_FRACTION", float("inf"))
+    old = jax.device_get(rj.fly(rj.as_params(BASE), CFG))
+    assert int(s.n_steps) == int(old.n_steps) == 635
+    assert float(s.landing_lat_deg) == float(old.landing_lat_deg)

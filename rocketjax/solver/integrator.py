@@ -109,6 +109,13 @@ DRAG_LOW_FLOOR = 0.7
 # capped at TIME_TO_GO_MAX_S (orbital arcs).
 DRAG_TIME_REF_MPS = 20000.0
 TIME_TO_GO_MAX_S = 3000.0
+# Under thrust, the turn of the air-relative velocity (gravity turns it at g cos(gamma) / u) is
+# integrated with an error per step of about (turn dt) (sigma dt)^4, sigma = (thrust / m) / u the
+# rate at which the thrust changes the air speed and with it the turn rate: large just after a
+# slow lift-off, and a direction error there is a landing error thousands of km later. The step
+# is held to TURN_FRACTION over the rate (turn sigma^4)^(1/5) where that is larger than the
+# other rates together.
+TURN_FRACTION = 0.02
 # In an unpowered coast through still air the rotating-frame energy |v_rel|^2/2 - mu/r -
 # (omega rho_axis)^2/2 can only fall (drag does negative work, Coriolis none). A rise above its
 # lowest value since burnout by more than this means the integration has failed: the flight
@@ -289,7 +296,22 @@ def _time_to_go_s(cur):
     return jnp.minimum((hd + jnp.sqrt(hd * hd + 2.0 * g_eff * h)) / g_eff, TIME_TO_GO_MAX_S)
 
 
-def _time_scale_step(t, cur, aux, m, fraction, model):
+def _turn_rate(cur, aux, m, mass, y, dy):
+    """(turn sigma^4)^(1/5) [1/s] under thrust (0 in coast), gradient-stopped: ``turn`` the
+    turn rate of the air-relative velocity u, |u x du/dt| / |u|^2, and sigma = (thrust / m) / |u|
+    (see ``TURN_FRACTION``)."""
+    ux, uy, uz = (lax.stop_gradient(v) for v in aux.u_vec)
+    arx, ary, arz = (lax.stop_gradient(v) for v in _air_acceleration(y, dy, aux, cur.hdot))
+    cx, cy, cz = uy * arz - uz * ary, uz * arx - ux * arz, ux * ary - uy * arx
+    u2 = _safe(ux * ux + uy * uy + uz * uz)
+    turn = jnp.sqrt(cx * cx + cy * cy + cz * cz) / u2
+    sigma = lax.stop_gradient(m.thrust_n) / mass / jnp.sqrt(u2)
+    s2 = sigma * sigma
+    x = turn * s2 * s2
+    return jnp.where(x > 0, vecmath.pow_positive(jnp.where(x > 0, x, 1.0), 0.2), 0.0)
+
+
+def _time_scale_step(t, cur, aux, m, fraction, model, y, dy):
     """The largest step the flight's own time scales allow [s] (inf in vacuum without thrust).
 
     The rates (1/s) are: the drag relaxation rate lambda = rho u cd A / m (how fast the drag
@@ -301,7 +323,8 @@ def _time_scale_step(t, cur, aux, m, fraction, model):
     unit time (about D (rate dt)^4 for RK4) stays bounded as the drag grows; and where D times
     the time still to fly (``_time_to_go_s``) exceeds ``DRAG_TIME_REF_MPS``, as
     (D t_go / DRAG_TIME_REF_MPS)^(1/4) if that is more, so that the landing error the local
-    velocity error makes (about that error times the time to go) stays bounded too. Below
+    velocity error makes (about that error times the time to go) stays bounded too. Under
+    thrust, the rate is at least the turn rate ``_turn_rate`` over ``TURN_FRACTION``. Below
     ``DRAG_LOW_MPS2`` the density-change rate is weighed by (D / DRAG_LOW_MPS2)^(1/4), for the
     same reason: the density's change makes an error only through the drag, so thin air (the
     seed's arc between 120 and 290 km, D from 1e-2 down to 1e-6 m/s^2) holds the steps less
@@ -324,6 +347,7 @@ def _time_scale_step(t, cur, aux, m, fraction, model):
     dens = jnp.maximum(dens * jnp.clip(drag_4 * DRAG_LOW_MPS2 ** -0.25, 0.0, 1.0),
                        DRAG_LOW_FLOOR * glenn)
     rate = lam / f_drag + dens / f_dens + burn / f_burn
+    rate = jnp.maximum(rate, _turn_rate(cur, aux, m, mass, y, dy) / TURN_FRACTION)
     # D^(1/4) over the larger of DRAG_REF_MPS2^(1/4) and (DRAG_TIME_REF_MPS / t_go)^(1/4)
     weight = jnp.maximum(DRAG_REF_MPS2 ** -0.25,
                          jnp.sqrt(jnp.sqrt(_time_to_go_s(cur) / DRAG_TIME_REF_MPS)))
@@ -446,7 +470,8 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     # lambda dt = 2.785) plus the rate at which the density changes along the climb or sink,
     # |h'| |d ln rho / dh|. The cap is a function of the state alone, with its derivative
     # stopped (the tangents are those of the frozen step sizes).
-    dt_cap = _time_scale_step(c.t, cur, aux, m, cfg.time_scale_fraction * step_scale, model)
+    dt_cap = _time_scale_step(c.t, cur, aux, m, cfg.time_scale_fraction * step_scale, model,
+                              c.y, k1)
     cut = dt_cap < dt_sched
     dt_free = jnp.where(cut, dt_cap, dt_sched)
 
