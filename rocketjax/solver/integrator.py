@@ -11,7 +11,8 @@ is the same whatever batch it flies in. The step is the shortest of:
 * the time-scale cap (``_time_scale_step``): a fraction of the flight's shortest time scale, from
   the drag relaxation rate rho u cd A / m, the rate at which the density changes along the climb or
   sink, and (powered) the rate at which the propellant burns; it shrinks further where the drag
-  acceleration is large. A powered step cut short leaves its grid point to the next step;
+  acceleration is large, more so with a long time still to fly, and (powered) in the turn-over
+  of a slow lift-off. A powered step cut short leaves its grid point to the next step;
 * the next event: the model's events (``FlightModel.events``, declared through
   ``rocketjax.model.events``) and the horizon, located by ``rocketjax.solver.events``. A time
   event (burnout, the horizon) moves the scheduled end onto it; for the height levels (the
