@@ -526,8 +526,10 @@ def test_footprint_error_estimate_default_solver(tmp_path, capsys):
     assert "error estimate (the first 8 landed samples at half the steps): largest landing" in text
 
 
-def test_coarse_footprint_warns(small_toml, capsys):
-    assert _run(["footprint", small_toml, "--samples", 16, "--json"]) == 0
+def test_coarse_footprint_warns(tmp_path, capsys):
+    coarse = tmp_path / "coarse.toml"  # 20 powered grid points, the cap loosened: 11 m off
+    coarse.write_text("[solver]\npowered_steps = 20\ntime_scale_fraction = 2.0\n")
+    assert _run(["footprint", coarse, "--samples", 16, "--json"]) == 0
     captured = capsys.readouterr()
     doc = json.loads(captured.out)
     assert doc["landing_error_estimate_m"] > 3.0

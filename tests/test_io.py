@@ -13,7 +13,9 @@ from rocketjax.analysis.runner import ChunkStore
 from rocketjax.io import geo, products, tables
 
 KML = "{http://www.opengis.net/kml/2.2}"
-SMALL = {"solver": {"powered_steps": 100, "coast_step_s": 4.0}}
+# coarse: 20 powered grid points and the time-scale cap loosened twice, so that the flights
+# miss the accuracy goals
+SMALL = {"solver": {"powered_steps": 20, "coast_step_s": 4.0, "time_scale_fraction": 2.0}}
 
 
 def _area(ring):

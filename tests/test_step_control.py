@@ -145,11 +145,13 @@ def test_error_estimate_on_the_seed_flight(nominal_reference):
         np.testing.assert_allclose(getattr(s, k), getattr(plain, k), rtol=1e-11)  # code: ulps)
 
 
-@pytest.mark.parametrize("solver", [dict(powered_steps=25), dict(powered_steps=100),
-                                    dict(grading_exponent=1.0)])
+@pytest.mark.parametrize("solver", [dict(powered_steps=25, time_scale_fraction=8.0),
+                                    dict(time_scale_fraction=8.0),
+                                    dict(upper_coast_step_s=200.0)])
 def test_coarse_solver_settings_are_flagged(solver, nominal_reference):
-    """Coarse [solver] settings land kilometres off; the estimate says so (INACCURATE) instead of
-    reporting them as landed."""
+    """Coarse [solver] settings land 100 m to kilometres off; the estimate says so (INACCURATE)
+    instead of reporting them as landed. (A coarse powered grid alone no longer does: the cap's
+    turn-over term holds the powered steps, see the next test.)"""
     cfg = CFG._replace(**solver)
     s, est = jax.device_get(fly_with_estimate_jit(rj.as_params(BASE), cfg))
     ref = nominal_reference
@@ -158,6 +160,18 @@ def test_coarse_solver_settings_are_flagged(solver, nominal_reference):
     assert real > 100.0
     assert rj.status_name(s.status) == "inaccurate"
     assert est.landing_m > ACCURACY_GOALS["landing_m"]
+
+
+@pytest.mark.parametrize("solver", [dict(powered_steps=25), dict(grading_exponent=1.0)])
+def test_a_coarse_powered_grid_is_held_by_the_cap(solver, nominal_reference):
+    """With 25 powered grid points, or without the grading, the seed's flight still meets the
+    goals: the time-scale cap (the turn-over and burn terms) holds the powered steps."""
+    s, est = jax.device_get(fly_with_estimate_jit(rj.as_params(BASE), CFG._replace(**solver)))
+    ref = nominal_reference
+    assert rj.status_name(s.status) == "landed"
+    assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
+                  s.landing_lon_deg) < ACCURACY_GOALS["landing_m"]
+    assert est.landing_m < ACCURACY_GOALS["landing_m"]
 
 
 def test_traced_step_scale_is_bit_identical():

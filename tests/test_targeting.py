@@ -303,7 +303,7 @@ def test_answer_flight_not_to_be_trusted_exits_6(tmp_path):
     assert _exit_code("converged", "landed", hit=True) == 0
     assert _exit_code("unreachable", "nonfinite", hit=False) == 3
     coarse = tmp_path / "coarse.toml"
-    coarse.write_text("[solver]\npowered_steps = 20\n")
+    coarse.write_text("[solver]\npowered_steps = 20\ntime_scale_fraction = 2.0\n")
     code, out, err = _cli(["target", str(coarse), "--lat", "21.6", "--lon", "87.3", "--json"])
     doc = json.loads(out)
     assert code == 6, err
