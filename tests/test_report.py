@@ -160,7 +160,8 @@ def test_csv_header_and_rows(files, flight):
     data = np.array(rows, float)
     assert np.all(np.diff(data[:, 0]) >= 0)
     assert data[0, header.index("powered")] == 1 and data[-1, header.index("powered")] == 0
-    assert data[-1, header.index("alt_m")] == 0.0
+    # the landing point is on h = 0 to the rounding of its 6.4e6 m radius (one ulp: 9.3e-10 m)
+    assert abs(data[-1, header.index("alt_m")]) <= 2e-9
     header, rows = _read_csv(out / "ground_track.csv")
     assert tuple(header) == tables.GROUND_TRACK_COLUMNS
     assert len(rows) == n
