@@ -137,7 +137,7 @@ def test_mc_statistics_on_synthetic_landings():
     assert doc["n_samples"] == len(e) + 3 and doc["n_landed"] == len(e)
     assert doc["status_counts"] == {"landed": len(e), "no_impact": 1, "impact_powered": 1,
                                     "nonfinite": 0, "invalid_input": 1, "step_limit": 0,
-                                    "inaccurate": 0}
+                                    "inaccurate": 0, "orbit": 0, "no_liftoff": 0}
     assert doc["mean_lat_deg"] == pytest.approx(lat0, abs=0.01)
     assert doc["mean_lon_deg"] == pytest.approx(lon0, abs=0.01)
     el = doc["ellipses"][0]
