@@ -104,8 +104,8 @@ def test_stage_events_are_declared():
     sc = rj.scenario_from_dict(_launcher())
     p = rj.as_params(sc.params())
     fm = dynamics.flight_model(dynamics.flight_physics(p, sc.solver.model), sc.solver.model)
-    assert [e.name for e in fm.events] == ["atmosphere", "ground", "stages", "thrust_curve",
-                                          "guidance_ends", "guidance", "burnout"]
+    assert [e.name for e in fm.events] == ["atmosphere", "ground", "stages", "thrust_zero",
+                                          "thrust_curve", "guidance_ends", "guidance", "burnout"]
     sp = fm.sp
     # ignition, burnout, separation of each stage (the kick stage separates too)
     assert sp.schedule.shape == (9,) and np.all(np.diff(np.asarray(sp.schedule)) >= 0)

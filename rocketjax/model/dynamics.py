@@ -60,6 +60,7 @@ from rocketjax.model.events import (
     KINK,
     MACH,
     SMOOTH,
+    THRUST,
     TIME,
     Event,
     fixed_levels,
@@ -508,6 +509,14 @@ class FlightModel:
     def energy(self, y, aux):
         return rotating_energy(y, aux, self.model)
 
+    def start_values(self, t, m, aux):
+        """The model's own watched quantities at a step start (``events.THRUST``): none."""
+        return {}
+
+    def start_derivatives(self, t, m, aux, hdot):
+        """Their (value, rate, second rate) at a step start, gradient-stopped: none."""
+        return {}
+
 
 # ---------------------------------------------------------------------------------------------
 # A staged vehicle ([[stage]], or [vehicle] flown as one stage)
@@ -537,16 +546,19 @@ def stack_physics_from_params(p, model):
         az = jnp.asarray(p.guidance_azimuth_deg) + (p.azimuth_deg - p.guidance_azimuth_ref_deg)
         guidance = (tg, el * DEG, az * DEG)
     sp = stages.stack_pieces(st, model, p.cd_scale)
-    return StackPhysics(sp, physics_from_params(p).air, stages.aero_rows(st, model),
-                        jnp.asarray(p.ground_height_m), guidance,
-                        _rail(p, model, sp) if model.rail else None)
+    atm = physics_from_params(p).air
+    ph = StackPhysics(sp, atm, stages.aero_rows(st, model), jnp.asarray(p.ground_height_m),
+                      guidance)
+    return ph._replace(rail=_rail(p, model, ph)) if model.rail else ph
 
 
-def _rail(p, model, sp):
+def _rail(p, model, ph):
     """(u_ecef, theta0, exit height, lift-off time) of the rail: its direction (the launch
     azimuth and elevation in the site's east-north-up frame), the height of its end, and the
     first time a . u > 0 at rest, a = F u / m + g - omega x (omega x r) at the launch point
-    (drag at rest left out), each thrust piece's quadratic F + m c solved in closed form."""
+    (F with the pressure term of the launch point's air; drag at rest left out), each thrust
+    piece's quadratic F + m c solved in closed form."""
+    sp = ph.veh
     lat, lon = p.latitude_deg * DEG, p.longitude_deg * DEG
     if model.earth == "wgs84":
         r0 = geodesy.geodetic_to_ecef(lat, lon, p.altitude_m)
@@ -565,10 +577,17 @@ def _rail(p, model, sp):
     t_lo = jnp.inf
     k = sp.consts
     col = {n: i for i, n in enumerate(stages.CONSTS)}
+    p0 = 0.0
+    if model.pressure_thrust:
+        rho0, _, temp0 = atm_eval(p.altitude_m, atm_constants(atm_piece_of(p.altitude_m, ph, model),
+                                                              ph, model), ph, model)
+        gas = (air.GLENN_GAS_CONSTANT_J_PER_KG_K if model.atmosphere == "glenn"
+               else air.STANDARD_GAS_CONSTANT_J_PER_KG_K)
+        p0 = rho0 * gas * temp0
     ends = list(sp.breaks) + [jnp.inf]
     for j in range(k.shape[0] - 1, -1, -1):  # the first piece with a root wins
         t0 = k[j, col["t0"]]
-        c0 = k[j, col["a0"]] + c * k[j, col["b0"]]
+        c0 = k[j, col["a0"]] + k[j, col["pa"]] - k[j, col["ae"]] * p0 + c * k[j, col["b0"]]
         c1 = k[j, col["a1"]] + c * k[j, col["b1"]]
         c2 = c * k[j, col["b2"]]
         width = ends[j] - t0
@@ -702,10 +721,14 @@ class StackFlightModel(FlightModel):
                              levels=lambda t: (jnp.where(t < t_lo, -jnp.inf, t_lo),
                                                jnp.where(t < t_lo, t_lo, jnp.inf))))
         evs.append(Event("stages", TIME, JUMP_ACCELERATION,
-                         levels=lambda t: stages.next_after(t, sp.schedule)))
+                         levels=lambda t: (-jnp.inf, stages.constants_at(t, sp)["next_s"])))
+        if model.pressure_thrust:  # the clamp max(F + (p_ref - p) A_e, 0): a kink where it acts
+            evs.append(Event("thrust_zero", THRUST, KINK,
+                             levels=lambda f: (jnp.where(f >= 0, 0.0, -jnp.inf),
+                                               jnp.where(f >= 0, jnp.inf, 0.0))))
         if sp.curve.shape[-1] > 0:
             evs.append(Event("thrust_curve", TIME, KINK,
-                             levels=lambda t: stages.next_after(t, sp.curve)))
+                             levels=lambda t: (-jnp.inf, stages.constants_at(t, sp)["next_c"])))
         if ph.guidance is not None:  # its ends switch the direction; its points are kinks
             tg = ph.guidance[0]
             evs.append(Event("guidance_ends", TIME, JUMP_ACCELERATION,
@@ -731,6 +754,28 @@ class StackFlightModel(FlightModel):
 
     def powered(self, t):
         return stages.constants_at(t, self.sp)["bt"] > 0
+
+    def _gas(self):
+        return (air.GLENN_GAS_CONSTANT_J_PER_KG_K if self.model.atmosphere == "glenn"
+                else air.STANDARD_GAS_CONSTANT_J_PER_KG_K)
+
+    def start_values(self, t, m, aux):
+        if not self.model.pressure_thrust:
+            return {}
+        f = (m.thrust0_n + m.thrust1_nps * (t - m.t0) + m.pressure_thrust_n
+             - m.exit_area_m2 * aux.rho_kgpm3 * self._gas() * aux.temperature_k)
+        return {THRUST: f}
+
+    def start_derivatives(self, t, m, aux, hdot):
+        """The thrust before its clamp, F + p_ref A_e - A_e rho R T, and its rate F' - A_e R
+        (rho' T + rho T') h' (the second rate taken as 0: a linear prediction)."""
+        if not self.model.pressure_thrust:
+            return {}
+        f = jax.lax.stop_gradient(self.start_values(t, m, aux)[THRUST])
+        dtemp = self.temperature_rate(aux.alt_m, m)
+        fdot = m.thrust1_nps - m.exit_area_m2 * self._gas() * (
+            aux.drho_dh * aux.temperature_k + aux.rho_kgpm3 * dtemp) * hdot
+        return {THRUST: (f, jax.lax.stop_gradient(fdot), 0.0 * f)}
 
     def before_last_burnout(self, t):
         return t < self.sp.last_burnout_s

@@ -11,7 +11,9 @@ the same way, by the quantity they watch:
   h''' (a cubic), known again from the new state at the step's end.
 * ``MACH``: a Mach number (a cd(Mach) node), predicted from M, M' and M'' (a quadratic), known
   again from the derivatives at the next step's start.
-* ``CLIMB``: a sign change of the height rate h' (apogee), predicted from h', h'' and h'''.
+* ``CLIMB``: a sign change of the height rate h' (apogee), predicted from h', h'' and h''';
+* ``THRUST``: a quantity the model evaluates itself, with its rate (``FlightModel.start_values``,
+  ``start_derivatives``): the thrust before its clamp at 0, whose sign change is located.
 
 An event declares the levels of its quantity around the present piece (``levels``: the nearest
 level below and above, -inf or +inf where there is none), how a value finds its piece
@@ -31,7 +33,8 @@ TIME = "time"
 HEIGHT = "height"
 MACH = "mach"
 CLIMB = "climb"
-QUANTITIES = (TIME, HEIGHT, MACH, CLIMB)
+THRUST = "thrust"  # the thrust before its clamp at 0 (F + (p_ref - p) A_e) [N]
+QUANTITIES = (TIME, HEIGHT, MACH, CLIMB, THRUST)
 
 # What is discontinuous at an event, strongest first (``Event.jump``):
 JUMP_ACCELERATION = 0  # the acceleration jumps (a density jump, thrust on or off, a separation)

@@ -47,7 +47,10 @@ class StackPieces(NamedTuple):
 # p_ref A_e while burning, else 0 [m^2, N]; 0.5 cd A x the scales (0.5 A x the scales with a
 # table) [m^2]; the burning stage's ignition and burn time (the powered grid; 0 outside a burn)
 # [s]; the lowest stage's index (S: the payload alone).
-CONSTS = ("t0", "a0", "a1", "b0", "b1", "b2", "ae", "pa", "half", "bs", "bt", "stage")
+CONSTS = ("t0", "a0", "a1", "b0", "b1", "b2", "ae", "pa", "half", "bs", "bt", "stage", "next_s",
+          "next_c")
+# (the last two: the next schedule time and the next curve point after the piece's start, +inf
+# where there is none: the TIME events' levels, one gather per step with the rest)
 
 
 def _trapezoid(u, f):
@@ -125,6 +128,16 @@ def stack_pieces(st, model, cd_scale):
             piece(t_sep, i + 1, False, b0=above[i + 1])
     p["half"] = [half[i] for i in stage]
     p["stage"] = [zero + i for i in stage]
+    # piece j starts at break j - 1 and ends at break j: its next break of each kind is the first
+    # of that kind at index >= j
+    inf = zero + jnp.inf
+    for key, kind in (("next_s", "schedule"), ("next_c", "curve")):
+        nxt, col = inf, []
+        for j in range(len(breaks), -1, -1):
+            if j < len(breaks) and kinds[j] == kind:
+                nxt = breaks[j]
+            col.insert(0, nxt)
+        p[key] = col
     consts = jnp.stack([jnp.stack(p[k]) for k in CONSTS], axis=-1)
     brk = jnp.stack(breaks)
     sched = jnp.stack([b for b, kd in zip(breaks, kinds) if kd == "schedule"])

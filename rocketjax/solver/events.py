@@ -34,6 +34,7 @@ from rocketjax.model.events import (
     JUMP_AIR_RATE,
     KINK,
     MACH,
+    THRUST,
     TIME,
 )
 
@@ -43,9 +44,10 @@ WIND_AIM_TOL_S = 1e-4  # the same for a wind node, in time: EVENT_TOL_M or |h'| 
 MAX_AIMS = 4  # consecutive event-cut steps after which the scheduled step is taken instead
 
 # Quantities known again at the next step's start (from its derivatives), not at the step's end.
-START_KNOWN = (MACH, CLIMB)
+START_KNOWN = (MACH, CLIMB, THRUST)
 CLIMB_TOL_MPS = 1e-6  # the same for a sign change of the height rate [m/s]
-AIM_TOL = {MACH: MACH_TOL, CLIMB: CLIMB_TOL_MPS}
+THRUST_TOL_N = 1e-3  # the same for the thrust's sign change [N]
+AIM_TOL = {MACH: MACH_TOL, CLIMB: CLIMB_TOL_MPS, THRUST: THRUST_TOL_N}
 
 
 def _safe(x, eps=1e-300):

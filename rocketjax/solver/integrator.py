@@ -397,7 +397,8 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     energy_rose = False if fm.wind else coasting & (energy - c.energy_min > ENERGY_GAIN_TOL_JPKG)
 
     # The events at the start: their levels, the start-known pieces (Mach, climb) refreshed.
-    start = locate.at_start(events, c.pieces, c.t, {MACH: aux.mach, CLIMB: cur.hdot}, c.aim,
+    values = {MACH: aux.mach, CLIMB: cur.hdot, **fm.start_values(c.t, m, aux)}
+    start = locate.at_start(events, c.pieces, c.t, values, c.aim,
                             c.aims)
     if start.ended is not None:  # a start-known end reached: this step is a no-op
         ended = jnp.where(active, start.ended, FLYING)
@@ -430,6 +431,7 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
         derivs[MACH] = _mach_derivatives(c, k1, aux, cur, m, fm, smooth_last)
     if CLIMB in c.aim:
         derivs[CLIMB] = (lax.stop_gradient(cur.hdot), lax.stop_gradient(hddot), hjerk)
+    derivs.update(fm.start_derivatives(c.t, m, aux, cur.hdot))
     loc = locate.locate(events, start.levels, derivs, dt_free,
                         cfg.locate_events & (start.aims < MAX_AIMS))
     dt = jnp.where(loc.event, loc.tau, dt_free)
@@ -500,10 +502,11 @@ def initial_carry(y0, fm, cfg):
     events = fm.events
     pieces = [e.piece_of(h0) if e.on == HEIGHT and e.piece_of is not None else None
               for e in events]
-    k1, aux = fm.rhs(t0, y0, fm.mode(pieces, fm.powered(t0), t0))
+    m0 = fm.mode(pieces, fm.powered(t0), t0)
+    k1, aux = fm.rhs(t0, y0, m0)
     p0, _ = _point(t0, y0, k1, aux, model)
     ext = Extrema(p0.h, t0, p0.s, t0, p0.q, t0)
-    start_values = {MACH: aux.mach, CLIMB: p0.hdot}
+    start_values = {MACH: aux.mach, CLIMB: p0.hdot, **fm.start_values(t0, m0, aux)}
     start_q = [q for q in locate.START_KNOWN if any(e.on == q for e in events)]
     pieces = [e.levels(start_values[e.on])[0] if e.on in start_q else p
               for p, e in zip(pieces, events)]
