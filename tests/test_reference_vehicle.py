@@ -45,6 +45,8 @@ def test_seed_as_one_stage_matches_the_seed_reference():
     assert new["status"] == old["status"] == "landed"
     assert new["flight_time_s"] == pytest.approx(old["flight_time_s"], abs=1e-6)
     assert new["apogee_km"] == pytest.approx(old["apogee_km"], abs=1e-6)
+    assert new["max_q_pa"] == pytest.approx(old["max_q_pa"], rel=1e-9)
+    assert new["max_speed_mps"] == pytest.approx(old["max_speed_mps"], rel=1e-10)
     # landing within 1 mm on the ground
     assert abs(new["landing_lat_deg"] - old["landing_lat_deg"]) * 111e3 < 1e-3
     assert abs(new["landing_lon_deg"] - old["landing_lon_deg"]) * 111e3 < 2e-3
@@ -179,6 +181,13 @@ def test_vacuum_two_stage_burnout_speed_is_the_rocket_equation():
     expected = c1 * math.log(m0 / (m0 - 300.0)) + 3000.0 * math.log(130.0 / 50.0)
     # the horizontal direction turns by v t / R (~ 1e-3 rad) over the burn: cos ~ 1 - 5e-7
     assert np.linalg.norm(dv) == pytest.approx(expected, rel=2e-6)
+    # along the table's direction: east (azimuth 90, elevation 0) of the local frame, which
+    # turns with the vehicle by the angle it travels around the Earth, ~ v t / R
+    r0, rb = np.asarray(y0[:3]), np.asarray(yb[:3])
+    mid = r0 + rb
+    east = np.array([-mid[1], mid[0], 0.0]) / np.hypot(mid[0], mid[1])
+    travelled = math.acos(float(r0 @ rb) / (np.linalg.norm(r0) * np.linalg.norm(rb)))
+    assert math.acos(float(dv @ east) / np.linalg.norm(dv)) < travelled
     assert [e["name"] for e in flight.events][:5] == [
         "one.ignition", "one.burnout", "one.separation", "two.ignition", "two.burnout"]
 
@@ -246,3 +255,56 @@ def test_three_stage_launcher_reaches_orbit():
     assert r["status"] == "orbit" and r["flight_time_s"] == pytest.approx(383.0)
     assert r["orbit"]["perigee_km"] > 150.0
     assert math.isnan(r["landing_lat_deg"])
+
+
+def test_thrust_through_zero_in_a_tail_off_is_located():
+    """Stage two's nozzle term (0 - p) A_e outweighs its curve in the tail-off: the delivered
+    thrust is clamped at 0 from that crossing (an event, restarted once, not re-found)."""
+    import sys
+
+    sys.path.insert(0, str(SCENARIOS.parent))
+    import vehicle_accuracy
+
+    data = copy.deepcopy(vehicle_accuracy.THREE_STAGE_SUBORBITAL)
+    s = scenario_from_dict(data)
+    veh = rv.read_vehicle(data, s.params())
+    flight = rv.VehicleFlight(s.params(), s.solver.model, veh, max_time_s=60.0)
+    flight.fly()
+    second = [seg for seg in flight.segments if 23.0 < seg.t0 < 41.0]
+    ends = [seg.t1 for seg in second]
+    # the crossing: F(tau) = p A_e on the last piece of the curve (36 kN -> 0 over 2 s)
+    cross = [t for t in ends if 39.0 < t < 41.0 and t not in flight.sched.times()]
+    assert len(cross) == 1
+    t = cross[0]
+    seg = next(sg for sg in second if sg.t1 == t)
+    y = seg.state(t)
+    h = flight.air_model.height_m(y[:3])
+    rho, temp = flight.air_model.atm.in_piece(h, flight.air_model.atm.piece_of(h))
+    assert flight.thrust(t, 1, rho, temp) == pytest.approx(0.0, abs=1e-6)
+    assert flight.status == "no_impact" and len(flight.segments) < 40
+
+
+def test_random_vehicles_are_valid_and_fly():
+    """The accuracy campaign's vehicle draws (1-3 stages, random curves, guidance, rails): every
+    one is a valid scenario and the reference flies it to a final status, events in order."""
+    import sys
+
+    sys.path.insert(0, str(SCENARIOS.parent))
+    import vehicle_accuracy
+
+    drawn = vehicle_accuracy.random_vehicles(12, 5)
+    assert drawn == vehicle_accuracy.random_vehicles(12, 5)
+    counts = {1: 0, 2: 0, 3: 0}
+    for data in drawn:
+        s = scenario_from_dict(data)
+        counts[len(s.stage_names)] += 1
+        r = rv.reference_vehicle_flight(s.params(), data, model=s.solver.model)
+        assert r["status"] in ("landed", "impact_powered", "no_liftoff", "no_impact")
+        times = [e["time_s"] for e in r["events"]]
+        assert times == sorted(times)
+        if r["status"] in ("landed", "impact_powered"):
+            assert r["events"][-1]["name"] == "payload.impact"
+            assert r["events"][-1]["time_s"] == r["flight_time_s"]
+            assert r["events"][-1]["altitude_m"] == pytest.approx(s.params().ground_height_m,
+                                                                  abs=1e-6)
+    assert all(counts.values())

@@ -479,6 +479,8 @@ def test_sweep_and_sensitivity_names():
         check_grid_values("stage.booster.cd", [0.3, 0.4])  # no scenario: the seed's keys
     names = sensitivity.scenario_inputs(s)
     assert names[:3] == ("azimuth_deg", "elevation_deg", "rail_length_m")
+    rail = sensitivity.scenario_inputs(scenario_from_dict({"launch": {"rail_length_m": 5.0}}))
+    assert "rail_length_m" in rail and "speed_mps" not in rail and "cd" in rail
     assert "stage.sustainer.isp_scale" in names
     sensitivity._check_names(names, ("range_km",), s.stage_names)
     with pytest.raises(ValueError, match="not a differentiable input"):
@@ -504,3 +506,94 @@ def test_docs_give_every_vehicle_key():
         assert f'"stage.NAME.{key}"' in own, key
     for key in ("rail_length_m", "ground_height_m", '"payload.mass_kg"', "no_liftoff", "orbit"):
         assert key in own, key
+
+
+def test_nominal_report_prints_the_motor_case_mass():
+    from rocketjax.cli.nominal import format_motors, motor_checks
+
+    (m,) = motor_checks(load_scenario(SCENARIOS / "solid_m1670.toml"))
+    assert m["case_mass_kg"] == pytest.approx(2.13) and m["stage"] == "sustainer"
+    assert "implied case mass 2.13 kg" in format_motors([m])
+    assert motor_checks(scenario_from_dict(two_stage())) == []
+    assert motor_checks(scenario_from_dict({})) == []
+
+
+CLI_BAD = [
+    ('[[stage]]\nname = "a"\ndry_mass_kg = 1\nreference_area_m2 = 0.1\ncd = 0.3\n'
+     'motor_file = "m.eng"\n[payload]\nmass_kg = 1\n', "m.eng: line 3: thrust = -2 N"),
+    ('[[stage]]\nname = "a"\n[payload]\nmass_kg = 1\n', '"a" needs dry_mass_kg'),
+    ("[[parachute]]\nname = \"drogue\"\n", "[[parachute]] is not supported yet"),
+    ('[dispersion]\nstage.a.cd = 0.1\n', "stage.a.cd must be quoted"),
+    ("[launch]\nrail_length_m = -3\n", "rail_length_m = -3"),
+]
+
+
+@pytest.mark.parametrize("text, needle", CLI_BAD, ids=[c[1][:24] for c in CLI_BAD])
+def test_command_line_bad_vehicle_input_exits_2(tmp_path, capsys, text, needle):
+    from rocketjax.cli import main
+
+    (tmp_path / "m.eng").write_text("X 10 100 0 0.01 0.02 Z\n0.1 3\n0.2 -2\n0.3 0\n")
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert main(["nominal", str(path)]) == 2
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert out == "" and len(lines) == 1 and needle in lines[0] and "Traceback" not in err
+
+
+def test_command_line_refuses_unflown_sections(tmp_path, capsys, monkeypatch):
+    from rocketjax.cli import main
+
+    monkeypatch.setattr(vehicle_sections, "KERNEL_FLIES", False)
+    assert main(["nominal", str(SCENARIOS / "two_stage_dart.toml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "[[stage]] is not flown yet" in err[0]
+
+
+def test_pad_vehicle_leaves_for_batches():
+    from rocketjax.core.params import pad_vehicle_leaves
+
+    d = two_stage()
+    d["guidance"] = {"time_s": [0.0, 10.0], "elevation_deg": [84.0, 70.0],
+                     "azimuth_deg": [90.0, 90.0]}
+    p = scenario_from_dict(d).params()
+    q = pad_vehicle_leaves(p, curve_points=6, cd_nodes=3, guidance_points=4)
+    np.testing.assert_array_equal(q.stage_thrust_time_s[0], [0.0, 0.1, 3.0, 4.0, 4.0, 4.0])
+    np.testing.assert_array_equal(q.stage_thrust_n[0], [0.0, 5e4, 5e4, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(q.stage_aero_mach, [[0.0, np.inf, np.inf]] * 2)
+    np.testing.assert_array_equal(q.stage_aero_cd, np.ones((2, 3)))
+    np.testing.assert_array_equal(q.guidance_time_s, [0.0, 10.0, 10.0, 10.0])
+    assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(pad_vehicle_leaves(p), p))
+    with pytest.raises(ValueError, match="cannot pad a table of 4 points to 3"):
+        pad_vehicle_leaves(p, curve_points=3)
+
+
+def test_the_features_the_kernel_flies(monkeypatch):
+    """Every feature flies (each checked against the reference); one not in KERNEL_FLIES is
+    refused in one line."""
+    monkeypatch.undo()  # the module's own value, not the autouse fixture's
+    assert vehicle_sections.KERNEL_FLIES == frozenset(vehicle_sections.FEATURES)
+    monkeypatch.setattr(vehicle_sections, "KERNEL_FLIES",
+                        frozenset({"stages", "guidance", "ground_height"}))
+    d = two_stage()
+    del d["launch"]["rail_length_m"]
+    d["launch"]["speed_mps"] = 30.0
+    d["earth"] = {"ground_height_m": -10.0}
+    assert vehicle_sections.features_of(scenario_from_dict(d).vehicle_spec) == (
+        "stages", "ground_height")
+    assert "[launch] rail_length_m is not flown yet" in error_of(two_stage())
+
+
+def test_readme_vehicle_example_is_a_valid_scenario(tmp_path):
+    import shutil
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    part = readme[readme.index("## Your own vehicle"):]
+    text = part[part.index("```toml") + 7:part.index("```", part.index("```toml") + 7)]
+    shutil.copytree(SCENARIOS / "motors", tmp_path / "motors")
+    (tmp_path / "rocket.toml").write_text(text)
+    s = load_scenario(tmp_path / "rocket.toml")
+    assert s.vehicle_spec.stages[0].motor.name == "M1670-BS"
+    # the study's rocket
+    same = load_scenario(SCENARIOS / "solid_m1670.toml")
+    assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(s.params(), same.params()))

@@ -19,6 +19,7 @@ from rocketjax.analysis import footprint_stats
 from rocketjax.analysis.footprint import METHODS, monte_carlo, run_estimate
 from rocketjax.analysis.runner import default_chunk, sample_names
 from rocketjax.cli import distributed, risk, runstore
+from rocketjax.cli.latlon import latlon_text
 from rocketjax.cli.runstore import prepare_run_store
 from rocketjax.cli.shell import CommandResult, UsageError, open_probability, positive_int
 from rocketjax.io import products
@@ -178,22 +179,24 @@ def _text_report(doc) -> str:
     L.append(head + (f", seed {doc['seed']})" if mc else ": linear covariance, no samples)"))
     nom = doc.get("nominal") or {}
     if nom.get("landing_lat_deg") is not None:
-        L.append(f"  nominal landing        {nom['landing_lat_deg']:.6f} N  "
-                 f"{nom['landing_lon_deg']:.6f} E  range {nom['range_km']:.3f} km")
+        L.append(f"  nominal landing        "
+                 f"{latlon_text(nom['landing_lat_deg'], nom['landing_lon_deg'], '  ')}  "
+                 f"range {nom['range_km']:.3f} km")
     elif nom.get("status"):
         L.append(f"  nominal flight         {nom['status']}: no landing point")
     if doc["n_samples"]:
         counts = ", ".join(f"{k} {v:,}" for k, v in doc["status_counts"].items() if v)
         L.append(f"  samples                {doc['n_samples']:,} ({counts})")
         if doc.get("mean_lat_deg") is not None:
-            L.append(f"  mean landing           {doc['mean_lat_deg']:.6f} N  "
-                     f"{doc['mean_lon_deg']:.6f} E")
+            L.append(f"  mean landing           "
+                     f"{latlon_text(doc['mean_lat_deg'], doc['mean_lon_deg'], '  ')}")
             c = doc["cov_en_km2"]
             L.append(f"  cov east/north [km^2]  [[{c[0][0]:.6g}, {c[0][1]:.6g}], "
                      f"[{c[1][0]:.6g}, {c[1][1]:.6g}]]")
             L.append("  ellipses (Monte Carlo, about the mean)")
             L.append(_ELLIPSE_HEAD)
             L += _ellipse_rows(doc["ellipses"])
+            L += containment_lines(doc)
             b = doc["bootstrap"]
             if b:
                 L.append(f"  1-sigma semi-axes, bootstrap 95 %: major "
@@ -221,7 +224,7 @@ def _text_report(doc) -> str:
     if lin is not None:
         if lin.get("ellipses"):
             L.append(f"  linear covariance (Jacobian at the mean inputs), centre "
-                     f"{lin['mean_lat_deg']:.6f} N {lin['mean_lon_deg']:.6f} E")
+                     f"{latlon_text(lin['mean_lat_deg'], lin['mean_lon_deg'])}")
             L.append(_ELLIPSE_HEAD)
             L += _ellipse_rows(lin["ellipses"])
             L.append(f"  linear CEP50 {lin['cep50_km']:.3f} km   R90 {lin['r90_km']:.3f} km   "
@@ -290,6 +293,31 @@ def _cost_line(n: int, n_dispersed: int, store: bool) -> str:
     if store:
         text += f"; disk about {_size(est['disk_bytes'])} for chunks/ and samples.csv"
     return text + "; the time left follows the first chunks"
+
+
+def containment_lines(doc) -> list[str]:
+    """The text line of the ellipses' containment: the share of the landed samples inside the 1,
+    2 and 3-sigma Monte Carlo ellipses beside their nominal probabilities."""
+    c = doc.get("containment")
+    if not c:
+        return []
+    cells = ", ".join(f"{r['sigma']:g}-sigma {100 * r['empirical']:.1f} % "
+                      f"({'nominal ' if r is c['rows'][0] else ''}{100 * r['nominal']:.1f})"
+                      for r in c["rows"])
+    return [f"  inside the ellipses    {cells} of the landed samples"]
+
+
+def containment_warnings(doc) -> list[str]:
+    """The one-line warning when an ellipse's share of the landed samples is more than
+    ``footprint_stats.CONTAINMENT_WARN_POINTS`` points off its nominal probability (and more
+    than ``CONTAINMENT_WARN_SIGMA`` binomial standard errors: not the noise of few samples)."""
+    c = doc.get("containment")
+    if not c or not c.get("poor"):
+        return []
+    cells = ", ".join(f"{100 * r['empirical']:.1f} % inside the {r['sigma']:g}-sigma ellipse "
+                      f"(nominal {100 * r['nominal']:.1f} %)" for r in c["rows"])
+    return [f"the Gaussian ellipses describe the landing scatter poorly: {cells}; the scatter "
+            "is not Gaussian (read CEP50/R90/R95 and the samples instead)"]
 
 
 def estimate_warnings(doc) -> list[str]:
@@ -420,4 +448,5 @@ def run(scenario, args) -> CommandResult:
         text = head + "".join(f"{line}\n" for line in risk.text_lines(doc)) + sep + tail
     return CommandResult(json=doc, text=text, exit_code=0,
                          files=[str(out / f) for f in files] if out is not None else [],
-                         warnings=estimate_warnings(doc) + risk_warnings)
+                         warnings=estimate_warnings(doc) + containment_warnings(doc)
+                         + risk_warnings)

@@ -169,10 +169,13 @@ def format_nominal(doc: dict) -> str:
         lines += [
             f"Burnout at {b['time_s']:.2f} seconds: altitude {_fmt(b['altitude_km'], '.4f')} km, "
             f"downrange {_fmt(b['downrange_km'], '.4f')} km",
-            f"  inertial speed {_fmt(b['speed_inertial_mps'], '.4f')} m/s, air-relative speed "
-            f"{_fmt(b['speed_air_mps'], '.4f')} m/s",
+            f"  inertial speed {_fmt(b['speed_inertial_mps'], '.4f')} m/s, ground-relative "
+            f"speed {_fmt(b['speed_ground_mps'], '.4f')} m/s heading "
+            f"{_fmt(b['heading_ground_deg'], '.4f')} deg (clockwise from north), air-relative "
+            f"speed {_fmt(b['speed_air_mps'], '.4f')} m/s",
             f"  flight-path angle {_fmt(b['flight_path_angle_air_deg'], '.4f')} deg relative to "
-            f"the air, {_fmt(b['flight_path_angle_inertial_deg'], '.4f')} deg inertial",
+            f"the air, {_fmt(b['flight_path_angle_ground_deg'], '.4f')} deg to the ground, "
+            f"{_fmt(b['flight_path_angle_inertial_deg'], '.4f')} deg inertial",
         ]
     else:
         lines.append(f"No burnout: the flight ended at "
@@ -211,6 +214,32 @@ def format_nominal(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def motor_checks(scenario) -> list[dict]:
+    """The motor file of each stage that has one, with the file's implied case mass (loaded
+    minus propellant), which the stage's ``dry_mass_kg`` should include."""
+    spec = scenario.vehicle_spec
+    out = []
+    for st in (spec.stages if spec is not None else ()):
+        m = st.motor
+        if m is None:
+            continue
+        out.append({"stage": st.name, "file": m.path, "motor": m.name,
+                    "manufacturer": m.manufacturer, "total_impulse_ns": st.total_impulse_ns,
+                    "burn_time_s": st.burn_time_s, "propellant_mass_kg": m.propellant_mass_kg,
+                    "loaded_mass_kg": m.total_mass_kg, "case_mass_kg": m.case_mass_kg,
+                    "stage_dry_mass_kg": st.dry_mass_kg})
+    return out
+
+
+def format_motors(motors: list[dict]) -> str:
+    return "".join(
+        f"Motor of stage {m['stage']}: {m['motor']} ({m['manufacturer']}), {m['file']}: impulse "
+        f"{m['total_impulse_ns']:.1f} N s over {m['burn_time_s']:.3f} s, propellant "
+        f"{m['propellant_mass_kg']:.4g} kg, loaded {m['loaded_mass_kg']:.4g} kg: implied case "
+        f"mass {m['case_mass_kg']:.4g} kg (the stage's dry_mass_kg "
+        f"{m['stage_dry_mass_kg']:.6g} kg should include it)\n" for m in motors)
+
+
 def run(scenario, args) -> CommandResult:
     """``args.frame``, ``args.out`` (Path or None)."""
     frame = getattr(args, "frame", None) or "rotating"
@@ -219,6 +248,10 @@ def run(scenario, args) -> CommandResult:
     result = nominal(scenario, frame)
     files = []
     text = format_nominal(result.doc)
+    motors = motor_checks(scenario)
+    if motors:  # the motor files' case masses, as a check of the stages' dry masses
+        result.doc["motors"] = motors
+        text += "\n" + format_motors(motors)
     out = getattr(args, "out", None)
     if out is not None:
         files = [str(p) for p in write_nominal_files(result, out)]

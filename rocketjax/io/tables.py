@@ -19,6 +19,7 @@ __all__ = [
     "CSV_OUTPUT_COLUMNS",
     "CSV_COLUMNS",
     "csv_columns",
+    "has_aero_table",
     "TRAJECTORY_COLUMNS",
     "GROUND_TRACK_COLUMNS",
     "SamplesCsv",
@@ -33,22 +34,32 @@ CSV_OUTPUT_COLUMNS = ("landing_lat_deg", "landing_lon_deg", "range_km", "flight_
 CSV_COLUMNS = ("sample",) + CSV_INPUT_COLUMNS + ("status",) + CSV_OUTPUT_COLUMNS
 TRAJECTORY_COLUMNS = (
     "t_s", "x_eci_m", "y_eci_m", "z_eci_m", "vx_eci_mps", "vy_eci_mps", "vz_eci_mps",
-    "x_ecef_m", "y_ecef_m", "z_ecef_m", "lat_deg", "lon_deg", "alt_m", "q_pa", "powered", "layer",
+    "x_ecef_m", "y_ecef_m", "z_ecef_m",
+    "lat_deg", "lon_deg", "alt_m", "q_pa", "powered", "layer",
     "track_az_deg", "track_el_deg", "track_slant_range_m",
+    "vx_ecef_mps", "vy_ecef_mps", "vz_ecef_mps",  # added last: earlier columns keep their place
 )
 GROUND_TRACK_COLUMNS = ("t_s", "lat_deg", "lon_deg", "alt_m", "powered")
 
 
-def csv_columns(names=(), stages: bool = False) -> tuple[str, ...]:
+def csv_columns(names=(), aero_table: bool = False, stages: bool = False) -> tuple[str, ...]:
     """The columns of ``samples.csv`` for a run whose batched keys are ``names``: ``CSV_COLUMNS``
     with a column for each dispersed scale factor (``params.SCALE_KEYS``: density_scale,
     cd_scale, wind_scale, wind_direction_deg, wind_member) and each batched vehicle input
     (``"stage.NAME.KEY"``, ``"payload.KEY"``, ``rail_length_m``, in ``names`` order) before
-    ``status``; with ``[[stage]]`` (``stages``) the ``[vehicle]`` keys are left out."""
+    ``status``; with ``aero_table`` (an ``[aerodynamics]`` cd(Mach) table replaces ``cd``, which
+    is then neither flown nor dispersed) without the ``cd`` column; with ``[[stage]]``
+    (``stages``) without any ``[vehicle]`` key."""
     extra = tuple(k for k in SCALE_KEYS if k in names)
     extra += tuple(k for k in names if "." in k or k == "rail_length_m")
-    inputs = LAUNCH_KEYS if stages else CSV_INPUT_COLUMNS
+    inputs = LAUNCH_KEYS if stages else tuple(
+        k for k in CSV_INPUT_COLUMNS if not (aero_table and k == "cd" and k not in names))
     return ("sample",) + inputs + extra + ("status",) + CSV_OUTPUT_COLUMNS
+
+
+def has_aero_table(base: FlightParams) -> bool:
+    """Whether a flight's parameters carry an ``[aerodynamics]`` cd(Mach) table."""
+    return bool(np.size(getattr(base, "aero_mach", ())))
 
 
 class SamplesCsv:
@@ -64,7 +75,8 @@ class SamplesCsv:
         self.path = Path(path)
         self.tmp = temporary_path(self.path)
         self._f = open(self.tmp, "w", newline="")
-        columns = csv_columns(names, stages=np.size(base.stage_dry_mass_kg) > 0)
+        columns = csv_columns(names, has_aero_table(base),
+                              stages=np.size(base.stage_dry_mass_kg) > 0)
         self._inputs = columns[1:columns.index("status")]
         self._f.write(",".join(columns) + "\n")
         # the vehicle inputs have columns only when batched

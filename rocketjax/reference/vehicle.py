@@ -558,7 +558,7 @@ class VehicleFlight:
                 fresh = False
             guided = veh.guidance is not None and veh.guidance[0][0] <= t < veh.guidance[0][-1]
             rhs = self.free_rhs(piece, n_sep, burning, clamped, guided)
-            evs, kinds = self._free_events(piece, n_sep, burning)
+            evs, kinds = self._free_events(piece, n_sep, burning, clamped)
             sol = solve_ivp(rhs, (t, t_end), y, method="DOP853", rtol=self.rtol, atol=atol6,
                             events=evs, dense_output=True, max_step=max_step)
             if sol.status < 0:
@@ -651,7 +651,7 @@ class VehicleFlight:
                       "inclination_deg": math.degrees(math.acos(hvec[2] / np.linalg.norm(hvec)))}
         return perigee > ORBIT_PERIGEE_M
 
-    def _free_events(self, piece, n_sep, burning):
+    def _free_events(self, piece, n_sep, burning, clamped=False):
         am = self.air_model
         j, p = piece
         frame, air = am._frame, am.air
@@ -700,7 +700,8 @@ class VehicleFlight:
             def thrust0(t, y):
                 _, rho, temp, *_ = air(y.tolist(), a_p, w_p)
                 return self.thrust(t, burning, rho, temp)
-            thrust0.terminal, thrust0.direction = True, 0
+            # the crossing that ends this clamp state (not the one it started on)
+            thrust0.terminal, thrust0.direction = True, (1 if clamped else -1)
             evs.append(thrust0)
             kinds.append("thrust0")
         return evs, kinds
@@ -710,6 +711,8 @@ class VehicleFlight:
         on_rail)."""
         veh = self.veh
         clamped = self._rail_clamped(t, s, v, piece, burning, t_next)
+        if v <= 0.0 and t >= self.sched.last_burnout:  # at rest with no thrust to come
+            return "no_liftoff", t, self.rail_state_eci(t, s, 0.0), s, 0.0, True
         if v <= 0.0:
             # at rest: the first time a . u > 0 in [t, t_next)
             def f(tt):
@@ -768,7 +771,7 @@ class VehicleFlight:
                 h = self.air_model.height_m(r)
                 rho, temp = self.air_model.atm.in_piece(h, self.air_model.atm_piece[piece[0]])
                 return self.thrust(tt, burning, rho, temp)
-            thrust0.terminal, thrust0.direction = True, 0
+            thrust0.terminal, thrust0.direction = True, (1 if clamped else -1)
             evs.append(thrust0)
             kinds.append("thrust0")
         sol = solve_ivp(rhs, (t, t_next), [s, max(v, 0.0)], method="DOP853", rtol=self.rtol,
@@ -843,6 +846,18 @@ class VehicleFlight:
             return y[3] ** 2 + y[4] ** 2 + y[5] ** 2
 
         t_v, v2 = self._refined_max(speed2)
+
+        def air_of(y, seg):
+            j = seg.piece[0]
+            return am.air([float(c) for c in np.asarray(y)[:6]], am.atm_piece[j],
+                          am.wind_piece[j])
+
+        def q_pa(y, seg):
+            air = air_of(y, seg)
+            return 0.5 * air[1] * air[4] * air[4]
+
+        t_q, q_max = self._refined_max(q_pa)
+        t_m, mach_max = self._refined_max(lambda y, seg: air_of(y, seg)[5])
         out = {
             "status": self.status,
             "flight_time_s": t_f,
@@ -852,6 +867,10 @@ class VehicleFlight:
             "apogee_above_ground_m": hmax - self.veh.ground,
             "max_speed_mps": math.sqrt(v2),
             "max_speed_time_s": t_v,
+            "max_q_pa": q_max,
+            "max_q_time_s": t_q,
+            "max_mach": mach_max,
+            "max_mach_time_s": t_m,
             "landing_lat_deg": lat,
             "landing_lon_deg": lon,
             "range_km": rng,
@@ -925,7 +944,8 @@ def reference_vehicle_flight(params: FlightParams, data: dict, *, model: ModelCo
       overrides: input values by their dotted names (see :func:`read_vehicle`).
     Returns:
       dict: ``status``, ``flight_time_s``, ``apogee_km``, ``apogee_time_s``,
-      ``apogee_above_ground_m``, ``max_speed_mps``, ``landing_lat_deg``, ``landing_lon_deg``,
+      ``apogee_above_ground_m``, ``max_speed_mps`` (inertial), ``max_q_pa``, ``max_mach`` (and
+      their times), ``landing_lat_deg``, ``landing_lon_deg``,
       ``range_km``, ``impact_speed_mps``, ``burnout_time_s`` (the last stage's), ``events``
       (``{name, body, time_s, altitude_m, speed_mps}`` in time order), ``schedule``,
       ``rail_exit_time_s``, ``rail_exit_speed_mps``, ``rail_exit_air_speed_mps``,

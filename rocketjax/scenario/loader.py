@@ -51,11 +51,13 @@ from rocketjax.scenario.ranges import (  # DEFAULT_DISPERSION: importable from h
     DEFAULT_DISPERSION,
     DISPERSION_RANGES,
     NUMERIC_RANGES,
+    SIGMA_AT_MOST_NOMINAL,
     SOLVER_RANGES,
     DispersionEntry,
     DispersionSpec,
     NumericRange,
     format_number,
+    sigma_limit,
 )
 
 __all__ = [
@@ -475,12 +477,18 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
     if vspec is not None:
         vehicle_sections.check_launch(source, vspec, launch)
     epoch = _epoch(source, launch_in.get("epoch", SEED_LAUNCH["epoch"]))
+    station_default = dict(SEED_GROUND_STATION)
+    if "ground_station" not in data and any(
+            launch[k] != SEED_LAUNCH[k] for k in ("latitude_deg", "longitude_deg")):
+        # no [ground_station], and the launch is not the seed's site: the station is at the
+        # launch site (the seed's station, 4.6 km from its site, would be anywhere on Earth)
+        station_default = {k: launch[k] for k in GROUND_STATION_KEYS}
     station = {
         k: _number(
             source,
             "ground_station",
             k,
-            station_in.get(k, SEED_GROUND_STATION[k]),
+            station_in.get(k, station_default[k]),
             NUMERIC_RANGES[k],
         )
         for k in GROUND_STATION_KEYS
@@ -497,7 +505,10 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         sections.check_dispersion_keys(source, disp_in, aerodynamics, wind)
         vehicle_sections.check_dispersion(source, disp_in, vspec)
     extra_keys = () if vspec is None else vehicle_sections.dispersion_keys(vspec)
-    dispersion = _dispersion(source, disp_in, wind, extra_keys)
+    nominal = ({**vehicle, **launch, **SCALE_NOMINAL,
+                "density_scale": float(atmosphere.density_scale)}
+               if "dispersion" in data else None)  # the default dispersion is not checked
+    dispersion = _dispersion(source, disp_in, wind, extra_keys, nominal)
     if vspec is not None:
         dispersion = dataclasses.replace(dispersion, stage_names=vspec.stage_names)
     # in still air any launch speed above 0 is allowed (the seed's rule); the lift-off rule
@@ -719,9 +730,12 @@ def _solver(source: str, table: Mapping) -> SolverConfig:
     return SolverConfig(**values)
 
 
-def _dispersion(source: str, table: Mapping, wind=None, extra_keys=()) -> DispersionSpec:
+def _dispersion(source: str, table: Mapping, wind=None, extra_keys=(),
+                nominal=None) -> DispersionSpec:
     """The ``[dispersion]`` section (see :class:`DispersionEntry`). ``extra_keys``: the vehicle
-    inputs of the scenario (``"stage.NAME.KEY"``, ``"payload.KEY"``, ``rail_length_m``)."""
+    inputs of the scenario (``"stage.NAME.KEY"``, ``"payload.KEY"``, ``rail_length_m``); a
+    normal entry's one-sigma is at most ``ranges.sigma_limit`` of the key (``nominal``: the
+    nominal values by key)."""
     if not isinstance(table, Mapping):
         raise ScenarioError(source, f"[dispersion] must be a table, got {_describe(table)}")
     keys = DISPERSION_KEYS + tuple(extra_keys)
@@ -745,6 +759,8 @@ def _dispersion(source: str, table: Mapping, wind=None, extra_keys=()) -> Disper
                                            high=float(wind.n_members)))
         else:
             entries.append(_dispersion_entry(source, key, table[key]))
+            if nominal is not None:
+                _check_sigma(source, entries[-1], table[key], nominal.get(key))
     names = [e.name for e in entries]
 
     correlation = []
@@ -834,6 +850,29 @@ def _dispersion_entry(source: str, key: str, value: Any) -> DispersionEntry:
     if _is_number(value):
         return _normal(source, where, key, value)
     raise ScenarioError(source, f"{where} must be {usage}, got {_describe(value)}")
+
+
+def _check_sigma(source: str, entry: DispersionEntry, value: Any, nominal) -> None:
+    """Refuse a normal entry's one-sigma beyond its key's limit (``ranges.sigma_limit``)."""
+    if entry.kind != "normal":
+        return
+    key = entry.name
+    limit = sigma_limit(key, nominal)
+    if entry.sigma <= limit:
+        return
+    where = f"[dispersion] {key}" + (".normal" if isinstance(value, Mapping) else "")
+    shown = format_number(entry.sigma)
+    if key in SIGMA_AT_MOST_NOMINAL:
+        raise ScenarioError(
+            source, f"{where} = {shown} is beyond the key's physical range: a one-sigma must be "
+                    f"at most the nominal {key} ({format_number(limit)}; a larger one puts more "
+                    "than 16 % of the draws at or below zero)")
+    raise ScenarioError(
+        source, f"{where} = {shown} is beyond the key's physical range: a one-sigma must be at "
+                f"most {format_number(limit)} {_UNITS.get(key.rsplit('_', 1)[-1], '')}".rstrip())
+
+
+_UNITS = {"deg": "deg", "m": "m", "mps": "m/s"}
 
 
 def _normal(source: str, where: str, key: str, value: Any) -> DispersionEntry:
