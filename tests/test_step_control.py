@@ -145,11 +145,13 @@ def test_error_estimate_on_the_seed_flight(nominal_reference):
         np.testing.assert_allclose(getattr(s, k), getattr(plain, k), rtol=1e-11)  # code: ulps)
 
 
-@pytest.mark.parametrize("solver", [dict(powered_steps=25), dict(powered_steps=100),
-                                    dict(grading_exponent=1.0)])
+@pytest.mark.parametrize("solver", [dict(powered_steps=25, time_scale_fraction=8.0),
+                                    dict(time_scale_fraction=8.0),
+                                    dict(upper_coast_step_s=200.0)])
 def test_coarse_solver_settings_are_flagged(solver, nominal_reference):
-    """Coarse [solver] settings land kilometres off; the estimate says so (INACCURATE) instead of
-    reporting them as landed."""
+    """Coarse [solver] settings land 100 m to kilometres off; the estimate says so (INACCURATE)
+    instead of reporting them as landed. (A coarse powered grid alone no longer does: the cap's
+    turn-over term holds the powered steps, see the next test.)"""
     cfg = CFG._replace(**solver)
     s, est = jax.device_get(fly_with_estimate_jit(rj.as_params(BASE), cfg))
     ref = nominal_reference
@@ -158,6 +160,18 @@ def test_coarse_solver_settings_are_flagged(solver, nominal_reference):
     assert real > 100.0
     assert rj.status_name(s.status) == "inaccurate"
     assert est.landing_m > ACCURACY_GOALS["landing_m"]
+
+
+@pytest.mark.parametrize("solver", [dict(powered_steps=25), dict(grading_exponent=1.0)])
+def test_a_coarse_powered_grid_is_held_by_the_cap(solver, nominal_reference):
+    """With 25 powered grid points, or without the grading, the seed's flight still meets the
+    goals: the time-scale cap (the turn-over and burn terms) holds the powered steps."""
+    s, est = jax.device_get(fly_with_estimate_jit(rj.as_params(BASE), CFG._replace(**solver)))
+    ref = nominal_reference
+    assert rj.status_name(s.status) == "landed"
+    assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
+                  s.landing_lon_deg) < ACCURACY_GOALS["landing_m"]
+    assert est.landing_m < ACCURACY_GOALS["landing_m"]
 
 
 def test_traced_step_scale_is_bit_identical():
@@ -230,3 +244,72 @@ def test_drag_free_steps_do_not_depend_on_the_atmosphere():
         assert abs(int(s.n_steps) - int(g.n_steps)) <= 3, name
         assert miss_m(g.landing_lat_deg, g.landing_lon_deg, s.landing_lat_deg,
                       s.landing_lon_deg) < 1e-3
+
+
+# A near-orbital vehicle (exhaust velocity 4.1 km/s, propellant fraction 0.92, a 28 s burn) that
+# burns out at 8.4 km/s low in the air and then climbs through it with an hour still to fly: the
+# time-to-go term of the cap (integrator.DRAG_TIME_REF_MPS) tightens that climb; without it the
+# landing is 15 m off.
+NEAR_ORBITAL = {
+    "vehicle": {"cd": 0.39147616064614604, "reference_area_m2": 0.2488129516711162,
+                "exhaust_velocity_mps": 4149.145507544595, "initial_mass_kg": 15332.028224072686,
+                "fuel_mass_kg": 14073.79991889443, "mass_flow_kgps": 497.9429226787163},
+    "launch": {"epoch": "2071-10-31T18:08:06", "latitude_deg": -4.743691331641499,
+               "longitude_deg": -70.16921642112831, "altitude_m": 0.0015536852603379118,
+               "speed_mps": 6.442522513991257, "azimuth_deg": 260.5843771658596,
+               "elevation_deg": 35.39056179050325}}
+
+
+def test_near_orbital_climb_needs_the_time_to_go_term(monkeypatch):
+    p = rj.scenario_from_dict(NEAR_ORBITAL).params()
+    ref = reference_flight(p)
+    s = jax.device_get(rj.fly(rj.as_params(p), CFG))
+    miss = miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
+                  s.landing_lon_deg)
+    assert rj.status_name(s.status) == ref["status"] == "landed"
+    assert miss < ACCURACY_GOALS["landing_m"]
+    assert abs(s.flight_time_s - ref["flight_time_s"]) < ACCURACY_GOALS["flight_time_s"]
+    assert abs(s.apogee_km - ref["apogee_km"]) * 1e3 < ACCURACY_GOALS["apogee_m"]
+    monkeypatch.setattr(integrator, "DRAG_TIME_REF_MPS", float("inf"))
+    old = jax.device_get(rj.fly(rj.as_params(p), CFG))
+    assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], old.landing_lat_deg,
+                  old.landing_lon_deg) > 5 * ACCURACY_GOALS["landing_m"]
+    assert old.n_steps < s.n_steps
+
+
+# Launched at 0.58 m/s: gravity turns the velocity over in the first 0.1 s while the thrust
+# multiplies the air speed; the turn term of the cap (integrator.TURN_FRACTION) holds those
+# steps, without it the landing is 35 m off.
+SLOW_LAUNCH = {
+    "vehicle": {"cd": 1.07558804054465, "reference_area_m2": 0.02008101779678886,
+                "exhaust_velocity_mps": 4369.594411890727, "initial_mass_kg": 16983.797551364692,
+                "fuel_mass_kg": 15358.920673215043, "mass_flow_kgps": 487.3291311517572},
+    "launch": {"epoch": "1916-06-29T23:39:49", "latitude_deg": 14.864236326156698,
+               "longitude_deg": 157.7138507173936, "altitude_m": 0.0021437966938877835,
+               "speed_mps": 0.5781082787864356, "azimuth_deg": 313.99381120736905,
+               "elevation_deg": 40.21652674752963}}
+
+
+def test_slow_launch_turn_over_needs_the_turn_term(monkeypatch):
+    p = rj.scenario_from_dict(SLOW_LAUNCH).params()
+    ref = reference_flight(p)
+    s = jax.device_get(rj.fly(rj.as_params(p), CFG))
+    assert rj.status_name(s.status) == ref["status"] == "landed"
+    assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
+                  s.landing_lon_deg) < ACCURACY_GOALS["landing_m"]
+    assert abs(s.flight_time_s - ref["flight_time_s"]) < ACCURACY_GOALS["flight_time_s"]
+    assert abs(s.apogee_km - ref["apogee_km"]) * 1e3 < ACCURACY_GOALS["apogee_m"]
+    monkeypatch.setattr(integrator, "TURN_FRACTION", float("inf"))
+    old = jax.device_get(rj.fly(rj.as_params(p), CFG))
+    assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], old.landing_lat_deg,
+                  old.landing_lon_deg) > 5 * ACCURACY_GOALS["landing_m"]
+    assert old.n_steps < s.n_steps
+
+
+def test_the_turn_term_leaves_the_seed_alone(monkeypatch):
+    """The seed's flight (launched at 10 m/s) takes the same steps with and without it."""
+    s = jax.device_get(rj.fly(rj.as_params(BASE), CFG))
+    monkeypatch.setattr(integrator, "TURN_FRACTION", float("inf"))
+    old = jax.device_get(rj.fly(rj.as_params(BASE), CFG))
+    assert int(s.n_steps) == int(old.n_steps) == 635
+    assert float(s.landing_lat_deg) == float(old.landing_lat_deg)
