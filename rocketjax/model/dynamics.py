@@ -648,6 +648,8 @@ class StackMode(NamedTuple):
     aero: tuple  # the lowest stage's cd(Mach) ramps (nodes, cd, slope, width), or None
     mass0_kg: float
     mass_rate_kgps: float
+    thrust_n: float  # the thrust at the piece's time origin, before the pressure term (for the
+    #                  time-scale cap's turn rate) [N]
     guidance: tuple = None  # (on, t0, el0, el rate, az0, az rate) of the guidance piece, or None
     rail: tuple = None  # (on the rail, at rest, u_ecef, theta0) of a rail launch, or None
 
@@ -801,6 +803,9 @@ class StackFlightModel(FlightModel):
             mass_c1=c["b1"], mass_c2=c["b2"], exit_area_m2=c["ae"], pressure_thrust_n=c["pa"],
             half_cd_area_m2=c["half"], aero=aero,
             mass0_kg=c["b0"] - c["b1"] * c["t0"], mass_rate_kgps=-c["b1"],
+            # on a rail the direction is held: no turn of the air-relative velocity to resolve
+            thrust_n=(c["a0"] if ph.rail is None else
+                      jnp.where(self.piece(pieces, "rail") == 0, 0.0, c["a0"])),
             guidance=None if ph.guidance is None else _guidance_piece(t, ph.guidance),
             rail=None if ph.rail is None else (self.piece(pieces, "rail") == 0, t < ph.rail[3],
                                                ph.rail[0], ph.rail[1]))
