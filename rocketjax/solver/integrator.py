@@ -297,15 +297,6 @@ def _time_to_go_s(cur):
     return jnp.minimum((hd + jnp.sqrt(hd * hd + 2.0 * g_eff * h)) / g_eff, TIME_TO_GO_MAX_S)
 
 
-def _mode_thrust_n(m, t):
-    """The thrust of a mode at ``t`` [N]: the seed's constant (``Mode.thrust_n``), or a staged
-    piece's linear thrust (``StackMode``: thrust0_n + thrust1_nps (t - t0), its pressure term
-    left out: the turn rate only scales the step)."""
-    if hasattr(m, "thrust_n"):
-        return m.thrust_n
-    return m.thrust0_n + m.thrust1_nps * (t - m.t0)
-
-
 def _turn_rate(cur, aux, m, mass, y, dy):
     """(turn sigma^4)^(1/5) [1/s] under thrust (0 in coast), gradient-stopped: ``turn`` the
     turn rate of the air-relative velocity u, |u x du/dt| / |u|^2, and sigma = (thrust / m) / |u|
@@ -315,14 +306,12 @@ def _turn_rate(cur, aux, m, mass, y, dy):
     cx, cy, cz = uy * arz - uz * ary, uz * arx - ux * arz, ux * ary - uy * arx
     u2 = _safe(ux * ux + uy * uy + uz * uz)
     turn = jnp.sqrt(cx * cx + cy * cy + cz * cz) / u2
-    sigma = lax.stop_gradient(_mode_thrust_n(m, cur.t)) / mass / jnp.sqrt(u2)
+    sigma = lax.stop_gradient(m.thrust_n) / mass / jnp.sqrt(u2)  # StackMode: at the piece's origin
     s2 = sigma * sigma
     x = turn * s2 * s2
-    # a staged vehicle's thrust that does not follow u (on the rail, under a guidance table)
-    # has no turn-over: the term is left out there
-    rail, guidance = getattr(m, "rail", None), getattr(m, "guidance", None)
-    if rail is not None:
-        x = jnp.where(rail[0], 0.0, x)
+    # a staged vehicle's thrust that does not follow u (on the rail: thrust_n is 0 there; under a
+    # guidance table) has no turn-over: the term is left out there
+    guidance = getattr(m, "guidance", None)
     if guidance is not None:
         x = jnp.where(guidance[0], 0.0, x)
     return jnp.where(x > 0, vecmath.pow_positive(jnp.where(x > 0, x, 1.0), 0.2), 0.0)
