@@ -5,20 +5,25 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from rocketjax.analysis.footprint import run_estimate
 
 REPO = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs Linux's /proc")
 def test_the_estimate_bounds_the_measured_peak_of_a_run(tmp_path):
     # A fresh process as the command line runs it (one XLA device per core), compiling
-    # everything (no compilation cache: the largest peak); its peak resident memory (ru_maxrss,
-    # KiB on Linux) must stay below the estimate announced for a run of that size with --out.
+    # everything (no compilation cache: the largest peak); its peak resident memory must stay
+    # below the estimate announced for a run of that size with --out. The peak is the process's
+    # own high-water mark (VmHWM, KiB): ru_maxrss of a child would start from its parent's
+    # resident size at the fork (Linux carries it over exec), i.e. from the test process's.
     n = 20000
     env = dict(os.environ, PYTHONPATH=str(REPO), ROCKETJAX_CACHE="0")  # compiling: the worst
-    wrapper = ("import atexit, resource, runpy, sys\n"
-               "atexit.register(lambda: print('maxrss_kb', resource.getrusage("
-               "resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr))\n"
+    wrapper = ("import atexit, re, runpy, sys\n"
+               "atexit.register(lambda: print('maxrss_kb', re.search(r'VmHWM:\\s*(\\d+)', "
+               "open('/proc/self/status').read()).group(1), file=sys.stderr))\n"
                "sys.argv = ['rocketjax'] + sys.argv[1:]\n"
                "runpy.run_module('rocketjax', run_name='__main__')\n")
     done = subprocess.run([sys.executable, "-c", wrapper, "footprint", "--samples", str(n),
