@@ -86,6 +86,8 @@ def _density(alt, layer):
 # The time-scale cap (rocketjax.integrator): fractions of the drag relaxation, density-change and
 # burn time scales, and the drag acceleration above which the steps shrink further [m/s^2].
 _F_DRAG, _F_DENS, _F_BURN, _DRAG_REF, _DRAG_LOW, _LOW_FLOOR = 0.125, 0.25, 0.05, 100.0, 0.1, 0.7
+# ... the drag's weight by the time still to fly, and the turn-over under thrust
+_DRAG_TIME_REF, _TIME_TO_GO_MAX, _TURN_FRACTION = 20000.0, 3000.0, 0.02
 
 
 def _safe(x, eps=1e-300):
@@ -139,16 +141,43 @@ def _time_to_level(d, hv, ha, hj, dt):
     return tau
 
 
-def _time_scale_step(aux, hdot, powered, v, fraction):
+def _time_to_go_s(alt, hdot, speed):
+    """Ballistic upper estimate of the time still to fly [s] (rocketjax's ``_time_to_go_s``)."""
+    h = np.maximum(alt, 0.0)
+    r = h + R_EARTH_M
+    g_eff = MU_EARTH_M3_S2 / (r * r) - np.maximum(speed * speed - hdot * hdot, 0.0) / r
+    g_eff = np.maximum(g_eff, 2.0 * (np.abs(hdot) + 1.0) / _TIME_TO_GO_MAX)
+    return np.minimum((hdot + np.sqrt(hdot * hdot + 2.0 * g_eff * h)) / g_eff, _TIME_TO_GO_MAX)
+
+
+def _turn_rate(y, k1, aux, powered, v):
+    """(turn sigma^4)^(1/5) [1/s]: the air-relative velocity's turn rate times the fourth power
+    of (thrust / m) / u, under thrust (rocketjax's ``_turn_rate``)."""
+    x, yy, _, vx, vy, vz = y
+    ux, uy, uz = vx + _W * yy, vy - _W * x, vz
+    ax, ay, az = k1[3] + _W * vy, k1[4] - _W * vx, k1[5]
+    cx, cy, cz = uy * az - uz * ay, uz * ax - ux * az, ux * ay - uy * ax
+    u2 = _safe(ux * ux + uy * uy + uz * uz)
+    turn = np.sqrt(cx * cx + cy * cy + cz * cz) / u2
+    sigma = np.where(powered, v.thrust, 0.0) / aux[4] / np.sqrt(u2)
+    q = turn * sigma ** 4
+    return np.where(q > 0, np.where(q > 0, q, 1.0) ** 0.2, 0.0)
+
+
+def _time_scale_step(aux, hdot, powered, v, fraction, y, k1):
     """The largest step the flight's time scales allow (inf in vacuum without thrust) [s]."""
-    _, rho, drho, u, mass = aux
+    alt, rho, drho, u, mass = aux
     lam = 2.0 * v.half_cda * rho * u / mass
     dens = np.abs(hdot * drho) / np.where(rho > 0, rho, 1.0)
     burn = np.where(powered, v.mdot, 0.0) / mass
     drag_4 = np.sqrt(np.sqrt(0.5 * lam * u))  # D^(1/4)
     dens = dens * np.clip(drag_4 * _DRAG_LOW ** -0.25, _LOW_FLOOR, 1.0)  # thin air: by its drag
     rate = lam / _F_DRAG + dens / _F_DENS + burn / _F_BURN
-    rate = rate * np.maximum(1.0, drag_4 * _DRAG_REF ** -0.25)
+    rate = np.maximum(rate, _turn_rate(y, k1, aux, powered, v) / _TURN_FRACTION)
+    speed = np.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5])
+    weight = np.maximum(_DRAG_REF ** -0.25,
+                        np.sqrt(np.sqrt(_time_to_go_s(alt, hdot, speed) / _DRAG_TIME_REF)))
+    rate = rate * np.maximum(1.0, drag_4 * weight)
     return np.where(rate > 0, fraction / np.where(rate > 0, rate, 1.0), np.inf)
 
 
@@ -234,7 +263,7 @@ def fly_numpy(p: FlightParams, cfg: SolverConfig = SolverConfig(), n: int | None
             t_target = np.where(powered, veh.t_b * frac ** expo, t + np.where(upper, du, coast))
             t_target = np.minimum(t_target, t_max)  # the horizon is a step end too
             dt_sched = t_target - t
-            dt_cap = _time_scale_step(aux, hdot, powered, veh, fraction)
+            dt_cap = _time_scale_step(aux, hdot, powered, veh, fraction, y, k1)
             cut = dt_cap < dt_sched
             dt_free = np.where(cut, dt_cap, dt_sched)
 

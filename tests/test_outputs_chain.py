@@ -86,8 +86,9 @@ def test_altitude_figure_is_drawn_from_the_dense_output():
     hist_t, hist_alt = r.flight.history.t_s, r.altitude_m()
     k = np.searchsorted(t, hist_t)
     np.testing.assert_allclose(alt[k], hist_alt, atol=1e-6)  # through every sample
-    # the 20 s upper steps cut the top of the arc; the interpolant reaches the apogee
+    # the long upper steps cut the top of the arc (by metres: 8.4 m on the seed); the
+    # interpolant reaches the refined apogee, ten times closer than the steps' own points
     apogee_m = 1e3 * r.doc["apogee_km"]
-    assert apogee_m - hist_alt.max() > 50.0
-    assert abs(alt.max() - apogee_m) < 1.0
+    assert apogee_m - hist_alt.max() > 1.0
+    assert abs(alt.max() - apogee_m) < min(1.0, 0.1 * (apogee_m - hist_alt.max()))
     assert abs(t[np.argmax(alt)] - r.doc["apogee_time_s"]) < 1.0
