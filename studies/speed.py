@@ -2,7 +2,7 @@
 runs, Jacobians, and the cost of the physics beyond the seed.
 
     python3 studies/speed.py [--commit c30f753] [--reps 3] [--quick] [--physics-only]
-                             [--out studies/out/speed]
+                             [--staged-only] [--out studies/out/speed]
 
 Every figure comes from fresh worker processes started by this script (the XLA device count is
 fixed when JAX starts), each timing the best of ``--reps`` repetitions after a first call that
@@ -23,7 +23,11 @@ the machine's load hits both sides alike. Rows:
   second (the cost ratio per flight) and per RK4 step (the flights differ in step count, since the
   physics changes the trajectory); on all cores, then again on one pinned core (one XLA device,
   4,096 flights, best of at least 8), where the machine's drift matters least: those are the
-  rows to quote.
+  rows to quote;
+* ``--staged-only``: the staged-vehicle kernel on one pinned core, CPU time per RK4 step: the
+  sounding rocket as one constant-thrust ``[[stage]]`` and the two-stage dart of
+  studies/scenarios (10- and 30-point thrust curves, a rail) against the sounding rocket's
+  ``[vehicle]`` (the single constant-thrust stage of the seed's model).
 
 Prints a markdown report and writes it with the raw JSON under ``--out``.
 """
@@ -87,6 +91,27 @@ def variants():
     }
 
 
+def staged_variants():
+    """name -> scenario: the staged-vehicle kernel's cost against the single constant-thrust
+    stage of the seed's model (the sounding rocket's [vehicle])."""
+    import tomllib
+
+    dart = tomllib.loads((HERE / "scenarios" / "two_stage_dart.toml").read_text())
+    one = {k: v for k, v in SOUNDING.items() if k != "vehicle"}
+    v = SOUNDING["vehicle"]
+    one["stage"] = [{"name": "motor", "dry_mass_kg": v["initial_mass_kg"] - v["fuel_mass_kg"],
+                     "propellant_mass_kg": v["fuel_mass_kg"], "cd": v["cd"],
+                     "reference_area_m2": v["reference_area_m2"],
+                     "mass_flow_kgps": v["mass_flow_kgps"],
+                     "exhaust_velocity_mps": v["exhaust_velocity_mps"]}]
+    one["payload"] = {"mass_kg": 0.0}
+    return {
+        "sounding rocket": SOUNDING,
+        "staged: the same vehicle as one constant-thrust [[stage]]": one,
+        "staged: two-stage dart (10- and 30-point curves, 8 m rail)": dart,
+    }
+
+
 # ------------------------------------------------------------------------------------------------
 # Worker (a fresh process; imports whichever rocketjax PYTHONPATH puts first)
 # ------------------------------------------------------------------------------------------------
@@ -102,16 +127,21 @@ def _fps_runs(rj, tasks, reps):
         res[key] = {"first_call_s": time.perf_counter() - t0, "times_s": [], "n": n,
                     "mean_steps": float(np.mean(out["n_steps"])),
                     "landed": int(np.sum(out["status"] == 1))}
+    for key in res:
+        res[key]["cpu_times_s"] = []
     for _ in range(reps):
         for key, fn in tasks:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             fn()
             res[key]["times_s"].append(time.perf_counter() - t0)
+            res[key]["cpu_times_s"].append(time.process_time() - c0)
     for r in res.values():
         r["wall_s"] = min(r["times_s"])
         r["flights_per_s"] = r["n"] / r["wall_s"]
         steps = r["n"] * r["mean_steps"]
         r["ns_per_step"] = r["wall_s"] / steps * 1e9 if steps else None
+        # the process's CPU time: on one pinned core, what the machine's other load changes least
+        r["cpu_ns_per_step"] = min(r["cpu_times_s"]) / steps * 1e9 if steps else None
     return res
 
 
@@ -169,9 +199,9 @@ def worker(spec_path):
             return n, {"n_steps": np.zeros(n), "status": np.isfinite(j[:, 0, 0]).astype(int)}
 
         out["runs"] = _fps_runs(rj, [("forward", fwd), ("batch_jacobian", jac)], spec["reps"])
-    elif job == "physics":
+    elif job in ("physics", "staged"):
         tasks = []
-        for name, d in variants().items():
+        for name, d in (variants() if job == "physics" else staged_variants()).items():
             sc = rj.scenario_from_dict(d)
             tasks.append((name, footprint(sc, spec["n"])))
         out["runs"] = _fps_runs(rj, tasks, spec["reps"])
@@ -222,6 +252,8 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="N = 2,000 instead of 10,000; 2 reps")
     ap.add_argument("--physics-only", action="store_true",
                     help="only the physics rows (both cores, then one pinned core)")
+    ap.add_argument("--staged-only", action="store_true",
+                    help="only the staged-vehicle rows (one pinned core, CPU time per step)")
     ap.add_argument("--out", default=str(HERE / "out" / "speed"), help="output folder")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -239,6 +271,12 @@ def main(argv=None):
     res = {"n": n, "reps": reps, "commit": args.commit, "loadavg_start": os.getloadavg()}
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="rj_speed_") as tmp:
+        if args.staged_only:
+            res["staged_pinned"] = run_worker({"job": "staged", "n": PINNED_N, "pin": True,
+                                               "reps": max(reps, PINNED_REPS)}, tmp, n_devices=1)
+            md = "\n".join(_render_staged(res)) + "\n"
+            print(md)
+            return 0
         if not args.physics_only:
             _against_commit(res, args, n, reps, tmp, ref_ll)
         print("[speed] physics", file=sys.stderr, flush=True)
@@ -340,6 +378,20 @@ def physics_table(runs):
                      f"{r['ns_per_step']:.1f} | "
                      f"{ref['flights_per_s'] / r['flights_per_s']:.2f}x | "
                      f"{r['ns_per_step'] / ref['ns_per_step']:.2f}x |")
+    return lines
+
+
+def _render_staged(res):
+    runs = res["staged_pinned"]["runs"]
+    ref = runs["sounding rocket"]
+    lines = [f"## Staged vehicles (one pinned core, {PINNED_N:,} flights, best of "
+             f"{max(res['reps'], PINNED_REPS)}; per step against the sounding rocket's [vehicle])",
+             "", "| scenario | mean steps | CPU ns per flight-step | wall ns per flight-step | "
+             "cost per step (CPU) |", "|---|---:|---:|---:|---:|"]
+    for name, r in runs.items():
+        lines.append(f"| {name} | {r['mean_steps']:.1f} | {r['cpu_ns_per_step']:.1f} | "
+                     f"{r['ns_per_step']:.1f} | "
+                     f"{r['cpu_ns_per_step'] / ref['cpu_ns_per_step']:.2f}x |")
     return lines
 
 
