@@ -36,6 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rocketjax.analysis.vehicle_outputs import vehicle_history, vehicle_outputs
 from rocketjax.core import timescales
 from rocketjax.core.common import DEG
 from rocketjax.core.constants import MU_EARTH_M3_S2, R_EARTH_M, WGS84_GM_M3_S2
@@ -446,7 +447,7 @@ def nominal_outputs(scenario, frame="rotating", *, flight: NominalFlight | None 
         return float(x) if landed else math.nan
 
     est = flight.estimate or {}
-    return {
+    doc = {
         "status": status,
         "flight_time_s": f["flight_time_s"],
         "apogee_km": f["apogee_km"],
@@ -488,6 +489,9 @@ def nominal_outputs(scenario, frame="rotating", *, flight: NominalFlight | None 
             "frame": other, "landing_lat_deg": landing(o_lat), "landing_lon_deg": landing(o_lon),
             "range_km": landing(o_rng)},
     }
+    # the vehicle's keys (events, rail exit, acceleration, Mach, impact speed), after the others
+    doc.update(vehicle_outputs(flight, status))
+    return doc
 
 
 class NominalResult(NamedTuple):
@@ -543,6 +547,11 @@ class NominalResult(NamedTuple):
             alt = np.linalg.norm(rd, axis=1) - R_EARTH_M
         alt[-1] = self.altitude_m()[ok][-1]  # the landing point's height (0 after a landing)
         return td, alt
+
+    def vehicle_history(self):
+        """``vehicle_outputs.VehicleHistory``: thrust, mass and non-gravitational acceleration
+        at each sample (left and right values at the breaks)."""
+        return vehicle_history(self.flight)
 
     def kepler_history(self):
         """``orbit.KeplerElements`` of (n,) arrays along the flight (two-body, osculating; the

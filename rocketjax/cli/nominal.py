@@ -15,14 +15,15 @@ from rocketjax.cli.shell import (
 from rocketjax.io.products import write_nominal_files
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "format_nominal",
-           "format_estimate", "estimate_warnings"]
+           "format_vehicle", "format_estimate", "estimate_warnings"]
 
 NAME = "nominal"
 HELP = "one flight to impact, reported like the seed report"
 DESCRIPTION = ("One flight to impact, reported like the seed report: flight time, apogee, maximum "
                "speed and dynamic pressure with their times, landing point and range, then the "
-               "burnout state, the coast orbit, the ground station's tracking and the "
-               "integrator's own error estimate. --out DIR writes the report's figures (PNG), "
+               "burnout state, the vehicle's events, the coast orbit, the ground station's "
+               "tracking and the integrator's own error estimate. --out DIR writes the report's "
+               "figures (PNG, thrust.png among them), "
                "trajectory.csv, ground_track.csv, ground_track.kml/.geojson and nominal.json.")
 
 
@@ -127,6 +128,35 @@ def estimate_warnings(doc) -> list[str]:
     return []
 
 
+def format_vehicle(doc: dict) -> list[str]:
+    """The text report's lines of the vehicle: its events (time, altitude, speed relative to the
+    ground), the rail exit, the thrust-to-weight ratio, the largest acceleration and Mach
+    number, the apogee above the ground and the impact speed."""
+    if "events" not in doc:
+        return []
+    lines = ["Events (time, altitude, speed relative to the ground):"]
+    for e in doc["events"]:
+        lines.append(f"  {_fmt(e['time_s'], '9.3f')} s  {e['name']:<28} altitude "
+                     f"{_fmt(e['altitude_m'], '.1f')} m, speed {_fmt(e['speed_mps'], '.2f')} m/s")
+    tw = _fmt(doc["liftoff_thrust_to_weight"], ".3f")
+    if doc["rail_exit_time_s"] is not None and math.isfinite(doc["rail_exit_time_s"]):
+        lines.append(f"Rail exit at {doc['rail_exit_time_s']:.3f} s: speed "
+                     f"{_fmt(doc['rail_exit_speed_mps'], '.2f')} m/s relative to the ground, "
+                     f"{_fmt(doc['rail_exit_air_speed_mps'], '.2f')} m/s to the air; "
+                     f"thrust-to-weight at lift-off {tw}")
+    else:
+        lines.append(f"Thrust-to-weight at t = 0: {tw}")
+    acc = doc["max_acceleration_mps2"]
+    g = _fmt(acc / 9.80665 if acc is not None and math.isfinite(acc) else math.nan, ".2f")
+    impact = (f"; impact speed {_fmt(doc['impact_speed_mps'], '.2f')} m/s"
+              if doc["impact_speed_mps"] is not None and math.isfinite(doc["impact_speed_mps"])
+              else "")
+    lines.append(f"Maximum acceleration (thrust and drag) {_fmt(acc, '.2f')} m/s^2 ({g} g0); "
+                 f"maximum Mach {_fmt(doc['max_mach'], '.3f')}; apogee "
+                 f"{_fmt(doc['apogee_above_ground_m'], '.1f')} m above the ground{impact}")
+    return lines
+
+
 def format_nominal(doc: dict) -> str:
     """Text report in the seed report's wording (its printed lines), plus burnout, coast orbit,
     tracking, frames and the error estimate; a flight that did not land says so in words."""
@@ -191,6 +221,7 @@ def format_nominal(doc: dict) -> str:
             f"{_fmt(k['a_km'], '.4f')} km, inclination {_fmt(k['inc_deg'], '.4f')} deg, period "
             f"{_fmt(k['period_s'], '.2f')} s, apogee altitude {_fmt(k['apogee_alt_km'], '.4f')} "
             f"km, perigee altitude {_fmt(k['perigee_alt_km'], '.4f')} km")
+    lines += format_vehicle(doc)
     tr = doc["tracking"]
     if tr["first_rise_s"] is None:
         lines.append("Tracking: the vehicle is never above the ground station's horizon")

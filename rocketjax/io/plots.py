@@ -32,6 +32,7 @@ __all__ = [
     "plot_altitude",
     "plot_density",
     "plot_mach",
+    "plot_thrust",
     "plot_cd",
     "plot_wind",
     "ascent_peak",
@@ -670,6 +671,52 @@ def plot_altitude(t, alt, path, apogee=None, *, burnout_t=None, dense=None):
     return _time_series(t, np.asarray(alt, float) / 1e3, path, mark=mark, mark_label=label,
                         ylabel="Altitude (km)", title="Altitude variation",
                         legend_loc="lower center", burnout_t=burnout_t, ylim_bottom=0.0)
+
+
+def plot_thrust(t_thrust, thrust_n, t_mass, mass_kg, path, events=()):
+    """Thrust and mass against time (two panels), the events marked on both.
+
+    Args:
+      t_thrust, thrust_n: (k,) the thrust delivered [N] (a jump drawn as two points at one time).
+      t_mass, mass_kg: (k,) the vehicle's mass [kg].
+      path: output PNG.
+      events: the ``events`` of the nominal JSON (``name``, ``time_s``), a vertical line each.
+    """
+    fig = new_figure((11, 8))
+    ax_f, ax_m = fig.subplots(2, 1, sharex=True)
+    tf, f = plottable(t_thrust), plottable(thrust_n)
+    tm, m = plottable(t_mass), plottable(mass_kg)
+    for ax, x, y in ((ax_f, tf, f / 1e3), (ax_m, tm, m)):
+        if np.isfinite(x).any() and np.isfinite(y).any():
+            _line(ax, x, y, lw=1.4, color=POWERED_COLOR if ax is ax_f else COAST_COLOR)
+        else:
+            _no_data(ax)
+        ax.grid(alpha=0.3)
+    colors = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:olive",
+              "tab:cyan", "0.4")
+    seen = {}
+    for e in events:
+        te = e.get("time_s")
+        if te is None or not np.isfinite(te):
+            continue
+        c = seen.setdefault(e["name"], colors[len(seen) % len(colors)])
+        for ax in (ax_f, ax_m):
+            ax.axvline(te, color=c, lw=0.9, ls="--", zorder=0,
+                       label=f"{e['name']} {te:.2f} s" if ax is ax_f else None)
+    span = np.concatenate([tf[np.isfinite(tf)], tm[np.isfinite(tm)]])
+    if span.size:
+        _set_time_axis(ax_m, span)
+    ax_f.set_ylabel("Thrust (kN)")
+    ax_f.set_title("Thrust delivered (the pressure term included)")
+    ax_m.set_ylabel("Mass (kg)")
+    ax_m.set_title("Mass of the vehicle")
+    ax_m.set_xlabel("Time (s)")
+    ax_f.set_ylim(bottom=0.0)
+    if seen:
+        ax_f.legend(loc="upper right", fontsize=8)
+    fig.suptitle("Thrust and mass against time, with the flight's events")
+    fig.tight_layout()
+    return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------------------------------------

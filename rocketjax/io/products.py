@@ -50,6 +50,7 @@ NOMINAL_FILES = (
     "altitude.png",
     "density.png",
     "mach.png",
+    "thrust.png",
     "trajectory.csv",
     "ground_track.csv",
     "ground_track.kml",
@@ -205,6 +206,9 @@ def write_nominal_files(result, out_dir) -> list:
                            model=scenario.solver.model.atmosphere),
         plots.plot_mach(t, h.mach, out / "mach.png", burnout_t=tb),
     ]
+    vh = result.vehicle_history()
+    paths.append(plots.plot_thrust(*vh.thrust_curve(), *vh.mass_curve(), out / "thrust.png",
+                                   events=doc.get("events", ())))
     paths += _physics_figures(result, out)
     paths = [Path(p) for p in paths]
     powered = np.asarray(h.powered, bool)

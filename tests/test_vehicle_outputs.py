@@ -1,0 +1,214 @@
+"""``rocketjax nominal``'s vehicle outputs (analysis/vehicle_outputs.py): the events against the
+schedule worked out here from the scenario file, the rail exit and the impact against the flown
+history, thrust and mass against the curves, ``thrust.png``; a ``[vehicle]`` scenario keeps every
+older key of its JSON unchanged."""
+
+import json
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rocketjax as rj
+from rocketjax.analysis import report, vehicle_outputs
+from rocketjax.cli.nominal import format_nominal
+from rocketjax.core.constants import OMEGA_EARTH_RAD_S
+from rocketjax.io import jsonfile, products
+
+SCEN = Path(__file__).resolve().parent.parent / "studies" / "scenarios"
+NEW_KEYS = ("events", "rail_exit_time_s", "rail_exit_speed_mps", "rail_exit_air_speed_mps",
+            "liftoff_thrust_to_weight", "max_acceleration_mps2", "max_mach",
+            "apogee_above_ground_m", "impact_speed_mps")
+# the keys of nominal's JSON before the vehicle outputs, in their order
+OLD_KEYS = ("status", "flight_time_s", "apogee_km", "apogee_time_s", "max_speed_mps",
+            "max_speed_time_s", "max_q_pa", "max_q_time_s", "landing_lat_deg",
+            "landing_lon_deg", "range_km", "burnout_time_s", "landing_error_estimate_m",
+            "error_estimate", "frame", "final_state", "max_flight_time_s", "burnout", "launch",
+            "n_steps", "tracking", "kepler_coast", "other_frame")
+G0 = 9.80665
+
+
+def _ground_speed(r, v):
+    r, v = np.asarray(r, float), np.asarray(v, float)
+    return float(np.linalg.norm(v - OMEGA_EARTH_RAD_S * np.array([-r[1], r[0], 0.0])))
+
+
+@pytest.fixture(scope="module")
+def dart():
+    """The two-stage dart off its 8 m rail (curves, a separation delay, a coast)."""
+    path = SCEN / "two_stage_dart.toml"
+    return tomllib.loads(path.read_text()), rj.nominal(rj.load_scenario(str(path)))
+
+
+@pytest.fixture(scope="module")
+def seed():
+    return rj.nominal(rj.default_scenario())
+
+
+def _schedule(d):
+    """[(name, time)] of a [[stage]] file's schedule, worked out from the file: ign_k = the
+    previous separation + ignition_delay_s, burnout = ign_k + the curve's last time /
+    thrust_scale, separation = burnout + separation_delay_s."""
+    out, t_sep = [], 0.0
+    stages = d["stage"]
+    for i, s in enumerate(stages):
+        ign = t_sep + s.get("ignition_delay_s", 0.0)
+        bo = ign + s["thrust_time_s"][-1] / s.get("thrust_scale", 1.0)
+        out += [(f"{s['name']}.ignition", ign), (f"{s['name']}.burnout", bo)]
+        if i < len(stages) - 1 or s.get("separates", False):
+            t_sep = bo + s.get("separation_delay_s", 0.0)
+            out.append((f"{s['name']}.separation", t_sep))
+    return out
+
+
+def test_events_follow_the_schedule_in_order(dart):
+    d, res = dart
+    doc, h = res.doc, res.flight.history
+    ev = doc["events"]
+    names = [e["name"] for e in ev]
+    assert names == ["booster.ignition", "liftoff", "rail.exit", "booster.burnout",
+                     "booster.separation", "sustainer.ignition", "sustainer.burnout",
+                     "sustainer.separation", "payload.apogee", "payload.impact"]
+    times = [e["time_s"] for e in ev]
+    assert times == sorted(times)
+    by_name = {e["name"]: e for e in ev}
+    t = np.asarray(h.t_s, float)
+    for name, time in _schedule(d):
+        e = by_name[name]
+        assert e["body"] == "payload"
+        assert e["time_s"] == pytest.approx(time, abs=1e-9), name
+        # a located event ends a step: the history has a sample there, and its values are it
+        k = int(np.argmin(np.abs(t - time)))
+        assert abs(t[k] - time) < 1e-9, name
+        assert e["altitude_m"] == pytest.approx(float(h.alt_m[k]), abs=1e-9)
+        assert e["speed_mps"] == pytest.approx(_ground_speed(h.r_eci_m[k], h.v_eci_mps[k]),
+                                               abs=1e-9)
+    # simultaneous: the sustainer burns out and separates at once, burnout first
+    assert by_name["sustainer.separation"]["time_s"] == by_name["sustainer.burnout"]["time_s"]
+    apo, imp = by_name["payload.apogee"], by_name["payload.impact"]
+    assert apo["time_s"] == doc["apogee_time_s"] and apo["altitude_m"] == doc["apogee_km"] * 1e3
+    assert apo["speed_mps"] < 0.5 * doc["max_speed_mps"]  # it is moving horizontally only
+    assert imp["time_s"] == doc["flight_time_s"]
+    assert imp["altitude_m"] == pytest.approx(0.0, abs=1e-3)
+
+
+def test_rail_exit_and_liftoff_against_the_history(dart):
+    d, res = dart
+    doc, h = res.doc, res.flight.history
+    view = report.frame_view(res.flight, "rotating")
+    r_ecef = np.asarray(view.r_ecef_m, float)
+    along = np.linalg.norm(r_ecef - r_ecef[0], axis=1)
+    t = np.asarray(h.t_s, float)
+    k = int(np.flatnonzero(t == doc["rail_exit_time_s"])[0])
+    rail = d["launch"]["rail_length_m"]
+    assert along[k] == pytest.approx(rail, abs=2e-3)  # the rail's end (its event tolerance)
+    assert (along[:k] < rail).all()
+    speed = np.linalg.norm(np.asarray(view.v_ecef_mps, float), axis=1)
+    assert doc["rail_exit_speed_mps"] == pytest.approx(speed[k], rel=1e-12)
+    assert doc["rail_exit_air_speed_mps"] == pytest.approx(float(h.air_speed_mps[k]), rel=1e-12)
+    assert 10.0 < doc["rail_exit_speed_mps"] < 100.0
+    # at rest before the lift-off, moving after it
+    t_lo = next(e["time_s"] for e in doc["events"] if e["name"] == "liftoff")
+    assert 0.0 < t_lo < doc["rail_exit_time_s"]
+    assert (speed[t < t_lo] < 1e-9).all() and (speed[t > t_lo] > 0).all()
+    # the thrust at lift-off just beats the weight's component along the rail
+    tw = doc["liftoff_thrust_to_weight"]
+    assert tw == pytest.approx(math.sin(math.radians(d["launch"]["elevation_deg"])), rel=5e-3)
+
+
+def test_impact_speed_max_mach_and_apogee(dart):
+    _, res = dart
+    doc, h = res.doc, res.flight.history
+    view = report.frame_view(res.flight, "rotating")
+    assert doc["impact_speed_mps"] == pytest.approx(
+        float(np.linalg.norm(view.v_ecef_mps[-1])), rel=1e-12)
+    assert doc["impact_speed_mps"] == doc["events"][-1]["speed_mps"]
+    assert doc["max_mach"] == pytest.approx(float(np.nanmax(h.mach)), rel=1e-12)
+    assert doc["apogee_above_ground_m"] == pytest.approx(doc["apogee_km"] * 1e3, abs=1e-9)
+
+
+def test_thrust_and_mass_follow_the_curves(dart):
+    d, res = dart
+    vh = res.vehicle_history()
+    t = np.asarray(vh.t_s, float)
+    booster, sustainer = d["stage"]
+    m0 = (sum(s["dry_mass_kg"] + s["propellant_mass_kg"] for s in d["stage"])
+          + d["payload"]["mass_kg"])
+    u, f = np.asarray(booster["thrust_time_s"]), np.asarray(booster["thrust_n"], float)
+    impulse = np.trapezoid(f, u)
+    for j in range(1, len(u) - 1):  # each interior curve point is a step end
+        k = int(np.argmin(np.abs(t - u[j])))
+        assert t[k] == pytest.approx(u[j], abs=1e-9)
+        burnt = booster["propellant_mass_kg"] * np.trapezoid(f[:j + 1], u[:j + 1]) / impulse
+        assert vh.thrust_right_n[k] == pytest.approx(f[j], rel=1e-9)
+        assert vh.mass_right_kg[k] == pytest.approx(m0 - burnt, rel=1e-9)
+    # the booster's burnout: the whole propellant gone; its separation drops its dry mass
+    k_bo = int(np.argmin(np.abs(t - u[-1])))
+    assert vh.mass_left_kg[k_bo] == pytest.approx(m0 - booster["propellant_mass_kg"], rel=1e-9)
+    t_sep = u[-1] + booster["separation_delay_s"]
+    k_sep = int(np.argmin(np.abs(t - t_sep)))
+    assert vh.mass_right_kg[k_sep] == pytest.approx(
+        m0 - booster["propellant_mass_kg"] - booster["dry_mass_kg"], rel=1e-9)
+    assert vh.thrust_right_n[k_sep] == 0.0
+    # the largest acceleration of thrust and drag: at least the booster's peak thrust over the
+    # mass then, less the drag it meets
+    doc = res.doc
+    j = int(np.argmax(f))
+    k = int(np.argmin(np.abs(t - u[j])))
+    a_thrust = f[j] / vh.mass_right_kg[k]
+    drag = float(res.flight.history.q_pa[k]) * booster["cd"] * booster["reference_area_m2"]
+    assert doc["max_acceleration_mps2"] >= a_thrust - drag / vh.mass_right_kg[k] - 1e-9
+    assert doc["max_acceleration_mps2"] <= f.max() / (m0 - booster["propellant_mass_kg"])
+
+
+def test_text_and_thrust_png(dart, tmp_path):
+    _, res = dart
+    text = format_nominal(res.doc)
+    assert "Events (time, altitude, speed relative to the ground):" in text
+    for e in res.doc["events"]:
+        assert e["name"] in text
+    assert "Rail exit at" in text and "thrust-to-weight at lift-off" in text
+    paths = products.write_nominal_files(res, tmp_path)
+    assert tmp_path / "thrust.png" in paths
+    assert (tmp_path / "thrust.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in paths) == sorted(products.NOMINAL_FILES)
+    doc = json.loads((tmp_path / "nominal.json").read_text())
+    assert [e["name"] for e in doc["events"]] == [e["name"] for e in res.doc["events"]]
+
+
+def test_vehicle_scenario_keeps_its_keys(seed, monkeypatch):
+    doc = seed.doc
+    assert tuple(doc)[:len(OLD_KEYS)] == OLD_KEYS
+    assert tuple(doc)[len(OLD_KEYS):] == NEW_KEYS
+    # the older keys come out byte for byte as without the vehicle outputs
+    monkeypatch.setattr(report, "vehicle_outputs", lambda flight, status: {})
+    old = report.nominal_outputs(seed.scenario, "rotating", flight=seed.flight)
+    assert tuple(old) == OLD_KEYS
+    assert jsonfile.dumps(old) == jsonfile.dumps({k: doc[k] for k in OLD_KEYS})
+
+
+def test_vehicle_scenario_events(seed):
+    doc = seed.doc
+    p = seed.scenario.params()
+    assert [e["name"] for e in doc["events"]] == ["vehicle.burnout", "payload.apogee",
+                                                  "payload.impact"]
+    t_b = float(p.fuel_mass_kg) / float(p.mass_flow_kgps)
+    assert doc["events"][0]["time_s"] == pytest.approx(t_b, abs=1e-9)
+    h = seed.flight.history
+    k = int(np.argmin(np.abs(np.asarray(h.t_s) - t_b)))
+    assert doc["events"][0]["speed_mps"] == pytest.approx(
+        _ground_speed(h.r_eci_m[k], h.v_eci_mps[k]), rel=1e-12)
+    for key in ("rail_exit_time_s", "rail_exit_speed_mps", "rail_exit_air_speed_mps"):
+        assert math.isnan(doc[key])
+    tw = float(p.mass_flow_kgps) * float(p.exhaust_velocity_mps) / (float(p.initial_mass_kg) * G0)
+    assert doc["liftoff_thrust_to_weight"] == pytest.approx(tw, rel=1e-12)
+    # at least the thrust less the drag over the mass at burnout (the lightest under thrust)
+    m_b = float(p.initial_mass_kg) - float(p.fuel_mass_kg)
+    thrust = float(p.mass_flow_kgps) * float(p.exhaust_velocity_mps)
+    drag = float(h.q_pa[k]) * float(h.cd[k]) * float(p.reference_area_m2)
+    assert doc["max_acceleration_mps2"] >= (thrust - drag) / m_b * (1 - 1e-9)
+    assert doc["impact_speed_mps"] == doc["events"][-1]["speed_mps"] > 0
+    assert doc["apogee_above_ground_m"] == doc["apogee_km"] * 1e3
+    assert isinstance(vehicle_outputs.vehicle_outputs(seed.flight, doc["status"]), dict)
