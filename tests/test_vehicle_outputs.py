@@ -16,6 +16,7 @@ from rocketjax.analysis import report, vehicle_outputs
 from rocketjax.cli.nominal import format_nominal
 from rocketjax.core.constants import OMEGA_EARTH_RAD_S
 from rocketjax.io import jsonfile, products
+from rocketjax.reference.vehicle import reference_vehicle_flight
 
 SCEN = Path(__file__).resolve().parent.parent / "studies" / "scenarios"
 NEW_KEYS = ("events", "rail_exit_time_s", "rail_exit_speed_mps", "rail_exit_air_speed_mps",
@@ -116,6 +117,28 @@ def test_rail_exit_and_liftoff_against_the_history(dart):
     # the thrust at lift-off just beats the weight's component along the rail
     tw = doc["liftoff_thrust_to_weight"]
     assert tw == pytest.approx(math.sin(math.radians(d["launch"]["elevation_deg"])), rel=5e-3)
+
+
+def test_vehicle_outputs_against_the_reference(dart):
+    """The same keys of the independent reference path (its own events, rail and impact)."""
+    d, res = dart
+    doc = res.doc
+    ref = reference_vehicle_flight(res.scenario.params(), d, model=res.scenario.solver.model,
+                                   base_dir=str(SCEN))
+    assert [e["name"] for e in doc["events"]] == [e["name"] for e in ref["events"]]
+    for a, b in zip(doc["events"], ref["events"]):
+        located = a["name"] not in ("payload.apogee", "payload.impact")
+        assert abs(a["time_s"] - b["time_s"]) < (1e-9 if located else 0.01), a["name"]
+        assert abs(a["altitude_m"] - b["altitude_m"]) < 2.0, a["name"]
+        assert abs(a["speed_mps"] - b["speed_mps"]) < 0.01, a["name"]
+    assert abs(doc["rail_exit_time_s"] - ref["rail_exit_time_s"]) < 1e-8
+    for key in ("rail_exit_speed_mps", "rail_exit_air_speed_mps"):
+        assert abs(doc[key] - ref[key]) < 1e-6, key
+    assert doc["liftoff_thrust_to_weight"] == pytest.approx(ref["liftoff_thrust_to_weight"],
+                                                            rel=1e-9)
+    assert abs(doc["impact_speed_mps"] - ref["impact_speed_mps"]) < 0.01
+    assert abs(doc["apogee_above_ground_m"] - ref["apogee_above_ground_m"]) < 2.0
+    assert doc["max_mach"] == pytest.approx(ref["max_mach"], rel=1e-4)
 
 
 def test_impact_speed_max_mach_and_apogee(dart):
