@@ -224,7 +224,7 @@ def test_vehicle_scenario_events(seed):
     assert doc["events"][0]["speed_mps"] == pytest.approx(
         _ground_speed(h.r_eci_m[k], h.v_eci_mps[k]), rel=1e-12)
     for key in ("rail_exit_time_s", "rail_exit_speed_mps", "rail_exit_air_speed_mps"):
-        assert math.isnan(doc[key])
+        assert doc[key] is None
     tw = float(p.mass_flow_kgps) * float(p.exhaust_velocity_mps) / (float(p.initial_mass_kg) * G0)
     assert doc["liftoff_thrust_to_weight"] == pytest.approx(tw, rel=1e-12)
     # at least the thrust less the drag over the mass at burnout (the lightest under thrust)

@@ -243,10 +243,10 @@ def flight_events(flight, status) -> tuple[list, int | None]:
         elif name == "payload.apogee":
             st = _state_at(flight, time)
             alt = float(flight.summary["apogee_km"]) * 1e3
-            speed = st[1] if st is not None else math.nan
+            speed = st[1] if st is not None else None
         else:
             st = _state_at(flight, time)
-            alt, speed = st if st is not None else (math.nan, math.nan)
+            alt, speed = st if st is not None else (None, None)
         out.append({"name": name, "body": "payload", "time_s": time, "altitude_m": alt,
                     "speed_mps": speed})
     out.sort(key=_rank)
@@ -255,10 +255,11 @@ def flight_events(flight, status) -> tuple[list, int | None]:
 
 def vehicle_outputs(flight, status) -> dict:
     """The vehicle's keys of ``rocketjax nominal``'s JSON (docs/outputs.md): ``events``,
-    ``rail_exit_time_s``, ``rail_exit_speed_mps``, ``rail_exit_air_speed_mps`` (NaN without a
+    ``rail_exit_time_s``, ``rail_exit_speed_mps``, ``rail_exit_air_speed_mps`` (None without a
     rail), ``liftoff_thrust_to_weight`` (at the lift-off with a rail, else at t = 0),
     ``max_acceleration_mps2``, ``max_mach``, ``apogee_above_ground_m``, ``impact_speed_mps``
-    (NaN without an impact)."""
+    (None without a ground impact point). Values that do not apply are None (JSON null), so
+    a document of a flight that landed holds finite numbers only."""
     h, sc = flight.history, flight.scenario
     events, k_exit = flight_events(flight, status)
     vh = vehicle_history(flight)
@@ -269,13 +270,13 @@ def vehicle_outputs(flight, status) -> dict:
         v_exit = _ground_speed(h.r_eci_m[k_exit], h.v_eci_mps[k_exit])
         u_exit = float(h.air_speed_mps[k_exit])
     else:
-        t_exit = v_exit = u_exit = math.nan
+        t_exit = v_exit = u_exit = None
     k_tw = 0
     if rail:
         lo = next((e for e in events if e["name"] == "liftoff"), None)
         k_tw = _sample_at(h.t_s, lo["time_s"]) if lo is not None else None
     if k_tw is None:
-        tw = math.nan
+        tw = None
     else:
         tw = float(vh.thrust_right_n[k_tw] / (vh.mass_right_kg[k_tw] * G0_MPS2))
     acc = np.concatenate([vh.acc_left_mps2, vh.acc_right_mps2])
@@ -287,9 +288,9 @@ def vehicle_outputs(flight, status) -> dict:
         "rail_exit_speed_mps": v_exit,
         "rail_exit_air_speed_mps": u_exit,
         "liftoff_thrust_to_weight": tw,
-        "max_acceleration_mps2": float(np.nanmax(acc)) if np.isfinite(acc).any() else math.nan,
-        "max_mach": float(np.nanmax(mach)) if np.isfinite(mach).any() else math.nan,
+        "max_acceleration_mps2": float(np.nanmax(acc)) if np.isfinite(acc).any() else None,
+        "max_mach": float(np.nanmax(mach)) if np.isfinite(mach).any() else None,
         "apogee_above_ground_m": float(flight.summary["apogee_km"]) * 1e3 - ground,
         "impact_speed_mps": (_ground_speed(h.r_eci_m[-1], h.v_eci_mps[-1]) if landed
-                             else math.nan),
+                             else None),
     }

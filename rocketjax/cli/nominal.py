@@ -128,6 +128,11 @@ def estimate_warnings(doc) -> list[str]:
     return []
 
 
+def _with_unit(x, spec, unit) -> str:
+    """A number and its unit, or "n/a" alone when it is missing or not finite."""
+    return "n/a" if x is None or not math.isfinite(x) else f"{format(x, spec)} {unit}"
+
+
 def format_vehicle(doc: dict) -> list[str]:
     """The text report's lines of the vehicle: its events (time, altitude, speed relative to the
     ground), the rail exit, the thrust-to-weight ratio, the largest acceleration and Mach
@@ -136,24 +141,27 @@ def format_vehicle(doc: dict) -> list[str]:
         return []
     lines = ["Events (time, altitude, speed relative to the ground):"]
     for e in doc["events"]:
-        lines.append(f"  {_fmt(e['time_s'], '9.3f')} s  {e['name']:<28} altitude "
-                     f"{_fmt(e['altitude_m'], '.1f')} m, speed {_fmt(e['speed_mps'], '.2f')} m/s")
+        lines.append(f"  {_with_unit(e['time_s'], '9.3f', 's')}  {e['name']:<28} altitude "
+                     f"{_with_unit(e['altitude_m'], '.1f', 'm')}, speed "
+                     f"{_with_unit(e['speed_mps'], '.2f', 'm/s')}")
     tw = _fmt(doc["liftoff_thrust_to_weight"], ".3f")
-    if doc["rail_exit_time_s"] is not None and math.isfinite(doc["rail_exit_time_s"]):
-        lines.append(f"Rail exit at {doc['rail_exit_time_s']:.3f} s: speed "
-                     f"{_fmt(doc['rail_exit_speed_mps'], '.2f')} m/s relative to the ground, "
-                     f"{_fmt(doc['rail_exit_air_speed_mps'], '.2f')} m/s to the air; "
-                     f"thrust-to-weight at lift-off {tw}")
+    t_exit = doc["rail_exit_time_s"]
+    if t_exit is not None and math.isfinite(t_exit):
+        lines.append(f"Rail exit at {t_exit:.3f} s: speed "
+                     f"{_with_unit(doc['rail_exit_speed_mps'], '.2f', 'm/s')} relative to the "
+                     f"ground, {_with_unit(doc['rail_exit_air_speed_mps'], '.2f', 'm/s')} to "
+                     f"the air; thrust-to-weight at lift-off {tw}")
     else:
         lines.append(f"Thrust-to-weight at t = 0: {tw}")
     acc = doc["max_acceleration_mps2"]
-    g = _fmt(acc / 9.80665 if acc is not None and math.isfinite(acc) else math.nan, ".2f")
-    impact = (f"; impact speed {_fmt(doc['impact_speed_mps'], '.2f')} m/s"
-              if doc["impact_speed_mps"] is not None and math.isfinite(doc["impact_speed_mps"])
-              else "")
-    lines.append(f"Maximum acceleration (thrust and drag) {_fmt(acc, '.2f')} m/s^2 ({g} g0); "
+    g = (f" ({acc / 9.80665:.2f} g0)" if acc is not None and math.isfinite(acc) else "")
+    impact = doc["impact_speed_mps"]
+    impact = (f"; impact speed {impact:.2f} m/s"
+              if impact is not None and math.isfinite(impact) else "")
+    lines.append(f"Maximum acceleration (thrust and drag) {_with_unit(acc, '.2f', 'm/s^2')}{g}; "
                  f"maximum Mach {_fmt(doc['max_mach'], '.3f')}; apogee "
-                 f"{_fmt(doc['apogee_above_ground_m'], '.1f')} m above the ground{impact}")
+                 f"{_with_unit(doc['apogee_above_ground_m'], '.1f', 'm')} above the ground"
+                 f"{impact}")
     return lines
 
 
