@@ -24,8 +24,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rocketjax.core.constants import OMEGA_EARTH_RAD_S
-from rocketjax.model import dynamics
+from rocketjax.core.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
+from rocketjax.model import dynamics, geodesy
 from rocketjax.solver.events import EVENT_TOL_M
 
 __all__ = ["G0_MPS2", "EVENT_ORDER", "VehicleHistory", "vehicle_history", "flight_events",
@@ -149,6 +149,18 @@ def _ground_speed(r, v) -> float:
     return float(np.linalg.norm(vg))
 
 
+_geodetic_jit = jax.jit(geodesy.ecef_to_geodetic)
+
+
+def _height_m(r_m, earth) -> float:
+    """Height of a position above the sphere or the WGS 84 ellipsoid [m] (a rotation about the
+    polar axis keeps it: ECI or ECEF alike)."""
+    r = np.asarray(r_m, float)
+    if earth == "wgs84":
+        return float(jax.device_get(_geodetic_jit(jnp.asarray(r)))[2])
+    return float(np.linalg.norm(r)) - R_EARTH_M
+
+
 def _sample_at(t_s, time):
     """Index of the history sample at ``time`` (None when none lies within the tolerance)."""
     t = np.asarray(t_s, float)
@@ -179,7 +191,6 @@ def _state_at(flight, time):
          + (-2 * s**3 + 3 * s**2) * r1 + (s**3 - s**2) * dt * v1)
     vel = ((6 * s**2 - 6 * s) * (r0 - r1) / dt + (3 * s**2 - 4 * s + 1) * v0
            + (3 * s**2 - 2 * s) * v1)
-    from rocketjax.analysis.report import _height_m  # the report's heights (sphere or WGS 84)
     return _height_m(r, flight.scenario.solver.model.earth), _ground_speed(r, vel)
 
 
