@@ -235,3 +235,37 @@ def test_vehicle_scenario_events(seed):
     assert doc["impact_speed_mps"] == doc["events"][-1]["speed_mps"] > 0
     assert doc["apogee_above_ground_m"] == doc["apogee_km"] * 1e3
     assert isinstance(vehicle_outputs.vehicle_outputs(seed.flight, doc["status"]), dict)
+
+
+def test_a_vehicle_on_a_rail_over_raised_ground():
+    """[vehicle] flown as one stage off a rail, the ground 20 m up: lift-off, rail exit, the
+    vehicle's burnout (no ignition event), apogee and impact; heights above that ground."""
+    d = {"vehicle": {"initial_mass_kg": 600.0, "fuel_mass_kg": 400.0, "mass_flow_kgps": 40.0,
+                     "exhaust_velocity_mps": 2200.0, "reference_area_m2": 0.07, "cd": 0.3},
+         "launch": {"latitude_deg": 36.85, "longitude_deg": -76.29, "rail_length_m": 6.0,
+                    "azimuth_deg": 100.0, "elevation_deg": 82.0, "altitude_m": 20.001},
+         "earth": {"ground_height_m": 20.0}}
+    res = rj.nominal(rj.scenario_from_dict(d))
+    doc, h = res.doc, res.flight.history
+    assert doc["status"] == "landed"
+    ev = {e["name"]: e for e in doc["events"]}
+    assert list(ev) == ["liftoff", "rail.exit", "vehicle.burnout", "payload.apogee",
+                        "payload.impact"]
+    assert ev["liftoff"]["time_s"] == 0.0  # the thrust beats the weight at once
+    assert ev["vehicle.burnout"]["time_s"] == pytest.approx(400.0 / 40.0, abs=1e-9)
+    t = np.asarray(h.t_s, float)
+    for name in ("rail.exit", "vehicle.burnout"):
+        k = int(np.argmin(np.abs(t - ev[name]["time_s"])))
+        assert t[k] == ev[name]["time_s"]
+        assert ev[name]["speed_mps"] == pytest.approx(
+            _ground_speed(h.r_eci_m[k], h.v_eci_mps[k]), rel=1e-12)
+    assert doc["rail_exit_speed_mps"] == ev["rail.exit"]["speed_mps"] > 0
+    assert doc["liftoff_thrust_to_weight"] == pytest.approx(40.0 * 2200.0 / (600.0 * G0),
+                                                            rel=1e-12)
+    assert doc["apogee_above_ground_m"] == pytest.approx(doc["apogee_km"] * 1e3 - 20.0,
+                                                         abs=1e-9)
+    assert ev["payload.impact"]["altitude_m"] == pytest.approx(20.0, abs=1e-3)
+    # under thrust the largest acceleration is at burnout: thrust less drag over the dry mass
+    k = int(np.argmin(np.abs(t - 10.0)))
+    drag = float(h.q_pa[k]) * 0.3 * 0.07
+    assert doc["max_acceleration_mps2"] >= (88000.0 - drag) / 200.0 * (1 - 1e-9)
