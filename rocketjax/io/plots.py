@@ -704,10 +704,21 @@ def plot_thrust(t_thrust, thrust_n, t_mass, mass_kg, path, events=()):
             ax.axvline(te, color=c, lw=0.9, ls="--", zorder=0,
                        label=f"{e['name']} {te:.2f} s" if ax is ax_f else None)
     span = np.concatenate([tf[np.isfinite(tf)], tm[np.isfinite(tm)]])
+    note = ""
     if span.size:
         _set_time_axis(ax_m, span)
+        # a burn that is a small part of the flight: the figure shows the powered phase
+        powered = [e["time_s"] for e in events if e.get("time_s") is not None
+                   and np.isfinite(e["time_s"]) and e["name"].rsplit(".", 1)[-1]
+                   in ("ignition", "burnout", "separation", "exit", "liftoff")]
+        lit = tf[np.isfinite(tf) & np.isfinite(f) & (f > 0)]
+        t_on = max(powered + ([float(lit.max())] if lit.size else []), default=0.0)
+        t_end = float(span.max())
+        if 0.0 < t_on < 0.4 * t_end:
+            ax_m.set_xlim(float(span.min()), 1.25 * t_on)
+            note = f" (the first {1.25 * t_on:.3g} s of {t_end:.4g} s: no thrust after)"
     ax_f.set_ylabel("Thrust (kN)")
-    ax_f.set_title("Thrust delivered (the pressure term included)")
+    ax_f.set_title("Thrust delivered (the pressure term included)" + note)
     ax_m.set_ylabel("Mass (kg)")
     ax_m.set_title("Mass of the vehicle")
     ax_m.set_xlabel("Time (s)")
