@@ -342,10 +342,17 @@ def half_cd_area_at_mach(mach, veh):
     default dispersion with a table) is one multiplication, not a table per flight."""
     # unrolled over the (static) nodes: scalar arithmetic per flight, which vectorises across a
     # batch; an array reduction per flight did not
-    cd = veh.aero_cd[0]
-    for j in range(veh.aero_mach.shape[-1] - 1):
-        cd = cd + veh.aero_slope[j] * jnp.clip(mach - veh.aero_mach[j], 0.0, veh.aero_width[j])
-    return veh.aero_half_area_m2 * cd
+    return veh.aero_half_area_m2 * cd_ramps(mach, veh.aero_mach, veh.aero_cd, veh.aero_slope,
+                                            veh.aero_width)
+
+
+def cd_ramps(mach, nodes, cd, slope, width):
+    """cd(Mach) of a table as its sum of clipped ramps, c_0 + sum_j slope_j clip(M - M_j, 0,
+    width_j), unrolled over the (static) nodes (``half_cd_area_at_mach``)."""
+    c = cd[0]
+    for j in range(nodes.shape[-1] - 1):
+        c = c + slope[j] * jnp.clip(mach - nodes[j], 0.0, width[j])
+    return c
 
 
 def gravity_and_height(x, y, z, model):
@@ -364,15 +371,12 @@ def air_velocity(y):
     return vx + OMEGA_EARTH_RAD_S * yy, vy - OMEGA_EARTH_RAD_S * x, vz
 
 
-def rhs_mode(t, y, m, ph, model):
-    """Time derivative of the state in the modes ``m`` (a ``Mode``).
-
-    Returns:
-      (dy/dt as a 6-tuple, ``Aux``).
-    """
-    veh = ph.veh
-    x, yy, z, vx, vy, vz = y
-    (gx, gy, gz), alt = gravity_and_height(x, yy, z, model)
+def _local_state(y, m, ph, model):
+    """What both right-hand sides read at a state in the mode ``m``: gravity (ECI), height,
+    the air-relative velocity (ECI) with the wind's shear (None in still air), its magnitude,
+    and the atmosphere's density, density gradient and temperature."""
+    x, yy, z = y[:3]
+    grav, alt = gravity_and_height(x, yy, z, model)
     ux, uy, uz = air_velocity(y)
     shear = None
     if has_wind(ph):
@@ -380,6 +384,18 @@ def rhs_mode(t, y, m, ph, model):
         ux, uy, uz = ux - wx, uy - wy, uz - wz
     u = jnp.sqrt(ux * ux + uy * uy + uz * uz)
     rho, drho, temp = atm_eval(alt, m.atm, ph, model)
+    return grav, alt, (ux, uy, uz), shear, u, rho, drho, temp
+
+
+def rhs_mode(t, y, m, ph, model):
+    """Time derivative of the state in the modes ``m`` (a ``Mode``).
+
+    Returns:
+      (dy/dt as a 6-tuple, ``Aux``).
+    """
+    veh = ph.veh
+    vx, vy, vz = y[3:]
+    (gx, gy, gz), alt, (ux, uy, uz), shear, u, rho, drho, temp = _local_state(y, m, ph, model)
     mach = sound = None
     if has_mach_table(ph):
         sound = speed_of_sound_mps(temp, model)
@@ -817,24 +833,13 @@ class StackFlightModel(FlightModel):
 def rhs_stack(t, y, m, ph, model):
     """``rhs_mode`` of a staged vehicle in the mode ``m`` (a ``StackMode``): thrust along the
     air-relative velocity, max(F + (p_ref - p) A_e, 0) with p = rho R T of the atmosphere."""
-    x, yy, z, vx, vy, vz = y
-    (gx, gy, gz), alt = gravity_and_height(x, yy, z, model)
-    ux, uy, uz = air_velocity(y)
-    shear = None
-    if has_wind(ph):
-        (wx, wy, wz), shear = _wind_vector(x, yy, z, alt, m.wind, model)
-        ux, uy, uz = ux - wx, uy - wy, uz - wz
-    u = jnp.sqrt(ux * ux + uy * uy + uz * uz)
-    rho, drho, temp = atm_eval(alt, m.atm, ph, model)
+    vx, vy, vz = y[3:]
+    (gx, gy, gz), alt, (ux, uy, uz), shear, u, rho, drho, temp = _local_state(y, m, ph, model)
     mach = sound = None
     if m.aero is not None:
         sound = speed_of_sound_mps(temp, model)
         mach = u / sound
-        nodes, cd, slope, width = m.aero
-        c = cd[0]
-        for j in range(nodes.shape[-1] - 1):
-            c = c + slope[j] * jnp.clip(mach - nodes[j], 0.0, width[j])
-        half_cda = m.half_cd_area_m2 * c
+        half_cda = m.half_cd_area_m2 * cd_ramps(mach, *m.aero)
     else:
         half_cda = m.half_cd_area_m2
     tau = t - m.t0
