@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from rocketjax.scenario.errors import ScenarioError
+from rocketjax.scenario.ranges import format_number as _fmt
 
 __all__ = [
     "ATMOSPHERE_MODELS",
@@ -257,19 +258,6 @@ class WindSpec:
 # --------------------------------------------------------------------------------------------
 # Small helpers (messages as scenario.py writes them)
 # --------------------------------------------------------------------------------------------
-
-
-def _fmt(x: Any) -> str:
-    if isinstance(x, bool):
-        return "true" if x else "false"
-    if isinstance(x, numbers.Integral):
-        return str(int(x))
-    if isinstance(x, numbers.Real):
-        x = float(x)
-        if math.isfinite(x) and x == int(x) and abs(x) < 1e16:
-            return str(int(x))
-        return repr(x)
-    return repr(x)
 
 
 def _describe(value: Any) -> str:

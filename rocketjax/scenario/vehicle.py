@@ -30,6 +30,8 @@ from rocketjax.scenario import motors as motor_files
 from rocketjax.scenario import sections
 from rocketjax.scenario.errors import ScenarioError
 from rocketjax.scenario.ranges import NumericRange, format_number, vehicle_range
+from rocketjax.scenario.sections import _frozen
+from rocketjax.scenario.sections import _key as _arr_key
 
 __all__ = [
     "KERNEL_FLIES",
@@ -105,18 +107,6 @@ def _error(source, detail):
 # --------------------------------------------------------------------------------------------
 # Specs
 # --------------------------------------------------------------------------------------------
-
-
-def _frozen(a):
-    if a is None:
-        return None
-    a = np.array(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
-
-
-def _arr_key(a):
-    return None if a is None else (a.shape, a.tobytes())
 
 
 @dataclass(frozen=True)
