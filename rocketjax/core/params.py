@@ -51,7 +51,8 @@ VEHICLE_SECTION_KEYS = (tuple("stage_" + k for k in STAGE_LEAF_KEYS)
                            "payload_casualty_area_m2", "payload_impact_height_m",
                            "guidance_time_s", "guidance_elevation_deg", "guidance_azimuth_deg",
                            "guidance_azimuth_ref_deg", "guidance_elevation_ref_deg",
-                           "rail_length_m", "ground_height_m"))
+                           "rail_length_m", "ground_height_m", "parachute_cd_area_m2",
+                           "parachute_lag_s", "parachute_trigger_value"))
 
 # The seed report's example (Appendix A.9): the embedded default scenario.
 SEED_VEHICLE = {
@@ -140,6 +141,9 @@ class FlightParams(NamedTuple):
     guidance_elevation_ref_deg: float = 0.0  # the scenario's launch elevation [deg]
     rail_length_m: float = 0.0  # used with ModelConfig.rail [m]
     ground_height_m: float = 0.0  # impacts where a body descends through it (not "seed") [m]
+    parachute_cd_area_m2: tuple = ()  # (C,) [[parachute]] Cd x S of each canopy [m^2]
+    parachute_lag_s: tuple = ()  # (C,) trigger to full drag [s]
+    parachute_trigger_value: tuple = ()  # (C,) altitude_m / after_s / after_burnout_s (0: apogee)
 
 
 def host_params(p):
@@ -172,6 +176,9 @@ class ModelConfig(NamedTuple):
     rail: bool = False  # [launch] rail_length_m given
     pressure_thrust: bool = False  # some stage has nozzle_exit_area_m2 > 0
     stage_names: tuple = ()  # bottom first ("vehicle" in mode "vehicle"): resolves input names
+    # [[parachute]]: (name, body, trigger) per canopy in file order; body "payload" or a
+    # separating stage's name, trigger "apogee" | "altitude" | "after" | "after_burnout"
+    parachutes: tuple = ()
 
 
 class SolverConfig(NamedTuple):

@@ -25,6 +25,7 @@ node it crosses). The state is a tuple of six scalars (x, y, z, vx, vy, vz) in E
 written for one trajectory, it vmaps to six (batch,) arrays, the layout XLA vectorises best.
 """
 
+import copy
 from typing import NamedTuple
 
 import jax
@@ -46,7 +47,7 @@ from rocketjax.core.status import (
     ORBIT,
     ORBIT_PERIGEE_M,
 )
-from rocketjax.model import air, frames, geodesy, stack, stages, ussa1976
+from rocketjax.model import air, canopies, frames, geodesy, stack, stages, ussa1976
 from rocketjax.model.atmosphere import (
     LAYER_BOUNDS_M,
     density_from_constants,
@@ -529,6 +530,24 @@ class FlightModel:
         """The model's own watched quantities at a step start (``events.THRUST``): none."""
         return {}
 
+    # The model's own state, carried by the integrator (``Carry.mstate``; a staged vehicle's
+    # canopies: their trigger times), and the times whose states it keeps (``Carry.captured``).
+    def initial_state(self):
+        """The state at the flight's start (None: the model has none)."""
+        return None
+
+    def bind(self, state):
+        """The model in the state ``state`` (its right-hand side and events depend on it)."""
+        return self
+
+    def advance_state(self, state, t, pieces, hdot):
+        """The state at a step's start ``t``, from the carried pieces and the height rate."""
+        return state
+
+    def capture_times(self):
+        """Times at which the integrator keeps the flight's state (a tuple of scalars)."""
+        return ()
+
     def start_derivatives(self, t, m, aux, hdot):
         """Their (value, rate, second rate) at a step start, gradient-stopped: none."""
         return {}
@@ -549,6 +568,7 @@ class StackPhysics(NamedTuple):
     guidance: tuple  # (time_s, elevation_rad, azimuth_rad) (G,) with the launch offsets, or None
     rail: tuple = None  # (u_ecef (3,), sidereal angle at t = 0 [rad], exit height [m], lift-off
     #                     time [s]) of a rail launch, or None
+    canopies: object = None  # the body's parachutes (``canopies.Canopies``), or None
 
 
 def stack_physics_from_params(p, model):
@@ -563,9 +583,51 @@ def stack_physics_from_params(p, model):
         guidance = (tg, el * DEG, az * DEG)
     sp = stages.stack_pieces(st, model, p.cd_scale)
     atm = physics_from_params(p).air
-    ph = StackPhysics(sp, atm, stages.aero_rows(st, model), jnp.asarray(p.ground_height_m),
-                      guidance)
+    ground = jnp.asarray(p.ground_height_m if model.vehicle == "vehicle"
+                         else p.payload_impact_height_m)
+    ph = StackPhysics(sp, atm, stages.aero_rows(st, model), ground, guidance)
+    if model.parachutes:  # the payload's arm at the later of the last separation and burnout
+        arm = sp.last_burnout_s
+        if sp.separation_s.shape[-1] > 0:
+            arm = jnp.maximum(arm, sp.separation_s[-1])
+        ph = ph._replace(canopies=canopies.canopies_of(p, model, "payload", arm,
+                                                         sp.last_burnout_s))
     return ph._replace(rail=_rail(p, model, ph)) if model.rail else ph
+
+
+def body_names(model):
+    """The bodies of a flight: ("payload",) and each separating stage's name, bottom first
+    (none on the seed's model)."""
+    if model.vehicle == "seed":
+        return ()
+    n = len(model.stage_names)
+    seps = [model.stage_names[i] for i in range(n)
+            if model.vehicle == "stages" and (i < n - 1 or model.last_stage_separates)]
+    return ("payload",) + tuple(seps)
+
+
+def spent_physics(p, model, ph, b):
+    """``StackPhysics`` and ``ModelConfig`` of the spent stage flown as body ``b`` (1: the first
+    separating stage), from the flight's leaves and the stack's physics ``ph``: its dry mass, its
+    spent_cd x spent_reference_area_m2 (no cd_scale, no cd(Mach) table), no thrust, its canopies
+    (armed at its separation), its impact height."""
+    name = body_names(model)[b]
+    i = model.stage_names.index(name)
+    dtype = jnp.result_type(p.stage_dry_mass_kg, float)
+    empty, none2 = jnp.zeros((0,), dtype), jnp.zeros((0, 0), dtype)
+    st = stack.Stack(*([empty] * 5), none2, none2, empty, empty, none2, none2,
+                     *([empty] * 6),
+                     payload_mass_kg=jnp.asarray(p.stage_dry_mass_kg, dtype)[i],
+                     payload_cd=jnp.asarray(p.stage_spent_cd, dtype)[i],
+                     payload_reference_area_m2=jnp.asarray(p.stage_spent_reference_area_m2,
+                                                           dtype)[i])
+    body_model = model._replace(vehicle="stages", stage_thrust=(), last_stage_separates=False,
+                                rail=False, pressure_thrust=False, stage_names=())
+    sp = stages.stack_pieces(st, body_model, 1.0)
+    t_sep = ph.veh.separation_s[b - 1]
+    return StackPhysics(sp, ph.air, None, jnp.asarray(p.stage_impact_height_m, dtype)[i], None,
+                        canopies=canopies.canopies_of(p, model, name, t_sep,
+                                                      ph.veh.burnout_s[i])), body_model
 
 
 def _rail(p, model, ph):
@@ -668,6 +730,8 @@ class StackMode(NamedTuple):
     #                  time-scale cap's turn rate) [N]
     guidance: tuple = None  # (on, t0, el0, el rate, az0, az rate) of the guidance piece, or None
     rail: tuple = None  # (on the rail, at rest, u_ecef, theta0) of a rail launch, or None
+    canopy: tuple = None  # (0.5 cd_area of the counting canopy, 0 with none at full; the time
+    #                       it reached full drag) of a body with parachutes, or None
 
 
 def _in_orbit(y, model):
@@ -759,8 +823,40 @@ class StackFlightModel(FlightModel):
                          levels=lambda t: (jnp.where(t < last, -jnp.inf, last),
                                            jnp.where(t < last, last, jnp.inf)),
                          end=lambda _t, y: self._at_last_burnout(y)))
-        self.events = tuple(evs)
-        self.index = {e.name: i for i, e in enumerate(evs)}
+        self._own_events = tuple(evs)
+        self.state = None
+        self.events = self._own_events
+        if ph.canopies is not None:
+            self.state = canopies.initial_state(ph.canopies, jnp.result_type(g, float))
+            self.events = self._own_events + canopies.events(ph.canopies, self.state)
+        self.index = {e.name: i for i, e in enumerate(self.events)}
+
+    def initial_state(self):
+        return self.state
+
+    def bind(self, state):
+        if state is None:
+            return self
+        fm = copy.copy(self)
+        fm.state = state
+        fm.events = self._own_events + canopies.events(self.ph.canopies, state)
+        return fm
+
+    def advance_state(self, state, t, pieces, hdot):
+        """The canopies' trigger times at a step's start (``canopies.advance``) from the height
+        rate there ``hdot`` (nudged by the last step's aim at h' = 0, as the CLIMB events are)
+        and each altitude trigger's side of its level (its carried piece)."""
+        if state is None:
+            return state
+        cn = self.ph.canopies
+        below = [self.piece(pieces, f"canopy_altitude_{k}") == 0 if kind == "altitude"
+                 else True for k, kind in enumerate(cn.kinds)]
+        return canopies.advance(cn, state, t, jax.lax.stop_gradient(hdot) <= 0, below)
+
+    def capture_times(self):
+        """The separations of the stages that fly on as bodies: the integrator keeps the state
+        at each."""
+        return tuple(self.sp.separation_s[b] for b in range(self.sp.separation_s.shape[-1]))
 
     def _at_last_burnout(self, y):
         """The flight's end at the last burnout: still at rest on its rail (``no_liftoff``),
@@ -824,7 +920,9 @@ class StackFlightModel(FlightModel):
                       jnp.where(self.piece(pieces, "rail") == 0, 0.0, c["a0"])),
             guidance=None if ph.guidance is None else _guidance_piece(t, ph.guidance),
             rail=None if ph.rail is None else (self.piece(pieces, "rail") == 0, t < ph.rail[3],
-                                               ph.rail[0], ph.rail[1]))
+                                               ph.rail[0], ph.rail[1]),
+            canopy=(None if ph.canopies is None
+                    else canopies.counting(ph.canopies, self.state, t)))
 
     def rhs(self, t, y, m):
         return rhs_stack(t, y, m, self.ph, self.model)
@@ -842,6 +940,8 @@ def rhs_stack(t, y, m, ph, model):
         half_cda = m.half_cd_area_m2 * cd_ramps(mach, *m.aero)
     else:
         half_cda = m.half_cd_area_m2
+    if m.canopy is not None:  # the counting canopy's drag replaces the body's own
+        half_cda = jnp.where(m.canopy[0] > 0, m.canopy[0], half_cda)
     tau = t - m.t0
     thrust = m.thrust0_n + m.thrust1_nps * tau
     if model.pressure_thrust:

@@ -40,6 +40,8 @@ class StackPieces(NamedTuple):
     burning: tuple  # (P,) static bools: thrust on in the piece
     stage: tuple  # (P,) static ints: the lowest stage's index (S: the payload alone)
     last_burnout_s: jnp.ndarray  # () the last stage's burnout [s]
+    burnout_s: jnp.ndarray = None  # (S,) each stage's burnout [s]
+    separation_s: jnp.ndarray = None  # (B,) each separating stage's separation, bottom first [s]
 
 
 # The constants of a piece (``StackPieces.consts`` columns): its time origin t0 [s]; thrust
@@ -88,6 +90,7 @@ def stack_pieces(st, model, cd_scale):
     piece(zero, 0, False, b0=above[0])  # before the first ignition
     t_sep = zero
     bo = zero
+    burnouts, separations = [], []
     for i in range(n):
         ign = t_sep + st.ignition_delay_s[i]
         breaks.append(ign)
@@ -118,11 +121,13 @@ def stack_pieces(st, model, cd_scale):
             piece(ign, i, True, a0=k * mdot * st.exhaust_velocity_mps[i], b0=above[i], b1=-mdot,
                   bs=ign, bt=burn, ae=ae, pa=pa)
         bo = ign + burn
+        burnouts.append(bo)
         breaks.append(bo)
         kinds.append("schedule")
         piece(bo, i, False, b0=above[i] - st.propellant_mass_kg[i])
         if seps[i]:
             t_sep = bo + st.separation_delay_s[i]
+            separations.append(t_sep)
             breaks.append(t_sep)
             kinds.append("schedule")
             piece(t_sep, i + 1, False, b0=above[i + 1])
@@ -139,11 +144,14 @@ def stack_pieces(st, model, cd_scale):
             col.insert(0, nxt)
         p[key] = col
     consts = jnp.stack([jnp.stack(p[k]) for k in CONSTS], axis=-1)
-    brk = jnp.stack(breaks)
-    sched = jnp.stack([b for b, kd in zip(breaks, kinds) if kd == "schedule"])
-    curve = [b for b, kd in zip(breaks, kinds) if kd == "curve"]
-    curve = jnp.stack(curve) if curve else jnp.zeros((0,), dtype)
-    return StackPieces(brk, sched, curve, consts, tuple(burning), tuple(stage), bo)
+
+    def stack(times):
+        return jnp.stack(times) if times else jnp.zeros((0,), dtype)
+
+    sched = stack([b for b, kd in zip(breaks, kinds) if kd == "schedule"])
+    curve = stack([b for b, kd in zip(breaks, kinds) if kd == "curve"])
+    return StackPieces(stack(breaks), sched, curve, consts, tuple(burning), tuple(stage), bo,
+                       stack(burnouts), stack(separations))
 
 
 def piece_at(t, sp):

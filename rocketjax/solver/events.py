@@ -48,6 +48,12 @@ START_KNOWN = (MACH, CLIMB, THRUST)
 CLIMB_TOL_MPS = 1e-6  # the same for a sign change of the height rate [m/s]
 THRUST_TOL_N = 1e-3  # the same for the thrust's sign change [N]
 AIM_TOL = {MACH: MACH_TOL, CLIMB: CLIMB_TOL_MPS, THRUST: THRUST_TOL_N}
+# A sign change of h' predicted more than CLIMB_APPROACH_S ahead is approached in a step that
+# ends at CLIMB_APPROACH_FRACTION of the predicted time, and located from there: the quadratic
+# in h' over a long coast step (its third derivative from the last step's) misplaces it by
+# milliseconds (a canopy's apogee trigger), and a step cannot come back from an overshoot.
+CLIMB_APPROACH_S = 0.02
+CLIMB_APPROACH_FRACTION = 0.9
 
 
 def _safe(x, eps=1e-300):
@@ -327,7 +333,11 @@ def locate(events, levels, derivs, dt, allowed):
         if q == HEIGHT:
             preds.append(predict_height(*derivs[q], dt, lo, hi))
         else:
-            preds.append(predict_quadratic(*derivs[q], dt, lo, hi))
+            pred = predict_quadratic(*derivs[q], dt, lo, hi)
+            if q == CLIMB:
+                pred = pred._replace(tau=jnp.where(pred.tau > CLIMB_APPROACH_S,
+                                                   CLIMB_APPROACH_FRACTION * pred.tau, pred.tau))
+            preds.append(pred)
     taken, tau = first_crossing(tuple(preds), allowed)
     return Located(dict(zip(quantities, preds)), dict(zip(quantities, taken)), any_of(taken),
                    tau)

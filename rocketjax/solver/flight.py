@@ -18,6 +18,7 @@ from rocketjax.core.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from rocketjax.core.params import FlightParams, ModelConfig, SolverConfig
 from rocketjax.model import dynamics, frames, geodesy
 from rocketjax.model.dynamics import flight_physics
+from rocketjax.solver import bodies as body_summaries
 from rocketjax.solver import integrator
 
 
@@ -42,6 +43,9 @@ class FlightSummary(NamedTuple):
     r_eci_burnout_m: jax.Array  # (3,)
     v_eci_burnout_mps: jax.Array  # (3,)
     n_steps: jax.Array  # int32, RK4 steps taken
+    # every body's ``bodies.BodySummary`` with a vehicle section (the payload first, then each
+    # separating stage, bottom first); () on the seed's model or with ``bodies=False``
+    bodies: tuple = ()
 
 
 def as_params(p, dtype=None):
@@ -107,7 +111,7 @@ def landing_in_frame(p, r_eci_land_m, t_land_s, theta_out_rad=None, model=ModelC
 
 
 def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, step_scale=1.0,
-        stage_loop=False):
+        stage_loop=False, bodies=True):
     """Fly one trajectory to impact (or the horizon) and summarise it.
 
     Args:
@@ -127,20 +131,34 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, ste
         cost a fifth to a third less and compile faster. rocketjax's forward-mode derivatives
         fly it: ``batch_jacobian``, ``jacobian(mode="fwd")``, targeting, robust aiming, wind
         weighting and the linear covariance.
+      bodies: static; with a vehicle section, also fly every spent stage to its impact
+        (``FlightSummary.bodies``); False leaves them out (``bodies`` then only the payload's).
     Returns:
       ``FlightSummary``.
     """
     ph = flight_physics(p, cfg.model)
+    fm = dynamics.flight_model(ph, cfg.model)
     if n_max is None:
         concrete = isinstance(step_scale, (int, float))
         n_max = integrator.max_steps(cfg, step_scale if concrete else 0.5)
     c, _ = integrator.run(initial_state(p, cfg.model), ph, cfg, early_exit=early_exit,
                           n_max=n_max, extrema=extrema, step_scale=step_scale,
-                          stage_loop=stage_loop)
-    c, t_land, r_land, v_land = integrator.finish(c, ph, cfg, extrema, step_scale)
+                          stage_loop=stage_loop, fm=fm)
+    c, t_land, r_land, v_land = integrator.finish(c, ph, cfg, extrema, step_scale, fm=fm)
     r_land = jnp.stack(r_land)
     lat, lon, rng = landing_in_frame(p, r_land, t_land, model=cfg.model)
     e = c.ext if extrema else integrator.Extrema(*(jnp.full_like(v, jnp.nan) for v in c.ext))
+    body_list = ()
+    if cfg.model.vehicle != "seed":
+        sep = ph.veh.separation_s
+        payload = body_summaries.body_summary(
+            p, cfg, fm, c._replace(ext=e), t_land, r_land, jnp.stack(v_land),
+            sep[-1] if sep.shape[-1] else jnp.full_like(t_land, jnp.nan), landing_in_frame)
+        body_list = (payload,)
+        if bodies:
+            body_list += body_summaries.fly_bodies(
+                p, cfg, ph, fm, c, payload, landing_in_frame, early_exit=early_exit,
+                n_max=n_max, extrema=extrema, step_scale=step_scale)
     return FlightSummary(
         status=c.status,
         flight_time_s=t_land,
@@ -159,10 +177,12 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, ste
         r_eci_burnout_m=jnp.stack(c.burnout_y[:3]),
         v_eci_burnout_mps=jnp.stack(c.burnout_y[3:]),
         n_steps=c.n_steps,
+        bodies=body_list,
     )
 
 
-fly_jit = jax.jit(fly, static_argnames=("cfg", "early_exit", "n_max", "extrema", "stage_loop"))
+fly_jit = jax.jit(fly, static_argnames=("cfg", "early_exit", "n_max", "extrema", "stage_loop",
+                                        "bodies"))
 
 
 # The accuracy goals a flight's error estimate is held against (landing point [m], flight time
@@ -180,6 +200,7 @@ class ErrorEstimate(NamedTuple):
     apogee_m: jax.Array
     max_speed_mps: jax.Array
     max_q_pa: jax.Array
+    bodies_landing_m: tuple = ()  # each body's landing-point estimate (``FlightSummary.bodies``)
 
 
 def _surface_distance_m(lat0_deg, lon0_deg, lat1_deg, lon1_deg):
@@ -230,7 +251,25 @@ def fly_with_estimate(p, cfg=SolverConfig(), *, extrema=True, n_max=None):
     full = jax.tree_util.tree_map(lambda x: x[0], pair)
     half = jax.tree_util.tree_map(lambda x: x[1], pair)
     est = error_estimate(full, half)
-    return full._replace(status=judged_status(full, half, est)), est
+    status = judged_status(full, half, est)
+    if not full.bodies:
+        return full._replace(status=status), est
+    # each body judged by its own landing estimate; the payload's status is the flight's
+    dists, judged = [], []
+    for b, (fb, hb) in enumerate(zip(full.bodies, half.bodies)):
+        impact = (((fb.status == integrator.LANDED) | (fb.status == integrator.IMPACT_POWERED))
+                  & (fb.status == hb.status))
+        d = jnp.where(impact, RICHARDSON_RK4 * _surface_distance_m(
+            fb.landing_lat_deg, fb.landing_lon_deg, hb.landing_lat_deg, hb.landing_lon_deg),
+            jnp.nan)
+        dists.append(d)
+        trusted = ((fb.status == integrator.LANDED) | (fb.status == integrator.IMPACT_POWERED)
+                   | (fb.status == integrator.NO_IMPACT))
+        miss = (d > ACCURACY_GOALS["landing_m"]) | (hb.status != fb.status)
+        st = status if b == 0 else jnp.where(trusted & miss, integrator.INACCURATE, fb.status)
+        judged.append(fb._replace(status=st.astype(jnp.int32)))
+    return (full._replace(status=status, bodies=tuple(judged)),
+            est._replace(bodies_landing_m=tuple(dists)))
 
 
 fly_with_estimate_jit = jax.jit(fly_with_estimate, static_argnames=("cfg", "extrema", "n_max"))
@@ -305,9 +344,10 @@ def _history(p, cfg, n_max):
     y0 = initial_state(p, model)
     c, hist = integrator.run(y0, ph, cfg, history=True, n_max=n_max)
     c_fin, t_land, r_land, v_land = integrator.finish(c, ph, cfg)
-    t, y, pieces, powered, status, n_steps = hist
+    t, y, pieces, powered, status, n_steps, mstates = hist
     fm = dynamics.flight_model(ph, model)
-    along = jax.vmap(partial(_along, fm))(t, y, pieces, powered)
+    along = jax.vmap(lambda ti, yi, pc, pi, ms: _along(fm.bind(ms), ti, yi, pc, pi))(
+        t, y, pieces, powered, mstates)
     alt0 = integrator._height(y0, model)
     pieces0 = tuple(e.piece_of(alt0) if e.piece_of is not None else None for e in fm.events)
     along0 = _along(fm, 0.0, y0, pieces0, True)

@@ -58,7 +58,7 @@ from rocketjax.core.status import (  # noqa: F401  (re-exported: integrator.LAND
     STATUS_NAMES,
     STEP_LIMIT,
 )
-from rocketjax.model import geodesy
+from rocketjax.model import canopies, geodesy
 from rocketjax.model.atmosphere import log_density_rate as glenn_log_density_rate
 from rocketjax.model.dynamics import flight_model
 from rocketjax.model.events import (
@@ -168,6 +168,8 @@ class Carry(NamedTuple):
     burnout_y: tuple  # state at burnout, captured at the start of the step after it
     burn_pending: jax.Array  # bool: the last step ended at burnout
     energy_min: float  # lowest rotating-frame energy since burnout (inf while powered) [J/kg]
+    mstate: object = None  # the model's own state (``FlightModel.initial_state``), or None
+    captured: tuple = ()  # per ``FlightModel.capture_times``: (reached, 6-tuple state there)
 
 
 def max_steps(cfg, step_scale=1.0):
@@ -345,6 +347,11 @@ def _time_scale_step(t, cur, aux, m, fraction, model, y, dy):
     dens = jnp.abs(lax.stop_gradient(cur.hdot) * drho) / jnp.where(rho > 0, rho, 1.0)
     burn = lax.stop_gradient(m.mass_rate_kgps) / mass
     f_drag, f_dens, f_burn = STEP_FRACTIONS
+    canopy = getattr(m, "canopy", None)
+    if canopy is not None:  # settled under a canopy: quasi-steady, steps from RK4's stability
+        half, t_full = (lax.stop_gradient(v) for v in canopy)
+        settled = (half > 0) & (lam * (t - t_full) > canopies.CANOPY_SETTLE)
+        f_drag = jnp.where(settled, canopies.CANOPY_STEP_FRACTION, f_drag)
     drag_4 = jnp.sqrt(jnp.sqrt(0.5 * lam * u))  # D^(1/4)
     # the floor's rate: the Glenn fit's at this height and climb rate (flying the Glenn fit, its
     # own rate, already at hand)
@@ -440,6 +447,10 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     """
     active = c.status == FLYING
     model = cfg.model
+    mstate = c.mstate
+    if mstate is not None:  # the model's state at the step's start (a canopy's trigger)
+        mstate = fm.advance_state(mstate, c.t, c.pieces, _climb_rate(c, model))
+        fm = fm.bind(mstate)
     events = _events(fm, cfg)
     # Capture the burnout state one iteration late, so the select reads only carry values.
     burnout_y = _captured_burnout(c)
@@ -537,7 +548,33 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
         burn_pending=active & burn,
         energy_min=(c.energy_min if fm.wind else sel(
             jnp.where(coasting, jnp.minimum(c.energy_min, energy), jnp.inf), c.energy_min)),
+        mstate=None if mstate is None else jax.tree_util.tree_map(sel, mstate, c.mstate),
+        captured=_capture(c, fm, active, t_new, y_new),
     )
+
+
+def _climb_rate(c, model):
+    """The height rate at a step's start, nudged by the last step's aim at h' = 0 (as the CLIMB
+    events' pieces are: ``locate.at_start``), gradient-stopped."""
+    x, yy, z, vx, vy, vz = (lax.stop_gradient(v) for v in c.y)
+    if model.earth == "wgs84":
+        zero = 0.0 * x
+        _, hdot, _ = geodesy.height_derivatives((x, yy, z), (vx, vy, vz), (zero,) * 3, steps=1)
+    else:
+        hdot = (x * vx + yy * vy + z * vz) / jnp.sqrt(x * x + yy * yy + z * z)
+    if CLIMB in c.aim:
+        hdot = hdot + c.aim[CLIMB].astype(hdot.dtype) * locate.CLIMB_TOL_MPS
+    return hdot
+
+
+def _capture(c, fm, active, t_new, y_new):
+    """``Carry.captured`` after a step to ``t_new``: the state of the step that reached each
+    capture time (every one is a schedule time, so that step ends on it)."""
+    out = []
+    for t_cap, (got, y_cap) in zip(fm.capture_times(), c.captured):
+        hit = active & ~got & (t_new >= t_cap)
+        out.append((got | hit, tuple(jnp.where(hit, a, b) for a, b in zip(y_new, y_cap))))
+    return tuple(out)
 
 
 def _mach_derivatives(c, k1, aux, cur, m, fm, smooth_last):
@@ -552,12 +589,13 @@ def _mach_derivatives(c, k1, aux, cur, m, fm, smooth_last):
     return mach0, mdot, mddot
 
 
-def initial_carry(y0, fm, cfg):
-    """Carry at lift-off for the ECI state ``y0`` (6-tuple)."""
+def initial_carry(y0, fm, cfg, t0=None):
+    """Carry at lift-off (or at ``t0``, a body's separation) for the ECI state ``y0``
+    (6-tuple)."""
     model = cfg.model
     dtype = jnp.result_type(*y0)
     y0 = tuple(jnp.asarray(v, dtype) for v in y0)
-    t0 = jnp.zeros((), dtype)
+    t0 = jnp.zeros((), dtype) if t0 is None else jnp.asarray(t0, dtype)
     h0 = _height(y0, model)
     events = fm.events
     pieces = [e.piece_of(h0) if e.on == HEIGHT and e.piece_of is not None else None
@@ -579,11 +617,12 @@ def initial_carry(y0, fm, cfg):
                  n_steps=jnp.asarray(0, jnp.int32), smooth=smooth,
                  aims=jnp.asarray(0, jnp.int32), prev=p0, ext=ext,
                  burnout_y=y0, burn_pending=jnp.asarray(False),
-                 energy_min=jnp.asarray(jnp.inf, dtype))
+                 energy_min=jnp.asarray(jnp.inf, dtype), mstate=fm.initial_state(),
+                 captured=tuple((jnp.asarray(False), y0) for _ in fm.capture_times()))
 
 
 def run(y0, ph, cfg, *, early_exit=True, history=False, n_max=None, extrema=True,
-        step_scale=1.0, stage_loop=False, fm=None):
+        step_scale=1.0, stage_loop=False, fm=None, t0=None, alive=None):
     """Integrate to impact or the horizon.
 
     Args:
@@ -593,28 +632,33 @@ def run(y0, ph, cfg, *, early_exit=True, history=False, n_max=None, extrema=True
       early_exit: stop as soon as the flight (under vmap: every flight) has ended, in blocks of
         ``BLOCK_STEPS`` (a ``while_loop``; forward-mode differentiable). False runs the full
         static length in ``lax.scan``, which reverse mode (``jax.grad``) needs.
-      history: also return per-step (t, y, pieces, powered, status, n_steps) arrays of
-        length ``n_max``: the state after each step, the carried pieces (``Carry.pieces``), and
-        whether that step was powered.
+      history: also return per-step (t, y, pieces, powered, status, n_steps, mstate) arrays of
+        length ``n_max``: the state after each step, the carried pieces (``Carry.pieces``),
+        whether that step was powered, and the model's state it flew in (``Carry.mstate``).
       n_max: static number of iterations; default ``max_steps(cfg)``.
       extrema: track the maxima (see ``step``).
       stage_loop: the RK4 stages as a rolled loop (see ``step``): the same results, cheaper
         forward-mode derivatives, a dearer plain flight.
       fm: the flight's model with its events (default ``FlightModel(ph, cfg.model)``; a
         subclass may declare more events).
+      t0: the start time (default 0: lift-off; a spent stage's separation).
+      alive: None, or a bool: False starts the flight as already ended (a body that never
+        separated; its status then reads STEP_LIMIT and its values are not to be used).
     Returns:
       (final Carry, history or None).
     """
     n_max = max_steps(cfg) if n_max is None else int(n_max)
     fm = flight_model(ph, cfg.model) if fm is None else fm
-    c0 = initial_carry(y0, fm, cfg)
+    c0 = initial_carry(y0, fm, cfg, t0)
+    if alive is not None:
+        c0 = c0._replace(status=jnp.where(alive, FLYING, STEP_LIMIT).astype(jnp.int32))
 
     def body(c, _):
         was_powered = fm.powered(c.t)
         c = step(c, fm, cfg, extrema, step_scale, stage_loop)
         out = None
         if history:
-            out = (c.t, c.y, c.pieces, was_powered, c.status, c.n_steps)
+            out = (c.t, c.y, c.pieces, was_powered, c.status, c.n_steps, c.mstate)
         return c, out
 
     if history or not early_exit:
@@ -642,6 +686,7 @@ def finish(c, ph, cfg, extrema=True, step_scale=1.0, fm=None):
     """
     model = cfg.model
     fm = flight_model(ph, model) if fm is None else fm
+    fm = fm.bind(c.mstate)
     powered = fm.powered(c.t)
     k1, aux = fm.rhs(c.t, c.y, fm.mode(c.pieces, powered, c.t))
     cur, _ = _point(c.t, c.y, k1, aux, model)
