@@ -337,24 +337,70 @@ def _along(fm, ti, yi, pieces, pi):
             u / dynamics.speed_of_sound_mps(aux.temperature_k, fm.model), aux.half_cd_area_m2)
 
 
-@partial(jax.jit, static_argnames=("cfg", "n_max"))
-def _history(p, cfg, n_max):
+def _history_arrays(y0, ph, fm, cfg, n_max, t0=0.0, alive=None):
+    """One flight's per-step arrays from ``y0`` at ``t0`` (see ``fly_history``)."""
     model = cfg.model
-    ph = flight_physics(p, model)
-    y0 = initial_state(p, model)
-    c, hist = integrator.run(y0, ph, cfg, history=True, n_max=n_max)
-    c_fin, t_land, r_land, v_land = integrator.finish(c, ph, cfg)
+    c, hist = integrator.run(y0, ph, cfg, history=True, n_max=n_max, fm=fm,
+                             t0=None if alive is None else t0, alive=alive)
+    c_fin, t_land, r_land, v_land = integrator.finish(c, ph, cfg, fm=fm)
     t, y, pieces, powered, status, n_steps, mstates = hist
-    fm = dynamics.flight_model(ph, model)
     along = jax.vmap(lambda ti, yi, pc, pi, ms: _along(fm.bind(ms), ti, yi, pc, pi))(
         t, y, pieces, powered, mstates)
     alt0 = integrator._height(y0, model)
     pieces0 = tuple(e.piece_of(alt0) if e.piece_of is not None else None for e in fm.events)
-    along0 = _along(fm, 0.0, y0, pieces0, True)
+    along0 = _along(fm, t0, y0, pieces0, alive is None)
     layer = pieces[fm.index["atmosphere"]]
     alt_end = integrator._height(tuple(r_land) + tuple(v_land), model)
     return (t, y, layer, powered, n_steps, along, y0, along0,
             t_land, jnp.stack(r_land), jnp.stack(v_land), c_fin.n_steps, alt_end)
+
+
+@partial(jax.jit, static_argnames=("cfg", "n_max"))
+def _history(p, cfg, n_max):
+    model = cfg.model
+    ph = flight_physics(p, model)
+    return _history_arrays(initial_state(p, model), ph, dynamics.flight_model(ph, model), cfg,
+                           n_max)
+
+
+@partial(jax.jit, static_argnames=("cfg", "n_max"))
+def _body_histories(p, cfg, n_max):
+    """Each spent stage's history arrays (bottom first), after the main flight to its
+    separations, and whether it separated."""
+    model = cfg.model
+    ph = flight_physics(p, model)
+    fm = dynamics.flight_model(ph, model)
+    c, _ = integrator.run(initial_state(p, model), ph, cfg, n_max=n_max, fm=fm)
+    out = []
+    for b in range(1, len(dynamics.body_names(model))):
+        bph, bmodel = dynamics.spent_physics(p, model, ph, b)
+        got, y_sep = c.captured[b - 1]
+        t_sep = ph.veh.separation_s[b - 1]
+        out.append((got, t_sep, _history_arrays(y_sep, bph, dynamics.flight_model(bph, bmodel),
+                                                cfg._replace(model=bmodel), n_max, t0=t_sep,
+                                                alive=got)))
+    return tuple(out)
+
+
+def _as_history(arrays, p, cfg, area_m2, t0=0.0):
+    (t, y, layer, powered, n_steps, along, y0, along0, t_land, r_land, v_land, n_done,
+     alt_end) = arrays
+    n = int(n_done)
+    t = np.concatenate([[t0], t[:n - 1], [t_land]])
+    r = np.concatenate([np.array(y0[:3])[None], np.stack(y[:3], -1)[:n - 1], r_land[None]])
+    v = np.concatenate([np.array(y0[3:])[None], np.stack(y[3:], -1)[:n - 1], v_land[None]])
+    layer = np.concatenate([[layer[0]], layer[:n]])
+    powered = np.concatenate([[t0 == 0.0], powered[:n]])
+    # each quantity at launch, at every step end, the last one moved onto the landing point's
+    # height (0 after a landing) for the altitude
+    alt, q, rho, u, mach, half_cda = (np.concatenate([[a0], a[:n]])
+                                      for a0, a in zip(along0, along))
+    if cfg.model.earth == "sphere":  # as the seed's history always had it
+        alt_end = float(np.linalg.norm(r_land)) - R_EARTH_M
+    alt = np.concatenate([alt[:n], [float(alt_end)]])
+    theta = np.asarray(p.gmst0_deg) * np.pi / 180 + OMEGA_EARTH_RAD_S * t
+    cd = 2.0 * half_cda / float(area_m2)
+    return FlightHistory(t, r, v, layer, powered, alt, q, theta, rho, u, mach, cd)
 
 
 def fly_history(p, cfg=SolverConfig(), n_max=None):
@@ -365,24 +411,23 @@ def fly_history(p, cfg=SolverConfig(), n_max=None):
     """
     p = as_params(p)
     n_max = integrator.max_steps(cfg) if n_max is None else n_max
-    (t, y, layer, powered, n_steps, along, y0, along0, t_land, r_land, v_land, n_done,
-     alt_end) = jax.device_get(_history(p, cfg, n_max))
-    n = int(n_done)
-    t = np.concatenate([[0.0], t[:n - 1], [t_land]])
-    r = np.concatenate([np.array(y0[:3])[None], np.stack(y[:3], -1)[:n - 1], r_land[None]])
-    v = np.concatenate([np.array(y0[3:])[None], np.stack(y[3:], -1)[:n - 1], v_land[None]])
-    layer = np.concatenate([[layer[0]], layer[:n]])
-    powered = np.concatenate([[True], powered[:n]])
-    # each quantity at launch, at every step end, the last one moved onto the landing point's
-    # height (0 after a landing) for the altitude
-    alt, q, rho, u, mach, half_cda = (np.concatenate([[a0], a[:n]])
-                                      for a0, a in zip(along0, along))
-    if cfg.model.earth == "sphere":  # as the seed's history always had it
-        alt_end = float(np.linalg.norm(r_land)) - R_EARTH_M
-    alt = np.concatenate([alt[:n], [float(alt_end)]])
-    theta = np.asarray(p.gmst0_deg) * np.pi / 180 + OMEGA_EARTH_RAD_S * t
-    cd = 2.0 * half_cda / float(p.reference_area_m2)
-    return FlightHistory(t, r, v, layer, powered, alt, q, theta, rho, u, mach, cd)
+    return _as_history(jax.device_get(_history(p, cfg, n_max)), p, cfg, p.reference_area_m2)
+
+
+def fly_body_histories(p, cfg=SolverConfig(), n_max=None):
+    """Every spent stage's history from its separation to its impact (bottom first, as
+    ``FlightSummary.bodies[1:]``): a ``FlightHistory`` each (its cd over its spent reference
+    area), or None for a stage the flight never separated. () without spent stages."""
+    if len(dynamics.body_names(cfg.model)) < 2:
+        return ()
+    p = as_params(p)
+    n_max = integrator.max_steps(cfg) if n_max is None else n_max
+    out = []
+    names = dynamics.body_names(cfg.model)[1:]
+    for name, (got, t_sep, arrays) in zip(names, jax.device_get(_body_histories(p, cfg, n_max))):
+        area = np.asarray(p.stage_spent_reference_area_m2)[cfg.model.stage_names.index(name)]
+        out.append(_as_history(arrays, p, cfg, area, float(t_sep)) if bool(got) else None)
+    return tuple(out)
 
 
 def status_name(code):
@@ -407,5 +452,5 @@ def summary_outputs(s, outputs):
 
 __all__ = ["FlightSummary", "FlightHistory", "ErrorEstimate", "ACCURACY_GOALS", "fly", "fly_jit",
            "fly_with_estimate", "fly_with_estimate_jit", "fly_batch", "fly_history",
-           "initial_state", "landing_in_frame", "batch_axes", "as_params", "status_name",
-           "summary_outputs"]
+           "fly_body_histories", "initial_state", "landing_in_frame", "batch_axes", "as_params",
+           "status_name", "summary_outputs"]
