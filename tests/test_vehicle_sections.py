@@ -179,7 +179,8 @@ BAD = [
     ((("payload",), None), "[[stage]] needs a [payload] section"),
     ((("vehicle",), {"cd": 0.3}), "[[stage]] and [vehicle] both"),
     ((("aerodynamics",), {"mach": [0, 1], "cd": [0.3, 0.4]}), "[aerodynamics] cannot be given"),
-    ((("parachute",), [{"name": "drogue"}]), "[[parachute]] is not supported yet"),
+    ((("parachute",), [{"name": "drogue"}]), '[[parachute]] "drogue" needs body (one of payload, '
+                                              'booster, sustainer'),
     # ranges
     ((("stage", 0, "dry_mass_kg"), -1.0), '"booster" dry_mass_kg = -1 must be >= 0'),
     ((("stage", 0, "propellant_mass_kg"), 0.0), "propellant_mass_kg = 0 must be > 0"),
@@ -522,7 +523,7 @@ CLI_BAD = [
     ('[[stage]]\nname = "a"\ndry_mass_kg = 1\nreference_area_m2 = 0.1\ncd = 0.3\n'
      'motor_file = "m.eng"\n[payload]\nmass_kg = 1\n', "m.eng: line 3: thrust = -2 N"),
     ('[[stage]]\nname = "a"\n[payload]\nmass_kg = 1\n', '"a" needs dry_mass_kg'),
-    ("[[parachute]]\nname = \"drogue\"\n", "[[parachute]] is not supported yet"),
+    ("[[parachute]]\nname = \"drogue\"\n", '[[parachute]] "drogue" needs cd_area_m2'),
     ('[dispersion]\nstage.a.cd = 0.1\n', "stage.a.cd must be quoted"),
     ("[launch]\nrail_length_m = -3\n", "rail_length_m = -3"),
 ]
@@ -569,10 +570,10 @@ def test_pad_vehicle_leaves_for_batches():
 
 
 def test_the_features_the_kernel_flies(monkeypatch):
-    """Every feature flies (each checked against the reference); one not in KERNEL_FLIES is
-    refused in one line."""
+    """Every feature flies (each checked against the reference) but the parachutes until the
+    kernel flies them; one not in KERNEL_FLIES is refused in one line."""
     monkeypatch.undo()  # the module's own value, not the autouse fixture's
-    assert vehicle_sections.KERNEL_FLIES == frozenset(vehicle_sections.FEATURES)
+    assert frozenset(vehicle_sections.FEATURES) - vehicle_sections.KERNEL_FLIES <= {"parachutes"}
     monkeypatch.setattr(vehicle_sections, "KERNEL_FLIES",
                         frozenset({"stages", "guidance", "ground_height"}))
     d = two_stage()

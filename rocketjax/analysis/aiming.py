@@ -85,14 +85,14 @@ def _mean_en(lat, lon, w, target):
 def _batch_mean(x, base, cols, offsets, valid, target, names, cfg):
     """(residual (2,), its Jacobian (2, 2) wrt (az, el), landed mask, mean lat, lon, per-sample
     lat, lon) of the samples flown at the aim ``x``."""
-    stage_names = cfg.model.stage_names
-    axes = batch_axes(tuple({input_leaf(n, stage_names)[0] for n in names}))
+    model = cfg.model  # resolves the stages' and canopies' input names
+    axes = batch_axes(tuple({input_leaf(n, model)[0] for n in names}))
 
     def per_sample(aim):
         vals = dict(zip(names, cols))
         vals["azimuth_deg"] = aim[0] + offsets[0]
         vals["elevation_deg"] = aim[1] + offsets[1]
-        p, _ = with_inputs(base, vals, stage_names)
+        p, _ = with_inputs(base, vals, model)
         s = jax.vmap(partial(fly, cfg=cfg, extrema=False, stage_loop=True), in_axes=(axes,))(p)
         return s
 
@@ -137,7 +137,7 @@ def robust_aim(scenario, target_lat_deg: float, target_lon_deg: float, n_samples
     off = np.stack([np.asarray(draws.get(k, np.full(n_samples, getattr(base, k)))) -
                     getattr(base, k) for k in AIMED_KEYS])
     names = tuple(sorted(set(names_all) - set(AIMED_KEYS)) + list(AIMED_KEYS))
-    cols = tuple(np.where(valid, draws[k], input_value(base, k, scenario.stage_names))
+    cols = tuple(np.where(valid, draws[k], input_value(base, k, scenario.solver.model))
                  if k in draws else np.full(n_samples, getattr(base, k)) for k in names[:-2])
     b = as_params(base)
     target = jnp.asarray([target_lat_deg, target_lon_deg], jnp.float64)

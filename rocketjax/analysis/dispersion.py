@@ -12,6 +12,7 @@ status ``INVALID_INPUT``. The model: docs/numerics.md, "Monte Carlo draws".
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from functools import cache
 
@@ -85,7 +86,7 @@ def _spec_arrays(spec: DispersionSpec, base: FlightParams):
     loc, scale = [], []
     for e in spec.entries:
         if e.kind == "normal":
-            loc.append(input_value(base, e.name, spec.stage_names))
+            loc.append(input_value(base, e.name, spec.stage_names, spec.parachute_names))
             scale.append(float(e.sigma))
         else:
             loc.append(float(e.low))
@@ -206,7 +207,8 @@ def input_mean(spec: DispersionSpec, base: FlightParams) -> dict[str, float]:
     """The mean of each dispersed input: the nominal value (normal) or the midpoint (uniform).
     An ensemble member (kind "member") has no mean: linear-covariance results fly member 0 and
     leave it out (``linear_entries``)."""
-    return {e.name: input_value(base, e.name, spec.stage_names) if e.kind == "normal"
+    names = (spec.stage_names, spec.parachute_names)
+    return {e.name: input_value(base, e.name, *names) if e.kind == "normal"
             else 0.5 * (float(e.low) + float(e.high)) for e in linear_entries(spec).entries}
 
 
@@ -215,9 +217,8 @@ def linear_entries(spec: DispersionSpec) -> DispersionSpec:
     (a member index has no derivative; those results fly member 0)."""
     keep = tuple(e for e in spec.entries if e.kind != "member")
     names = {e.name for e in keep}
-    return DispersionSpec(entries=keep, correlation=tuple(
-        c for c in spec.correlation if c[0] in names and c[1] in names),
-        stage_names=spec.stage_names)
+    return dataclasses.replace(spec, entries=keep, correlation=tuple(
+        c for c in spec.correlation if c[0] in names and c[1] in names))
 
 
 def copula_correlation(kind_a: str, kind_b: str, rho: float) -> float:

@@ -144,7 +144,7 @@ def budget_summary(lc: LandingCovariance) -> dict:
 @cache
 def _landing_jacobian_fn(names: tuple, cfg: SolverConfig):
     def f(x, base):
-        p, _ = with_inputs(base, {k: x[i] for i, k in enumerate(names)}, cfg.model.stage_names)
+        p, _ = with_inputs(base, {k: x[i] for i, k in enumerate(names)}, cfg.model)
         s = fly(p, cfg, early_exit=True, stage_loop=True)
         return jnp.stack([s.landing_lat_deg, s.landing_lon_deg]), s
 
@@ -177,7 +177,7 @@ def linear_footprint(scenario, cfg: SolverConfig | None = None) -> dict:
             f" ({', '.join(excluded)} left out)" if excluded else ""),
             "excluded_inputs": excluded}
     mean = dispersion.input_mean(spec, scenario.params())
-    base = as_params(with_inputs(scenario.params(), mean, scenario.stage_names)[0])
+    base = as_params(with_inputs(scenario.params(), mean, scenario.solver.model)[0])
     x0 = jnp.array([mean[k] for k in names], jnp.float64)
     t0 = time.perf_counter()
     jac, s = _landing_jacobian_fn(tuple(names), cfg)(x0, base)

@@ -129,7 +129,7 @@ def _kernel(base, vals, names, cfg):
     lane, as in ``flight.fly_with_estimate``."""
     *cols, scale = vals
     # a stage's input ("stage.NAME.KEY") sets its column of the whole stage_* leaf
-    p, fields = with_inputs(base, dict(zip(names, cols)), cfg.model.stage_names)
+    p, fields = with_inputs(base, dict(zip(names, cols)), cfg.model)
     n_max = max_steps(cfg, 0.5)
 
     def one(q, sc):
@@ -394,7 +394,7 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
     n_chunks = -(-n // chunk) if n else 0
     order = list(range(n_chunks)) if indices is None else [int(i) for i in indices]
     base = FlightParams(*(np.asarray(v, np.float64) for v in base))
-    base_vals = {k: input_value(base, k, cfg.model.stage_names) for k in names}
+    base_vals = {k: input_value(base, k, cfg.model) for k in names}
 
     t_loop = time.perf_counter()
     compile_s = 0.0

@@ -121,14 +121,14 @@ def combine(x, rest, inputs, stage_names=()):
 
 def _fn(x, rest, inputs, outputs, cfg, early_exit, n_max):
     # forward mode (early_exit) flies the rolled RK4 stages: cheaper tangents, the same flight
-    s = fly(combine(x, rest, inputs, cfg.model.stage_names), cfg, early_exit=early_exit,
+    s = fly(combine(x, rest, inputs, cfg.model), cfg, early_exit=early_exit,
             n_max=n_max, stage_loop=early_exit)
     return summary_outputs(s, outputs)
 
 
 @partial(jax.jit, static_argnames=("inputs", "outputs", "cfg", "mode", "n_max"))
 def _jacobian(p, inputs, outputs, cfg, mode, n_max):
-    x, rest = split(p, inputs, cfg.model.stage_names)
+    x, rest = split(p, inputs, cfg.model)
     if mode == "fwd":
         f = partial(_fn, rest=rest, inputs=inputs, outputs=outputs, cfg=cfg, early_exit=True,
                     n_max=n_max)
@@ -148,11 +148,11 @@ def _batch_jacobian(p, names, wrt, outputs, cfg):
     """(n, len(outputs), len(wrt)) Jacobians of the flights ``p`` (leaves ``names`` are (n,))."""
     extrema = any(o in _EXTREMA_OUTPUTS for o in outputs)
 
-    stage_names = cfg.model.stage_names
+    model = cfg.model  # resolves the stages' and canopies' input names
 
     def flights(xs):  # the (n,) values of ``wrt`` -> ((n, len(outputs)), status (n,))
-        q, _ = with_inputs(p, dict(zip(wrt, xs)), stage_names)
-        fields = {input_leaf(k, stage_names)[0] for k in names}
+        q, _ = with_inputs(p, dict(zip(wrt, xs)), model)
+        fields = {input_leaf(k, model)[0] for k in names}
         axes = FlightParams(*(0 if f in fields else None for f in FlightParams._fields))
 
         def one(qq):
@@ -161,7 +161,7 @@ def _batch_jacobian(p, names, wrt, outputs, cfg):
 
         return jax.vmap(one, in_axes=(axes,))(q)
 
-    xs = tuple(_leaf_value(p, f, stage_names) for f in wrt)
+    xs = tuple(_leaf_value(p, f, model) for f in wrt)
 
     def push(e):  # e: one-hot (len(wrt),); tangent of every flight along its own input
         # Only the ``wrt`` leaves carry tangents: the other parameters stay constants, so no
@@ -205,7 +205,7 @@ def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
       step_limit).
     """
     wrt, outputs = tuple(wrt), tuple(outputs)
-    _check_names(wrt, outputs, cfg.model.stage_names)
+    _check_names(wrt, outputs, cfg.model)
     missing = [k for k in wrt if k not in batched]
     if missing:
         raise ValueError(f"batch_jacobian: every input in wrt must be batched; missing {missing}")
@@ -221,11 +221,11 @@ def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
         return np.zeros((0, len(outputs), len(wrt)))
     devices = list(devices or jax.devices())
 
-    stage_names = cfg.model.stage_names
+    model = cfg.model  # resolves the stages' and canopies' input names
 
     def make():
         def f(base, cols):
-            q, _ = with_inputs(base, dict(zip(names, cols)), stage_names)
+            q, _ = with_inputs(base, dict(zip(names, cols)), model)
             return _batch_jacobian(q, names, wrt, outputs, cfg)
         return f
 
@@ -233,7 +233,7 @@ def batch_jacobian(base, batched, wrt=("azimuth_deg", "elevation_deg"),
                          block_size(n, len(devices)), devices)
     base_host = FlightParams(*(np.float64(v) for v in base))
     return fn(base_host, tuple(vals[k] for k in names),
-              fill=tuple(input_value(base_host, k, stage_names) for k in names))
+              fill=tuple(input_value(base_host, k, model) for k in names))
 
 
 def reverse_steps(n_steps: int) -> int:
@@ -260,7 +260,7 @@ def jacobian(params, cfg=SolverConfig(), inputs=INPUTS, outputs=OUTPUTS, mode="f
       (len(outputs), len(inputs)) float64 array: d output / d input in the named units.
     """
     inputs, outputs = tuple(inputs), tuple(outputs)
-    _check_names(inputs, outputs, cfg.model.stage_names)
+    _check_names(inputs, outputs, cfg.model)
     if mode not in ("fwd", "rev"):
         raise ValueError(f"mode must be 'fwd' or 'rev', got {mode!r}")
     p = as_params(params)

@@ -46,12 +46,19 @@ STAGE_LEAF_KEYS = ("dry_mass_kg", "propellant_mass_kg", "cd", "cd_scale", "refer
                    "nozzle_exit_area_m2", "reference_pressure_pa", "ignition_delay_s",
                    "separation_delay_s", "spent_cd", "spent_reference_area_m2",
                    "casualty_area_m2", "impact_height_m")
+# [[parachute]]: one entry per canopy, in file order.
+PARACHUTE_LEAF_KEYS = ("cd_area_m2", "lag_s", "trigger_value")
+# A canopy's inputs by name ("parachute.NAME.KEY"); its trigger value is not one.
+PARACHUTE_INPUT_KEYS = ("cd_area_m2", "lag_s")
+# ModelConfig.parachutes triggers: "apogee", { altitude_m }, { after_s }, { after_burnout_s }.
+PARACHUTE_TRIGGERS = ("apogee", "altitude", "after", "after_burnout")
 VEHICLE_SECTION_KEYS = (tuple("stage_" + k for k in STAGE_LEAF_KEYS)
                         + ("payload_mass_kg", "payload_cd", "payload_reference_area_m2",
                            "payload_casualty_area_m2", "payload_impact_height_m",
                            "guidance_time_s", "guidance_elevation_deg", "guidance_azimuth_deg",
                            "guidance_azimuth_ref_deg", "guidance_elevation_ref_deg",
-                           "rail_length_m", "ground_height_m"))
+                           "rail_length_m", "ground_height_m")
+                        + tuple("parachute_" + k for k in PARACHUTE_LEAF_KEYS))
 
 # The seed report's example (Appendix A.9): the embedded default scenario.
 SEED_VEHICLE = {
@@ -140,6 +147,12 @@ class FlightParams(NamedTuple):
     guidance_elevation_ref_deg: float = 0.0  # the scenario's launch elevation [deg]
     rail_length_m: float = 0.0  # used with ModelConfig.rail [m]
     ground_height_m: float = 0.0  # impacts where a body descends through it (not "seed") [m]
+    # [[parachute]]: C canopies in file order (ModelConfig.parachutes: name, body, trigger).
+    parachute_cd_area_m2: tuple = ()  # (C,) Cd x S of the canopy, > 0 [m^2]
+    parachute_lag_s: tuple = ()  # (C,) from the trigger to full drag, >= 0 [s]
+    # (C,) the trigger's value: altitude_m above ground_height_m [m], after_s from the body's
+    # arming [s], after_burnout_s from the burnout of the body's own stage [s]; 0 for "apogee"
+    parachute_trigger_value: tuple = ()
 
 
 def host_params(p):
@@ -172,6 +185,9 @@ class ModelConfig(NamedTuple):
     rail: bool = False  # [launch] rail_length_m given
     pressure_thrust: bool = False  # some stage has nozzle_exit_area_m2 > 0
     stage_names: tuple = ()  # bottom first ("vehicle" in mode "vehicle"): resolves input names
+    # [[parachute]] in file order: (name, body, trigger) with body "payload" or a separating
+    # stage's name and trigger one of PARACHUTE_TRIGGERS (the values are leaves)
+    parachutes: tuple = ()
 
 
 class SolverConfig(NamedTuple):
@@ -205,27 +221,68 @@ assert FlightParams._fields[-len(VEHICLE_SECTION_KEYS):] == VEHICLE_SECTION_KEYS
 # --------------------------------------------------------------------------------------------
 
 
-def input_leaf(name: str, stage_names=()) -> tuple[str, int | None]:
-    """The ``FlightParams`` field of an input name and, for a stage's input, the stage's index:
-    ``"stage.NAME.KEY"`` -> (``"stage_KEY"``, i), ``"payload.KEY"`` -> (``"payload_KEY"``,
-    None), any other name (a field) -> (it, None).
+def parachute_names(model) -> tuple[str, ...]:
+    """The canopies' names of a ``ModelConfig``, in file order."""
+    return tuple(c[0] for c in model.parachutes)
+
+
+def body_names(model) -> tuple[str, ...]:
+    """The bodies that fly to impact: ``("payload",)`` then each separating stage's name, bottom
+    first (stage i separates iff i < S - 1 or ``model.last_stage_separates``); mode "vehicle":
+    ``("payload",)``; the seed's model: ``()``."""
+    if model.vehicle == "seed":
+        return ()
+    if model.vehicle != "stages":
+        return ("payload",)
+    names = tuple(model.stage_names)
+    n = len(names)
+    return ("payload",) + tuple(s for i, s in enumerate(names)
+                                if i < n - 1 or model.last_stage_separates)
+
+
+def _input_names(stage_names, chutes) -> tuple[tuple, tuple]:
+    """(stage names, parachute names): from a ``ModelConfig`` in place of ``stage_names``, else as
+    given."""
+    if isinstance(stage_names, ModelConfig):
+        return tuple(stage_names.stage_names), parachute_names(stage_names)
+    return tuple(stage_names), tuple(chutes)
+
+
+def input_leaf(name: str, stage_names=(), parachute_names=()) -> tuple[str, int | None]:
+    """The ``FlightParams`` field of an input name and, for a stage's or a canopy's input, its
+    index: ``"stage.NAME.KEY"`` -> (``"stage_KEY"``, i), ``"parachute.NAME.KEY"`` (KEY
+    ``cd_area_m2`` or ``lag_s``) -> (``"parachute_KEY"``, j), ``"payload.KEY"`` ->
+    (``"payload_KEY"``, None), any other name (a field) -> (it, None).
+
+    ``stage_names`` may instead be a ``ModelConfig``: its stages and canopies resolve the names.
 
     Raises:
-        KeyError: a stage name not in ``stage_names``.
+        KeyError: a stage name not in ``stage_names``, a canopy name not in
+            ``parachute_names``, or a canopy key that is not an input.
     """
+    stages, chutes = _input_names(stage_names, parachute_names)
     parts = name.split(".")
     if len(parts) == 3 and parts[0] == "stage":
-        if parts[1] not in stage_names:
-            raise KeyError(f"no stage named {parts[1]!r} (stages: {', '.join(stage_names)})")
-        return "stage_" + parts[2], tuple(stage_names).index(parts[1])
+        if parts[1] not in stages:
+            raise KeyError(f"no stage named {parts[1]!r} (stages: {', '.join(stages)})")
+        return "stage_" + parts[2], stages.index(parts[1])
+    if len(parts) == 3 and parts[0] == "parachute":
+        if parts[1] not in chutes:
+            raise KeyError(f"no parachute named {parts[1]!r} (parachutes: "
+                           f"{', '.join(chutes)})")
+        if parts[2] not in PARACHUTE_INPUT_KEYS:
+            raise KeyError(f"{name!r}: a parachute's inputs are "
+                           f"{', '.join(PARACHUTE_INPUT_KEYS)}")
+        return "parachute_" + parts[2], chutes.index(parts[1])
     if len(parts) == 2 and parts[0] == "payload":
         return "payload_" + parts[1], None
     return name, None
 
 
-def input_value(p, name: str, stage_names=()) -> float:
-    """The host value (a float) of the input ``name`` in ``FlightParams`` ``p``."""
-    leaf, index = input_leaf(name, stage_names)
+def input_value(p, name: str, stage_names=(), parachute_names=()) -> float:
+    """The host value (a float) of the input ``name`` in ``FlightParams`` ``p`` (names resolved
+    as by :func:`input_leaf`)."""
+    leaf, index = input_leaf(name, stage_names, parachute_names)
     value = np.asarray(getattr(p, leaf), np.float64)
     return float(value if index is None else value[..., index])
 

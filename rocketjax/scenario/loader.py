@@ -186,10 +186,22 @@ class Scenario:
         vehicle sections, ``()`` for the seed's model."""
         return () if self.vehicle_spec is None else self.vehicle_spec.stage_names
 
+    @property
+    def parachute_names(self) -> tuple[str, ...]:
+        """The ``[[parachute]]`` canopies' names, in file order (``()`` without any)."""
+        return () if self.vehicle_spec is None else self.vehicle_spec.parachute_names
+
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        """The bodies flown to impact: ``"payload"`` (the main flight), then each separating
+        stage, bottom first; ``("payload",)`` for a ``[vehicle]`` flown with the vehicle
+        sections, ``()`` for the seed's model."""
+        return () if self.vehicle_spec is None else self.vehicle_spec.body_names
+
     def input_names(self) -> tuple[str, ...]:
         """Every numeric input of the scenario by its name: the ``[launch]`` keys, the
         ``[vehicle]`` keys (without ``[[stage]]``) and the vehicle inputs (``"stage.NAME.KEY"``,
-        ``"payload.KEY"``, ``rail_length_m``)."""
+        ``"payload.KEY"``, ``"parachute.NAME.KEY"``, ``rail_length_m``)."""
         spec = self.vehicle_spec
         out = tuple(LAUNCH_KEYS)
         if spec is None or spec.mode != "stages":
@@ -199,17 +211,19 @@ class Scenario:
         return out
 
     def input_value(self, params: FlightParams, name: str) -> float:
-        """The value of the input ``name`` in ``params`` (a dotted name reads its stage's entry)."""
-        return input_value(params, name, self.stage_names)
+        """The value of the input ``name`` in ``params`` (a dotted name reads its stage's or
+        canopy's entry)."""
+        return input_value(params, name, self.stage_names, self.parachute_names)
 
     def batch_leaves(self, values: Mapping[str, Any], base: FlightParams | None = None) -> dict:
         """``{field: array}`` for ``fly_batch`` from input values by name: a dotted stage input
         becomes its whole ``stage_*`` leaf, (n, S), with the stage's column set (the other
-        columns from ``base``, default :meth:`params`); other names pass through."""
+        columns from ``base``, default :meth:`params`), a canopy's input its ``parachute_*``
+        leaf, (n, C), likewise; other names pass through."""
         base = self.params() if base is None else base
         out: dict[str, Any] = {}
         for name, value in values.items():
-            leaf, index = input_leaf(name, self.stage_names)
+            leaf, index = input_leaf(name, self.stage_names, self.parachute_names)
             if index is None:
                 out[leaf] = value
                 continue
@@ -510,7 +524,8 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
                if "dispersion" in data else None)  # the default dispersion is not checked
     dispersion = _dispersion(source, disp_in, wind, extra_keys, nominal)
     if vspec is not None:
-        dispersion = dataclasses.replace(dispersion, stage_names=vspec.stage_names)
+        dispersion = dataclasses.replace(dispersion, stage_names=vspec.stage_names,
+                                         parachute_names=vspec.parachute_names)
     # in still air any launch speed above 0 is allowed (the seed's rule); the lift-off rule
     # holds where the thrust follows the air-relative velocity at t = 0
     if wind is not None and vehicle_sections.thrust_follows_air_at_launch(vspec):
@@ -533,14 +548,17 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
 
 
 def _replace_vehicle_input(data: dict, key: str, value: float) -> None:
-    """Set a vehicle input (``"stage.NAME.KEY"``, ``"payload.KEY"``, ``rail_length_m``) in a
-    scenario dict (``Scenario.to_dict``). A stage's scales have no key of their own in the file:
-    they are refused here (give them as dispersions or batch values)."""
+    """Set a vehicle input (``"stage.NAME.KEY"``, ``"payload.KEY"``, ``"parachute.NAME.KEY"``,
+    ``rail_length_m``) in a scenario dict (``Scenario.to_dict``). A stage's scales have no key of
+    their own in the file: they are refused here (give them as dispersions or batch values)."""
     parts = key.split(".")
     if key == "rail_length_m":
         data["launch"]["rail_length_m"] = value
     elif parts[0] == "payload":
         data["payload"][parts[1]] = value
+    elif parts[0] == "parachute":
+        table = next(t for t in data["parachute"] if t["name"] == parts[1])
+        table[parts[2]] = value
     else:
         if parts[2] in ("cd_scale", "thrust_scale", "isp_scale"):
             raise ScenarioError("<replace>", f"replace(): {key} is a scale with no scenario key "

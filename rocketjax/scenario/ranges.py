@@ -118,8 +118,8 @@ SCALE_RANGES: Mapping[str, NumericRange] = MappingProxyType(
 DISPERSION_RANGES: Mapping[str, NumericRange] = MappingProxyType(
     {**NUMERIC_RANGES, **SCALE_RANGES})
 
-# The vehicle inputs' ranges for drawn values ("stage.NAME.KEY" by KEY, "payload.KEY",
-# rail_length_m): a sample outside them is invalid_input (docs/scenario.md).
+# The vehicle inputs' ranges for drawn values ("stage.NAME.KEY" and "parachute.NAME.KEY" by
+# KEY, "payload.KEY", rail_length_m): a sample outside them is invalid_input (docs/scenario.md).
 _OPEN = NumericRange(0.0, None, low_closed=False)
 _NONNEG = NumericRange(0.0, None)
 STAGE_DRAWN_RANGES: Mapping[str, NumericRange] = MappingProxyType({
@@ -133,6 +133,10 @@ STAGE_DRAWN_RANGES: Mapping[str, NumericRange] = MappingProxyType({
     "thrust_scale": _OPEN,
     "isp_scale": _OPEN,
 })
+PARACHUTE_DRAWN_RANGES: Mapping[str, NumericRange] = MappingProxyType({
+    "cd_area_m2": _OPEN,
+    "lag_s": _NONNEG,
+})
 OTHER_DRAWN_RANGES: Mapping[str, NumericRange] = MappingProxyType({
     "payload.mass_kg": _NONNEG,
     "payload.cd": NumericRange(0.0, 100.0),
@@ -145,6 +149,8 @@ def vehicle_range(name: str) -> NumericRange | None:
     parts = name.split(".")
     if len(parts) == 3 and parts[0] == "stage":
         return STAGE_DRAWN_RANGES.get(parts[2])
+    if len(parts) == 3 and parts[0] == "parachute":
+        return PARACHUTE_DRAWN_RANGES.get(parts[2])
     return OTHER_DRAWN_RANGES.get(name)
 
 
@@ -228,7 +234,8 @@ class DispersionSpec:
 
     Attributes:
         entries: One entry per dispersed key, in the order of ``params.NUMERIC_KEYS`` (then the
-            vehicle inputs ``"stage.NAME.KEY"``, ``"payload.KEY"``, ``rail_length_m``).
+            vehicle inputs ``"stage.NAME.KEY"``, ``"payload.KEY"``, ``"parachute.NAME.KEY"``,
+            ``rail_length_m``).
         correlation: ``(a, b, rho)`` triples; ``a`` precedes ``b`` in ``entries``, sorted by
             position. Pairs not listed are uncorrelated.
     """
@@ -237,6 +244,8 @@ class DispersionSpec:
     correlation: tuple[tuple[str, str, float], ...] = ()
     # the scenario's stages, bottom first, which resolve "stage.NAME.KEY" entries to leaves
     stage_names: tuple[str, ...] = ()
+    # its canopies, in file order, which resolve "parachute.NAME.KEY" entries
+    parachute_names: tuple[str, ...] = ()
 
     def names(self) -> tuple[str, ...]:
         """The dispersed keys, in ``entries`` order."""

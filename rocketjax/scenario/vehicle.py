@@ -1,17 +1,19 @@
 """The scenario's vehicle sections: ``[[stage]]``, ``[payload]``, ``[guidance]``, ``[launch]
-rail_length_m`` and ``[earth] ground_height_m``, parsed, validated and turned into parameter
-leaves (docs/scenario.md, "Your own vehicle").
+rail_length_m``, ``[earth] ground_height_m`` and ``[[parachute]]``, parsed, validated and turned
+into parameter leaves (docs/scenario.md, "Your own vehicle").
 
 A scenario without any of them keeps the seed's model untouched (``ModelConfig.vehicle`` =
-"seed"). ``[vehicle]`` with ``[guidance]``, a rail or a ground height flies as one non-separating
-stage named ``vehicle`` (mode "vehicle": the leaves stay the ``[vehicle]`` ones). ``[[stage]]``
-(listed bottom first) with ``[payload]`` is mode "stages". Every numeric value becomes a leaf of
-``FlightParams`` (``stage_*`` arrays of one entry per stage, ``payload_*``, ``guidance_*``,
-``rail_length_m``, ``ground_height_m``); the number of stages, their thrust forms and the padded
-table sizes are static ``ModelConfig`` choices.
+"seed"). ``[vehicle]`` with ``[guidance]``, a rail, a ground height or a parachute flies as one
+non-separating stage named ``vehicle`` (mode "vehicle": the leaves stay the ``[vehicle]`` ones;
+its canopies belong to the body ``payload``). ``[[stage]]`` (listed bottom first) with
+``[payload]`` is mode "stages". Every numeric value becomes a leaf of ``FlightParams``
+(``stage_*`` arrays of one entry per stage, ``payload_*``, ``guidance_*``, ``rail_length_m``,
+``ground_height_m``, ``parachute_*`` arrays of one entry per canopy); the number of stages and
+canopies, their thrust forms, bodies and trigger kinds, and the padded table sizes are static
+``ModelConfig`` choices.
 
 Errors raise ``ScenarioError`` with one line naming the ``[section] key`` (``[[stage]] "NAME"
-key`` for a stage), or the motor file and line.
+key`` for a stage, ``[[parachute]] "NAME" key`` for a canopy), or the motor file and line.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from rocketjax.core.params import VEHICLE_KEYS, ModelConfig, input_leaf
+from rocketjax.core.params import PARACHUTE_INPUT_KEYS, VEHICLE_KEYS, ModelConfig, input_leaf
 from rocketjax.scenario import motors as motor_files
 from rocketjax.scenario import sections
 from rocketjax.scenario.errors import ScenarioError
@@ -38,10 +40,13 @@ __all__ = [
     "StageSpec",
     "PayloadSpec",
     "GuidanceSpec",
+    "ParachuteSpec",
     "VehicleSpec",
     "STAGE_KEYS",
+    "PARACHUTE_KEYS",
     "STAGE_DISPERSION_KEYS",
     "PAYLOAD_DISPERSION_KEYS",
+    "PARACHUTE_DISPERSION_KEYS",
     "parse_vehicle_sections",
     "input_leaf",
     "dispersion_range",
@@ -49,7 +54,7 @@ __all__ = [
 
 # The vehicle features the JAX kernel flies (checked against the reference path); a scenario that
 # uses another is refused (one line) after it has been validated. True: all of them.
-FEATURES = ("stages", "guidance", "rail", "ground_height")
+FEATURES = ("stages", "guidance", "rail", "ground_height", "parachutes")
 KERNEL_FLIES = frozenset({"stages", "guidance", "rail", "ground_height"})
 
 NAME_RE = re.compile(r"[a-z0-9_]+")
@@ -62,6 +67,11 @@ STAGE_KEYS = ("name", "dry_mass_kg", "propellant_mass_kg", "cd", "reference_area
               "spent_reference_area_m2", "casualty_area_m2", "impact_height_m")
 PAYLOAD_KEYS = ("mass_kg", "cd", "reference_area_m2", "casualty_area_m2", "impact_height_m")
 GUIDANCE_KEYS = ("time_s", "elevation_deg", "azimuth_deg")
+PARACHUTE_KEYS = ("name", "body", "cd_area_m2", "trigger", "lag_s")
+# trigger = "apogee" | { KEY = value }: the table's key and the trigger kind it gives
+# (ModelConfig.parachutes; params.PARACHUTE_TRIGGERS)
+PARACHUTE_TRIGGER_KEYS = {"altitude_m": "altitude", "after_s": "after",
+                          "after_burnout_s": "after_burnout"}
 HEIGHT_RANGE = NumericRange(-12000.0, 12000.0)
 STANDARD_PRESSURE_PA = 101325.0  # default reference pressure with a motor file (static tests)
 PROPELLANT_AGREEMENT = 0.01  # a curve's impulse / exhaust velocity against propellant_mass_kg
@@ -91,6 +101,13 @@ PAYLOAD_RANGES = {
     "casualty_area_m2": _NONNEG,
     "impact_height_m": HEIGHT_RANGE,
 }
+PARACHUTE_RANGES = {
+    "cd_area_m2": _OPEN,
+    "lag_s": NumericRange(0.0, 1.0e5),
+    "altitude_m": NumericRange(0.0, 1.0e5),  # above [earth] ground_height_m
+    "after_s": NumericRange(0.0, 1.0e5),
+    "after_burnout_s": NumericRange(0.0, 1.0e5),
+}
 RAIL_RANGE = NumericRange(0.0, 1.0e4, low_closed=False)
 GUIDANCE_ELEVATION_RANGE = NumericRange(-90.0, 90.0)
 
@@ -100,6 +117,9 @@ STAGE_DISPERSION_KEYS = ("dry_mass_kg", "propellant_mass_kg", "ignition_delay_s"
                          "separation_delay_s", "spent_cd", "cd", "cd_scale", "thrust_scale",
                          "isp_scale")
 PAYLOAD_DISPERSION_KEYS = ("mass_kg", "cd")
+PARACHUTE_DISPERSION_KEYS = PARACHUTE_INPUT_KEYS  # "parachute.NAME.cd_area_m2", ".lag_s"
+
+
 def _error(source, detail):
     return ScenarioError(source, detail)
 
@@ -263,6 +283,37 @@ class GuidanceSpec:
 
 
 @dataclass(frozen=True)
+class ParachuteSpec:
+    """One ``[[parachute]]`` (see docs/scenario.md).
+
+    Attributes:
+        body: "payload" or the name of the separating stage whose spent body carries it.
+        trigger: "apogee", "altitude" (``trigger_value`` = altitude_m above [earth]
+            ground_height_m), "after" (after_s from the body's arming) or "after_burnout"
+            (after_burnout_s from the burnout of the body's own stage; the payload: the last).
+        trigger_value: The trigger's number (0 for "apogee").
+    """
+
+    name: str
+    body: str
+    cd_area_m2: float
+    trigger: str
+    trigger_value: float = 0.0
+    lag_s: float = 0.0
+
+    def trigger_dict(self):
+        """The trigger as written: "apogee" or {key: value}."""
+        if self.trigger == "apogee":
+            return "apogee"
+        key = next(k for k, v in PARACHUTE_TRIGGER_KEYS.items() if v == self.trigger)
+        return {key: self.trigger_value}
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "body": self.body, "cd_area_m2": self.cd_area_m2,
+                "trigger": self.trigger_dict(), "lag_s": self.lag_s}
+
+
+@dataclass(frozen=True)
 class VehicleSpec:
     """The vehicle sections of a scenario.
 
@@ -274,6 +325,7 @@ class VehicleSpec:
         rail_length_m: ``[launch] rail_length_m`` or None (no rail).
         ground_height_m: ``[earth] ground_height_m`` (0 when not given).
         ground_height_given: whether ``[earth] ground_height_m`` was given.
+        parachutes: The ``[[parachute]]`` specs, in file order.
     """
 
     mode: str
@@ -283,10 +335,22 @@ class VehicleSpec:
     rail_length_m: float | None = None
     ground_height_m: float = 0.0
     ground_height_given: bool = False
+    parachutes: tuple = ()
 
     @property
     def stage_names(self) -> tuple[str, ...]:
         return tuple(s.name for s in self.stages) if self.mode == "stages" else ("vehicle",)
+
+    @property
+    def parachute_names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.parachutes)
+
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        """The bodies flown to impact: the payload, then each separating stage, bottom first."""
+        if self.mode != "stages":
+            return ("payload",)
+        return ("payload",) + tuple(s.name for s in self.stages if s.separates)
 
     @property
     def last_stage_separates(self) -> bool:
@@ -303,7 +367,8 @@ class VehicleSpec:
         return {"vehicle": self.mode, "stage_thrust": thrust,
                 "last_stage_separates": self.last_stage_separates,
                 "rail": self.rail_length_m is not None, "pressure_thrust": pressure,
-                "stage_names": self.stage_names}
+                "stage_names": self.stage_names,
+                "parachutes": tuple((c.name, c.body, c.trigger) for c in self.parachutes)}
 
     def leaves(self, launch: Mapping[str, float]) -> dict:
         """The ``FlightParams`` leaves of the vehicle sections (docs: the parameter layout)."""
@@ -316,6 +381,10 @@ class VehicleSpec:
                        guidance_azimuth_deg=self.guidance.azimuth_deg,
                        guidance_azimuth_ref_deg=float(launch["azimuth_deg"]),
                        guidance_elevation_ref_deg=float(launch["elevation_deg"]))
+        if self.parachutes:
+            out.update({f"parachute_{k}": np.array([getattr(c, k) for c in self.parachutes],
+                                                   np.float64)
+                        for k in ("cd_area_m2", "lag_s", "trigger_value")})
         if self.mode != "stages":
             return out
         st = self.stages
@@ -380,13 +449,16 @@ class VehicleSpec:
         return out
 
     def to_dict(self) -> dict:
-        """{"stage": [...], "payload": {...}, "guidance": {...}} (sections present only)."""
+        """{"stage": [...], "payload": {...}, "guidance": {...}, "parachute": [...]} (sections
+        present only)."""
         out: dict[str, Any] = {}
         if self.mode == "stages":
             out["stage"] = [s.to_dict() for s in self.stages]
             out["payload"] = self.payload.to_dict()
         if self.guidance is not None:
             out["guidance"] = self.guidance.to_dict()
+        if self.parachutes:
+            out["parachute"] = [c.to_dict() for c in self.parachutes]
         return out
 
 
@@ -665,6 +737,106 @@ def _parse_guidance(source, table):
     return GuidanceSpec(**cols)
 
 
+_TRIGGER_USAGE = ('"apogee", { altitude_m = X }, { after_s = X } or { after_burnout_s = X }')
+
+
+def _parachute_name(source, i, table, taken):
+    where = f"[[parachute]] #{i + 1}"
+    if "name" not in table:
+        raise _error(source, f"{where} needs a name (name = \"drogue\", [a-z0-9_]+)")
+    name = table["name"]
+    if not isinstance(name, str) or not NAME_RE.fullmatch(name):
+        shown = sections._describe(name)
+        raise _error(source, f"{where} name = {shown.removeprefix('string ')} must be "
+                             "lower-case letters, digits and _ ([a-z0-9_]+)")
+    if name in RESERVED_NAMES:
+        raise _error(source, f"{where} name = \"{name}\" is reserved (not one of "
+                             f"{', '.join(RESERVED_NAMES)})")
+    if name in taken:
+        raise _error(source, f"{where} name = \"{name}\" is already the name of {taken[name]} "
+                             "(stages and parachutes share one namespace)")
+    return name
+
+
+def _parachute_body(source, label, table, mode, stages):
+    bodies = ("payload",) if mode != "stages" else (
+        ("payload",) + tuple(s.name for s in stages if s.separates))
+    if "body" not in table:
+        if len(bodies) == 1:
+            return "payload"
+        raise _error(source, f"{label} needs body (one of {', '.join(bodies)}: the payload or "
+                             "a separating stage's spent body)")
+    body = table["body"]
+    if not isinstance(body, str):
+        raise _error(source, f"{label} body must be a body's name (one of {', '.join(bodies)}), "
+                             f"got {sections._describe(body)}")
+    if body in bodies:
+        return body
+    if mode != "stages" and body == "vehicle":
+        raise _error(source, f"{label} body = \"vehicle\": [vehicle] flies as the payload's "
+                             "body (body = \"payload\")")
+    if mode == "stages" and body in (s.name for s in stages):
+        raise _error(source, f"{label} body = \"{body}\": that stage does not separate (it "
+                             "stays in the payload's body: body = \"payload\")")
+    raise _error(source, f"{label} body = \"{body}\" is not a body (one of "
+                         f"{', '.join(bodies)}){sections._suggest(body, bodies)}")
+
+
+def _parachute_trigger(source, label, value):
+    where = f"{label} trigger"
+    if isinstance(value, str):
+        if value == "apogee":
+            return "apogee", 0.0
+        raise _error(source, f"{where} = \"{value}\" is not a trigger (one of "
+                             f"{_TRIGGER_USAGE}){sections._suggest(value, ('apogee',))}")
+    if not isinstance(value, Mapping):
+        raise _error(source, f"{where} must be {_TRIGGER_USAGE}, got "
+                             f"{sections._describe(value)}")
+    for key in value:
+        if key not in PARACHUTE_TRIGGER_KEYS:
+            raise _error(source, f"unknown key {where}.{key}"
+                                 f"{sections._suggest(key, PARACHUTE_TRIGGER_KEYS)} (a trigger "
+                                 f"is {_TRIGGER_USAGE})")
+    if len(value) != 1:
+        given = ", ".join(value) or "nothing"
+        raise _error(source, f"{where} must give exactly one of "
+                             f"{', '.join(PARACHUTE_TRIGGER_KEYS)}, got {given}")
+    key, x = next(iter(value.items()))
+    return PARACHUTE_TRIGGER_KEYS[key], _number(source, f"{where}.{key}", x,
+                                                PARACHUTE_RANGES[key])
+
+
+def _parse_parachutes(source, tables, mode, stages):
+    if isinstance(tables, Mapping):
+        raise _error(source, "[parachute] must be an array of tables: write [[parachute]] (one "
+                             "per canopy)")
+    if not isinstance(tables, (list, tuple)) or not tables:
+        raise _error(source, "[[parachute]] must be one or more tables")
+    taken = {s.name: f"stage #{i + 1}" for i, s in enumerate(stages)}
+    out = []
+    for i, table in enumerate(tables):
+        if not isinstance(table, Mapping):
+            raise _error(source, f"[[parachute]] #{i + 1} must be a table, got "
+                                 f"{sections._describe(table)}")
+        name = _parachute_name(source, i, table, taken)
+        taken[name] = f"parachute #{i + 1}"
+        label = f'[[parachute]] "{name}"'
+        _check_keys(source, label, table, PARACHUTE_KEYS)
+        body = _parachute_body(source, label, table, mode, stages)
+        if "cd_area_m2" not in table:
+            raise _error(source, f"{label} needs cd_area_m2 (Cd x S of the canopy, m^2)")
+        area = _number(source, f"{label} cd_area_m2", table["cd_area_m2"],
+                       PARACHUTE_RANGES["cd_area_m2"])
+        if "trigger" not in table:
+            raise _error(source, f"{label} needs trigger ({_TRIGGER_USAGE})")
+        trigger, value = _parachute_trigger(source, label, table["trigger"])
+        lag = (_number(source, f"{label} lag_s", table["lag_s"], PARACHUTE_RANGES["lag_s"])
+               if "lag_s" in table else 0.0)
+        out.append(ParachuteSpec(name=name, body=body, cd_area_m2=area, trigger=trigger,
+                                 trigger_value=value, lag_s=lag))
+    return tuple(out)
+
+
 def parse_vehicle_sections(source: str, data: Mapping, base_dir) -> VehicleSpec | None:
     """The vehicle sections of a scenario dict, or None when it has none of them (the seed's
     model). Checks the rules between them and ``[vehicle]``/``[aerodynamics]``; the rules that
@@ -678,10 +850,8 @@ def parse_vehicle_sections(source: str, data: Mapping, base_dir) -> VehicleSpec 
     has_stage = "stage" in data
     rail_given = isinstance(launch, Mapping) and "rail_length_m" in launch
     ground_given = isinstance(earth, Mapping) and "ground_height_m" in earth
-    if "parachute" in data:
-        raise _error(source, "[[parachute]] is not supported yet (recovery comes with the spent "
-                             "stages' own flights)")
-    if not (has_stage or "guidance" in data or rail_given or ground_given):
+    if not (has_stage or "guidance" in data or rail_given or ground_given
+            or "parachute" in data):
         return None
     if has_stage and "vehicle" in data:
         raise _error(source, "[[stage]] and [vehicle] both describe the vehicle: give one "
@@ -717,9 +887,12 @@ def parse_vehicle_sections(source: str, data: Mapping, base_dir) -> VehicleSpec 
     if ground_given:
         ground = _number(source, "[earth] ground_height_m", earth["ground_height_m"],
                          HEIGHT_RANGE)
-    return VehicleSpec(mode="stages" if has_stage else "vehicle", stages=stages, payload=payload,
-                       guidance=guidance, rail_length_m=rail, ground_height_m=ground,
-                       ground_height_given=ground_given)
+    mode = "stages" if has_stage else "vehicle"
+    chutes = (_parse_parachutes(source, data["parachute"], mode, stages)
+              if "parachute" in data else ())
+    return VehicleSpec(mode=mode, stages=stages, payload=payload, guidance=guidance,
+                       rail_length_m=rail, ground_height_m=ground,
+                       ground_height_given=ground_given, parachutes=chutes)
 
 
 def payload_casualty_area(source: str, data: Mapping) -> float | None:
@@ -791,7 +964,7 @@ def model_config(base: ModelConfig, spec: VehicleSpec | None) -> ModelConfig:
 
 
 # --------------------------------------------------------------------------------------------
-# Input names: "stage.NAME.KEY", "payload.KEY", rail_length_m
+# Input names: "stage.NAME.KEY", "payload.KEY", "parachute.NAME.KEY", rail_length_m
 # --------------------------------------------------------------------------------------------
 
 
@@ -810,6 +983,8 @@ def dispersion_keys(spec: VehicleSpec) -> tuple[str, ...]:
                     continue
                 out.append(f"stage.{s.name}.{k}")
         out += [f"payload.{k}" for k in PAYLOAD_DISPERSION_KEYS]
+    for c in spec.parachutes:
+        out += [f"parachute.{c.name}.{k}" for k in PARACHUTE_DISPERSION_KEYS]
     if spec.rail_length_m is not None:
         out.append("rail_length_m")
     return tuple(out)
@@ -829,6 +1004,8 @@ def nominal_value(spec: VehicleSpec, name: str) -> float:
         return float(spec.rail_length_m)
     if parts[0] == "payload":
         return float(getattr(spec.payload, parts[1]) or 0.0)
+    if parts[0] == "parachute":
+        return float(getattr(spec.parachutes[spec.parachute_names.index(parts[1])], parts[2]))
     st = spec.stages[spec.stage_names.index(parts[1])]
     key = parts[2]
     if key in ("cd_scale", "thrust_scale", "isp_scale"):
@@ -840,10 +1017,11 @@ def nominal_value(spec: VehicleSpec, name: str) -> float:
 
 def check_dispersion(source: str, table: Mapping, spec: VehicleSpec | None) -> None:
     """The ``[dispersion]`` rules of the vehicle sections: nested (unquoted dotted) keys, names of
-    stages that do not exist, ``[vehicle]`` keys with ``[[stage]]``, ``cd`` of a stage with a
-    table, ``speed_mps`` on a rail, and one-sigma values beyond a key's physical range."""
+    stages or parachutes that do not exist, ``[vehicle]`` keys with ``[[stage]]``, ``cd`` of a
+    stage with a table, ``speed_mps`` on a rail, and one-sigma values beyond a key's physical
+    range."""
     for key, value in table.items():
-        if key in ("stage", "payload") and isinstance(value, Mapping):
+        if key in ("stage", "payload", "parachute") and isinstance(value, Mapping):
             inner = _first_leaf(value)
             raise _error(source, f"[dispersion] {key}.{inner} must be quoted: "
                                  f"\"{key}.{inner}\" = ... (an unquoted dotted key makes "
@@ -851,8 +1029,8 @@ def check_dispersion(source: str, table: Mapping, spec: VehicleSpec | None) -> N
     if spec is None:
         for key in table:
             if "." in key or key == "rail_length_m":
-                raise _error(source, f"[dispersion] {key} needs [[stage]] sections or a rail "
-                                     f"(unknown key)")
+                raise _error(source, f"[dispersion] {key} needs [[stage]] or [[parachute]] "
+                                     f"sections or a rail (unknown key)")
         return
     keys = set(dispersion_keys(spec))
     for key, value in table.items():
@@ -881,6 +1059,14 @@ def check_dispersion(source: str, table: Mapping, spec: VehicleSpec | None) -> N
                     raise _error(source, f"[dispersion] \"{key}\": there is no stage named "
                                          f"\"{parts[1]}\" (stages: "
                                          f"{', '.join(spec.stage_names)})")
+                if (len(parts) == 3 and parts[0] == "parachute"
+                        and parts[1] in spec.parachute_names):
+                    raise _error(source, f"unknown key [dispersion] \"{key}\" (a parachute "
+                                         f"disperses {', '.join(PARACHUTE_DISPERSION_KEYS)})")
+                if len(parts) == 3 and parts[0] == "parachute":
+                    known = ", ".join(spec.parachute_names) or "none"
+                    raise _error(source, f"[dispersion] \"{key}\": there is no parachute named "
+                                         f"\"{parts[1]}\" (parachutes: {known})")
                 raise _error(source, f"unknown key [dispersion] \"{key}\""
                                      f"{sections._suggest(key, sorted(keys))}")
             _check_sigma(source, key, value, nominal_value(spec, key), dispersion_range(key))
@@ -945,12 +1131,14 @@ def features_of(spec: VehicleSpec | None) -> tuple[str, ...]:
     if spec is None:
         return ()
     used = {"stages": spec.mode == "stages", "guidance": spec.guidance is not None,
-            "rail": spec.rail_length_m is not None, "ground_height": spec.ground_height_given}
+            "rail": spec.rail_length_m is not None, "ground_height": spec.ground_height_given,
+            "parachutes": bool(spec.parachutes)}
     return tuple(f for f in FEATURES if used[f])
 
 
 _FEATURE_SECTIONS = {"stages": "[[stage]]", "guidance": "[guidance]",
-                     "rail": "[launch] rail_length_m", "ground_height": "[earth] ground_height_m"}
+                     "rail": "[launch] rail_length_m", "ground_height": "[earth] ground_height_m",
+                     "parachutes": "[[parachute]]"}
 
 
 def refuse_unflown(source: str, spec: VehicleSpec | None) -> None:
