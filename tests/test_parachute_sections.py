@@ -78,6 +78,7 @@ def test_stage_and_payload_canopies_leaves_and_model():
     assert s.parachute_names == parachute_names(m) == ("booster_chute", "drogue", "main")
     # the last stage separates: three bodies, the payload first
     assert s.body_names == body_names(m) == ("payload", "booster", "sustainer")
+    assert params.parachute_bodies(m) == (1, 0, 0)
     p = s.params()
     np.testing.assert_array_equal(p.parachute_cd_area_m2, [3.0, 1.2, 15.0])
     np.testing.assert_array_equal(p.parachute_lag_s, [1.0, 1.5, 0.0])  # lag default 0
@@ -117,12 +118,25 @@ def test_vehicle_with_canopies_is_mode_vehicle():
     assert m.vehicle == "vehicle" and m.stage_names == ("vehicle",)
     assert m.parachutes == (("drogue", "payload", "apogee"), ("main", "payload", "after"))
     assert s.body_names == body_names(m) == ("payload",)
+    assert params.parachute_bodies(m) == (0, 0)
     p = s.params()
     # the [vehicle] leaves stay the flown ones
     assert p.cd == 0.3 and p.initial_mass_kg == 4500.0
     np.testing.assert_array_equal(p.parachute_trigger_value, [0.0, 30.0])
     np.testing.assert_array_equal(p.parachute_lag_s, [2.0, 0.0])
     assert vehicle_sections.features_of(s.vehicle_spec) == ("parachutes",)
+    # every body's ground defaults to [earth] ground_height_m, the payload's in mode vehicle too
+    d = vehicle_chutes()
+    d["earth"] = {"ground_height_m": 1400.0}
+    p = scenario_from_dict(d).params()
+    assert p.payload_impact_height_m == p.ground_height_m == 1400.0
+    d = two_stage()
+    d["earth"] = {"ground_height_m": 1400.0}
+    d["launch"]["altitude_m"] = 1400.001
+    d["stage"][0]["impact_height_m"] = -5.0
+    p = scenario_from_dict(d).params()
+    assert p.payload_impact_height_m == 1400.0
+    np.testing.assert_array_equal(p.stage_impact_height_m, [-5.0, 1400.0])
 
 
 def test_body_defaults_to_the_payload_only_where_it_is_the_only_body():

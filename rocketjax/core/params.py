@@ -240,6 +240,12 @@ def body_names(model) -> tuple[str, ...]:
                                 if i < n - 1 or model.last_stage_separates)
 
 
+def parachute_bodies(model) -> tuple[int, ...]:
+    """Each canopy's body as an index into :func:`body_names` (0: the payload), in file order."""
+    bodies = body_names(model)
+    return tuple(bodies.index(c[1]) for c in model.parachutes)
+
+
 def _input_names(stage_names, chutes) -> tuple[tuple, tuple]:
     """(stage names, parachute names): from a ``ModelConfig`` in place of ``stage_names``, else as
     given."""

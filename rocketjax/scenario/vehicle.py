@@ -386,6 +386,8 @@ class VehicleSpec:
                                                    np.float64)
                         for k in ("cd_area_m2", "lag_s", "trigger_value")})
         if self.mode != "stages":
+            # the payload's body is the [vehicle] itself: its ground is [earth] ground_height_m
+            out["payload_impact_height_m"] = float(self.ground_height_m)
             return out
         st = self.stages
         n = len(st)
