@@ -88,6 +88,14 @@ def test_stage_and_payload_canopies_leaves_and_model():
     assert FlightParams._fields[-3:] == ("parachute_cd_area_m2", "parachute_lag_s",
                                          "parachute_trigger_value")
     assert params.VEHICLE_SECTION_KEYS[-3:] == FlightParams._fields[-3:]
+    # as the kernel takes them, and untouched by the table padding
+    import rocketjax as rj
+
+    q = rj.as_params(p)
+    assert all(np.shape(getattr(q, f)) == (3,) for f in FlightParams._fields[-3:])
+    padded = params.pad_vehicle_leaves(params.host_params(p), curve_points=6, cd_nodes=2)
+    assert all(np.array_equal(getattr(padded, f), getattr(p, f))
+               for f in FlightParams._fields[-3:])
 
 
 def test_canopies_change_nothing_but_their_own_leaves_and_model_entry():
@@ -151,6 +159,14 @@ def test_body_defaults_to_the_payload_only_where_it_is_the_only_body():
     assert "needs body (one of payload, sustainer" in error_of(d)
     d["parachute"][0]["body"] = "sustainer"
     assert scenario_from_dict(d).solver.model.parachutes == (("drogue", "sustainer", "apogee"),)
+    # two stages, the last one kept: the booster and the payload are the bodies
+    d = two_stage()
+    d["stage"][1]["separates"] = False
+    s = scenario_from_dict(d)
+    assert s.body_names == body_names(s.solver.model) == ("payload", "booster")
+    d["parachute"][1]["body"] = "sustainer"
+    assert ('[[parachute]] "drogue" body = "sustainer": that stage does not separate (it stays '
+            'in the payload\'s body: body = "payload")') in error_of(d)
 
 
 def test_round_trip_and_replace():
