@@ -4,6 +4,7 @@ and that a scenario without canopies keeps exactly its parameters and model. No 
 
 import copy
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -175,6 +176,7 @@ def test_round_trip_and_replace():
         assert scenario_from_dict(s.to_dict()) == s
         assert hash(scenario_from_dict(s.to_dict())) == hash(s)
     s = scenario_from_dict(two_stage())
+    assert pickle.loads(pickle.dumps(s)) == s and copy.deepcopy(s) == s
     r = s.replace(**{"parachute.main.cd_area_m2": 20.0, "parachute.drogue.lag_s": 0.5})
     np.testing.assert_array_equal(r.params().parachute_cd_area_m2, [3.0, 1.2, 20.0])
     np.testing.assert_array_equal(r.params().parachute_lag_s, [1.0, 0.5, 0.0])
@@ -413,3 +415,18 @@ def test_docs_name_every_key():
     for key in vehicle_sections.PARACHUTE_DISPERSION_KEYS:
         assert f'"parachute.NAME.{key}"' in doc, key
     assert "not supported yet" not in doc
+
+
+def test_the_docs_example_is_a_valid_file(tmp_path):
+    from pathlib import Path
+
+    from rocketjax.scenario.loader import load_scenario
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "scenario.md").read_text()
+    own = doc[doc.index("### `[[parachute]]`"):]
+    text = own[own.index("```toml") + 7:own.index("```", own.index("```toml") + 7)]
+    (tmp_path / "chutes.toml").write_text(text)
+    s = load_scenario(tmp_path / "chutes.toml")
+    assert s.solver.model.parachutes == (("drogue", "payload", "apogee"),
+                                         ("main", "payload", "altitude"))
+    np.testing.assert_array_equal(s.params().parachute_trigger_value, [0.0, 450.0])
