@@ -378,16 +378,15 @@ def test_parachute_dispersion_without_canopies():
 
 
 def test_the_kernel_switch(monkeypatch):
-    """Until the kernel flies the canopies (``"parachutes"`` in KERNEL_FLIES), a scenario with
-    them is refused in one line; it is valid (validated first)."""
+    """The kernel flies the canopies: a scenario with them loads; were they not in KERNEL_FLIES
+    it would be refused in one line, after its validation."""
     monkeypatch.undo()
-    if "parachutes" in vehicle_sections.KERNEL_FLIES:
-        assert scenario_from_dict(vehicle_chutes()).parachute_names == ("drogue", "main")
-    else:
-        assert "[[parachute]] is not flown yet by this version of rocketjax (the scenario is " \
-               "valid)" in error_of(vehicle_chutes())
-        # validation comes first
-        assert "cd_area_m2 = 0 must be > 0" in error_of(_chute(cd_area_m2=0.0))
+    assert scenario_from_dict(vehicle_chutes()).parachute_names == ("drogue", "main")
+    monkeypatch.setattr(vehicle_sections, "KERNEL_FLIES",
+                        vehicle_sections.KERNEL_FLIES - {"parachutes"})
+    assert "[[parachute]] is not flown yet by this version of rocketjax (the scenario is " \
+           "valid)" in error_of(vehicle_chutes())
+    assert "cd_area_m2 = 0 must be > 0" in error_of(_chute(cd_area_m2=0.0))
 
 
 def test_command_line_bad_parachute_exits_2(tmp_path, capsys, monkeypatch):

@@ -570,10 +570,10 @@ def test_pad_vehicle_leaves_for_batches():
 
 
 def test_the_features_the_kernel_flies(monkeypatch):
-    """Every feature flies (each checked against the reference) but the parachutes until the
-    kernel flies them; one not in KERNEL_FLIES is refused in one line."""
+    """Every feature flies (each checked against the reference); one not in KERNEL_FLIES is
+    refused in one line."""
     monkeypatch.undo()  # the module's own value, not the autouse fixture's
-    assert frozenset(vehicle_sections.FEATURES) - vehicle_sections.KERNEL_FLIES <= {"parachutes"}
+    assert frozenset(vehicle_sections.FEATURES) == vehicle_sections.KERNEL_FLIES
     monkeypatch.setattr(vehicle_sections, "KERNEL_FLIES",
                         frozenset({"stages", "guidance", "ground_height"}))
     d = two_stage()

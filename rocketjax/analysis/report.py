@@ -40,7 +40,7 @@ from rocketjax.analysis.vehicle_outputs import vehicle_history, vehicle_outputs
 from rocketjax.core import timescales
 from rocketjax.core.common import DEG
 from rocketjax.core.constants import MU_EARTH_M3_S2, R_EARTH_M, WGS84_GM_M3_S2
-from rocketjax.core.params import ModelConfig
+from rocketjax.core.params import ModelConfig, body_names
 from rocketjax.model import air, dynamics, frames, geodesy
 from rocketjax.model.dynamics import air_velocity
 from rocketjax.model.orbit import kepler_elements, kepler_elements_history
@@ -49,6 +49,7 @@ from rocketjax.solver.flight import (
     ACCURACY_GOALS,
     FlightHistory,
     as_params,
+    fly_body_histories,
     fly_history,
     fly_with_estimate_jit,
     landing_in_frame,
@@ -87,6 +88,10 @@ class NominalFlight(NamedTuple):
     history: FlightHistory
     theta_out_rad: float  # the report's frozen output angle, GAST of the launch epoch
     estimate: dict | None = None  # flight.ErrorEstimate fields as floats (NaN: not applicable)
+    # every body's BodySummary fields as NumPy values, with its "name" and
+    # "landing_error_estimate_m" (the payload first; () on the seed's model)
+    bodies: tuple = ()
+    body_histories: tuple = ()  # each spent stage's FlightHistory (None: never separated)
 
 
 def has_landing(status: str) -> bool:
@@ -152,12 +157,17 @@ def fly_nominal(scenario) -> NominalFlight:
     """Fly the scenario's nominal flight: ``fly_with_estimate`` for the summary and the error
     estimate (its status judged against ``flight.ACCURACY_GOALS``), ``fly_history`` for plots."""
     p = as_params(scenario.params())
-    s, est = jax.device_get(fly_with_estimate_jit(p, scenario.solver))
-    summary = {k: np.asarray(v) for k, v in s._asdict().items()}
-    history = fly_history(p, scenario.solver)
+    cfg = scenario.solver
+    s, est = jax.device_get(fly_with_estimate_jit(p, cfg))
+    summary = {k: np.asarray(v) for k, v in s._asdict().items() if k != "bodies"}
+    bodies = tuple(dict({k: np.asarray(v) for k, v in b._asdict().items()}, name=name,
+                        landing_error_estimate_m=float(e))
+                   for name, b, e in zip(body_names(cfg.model), s.bodies, est.bodies_landing_m))
+    history = fly_history(p, cfg)
     theta_out = timescales.gast_deg(timescales.julian_day(scenario.epoch)) * DEG
     return NominalFlight(scenario, p, summary, history, float(theta_out),
-                         {k: float(v) for k, v in est._asdict().items()})
+                         {k: float(v) for k, v in est._asdict().items()
+                          if k != "bodies_landing_m"}, bodies, fly_body_histories(p, cfg))
 
 
 _track_jit = jax.jit(track_history, static_argnames=("earth",))

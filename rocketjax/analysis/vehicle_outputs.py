@@ -27,13 +27,15 @@ import numpy as np
 from rocketjax.core.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from rocketjax.model import dynamics, geodesy
 from rocketjax.solver.events import EVENT_TOL_M
+from rocketjax.solver.flight import status_name
 
 __all__ = ["G0_MPS2", "EVENT_ORDER", "VehicleHistory", "vehicle_history", "flight_events",
            "vehicle_outputs"]
 
 G0_MPS2 = 9.80665  # standard gravity, for the thrust-to-weight ratio [m/s^2]
 # The order of simultaneous events (by the kind: the name's last part).
-EVENT_ORDER = ("liftoff", "rail.exit", "ignition", "burnout", "separation", "apogee", "impact")
+EVENT_ORDER = ("liftoff", "rail.exit", "ignition", "burnout", "separation", "trigger", "full",
+               "apogee", "impact")
 _TIME_TOL = 1e-9  # an event time matches a history sample this close (relative, at least 1 s)
 
 
@@ -171,10 +173,11 @@ def _sample_at(t_s, time):
     return k if abs(t[k] - time) <= _TIME_TOL * max(1.0, abs(time)) else None
 
 
-def _state_at(flight, time):
-    """(altitude [m], ground-relative speed [m/s]) at ``time``: the history's sample there, else
-    the step's cubic Hermite interpolant (position and its derivative); None off the history."""
-    h = flight.history
+def _state_at(flight, time, h=None):
+    """(altitude [m], ground-relative speed [m/s]) at ``time`` on the history ``h`` (default
+    the flight's): its sample there, else the step's cubic Hermite interpolant (position and
+    its derivative); None off the history."""
+    h = flight.history if h is None else h
     k = _sample_at(h.t_s, time)
     if k is not None:
         return float(h.alt_m[k]), _ground_speed(h.r_eci_m[k], h.v_eci_mps[k])
@@ -260,8 +263,78 @@ def flight_events(flight, status) -> tuple[list, int | None]:
             alt, speed = st if st is not None else (None, None)
         out.append({"name": name, "body": "payload", "time_s": time, "altitude_m": alt,
                     "speed_mps": speed})
+    out.extend(_body_events(flight))
     out.sort(key=_rank)
     return out, k_exit
+
+
+def _finite(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _body_events(flight):
+    """The bodies' events: each canopy's trigger and full drag (on its body's history), and
+    each spent stage's apogee (after its separation) and impact."""
+    model = flight.scenario.solver.model
+    out = []
+    for b, body in enumerate(flight.bodies):
+        name = body["name"]
+        h = flight.history if b == 0 else flight.body_histories[b - 1]
+        if h is None:
+            continue
+        chutes = [c[0] for c in model.parachutes if c[1] == name]
+        timed = []
+        for k, chute in enumerate(chutes):
+            timed += [(f"{chute}.trigger", body["chute_trigger_s"][k]),
+                      (f"{chute}.full", body["chute_full_s"][k])]
+        landed = status_name(body["status"]) in ("landed", "impact_powered")
+        if b > 0:
+            t_apo = float(body["apogee_time_s"])
+            if t_apo > float(body["separation_time_s"]):
+                timed.append((f"{name}.apogee", t_apo))
+            if landed:
+                timed.append((f"{name}.impact", float(body["flight_time_s"])))
+        for ev, time in timed:
+            time = float(time)
+            if not math.isfinite(time):
+                continue
+            if ev == f"{name}.impact":
+                alt, speed = float(h.alt_m[-1]), float(body["impact_speed_mps"])
+            else:
+                st = _state_at(flight, time, h)
+                alt, speed = st if st is not None else (None, None)
+                if ev == f"{name}.apogee":
+                    alt = float(body["apogee_km"]) * 1e3
+            out.append({"name": ev, "body": name, "time_s": time, "altitude_m": alt,
+                        "speed_mps": speed})
+    return out
+
+
+def bodies_outputs(flight):
+    """The ``bodies`` list of the JSON: the payload first, then each spent stage (docs/outputs.md);
+    values that do not apply are None."""
+    out = []
+    for body in flight.bodies:
+        status = status_name(body["status"])
+        landed = status in ("landed", "impact_powered")
+
+        def land(key, body=body, landed=landed):
+            return _finite(body[key]) if landed else None
+
+        out.append({
+            "name": body["name"], "status": status,
+            "separation_time_s": _finite(body["separation_time_s"]),
+            "landing_lat_deg": land("landing_lat_deg"),
+            "landing_lon_deg": land("landing_lon_deg"), "range_km": land("range_km"),
+            "flight_time_s": land("flight_time_s"),
+            "impact_speed_mps": land("impact_speed_mps"),
+            "descent_rate_mps": land("descent_rate_mps"),
+            "apogee_km": _finite(body["apogee_km"]),
+            "apogee_time_s": _finite(body["apogee_time_s"]),
+            "landing_error_estimate_m": land("landing_error_estimate_m"),
+        })
+    return out
 
 
 def vehicle_outputs(flight, status) -> dict:
@@ -294,6 +367,7 @@ def vehicle_outputs(flight, status) -> dict:
     mach = np.asarray(h.mach, float)
     landed = status in ("landed", "impact_powered")
     return {
+        "bodies": bodies_outputs(flight),
         "events": events,
         "rail_exit_time_s": t_exit,
         "rail_exit_speed_mps": v_exit,

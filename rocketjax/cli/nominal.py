@@ -162,6 +162,28 @@ def format_vehicle(doc: dict) -> list[str]:
                  f"maximum Mach {_fmt(doc['max_mach'], '.3f')}; apogee "
                  f"{_with_unit(doc['apogee_above_ground_m'], '.1f', 'm')} above the ground"
                  f"{impact}")
+    return lines + format_bodies(doc)
+
+
+def format_bodies(doc: dict) -> list[str]:
+    """The text report's lines of the bodies (with spent stages or canopies): each body's
+    status, impact point, range, flight time, impact speed, descent rate under its last canopy
+    and landing error estimate."""
+    bodies = doc.get("bodies") or []
+    if len(bodies) < 2 and not any(b["descent_rate_mps"] is not None for b in bodies):
+        return []
+    lines = ["Bodies (impact point, range from the launch point, flight time from lift-off):"]
+    for b in bodies:
+        if b["landing_lat_deg"] is None:
+            lines.append(f"  {b['name']:<12} {b['status']}")
+            continue
+        rate = b["descent_rate_mps"]
+        rate = f", descent {rate:.2f} m/s under canopy" if rate is not None else ""
+        lines.append(f"  {b['name']:<12} {b['status']}: {b['landing_lat_deg']:.6f} N "
+                     f"{b['landing_lon_deg']:.6f} E, {b['range_km']:.3f} km, "
+                     f"{b['flight_time_s']:.2f} s, impact "
+                     f"{_with_unit(b['impact_speed_mps'], '.2f', 'm/s')}{rate}, error estimate "
+                     f"{_with_unit(b['landing_error_estimate_m'], '.3f', 'm')}")
     return lines
 
 

@@ -31,7 +31,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from rocketjax.core import vecmath
+from rocketjax.core import params, vecmath
 from rocketjax.core.constants import (
     MU_EARTH_M3_S2,
     OMEGA_EARTH_RAD_S,
@@ -595,23 +595,12 @@ def stack_physics_from_params(p, model):
     return ph._replace(rail=_rail(p, model, ph)) if model.rail else ph
 
 
-def body_names(model):
-    """The bodies of a flight: ("payload",) and each separating stage's name, bottom first
-    (none on the seed's model)."""
-    if model.vehicle == "seed":
-        return ()
-    n = len(model.stage_names)
-    seps = [model.stage_names[i] for i in range(n)
-            if model.vehicle == "stages" and (i < n - 1 or model.last_stage_separates)]
-    return ("payload",) + tuple(seps)
-
-
 def spent_physics(p, model, ph, b):
     """``StackPhysics`` and ``ModelConfig`` of the spent stage flown as body ``b`` (1: the first
     separating stage), from the flight's leaves and the stack's physics ``ph``: its dry mass, its
     spent_cd x spent_reference_area_m2 (no cd_scale, no cd(Mach) table), no thrust, its canopies
     (armed at its separation), its impact height."""
-    name = body_names(model)[b]
+    name = params.body_names(model)[b]
     i = model.stage_names.index(name)
     dtype = jnp.result_type(p.stage_dry_mass_kg, float)
     empty, none2 = jnp.zeros((0,), dtype), jnp.zeros((0, 0), dtype)

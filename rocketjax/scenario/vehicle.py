@@ -55,7 +55,7 @@ __all__ = [
 # The vehicle features the JAX kernel flies (checked against the reference path); a scenario that
 # uses another is refused (one line) after it has been validated. True: all of them.
 FEATURES = ("stages", "guidance", "rail", "ground_height", "parachutes")
-KERNEL_FLIES = frozenset({"stages", "guidance", "rail", "ground_height"})
+KERNEL_FLIES = frozenset({"stages", "guidance", "rail", "ground_height", "parachutes"})
 
 NAME_RE = re.compile(r"[a-z0-9_]+")
 RESERVED_NAMES = ("payload", "any", "vehicle", "rail", "liftoff")

@@ -14,6 +14,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from rocketjax.core import params
 from rocketjax.core.constants import OMEGA_EARTH_RAD_S
 from rocketjax.core.status import IMPACT_POWERED, LANDED
 from rocketjax.model import canopies, dynamics, geodesy
@@ -100,7 +101,7 @@ def fly_bodies(p, cfg, ph, fm, c, payload, landing_in_frame, *, early_exit=True,
     ``ph``, model ``fm`` and final carry ``c``; ``payload`` its ``BodySummary``)."""
     model = cfg.model
     out = []
-    names = dynamics.body_names(model)
+    names = params.body_names(model)
     for b in range(1, len(names)):
         bph, bmodel = dynamics.spent_physics(p, model, ph, b)
         bcfg = cfg._replace(model=bmodel)

@@ -13,6 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rocketjax.core import params
 from rocketjax.core.common import DEG, wrap_180_deg
 from rocketjax.core.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from rocketjax.core.params import FlightParams, ModelConfig, SolverConfig
@@ -150,10 +151,11 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, ste
     e = c.ext if extrema else integrator.Extrema(*(jnp.full_like(v, jnp.nan) for v in c.ext))
     body_list = ()
     if cfg.model.vehicle != "seed":
-        sep = ph.veh.separation_s
-        payload = body_summaries.body_summary(
-            p, cfg, fm, c._replace(ext=e), t_land, r_land, jnp.stack(v_land),
-            sep[-1] if sep.shape[-1] else jnp.full_like(t_land, jnp.nan), landing_in_frame)
+        # the payload separates when the last stage does
+        sep = (ph.veh.separation_s[-1] if cfg.model.last_stage_separates
+               and cfg.model.vehicle == "stages" else jnp.full_like(t_land, jnp.nan))
+        payload = body_summaries.body_summary(p, cfg, fm, c._replace(ext=e), t_land, r_land,
+                                              jnp.stack(v_land), sep, landing_in_frame)
         body_list = (payload,)
         if bodies:
             body_list += body_summaries.fly_bodies(
@@ -372,7 +374,7 @@ def _body_histories(p, cfg, n_max):
     fm = dynamics.flight_model(ph, model)
     c, _ = integrator.run(initial_state(p, model), ph, cfg, n_max=n_max, fm=fm)
     out = []
-    for b in range(1, len(dynamics.body_names(model))):
+    for b in range(1, len(params.body_names(model))):
         bph, bmodel = dynamics.spent_physics(p, model, ph, b)
         got, y_sep = c.captured[b - 1]
         t_sep = ph.veh.separation_s[b - 1]
@@ -418,12 +420,12 @@ def fly_body_histories(p, cfg=SolverConfig(), n_max=None):
     """Every spent stage's history from its separation to its impact (bottom first, as
     ``FlightSummary.bodies[1:]``): a ``FlightHistory`` each (its cd over its spent reference
     area), or None for a stage the flight never separated. () without spent stages."""
-    if len(dynamics.body_names(cfg.model)) < 2:
+    if len(params.body_names(cfg.model)) < 2:
         return ()
     p = as_params(p)
     n_max = integrator.max_steps(cfg) if n_max is None else n_max
     out = []
-    names = dynamics.body_names(cfg.model)[1:]
+    names = params.body_names(cfg.model)[1:]
     for name, (got, t_sep, arrays) in zip(names, jax.device_get(_body_histories(p, cfg, n_max))):
         area = np.asarray(p.stage_spent_reference_area_m2)[cfg.model.stage_names.index(name)]
         out.append(_as_history(arrays, p, cfg, area, float(t_sep)) if bool(got) else None)
