@@ -52,8 +52,8 @@ from rocketjax.core.constants import (
     WGS84_GM_M3_S2,
 )
 from rocketjax.core.params import FlightParams, ModelConfig
+from rocketjax.reference import bodies, motors
 from rocketjax.reference import earth as rearth
-from rocketjax.reference import motors
 from rocketjax.reference.flight import _FullModel, _rot_z
 
 _DEG = math.pi / 180.0
@@ -88,6 +88,9 @@ class RefStage:
     ign_delay: float = 0.0
     sep_delay: float = 0.0
     separates: bool = True
+    spent_cd: float = 1.0  # the spent body's drag (spent_cd x spent_area)
+    spent_area: float = math.nan  # default: area
+    impact_h: float | None = None  # the spent body's ground (None: ground_height_m)
 
     def impulse(self) -> float:
         t, f = self.t_curve, self.f_curve
@@ -157,6 +160,8 @@ class RefVehicle:
     rail: float  # 0: no rail
     ground: float
     names: tuple = ()
+    payload_impact_h: float | None = None  # None: ground
+    canopies: list = field(default_factory=list)  # bodies.RefCanopy, file order
 
 
 def _csv_table(path, cols):
@@ -207,14 +212,20 @@ def _stage_from_table(t: dict, last: bool, base: Path) -> RefStage:
     st.ign_delay = float(t.get("ignition_delay_s", 0.0))
     st.sep_delay = float(t.get("separation_delay_s", 0.0))
     st.separates = bool(t.get("separates", not last))
+    st.spent_cd = float(t.get("spent_cd", 1.0))
+    st.spent_area = float(t.get("spent_reference_area_m2", st.area))
+    if "impact_height_m" in t:
+        st.impact_h = float(t["impact_height_m"])
     return st
 
 
 def read_vehicle(data: dict, params: FlightParams, base_dir=".", overrides=None) -> RefVehicle:
     """The vehicle of a scenario dict (as ``tomllib`` reads it). ``overrides``: values by their
     input names (``"stage.NAME.KEY"``, ``"payload.mass_kg"``, ``"payload.cd"``,
-    ``"rail_length_m"``) that replace the file's (a dispersed sample). With ``[vehicle]`` the
-    single non-separating stage ``vehicle`` takes its values from ``params`` (the leaves)."""
+    ``"rail_length_m"``, ``"parachute.NAME.cd_area_m2"``, ``"parachute.NAME.lag_s"``) that
+    replace the file's (a dispersed sample). With ``[vehicle]`` the single non-separating stage
+    ``vehicle`` takes its values from ``params`` (the leaves). The ``[[parachute]]`` tables are
+    read by :func:`rocketjax.reference.bodies.read_parachutes`."""
     base = Path(base_dir)
     launch = data.get("launch", {})
     earth = data.get("earth", {})
@@ -246,15 +257,23 @@ def read_vehicle(data: dict, params: FlightParams, base_dir=".", overrides=None)
                      rail=float(launch.get("rail_length_m", 0.0)),
                      ground=float(earth.get("ground_height_m", 0.0)),
                      names=tuple(s.name for s in stages))
+    pay_h = data.get("payload", {}).get("impact_height_m")
+    veh.payload_impact_h = None if pay_h is None else float(pay_h)
+    veh.canopies = bodies.read_parachutes(data, overrides)
+    bodies_known = ("payload",) + tuple(s.name for s in stages if s.separates)
+    for c in veh.canopies:
+        if c.body not in bodies_known:
+            raise ValueError(f"parachute {c.name!r}: body {c.body!r} is not one of "
+                             f"{', '.join(bodies_known)}")
     keymap = {"dry_mass_kg": "dry", "propellant_mass_kg": "prop", "ignition_delay_s": "ign_delay",
               "separation_delay_s": "sep_delay", "cd": "cd", "cd_scale": "cd_scale",
-              "thrust_scale": "thrust_scale", "isp_scale": "isp_scale"}
+              "thrust_scale": "thrust_scale", "isp_scale": "isp_scale", "spent_cd": "spent_cd"}
     for name, value in (overrides or {}).items():
         parts = name.split(".")
+        if parts[0] == "parachute":
+            continue  # read_parachutes took it
         if parts[0] == "stage":
             st = stages[veh.names.index(parts[1])]
-            if parts[2] == "spent_cd":
-                continue  # the spent stage's own flight is not flown here
             setattr(st, keymap[parts[2]], float(value))
         elif name == "payload.mass_kg":
             veh.payload_mass = float(value)
@@ -365,10 +384,21 @@ class VehicleFlight:
         self.events = []
         self.apogees = []
         self.segments = []
+        # the payload's ground, its canopies and the stack's state at each separation
+        self.impact_h = veh.ground if veh.payload_impact_h is None else veh.payload_impact_h
+        seps = [s for s in self.sched.sep if math.isfinite(s)]
+        self.arm = max(seps + [self.sched.last_burnout])
+        chutes = [c for c in veh.canopies if c.body == "payload"]
+        self.canopies = (bodies.Canopies(chutes, self.arm, self.sched.last_burnout, veh.ground,
+                                         self._event) if chutes else None)
+        self._canopy_cda = None  # Cd x S of the canopy that counts, None: the stack's own drag
+        self.sep_states = {}
 
     # --- pieces ---------------------------------------------------------------------------
 
     def mach_nodes(self, n_sep):
+        if self._canopy_cda is not None:
+            return []
         st, _ = self.sched.drag_of(n_sep)
         return st.mach if st is not None and st.cd is None else []
 
@@ -392,6 +422,8 @@ class VehicleFlight:
         return f
 
     def cd_area(self, n_sep, mach, p):
+        if self._canopy_cda is not None:
+            return self._canopy_cda
         st, area = self.sched.drag_of(n_sep)
         if st is None:
             return self.veh.payload_cd * self.cd_scale * area
@@ -494,10 +526,10 @@ class VehicleFlight:
 
     # --- the loop ---------------------------------------------------------------------------
 
-    def _event(self, name, t, y6):
+    def _event(self, name, t, y6, body="payload"):
         h = self.air_model.height_m(y6[:3])
         vg = np.asarray(y6[3:]) - W * np.array([-y6[1], y6[0], 0.0])
-        self.events.append({"name": name, "body": "payload", "time_s": float(t),
+        self.events.append({"name": name, "body": body, "time_s": float(t),
                             "altitude_m": float(h), "speed_mps": float(np.linalg.norm(vg))})
 
     def _clamped_at(self, t, burning, rho, temp, t_next):
@@ -535,6 +567,8 @@ class VehicleFlight:
                 status = "no_impact"
                 break
             t_next = min(b for b in bounds if b > t)
+            if self.canopies is not None:
+                t_next = min([t_next] + [b for b in self.canopies.bounds() if t < b < t_next])
             burning = sched.burning(t)
             n_sep = sched.n_separated(t)
             if on_rail:
@@ -550,6 +584,12 @@ class VehicleFlight:
             later = [tk for tk in liftoff_grid if tk > t * (1 + 1e-12)]
             t_end = min([t_next] + later[:1])
             max_step = (later[0] - t) / 40.0 if later else math.inf
+            if self.canopies is not None and t >= self.arm:
+                self.canopies.at(t, y, am.height_m(y[:3]), bodies.height_rate(am, y))
+                cda = self.canopies.counting_cd_area()
+                if cda != self._canopy_cda:
+                    self._canopy_cda = cda
+                    fresh = True
             if fresh:
                 piece = self.piece_at(y, n_sep)
                 j = piece[0]
@@ -559,6 +599,9 @@ class VehicleFlight:
             guided = veh.guidance is not None and veh.guidance[0][0] <= t < veh.guidance[0][-1]
             rhs = self.free_rhs(piece, n_sep, burning, clamped, guided)
             evs, kinds = self._free_events(piece, n_sep, burning, clamped)
+            if self.canopies is not None:
+                chute_evs, chute_kinds = self.canopies.state_events(t, am)
+                evs, kinds = evs + chute_evs, kinds + chute_kinds
             sol = solve_ivp(rhs, (t, t_end), y, method="DOP853", rtol=self.rtol, atol=atol6,
                             events=evs, dense_output=True, max_step=max_step)
             if sol.status < 0:
@@ -578,7 +621,12 @@ class VehicleFlight:
                 status = "impact_powered" if t < sched.last_burnout else "landed"
                 self._event("payload.impact", t, y)
                 break
-            if hit is not None:
+            if hit is not None and hit.startswith("chute_"):
+                if hit == "chute_apogee":
+                    self.apogees.append((t, np.array(y)))
+                self.canopies.on_event(hit, t, y, am.height_m(y[:3]))
+                fresh = True
+            elif hit is not None:
                 piece, clamped = self._next_piece(piece, hit, y, n_sep, clamped)
             if t >= t_next:
                 self._emit_schedule(t, y)
@@ -629,6 +677,8 @@ class VehicleFlight:
                                 ("separation", sched.sep)):
                 if math.isfinite(times[i]) and abs(times[i] - t) <= close:
                     self._event(f"{st.name}.{kind}", t, y)
+                    if kind == "separation" and i not in self.sep_states:
+                        self.sep_states[i] = (t, np.array(y, float))
         if abs(t - sched.last_burnout) <= close and self.burnout_state is None:
             self.burnout_state = (t, np.array(y, float))
 
@@ -656,7 +706,7 @@ class VehicleFlight:
         j, p = piece
         frame, air = am._frame, am.air
         a_p, w_p = am.atm_piece[j], am.wind_piece[j]
-        ground = self.veh.ground
+        ground = self.impact_h
 
         def height(t, y):
             return frame(float(y[0]), float(y[1]), float(y[2]))[0]
@@ -823,21 +873,7 @@ class VehicleFlight:
         if self.apogees or self.status in ("landed", "impact_powered"):
             self._event("payload.apogee", t_apo, np.asarray(y_apo, float))
         if self.status in ("landed", "impact_powered"):
-            r_rot = _rot_z(-(gmst0 + W * t_f), y_f[:3])
-            if am.wgs84:
-                lat_r, lon_r, _ = rearth.ecef_to_geodetic(*(float(c) for c in r_rot))
-                lat, lon = math.degrees(lat_r), math.degrees(lon_r)
-                rng = rearth.geodesic_range_m(float(p.latitude_deg) * _DEG,
-                                              float(p.longitude_deg) * _DEG, lat_r, lon_r) / 1e3
-            else:
-                x, yy, z = (float(c) for c in r_rot)
-                lat = math.degrees(math.atan2(z, math.hypot(x, yy)))
-                lon = math.degrees(math.atan2(yy, x))
-                r0 = self._launch_ecef()
-                ang = math.atan2(float(np.linalg.norm(np.cross(r0, r_rot))), float(r0 @ r_rot))
-                rng = R_EARTH_M * ang / 1e3
-            vg = y_f[3:] - W * np.array([-y_f[1], y_f[0], 0.0])
-            impact_speed = float(np.linalg.norm(vg))
+            lat, lon, rng, impact_speed = bodies.landing_point(am, p, gmst0, t_f, y_f)
         else:
             lat = lon = rng = impact_speed = math.nan
 
@@ -897,11 +933,70 @@ class VehicleFlight:
         return out
 
     def _launch_ecef(self):
-        p = self.p
-        lat, lon = float(p.latitude_deg) * _DEG, float(p.longitude_deg) * _DEG
-        r = R_EARTH_M + float(p.altitude_m)
-        return np.array([r * math.cos(lat) * math.cos(lon), r * math.cos(lat) * math.sin(lon),
-                         r * math.sin(lat)])
+        return bodies.launch_ecef_sphere(self.p)
+
+    # --- the bodies -------------------------------------------------------------------------
+
+    def payload_body(self, out: dict) -> dict:
+        """The payload's entry of ``bodies`` from the flight's summary ``out``."""
+        am = self.air_model
+        last = len(self.veh.stages) - 1
+        sep = self.sep_states[last][0] if last in self.sep_states else math.nan
+        landed = self.status in ("landed", "impact_powered")
+        cans = self.canopies
+        descent = math.nan
+        if landed and cans is not None and cans.counting() is not None:
+            descent = -bodies.height_rate(am, self.y_end)
+        table = cans.table() if cans is not None else []
+        return {
+            "name": "payload", "status": self.status, "separation_time_s": sep,
+            "flight_time_s": self.t_end, "landing_lat_deg": out["landing_lat_deg"],
+            "landing_lon_deg": out["landing_lon_deg"], "range_km": out["range_km"],
+            "impact_speed_mps": out["impact_speed_mps"], "descent_rate_mps": descent,
+            "apogee_km": out["apogee_km"], "apogee_time_s": out["apogee_time_s"],
+            "r_eci_land_m": np.array(self.y_end[:3]), "v_eci_land_mps": np.array(self.y_end[3:]),
+            "chutes": table, "chute_trigger_s": [c["trigger_s"] for c in table],
+            "chute_full_s": [c["full_s"] for c in table],
+            "events": [e for e in out["events"]
+                       if e["name"].rsplit(".", 1)[-1] in ("trigger", "full", "apogee", "impact")],
+            "n_segments": len(self.segments),
+        }
+
+    def stage_bodies(self, payload: dict) -> list[dict]:
+        """Each separating stage flown as a body of its own from the stack's state at its
+        separation (bottom first); a stage that the flight's end kept from separating shares
+        the payload's end (its status, landing and apogee; no separation, no canopy)."""
+        veh, sched, am = self.veh, self.sched, self.air_model
+        out = []
+        for i, st in enumerate(veh.stages):
+            if not st.separates:
+                continue
+            chutes = [c for c in veh.canopies if c.body == st.name]
+            impact_h = veh.ground if st.impact_h is None else st.impact_h
+            if i not in self.sep_states:
+                shared = {k: payload[k] for k in (
+                    "status", "flight_time_s", "landing_lat_deg", "landing_lon_deg", "range_km",
+                    "impact_speed_mps", "apogee_km", "apogee_time_s", "r_eci_land_m",
+                    "v_eci_land_mps")}
+                evs = [{**e, "name": f"{st.name}.{e['name'].rsplit('.', 1)[-1]}",
+                        "body": st.name} for e in payload["events"]
+                       if e["name"] in ("payload.apogee", "payload.impact")]
+                nan_c = [math.nan] * len(chutes)
+                out.append({"name": st.name, **shared, "separation_time_s": math.nan,
+                            "descent_rate_mps": math.nan,
+                            "chutes": [{"name": c.name, "trigger_s": math.nan,
+                                        "full_s": math.nan} for c in chutes],
+                            "chute_trigger_s": nan_c, "chute_full_s": list(nan_c),
+                            "events": evs, "n_segments": 0})
+                continue
+            t0, y0 = self.sep_states[i]
+            mass = st.dry + st.prop - st.burned(t0 - sched.ign[i])
+            body = bodies.BodyFlight(am, self.p, st.name, t0, y0, mass,
+                                     st.spent_cd * st.spent_area, impact_h, chutes, arm=t0,
+                                     burnout=sched.bo[i], ground=veh.ground,
+                                     max_time_s=self.max_time, rtol=self.rtol)
+            out.append(body.fly().summary())
+        return out
 
     def _refined_max(self, func):
         best_t, best_f = math.nan, -math.inf
@@ -921,13 +1016,8 @@ class VehicleFlight:
         return best_t, best_f
 
 
-_EVENT_ORDER = ("liftoff", "rail.exit", "ignition", "burnout", "separation", "apogee", "impact")
-
-
-def _event_rank(e):
-    name = e["name"]
-    kind = name if name in ("liftoff", "rail.exit") else name.rsplit(".", 1)[-1]
-    return (round(e["time_s"], 9), _EVENT_ORDER.index(kind))
+_EVENT_ORDER = bodies.EVENT_ORDER
+_event_rank = bodies.event_rank
 
 
 def reference_vehicle_flight(params: FlightParams, data: dict, *, model: ModelConfig | None = None,
@@ -949,9 +1039,25 @@ def reference_vehicle_flight(params: FlightParams, data: dict, *, model: ModelCo
       ``range_km``, ``impact_speed_mps``, ``burnout_time_s`` (the last stage's), ``events``
       (``{name, body, time_s, altitude_m, speed_mps}`` in time order), ``schedule``,
       ``rail_exit_time_s``, ``rail_exit_speed_mps``, ``rail_exit_air_speed_mps``,
-      ``liftoff_time_s``, ``liftoff_thrust_to_weight``, ``orbit`` (with status ``orbit``).
+      ``liftoff_time_s``, ``liftoff_thrust_to_weight``, ``orbit`` (with status ``orbit``);
+      ``events`` are the payload's flight's (the schedule's, the payload's canopies', its
+      apogee and impact). ``bodies``: a list, the payload first, then each separating stage
+      (bottom first), each ``{name, status, separation_time_s (NaN for the payload without a
+      separation), flight_time_s (from t = 0), landing_lat_deg, landing_lon_deg, range_km
+      (from the launch point), impact_speed_mps (relative to the ground), descent_rate_mps
+      (-dh/dt at the impact under a canopy at full drag, else NaN), apogee_km, apogee_time_s
+      (the body's own after its separation; the payload: the flight's), r_eci_land_m,
+      v_eci_land_mps, chutes ([{name, trigger_s, full_s}] of its canopies in file order, NaN
+      where never reached), chute_trigger_s, chute_full_s, events, n_segments}``.
+      ``all_events``: every body's events in time order (simultaneous ones in the order
+      liftoff, rail.exit, ignition, burnout, separation, trigger, full, apogee, impact).
     """
     model = ModelConfig() if model is None else model
     veh = read_vehicle(data, params, base_dir, overrides)
     flight = VehicleFlight(params, model, veh, rtol=rtol, max_time_s=max_time_s)
-    return flight.fly().summary()
+    out = flight.fly().summary()
+    payload = flight.payload_body(out)
+    out["bodies"] = [payload] + flight.stage_bodies(payload)
+    out["all_events"] = sorted(out["events"] + [e for b in out["bodies"][1:]
+                                                for e in b["events"]], key=_event_rank)
+    return out
