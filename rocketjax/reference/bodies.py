@@ -419,6 +419,8 @@ class BodyFlight:
             "name": self.name,
             "status": self.status,
             "separation_time_s": self.t0,
+            "r_eci_sep_m": np.array(self.y0[:3]),
+            "v_eci_sep_mps": np.array(self.y0[3:]),
             "flight_time_s": self.t_end,
             "landing_lat_deg": lat,
             "landing_lon_deg": lon,

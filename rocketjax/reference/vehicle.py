@@ -567,8 +567,6 @@ class VehicleFlight:
                 status = "no_impact"
                 break
             t_next = min(b for b in bounds if b > t)
-            if self.canopies is not None:
-                t_next = min([t_next] + [b for b in self.canopies.bounds() if t < b < t_next])
             burning = sched.burning(t)
             n_sep = sched.n_separated(t)
             if on_rail:
@@ -581,15 +579,17 @@ class VehicleFlight:
                         status = "no_liftoff"
                 fresh = True
                 continue
-            later = [tk for tk in liftoff_grid if tk > t * (1 + 1e-12)]
-            t_end = min([t_next] + later[:1])
-            max_step = (later[0] - t) / 40.0 if later else math.inf
             if self.canopies is not None and t >= self.arm:
+                # triggers due now fire, canopies due full now open; then their next times
                 self.canopies.at(t, y, am.height_m(y[:3]), bodies.height_rate(am, y))
                 cda = self.canopies.counting_cd_area()
                 if cda != self._canopy_cda:
                     self._canopy_cda = cda
                     fresh = True
+                t_next = min([t_next] + [b for b in self.canopies.bounds() if t < b < t_next])
+            later = [tk for tk in liftoff_grid if tk > t * (1 + 1e-12)]
+            t_end = min([t_next] + later[:1])
+            max_step = (later[0] - t) / 40.0 if later else math.inf
             if fresh:
                 piece = self.piece_at(y, n_sep)
                 j = piece[0]
@@ -942,6 +942,7 @@ class VehicleFlight:
         am = self.air_model
         last = len(self.veh.stages) - 1
         sep = self.sep_states[last][0] if last in self.sep_states else math.nan
+        y_sep = self.sep_states[last][1] if last in self.sep_states else np.full(6, math.nan)
         landed = self.status in ("landed", "impact_powered")
         cans = self.canopies
         descent = math.nan
@@ -950,6 +951,7 @@ class VehicleFlight:
         table = cans.table() if cans is not None else []
         return {
             "name": "payload", "status": self.status, "separation_time_s": sep,
+            "r_eci_sep_m": np.array(y_sep[:3]), "v_eci_sep_mps": np.array(y_sep[3:]),
             "flight_time_s": self.t_end, "landing_lat_deg": out["landing_lat_deg"],
             "landing_lon_deg": out["landing_lon_deg"], "range_km": out["range_km"],
             "impact_speed_mps": out["impact_speed_mps"], "descent_rate_mps": descent,
@@ -983,6 +985,8 @@ class VehicleFlight:
                        if e["name"] in ("payload.apogee", "payload.impact")]
                 nan_c = [math.nan] * len(chutes)
                 out.append({"name": st.name, **shared, "separation_time_s": math.nan,
+                            "r_eci_sep_m": np.full(3, math.nan),
+                            "v_eci_sep_mps": np.full(3, math.nan),
                             "descent_rate_mps": math.nan,
                             "chutes": [{"name": c.name, "trigger_s": math.nan,
                                         "full_s": math.nan} for c in chutes],
@@ -1043,8 +1047,9 @@ def reference_vehicle_flight(params: FlightParams, data: dict, *, model: ModelCo
       ``events`` are the payload's flight's (the schedule's, the payload's canopies', its
       apogee and impact). ``bodies``: a list, the payload first, then each separating stage
       (bottom first), each ``{name, status, separation_time_s (NaN for the payload without a
-      separation), flight_time_s (from t = 0), landing_lat_deg, landing_lon_deg, range_km
-      (from the launch point), impact_speed_mps (relative to the ground), descent_rate_mps
+      separation), r_eci_sep_m, v_eci_sep_mps (the stack's state there), flight_time_s (from
+      t = 0), landing_lat_deg, landing_lon_deg, range_km (from the launch point),
+      impact_speed_mps (relative to the ground), descent_rate_mps
       (-dh/dt at the impact under a canopy at full drag, else NaN), apogee_km, apogee_time_s
       (the body's own after its separation; the payload: the flight's), r_eci_land_m,
       v_eci_land_mps, chutes ([{name, trigger_s, full_s}] of its canopies in file order, NaN
