@@ -406,3 +406,22 @@ if __name__ == "__main__":  # rewrite the golden file (only for an intended chan
         out[name] = _record(rv.reference_vehicle_flight(params, data, model=model,
                                                         base_dir=base))
     GOLDEN.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+
+
+def test_vehicle_section_with_canopies_under_a_wind_profile():
+    """[vehicle] (one body, the payload: the vehicle's dry mass) on WGS 84 and the 1976
+    atmosphere under a sheared wind: the main's descent at the impact is the terminal one, the
+    trigger at 450 m above the ground."""
+    data = tomllib.loads((SCENARIOS / "sounding_rocket.toml").read_text())
+    data["launch"]["elevation_deg"] = 88.0
+    cs = [chute("drogue", 3.0, "apogee", 1.0), chute("main", 60.0, {"altitude_m": 450.0}, 3.0)]
+    r, s = fly(data, cs, max_time_s=7200.0)
+    assert [b["name"] for b in r["bodies"]] == ["payload"]
+    p = r["bodies"][0]
+    assert r["status"] == p["status"] == "landed"
+    descent, _ = steady_descent(s, p, 60.0, 200.0, wind_en=(4.0, 1.0))
+    assert p["descent_rate_mps"] == pytest.approx(descent, rel=1e-5)
+    ev = {e["name"]: e for e in r["events"]}
+    assert ev["drogue.trigger"]["time_s"] == pytest.approx(p["apogee_time_s"], abs=1e-9)
+    assert ev["main.trigger"]["altitude_m"] == pytest.approx(450.0, abs=1e-6)
+    assert ev["vehicle.burnout"]["time_s"] < ev["drogue.trigger"]["time_s"]

@@ -66,7 +66,8 @@ class RefCanopy:
 
 
 def read_parachutes(data: dict, overrides=None) -> list[RefCanopy]:
-    """The ``[[parachute]]`` tables of a scenario dict, in file order. ``overrides``: values by
+    """The ``[[parachute]]`` tables of a scenario dict, in file order (``body`` defaults to
+    ``"payload"``, ``lag_s`` to 0). ``overrides``: values by
     their input names; those named ``"parachute.NAME.cd_area_m2"`` / ``"parachute.NAME.lag_s"``
     replace the file's (the others are left to the vehicle's reader)."""
     out = []
@@ -80,7 +81,7 @@ def read_parachutes(data: dict, overrides=None) -> list[RefCanopy]:
         else:
             raise ValueError(f"parachute {t.get('name')!r}: trigger must be \"apogee\" or one of "
                              f"{sorted(TRIGGER_KEYS)} in a table, not {trig!r}")
-        out.append(RefCanopy(name=str(t["name"]), body=str(t["body"]),
+        out.append(RefCanopy(name=str(t["name"]), body=str(t.get("body", "payload")),
                              cd_area=float(t["cd_area_m2"]), trigger=kind, value=value,
                              lag=float(t.get("lag_s", 0.0)), index=k))
     by_name = {c.name: c for c in out}
