@@ -60,14 +60,16 @@ DROGUE = chute("drogue", 0.5, "apogee", 1.0)
 MAIN = chute("main", 5.0, {"altitude_m": 450.0}, 2.0)
 
 
-def fly(data, chutes=(), overrides=None, **kw):
+def fly(data, chutes=(), overrides=None, scales=None, **kw):
     """The reference flight of ``data`` with ``chutes`` (the scenario object is built without
-    them: the parameters the reference reads do not depend on them)."""
+    them: the parameters the reference reads do not depend on them); ``scales``: FlightParams
+    fields replaced (``cd_scale``...)."""
     s = scenario_from_dict(data)
     full = {**data, "parachute": [dict(c) for c in chutes]} if chutes else data
     kw.setdefault("max_time_s", HORIZON)
-    r = rv.reference_vehicle_flight(s.params(), full, model=s.solver.model,
-                                    overrides=overrides, **kw)
+    params = s.params()._replace(**(scales or {}))
+    r = rv.reference_vehicle_flight(params, full, model=s.solver.model, overrides=overrides,
+                                    **kw)
     return r, s
 
 
@@ -134,6 +136,23 @@ def test_descent_under_the_main_reaches_the_terminal_speed(earth):
     r2, _ = fly(rocket(earth), [DROGUE])
     p2 = body(r2, "payload")
     assert p2["descent_rate_mps"] == pytest.approx(terminal_speed(s, p2, 0.5, 10.0), rel=1e-5)
+
+
+def test_canopy_drag_has_the_density_scale_and_not_the_cd_scale():
+    """density_scale 0.8 and cd_scale 2: the descent under the main is the terminal speed in
+    the scaled air with the canopy's own Cd S."""
+    data = rocket()
+    data["atmosphere"] = {"density_scale": 0.8}
+    r, s = fly(data, [DROGUE, MAIN], scales={"cd_scale": 2.0})
+    p = body(r, "payload")
+    vt = terminal_speed(s, p, 5.0, 10.0)  # s's air: density_scale 0.8
+    assert p["descent_rate_mps"] == pytest.approx(vt, rel=1e-6)
+    nominal, s0 = fly(rocket(), [DROGUE, MAIN])
+    p0 = body(nominal, "payload")
+    # sqrt(0.8) but for the lag term (v_t^3 / (4 g H) / v_t ~ 1e-4, larger in thinner air)
+    assert p0["descent_rate_mps"] / p["descent_rate_mps"] == pytest.approx(math.sqrt(0.8),
+                                                                           rel=1e-4)
+    assert p["apogee_km"] < p0["apogee_km"] - 0.5  # the ascent did take the cd_scale
 
 
 def test_wind_drift_under_the_canopy():
@@ -224,6 +243,26 @@ def test_spent_stage_without_drag_lands_at_the_kepler_point():
     assert r2["flight_time_s"] == r["flight_time_s"]
     r3, _ = fly(rocket(), overrides={"stage.booster.spent_cd": 0.0})
     assert body(r3, "booster")["apogee_km"] == pytest.approx(b["apogee_km"], rel=1e-12)
+
+
+@pytest.mark.parametrize("earth", ["sphere", "wgs84"])
+def test_a_spent_stage_flies_as_the_payload_would(earth):
+    """A booster with the payload's mass and Cd S (spent_cd 0.3 x 0.02 m^2 = payload cd 0.3 x
+    0.01 m^2 x cd_scale 2: the spent drag takes no cd_scale) separates with it: the body's own
+    integration lands where the main flight's does, under a wind."""
+    data = rocket(earth, dry_mass_kg=10.0, spent_cd=0.3, impact_height_m=-20.0)
+    data["payload"]["impact_height_m"] = -20.0
+    data["wind"] = {"altitude_m": [0.0, 3000.0, 12000.0], "east_mps": [3.0, 12.0, 30.0],
+                    "north_mps": [1.0, -4.0, 5.0]}
+    r, _ = fly(data, scales={"cd_scale": 2.0})
+    p, b = body(r, "payload"), body(r, "booster")
+    assert p["status"] == b["status"] == "landed"
+    # measured: 6e-10 s, 2.4e-7 m (sphere); 5e-11 s, 1.7e-8 m (WGS 84)
+    assert b["flight_time_s"] == pytest.approx(p["flight_time_s"], abs=1e-8)
+    assert np.linalg.norm(b["r_eci_land_m"] - p["r_eci_land_m"]) < 1e-5
+    assert b["apogee_km"] == pytest.approx(p["apogee_km"], abs=1e-9)
+    assert b["impact_speed_mps"] == pytest.approx(p["impact_speed_mps"], rel=1e-9)
+    assert b["range_km"] == pytest.approx(p["range_km"], abs=1e-6)
 
 
 # ---------------------------------------------------------------------------------------------
