@@ -464,3 +464,33 @@ def test_vehicle_section_with_canopies_under_a_wind_profile():
     assert ev["drogue.trigger"]["time_s"] == pytest.approx(p["apogee_time_s"], abs=1e-9)
     assert ev["main.trigger"]["altitude_m"] == pytest.approx(450.0, abs=1e-6)
     assert ev["vehicle.burnout"]["time_s"] < ev["drogue.trigger"]["time_s"]
+
+
+def test_a_trigger_level_on_a_wind_node():
+    """The main's 450 m is a node of the wind profile (two terminal events at once, of which
+    scipy keeps one): the landing is the mean of those with the level 1 mm below and above it
+    (the landing moves by ~1 mm per mm of level, linearly), for the payload and the booster."""
+    def with_level(level):
+        data = rocket()
+        data["wind"] = {"altitude_m": [0.0, 450.0, 3000.0, 20000.0],
+                        "east_mps": [2.0, 10.0, 0.0, 5.0], "north_mps": [0.0, 3.0, -2.0, 0.0]}
+        cs = [DROGUE, chute("main", 5.0, {"altitude_m": level}, 2.0),
+              chute("bmain", 2.0, {"altitude_m": level}, 0.0, body="booster")]
+        return fly(data, cs)[0]
+
+    on, lo, hi = with_level(450.0), with_level(449.999), with_level(450.001)
+    for name in ("payload", "booster"):
+        a, b, c = body(on, name), body(lo, name), body(hi, name)
+        assert not any(math.isnan(x) for x in a["chute_full_s"])
+        def en_m(x, y):  # (east, north) of landing x from landing y [m]
+            k = math.pi / 180.0 * R_EARTH_M
+            return np.array([(x["landing_lon_deg"] - y["landing_lon_deg"]) * k
+                             * math.cos(math.radians(y["landing_lat_deg"])),
+                             (x["landing_lat_deg"] - y["landing_lat_deg"]) * k])
+        assert 5e-4 < np.linalg.norm(en_m(c, b)) < 1e-2
+        assert np.linalg.norm(en_m(a, b) - 0.5 * en_m(c, b)) < 1e-6
+        assert a["flight_time_s"] == pytest.approx(
+            0.5 * (b["flight_time_s"] + c["flight_time_s"]), abs=1e-8)
+    ev = {e["name"]: e for e in on["all_events"]}
+    assert ev["main.trigger"]["altitude_m"] == pytest.approx(450.0, abs=1e-6)
+    assert ev["bmain.trigger"]["altitude_m"] == pytest.approx(450.0, abs=1e-6)

@@ -230,6 +230,11 @@ class Canopies:
                 self._fire(i, t, y)
         if not self.past_apogee and hdot <= 0.0:
             self._apogee(t, y, h)
+        elif self.past_apogee:  # at or below a level (one reached with an air break's crossing)
+            for i, c in enumerate(self.chutes):
+                if (self._pending(i) and c.trigger == "altitude"
+                        and h <= self.ground + c.value):
+                    self._fire(i, t, y)
         self._fulls(t, y)
 
     def state_events(self, t, am):
@@ -399,7 +404,10 @@ class BodyFlight:
             elif hit is not None:  # a canopy's trigger
                 if hit == "chute_apogee":
                     self.apogees.append((t, y.copy()))
-                self.canopies.on_event(hit, t, y, am.height_m(y[:3]))
+                h = am.height_m(y[:3])
+                self.canopies.on_event(hit, t, y, h)
+                if hit != "chute_apogee" and j > 0 and abs(h - am.breaks[j - 1]) < 1e-6:
+                    j -= 1  # a trigger level on an air break: the crossing scipy dropped with it
         self.status = status
         self.t_end, self.y_end = t, y
         return self

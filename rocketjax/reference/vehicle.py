@@ -584,8 +584,9 @@ class VehicleFlight:
                 self.canopies.at(t, y, am.height_m(y[:3]), bodies.height_rate(am, y))
                 cda = self.canopies.counting_cd_area()
                 if cda != self._canopy_cda:
-                    self._canopy_cda = cda
-                    fresh = True
+                    self._canopy_cda = cda  # no Mach table under a canopy: Mach piece 0
+                    if piece is not None:
+                        piece = (piece[0], 0)
                 t_next = min([t_next] + [b for b in self.canopies.bounds() if t < b < t_next])
             later = [tk for tk in liftoff_grid if tk > t * (1 + 1e-12)]
             t_end = min([t_next] + later[:1])
@@ -625,7 +626,11 @@ class VehicleFlight:
                 if hit == "chute_apogee":
                     self.apogees.append((t, np.array(y)))
                 self.canopies.on_event(hit, t, y, am.height_m(y[:3]))
-                fresh = True
+                j = piece[0]
+                if (hit != "chute_apogee" and j > 0
+                        and abs(am.height_m(y[:3]) - am.breaks[j - 1]) < 1e-6):
+                    # a trigger level on an air break: the crossing scipy dropped with it
+                    piece, clamped = self._next_piece(piece, "down", y, n_sep, clamped)
             elif hit is not None:
                 piece, clamped = self._next_piece(piece, hit, y, n_sep, clamped)
             if t >= t_next:
