@@ -181,6 +181,8 @@ def test_dispersed_cd_area_and_lag():
     assert p["chute_trigger_s"] == p0["chute_trigger_s"]
     with pytest.raises(ValueError, match="parachute.reserve.lag_s"):
         fly(rocket(), [DROGUE, MAIN], overrides={"parachute.reserve.lag_s": 1.0})
+    with pytest.raises(ValueError, match="'main': cd_area_m2 must be > 0"):
+        fly(rocket(), [DROGUE, MAIN], overrides={"parachute.main.cd_area_m2": 0.0})
 
 
 # ---------------------------------------------------------------------------------------------

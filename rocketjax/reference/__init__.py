@@ -3,7 +3,9 @@
 ``flight`` flies one trajectory with SciPy's DOP853 at rtol 1e-13, restarted at every
 discontinuity (``reference_flight``); ``vehicle`` flies real vehicles (stages, thrust curves,
 pressure thrust, guidance, the rail, ground height: ``reference_vehicle_flight``), reading the
-vehicle sections and motor files itself (``motors``); ``glenn``, ``air`` and ``earth`` are its
+vehicle sections and motor files itself (``motors``), and with ``bodies`` every body that comes
+down (each spent stage from its separation, the ``[[parachute]]`` canopies of every body: the
+result's ``bodies`` list); ``glenn``, ``air`` and ``earth`` are its
 own atmospheres, drag and winds, and WGS 84 geodesy and J2 gravity; ``iip`` its vacuum impact
 point. It shares no physics or integration code with the JAX path.
 

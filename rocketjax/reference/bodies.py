@@ -93,6 +93,10 @@ def read_parachutes(data: dict, overrides=None) -> list[RefCanopy]:
             raise ValueError(f"unknown override {name}")
         setattr(by_name[parts[1]], "cd_area" if parts[2] == "cd_area_m2" else "lag",
                 float(value))
+    for c in out:
+        if not c.cd_area > 0.0 or not c.lag >= 0.0:
+            raise ValueError(f"parachute {c.name!r}: cd_area_m2 must be > 0 and lag_s >= 0 "
+                             f"(got {c.cd_area}, {c.lag})")
     return out
 
 
