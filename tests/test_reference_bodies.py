@@ -267,6 +267,31 @@ def test_a_spent_stage_flies_as_the_payload_would(earth):
     assert b["range_km"] == pytest.approx(p["range_km"], abs=1e-6)
 
 
+def test_spent_stage_without_drag_on_wgs84_keeps_its_energy_and_axial_momentum():
+    """WGS 84 (J2 gravity, static and axisymmetric): without drag the body's inertial energy
+    0.5 v^2 - GM / r (1 - J2 (a / r)^2 P2(sin psi)) and the z component of r x v are those of
+    its separation state at its impact on the ellipsoid height -30 m (measured: 1.3e-13 and
+    7e-14 relative)."""
+    from rocketjax.core.constants import WGS84_A_M, WGS84_GM_M3_S2, WGS84_J2
+    from rocketjax.reference import earth as rearth
+
+    def energy(r, v):
+        rn = np.linalg.norm(r)
+        sp = r[2] / rn
+        pot = -WGS84_GM_M3_S2 / rn * (1.0 - WGS84_J2 * (WGS84_A_M / rn) ** 2
+                                      * (1.5 * sp * sp - 0.5))
+        return 0.5 * float(v @ v) + pot
+
+    r, _ = fly(rocket("wgs84", spent_cd=0.0, impact_height_m=-30.0))
+    b = body(r, "booster")
+    r0, v0 = np.asarray(b["r_eci_sep_m"]), np.asarray(b["v_eci_sep_mps"])
+    r1, v1 = np.asarray(b["r_eci_land_m"]), np.asarray(b["v_eci_land_mps"])
+    assert b["flight_time_s"] - b["separation_time_s"] > 150.0
+    assert energy(r1, v1) == pytest.approx(energy(r0, v0), rel=1e-11)
+    assert np.cross(r1, v1)[2] == pytest.approx(np.cross(r0, v0)[2], rel=1e-11)
+    assert rearth.ecef_to_geodetic(*(float(c) for c in r1))[2] == pytest.approx(-30.0, abs=1e-6)
+
+
 # ---------------------------------------------------------------------------------------------
 # Trigger rules
 # ---------------------------------------------------------------------------------------------
