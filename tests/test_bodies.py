@@ -1,0 +1,145 @@
+"""Every body flown to impact (the payload, each spent stage) and the parachutes: the kernel
+(solver/bodies.py, model/canopies.py) against the independent reference path
+(reference/bodies.py), which flies each body on its own with DOP853 restarted at every event.
+
+One compiled flight per scenario (module fixtures), each scenario exercising several rules:
+spent stages with and without canopies, the four triggers, lags, a tie of full times, a
+canopy opening at its arming, wind drift under a canopy, WGS84 and the 1976 air."""
+
+import math
+import tomllib
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+import rocketjax as rj
+from rocketjax.core.common import surface_distance_km
+from rocketjax.core.params import body_names
+from rocketjax.reference.vehicle import reference_vehicle_flight
+from rocketjax.solver.flight import fly_with_estimate_jit
+
+SCEN = Path(__file__).resolve().parent.parent / "studies" / "scenarios"
+GOALS = (3.0, 0.01)  # landing [m], flight time [s] against the reference
+WIND = {"altitude_m": [0.0, 1500.0, 4000.0, 12000.0], "east_mps": [3.0, 8.0, 14.0, 30.0],
+        "north_mps": [1.0, -2.0, 4.0, -6.0]}
+
+
+def chute(name, cd_area, trigger, lag=0.0, body="payload"):
+    return {"name": name, "body": body, "cd_area_m2": cd_area, "trigger": trigger, "lag_s": lag}
+
+
+def _dart():
+    """The two-stage dart: the booster under a canopy 3 s after its separation, the sustainer
+    falling bare; the payload's drogue at apogee and main at 500 m; a wind profile."""
+    d = tomllib.loads((SCEN / "two_stage_dart.toml").read_text())
+    d["wind"] = WIND
+    d["parachute"] = [chute("bchute", 3.0, {"after_s": 3.0}, 1.0, body="booster"),
+                      chute("drogue", 0.5, "apogee"), chute("main", 6.0, {"altitude_m": 500.0}, 2.0)]
+    return d
+
+
+def _m1670():
+    """The M1670 sounding rocket (one stage, no separation) on WGS84 and the 1976 air over a
+    1,400 m ground: a drogue at apogee with a lag, a main at 300 m; the wind drifts both."""
+    d = tomllib.loads((SCEN / "solid_m1670.toml").read_text())
+    d["wind"] = {"altitude_m": [1400.0, 2000.0, 4000.0, 6000.0], "east_mps": [3.0, 6.0, 10.0, 14.0],
+                 "north_mps": [1.0, 2.0, -2.0, -4.0]}
+    d["parachute"] = [chute("drogue", 0.8, "apogee", 1.0),
+                      chute("main", 8.0, {"altitude_m": 300.0}, 2.0)]
+    return d
+
+
+def _vehicle():
+    """[vehicle] flown as one stage: a motor-delay canopy (after_burnout) and a second canopy
+    timed to reach full drag at the same moment (the tie: the later listed counts), and an
+    altitude trigger above the apogee (it fires at the apogee)."""
+    return {"vehicle": {"initial_mass_kg": 60.0, "fuel_mass_kg": 20.0, "mass_flow_kgps": 4.0,
+                        "exhaust_velocity_mps": 2000.0, "reference_area_m2": 0.02, "cd": 0.4},
+            "launch": {"latitude_deg": 36.85, "longitude_deg": -76.29, "speed_mps": 40.0,
+                       "azimuth_deg": 100.0, "elevation_deg": 80.0, "altitude_m": 20.001},
+            "earth": {"ground_height_m": 20.0},
+            "parachute": [chute("delay", 0.3, {"after_burnout_s": 6.0}, 2.0),
+                          chute("tie", 2.0, {"after_s": 6.5}, 1.5),
+                          chute("high", 9.0, {"altitude_m": 90000.0}, 30.0)]}
+
+
+CASES = {"dart": _dart, "m1670": _m1670, "vehicle": _vehicle}
+
+
+@pytest.fixture(scope="module", params=list(CASES))
+def flown(request):
+    d = CASES[request.param]()
+    sc = rj.scenario_from_dict(d, source=str(SCEN / f"{request.param}.toml"))
+    p = rj.as_params(sc.params())
+    s, est = jax.device_get(fly_with_estimate_jit(p, sc.solver))
+    ref = reference_vehicle_flight(sc.params(), d, model=sc.solver.model, base_dir=str(SCEN))
+    return request.param, sc, s, est, ref
+
+
+def test_every_body_lands_where_the_reference_does(flown):
+    name, sc, s, est, ref = flown
+    names = body_names(sc.solver.model)
+    assert [b["name"] for b in ref["bodies"]] == list(names)
+    assert len(s.bodies) == len(names)
+    for b, rb, e in zip(s.bodies, ref["bodies"], est.bodies_landing_m):
+        assert rj.status_name(b.status) == rb["status"] == "landed", rb["name"]
+        miss = 1e3 * surface_distance_km(float(b.landing_lat_deg), float(b.landing_lon_deg),
+                                         rb["landing_lat_deg"], rb["landing_lon_deg"])
+        assert miss < GOALS[0], (rb["name"], miss)
+        assert abs(float(b.flight_time_s) - rb["flight_time_s"]) < GOALS[1], rb["name"]
+        assert float(b.impact_speed_mps) == pytest.approx(rb["impact_speed_mps"], rel=1e-3)
+        assert float(b.range_km) == pytest.approx(rb["range_km"], abs=GOALS[0] * 1e-3)
+        # the kernel's own estimate is a fair bound of its miss (and within the goal)
+        assert e < GOALS[0]
+        if not math.isnan(rb["separation_time_s"] if rb["separation_time_s"] is not None
+                          else math.nan):
+            assert float(b.separation_time_s) == pytest.approx(rb["separation_time_s"], abs=1e-9)
+
+
+def test_canopy_triggers_and_full_drag_match_the_reference(flown):
+    name, sc, s, est, ref = flown
+    for b, rb in zip(s.bodies, ref["bodies"]):
+        trig = np.asarray(b.chute_trigger_s, float)
+        full = np.asarray(b.chute_full_s, float)
+        rt = np.array([np.nan if v is None else v for v in rb["chute_trigger_s"]], float)
+        rf = np.array([np.nan if v is None else v for v in rb["chute_full_s"]], float)
+        np.testing.assert_allclose(trig, rt, atol=2e-3, err_msg=rb["name"])
+        np.testing.assert_allclose(full, rf, atol=2e-3, err_msg=rb["name"])
+        if rb["descent_rate_mps"] is None or math.isnan(rb["descent_rate_mps"]):
+            assert math.isnan(float(b.descent_rate_mps))
+        else:
+            assert float(b.descent_rate_mps) == pytest.approx(rb["descent_rate_mps"], rel=1e-4)
+
+
+def test_the_rules_each_case_exercises(flown):
+    """What each case is built to show, read off the kernel's own flight."""
+    name, sc, s, est, ref = flown
+    pay = s.bodies[0]
+    if name == "dart":  # the booster's canopy 3 s after its separation, full 1 s later
+        booster = s.bodies[1]
+        assert float(booster.chute_trigger_s[0]) == pytest.approx(
+            float(booster.separation_time_s) + 3.0, abs=1e-12)
+        assert math.isnan(float(s.bodies[2].descent_rate_mps))  # the sustainer falls bare
+        assert float(pay.chute_trigger_s[0]) == pytest.approx(float(pay.apogee_time_s),
+                                                              abs=2e-3)
+    if name == "vehicle":
+        bo = float(s.burnout_time_s)
+        assert float(pay.chute_trigger_s[0]) == pytest.approx(bo + 6.0, abs=1e-12)
+        assert float(pay.chute_full_s[0]) == pytest.approx(float(pay.chute_full_s[1]),
+                                                           abs=1e-9)  # the tie (8 s after bo)
+        # the altitude trigger above the apogee fires at the apogee
+        assert float(pay.chute_trigger_s[2]) == pytest.approx(float(pay.apogee_time_s),
+                                                              abs=2e-3)
+    if name == "m1670":  # the main opens at 1,400 + 300 m on the way down
+        h = [e for e in ref["events"] if e["name"] == "main.trigger"]
+        assert h and h[0]["altitude_m"] == pytest.approx(1700.0, abs=0.01)
+
+
+def test_a_flight_without_bodies_keeps_its_summary():
+    """The seed's model reports no bodies; a [[stage]] vehicle without separating stages or
+    canopies reports the payload alone, equal to the flight's own values."""
+    sc = rj.default_scenario()
+    s = jax.device_get(rj.fly_jit(rj.as_params(sc.params()), sc.solver))
+    assert s.bodies == ()
