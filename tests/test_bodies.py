@@ -36,7 +36,8 @@ def _dart():
     d = tomllib.loads((SCEN / "two_stage_dart.toml").read_text())
     d["wind"] = WIND
     d["parachute"] = [chute("bchute", 3.0, {"after_s": 3.0}, 1.0, body="booster"),
-                      chute("drogue", 0.5, "apogee"), chute("main", 6.0, {"altitude_m": 500.0}, 2.0)]
+                      chute("drogue", 0.5, "apogee"),
+                      chute("main", 6.0, {"altitude_m": 500.0}, 2.0)]
     return d
 
 

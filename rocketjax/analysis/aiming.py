@@ -93,7 +93,8 @@ def _batch_mean(x, base, cols, offsets, valid, target, names, cfg):
         vals["azimuth_deg"] = aim[0] + offsets[0]
         vals["elevation_deg"] = aim[1] + offsets[1]
         p, _ = with_inputs(base, vals, model)
-        s = jax.vmap(partial(fly, cfg=cfg, extrema=False, stage_loop=True), in_axes=(axes,))(p)
+        s = jax.vmap(partial(fly, cfg=cfg, extrema=False, stage_loop=True, bodies=False),
+                     in_axes=(axes,))(p)
         return s
 
     def resid(aim):

@@ -89,7 +89,8 @@ def iip_trace(scenario, every_s: float = 1.0, drag: bool = False, params=None) -
     t = cut_times(tb, every_s)
     fuel = np.minimum(p.mass_flow_kgps * t, p.fuel_mass_kg)
     fuel[-1] = p.fuel_mass_kg  # burnout exactly
-    s = jax.device_get(fly_batch(p, {"fuel_mass_kg": fuel}, _cfg(scenario, drag), extrema=False))
+    s = jax.device_get(fly_batch(p, {"fuel_mass_kg": fuel}, _cfg(scenario, drag), extrema=False,
+                                         bodies=False))
     st = np.asarray(s.status)
     ok = has_impact_point(st)
     nan = np.where(ok, 1.0, np.nan)

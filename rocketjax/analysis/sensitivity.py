@@ -121,7 +121,7 @@ def combine(x, rest, inputs, stage_names=()):
 
 def _fn(x, rest, inputs, outputs, cfg, early_exit, n_max):
     # forward mode (early_exit) flies the rolled RK4 stages: cheaper tangents, the same flight
-    s = fly(combine(x, rest, inputs, cfg.model), cfg, early_exit=early_exit,
+    s = fly(combine(x, rest, inputs, cfg.model), cfg, bodies=False, early_exit=early_exit,
             n_max=n_max, stage_loop=early_exit)
     return summary_outputs(s, outputs)
 
@@ -156,7 +156,7 @@ def _batch_jacobian(p, names, wrt, outputs, cfg):
         axes = FlightParams(*(0 if f in fields else None for f in FlightParams._fields))
 
         def one(qq):
-            s = fly(qq, cfg, extrema=extrema, stage_loop=True)
+            s = fly(qq, cfg, extrema=extrema, stage_loop=True, bodies=False)
             return summary_outputs(s, outputs), s.status
 
         return jax.vmap(one, in_axes=(axes,))(q)

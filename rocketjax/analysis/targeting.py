@@ -103,7 +103,7 @@ def _evaluate(p, x, target, cfg):
     """One flight at angles x = (az, el) [deg] with the Jacobian of (r_e, r_n, range)."""
     def f(xx):
         s = fly(p._replace(azimuth_deg=xx[0], elevation_deg=xx[1]), cfg, extrema=False,
-                stage_loop=True)
+                bodies=False, stage_loop=True)
         r = residual_en_m(s.landing_lat_deg, s.landing_lon_deg, target[0], target[1])
         out = jnp.concatenate([r, s.range_km[None]])
         return out, (out, s.status, s.landing_lat_deg, s.landing_lon_deg)
@@ -123,7 +123,7 @@ def _evaluate_many(p, x, targets, cfg):
     def f(xx):
         def one(xi, ti):
             s = fly(p._replace(azimuth_deg=xi[0], elevation_deg=xi[1]), cfg, extrema=False,
-                    stage_loop=True)
+                    bodies=False, stage_loop=True)
             r = residual_en_m(s.landing_lat_deg, s.landing_lon_deg, ti[0], ti[1])
             return (jnp.concatenate([r, s.range_km[None]]),
                     (s.status, s.landing_lat_deg, s.landing_lon_deg))

@@ -40,6 +40,7 @@ def _landing_and_jacobian(p, cfg):
         east = p.wind_east_mps.at[member].set(en[:k])
         north = p.wind_north_mps.at[member].set(en[k:])
         s = fly(p._replace(wind_east_mps=east, wind_north_mps=north), cfg, extrema=False,
+                bodies=False,
                 stage_loop=True)
         # the longitude in its wrap-safe form (no +-180 jump in the derivative)
         return summary_outputs(s, ("landing_lat_deg", "landing_lon_deg")), s.status

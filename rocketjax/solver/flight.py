@@ -239,7 +239,7 @@ def judged_status(full, half, est):
     return jnp.where(trusted & miss, integrator.INACCURATE, full.status).astype(jnp.int32)
 
 
-def fly_with_estimate(p, cfg=SolverConfig(), *, extrema=True, n_max=None):
+def fly_with_estimate(p, cfg=SolverConfig(), *, extrema=True, n_max=None, bodies=True):
     """``fly`` with the integrator's own error estimate: the flight and the same flight at half
     the step sizes, as one vmapped pair (a third more work than the half-step flight alone).
 
@@ -248,7 +248,8 @@ def fly_with_estimate(p, cfg=SolverConfig(), *, extrema=True, n_max=None):
       misses ``ACCURACY_GOALS``; ``ErrorEstimate``).
     """
     n_max = integrator.max_steps(cfg, 0.5) if n_max is None else n_max
-    pair = jax.vmap(lambda sc: fly(p, cfg, extrema=extrema, step_scale=sc, n_max=n_max))(
+    pair = jax.vmap(lambda sc: fly(p, cfg, extrema=extrema, step_scale=sc, n_max=n_max,
+                                   bodies=bodies))(
         jnp.array([1.0, 0.5], jnp.result_type(float)))
     full = jax.tree_util.tree_map(lambda x: x[0], pair)
     half = jax.tree_util.tree_map(lambda x: x[1], pair)
@@ -274,7 +275,8 @@ def fly_with_estimate(p, cfg=SolverConfig(), *, extrema=True, n_max=None):
             est._replace(bodies_landing_m=tuple(dists)))
 
 
-fly_with_estimate_jit = jax.jit(fly_with_estimate, static_argnames=("cfg", "extrema", "n_max"))
+fly_with_estimate_jit = jax.jit(fly_with_estimate, static_argnames=("cfg", "extrema", "n_max",
+                                                                    "bodies"))
 
 
 def batch_axes(names):
@@ -285,17 +287,19 @@ def batch_axes(names):
     return FlightParams(*(0 if f in names else None for f in FlightParams._fields))
 
 
-@partial(jax.jit, static_argnames=("names", "cfg", "early_exit", "extrema", "estimate"))
-def _fly_batch(p, names, cfg, early_exit, extrema=True, step_scale=1.0, estimate=False):
+@partial(jax.jit, static_argnames=("names", "cfg", "early_exit", "extrema", "estimate", "bodies"))
+def _fly_batch(p, names, cfg, early_exit, extrema=True, step_scale=1.0, estimate=False,
+               bodies=True):
     if estimate:
-        fn = partial(fly_with_estimate, cfg=cfg, extrema=extrema)
+        fn = partial(fly_with_estimate, cfg=cfg, extrema=extrema, bodies=bodies)
     else:
-        fn = partial(fly, cfg=cfg, early_exit=early_exit, extrema=extrema, step_scale=step_scale)
+        fn = partial(fly, cfg=cfg, early_exit=early_exit, extrema=extrema, step_scale=step_scale,
+                     bodies=bodies)
     return jax.vmap(fn, in_axes=(batch_axes(names),))(p)
 
 
 def fly_batch(base, batched, cfg=SolverConfig(), *, early_exit=True, extrema=True,
-              step_scale=1.0, error_estimate=False):
+              step_scale=1.0, error_estimate=False, bodies=True):
     """Fly many trajectories at once: ``vmap`` over the leaves named in ``batched``.
 
     Args:
@@ -304,6 +308,7 @@ def fly_batch(base, batched, cfg=SolverConfig(), *, early_exit=True, extrema=Tru
       cfg: ``SolverConfig``.
       step_scale: multiplies every step size (see ``fly``).
       error_estimate: also fly each at half the steps (``fly_with_estimate``).
+      bodies: also fly every spent stage (``FlightSummary.bodies``; see ``fly``).
     Returns:
       ``FlightSummary`` whose leaves have a leading (n,) axis; with ``error_estimate``, the pair
       (``FlightSummary``, ``ErrorEstimate``).
@@ -311,7 +316,8 @@ def fly_batch(base, batched, cfg=SolverConfig(), *, early_exit=True, extrema=Tru
     base = as_params(base)
     names = tuple(sorted(batched))
     p = base._replace(**{k: jnp.asarray(v, base.cd.dtype) for k, v in batched.items()})
-    return _fly_batch(p, names, cfg, early_exit, extrema, step_scale, bool(error_estimate))
+    return _fly_batch(p, names, cfg, early_exit, extrema, step_scale, bool(error_estimate),
+                      bool(bodies))
 
 
 class FlightHistory(NamedTuple):
