@@ -227,8 +227,8 @@ def jax_flights(scenarios: list[dict], cfg=None, mode: str = "estimate") -> dict
         out_b = jax.device_get(rj.fly_batch(ps[0], batched, c, error_estimate=with_est))
         elapsed += time.perf_counter() - t0
         s, est = out_b if with_est else (out_b, None)
-        res = {k: np.asarray(v) for k, v in s._asdict().items()}
-        for k in ErrorEstimate._fields:
+        res = {k: np.asarray(v) for k, v in s._asdict().items() if k != "bodies"}
+        for k in ErrorEstimate._fields[:5]:  # the payload's (not each body's)
             res["est_" + k] = (np.asarray(getattr(est, k)) if with_est
                                else np.full(len(idx), np.nan))
         for k, v in res.items():

@@ -144,3 +144,36 @@ def test_a_flight_without_bodies_keeps_its_summary():
     sc = rj.default_scenario()
     s = jax.device_get(rj.fly_jit(rj.as_params(sc.params()), sc.solver))
     assert s.bodies == ()
+
+
+def test_staged_vacuum_iip_against_the_reference():
+    """``iip`` of a staged vehicle: the thrust cut at t, the stack as it is there falling
+    without drag. Against the reference's state at each cut (its dense output) fallen by the
+    reference two-body integration: every stage's burn, the coast between them, each burnout."""
+    from rocketjax.analysis.corridor import iip_trace, stage_burnouts_s
+    from rocketjax.reference.iip import reference_vacuum_iip
+    from rocketjax.reference.vehicle import VehicleFlight, read_vehicle
+
+    d = tomllib.loads((SCEN / "two_stage_dart.toml").read_text())
+    sc = rj.scenario_from_dict(d, source=str(SCEN / "dart.toml"))
+    bo = stage_burnouts_s(sc)
+    trace = iip_trace(sc, every_s=1.5)
+    assert set(np.round(bo, 9)) <= set(np.round(trace.cut_time_s, 9))
+    assert trace.cut_time_s[-1] == pytest.approx(bo[-1]) and trace.cut_time_s[0] == 0.0
+    params = sc.params()
+    flight = VehicleFlight(params, sc.solver.model, read_vehicle(d, params, str(SCEN)))
+    flight.fly()
+    checked = 0
+    for t, lat, lon, st in zip(trace.cut_time_s, trace.landing_lat_deg, trace.landing_lon_deg,
+                               trace.status):
+        if t < 0.5:  # still on the rail: the reference's rail state is Earth-fixed
+            continue
+        seg = next(g for g in flight.segments if g.t0 <= t <= g.t1)
+        y = np.asarray(seg.state(t), float)
+        ref = reference_vacuum_iip(y[:3], y[3:], t, float(params.gmst0_deg))
+        assert rj.status_name(st) == "landed"
+        miss = 1e3 * surface_distance_km(float(lat), float(lon), ref["lat_deg"],
+                                         ref["lon_deg"])
+        assert miss < GOALS[0], (t, miss)
+        checked += 1
+    assert checked >= 8

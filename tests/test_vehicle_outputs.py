@@ -19,7 +19,7 @@ from rocketjax.io import jsonfile, products
 from rocketjax.reference.vehicle import reference_vehicle_flight
 
 SCEN = Path(__file__).resolve().parent.parent / "studies" / "scenarios"
-NEW_KEYS = ("events", "rail_exit_time_s", "rail_exit_speed_mps", "rail_exit_air_speed_mps",
+NEW_KEYS = ("bodies", "events", "rail_exit_time_s", "rail_exit_speed_mps", "rail_exit_air_speed_mps",
             "liftoff_thrust_to_weight", "max_acceleration_mps2", "max_mach",
             "apogee_above_ground_m", "impact_speed_mps")
 # the keys of nominal's JSON before the vehicle outputs, in their order
@@ -67,13 +67,17 @@ def _schedule(d):
 def test_events_follow_the_schedule_in_order(dart):
     d, res = dart
     doc, h = res.doc, res.flight.history
-    ev = doc["events"]
+    times = [e["time_s"] for e in doc["events"]]
+    assert times == sorted(times)
+    # the payload's flight; each spent stage's apogee and impact are its body's
+    ev = [e for e in doc["events"] if e["body"] == "payload"]
     names = [e["name"] for e in ev]
     assert names == ["booster.ignition", "liftoff", "rail.exit", "booster.burnout",
                      "booster.separation", "sustainer.ignition", "sustainer.burnout",
                      "sustainer.separation", "payload.apogee", "payload.impact"]
-    times = [e["time_s"] for e in ev]
-    assert times == sorted(times)
+    for stage in ("booster", "sustainer"):
+        mine = [e["name"] for e in doc["events"] if e["body"] == stage]
+        assert mine == [f"{stage}.apogee", f"{stage}.impact"]
     by_name = {e["name"]: e for e in ev}
     t = np.asarray(h.t_s, float)
     for name, time in _schedule(d):
@@ -125,9 +129,9 @@ def test_vehicle_outputs_against_the_reference(dart):
     doc = res.doc
     ref = reference_vehicle_flight(res.scenario.params(), d, model=res.scenario.solver.model,
                                    base_dir=str(SCEN))
-    assert [e["name"] for e in doc["events"]] == [e["name"] for e in ref["events"]]
-    for a, b in zip(doc["events"], ref["events"]):
-        located = a["name"] not in ("payload.apogee", "payload.impact")
+    assert [e["name"] for e in doc["events"]] == [e["name"] for e in ref["all_events"]]
+    for a, b in zip(doc["events"], ref["all_events"]):
+        located = a["name"].rsplit(".", 1)[-1] not in ("apogee", "impact")
         assert abs(a["time_s"] - b["time_s"]) < (1e-9 if located else 0.01), a["name"]
         assert abs(a["altitude_m"] - b["altitude_m"]) < 2.0, a["name"]
         assert abs(a["speed_mps"] - b["speed_mps"]) < 0.01, a["name"]

@@ -33,7 +33,8 @@ from rocketjax.core.common import has_impact_point
 from rocketjax.core.params import host_params
 from rocketjax.solver.flight import fly_batch
 
-__all__ = ["IIPTrace", "cut_times", "iip_trace", "IIPCorridor", "iip_corridor"]
+__all__ = ["IIPTrace", "cut_times", "stage_cut_times", "stage_burnouts_s", "iip_trace",
+           "IIPCorridor", "iip_corridor"]
 
 CORRIDOR_SIGMA = 3.0
 
@@ -46,6 +47,25 @@ def cut_times(burnout_time_s: float, every_s: float = 1.0) -> np.ndarray:
     t = np.arange(n) * every_s
     t = t[t < burnout_time_s]
     return np.concatenate([t, [burnout_time_s]])
+
+
+def stage_burnouts_s(scenario, params=None) -> np.ndarray:
+    """Each stage's burnout time [s] of a staged vehicle (bottom first; the last is the
+    vehicle's last burnout)."""
+    from rocketjax.model import dynamics
+    from rocketjax.solver.flight import as_params
+
+    model = scenario.solver.model
+    p = as_params(params if params is not None else scenario.params())
+    return np.asarray(jax.device_get(jax.jit(
+        lambda q: dynamics.stack_physics_from_params(q, model).veh.burnout_s)(p)), float)
+
+
+def stage_cut_times(burnouts_s, every_s: float = 1.0) -> np.ndarray:
+    """A staged vehicle's cut times [s]: 0, every_s, ... before the last burnout, and each
+    stage's burnout (sorted)."""
+    t = cut_times(float(burnouts_s[-1]), every_s)
+    return np.unique(np.concatenate([t, np.asarray(burnouts_s, float)]))
 
 
 def _cfg(scenario, drag: bool):
@@ -84,6 +104,15 @@ def iip_trace(scenario, every_s: float = 1.0, drag: bool = False, params=None) -
     One vmapped batch over the cut times' fuel masses. The status of a cut is the flight's:
     ``landed`` (came down unpowered), ``no_impact`` (in orbit at the horizon), or a failure.
     """
+    if scenario.solver.model.vehicle != "seed":  # a cut of the staged vehicle's thrust
+        from rocketjax.solver.flight import as_params, fly_cuts
+
+        q = as_params(params if params is not None else scenario.params())
+        t = stage_cut_times(stage_burnouts_s(scenario, q), every_s)
+        st, lat, lon, rng, tf = (np.asarray(x) for x in jax.device_get(
+            fly_cuts(q, scenario.solver, jax.numpy.asarray(t), bool(drag))))
+        nan = np.where(has_impact_point(st), 1.0, np.nan)
+        return IIPTrace(t, lat * nan, lon * nan, rng * nan, tf * nan, st, drag)
     p = host_params(params if params is not None else scenario.params())
     tb = p.fuel_mass_kg / p.mass_flow_kgps
     t = cut_times(tb, every_s)
@@ -136,6 +165,10 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
 
     from rocketjax.core.common import to_east_north_km
 
+    if scenario.solver.model.vehicle != "seed":
+        raise ValueError("an IIP corridor (iip --samples) of a vehicle with [[stage]], "
+                         "[guidance], a rail or a ground height is not supported yet: the "
+                         "nominal IIPs are")
     base = host_params(scenario.params())
     t = cut_times(base.fuel_mass_kg / base.mass_flow_kgps, every_s)
     k = len(t)

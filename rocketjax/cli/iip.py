@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rocketjax.analysis.corridor import CORRIDOR_SIGMA, iip_corridor, iip_trace
+from rocketjax.analysis.corridor import CORRIDOR_SIGMA, iip_corridor, iip_trace, stage_burnouts_s
 from rocketjax.cli import runstore
 from rocketjax.cli.latlon import lat_text, lon_text
 from rocketjax.cli.shell import CommandResult, UsageError, positive_float, positive_int
@@ -191,7 +191,15 @@ def run(scenario, args) -> CommandResult:
         raise UsageError(f"--seed must be in [0, 2**63), got {seed}")
     every_s, drag = float(args.every_s), bool(args.drag)
     p = scenario.params()
-    burnout_s = float(p.fuel_mass_kg) / float(p.mass_flow_kgps)
+    staged = scenario.solver.model.vehicle != "seed"
+    if staged:
+        if args.samples is not None:
+            raise UsageError("--samples: an IIP corridor of a vehicle with [[stage]], "
+                             "[guidance], a rail or a ground height is not supported yet (the "
+                             "nominal IIPs are: leave --samples out)")
+        burnout_s = float(stage_burnouts_s(scenario)[-1])
+    else:
+        burnout_s = float(p.fuel_mass_kg) / float(p.mass_flow_kgps)
     if burnout_s / every_s > 1e6:
         raise UsageError(f"--every-s {every_s:g} gives more than a million cut times before "
                          f"burnout at {burnout_s:.3f} s")

@@ -43,6 +43,7 @@ from rocketjax.core.status import (
     FLYING,
     IMPACT_POWERED,
     LANDED,
+    NO_IMPACT,
     NO_LIFTOFF,
     ORBIT,
     ORBIT_PERIGEE_M,
@@ -595,6 +596,25 @@ def stack_physics_from_params(p, model):
     return ph._replace(rail=_rail(p, model, ph)) if model.rail else ph
 
 
+def coast_physics(ph, t_cut, drag):
+    """``StackPhysics`` of the stack as it is at ``t_cut`` with its thrust cut there, for the
+    rest of an instantaneous impact point's flight: one piece from ``t_cut`` on, the mass there
+    held, no thrust, no later event of the schedule; with ``drag`` the drag of the piece at
+    ``t_cut`` (its lowest stage's cd or cd(Mach) table, the scales), else none (the vacuum
+    IIP). No canopies (a cut ends every later trigger)."""
+    c = stages.constants_at(t_cut, ph.veh)
+    tau = t_cut - c["t0"]
+    mass = c["b0"] + tau * (c["b1"] + tau * c["b2"])
+    zero, inf = 0.0 * mass, jnp.inf + 0.0 * mass
+    row = {k: zero for k in stages.CONSTS}
+    row.update(t0=t_cut + zero, b0=mass, half=c["half"] if drag else zero, stage=c["stage"],
+               next_s=inf, next_c=inf)
+    consts = jnp.stack([row[k] for k in stages.CONSTS])[None, :]
+    empty = jnp.zeros((0,), mass.dtype)
+    sp = stages.StackPieces(empty, empty, empty, consts, (False,), (0,), zero, empty, empty)
+    return StackPhysics(sp, ph.air, ph.aero if drag else None, ph.ground_height_m, None)
+
+
 def spent_physics(p, model, ph, b):
     """``StackPhysics`` and ``ModelConfig`` of the spent stage flown as body ``b`` (1: the first
     separating stage), from the flight's leaves and the stack's physics ``ph``: its dry mass, its
@@ -761,7 +781,9 @@ class StackFlightModel(FlightModel):
     the ground at ``ground_height_m``; the atmosphere's and the wind's pieces; every node of the
     stages' cd(Mach) tables."""
 
-    def __init__(self, ph, model):
+    def __init__(self, ph, model, cut_s=None):
+        """``cut_s``: None, or a time at which the flight ends (status NO_IMPACT; the thrust
+        cut of an instantaneous impact point, the rest flown by ``coast_physics``)."""
         self.ph, self.model = ph, model
         self.wind, self.mach_table = has_wind(ph), ph.aero is not None
         sp = ph.veh
@@ -812,6 +834,11 @@ class StackFlightModel(FlightModel):
                          levels=lambda t: (jnp.where(t < last, -jnp.inf, last),
                                            jnp.where(t < last, last, jnp.inf)),
                          end=lambda _t, y: self._at_last_burnout(y)))
+        if cut_s is not None:
+            evs.append(Event("cut", TIME, SMOOTH,
+                             levels=lambda t: (jnp.where(t < cut_s, -jnp.inf, cut_s),
+                                               jnp.where(t < cut_s, cut_s, jnp.inf)),
+                             end=lambda _t, _y: jnp.asarray(NO_IMPACT, jnp.int32)))
         self._own_events = tuple(evs)
         self.state = None
         self.events = self._own_events

@@ -187,6 +187,40 @@ fly_jit = jax.jit(fly, static_argnames=("cfg", "early_exit", "n_max", "extrema",
                                         "bodies"))
 
 
+def fly_cut(p, cfg, cut_s, drag=False):
+    """The instantaneous impact point of a staged vehicle's thrust cut at ``cut_s``: the flight
+    to the cut, then the stack as it is there (its mass, no thrust, no later ignition,
+    separation or canopy trigger) flown to the ground, without drag (the vacuum IIP) or with
+    the stack's drag at the cut (``drag``). An impact before the cut is its own IIP.
+
+    Returns:
+      (status, landing lat [deg], landing lon [deg], range [km], impact time [s]).
+    """
+    model = cfg.model
+    ph = flight_physics(p, model)
+    fm = dynamics.StackFlightModel(ph, model, cut_s=cut_s)
+    c, _ = integrator.run(initial_state(p, model), ph, cfg, fm=fm, extrema=False)
+    cph = dynamics.coast_physics(ph, c.t, drag)
+    cmodel = model._replace(rail=False, pressure_thrust=False, stage_thrust=(), parachutes=())
+    ccfg = cfg._replace(model=cmodel)
+    cfm = dynamics.flight_model(cph, cmodel)
+    cut = c.status == integrator.NO_IMPACT
+    cc, _ = integrator.run(c.y, cph, ccfg, fm=cfm, extrema=False, t0=c.t, alive=cut)
+    c, t_main, r_main, _ = integrator.finish(c, ph, cfg, False, fm=fm)
+    cc, t_coast, r_coast, _ = integrator.finish(cc, cph, ccfg, False, fm=cfm)
+    status = jnp.where(cut, cc.status, c.status)
+    t_land = jnp.where(cut, t_coast, t_main)
+    r_land = jnp.stack([jnp.where(cut, a, b) for a, b in zip(r_coast, r_main)])
+    lat, lon, rng = landing_in_frame(p, r_land, t_land, model=model)
+    return status, lat, lon, rng, t_land
+
+
+@partial(jax.jit, static_argnames=("cfg", "drag"))
+def fly_cuts(p, cfg, cut_s, drag=False):
+    """``fly_cut`` of every cut time of ``cut_s`` (n,) (vmapped)."""
+    return jax.vmap(lambda t: fly_cut(p, cfg, t, drag))(cut_s)
+
+
 # The accuracy goals a flight's error estimate is held against (landing point [m], flight time
 # [s], apogee [m]); a flight whose estimate exceeds any of them is reported INACCURATE.
 ACCURACY_GOALS = {"landing_m": 3.0, "flight_time_s": 0.01, "apogee_m": 2.0}
