@@ -17,9 +17,9 @@ wind profile. It prints:
   numbers), and 1 - (the trace of that covariance) / (the trace of the full one), per axis too.
 
 Part 2, studies/scenarios/two_stage_dart.toml: both spent stages and the payload flown to impact
-from one batch; a drop zone for each stage (a box about its nominal impact, 3 sigma of its own
-scatter, plus 0.5 km) and a keep-out box west of the range; each zone's probability of each
-body and of "any body" with Clopper-Pearson 95 % intervals.
+from one batch; a drop zone for each stage (a square of 2 sigma of its own scatter's major axis
+about its nominal impact) and a coastal strip east of the sustainer's zone (from 2.5 sigma out);
+each zone's probability of each body and of "any body" with Clopper-Pearson 95 % intervals.
 
 Writes recovery_study.json under ``--out``.
 """
@@ -67,6 +67,7 @@ def fly_samples(sc, values, chunk=512):
     in chunks; and the flights per second."""
     base = sc.params()
     n = len(next(iter(values.values())))
+    chunk = min(chunk, n)
     names = body_names(sc.solver.model)
     out = {b: {"status": [], "landing_lat_deg": [], "landing_lon_deg": []} for b in names}
     leaves = sc.batch_leaves(values)
@@ -200,13 +201,16 @@ def part2(n, seed):
     bodies, rate = fly_samples(sc, values)
     fps = {name: footprint(b, earth) for name, b in bodies.items()}
     feats = []
-    for b in nom[1:]:
-        f = fps[b["name"]]
-        half = 3.0 * f["sigma_major_km"] + 0.5
+    for b in nom[1:]:  # a square of 2 sigma (the major axis) about each stage's nominal impact
+        half = 2.0 * fps[b["name"]]["sigma_major_km"]
         feats.append(_box(f"{b['name']}_drop_zone", b["landing_lat_deg"], b["landing_lon_deg"],
                           half, half))
-    lat0, lon0 = nom[0]["landing_lat_deg"], nom[0]["landing_lon_deg"]
-    feats.append(_box("keep_out_west", lat0, lon0 - 0.6, 5.0, 40.0))
+    # a coastal strip east of the sustainer's zone, from 2.5 sigma of its scatter outwards
+    sus = fps[nom[-1]["name"]]
+    sig = sus["sigma_major_km"]
+    lat0, lon0 = sus["mean_lat_deg"], sus["mean_lon_deg"]
+    east = (2.5 + 5.0) * sig / (111.2 * math.cos(math.radians(lat0)))
+    feats.append(_box("coast_strip", lat0, lon0 + east, 5.0 * sig, 20.0 * sig))
     zones = zones_from_geojson({"type": "FeatureCollection", "features": feats})
     print(f"== {DART.name}: stage drop zones, {n} samples, {rate:.0f} flights per second")
     rows = []

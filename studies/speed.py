@@ -2,7 +2,7 @@
 runs, Jacobians, and the cost of the physics beyond the seed.
 
     python3 studies/speed.py [--commit c30f753] [--reps 3] [--quick] [--physics-only]
-                             [--staged-only] [--out studies/out/speed]
+                             [--staged-only] [--bodies-only] [--out studies/out/speed]
 
 Every figure comes from fresh worker processes started by this script (the XLA device count is
 fixed when JAX starts), each timing the best of ``--reps`` repetitions after a first call that
@@ -27,7 +27,14 @@ the machine's load hits both sides alike. Rows:
 * ``--staged-only``: the staged-vehicle kernel on one pinned core, CPU time per RK4 step: the
   sounding rocket as one constant-thrust ``[[stage]]`` and the two-stage dart of
   studies/scenarios (10- and 30-point thrust curves, a rail) against the sounding rocket's
-  ``[vehicle]`` (the single constant-thrust stage of the seed's model).
+  ``[vehicle]`` (the single constant-thrust stage of the seed's model);
+* ``--bodies-only``: what the bodies cost, on one pinned core: the two-stage dart's batch with its
+  two spent stages flown to impact against the payload's flight alone (``fly_batch(...,
+  bodies=False)``), beside the bodies' share of the RK4 steps; and the recovered sounding rocket
+  of studies/scenarios/recovery_rocket.toml with the step rule under a settled canopy (lambda dt
+  up to ``canopies.CANOPY_STEP_FRACTION``) against the accuracy cap alone (0.125 / lambda): the
+  payload's steps per minute of descent under each canopy, the batch's flights per second, and
+  each body's landing against the reference path.
 
 Prints a markdown report and writes it with the raw JSON under ``--out``.
 """
@@ -145,6 +152,82 @@ def _fps_runs(rj, tasks, reps):
     return res
 
 
+def _batch(rj, sc, n, seed=0):
+    from rocketjax.analysis import dispersion
+
+    return sc.batch_leaves(dispersion.sample_inputs(sc.dispersion, sc.params(), seed, 0, n))
+
+
+def _bodies_runs(rj, spec):
+    """The dart's batch with and without its spent stages (interleaved)."""
+    import jax
+    import numpy as np
+
+    sc = rj.load_scenario(str(HERE / "scenarios" / "two_stage_dart.toml"))
+    leaves = _batch(rj, sc, spec["n"])
+
+    def fn(bodies):
+        def go():
+            s = jax.device_get(rj.fly_batch(sc.params(), leaves, sc.solver, bodies=bodies))
+            out = {"n_steps": np.asarray(s.n_steps), "status": np.asarray(s.status)}
+            for b, body in enumerate(s.bodies[1:]):
+                out[f"body{b}_steps"] = np.asarray(body.n_steps)
+            return spec["n"], out
+        return go
+
+    runs = _fps_runs(rj, [("payload only", fn(False)), ("every body", fn(True))], spec["reps"])
+    _, every = fn(True)()
+    runs["every body"]["body_mean_steps"] = {
+        name: float(np.mean(every[f"body{b}_steps"])) for b, name in enumerate(
+            ("booster", "sustainer"))}
+    return runs
+
+
+def _canopy_run(rj, spec):
+    """The recovered sounding rocket with (``spec["boost"]``) or without the settled-canopy step
+    rule: steps per minute under each canopy, flights per second, the landings' misses."""
+    import jax
+    import numpy as np
+
+    from rocketjax.core.common import surface_distance_km
+    from rocketjax.core.params import body_names
+    from rocketjax.model import canopies
+    from rocketjax.reference.vehicle import reference_vehicle_flight
+    from rocketjax.solver import integrator
+
+    if not spec["boost"]:  # the accuracy cap alone under every canopy
+        canopies.CANOPY_STEP_FRACTION = integrator.STEP_FRACTIONS[0]
+    path = HERE / "scenarios" / "recovery_rocket.toml"
+    sc = rj.load_scenario(str(path))
+    p = rj.as_params(sc.params())
+    s = jax.device_get(rj.fly_jit(p, sc.solver))
+    h = rj.fly_history(p, sc.solver)
+    import tomllib
+    ref = reference_vehicle_flight(sc.params(), tomllib.loads(path.read_text()),
+                                   model=sc.solver.model, base_dir=str(path.parent))
+    t = np.asarray(h.t_s)
+    pay = s.bodies[0]
+    full = [float(x) for x in np.asarray(pay.chute_full_s)]
+    ends = full[1:] + [float(pay.flight_time_s)]
+    chutes = [c[0] for c in sc.solver.model.parachutes if c[1] == "payload"]
+    per_min = {c: 60.0 * int(np.sum((t > a) & (t <= b))) / (b - a)
+               for c, a, b in zip(chutes, full, ends)}
+    miss = {}
+    for name, b, rb in zip(body_names(sc.solver.model), s.bodies, ref["bodies"]):
+        miss[name] = 1e3 * surface_distance_km(float(b.landing_lat_deg),
+                                               float(b.landing_lon_deg),
+                                               rb["landing_lat_deg"], rb["landing_lon_deg"])
+    leaves = _batch(rj, sc, spec["n"])
+
+    def go():
+        out = jax.device_get(rj.fly_batch(sc.params(), leaves, sc.solver))
+        return spec["n"], {"n_steps": np.asarray(out.n_steps), "status": np.asarray(out.status)}
+
+    runs = _fps_runs(rj, [("batch", go)], spec["reps"])
+    return {"steps_per_minute": per_min, "payload_steps": int(pay.n_steps),
+            "miss_m": miss, "runs": runs}
+
+
 def worker(spec_path):
     spec = json.loads(Path(spec_path).read_text())
     if spec.get("pin"):  # one core for the whole process, before JAX starts its threads
@@ -199,6 +282,10 @@ def worker(spec_path):
             return n, {"n_steps": np.zeros(n), "status": np.isfinite(j[:, 0, 0]).astype(int)}
 
         out["runs"] = _fps_runs(rj, [("forward", fwd), ("batch_jacobian", jac)], spec["reps"])
+    elif job == "bodies":
+        out["runs"] = _bodies_runs(rj, spec)
+    elif job == "canopy":
+        out.update(_canopy_run(rj, spec))
     elif job in ("physics", "staged"):
         tasks = []
         for name, d in (variants() if job == "physics" else staged_variants()).items():
@@ -254,6 +341,8 @@ def main(argv=None):
                     help="only the physics rows (both cores, then one pinned core)")
     ap.add_argument("--staged-only", action="store_true",
                     help="only the staged-vehicle rows (one pinned core, CPU time per step)")
+    ap.add_argument("--bodies-only", action="store_true",
+                    help="only what the bodies and the canopy steps cost (one pinned core)")
     ap.add_argument("--out", default=str(HERE / "out" / "speed"), help="output folder")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -271,6 +360,20 @@ def main(argv=None):
     res = {"n": n, "reps": reps, "commit": args.commit, "loadavg_start": os.getloadavg()}
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="rj_speed_") as tmp:
+        if args.bodies_only:
+            res["bodies_pinned"] = run_worker({"job": "bodies", "n": 1024, "pin": True,
+                                               "reps": max(reps, 3)}, tmp, n_devices=1)
+            res["canopy"] = {
+                side: run_worker({"job": "canopy", "n": 512, "pin": True, "reps": max(reps, 2),
+                                  "boost": side == "settled-canopy rule"}, tmp, n_devices=1)
+                for side in ("settled-canopy rule", "accuracy cap alone")}
+            md = "\n".join(_render_bodies(res)) + "\n"
+            out = Path(args.out)
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "speed_bodies.json").write_text(json.dumps(res, indent=2) + "\n")
+            (out / "speed_bodies.md").write_text(md)
+            print(md)
+            return 0
         if args.staged_only:
             res["staged_pinned"] = run_worker({"job": "staged", "n": PINNED_N, "pin": True,
                                                "reps": max(reps, PINNED_REPS)}, tmp, n_devices=1)
@@ -392,6 +495,34 @@ def _render_staged(res):
         lines.append(f"| {name} | {r['mean_steps']:.1f} | {r['cpu_ns_per_step']:.1f} | "
                      f"{r['ns_per_step']:.1f} | "
                      f"{r['cpu_ns_per_step'] / ref['cpu_ns_per_step']:.2f}x |")
+    return lines
+
+
+def _render_bodies(res):
+    runs = res["bodies_pinned"]["runs"]
+    alone, every = runs["payload only"], runs["every body"]
+    steps = every["body_mean_steps"]
+    lines = ["## Bodies (one pinned core; the two-stage dart, 1,024 flights)", "",
+             "| batch | flights/s | CPU s | mean steps (payload) | spent stages' mean steps |",
+             "|---|---:|---:|---:|---|"]
+    for name, r in runs.items():
+        extra = (", ".join(f"{k} {v:.1f}" for k, v in steps.items()) if name == "every body"
+                 else "")
+        lines.append(f"| {name} | {r['flights_per_s']:.0f} | {min(r['cpu_times_s']):.3f} | "
+                     f"{r['mean_steps']:.1f} | {extra} |")
+    cost = min(every["cpu_times_s"]) / min(alone["cpu_times_s"]) - 1.0
+    share = sum(steps.values()) / alone["mean_steps"]
+    lines += ["", f"The spent stages cost {100 * cost:.0f} % more CPU time; their steps are "
+              f"{100 * share:.0f} % of the payload's.", "",
+              "## Under a canopy (one pinned core; recovery_rocket.toml, 512 flights)", "",
+              "| step rule | drogue steps/min | main steps/min | payload steps | flights/s | "
+              "landing vs reference (payload, booster) |", "|---|---:|---:|---:|---:|---|"]
+    for side, r in res["canopy"].items():
+        spm = r["steps_per_minute"]
+        miss = ", ".join(f"{v:.3f} m" for v in r["miss_m"].values())
+        lines.append(f"| {side} | {spm.get('drogue', float('nan')):.0f} | "
+                     f"{spm.get('main', float('nan')):.0f} | {r['payload_steps']} | "
+                     f"{r['runs']['batch']['flights_per_s']:.0f} | {miss} |")
     return lines
 
 

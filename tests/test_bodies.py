@@ -166,6 +166,11 @@ def test_staged_vacuum_iip_against_the_reference():
     checked = 0
     for t, lat, lon, st in zip(trace.cut_time_s, trace.landing_lat_deg, trace.landing_lon_deg,
                                trace.status):
+        if t == 0.0:  # cut at lift-off: the stack comes down where it stands
+            assert rj.status_name(st) == "landed"
+            assert surface_distance_km(float(lat), float(lon), float(params.latitude_deg),
+                                       float(params.longitude_deg)) < 1e-3
+            continue
         if t < 0.5:  # still on the rail: the reference's rail state is Earth-fixed
             continue
         seg = next(g for g in flight.segments if g.t0 <= t <= g.t1)

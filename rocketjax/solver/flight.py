@@ -199,12 +199,13 @@ def fly_cut(p, cfg, cut_s, drag=False):
     model = cfg.model
     ph = flight_physics(p, model)
     fm = dynamics.StackFlightModel(ph, model, cut_s=cut_s)
-    c, _ = integrator.run(initial_state(p, model), ph, cfg, fm=fm, extrema=False)
+    started = cut_s > 0  # a cut at lift-off: the stack as it stands
+    c, _ = integrator.run(initial_state(p, model), ph, cfg, fm=fm, extrema=False, alive=started)
     cph = dynamics.coast_physics(ph, c.t, drag)
     cmodel = model._replace(rail=False, pressure_thrust=False, stage_thrust=(), parachutes=())
     ccfg = cfg._replace(model=cmodel)
     cfm = dynamics.flight_model(cph, cmodel)
-    cut = c.status == integrator.NO_IMPACT
+    cut = (c.status == integrator.NO_IMPACT) | ~started
     cc, _ = integrator.run(c.y, cph, ccfg, fm=cfm, extrema=False, t0=c.t, alive=cut)
     c, t_main, r_main, _ = integrator.finish(c, ph, cfg, False, fm=fm)
     cc, t_coast, r_coast, _ = integrator.finish(cc, cph, ccfg, False, fm=cfm)
