@@ -182,3 +182,40 @@ def test_staged_vacuum_iip_against_the_reference():
         assert miss < GOALS[0], (t, miss)
         checked += 1
     assert checked >= 8
+
+
+def test_derivatives_through_the_canopies_against_reference_differences():
+    """Forward-mode derivatives through a canopy's apogee trigger (its time moves with the
+    flight: the CLIMB crossing's implicit tangent) and through a spent stage's separation state
+    and drag, against central differences of the reference (h 1e-3)."""
+    path = Path(__file__).parent / "data" / "bodies_chute.toml"
+    sc = rj.load_scenario(str(path))
+    p = rj.as_params(sc.params())
+
+    def f(x):
+        q = p._replace(elevation_deg=x[0], stage_spent_cd=p.stage_spent_cd.at[0].set(x[1]))
+        s = rj.fly(q, sc.solver, stage_loop=True)
+        return jax.numpy.stack([s.bodies[0].landing_lat_deg, s.bodies[0].landing_lon_deg,
+                                s.bodies[1].landing_lat_deg, s.bodies[1].landing_lon_deg])
+
+    x0 = np.array([float(p.elevation_deg), float(p.stage_spent_cd[0])])
+    jac = np.asarray(jax.jit(jax.jacfwd(f))(jax.numpy.asarray(x0)))
+
+    def ref(x):
+        dd = tomllib.loads(path.read_text())
+        dd["launch"]["elevation_deg"], dd["stage"][0]["spent_cd"] = float(x[0]), float(x[1])
+        s2 = rj.scenario_from_dict(dd, source=str(path))
+        b = reference_vehicle_flight(s2.params(), dd, model=s2.solver.model,
+                                     base_dir=str(path.parent))["bodies"]
+        return np.array([b[0]["landing_lat_deg"], b[0]["landing_lon_deg"],
+                         b[1]["landing_lat_deg"], b[1]["landing_lon_deg"]])
+
+    for j in range(2):
+        e = np.zeros(2)
+        e[j] = 1e-3
+        fd = (ref(x0 + e) - ref(x0 - e)) / 2e-3
+        rows = range(4) if j == 0 else range(2, 4)  # the payload does not feel spent_cd
+        for i in rows:
+            assert jac[i, j] == pytest.approx(fd[i], rel=2e-3), (i, j)
+        if j == 1:
+            assert np.all(jac[:2, 1] == 0.0)

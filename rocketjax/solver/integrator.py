@@ -501,7 +501,9 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     if MACH in c.aim:
         derivs[MACH] = _mach_derivatives(c, k1, aux, cur, m, fm, smooth_last)
     if CLIMB in c.aim:
-        derivs[CLIMB] = (lax.stop_gradient(cur.hdot), lax.stop_gradient(hddot), hjerk)
+        # live h' and h'': the crossing time's tangent is the implicit one, -(h')' / h'' (a
+        # canopy's apogee trigger moves with the flight; only canopies declare CLIMB events)
+        derivs[CLIMB] = (cur.hdot, hddot, hjerk)
     derivs.update(fm.start_derivatives(c.t, m, aux, cur.hdot))
     loc = locate.locate(events, start.levels, derivs, dt_free,
                         cfg.locate_events & (start.aims < MAX_AIMS))
