@@ -503,7 +503,7 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
             "ground_station",
             k,
             station_in.get(k, station_default[k]),
-            NUMERIC_RANGES[k],
+            launch_ranges[k],  # a ground height below 0 lowers the station's lowest height too
         )
         for k in GROUND_STATION_KEYS
     }
