@@ -598,3 +598,16 @@ def test_readme_vehicle_example_is_a_valid_scenario(tmp_path):
     # the study's rocket
     same = load_scenario(SCENARIOS / "solid_m1670.toml")
     assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(s.params(), same.params()))
+
+
+def test_a_ground_below_zero_puts_the_default_station_at_the_launch_site():
+    """A ground height below 0 (the Dead Sea's shore) lowers the launch's and the default
+    ground station's lowest height alike: the station stands at the launch site."""
+    d = {"vehicle": {"initial_mass_kg": 60.0, "fuel_mass_kg": 20.0, "mass_flow_kgps": 4.0,
+                     "exhaust_velocity_mps": 2000.0, "reference_area_m2": 0.02, "cd": 0.4},
+         "launch": {"latitude_deg": 31.5, "longitude_deg": 35.5, "speed_mps": 40.0,
+                    "azimuth_deg": 100.0, "elevation_deg": 80.0, "altitude_m": -400.0},
+         "earth": {"ground_height_m": -400.0}}
+    sc = scenario_from_dict(d)
+    assert sc.ground_station == {"latitude_deg": 31.5, "longitude_deg": 35.5,
+                                 "altitude_m": -400.0}
