@@ -18,7 +18,8 @@ wind profile. It prints:
 
 Part 2, studies/scenarios/two_stage_dart.toml: both spent stages and the payload flown to impact
 from one batch; a drop zone for each stage (a square of 2 sigma of its own scatter's major axis
-about its nominal impact) and a coastal strip east of the sustainer's zone (from 2.5 sigma out);
+about its nominal impact) and a coastal strip east of the sustainer's scatter (2.5 to 7.5 sigma
+out, 10 sigma long);
 each zone's probability of each body and of "any body" with Clopper-Pearson 95 % intervals.
 
 Writes recovery_study.json under ``--out``.
@@ -205,12 +206,12 @@ def part2(n, seed):
         half = 2.0 * fps[b["name"]]["sigma_major_km"]
         feats.append(_box(f"{b['name']}_drop_zone", b["landing_lat_deg"], b["landing_lon_deg"],
                           half, half))
-    # a coastal strip east of the sustainer's zone, from 2.5 sigma of its scatter outwards
+    # a coastal strip east of the sustainer's mean, 2.5 to 7.5 sigma (its major axis) out
     sus = fps[nom[-1]["name"]]
     sig = sus["sigma_major_km"]
     lat0, lon0 = sus["mean_lat_deg"], sus["mean_lon_deg"]
-    east = (2.5 + 5.0) * sig / (111.2 * math.cos(math.radians(lat0)))
-    feats.append(_box("coast_strip", lat0, lon0 + east, 5.0 * sig, 20.0 * sig))
+    east = (2.5 + 2.5) * sig / (111.2 * math.cos(math.radians(lat0)))
+    feats.append(_box("coast_strip", lat0, lon0 + east, 2.5 * sig, 5.0 * sig))
     zones = zones_from_geojson({"type": "FeatureCollection", "features": feats})
     print(f"== {DART.name}: stage drop zones, {n} samples, {rate:.0f} flights per second")
     rows = []
