@@ -19,9 +19,9 @@ from rocketjax.io import jsonfile, products
 from rocketjax.reference.vehicle import reference_vehicle_flight
 
 SCEN = Path(__file__).resolve().parent.parent / "studies" / "scenarios"
-NEW_KEYS = ("bodies", "events", "rail_exit_time_s", "rail_exit_speed_mps", "rail_exit_air_speed_mps",
-            "liftoff_thrust_to_weight", "max_acceleration_mps2", "max_mach",
-            "apogee_above_ground_m", "impact_speed_mps")
+NEW_KEYS = ("bodies", "events", "rail_exit_time_s", "rail_exit_speed_mps",
+            "rail_exit_air_speed_mps", "liftoff_thrust_to_weight", "max_acceleration_mps2",
+            "max_mach", "apogee_above_ground_m", "impact_speed_mps")
 # the keys of nominal's JSON before the vehicle outputs, in their order
 OLD_KEYS = ("status", "flight_time_s", "apogee_km", "apogee_time_s", "max_speed_mps",
             "max_speed_time_s", "max_q_pa", "max_q_time_s", "landing_lat_deg",

@@ -59,6 +59,7 @@ from rocketjax.scenario.ranges import (  # DEFAULT_DISPERSION: importable from h
     format_number,
     sigma_limit,
 )
+from rocketjax.scenario.ranges import describe_value as _describe
 
 __all__ = [
     "DEFAULT_DISPERSION",
@@ -582,34 +583,6 @@ def _earth(source: str, table: Mapping) -> str:
 # --------------------------------------------------------------------------------------------
 # Validation helpers
 # --------------------------------------------------------------------------------------------
-
-
-def _describe(value: Any) -> str:
-    """A value with its TOML type name, for 'got ...' in messages."""
-    if isinstance(value, bool):
-        return f"boolean {format_number(value)}"
-    if isinstance(value, str):
-        shown = value if len(value) <= 40 else value[:37] + "..."
-        return (
-            'string "' + shown.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-        )
-    if isinstance(value, Mapping):
-        return "table"
-    if isinstance(value, (list, tuple)):
-        return "array"
-    if isinstance(value, datetime.datetime):
-        return f"datetime {value.isoformat()}"
-    if isinstance(value, datetime.date):
-        return f"date {value.isoformat()}"
-    if isinstance(value, datetime.time):
-        return f"time {value.isoformat()}"
-    if isinstance(value, numbers.Integral):
-        return f"integer {format_number(value)}"
-    if isinstance(value, numbers.Real):
-        return f"float {float(value)!r}"
-    if value is None:
-        return "nothing (None)"
-    return type(value).__name__
 
 
 def _suggest(name: str, candidates, template: str = "{}") -> str:

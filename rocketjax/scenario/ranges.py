@@ -7,6 +7,7 @@ are listed in docs/scenario.md.
 
 from __future__ import annotations
 
+import datetime
 import math
 import numbers
 from collections.abc import Mapping
@@ -31,6 +32,7 @@ __all__ = [
     "DispersionEntry",
     "DispersionSpec",
     "format_number",
+    "describe_value",
 ]
 
 
@@ -266,3 +268,31 @@ class DispersionSpec:
             if e.name == name:
                 return e
         raise KeyError(name)
+
+
+def describe_value(value: Any) -> str:
+    """A value with its TOML type name, for 'got ...' in messages."""
+    if isinstance(value, bool):
+        return f"boolean {format_number(value)}"
+    if isinstance(value, str):
+        shown = value if len(value) <= 40 else value[:37] + "..."
+        return (
+            'string "' + shown.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+        )
+    if isinstance(value, Mapping):
+        return "table"
+    if isinstance(value, (list, tuple)):
+        return "array"
+    if isinstance(value, datetime.datetime):
+        return f"datetime {value.isoformat()}"
+    if isinstance(value, datetime.date):
+        return f"date {value.isoformat()}"
+    if isinstance(value, datetime.time):
+        return f"time {value.isoformat()}"
+    if isinstance(value, numbers.Integral):
+        return f"integer {format_number(value)}"
+    if isinstance(value, numbers.Real):
+        return f"float {float(value)!r}"
+    if value is None:
+        return "nothing (None)"
+    return type(value).__name__

@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from rocketjax.scenario.errors import ScenarioError
+from rocketjax.scenario.ranges import describe_value as _describe
 from rocketjax.scenario.ranges import format_number as _fmt
 
 __all__ = [
@@ -258,26 +259,6 @@ class WindSpec:
 # --------------------------------------------------------------------------------------------
 # Small helpers (messages as scenario.py writes them)
 # --------------------------------------------------------------------------------------------
-
-
-def _describe(value: Any) -> str:
-    if isinstance(value, bool):
-        return f"boolean {_fmt(value)}"
-    if isinstance(value, str):
-        shown = value if len(value) <= 40 else value[:37] + "..."
-        escaped = shown.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
-        return 'string "' + escaped + '"'
-    if isinstance(value, Mapping):
-        return "table"
-    if isinstance(value, (list, tuple)):
-        return "array"
-    if isinstance(value, numbers.Integral):
-        return f"integer {_fmt(value)}"
-    if isinstance(value, numbers.Real):
-        return f"float {float(value)!r}"
-    if value is None:
-        return "nothing (None)"
-    return type(value).__name__
 
 
 def _suggest(name: str, candidates) -> str:
