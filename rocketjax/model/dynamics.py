@@ -367,6 +367,16 @@ def gravity_and_height(x, y, z, model):
     return (grav * x, grav * y, grav * z), r - R_EARTH_M
 
 
+def height_rate(r, v, model):
+    """dh/dt of a position ``r`` moving at ``v`` (3-tuples, ECI or ECEF: a rotation about the
+    polar axis keeps the height), above the sphere or the ellipsoid [m/s]."""
+    x, y, z = r
+    if model.earth == "wgs84":
+        zero = 0.0 * x
+        return geodesy.height_derivatives((x, y, z), tuple(v), (zero,) * 3, steps=1)[1]
+    return (x * v[0] + y * v[1] + z * v[2]) / jnp.sqrt(x * x + y * y + z * z)
+
+
 def air_velocity(y):
     """Velocity relative to the co-rotating (still) air, v - omega x r (ECI components)."""
     x, yy, _, vx, vy, vz = y

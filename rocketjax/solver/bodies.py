@@ -17,7 +17,7 @@ import jax.numpy as jnp
 from rocketjax.core import params
 from rocketjax.core.constants import OMEGA_EARTH_RAD_S
 from rocketjax.core.status import IMPACT_POWERED, LANDED
-from rocketjax.model import canopies, dynamics, geodesy
+from rocketjax.model import canopies, dynamics
 from rocketjax.solver import integrator
 
 
@@ -63,13 +63,7 @@ def _canopy_times(fm, c, t_land, impact):
 
 
 def _descent_rate(r, v, model, under):
-    x, y, z = r[0], r[1], r[2]
-    if model.earth == "wgs84":
-        _, hdot, _ = geodesy.height_derivatives((x, y, z), (v[0], v[1], v[2]), (0.0 * x,) * 3,
-                                                steps=1)
-    else:
-        hdot = (x * v[0] + y * v[1] + z * v[2]) / jnp.sqrt(x * x + y * y + z * z)
-    return jnp.where(under, -hdot, jnp.nan)
+    return jnp.where(under, -dynamics.height_rate(tuple(r), tuple(v), model), jnp.nan)
 
 
 def body_summary(p, cfg, fm, c, t_land, r_land, v_land, sep_s, landing_in_frame):

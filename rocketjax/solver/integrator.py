@@ -60,7 +60,7 @@ from rocketjax.core.status import (  # noqa: F401  (re-exported: integrator.LAND
 )
 from rocketjax.model import canopies, geodesy
 from rocketjax.model.atmosphere import log_density_rate as glenn_log_density_rate
-from rocketjax.model.dynamics import flight_model
+from rocketjax.model.dynamics import flight_model, height_rate
 from rocketjax.model.events import (
     CLIMB,
     HEIGHT,
@@ -558,12 +558,8 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
 def _climb_rate(c, model):
     """The height rate at a step's start, nudged by the last step's aim at h' = 0 (as the CLIMB
     events' pieces are: ``locate.at_start``), gradient-stopped."""
-    x, yy, z, vx, vy, vz = (lax.stop_gradient(v) for v in c.y)
-    if model.earth == "wgs84":
-        zero = 0.0 * x
-        _, hdot, _ = geodesy.height_derivatives((x, yy, z), (vx, vy, vz), (zero,) * 3, steps=1)
-    else:
-        hdot = (x * vx + yy * vy + z * vz) / jnp.sqrt(x * x + yy * yy + z * z)
+    y = tuple(lax.stop_gradient(v) for v in c.y)
+    hdot = height_rate(y[:3], y[3:], model)
     if CLIMB in c.aim:
         hdot = hdot + c.aim[CLIMB].astype(hdot.dtype) * locate.CLIMB_TOL_MPS
     return hdot
