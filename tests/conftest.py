@@ -60,3 +60,25 @@ def interrupt_dispatch(monkeypatch):
         monkeypatch.setattr(dispatch.BlockedBatch, "dispatch", interrupted)
 
     return arm
+
+
+BODIES_SCENARIO = "tests/data/bodies_chute.toml"  # booster (spent, canopy) + payload (drogue)
+BODIES_SAMPLES = 16
+
+
+@pytest.fixture(scope="session")
+def bodies_footprint(tmp_path_factory):
+    """(scenario, footprint result, its chunk folder) of a ``BODIES_SAMPLES``-sample footprint,
+    method "both", of ``BODIES_SCENARIO`` (two bodies: the payload under a drogue and the spent
+    booster under its canopy), flown once for the per-body output tests."""
+    from pathlib import Path
+
+    from rocketjax.analysis.footprint import monte_carlo
+    from rocketjax.analysis.runner import ChunkStore
+    from rocketjax.scenario.loader import load_scenario
+
+    scenario = load_scenario(Path(__file__).resolve().parents[1] / BODIES_SCENARIO)
+    out = tmp_path_factory.mktemp("bodies_run")
+    result = monte_carlo(scenario, BODIES_SAMPLES, seed=5, method="both", chunk=8,
+                         store=ChunkStore(out), progress=False)
+    return scenario, result, out

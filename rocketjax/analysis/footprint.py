@@ -25,27 +25,47 @@ import jax
 import numpy as np
 
 from rocketjax.analysis.dispersion import STATUS_NAMES
-from rocketjax.analysis.footprint_stats import ellipse_ring, linear_vs_mc, local_map, mc_statistics
+from rocketjax.analysis.footprint_stats import (
+    BODY_PERCENTILE_KEYS,
+    ellipse_ring,
+    linear_vs_mc,
+    local_map,
+    mc_statistics,
+    percentiles_of,
+)
 from rocketjax.analysis.linear import linear_footprint
 from rocketjax.analysis.runner import (
+    BODY_FIELDS,
     OUTPUT_FIELDS,
     ChunkStore,
     RunStats,
     Samples,
+    body_field,
     collect_samples,
     default_chunk,
     fly_rows,
+    output_fields,
     run_samples,
     sample_names,
 )
 from rocketjax.core.common import has_impact_point, is_landed, surface_distance_km
+from rocketjax.core.params import body_names
 from rocketjax.solver.dispatch import run_block_size
 from rocketjax.solver.flight import ACCURACY_GOALS, RICHARDSON_RK4
 from rocketjax.solver.integrator import IMPACT_POWERED, INACCURATE, LANDED, NO_IMPACT
 
-__all__ = ["METHODS", "ESTIMATE_SAMPLES", "MonteCarloResult", "monte_carlo", "run_estimate"]
+__all__ = ["METHODS", "ESTIMATE_SAMPLES", "BODY_KEYS", "MonteCarloResult", "monte_carlo",
+           "run_estimate", "body_outputs", "footprint_bodies"]
 
 METHODS = ("mc", "linear", "both")
+# the Monte Carlo statistics of each body under the JSON ``bodies`` (after ``name``)
+BODY_KEYS = ("n_samples", "n_landed", "status_counts", "mean_lat_deg", "mean_lon_deg",
+             "cov_en_km2", "ellipses", "containment", "cep50_km", "r90_km", "r95_km",
+             "percentiles", "bootstrap", "subsample")
+# the keys of a body's ``linear`` (the payload's: those of the top-level ``linear``)
+_BODY_LINEAR_KEYS = ("status", "error", "mean_lat_deg", "mean_lon_deg", "range_km",
+                     "flight_time_s", "impact_speed_mps", "cov_en_km2", "ellipses", "cep50_km",
+                     "r90_km", "r95_km", "jacobian_en_km", "variance_budget")
 ESTIMATE_SAMPLES = 8  # landed samples re-flown at half the steps for the error estimate
 
 
@@ -76,6 +96,8 @@ class MonteCarloResult:
         ``samples.outputs`` (in ``landed_points`` order) in the statistics' local map about
         (lat0, lon0), kept so that the figures need not project them again (on WGS 84 one
         geodesic per sample); None when fewer than 3 landed.
+      bodies: every body's footprint (the JSON ``bodies``: the payload first, then each spent
+        stage, ``params.body_names`` order; ``footprint_bodies``), or None.
     """
 
     scenario: object
@@ -89,6 +111,30 @@ class MonteCarloResult:
     run: RunStats
     error_estimate: dict | None = None
     landed_map: tuple | None = None
+    bodies: list | None = None
+
+    def body_points(self, body: str):
+        """(lat [deg], lon [deg], sample index) arrays of the samples in memory where ``body``
+        (``"payload"`` or a spent stage's name) landed; None without samples."""
+        if self.samples is None:
+            return None
+        out = self.samples.outputs
+        landed = is_landed(out[body_field(body, "status")])
+        return (out[body_field(body, "landing_lat_deg")][landed],
+                out[body_field(body, "landing_lon_deg")][landed], np.flatnonzero(landed))
+
+    def body_rings(self, body: dict, n_points: int = 145) -> list:
+        """A ``bodies`` entry's ellipses as closed rings (as :meth:`ellipse_rings`)."""
+        earth = self.scenario.solver.model.earth
+        out = []
+        for method, d in (("mc", body), ("linear", body.get("linear") or {})):
+            if d.get("cov_en_km2") is None or d.get("mean_lat_deg") is None:
+                continue
+            for el in d["ellipses"]:
+                lat, lon = ellipse_ring(d["cov_en_km2"], el["sigma"], d["mean_lat_deg"],
+                                        d["mean_lon_deg"], n_points, earth)
+                out.append((method, el["sigma"], el["probability"], lat, lon))
+        return out
 
     @property
     def ellipses(self):
@@ -142,6 +188,8 @@ class MonteCarloResult:
         doc["landing_error_estimate_m"] = est.get("landing_error_estimate_m")
         if self.error_estimate is not None:
             doc["error_estimate"] = self.error_estimate
+        if self.bodies is not None:
+            doc["bodies"] = self.bodies
         st = self.run
         doc.update(n_devices=st.n_devices, chunk=st.chunk or None, compile_s=st.compile_s,
                    flights_per_s=st.flights_per_s, n_flown=st.n_flown, n_resumed=st.n_loaded)
@@ -199,11 +247,36 @@ def run_estimate(n_samples: int, n_dispersed: int, store: bool) -> dict:
             "disk_bytes": disk, "kept_samples": kept}
 
 
+def _body_estimate(full: dict, half: dict, body: str) -> dict:
+    """A spent stage's landing estimate and judged status (as ``flight.fly_with_estimate``
+    judges each body: by its own landing estimate) from runner outputs at full and half steps."""
+    fs = np.asarray(full[body_field(body, "status")])
+    hs = np.asarray(half[body_field(body, "status")])
+    impact = has_impact_point(fs) & (fs == hs)
+    with np.errstate(invalid="ignore"):
+        d = 1e3 * surface_distance_km(
+            full[body_field(body, "landing_lat_deg")], full[body_field(body, "landing_lon_deg")],
+            half[body_field(body, "landing_lat_deg")], half[body_field(body, "landing_lon_deg")])
+        land = np.where(impact, RICHARDSON_RK4 * d, np.nan)
+        miss = (land > ACCURACY_GOALS["landing_m"]) | (hs != fs)
+    trusted = (fs == LANDED) | (fs == IMPACT_POWERED) | (fs == NO_IMPACT)
+    return {"landing_m": land,
+            "status": np.where(trusted & miss, INACCURATE, fs).astype(np.int32)}
+
+
+def _largest(land) -> float | None:
+    """The largest of the re-flown samples' landing estimates; None when there is none or one
+    of them has no impact point at both step sizes."""
+    land = np.asarray(land, float)
+    return float(land.max()) if len(land) and np.all(np.isfinite(land)) else None
+
+
 def _nominal(scenario, cfg, devices, batch=None, samples=None):
     """The nominal flight and the error estimate, in one block of the Monte Carlo run's compiled
     function: the nominal at full and half steps (its status judged by its estimate, as
     ``flight.fly_with_estimate`` judges it) and the first ``ESTIMATE_SAMPLES`` landed samples of
-    ``samples`` at half the steps. Returns (nominal dict, error_estimate dict or None)."""
+    ``samples`` at half the steps. Returns (nominal dict, error_estimate dict or None, spent
+    stages: list of (nominal dict, largest landing estimate over the re-flown samples))."""
     base = scenario.params()
     names = sample_names(scenario.dispersion)
     batch = run_block_size(1, len(devices)) if batch is None else batch
@@ -226,8 +299,29 @@ def _nominal(scenario, cfg, devices, batch=None, samples=None):
                "apogee_km": float(out["apogee_km"][0]),
                "max_q_pa": float(out["max_q_pa"][0]),
                "landing_error_estimate_m": float(nom_est["landing_m"][0])}
+    spent = []
+    for b in body_names(cfg.model)[1:]:
+        be = _body_estimate({k: v[:1] for k, v in out.items()},
+                            {k: v[1:2] for k, v in out.items()}, b)
+        bst = int(be["status"][0])
+        bl = bool(is_landed(bst))
+        bnom = {"status": STATUS_NAMES[bst]}
+        for f in ("landing_lat_deg", "landing_lon_deg", "range_km"):
+            bnom[f] = float(out[body_field(b, f)][0]) if bl else None
+        for f in ("flight_time_s", "impact_speed_mps"):
+            bnom[f] = float(out[body_field(b, f)][0])
+        v = float(be["landing_m"][0])
+        bnom["landing_error_estimate_m"] = v if np.isfinite(v) else None
+        largest = None
+        if samples is not None:
+            largest = _largest(_body_estimate(
+                {k: np.asarray(v)[idx] for k, v in samples.outputs.items()},
+                {k: v[2:] for k, v in out.items()}, b)["landing_m"])
+        spent.append((bnom, largest))
+    speed = (float(out["impact_speed_mps"][0])
+             if "impact_speed_mps" in out and landed else None)
     if samples is None:
-        return nominal, None
+        return nominal, None, spent, speed
     est = _estimate({k: np.asarray(v)[idx] for k, v in samples.outputs.items()},
                     {k: v[2:] for k, v in out.items()})
     land = np.asarray(est["landing_m"], float)
@@ -236,7 +330,76 @@ def _nominal(scenario, cfg, devices, batch=None, samples=None):
     return nominal, {"landing_error_estimate_m": largest, "samples": [int(i) for i in idx],
                      "landing_m": [float(v) if np.isfinite(v) else None for v in land],
                      "not_landing_at_half_steps": failed,
-                     "goal_landing_m": ACCURACY_GOALS["landing_m"]}
+                     "goal_landing_m": ACCURACY_GOALS["landing_m"]}, spent, speed
+
+
+def body_outputs(outputs: dict, body: str) -> dict:
+    """A body's per-sample outputs (``runner.BODY_FIELDS`` that the run holds) under the
+    payload's names: ``status``, ``landing_lat_deg``, ... of ``"payload"`` or of a spent stage
+    (its ``<body>_...`` outputs)."""
+    return {f: outputs[body_field(body, f)] for f in BODY_FIELDS
+            if body_field(body, f) in outputs}
+
+
+def _offset(earth, body, nominal):
+    """The mean landing's (east, north) offset [km] from the nominal landing, or None."""
+    if body.get("mean_lat_deg") is None or (nominal or {}).get("landing_lat_deg") is None:
+        return None
+    e, n = local_map(earth)[0](body["mean_lat_deg"], body["mean_lon_deg"],
+                               nominal["landing_lat_deg"], nominal["landing_lon_deg"])
+    return [float(e), float(n)]
+
+
+def _linear_entry(lin) -> dict | None:
+    """A ``bodies`` entry's ``linear``: the keys of ``_BODY_LINEAR_KEYS`` that ``lin`` has."""
+    if lin is None:
+        return None
+    return {k: lin[k] for k in _BODY_LINEAR_KEYS if k in lin}
+
+
+def footprint_bodies(scenario, mc: dict, samples, nominal: dict, estimate, spent, lin,
+                     bodies_linear, payload_speed=None) -> list:
+    """The JSON ``bodies`` of a footprint: per body (the payload first, then each spent stage,
+    ``params.body_names``; just the payload on the seed's model) its ``name``, the Monte Carlo
+    statistics of ``BODY_KEYS`` (the payload's are the top-level ones; a spent stage's over its
+    own landings, its percentiles those of ``BODY_PERCENTILE_KEYS``), ``nominal`` (its nominal
+    landing and estimate), ``mean_offset_from_nominal_en_km``, ``landing_error_estimate_m``
+    (the largest over the re-flown samples) and ``linear`` (None without the linear method).
+    ``spent``: each spent stage's (nominal, largest estimate); ``payload_speed``: the payload's
+    nominal impact speed, if known."""
+    earth = scenario.solver.model.earth
+    names = body_names(scenario.solver.model) or ("payload",)
+    outs = samples.outputs if samples is not None else None
+    entries = []
+    for b, name in enumerate(names):
+        if b == 0:
+            stats = {k: mc.get(k) for k in BODY_KEYS}
+            if outs is not None:
+                landed = is_landed(outs["status"])
+                stats["percentiles"] = ({k: percentiles_of(np.asarray(outs[k])[landed])
+                                         for k in BODY_PERCENTILE_KEYS if k in outs}
+                                        if mc.get("percentiles") is not None else None)
+            bnom = dict(nominal)
+            if payload_speed is not None:
+                bnom["impact_speed_mps"] = payload_speed
+            largest = (estimate or {}).get("landing_error_estimate_m")
+            blin = _linear_entry(lin)
+        else:
+            if outs is not None:
+                st = mc_statistics(body_outputs(outs, name),
+                                   beyond=(samples.beyond_bodies or {}).get(name), earth=earth,
+                                   percentile_keys=BODY_PERCENTILE_KEYS)
+            else:
+                st = mc_statistics({k: np.zeros(0, np.int32 if k == "status" else np.float64)
+                                    for k in BODY_FIELDS}, bootstrap=False)
+            stats = {k: st.get(k) for k in BODY_KEYS}
+            bnom, largest = spent[b - 1] if spent else (None, None)
+            blin = (_linear_entry(bodies_linear[b - 1])
+                    if bodies_linear is not None and b - 1 < len(bodies_linear) else None)
+        entries.append({"name": name, **stats, "nominal": bnom,
+                        "mean_offset_from_nominal_en_km": _offset(earth, stats, bnom),
+                        "landing_error_estimate_m": largest, "linear": blin})
+    return entries
 
 
 def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "mc", *,
@@ -287,22 +450,34 @@ def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "
         mc = mc_statistics(samples.outputs, beyond=samples.beyond, earth=cfg.model.earth)
     else:
         mc = mc_statistics({k: np.zeros(0, np.int32 if k == "status" else np.float64)
-                            for k in OUTPUT_FIELDS}, bootstrap=False)
+                            for k in output_fields(cfg.model)}, bootstrap=False)
     landed_map = ((mc["_east_km"], mc["_north_km"], mc["_map_centre_deg"])
                   if "_east_km" in mc else None)
     for private in ("_east_km", "_north_km", "_map_centre_deg"):
         mc.pop(private, None)
-    lin = linear_footprint(scenario, cfg) if method in ("linear", "both") else None
+    lin = (linear_footprint(scenario, cfg, bodies=True) if method in ("linear", "both")
+           else None)
+    bodies_linear = lin.pop("_bodies", None) if lin is not None else None
     if (method == "linear" and lin.get("mean_lat_deg") is not None
-            and all(e.kind == "normal" for e in scenario.dispersion.entries)):
+            and all(e.kind == "normal" for e in scenario.dispersion.entries)
+            and all(b.get("mean_lat_deg") is not None for b in bodies_linear or ())):
         # the mean-input flight of the Jacobian is the nominal: no batch function to compile
         nominal = {"status": lin["status"], "landing_lat_deg": lin["mean_lat_deg"],
                    "landing_lon_deg": lin["mean_lon_deg"], "range_km": lin["range_km"],
                    "flight_time_s": lin["flight_time_s"], "apogee_km": lin["apogee_km"]}
-        estimate = None
+        estimate, speed = None, None
+        spent = [({"status": b["status"], "landing_lat_deg": b["mean_lat_deg"],
+                   "landing_lon_deg": b["mean_lon_deg"], "range_km": b["range_km"],
+                   "flight_time_s": b["flight_time_s"],
+                   "impact_speed_mps": b["impact_speed_mps"]}, None)
+                 for b in bodies_linear or ()]
     else:
-        nominal, estimate = _nominal(scenario, cfg, devices, stats.batch or None, samples)
+        nominal, estimate, spent, speed = _nominal(scenario, cfg, devices,
+                                                   stats.batch or None, samples)
     budget = lin.pop("variance_budget", None) if lin is not None else None
+    bodies = footprint_bodies(scenario, mc, samples, nominal, estimate, spent,
+                              lin if lin is None else {**lin, "variance_budget": budget},
+                              bodies_linear, speed)
     return MonteCarloResult(scenario, method, seed, mc, nominal, lin, budget, samples, stats,
-                            estimate, landed_map)
+                            estimate, landed_map, bodies)
 

@@ -41,6 +41,9 @@ __all__ = [
     "ellipse_containment",
     "CONTAINMENT_WARN_POINTS",
     "CONTAINMENT_WARN_SIGMA",
+    "PERCENTILE_KEYS",
+    "BODY_PERCENTILE_KEYS",
+    "percentiles_of",
     "mc_statistics",
     "linear_vs_mc",
     "SUBSAMPLE_MAX",
@@ -261,6 +264,11 @@ def ellipse_containment(east_km, north_km, centre_en_km, cov) -> dict | None:
             "poor": bool(dev > CONTAINMENT_WARN_POINTS and z > CONTAINMENT_WARN_SIGMA)}
 
 
+def percentiles_of(x) -> dict:
+    """The ``PERCENTILES`` of the finite values of ``x`` (None each without any)."""
+    return _percentiles(x)
+
+
 def _percentiles(x) -> dict:
     x = np.asarray(x, np.float64)
     x = x[np.isfinite(x)]
@@ -269,8 +277,14 @@ def _percentiles(x) -> dict:
     return {str(p): float(v) for p, v in zip(PERCENTILES, np.percentile(x, PERCENTILES))}
 
 
+PERCENTILE_KEYS = ("apogee_km", "max_q_pa", "flight_time_s", "range_km")
+# a spent stage's (and the payload's entry under ``bodies``)
+BODY_PERCENTILE_KEYS = ("flight_time_s", "range_km", "impact_speed_mps")
+
+
 def mc_statistics(outputs: dict, *, bootstrap: bool = True,
-                  beyond: BeyondSubsample | None = None, earth: str = "sphere") -> dict:
+                  beyond: BeyondSubsample | None = None, earth: str = "sphere",
+                  percentile_keys=PERCENTILE_KEYS) -> dict:
     """Footprint statistics of the landed samples (``common.is_landed``: status landed only).
 
     Args:
@@ -281,6 +295,7 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True,
         samples' mean point); the radial quantiles, percentiles and bootstrap come from the
         samples of ``outputs``, which ``subsample`` states.
       earth: the map (:func:`local_map`): "sphere" or "wgs84" (the landing latitudes geodetic).
+      percentile_keys: the outputs whose percentiles are given (those ``outputs`` holds).
     Returns:
       dict of the footprint keys of docs/outputs.md (``mean_lat_deg`` ... ``r95_km``; None when
       fewer than 3 samples landed) plus ``percentiles``, ``bootstrap`` and ``subsample`` (None
@@ -337,7 +352,7 @@ def mc_statistics(outputs: dict, *, bootstrap: bool = True,
     centre = (0.0, 0.0) if map_centre == (lat0, lon0) else to_en(lat0, lon0, *map_centre)
     doc["containment"] = ellipse_containment(e, n, centre, cov)
     doc["percentiles"] = {k: _percentiles(np.asarray(outputs[k])[landed])
-                          for k in ("apogee_km", "max_q_pa", "flight_time_s", "range_km")}
+                          for k in percentile_keys if k in outputs}
     doc["bootstrap"] = bootstrap_axes(e, n) if bootstrap else None
     doc["_east_km"], doc["_north_km"] = e, n
     doc["_map_centre_deg"] = map_centre  # the centre of that map (the first samples' mean)

@@ -29,7 +29,7 @@ from rocketjax.analysis.dispersion import STATUS_NAMES
 from rocketjax.analysis.footprint_stats import ellipses, gaussian_radial_quantiles
 from rocketjax.core.common import DEG, R_EARTH_KM, is_landed
 from rocketjax.core.inputs import with_inputs
-from rocketjax.core.params import SolverConfig
+from rocketjax.core.params import SolverConfig, body_names
 from rocketjax.solver.flight import as_params, fly
 
 __all__ = [
@@ -142,16 +142,53 @@ def budget_summary(lc: LandingCovariance) -> dict:
 
 
 @cache
-def _landing_jacobian_fn(names: tuple, cfg: SolverConfig):
+def _landing_jacobian_fn(names: tuple, cfg: SolverConfig, bodies: bool = False):
+    """jacfwd of the landing (lat, lon) at the inputs ``names``; with ``bodies`` each spent
+    stage's landing (lat, lon) follows as rows 2 b, 2 b + 1 (b from 1: the derivatives flow
+    through its separation state)."""
     def f(x, base):
         p, _ = with_inputs(base, {k: x[i] for i, k in enumerate(names)}, cfg.model)
         s = fly(p, cfg, early_exit=True, stage_loop=True)
-        return jnp.stack([s.landing_lat_deg, s.landing_lon_deg]), s
+        rows = [s.landing_lat_deg, s.landing_lon_deg]
+        if bodies:
+            for b in s.bodies[1:]:
+                rows += [b.landing_lat_deg, b.landing_lon_deg]
+        return jnp.stack(rows), s
 
     return jax.jit(jax.jacfwd(f, has_aux=True))
 
 
-def linear_footprint(scenario, cfg: SolverConfig | None = None) -> dict:
+def _gaussian(jac_lat_lon, lat0, lon0, spec, earth) -> dict:
+    """The linear footprint's Gaussian from the (2, k) landing (lat, lon) Jacobian at (lat0,
+    lon0): ``cov_en_km2``, ``ellipses``, ``cep50_km``/``r90_km``/``r95_km``, the east/north
+    Jacobian and the variance budget."""
+    lc = landing_covariance(east_north_jacobian_km(jac_lat_lon, ("landing_lat_deg",
+                                                                 "landing_lon_deg"),
+                                                   lat0, earth), spec)
+    cov = lc.cov_en_km2
+    cep = gaussian_radial_quantiles(cov)
+    return {"cov_en_km2": cov.tolist(), "ellipses": ellipses(cov), "cep50_km": cep[0],
+            "r90_km": cep[1], "r95_km": cep[2], "jacobian_en_km": lc.jacobian_en_km.tolist(),
+            "variance_budget": variance_budget(lc.jacobian_en_km, lc.input_covariance,
+                                               spec.names())}
+
+
+def _body_linear(jac, s, b, spec, earth) -> dict:
+    """Spent body ``b``'s (>= 1) linear footprint from rows 2 b, 2 b + 1 of ``jac``."""
+    body = s.bodies[b]
+    st = int(body.status)
+    j = jac[2 * b:2 * b + 2]
+    if not is_landed(st) or not np.all(np.isfinite(j)):
+        return {"status": STATUS_NAMES[st], "error": "the mean-input flight of this body did "
+                "not land; no linear footprint"}
+    lat0, lon0 = float(body.landing_lat_deg), float(body.landing_lon_deg)
+    return {"status": STATUS_NAMES[st], "mean_lat_deg": lat0, "mean_lon_deg": lon0,
+            "range_km": float(body.range_km), "flight_time_s": float(body.flight_time_s),
+            "impact_speed_mps": float(body.impact_speed_mps),
+            **_gaussian(j, lat0, lon0, spec, earth)}
+
+
+def linear_footprint(scenario, cfg: SolverConfig | None = None, bodies: bool = False) -> dict:
     """Linear-covariance footprint: one forward-mode Jacobian at the mean inputs.
 
     The mean inputs are the nominal values of the normal inputs and the midpoints of the uniform
@@ -166,7 +203,12 @@ def linear_footprint(scenario, cfg: SolverConfig | None = None) -> dict:
       ``excluded_inputs``, ``input_mean``, ``input_covariance``, ``jacobian_en_km`` (2 x k, km
       per input unit; rows east, north), ``variance_budget``, ``seconds``. When the flight does
       not land (or nothing differentiable is dispersed), only ``status``, ``error`` and
-      ``excluded_inputs``.
+      ``excluded_inputs``. With ``bodies`` (and spent stages in the model) also a private
+      ``_bodies``: each spent stage's linear footprint in ``params.body_names`` order (the
+      Jacobian of its own landing point: ``status``, ``mean_lat_deg``, ``mean_lon_deg``,
+      ``range_km``, ``flight_time_s``, ``impact_speed_mps``, ``cov_en_km2``, ``ellipses``,
+      ``cep50_km``/``r90_km``/``r95_km``, ``jacobian_en_km``, ``variance_budget``; or ``status``
+      and ``error``), whatever the payload's flight did; the caller pops it.
     """
     spec = dispersion.linear_entries(scenario.dispersion)
     excluded = [n for n in scenario.dispersion.names() if n not in spec.names()]
@@ -180,13 +222,17 @@ def linear_footprint(scenario, cfg: SolverConfig | None = None) -> dict:
     base = as_params(with_inputs(scenario.params(), mean, scenario.solver.model)[0])
     x0 = jnp.array([mean[k] for k in names], jnp.float64)
     t0 = time.perf_counter()
-    jac, s = _landing_jacobian_fn(tuple(names), cfg)(x0, base)
+    spent = bool(bodies) and len(body_names(cfg.model)) > 1
+    jac, s = _landing_jacobian_fn(tuple(names), cfg, spent)(x0, base)
     jac = np.asarray(jac)
     dt = time.perf_counter() - t0
+    extra = ({"_bodies": [_body_linear(jac, s, b, spec, cfg.model.earth)
+                          for b in range(1, len(s.bodies))]} if spent else {})
+    jac = jac[:2]
     st = int(s.status)
     if not is_landed(st) or not np.all(np.isfinite(jac)):
         return {"status": STATUS_NAMES[st], "error": "the mean-input flight did not land; "
-                "no linear footprint", "excluded_inputs": excluded}
+                "no linear footprint", "excluded_inputs": excluded, **extra}
     lat0, lon0 = float(s.landing_lat_deg), float(s.landing_lon_deg)
     lc = landing_covariance(east_north_jacobian_km(jac, ("landing_lat_deg", "landing_lon_deg"),
                                                    lat0, cfg.model.earth), spec)
@@ -211,4 +257,5 @@ def linear_footprint(scenario, cfg: SolverConfig | None = None) -> dict:
         "jacobian_en_km": lc.jacobian_en_km.tolist(),
         "variance_budget": variance_budget(lc.jacobian_en_km, lc.input_covariance, names),
         "seconds": dt,
+        **extra,
     }

@@ -31,6 +31,7 @@ from rocketjax.core.inputs import with_inputs
 from rocketjax.core.params import (
     FlightParams,
     SolverConfig,
+    body_names,
     host_params,
     input_value,
 )
@@ -46,6 +47,9 @@ from rocketjax.solver.integrator import max_steps
 
 __all__ = [
     "OUTPUT_FIELDS",
+    "BODY_FIELDS",
+    "output_fields",
+    "body_field",
     "Chunk",
     "RunStats",
     "ChunkStore",
@@ -74,6 +78,33 @@ OUTPUT_FIELDS = (
     "burnout_time_s",
     "n_steps",
 )
+# Each spent stage's per-sample outputs, as ``<body>_<field>`` (``body_field``); the payload's
+# own are ``OUTPUT_FIELDS`` plus ``impact_speed_mps`` (models with a vehicle section).
+BODY_FIELDS = (
+    "status",
+    "landing_lat_deg",
+    "landing_lon_deg",
+    "range_km",
+    "flight_time_s",
+    "impact_speed_mps",
+)
+
+
+def body_field(body: str, field: str) -> str:
+    """The output name of a body's field: the payload's own name, ``<body>_<field>`` for a spent
+    stage."""
+    return field if body == "payload" else f"{body}_{field}"
+
+
+def output_fields(model) -> tuple:
+    """The per-sample outputs of a run of ``model`` (a ``ModelConfig``): ``OUTPUT_FIELDS``; with a
+    vehicle section (``params.body_names`` not empty) also the payload's ``impact_speed_mps`` and
+    each spent stage's ``BODY_FIELDS`` as ``<body>_<field>``, in ``body_names`` order."""
+    bodies = body_names(model)
+    if not bodies:
+        return OUTPUT_FIELDS
+    return OUTPUT_FIELDS + ("impact_speed_mps",) + tuple(
+        body_field(b, f) for b in bodies[1:] for f in BODY_FIELDS)
 
 
 class Chunk(NamedTuple):
@@ -136,14 +167,19 @@ def _kernel(base, vals, names, cfg):
         return fly(q, cfg, early_exit=True, step_scale=sc, n_max=n_max)
 
     s = jax.vmap(one, in_axes=(batch_axes(fields), 0))(p, scale)
-    return tuple(getattr(s, f) for f in OUTPUT_FIELDS)
+    out = tuple(getattr(s, f) for f in OUTPUT_FIELDS)
+    if s.bodies:  # the payload's impact speed, then every spent stage's BODY_FIELDS
+        out += (s.bodies[0].impact_speed_mps,)
+        out += tuple(getattr(b, f) for b in s.bodies[1:] for f in BODY_FIELDS)
+    return out
 
 
 def flyer(names: tuple, cfg: SolverConfig, batch: int, devices=None,
           base: FlightParams | None = None) -> tuple[BlockedBatch, bool]:
     """``fly`` over blocks of ``batch`` flights in which the leaves ``names`` vary, compiled once
     per process and shape of the unbatched leaves ``base`` (its tables; default: scalars and no
-    tables) (summary mode; outputs ``OUTPUT_FIELDS``). Returns (batch function, fresh)."""
+    tables) (summary mode; outputs ``output_fields(cfg.model)``). Returns (batch function,
+    fresh)."""
     names = tuple(names)
     if base is None:
         base = FlightParams(*(0.0 for f in FlightParams._fields
@@ -198,8 +234,10 @@ class ChunkStore:
         except Exception:  # a truncated or foreign file: not finished
             return False
 
-    def load(self, index: int, start: int, count: int, names) -> Chunk | None:
-        """The stored chunk if it exists and matches (start, count, names), else None."""
+    def load(self, index: int, start: int, count: int, names,
+             fields=OUTPUT_FIELDS) -> Chunk | None:
+        """The stored chunk if it exists and matches (start, count, names) and holds the outputs
+        ``fields`` (``output_fields`` of the run's model), else None."""
         p = self.path(index)
         if not p.exists():
             return None
@@ -209,7 +247,7 @@ class ChunkStore:
                         or list(z["names"]) != sorted(names)):
                     return None
                 inputs = {k: z["in_" + k] for k in names}
-                outputs = {k: z["out_" + k] for k in OUTPUT_FIELDS}
+                outputs = {k: z["out_" + k] for k in fields}
         except Exception:  # a truncated or foreign file: fly the chunk again
             return None
         return Chunk(index, start, count, inputs, outputs, from_store=True)
@@ -369,10 +407,12 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
         here from the second one on (the first carries the compilation; chunks loaded from the
         store are not in the rate); it raises to stop the run, e.g. one projected too long.
 
-    Samples without a ground impact point (``common.has_impact_point``: status no_impact,
-    nonfinite or step_limit) get NaN landing latitude, longitude and range. Invalid inputs
-    (``dispersion.valid_mask``) are not flown: their lanes fly the nominal, their status becomes
-    ``INVALID_INPUT`` and every other output NaN (``n_steps`` 0).
+    The outputs are ``output_fields(cfg.model)`` (each spent stage's too). Samples without a
+    ground impact point (``common.has_impact_point``: status no_impact, nonfinite or step_limit)
+    get NaN landing latitude, longitude and range, and so does each spent stage without one (by
+    its own status). Invalid inputs (``dispersion.valid_mask``) are not flown: their lanes fly the
+    nominal, their status (every body's) becomes ``INVALID_INPUT`` and every other output NaN
+    (``n_steps`` 0).
     """
     names = tuple(names)
     if not names:
@@ -395,6 +435,8 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
     order = list(range(n_chunks)) if indices is None else [int(i) for i in indices]
     base = FlightParams(*(np.asarray(v, np.float64) for v in base))
     base_vals = {k: input_value(base, k, cfg.model) for k in names}
+    fields = output_fields(cfg.model)
+    bodies = body_names(cfg.model)
 
     t_loop = time.perf_counter()
     compile_s = 0.0
@@ -407,7 +449,7 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
         s = i * chunk
         c = min(chunk, n - s)
         if store is not None:
-            got = store.load(i, s, c, names)
+            got = store.load(i, s, c, names, fields)
             if got is not None:
                 return got
         if remote is not None:
@@ -437,16 +479,18 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
                 stats.n_remote += item.count
             return item
         i, s, c, inputs, valid, pending = item
-        res = dict(zip(OUTPUT_FIELDS, BlockedBatch.fetch(pending)))
-        gone = ~has_impact_point(res["status"])
-        if gone.any():  # no landing point: the state at the horizon is not one
-            for k in ("landing_lat_deg", "landing_lon_deg", "range_km"):
-                res[k] = np.where(gone, np.nan, res[k])
+        res = dict(zip(fields, (np.asarray(v) for v in BlockedBatch.fetch(pending))))
+        for b in bodies or ("payload",):
+            gone = ~has_impact_point(res[body_field(b, "status")])
+            if gone.any():  # no landing point: the state at the horizon is not one
+                for k in ("landing_lat_deg", "landing_lon_deg", "range_km"):
+                    k = body_field(b, k)
+                    res[k] = np.where(gone, np.nan, res[k])
         bad = ~valid
         if bad.any():
             for k, v in res.items():
                 v = v.copy()
-                if k == "status":
+                if k == "status" or k.endswith("_status"):
                     v[bad] = INVALID_INPUT
                 elif k == "n_steps":
                     v[bad] = 0
@@ -535,7 +579,7 @@ def fly_rows(base: FlightParams, rows: dict, cfg: SolverConfig, chunk: int = 102
     """Fly a handful of explicit rows (name -> (m,) values) through the batch machinery
     (``step_scales``: (m,) step scale of each row, default 1).
 
-    Returns the concatenated ``OUTPUT_FIELDS`` arrays.
+    Returns the concatenated ``output_fields(cfg.model)`` arrays.
     """
     names = tuple(rows)
     m = len(next(iter(rows.values())))
@@ -543,7 +587,7 @@ def fly_rows(base: FlightParams, rows: dict, cfg: SolverConfig, chunk: int = 102
                                                         for k, v in rows.items()},
                              m, min(chunk, m), cfg, progress=False, devices=devices,
                              pad_to=pad_to, step_scales=step_scales))
-    return {k: np.concatenate([p.outputs[k] for p in parts]) for k in OUTPUT_FIELDS}
+    return {k: np.concatenate([p.outputs[k] for p in parts]) for k in output_fields(cfg.model)}
 
 
 @dataclass(frozen=True)
@@ -566,6 +610,13 @@ class Samples:
     inputs_in_memory: dict | None = None
     store: ChunkStore | None = None
     beyond: object = None  # footprint_stats.BeyondSubsample of the samples past n_kept, or None
+    # each spent stage's BeyondSubsample (body name -> it), or None
+    beyond_bodies: dict | None = None
+
+    @property
+    def fields(self) -> tuple:
+        """The per-sample outputs (``output_fields`` of the run's model)."""
+        return tuple(self.outputs)
 
     @property
     def n_kept(self) -> int:
@@ -585,7 +636,7 @@ class Samples:
             if self.store is None:
                 raise ValueError(f"samples past the first {self.n_kept:,} were not kept: run "
                                  "with a ChunkStore to read them back")
-            ch = self.store.load(i, s, c, self.names)
+            ch = self.store.load(i, s, c, self.names, self.fields)
             if ch is None:
                 raise FileNotFoundError(f"chunk {i} of the run is missing from {self.store.dir}")
             yield ch
@@ -619,22 +670,25 @@ class Samples:
 
 def collect_samples(chunks, n: int, base: FlightParams, names: tuple, chunk: int, *,
                     store: ChunkStore | None = None, max_kept: int | None = None,
-                    earth: str = "sphere") -> Samples:
+                    earth: str = "sphere", fields=None) -> Samples:
     """Gather a run's chunks into :class:`Samples`: the outputs of the first ``max_kept``
     samples (default ``footprint_stats.SUBSAMPLE_MAX``) in memory, the inputs too unless the run
     has a ``store``, whose chunk files then hold them; the samples past them only as the running
     sums of a ``footprint_stats.BeyondSubsample`` (about the first samples' mean landing, in the
-    map of ``earth``)."""
+    map of ``earth``), one per body. ``fields``: the outputs (default: the first chunk's, else
+    ``OUTPUT_FIELDS``)."""
     max_kept = footprint_stats.SUBSAMPLE_MAX if max_kept is None else int(max_kept)
     keep = store is None
     ins = {k: [] for k in names}
-    outs = {k: [] for k in OUTPUT_FIELDS}
+    outs = None if fields is None else {k: [] for k in fields}
     kept = 0
     beyond = None
     for ch in chunks:
+        if outs is None:
+            outs = {k: [] for k in ch.outputs}
         take = max(0, min(ch.count, max_kept - kept))
         if take:
-            for k in OUTPUT_FIELDS:
+            for k in outs:
                 outs[k].append(ch.outputs[k][:take])
             if keep:
                 for k in names:
@@ -642,15 +696,32 @@ def collect_samples(chunks, n: int, base: FlightParams, names: tuple, chunk: int
             kept += take
         if take < ch.count:
             if beyond is None:
-                st = np.concatenate(outs["status"]) if outs["status"] else np.zeros(0, int)
-                landed = is_landed(st)
-                lat = np.concatenate(outs["landing_lat_deg"])[landed] if landed.any() else None
-                centre = (footprint_stats.mean_point(
-                    lat, np.concatenate(outs["landing_lon_deg"])[landed])
-                    if lat is not None else (0.0, 0.0))
-                beyond = footprint_stats.BeyondSubsample(centre, earth)
-            beyond.add({k: v[take:] for k, v in ch.outputs.items()})
+                beyond = {b: _beyond(outs, b, earth) for b in _bodies_of(outs)}
+            for b, acc in beyond.items():
+                acc.add({f: ch.outputs[body_field(b, f)][take:]
+                         for f in ("status", "landing_lat_deg", "landing_lon_deg")})
+    if outs is None:
+        outs = {k: [] for k in OUTPUT_FIELDS}
     cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in outs.items()}
     inputs = ({k: np.concatenate(v) if v else np.zeros(0) for k, v in ins.items()}
               if keep else None)
-    return Samples(int(n), host_params(base), tuple(names), int(chunk), cat, inputs, store, beyond)
+    payload = beyond.pop("payload") if beyond else None
+    return Samples(int(n), host_params(base), tuple(names), int(chunk), cat, inputs, store,
+                   payload, beyond or None)
+
+
+def _bodies_of(outputs) -> list:
+    """The bodies whose outputs a run carries: the payload, then each ``<body>_status``."""
+    return ["payload"] + [k[:-len("_status")] for k in outputs if k.endswith("_status")]
+
+
+def _beyond(outs, body, earth):
+    """A body's ``BeyondSubsample`` about the mean landing of its samples kept so far."""
+    st = np.concatenate(outs[body_field(body, "status")]) if outs["status"] else np.zeros(0, int)
+    landed = is_landed(st)
+    centre = (0.0, 0.0)
+    if landed.any():
+        centre = footprint_stats.mean_point(
+            np.concatenate(outs[body_field(body, "landing_lat_deg")])[landed],
+            np.concatenate(outs[body_field(body, "landing_lon_deg")])[landed])
+    return footprint_stats.BeyondSubsample(centre, earth)

@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rocketjax.analysis.runner import OUTPUT_FIELDS, Chunk, ChunkStore
+from rocketjax.analysis.runner import Chunk, ChunkStore
 from rocketjax.cli.shell import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
@@ -461,10 +461,11 @@ def chunk_to_bytes(ch: Chunk) -> bytes:
 
 
 def chunk_from_bytes(data: bytes, names) -> Chunk:
-    """The chunk of :func:`chunk_to_bytes`."""
+    """The chunk of :func:`chunk_to_bytes` (every output it holds: each body's too)."""
     with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        outputs = {k[len("out_"):]: z[k] for k in z.files if k.startswith("out_")}
         return Chunk(int(z["index"]), int(z["start"]), int(z["count"]),
-                     {k: z["in_" + k] for k in names}, {k: z["out_" + k] for k in OUTPUT_FIELDS})
+                     {k: z["in_" + k] for k in names}, outputs)
 
 
 def _deal(n_chunks: int, done, num_processes: int) -> dict:

@@ -102,7 +102,16 @@ def with_probabilities(result, probabilities):
     lin = result.linear
     if lin is not None and lin.get("ellipses"):
         lin = {**lin, "ellipses": with_probability_ellipses(lin["ellipses"], probabilities)}
-    return dataclasses.replace(result, statistics=stats, linear=lin)
+    bodies = None
+    if result.bodies is not None:  # every body's Monte Carlo and linear ellipses alike
+        bodies = []
+        for b in result.bodies:
+            b = {**b, "ellipses": with_probability_ellipses(b.get("ellipses"), probabilities)}
+            if b.get("linear") and b["linear"].get("ellipses"):
+                b["linear"] = {**b["linear"], "ellipses": with_probability_ellipses(
+                    b["linear"]["ellipses"], probabilities)}
+            bodies.append(b)
+    return dataclasses.replace(result, statistics=stats, linear=lin, bodies=bodies)
 
 
 def zone_rows(result, zones):

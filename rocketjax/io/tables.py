@@ -22,6 +22,7 @@ __all__ = [
     "has_aero_table",
     "TRAJECTORY_COLUMNS",
     "GROUND_TRACK_COLUMNS",
+    "body_columns",
     "SamplesCsv",
     "write_samples_csv",
     "read_samples_csv",
@@ -62,23 +63,36 @@ def has_aero_table(base: FlightParams) -> bool:
     return bool(np.size(getattr(base, "aero_mach", ())))
 
 
+def body_columns(fields) -> tuple[str, ...]:
+    """The columns of ``samples.csv`` after ``CSV_OUTPUT_COLUMNS``: the run's outputs
+    (``runner.output_fields``) beyond ``runner.OUTPUT_FIELDS``, in their order: with a vehicle
+    section the payload's ``impact_speed_mps``, then each spent stage's ``<body>_status``,
+    ``<body>_landing_lat_deg``, ``<body>_landing_lon_deg``, ``<body>_range_km``,
+    ``<body>_flight_time_s``, ``<body>_impact_speed_mps``; none on the seed's model."""
+    from rocketjax.analysis.runner import OUTPUT_FIELDS
+
+    return tuple(k for k in fields if k not in OUTPUT_FIELDS)
+
+
 class SamplesCsv:
     """Streaming writer of ``samples.csv`` (``csv_columns``), one ``runner.Chunk`` at a time.
 
     Written to a temporary file and moved into place by :meth:`close` (so an interrupted run never
     leaves a partial ``samples.csv``); :meth:`abort` removes the temporary file. Keys that are not
     batched take their value in ``base``; ``names`` are the batched keys (they add the columns of
-    the dispersed scale factors).
+    the dispersed scale factors); ``fields`` the run's outputs (``runner.output_fields``: each
+    body's columns, :func:`body_columns`, after the others).
     """
 
-    def __init__(self, path: Path | str, base: FlightParams, names=()):
+    def __init__(self, path: Path | str, base: FlightParams, names=(), fields=()):
         self.path = Path(path)
         self.tmp = temporary_path(self.path)
         self._f = open(self.tmp, "w", newline="")
         columns = csv_columns(names, has_aero_table(base),
                               stages=np.size(base.stage_dry_mass_kg) > 0)
         self._inputs = columns[1:columns.index("status")]
-        self._f.write(",".join(columns) + "\n")
+        self._bodies = body_columns(fields)
+        self._f.write(",".join(columns + self._bodies) + "\n")
         # the vehicle inputs have columns only when batched
         self._base = {k: repr(float(getattr(base, k))) for k in self._inputs
                       if k not in names or hasattr(base, k)}
@@ -94,6 +108,12 @@ class SamplesCsv:
         cols.append([STATUS_NAMES.get(s, f"status_{s}") for s in chunk.outputs["status"].tolist()])
         for k in CSV_OUTPUT_COLUMNS:
             cols.append(list(map(repr, np.asarray(chunk.outputs[k], np.float64).tolist())))
+        for k in self._bodies:
+            if k.endswith("_status"):
+                cols.append([STATUS_NAMES.get(s, f"status_{s}")
+                             for s in np.asarray(chunk.outputs[k]).tolist()])
+            else:
+                cols.append(list(map(repr, np.asarray(chunk.outputs[k], np.float64).tolist())))
         self._f.write("".join(",".join(r) + "\n" for r in zip(*cols)))
 
     def close(self) -> None:
@@ -110,7 +130,7 @@ class SamplesCsv:
 
 def write_samples_csv(path, samples) -> None:
     """Write ``samples.csv`` of a run's samples (``footprint.Samples``), chunk by chunk."""
-    w = SamplesCsv(path, samples.base, samples.names)
+    w = SamplesCsv(path, samples.base, samples.names, samples.fields)
     try:
         for ch in samples.chunks():
             w.write(ch)
@@ -121,11 +141,13 @@ def write_samples_csv(path, samples) -> None:
 
 
 def read_samples_csv(path) -> list[dict]:
-    """Rows of a ``samples.csv`` as dicts (floats exact; ``sample`` int; ``status`` str)."""
+    """Rows of a ``samples.csv`` as dicts (floats exact; ``sample`` int; ``status`` and every
+    ``<body>_status`` str)."""
     rows = []
     with open(path, newline="") as f:
         for r in csv.DictReader(f):
-            rows.append({k: (int(v) if k == "sample" else v if k == "status" else float(v))
+            rows.append({k: (int(v) if k == "sample" else v
+                             if k == "status" or k.endswith("_status") else float(v))
                          for k, v in r.items()})
     return rows
 

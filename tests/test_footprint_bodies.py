@@ -1,0 +1,171 @@
+"""Footprints per body: every spent stage's per-sample outputs through the run (chunks, resume,
+multi-process merges), the JSON ``bodies`` statistics, samples.csv columns, zones and map layers."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from rocketjax.analysis import runner
+from rocketjax.analysis.footprint import BODY_KEYS, body_outputs, monte_carlo
+from rocketjax.analysis.footprint_stats import BODY_PERCENTILE_KEYS, mc_statistics
+from rocketjax.core.common import is_landed
+from rocketjax.core.inputs import with_inputs
+from rocketjax.core.params import body_names
+from rocketjax.solver.flight import fly_batch
+
+BODY_COLUMNS = ("status", "landing_lat_deg", "landing_lon_deg", "range_km", "flight_time_s",
+                "impact_speed_mps")
+
+
+def test_output_fields_per_body(bodies_footprint):
+    scenario, result, _ = bodies_footprint
+    model = scenario.solver.model
+    assert body_names(model) == ("payload", "booster")
+    fields = runner.output_fields(model)
+    assert fields[:len(runner.OUTPUT_FIELDS)] == runner.OUTPUT_FIELDS
+    assert fields[len(runner.OUTPUT_FIELDS):] == ("impact_speed_mps",) + tuple(
+        f"booster_{f}" for f in BODY_COLUMNS)
+    assert tuple(result.samples.outputs) == fields
+    from rocketjax.scenario.loader import default_scenario
+    assert runner.output_fields(default_scenario().solver.model) == runner.OUTPUT_FIELDS
+
+
+def test_body_outputs_equal_fly_batch(bodies_footprint):
+    """Every body's per-sample outputs are the kernel's FlightSummary.bodies of the same inputs
+    (to 1e-9: another compiled batch function, whose rounding differs in the last digits),
+    and its statistics those of mc_statistics on those arrays."""
+    scenario, result, _ = bodies_footprint
+    cfg = scenario.solver
+    ins = result.samples.inputs()
+    p, fields = with_inputs(scenario.params(), ins, cfg.model)
+    s = fly_batch(scenario.params(), {f: getattr(p, f) for f in fields}, cfg)
+    out = result.samples.outputs
+    for b, name in enumerate(body_names(cfg.model)):
+        kb = s.bodies[b]
+        mine = body_outputs(out, name)
+        np.testing.assert_array_equal(mine["status"], np.asarray(kb.status))
+        for f in BODY_COLUMNS[1:]:
+            np.testing.assert_allclose(mine[f], np.asarray(getattr(kb, f)), rtol=1e-9,
+                                       atol=1e-9, err_msg=f"{name} {f}")
+        direct = {f: np.asarray(getattr(kb, f)) for f in BODY_COLUMNS}
+        direct["status"] = direct["status"].astype(np.int32)
+        st = mc_statistics(direct, earth=cfg.model.earth, percentile_keys=BODY_PERCENTILE_KEYS)
+        entry = result.bodies[b]
+        assert entry["name"] == name
+        assert entry["n_landed"] == st["n_landed"] == int(is_landed(direct["status"]).sum())
+        assert entry["status_counts"] == st["status_counts"]
+        assert entry["n_landed"] >= 3
+        for k in ("mean_lat_deg", "mean_lon_deg", "cep50_km", "r90_km", "r95_km"):
+            assert entry[k] == pytest.approx(st[k], rel=1e-9, abs=1e-9), (name, k)
+        np.testing.assert_allclose(entry["cov_en_km2"], st["cov_en_km2"], rtol=1e-8)
+        for e1, e2 in zip(entry["ellipses"], st["ellipses"], strict=True):
+            assert e1["semi_major_km"] == pytest.approx(e2["semi_major_km"], rel=1e-8)
+        assert set(entry["percentiles"]) == set(BODY_PERCENTILE_KEYS)
+        assert entry["bootstrap"]["semi_major_km_95"][0] <= entry["ellipses"][0][
+            "semi_major_km"] <= entry["bootstrap"]["semi_major_km_95"][1] * 1.5
+    # the payload's entry is the top-level statistics
+    top = result.statistics
+    for k in BODY_KEYS:
+        if k != "percentiles":
+            assert result.bodies[0][k] == top[k], k
+    # the booster falls near the pad, the payload far downrange: different footprints
+    assert result.bodies[1]["mean_lat_deg"] != result.bodies[0]["mean_lat_deg"]
+
+
+def test_bodies_json_keys_and_linear(bodies_footprint):
+    scenario, result, _ = bodies_footprint
+    doc = json.loads(json.dumps(result.to_dict(), allow_nan=False))
+    names = [b["name"] for b in doc["bodies"]]
+    assert names == ["payload", "booster"]
+    for b in doc["bodies"]:
+        for k in ("name", "n_landed", "status_counts", "mean_lat_deg", "mean_lon_deg",
+                  "cov_en_km2", "ellipses", "cep50_km", "r90_km", "r95_km", "bootstrap",
+                  "linear", "nominal", "landing_error_estimate_m"):
+            assert k in b, (b["name"], k)
+        lin = b["linear"]
+        assert lin["status"] == "landed"
+        assert len(lin["ellipses"]) == 3 and lin["cep50_km"] > 0
+        # the linear and Monte Carlo footprints of the same body agree roughly (16 samples)
+        assert 0.3 < lin["ellipses"][0]["semi_major_km"] / b["ellipses"][0]["semi_major_km"] < 3
+        assert b["nominal"]["status"] == "landed"
+        assert b["nominal"]["impact_speed_mps"] > 0
+        assert b["landing_error_estimate_m"] is not None
+    # the payload's linear is the top-level one
+    for k in ("mean_lat_deg", "cov_en_km2", "cep50_km"):
+        assert doc["bodies"][0]["linear"][k] == doc["linear"][k]
+    assert "_bodies" not in doc["linear"]
+
+
+def test_samples_csv_columns_per_body(bodies_footprint, tmp_path):
+    from rocketjax.io.tables import read_samples_csv, write_samples_csv
+
+    scenario, result, _ = bodies_footprint
+    write_samples_csv(tmp_path / "samples.csv", result.samples)
+    with open(tmp_path / "samples.csv") as f:
+        header = next(csv.reader(f))
+    tail = ["impact_speed_mps"] + [f"booster_{c}" for c in BODY_COLUMNS]
+    assert header[-len(tail):] == tail
+    assert header.index("max_speed_mps") == len(header) - len(tail) - 1
+    rows = read_samples_csv(tmp_path / "samples.csv")
+    out = result.samples.outputs
+    assert len(rows) == result.samples.n
+    from rocketjax.solver.flight import status_name
+    for i, r in enumerate(rows):
+        assert r["booster_status"] == status_name(out["booster_status"][i])
+        for c in BODY_COLUMNS[1:]:
+            assert r[f"booster_{c}"] == float(out[f"booster_{c}"][i])
+        assert r["impact_speed_mps"] == float(out["impact_speed_mps"][i])
+
+
+def test_bodies_through_chunks_and_resume(bodies_footprint):
+    """The chunk files hold every body's outputs; a resumed run loads them and gives the same
+    bodies; a chunk file without them (an older run's) is flown again."""
+    scenario, result, out = bodies_footprint
+    store = runner.ChunkStore(out)
+    names = result.samples.names
+    fields = result.samples.fields
+    ch = store.load(1, 8, 8, names, fields)
+    assert ch is not None
+    for k in fields:
+        np.testing.assert_array_equal(ch.outputs[k], result.samples.outputs[k][8:16])
+    again = monte_carlo(scenario, 16, seed=5, method="mc", chunk=8, store=store,
+                        progress=False)
+    assert again.run.n_loaded == 16 and again.run.n_flown == 0
+    for b1, b2 in zip(again.bodies, result.bodies, strict=True):
+        for k in BODY_KEYS:
+            assert b1[k] == b2[k], (b1["name"], k)
+    # an older chunk without the body outputs does not match the run's fields
+    old = runner.Chunk(0, 0, 8, ch.inputs, {k: ch.outputs[k] for k in runner.OUTPUT_FIELDS})
+    tmp = runner.ChunkStore(out / "old")
+    tmp.save(old)
+    assert tmp.load(0, 0, 8, names, fields) is None
+    assert tmp.load(0, 0, 8, names) is not None
+
+
+def test_distributed_chunk_bytes_carry_bodies(bodies_footprint):
+    from rocketjax.cli.distributed import chunk_from_bytes, chunk_to_bytes
+
+    _, result, out = bodies_footprint
+    ch = runner.ChunkStore(out).load(0, 0, 8, result.samples.names, result.samples.fields)
+    back = chunk_from_bytes(chunk_to_bytes(ch), result.samples.names)
+    assert set(back.outputs) == set(result.samples.fields)
+    for k in result.samples.fields:
+        np.testing.assert_array_equal(back.outputs[k], ch.outputs[k])
+
+
+def test_invalid_sample_every_body_invalid():
+    """A drawn sample that is not flown is invalid_input for every body (NaN outputs)."""
+    from pathlib import Path
+
+    from rocketjax.analysis.dispersion import INVALID_INPUT
+    from rocketjax.scenario.loader import load_scenario
+
+    sc = load_scenario(Path(__file__).resolve().parents[1] / "tests/data/bodies_chute.toml")
+    rows = {"parachute.drogue.cd_area_m2": np.array([0.5, -1.0])}
+    got = runner.fly_rows(sc.params(), rows, sc.solver)
+    assert got["status"][1] == INVALID_INPUT and got["status"][0] != INVALID_INPUT
+    assert got["booster_status"][1] == INVALID_INPUT
+    assert np.isnan(got["booster_landing_lat_deg"][1])
+    assert np.isfinite(got["booster_landing_lat_deg"][0])
