@@ -169,3 +169,143 @@ def test_invalid_sample_every_body_invalid():
     assert got["booster_status"][1] == INVALID_INPUT
     assert np.isnan(got["booster_landing_lat_deg"][1])
     assert np.isfinite(got["booster_landing_lat_deg"][0])
+
+
+def _box(name, lat, lon, half_deg):
+    from shapely.geometry import box
+
+    from rocketjax.analysis.zones import Zone
+
+    return Zone(name, box(lon - half_deg, lat - half_deg, lon + half_deg, lat + half_deg))
+
+
+def test_zone_rows_per_body_and_any(bodies_footprint):
+    from shapely.geometry import Point
+
+    from rocketjax.analysis.zones import zone_table
+    from rocketjax.cli.footprint import zone_rows
+    from rocketjax.core.common import has_impact_point
+
+    scenario, result, _ = bodies_footprint
+    pay, boo = result.bodies
+    zones = [_box("pad", boo["mean_lat_deg"], boo["mean_lon_deg"], 0.01),
+             _box("downrange", pay["mean_lat_deg"], pay["mean_lon_deg"], 0.005),
+             _box("both", 0.5 * (boo["mean_lat_deg"] + pay["mean_lat_deg"]),
+                  0.5 * (boo["mean_lon_deg"] + pay["mean_lon_deg"]), 0.3),
+             _box("nowhere", 10.0, 10.0, 0.1)]
+    rows = zone_rows(result, zones)
+    assert [r["body"] for r in rows] == ["payload"] * 4 + ["booster"] * 4 + ["any"] * 4
+    assert all(r["name"] == z.name for r, z in zip(rows, zones * 3))
+    # the payload's rows are those of a scenario without bodies (plus body)
+    o = result.samples.outputs
+    imp = has_impact_point(o["status"])
+    plain = zone_table(zones, o["landing_lat_deg"], o["landing_lon_deg"], imp, ~imp, 16,
+                       result.linear, earth=scenario.earth)
+    for r, p in zip(rows[:4], plain):
+        assert {k: v for k, v in r.items() if k != "body"} == p
+    by = {(r["body"], r["name"]): r for r in rows}
+    lat, lon = o["booster_landing_lat_deg"], o["booster_landing_lon_deg"]
+    for z in zones:
+        g = z.geometry
+        direct = sum(bool(g.covers(Point(x, y))) for x, y in zip(lon, lat))
+        assert by[("booster", z.name)]["n_inside"] == direct
+        a = by[("any", z.name)]
+        assert a["p_inside_linear"] is None
+        for b in ("payload", "booster"):
+            assert a["n_inside"] >= by[(b, z.name)]["n_inside"]
+            assert a["p_inside"] >= by[(b, z.name)]["p_inside"]
+            assert a["ci95_high"] >= by[(b, z.name)]["ci95_high"] - 1e-15
+    assert by[("booster", "pad")]["n_inside"] > 0
+    assert by[("payload", "pad")]["n_inside"] == 0
+    assert by[("any", "pad")]["n_inside"] == by[("booster", "pad")]["n_inside"]
+    assert by[("any", "both")]["n_inside"] == 16
+    assert by[("any", "nowhere")]["n_inside"] == 0
+    # each body's linear Gaussian: the booster's sits in the pad zone
+    assert by[("booster", "pad")]["p_inside_linear"] > 0.9
+    assert by[("payload", "pad")]["p_inside_linear"] < 1e-6
+
+
+def test_any_body_rows_unknown():
+    """any: inside when some body hit inside; unknown when none did and some body's impact is
+    not trustworthy; the interval widens with the unknowns."""
+    from rocketjax.analysis.zones import any_body_zone_table, clopper_pearson
+
+    z = [_box("z", 0.0, 0.0, 1.0)]
+    n = 6
+    a = (np.array([0.0, 0.0, 5.0, 5.0, np.nan, 5.0]), np.zeros(n),
+         np.array([1, 1, 1, 1, 0, 1], bool), np.array([0, 0, 0, 0, 1, 0], bool))
+    b = (np.array([5.0, np.nan, 0.0, np.nan, 0.0, 5.0]), np.zeros(n),
+         np.array([1, 0, 1, 0, 1, 1], bool), np.array([0, 1, 0, 1, 0, 0], bool))
+    row, = any_body_zone_table(z, [a, b], n)
+    # inside: samples 0, 1 (a), 2 (a and b), 4 (b); unknown: sample 3 (b unknown, a outside)
+    assert row["n_inside"] == 4 and row["n_unknown"] == 1
+    assert row["p_inside"] == pytest.approx(4 / 6)
+    assert row["ci95_low"] == clopper_pearson(4, 6)[0]
+    assert row["ci95_high"] == clopper_pearson(5, 6)[1]
+    assert row["p_inside_linear"] is None
+
+
+def test_map_layers_per_body(bodies_footprint, tmp_path):
+    import xml.etree.ElementTree as ET
+
+    from rocketjax.io.products import write_footprint_files
+
+    scenario, result, _ = bodies_footprint
+    files = write_footprint_files(result, tmp_path)
+    assert "footprint.png" in files and (tmp_path / "footprint.png").stat().st_size > 0
+    g = json.loads((tmp_path / "footprint.geojson").read_text())
+    bodies = {}
+    for f in g["features"]:
+        bodies.setdefault(f["properties"]["body"], []).append(f)
+    assert set(bodies) == {"payload", "booster"}
+    n_boo = result.bodies[1]["n_landed"]
+    pts = [f for f in bodies["booster"] if "sample" in f["properties"]]
+    assert len(pts) == n_boo
+    lat = result.samples.outputs["booster_landing_lat_deg"]
+    for f in pts:
+        assert f["geometry"]["coordinates"][1] == lat[f["properties"]["sample"]]
+    assert sum(f["geometry"]["type"] == "Polygon" for f in bodies["booster"]) == 6  # mc+linear
+    ns = {"k": "http://www.opengis.net/kml/2.2"}
+    root = ET.parse(tmp_path / "footprint.kml").getroot()
+    folder_tag = "{http://www.opengis.net/kml/2.2}Folder"
+    folders = [f.find("k:name", ns).text for f in root.iter(folder_tag)]
+    assert folders == ["ellipses", "samples", "booster"]
+    boo = next(f for f in root.iter(folder_tag)
+               if f.find("k:name", ns).text == "booster")
+    assert len(boo.findall("k:Placemark", ns)) == len(bodies["booster"])
+
+
+SMALL = "[solver]\npowered_steps = 100\ncoast_step_s = 4.0\n"
+
+
+def test_seed_footprint_unchanged_plus_payload_body(tmp_path):
+    """A scenario without spent stages: the same samples.csv columns and map features as before,
+    zone rows only the payload's, and bodies with the payload's entry (its top-level values)."""
+    import tomllib
+
+    from rocketjax.cli.footprint import zone_rows
+    from rocketjax.io.products import write_footprint_files
+    from rocketjax.io.tables import csv_columns
+    from rocketjax.scenario.loader import default_scenario, scenario_from_dict
+
+    base = default_scenario()
+    sc = scenario_from_dict(tomllib.loads(SMALL + "[dispersion]\nazimuth_deg = 0.5\n"),
+                            source="seed-small")
+    assert base.solver.model.vehicle == sc.solver.model.vehicle == "seed"
+    res = monte_carlo(sc, 16, seed=1, progress=False)
+    assert tuple(res.samples.outputs) == runner.OUTPUT_FIELDS
+    assert [b["name"] for b in res.bodies] == ["payload"]
+    for k in BODY_KEYS:
+        if k != "percentiles":
+            assert res.bodies[0][k] == res.statistics[k]
+    doc = res.to_dict()
+    assert doc["bodies"][0]["linear"] is None
+    write_footprint_files(res, tmp_path)
+    with open(tmp_path / "samples.csv") as f:
+        header = tuple(next(csv.reader(f)))
+    assert header == csv_columns(res.samples.names)
+    g = json.loads((tmp_path / "footprint.geojson").read_text())
+    assert all("body" not in f["properties"] for f in g["features"])
+    zones = [_box("z", doc["mean_lat_deg"], doc["mean_lon_deg"], 0.5)]
+    rows = zone_rows(res, zones)
+    assert [r["body"] for r in rows] == ["payload"]

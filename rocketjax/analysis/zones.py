@@ -55,6 +55,7 @@ __all__ = [
     "zones_from_geojson",
     "clopper_pearson",
     "zone_table",
+    "any_body_zone_table",
     "gaussian_zone_probability",
     "gaussian_polygon_mass",
     "probability_sigma",
@@ -293,6 +294,29 @@ def zone_table(zones: Sequence[Zone], lat_deg, lon_deg, impact_mask, unknown_mas
       in zone order (``p_inside`` None when ``n_samples`` is 0).
     """
     _check_earth(earth)
+    inside, imp, unk = _inside(zones, lat_deg, lon_deg, impact_mask, unknown_mask, n_samples)
+    n_samples = int(n_samples)
+    n_unknown = int(unk.sum())
+    mean = _linear_gaussian(linear)
+    rows = []
+    for z, ins in zip(zones, inside):
+        k = int(np.count_nonzero(ins))
+        low = clopper_pearson(k, n_samples)[0]
+        high = clopper_pearson(k + n_unknown, n_samples)[1]
+        p_lin = None
+        if mean is not None:
+            p_lin = gaussian_zone_probability(z.geometry, *mean, earth=earth,
+                                              max_step_deg=max_step_deg)
+        rows.append({"name": z.name, "n_inside": k, "n_unknown": n_unknown,
+                     "p_inside": k / n_samples if n_samples else None,
+                     "ci95_low": low, "ci95_high": high, "p_inside_linear": p_lin})
+    return rows
+
+
+def _inside(zones, lat_deg, lon_deg, impact_mask, unknown_mask, n_samples):
+    """((Z, n) bool: sample i's trustworthy impact lies inside zone z; the impact mask; the
+    unknown mask (a non-finite impact point counted unknown)), checked as :func:`zone_table`
+    documents."""
     lat = np.asarray(lat_deg, np.float64).ravel()
     lon = np.asarray(lon_deg, np.float64).ravel()
     imp = np.asarray(impact_mask, bool).ravel()
@@ -304,31 +328,54 @@ def zone_table(zones: Sequence[Zone], lat_deg, lon_deg, impact_mask, unknown_mas
     finite = np.isfinite(lat) & np.isfinite(lon)
     unk = unk | (imp & ~finite)
     imp = imp & finite
-    n_samples = int(n_samples)
     n_unknown = int(unk.sum())
-    if n_samples < int(imp.sum()) + n_unknown:
-        raise ValueError(f"n_samples = {n_samples} is less than the impacts and unknowns "
+    if int(n_samples) < int(imp.sum()) + n_unknown:
+        raise ValueError(f"n_samples = {int(n_samples)} is less than the impacts and unknowns "
                          f"({int(imp.sum()) + n_unknown})")
     lat_i = lat[imp]
     lon_i = common.wrap_180_deg(lon[imp])  # [-180, 180)
-    mean = _linear_gaussian(linear)
-    rows = []
-    for z in zones:
+    out = np.zeros((len(zones), len(lat)), bool)
+    for j, z in enumerate(zones):
         shapely.prepare(z.geometry)
         inside = shapely.intersects_xy(z.geometry, lon_i, lat_i)
         on_am = lon_i == -180.0  # on the antimeridian: a part may end at +180 instead
         if np.any(on_am):
             inside = inside | (on_am & shapely.intersects_xy(z.geometry, 180.0, lat_i))
-        k = int(np.count_nonzero(inside))
-        low = clopper_pearson(k, n_samples)[0]
-        high = clopper_pearson(k + n_unknown, n_samples)[1]
-        p_lin = None
-        if mean is not None:
-            p_lin = gaussian_zone_probability(z.geometry, *mean, earth=earth,
-                                              max_step_deg=max_step_deg)
+        out[j, imp] = inside
+    return out, imp, unk
+
+
+def any_body_zone_table(zones: Sequence[Zone], bodies: Sequence, n_samples: int) -> list[dict]:
+    """Per zone, the samples in which any body hit inside (the ``any`` rows of ``--zones``).
+
+    Args:
+      zones: from :func:`load_zones`.
+      bodies: per body ``(lat_deg, lon_deg, impact_mask, unknown_mask)`` of the same samples, as
+        :func:`zone_table` takes them.
+      n_samples: the number of samples.
+    Returns:
+      list of ``{name, n_inside, n_unknown, p_inside, ci95_low, ci95_high, p_inside_linear}``
+      in zone order: a sample is inside when some body's trustworthy impact lies inside, unknown
+      when none does and some body has no trustworthy impact point (so ``n_inside`` is at least
+      every body's own); its Clopper-Pearson interval takes the unknowns outside for the low and
+      inside for the high bound; ``p_inside_linear`` None (no one Gaussian describes several
+      bodies).
+    """
+    n_samples = int(n_samples)
+    hits, unknown = None, None
+    for lat, lon, imp, unk in bodies:
+        ins, _, u = _inside(zones, lat, lon, imp, unk, n_samples)
+        hits = ins if hits is None else hits | ins
+        unknown = u if unknown is None else unknown | u
+    rows = []
+    for j, z in enumerate(zones):
+        k = int(np.count_nonzero(hits[j]))
+        n_unknown = int(np.count_nonzero(unknown & ~hits[j]))
         rows.append({"name": z.name, "n_inside": k, "n_unknown": n_unknown,
                      "p_inside": k / n_samples if n_samples else None,
-                     "ci95_low": low, "ci95_high": high, "p_inside_linear": p_lin})
+                     "ci95_low": clopper_pearson(k, n_samples)[0],
+                     "ci95_high": clopper_pearson(k + n_unknown, n_samples)[1],
+                     "p_inside_linear": None})
     return rows
 
 

@@ -119,43 +119,79 @@ def zone_rows(result, zones):
     impact point counts where it hit, those without a trustworthy one (not flown, non-finite,
     step limit, inaccurate) are unknown; the linear Gaussian is the result's, or computed here
     when the method had none. Runs past the samples kept in memory count the kept ones (the
-    table says so in ``zones_subsample``)."""
+    table says so in ``zones_subsample``).
+
+    The rows come per body, each with ``body``: the payload's first (in zone order, their keys
+    and values those of a scenario without spent stages), then each spent stage's (its own
+    impacts and its own linear Gaussian), then, with spent stages, ``any``
+    (``zones.any_body_zone_table``: inside when any body hit inside)."""
+    from rocketjax.analysis.footprint import body_outputs
     from rocketjax.analysis.linear import linear_footprint
-    from rocketjax.analysis.zones import zone_table
+    from rocketjax.analysis.zones import any_body_zone_table, zone_table
     from rocketjax.core.common import has_impact_point
+    from rocketjax.core.params import body_names
     from rocketjax.solver.integrator import NO_IMPACT
 
+    names = body_names(result.scenario.solver.model) or ("payload",)
     lin = result.linear
-    if lin is None:
-        lin = linear_footprint(result.scenario, result.scenario.solver)
-    if result.samples is not None:
-        o = result.samples.outputs
-        status = np.asarray(o["status"])
-        lat, lon = o["landing_lat_deg"], o["landing_lon_deg"]
-        n = len(status)
-    else:
-        status, lat, lon, n = np.zeros(0, np.int32), np.zeros(0), np.zeros(0), 0
-    impact = has_impact_point(status)
-    unknown = ~impact & (status != NO_IMPACT)
-    return zone_table(zones, lat, lon, impact, unknown, n, lin, earth=result.scenario.earth)
+    bodies_lin = [(b.get("linear") if b.get("linear") is not None else None)
+                  for b in (result.bodies or [])[1:]]
+    if lin is None or (len(names) > 1 and any(b is None for b in bodies_lin)):
+        fresh = linear_footprint(result.scenario, result.scenario.solver, bodies=True)
+        bodies_lin = fresh.pop("_bodies", [None] * (len(names) - 1))
+        lin = fresh if lin is None else lin
+    arrays = []
+    n = 0
+    for name in names:
+        if result.samples is not None:
+            o = body_outputs(result.samples.outputs, name)
+            status = np.asarray(o["status"])
+            lat, lon = o["landing_lat_deg"], o["landing_lon_deg"]
+            n = len(status)
+        else:
+            status, lat, lon, n = np.zeros(0, np.int32), np.zeros(0), np.zeros(0), 0
+        impact = has_impact_point(status)
+        arrays.append((lat, lon, impact, ~impact & (status != NO_IMPACT)))
+    earth = result.scenario.earth
+    rows = []
+    for b, (name, arr) in enumerate(zip(names, arrays)):
+        table = zone_table(zones, *arr, n, lin if b == 0 else bodies_lin[b - 1], earth=earth)
+        rows += [{"name": r["name"], "body": name, **r} for r in table]
+    if len(names) > 1:
+        rows += [{"name": r["name"], "body": "any", **r}
+                 for r in any_body_zone_table(zones, arrays, n)]
+    return rows
+
+
+def payload_zone_rows(rows):
+    """The payload's rows of a JSON ``zones`` table (zone order)."""
+    return None if rows is None else [r for r in rows if r.get("body", "payload") == "payload"]
 
 
 def zone_lines(doc) -> list[str]:
-    """The text report's lines of the zones table (none without zones)."""
+    """The text report's lines of the zones table (none without zones); a ``body`` column when
+    the rows come for several bodies."""
     rows = doc.get("zones")
     if rows is None:
         return []
     n = doc.get("zones_n_samples", doc["n_samples"])
+    several = any(z.get("body", "payload") != "payload" for z in rows)
+    body_head = f"{'body':<12} " if several else ""
     L = [f"  zones ({n:,} samples; 95 % Clopper-Pearson interval with the {rows[0]['n_unknown']:,}"
          " unknown impact(s) outside for the low and inside for the high bound)"
          if rows else "  zones: none",
-         f"    {'zone':<24} {'inside':>9} {'p_inside':>10} {'95 % interval':>23} "
+         f"    {'zone':<24} {body_head}{'inside':>9} {'p_inside':>10} {'95 % interval':>23} "
          f"{'linear':>10}"]
+    if several:
+        L[0] = (f"  zones ({n:,} samples, per body and any body; 95 % Clopper-Pearson interval "
+                "with each row's unknown impacts outside for the low and inside for the high "
+                "bound)")
     for z in rows:
         z = {**z, **z.get("mc", {})}  # --rare: the Monte Carlo counts here (cli.risk)
         p = "n/a" if z["p_inside"] is None else f"{z['p_inside']:.6f}"
         lin = "n/a" if z["p_inside_linear"] is None else f"{z['p_inside_linear']:.6f}"
-        L.append(f"    {z['name'][:24]:<24} {z['n_inside']:>9,} {p:>10} "
+        body = f"{z.get('body', 'payload')[:12]:<12} " if several else ""
+        L.append(f"    {z['name'][:24]:<24} {body}{z['n_inside']:>9,} {p:>10} "
                  f"[{z['ci95_low']:.6f}, {z['ci95_high']:.6f}] {lin:>10}")
     return L
 

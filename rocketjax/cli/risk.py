@@ -192,7 +192,7 @@ def finish(run: RiskRun | None, result, doc, zones, out, *, seed, chunk, devices
     if run.rare:
         from rocketjax.analysis.rare import rare_zone_probability
 
-        rows = doc.get("zones") or []
+        rows = [r for r in doc.get("zones") or [] if r.get("body", "payload") == "payload"]
         rare_tables = []
         for i, (z, row) in enumerate(zip(zones, rows)):
             mc = {k: row[k] for k in ("n_inside", "n_unknown", "p_inside", "ci95_low",
@@ -253,6 +253,8 @@ def text_lines(doc) -> list[str]:
     if doc.get("rare"):
         L.append("  zones by importance sampling (--rare)")
         for z in doc.get("zones") or []:
+            if z.get("body", "payload") != "payload":  # --rare aims at the payload's zones
+                continue
             if z.get("method") == "monte_carlo":
                 L.append(f"    {z['name'][:24]:<24} holds the nominal landing: plain Monte "
                          f"Carlo {z['p_inside']:.6g}")

@@ -23,6 +23,7 @@ __all__ = [
     "set_map_axes",
     "display_lon",
     "plot_footprint",
+    "BODY_COLORS",
     "plot_histograms",
     "INPUT_LABELS",
     "input_label",
@@ -43,6 +44,9 @@ EXTRA_COLORS = {"mc": ("tab:purple", "tab:brown", "tab:pink", "darkred", "olive"
                 "linear": ("tab:green", "tab:cyan", "darkslategray", "lime", "slateblue",
                            "teal")}
 
+# Each spent stage's colour on footprint.png, in body order from the first spent stage (the hues
+# of its layer in footprint.kml, io.products)
+BODY_COLORS = ("#f57f0c", "#2ca02c", "#9467bd", "#8c564b", "#2e77c2", "#bcbd22")
 
 # Readable names and units of the keys that can be dispersed or swept, for axis labels.
 INPUT_LABELS = {
@@ -257,6 +261,43 @@ def _plot_local(ax, doc, lat, lon, idx, earth="sphere", landed_map=None):
     ax.grid(alpha=0.3)
 
 
+def _plot_body(ax, result, entry, color, show):
+    """A spent stage's impact points, ellipses (Monte Carlo solid, linear dashed) and nominal
+    impact on the footprint map, in ``color``. Returns the (lat, lon) lists drawn (for the
+    extent)."""
+    name = entry["name"]
+    lat_out, lon_out = [], []
+    pts = result.body_points(name)
+    if pts is not None and len(pts[0]):
+        la, lo = pts[0], pts[1]
+        idx = np.arange(len(la))
+        if len(la) > MAX_PLOT_POINTS:
+            idx = np.sort(np.random.default_rng(1).choice(len(la), MAX_PLOT_POINTS,
+                                                          replace=False))
+        ax.scatter(show(lo[idx]), la[idx], s=5, color=color, alpha=0.6, lw=0, zorder=4,
+                   label=f"{name} impacts ({len(idx):,}"
+                         + (f" of {len(la):,})" if len(idx) < len(la) else ")"))
+        lat_out += list(la[idx])
+        lon_out += list(show(lo[idx]))
+    labelled = set()
+    for method, _k, _p, la, lo in result.body_rings(entry):
+        label = None
+        if method not in labelled:
+            labelled.add(method)
+            label = f"{name} {'Monte Carlo' if method == 'mc' else 'linear'} ellipses"
+        ax.plot(show(lo), la, color=color, lw=1.2, ls="-" if method == "mc" else "--",
+                alpha=0.9, zorder=3, label=label)
+        lat_out += list(la)
+        lon_out += list(show(lo))
+    nom = entry.get("nominal") or {}
+    if nom.get("landing_lat_deg") is not None:
+        ax.plot(show(nom["landing_lon_deg"]), nom["landing_lat_deg"], marker="*", ms=13,
+                color=color, mec="k", ls="none", label=f"{name} nominal impact", zorder=6)
+        lat_out.append(nom["landing_lat_deg"])
+        lon_out.append(float(show(nom["landing_lon_deg"])))
+    return lat_out, lon_out
+
+
 def plot_footprint(path, result, zones=None):
     """``footprint.png`` of a ``footprint.MonteCarloResult``: landed points, MC (solid) and linear
     (dashed) ellipses, the nominal and mean landing points.
@@ -265,7 +306,9 @@ def plot_footprint(path, result, zones=None):
     mean with independent axis scales, so a thin footprint's width stays visible. The samples are
     drawn over the thin ellipse outlines; the legend has one entry per kind. Without any landing
     the map shows the launch site and says why. ``zones`` (``zones.Zone``s) are outlined on the
-    map with their names (the map's extent stays the footprint's).
+    map with their names (the map's extent stays the footprint's). Each spent stage
+    (``result.bodies`` past the payload) adds its impact points, ellipses and nominal impact in
+    its own colour (``BODY_COLORS``) on the map; the right panel stays the payload's.
     """
     doc = result.to_dict()
     pts = result.landed_points()
@@ -309,6 +352,11 @@ def plot_footprint(path, result, zones=None):
     if nom.get("landing_lat_deg") is not None:
         pts_lat.append(nom["landing_lat_deg"])
         pts_lon.append(float(show(nom["landing_lon_deg"])))
+    spent = (getattr(result, "bodies", None) or [])[1:]
+    for i, entry in enumerate(spent):  # each spent stage's layer in its own colour
+        la_b, lo_b = _plot_body(ax, result, entry, BODY_COLORS[i % len(BODY_COLORS)], show)
+        pts_lat += la_b
+        pts_lon += lo_b
     empty = not pts_lat
     if empty:  # nothing landed: the launch site, and why
         ax.plot(site[1] if site[1] <= 180 else site[1] - 360, site[0], marker="^", ms=10,

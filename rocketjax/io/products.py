@@ -236,6 +236,45 @@ _KML_P_COLORS = {"mc": "ff800080", "linear": "ff808000"}  # ellipses of a given 
 
 
 _KML_ZONE_COLOR = "ff2a2aa5"  # the brown of the zones on footprint.png (aabbggrr)
+# each spent stage's layer (aabbggrr), in body order from the first spent stage; the same hues as
+# footprint.png's BODY_COLORS (io.maps)
+_KML_BODY_COLORS = ("ff0c7ff5", "ff2ca02c", "ffbd6794", "ff4b568c", "ffc2772e", "ff22bdbc")
+
+
+def _body_color(i: int) -> str:
+    return _KML_BODY_COLORS[i % len(_KML_BODY_COLORS)]
+
+
+def _body_layer(result, entry, i: int, with_points: bool) -> Folder:
+    """A spent stage's layer of the footprint map: its Monte Carlo and linear ellipses, its
+    nominal and mean impact points and (``with_points``) every sample's impact point, each with
+    the property ``body``; KML style ``body<i>`` (``i`` from 0 for the first spent stage)."""
+    from rocketjax.io.maps import ellipse_label
+
+    name = entry["name"]
+    feats = []
+    for method, k, p, la, lo in result.body_rings(entry):
+        label = f"{name} {ellipse_label(method, k, p)}"
+        feats.append(Feature(label, "Polygon", np.stack([lo, la], axis=1),
+                             {"name": label, "body": name, "method": method, "sigma": k,
+                              "probability": p}, f"body{i}", kml=(("tessellate", "1"),)))
+    nom = entry.get("nominal") or {}
+    if nom.get("landing_lat_deg") is not None:
+        feats.append(Feature(f"{name} nominal impact", "Point",
+                             (nom["landing_lon_deg"], nom["landing_lat_deg"]),
+                             {"name": f"{name} nominal impact", "body": name}, f"body{i}pt"))
+    if entry.get("mean_lat_deg") is not None:
+        feats.append(Feature(f"{name} mean impact (Monte Carlo)", "Point",
+                             (entry["mean_lon_deg"], entry["mean_lat_deg"]),
+                             {"name": f"{name} mean impact (Monte Carlo)", "body": name},
+                             f"body{i}pt"))
+    pts = result.body_points(name) if with_points else None
+    if pts is not None:
+        feats += [Feature(f"{name} {int(j)}", "Point", (float(lo), float(la)),
+                          {"name": f"{name} sample {int(j)}", "body": name, "sample": int(j)},
+                          f"body{i}pt")
+                  for la, lo, j in zip(*pts)]
+    return Folder(name, feats)
 
 
 def _zone_feature(zone, row) -> Feature:
@@ -268,11 +307,17 @@ def footprint_document(result, with_points: bool = True, zones=None, zone_rows=N
     hazard zones, each with its impact probability."""
     from rocketjax.io.maps import ellipse_label
 
+    spent = (result.bodies or [])[1:]
+
+    def props(d):  # with spent stages, every payload feature says its body too
+        return {**d, "body": "payload"} if spent else d
+
     rings = []
     for method, k, p, la, lo in result.ellipse_rings():
         label = ellipse_label(method, k, p)
         rings.append(Feature(label, "Polygon", np.stack([lo, la], axis=1),
-                             {"name": label, "method": method, "sigma": k, "probability": p},
+                             props({"name": label, "method": method, "sigma": k,
+                                    "probability": p}),
                              f"{method}{k}" if (method, k) in _KML_COLORS else f"{method}p",
                              kml=(("tessellate", "1"),)))
     items = [Folder("ellipses", rings)]
@@ -282,20 +327,26 @@ def footprint_document(result, with_points: bool = True, zones=None, zone_rows=N
     nom, stats = result.nominal, result.statistics
     if nom.get("landing_lat_deg") is not None:
         items.append(Feature("nominal landing", "Point",
-                             (nom["landing_lon_deg"], nom["landing_lat_deg"])))
+                             (nom["landing_lon_deg"], nom["landing_lat_deg"]),
+                             props({"name": "nominal landing"}) if spent else None))
     if stats.get("mean_lat_deg") is not None:
         items.append(Feature("mean landing (Monte Carlo)", "Point",
-                             (stats["mean_lon_deg"], stats["mean_lat_deg"])))
+                             (stats["mean_lon_deg"], stats["mean_lat_deg"]),
+                             props({"name": "mean landing (Monte Carlo)"}) if spent else None))
     pts = result.landed_points() if with_points else None
     if pts is not None:
         items.append(Folder("samples", [
             Feature(str(int(i)), "Point", (float(lo), float(la)),
-                    {"name": f"sample {int(i)}", "sample": int(i)}, "pt")
+                    props({"name": f"sample {int(i)}", "sample": int(i)}), "pt")
             for la, lo, i in zip(*pts)]))
+    items += [_body_layer(result, entry, i, with_points) for i, entry in enumerate(spent)]
     styles = tuple(Style(f"{m}{k}", c, "2", poly_fill="0") for (m, k), c in _KML_COLORS.items())
     styles += tuple(Style(f"{m}p", c, "2", poly_fill="0") for m, c in _KML_P_COLORS.items())
     if zones:
         styles += (Style("zone", _KML_ZONE_COLOR, "2", poly_fill="0"),)
+    for i in range(len(spent)):
+        styles += (Style(f"body{i}", _body_color(i), "2", poly_fill="0"),
+                   Style(f"body{i}pt", icon_color=_body_color(i), icon_scale="0.4"))
     n = result.samples.n if result.samples is not None else 0
     if pts is not None:
         note = f"every landed sample of the {n:,} as a point"
@@ -304,9 +355,12 @@ def footprint_document(result, with_points: bool = True, zones=None, zone_rows=N
                 f"{MAX_MAP_POINTS:,} samples, and this one has {n:,} (samples.csv has them all)")
     else:
         note = "no Monte Carlo samples (linear covariance)"
+    layers = ("; the payload's layer (ellipses, samples), then one folder per spent stage "
+              f"({', '.join(e['name'] for e in spent)}): its ellipses and impact points, each "
+              "feature with the property body") if spent else ""
     return Document("rocketjax landing footprint", items,
                     styles + (Style("pt", icon_scale="0.4"),),
-                    f"Ellipses, nominal and mean landing; {note}; "
+                    f"Ellipses, nominal and mean landing; {note}{layers}; "
                     f"{earth_note(result.scenario.solver.model.earth)}")
 
 
@@ -338,6 +392,8 @@ def write_footprint_files(result, out_dir, zones=None, zone_rows=None) -> list:
                         input_nominal={k: result.scenario.input_value(sm.base, k)
                                        for k in inputs}, inputs_note=note)
         files.append("histograms.png")
+    if zone_rows is not None:  # the zone features carry the payload's rows
+        zone_rows = [r for r in zone_rows if r.get("body", "payload") == "payload"]
     doc = footprint_document(result, result.samples is not None
                              and result.samples.n <= MAX_MAP_POINTS,
                              zones if zone_rows is not None else None, zone_rows)
