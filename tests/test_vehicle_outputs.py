@@ -273,3 +273,33 @@ def test_a_vehicle_on_a_rail_over_raised_ground():
     k = int(np.argmin(np.abs(t - 10.0)))
     drag = float(h.q_pa[k]) * 0.3 * 0.07
     assert doc["max_acceleration_mps2"] >= (88000.0 - drag) / 200.0 * (1 - 1e-9)
+
+
+def test_nominal_maps_carry_every_body(dart, tmp_path):
+    """ground_track.kml/.geojson: each spent stage's track from its separation and its impact
+    point (the body's landing in the JSON), with the property body."""
+    import xml.etree.ElementTree as ET
+
+    from rocketjax.io.geo import write_geojson, write_kml
+
+    _, res = dart
+    doc = products.ground_track_document(res)
+    write_geojson(tmp_path / "t.geojson", doc)
+    write_kml(tmp_path / "t.kml", doc)
+    g = json.loads((tmp_path / "t.geojson").read_text())
+    feats = {f["properties"]["name"]: f for f in g["features"]}
+    for body in res.doc["bodies"][1:]:
+        name = body["name"]
+        line, pt = feats[f"{name} (spent)"], feats[f"{name} impact"]
+        assert line["properties"]["body"] == pt["properties"]["body"] == name
+        assert line["properties"]["t_start_s"] == pytest.approx(body["separation_time_s"])
+        assert pt["properties"]["t_s"] == pytest.approx(body["flight_time_s"])
+        lon, lat = pt["geometry"]["coordinates"][:2]
+        assert lat == pytest.approx(body["landing_lat_deg"], abs=1e-6)
+        assert lon == pytest.approx(body["landing_lon_deg"], abs=1e-6)
+        assert line["geometry"]["coordinates"][-1][:2] == pytest.approx([lon, lat], abs=1e-6)
+    assert {f["properties"].get("body") for f in g["features"]} == {None, "booster",
+                                                                    "sustainer"}
+    names = [p.text for p in ET.parse(tmp_path / "t.kml").getroot().iter(
+        "{http://www.opengis.net/kml/2.2}name")]
+    assert "booster (spent)" in names and "sustainer impact" in names

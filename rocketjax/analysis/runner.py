@@ -96,13 +96,17 @@ def body_field(body: str, field: str) -> str:
     return field if body == "payload" else f"{body}_{field}"
 
 
-def output_fields(model) -> tuple:
+def output_fields(model, bodies: bool = True) -> tuple:
     """The per-sample outputs of a run of ``model`` (a ``ModelConfig``): ``OUTPUT_FIELDS``; with a
     vehicle section (``params.body_names`` not empty) also the payload's ``impact_speed_mps`` and
-    each spent stage's ``BODY_FIELDS`` as ``<body>_<field>``, in ``body_names`` order."""
-    bodies = body_names(model)
-    if not bodies:
+    (``bodies``) each spent stage's ``BODY_FIELDS`` as ``<body>_<field>``, in ``body_names``
+    order."""
+    names = body_names(model)
+    if not names:
         return OUTPUT_FIELDS
+    if not bodies:
+        return OUTPUT_FIELDS + ("impact_speed_mps",)
+    bodies = names
     return OUTPUT_FIELDS + ("impact_speed_mps",) + tuple(
         body_field(b, f) for b in bodies[1:] for f in BODY_FIELDS)
 
@@ -153,7 +157,7 @@ def default_chunk(n: int, devices=None) -> int:
     return max(1, min(int(n), per * len(devices)))
 
 
-def _kernel(base, vals, names, cfg):
+def _kernel(base, vals, names, cfg, bodies=True):
     """The batch function: ``vals`` holds the columns of ``names`` and, last, each lane's
     ``step_scale`` (1 for the Monte Carlo flights, 0.5 for the error estimate's re-flights), so
     both fly through one compiled function; the iteration budget is the half steps' for every
@@ -164,30 +168,31 @@ def _kernel(base, vals, names, cfg):
     n_max = max_steps(cfg, 0.5)
 
     def one(q, sc):
-        return fly(q, cfg, early_exit=True, step_scale=sc, n_max=n_max)
+        return fly(q, cfg, early_exit=True, step_scale=sc, n_max=n_max, bodies=bodies)
 
     s = jax.vmap(one, in_axes=(batch_axes(fields), 0))(p, scale)
     out = tuple(getattr(s, f) for f in OUTPUT_FIELDS)
-    if s.bodies:  # the payload's impact speed, then every spent stage's BODY_FIELDS
+    if s.bodies:  # the payload's impact speed, then every spent stage's BODY_FIELDS (if flown)
         out += (s.bodies[0].impact_speed_mps,)
         out += tuple(getattr(b, f) for b in s.bodies[1:] for f in BODY_FIELDS)
     return out
 
 
 def flyer(names: tuple, cfg: SolverConfig, batch: int, devices=None,
-          base: FlightParams | None = None) -> tuple[BlockedBatch, bool]:
+          base: FlightParams | None = None, bodies: bool = True) -> tuple[BlockedBatch, bool]:
     """``fly`` over blocks of ``batch`` flights in which the leaves ``names`` vary, compiled once
     per process and shape of the unbatched leaves ``base`` (its tables; default: scalars and no
-    tables) (summary mode; outputs ``output_fields(cfg.model)``). Returns (batch function,
-    fresh)."""
+    tables) (summary mode; outputs ``output_fields(cfg.model, bodies)``: ``bodies`` False flies
+    no spent stage). Returns (batch function, fresh)."""
     names = tuple(names)
     if base is None:
         base = FlightParams(*(0.0 for f in FlightParams._fields
                               if f not in FlightParams._field_defaults))
     base = FlightParams(*(np.asarray(v, np.float64) for v in base))
     shapes = tuple(np.shape(v) for v in base)
-    fl, fresh = shared_batch(("fly", names, cfg, shapes),
-                             lambda: partial(_kernel, names=names, cfg=cfg), batch, devices)
+    key = ("fly", names, cfg, shapes) + (() if bodies else ("payload only",))
+    fl, fresh = shared_batch(key, lambda: partial(_kernel, names=names, cfg=cfg, bodies=bodies),
+                             batch, devices)
     if fresh:
         fl.compile(base, tuple(np.zeros(batch) for _ in names) + (np.ones(batch),))
     return fl, fresh
@@ -379,7 +384,8 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
                 progress: bool | str | None = None, stats: RunStats | None = None,
                 devices=None, pad_to: int | None = None,
                 step_scales=None, indices=None, remote=None,
-                guard: Callable[[int, float], None] | None = None) -> Iterator[Chunk]:
+                guard: Callable[[int, float], None] | None = None,
+                bodies: bool = True) -> Iterator[Chunk]:
     """Fly ``n`` flights in chunks of ``chunk``, yielding each finished :class:`Chunk` in order.
 
     Args:
@@ -403,6 +409,8 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
       remote: ``(index, start, count) -> Chunk | None``, asked for every chunk the store does
         not hold before it is flown: a chunk flown by another process (the command line's
         ``cli.distributed``), used as it is (and saved to the store), or None to fly it here.
+      bodies: False flies the payload only (no spent stage: their outputs left out), e.g. to
+        measure what the spent stages cost.
       guard: ``(flights left, flights per second) -> None``, called after every chunk flown
         here from the second one on (the first carries the compilation; chunks loaded from the
         store are not in the rate); it raises to stop the run, e.g. one projected too long.
@@ -435,8 +443,9 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
     order = list(range(n_chunks)) if indices is None else [int(i) for i in indices]
     base = FlightParams(*(np.asarray(v, np.float64) for v in base))
     base_vals = {k: input_value(base, k, cfg.model) for k in names}
-    fields = output_fields(cfg.model)
-    bodies = body_names(cfg.model)
+    fields = output_fields(cfg.model, bodies)
+    with_bodies = bodies
+    bodies = body_names(cfg.model) if bodies else ()
 
     t_loop = time.perf_counter()
     compile_s = 0.0
@@ -462,7 +471,7 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
         flown += (np.ones(c) if step_scales is None
                   else np.asarray(step_scales, np.float64)[s:s + c],)
         if fl is None:
-            fl, fresh = flyer(names, cfg, batch, devices, base)
+            fl, fresh = flyer(names, cfg, batch, devices, base, with_bodies)
             if fresh:
                 compile_s += fl.compile_s
                 stats.compile_s += fl.compile_s

@@ -266,8 +266,12 @@ def _tick_step(span):
     return 90
 
 
+# each spent stage's track on ground_track.png (body order from the first spent stage)
+BODY_TRACK_COLORS = ("#f57f0c", "#2ca02c", "#9467bd", "#8c564b", "#2e77c2", "#bcbd22")
+
+
 def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, station=None,
-                      *, title="Ground track", latitude="geocentric"):
+                      *, title="Ground track", latitude="geocentric", bodies=()):
     """Ground track on a plain latitude/longitude grid: longitude on x, latitude on y [deg].
 
     The powered part is red, the rest blue. The view is zoomed to the track (and the markers) plus a
@@ -282,6 +286,9 @@ def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, s
       launch, landing, station: optional ``(lat_deg, lon_deg)`` markers.
       title: figure title.
       latitude: what the latitudes are ("geocentric" or "geodetic"), for the axis label.
+      bodies: each spent stage's track, ``(name, lat, lon, impact)`` with ``impact`` its
+        ``(lat_deg, lon_deg)`` or None, drawn in its colour (``BODY_TRACK_COLORS``) from its
+        separation, with a marker at its impact.
     """
     lat = plottable(lat)
     lon_d, offset = display_longitudes(lon)
@@ -312,9 +319,19 @@ def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, s
         markers.append(("landing", to_display(landing),
                         dict(marker="X", color="black", ms=9, zorder=6)))
 
+    tracks = []  # the spent stages' (name, lat, display lon, impact or None)
+    for name, b_lat, b_lon, impact in bodies:
+        b_lat = plottable(b_lat)
+        b_lon = (np.asarray(b_lon, float) + 180.0) % 360.0 - 180.0
+        if offset:
+            b_lon = b_lon % 360.0
+        tracks.append((name, b_lat, b_lon, to_display(impact) if finite(impact) else None))
+
     # Zoom: the bounding box of the track and markers, a margin, a reasonable aspect ratio.
-    all_lat = np.concatenate([lat, [m[1][0] for m in markers]])
-    all_lon = np.concatenate([lon_d, [m[1][1] for m in markers]])
+    all_lat = np.concatenate([lat, [m[1][0] for m in markers]]
+                             + [t[1] for t in tracks] + [[t[3][0]] for t in tracks if t[3]])
+    all_lon = np.concatenate([lon_d, [m[1][1] for m in markers]]
+                             + [t[2] for t in tracks] + [[t[3][1]] for t in tracks if t[3]])
     ok = np.isfinite(all_lat) & np.isfinite(all_lon)
     if not ok.any():  # nothing to zoom to: the whole world
         all_lat, all_lon, ok = np.array([-90.0, 90.0]), np.array([-180.0, 180.0]), np.ones(2, bool)
@@ -352,6 +369,13 @@ def plot_ground_track(lat, lon, powered_mask, path, launch=None, landing=None, s
         ax.plot(lo, la, color=POWERED_COLOR, lw=2.4, label="powered")
     for name, (la, lo), style in markers:
         ax.plot([lo], [la], ls="none", label=name, **style)
+    for i, (name, b_lat, b_lon, impact) in enumerate(tracks):
+        color = BODY_TRACK_COLORS[i % len(BODY_TRACK_COLORS)]
+        la, lo = _break_jumps(b_lat, b_lon, 180.0)
+        ax.plot(lo, la, color=color, lw=1.4, ls="-.", label=f"{name} (spent)")
+        if impact is not None:
+            ax.plot([impact[1]], [impact[0]], ls="none", marker="X", color=color, mec="k",
+                    ms=8, zorder=6, label=f"{name} impact")
 
     ax.set_xlim(lon0, lon1)
     ax.set_ylim(lat0, lat1)
@@ -581,10 +605,10 @@ def plot_tracking(t, az_deg, el_deg, path, windows=None, *, title=None, slant_ra
 
 
 def _time_series(t, y, path, *, mark, mark_label, ylabel, title, legend_loc, burnout_t,
-                 ylim_bottom=None, more_marks=()):
+                 ylim_bottom=None, more_marks=(), more_lines=()):
     """One quantity against time, with an optional marked point (and ``more_marks``: (t, y,
-    label, colour) tuples) and the burnout line (a mark or burnout time that is not finite is left
-    out)."""
+    label, colour) tuples; ``more_lines``: (t, y, label, colour) curves, e.g. spent stages) and
+    the burnout line (a mark or burnout time that is not finite is left out)."""
     t, y = plottable(t), plottable(y)
     fig = new_figure((9, 5.5))
     ax = fig.add_subplot()
@@ -592,6 +616,12 @@ def _time_series(t, y, path, *, mark, mark_label, ylabel, title, legend_loc, bur
         _line(ax, t, y, lw=1.3)
     else:
         _no_data(ax)
+    for tl, yl, label, color in more_lines:
+        tl, yl = plottable(tl), plottable(yl)
+        if np.isfinite(yl).any():
+            ax.plot(tl, yl, color=color, lw=1.2, ls="-.", label=label)
+            t = np.concatenate([t, tl])
+            y = np.concatenate([y, yl])
     _mark_burnout(ax, burnout_t)
     shown = mark is not None and bool(np.all(np.isfinite(plottable(mark))))
     if shown:
@@ -600,7 +630,7 @@ def _time_series(t, y, path, *, mark, mark_label, ylabel, title, legend_loc, bur
         if np.all(np.isfinite(plottable([tm, ym]))):
             ax.plot([tm], [ym], "o", color=color, label=label, zorder=5)
             shown = True
-    if shown or (burnout_t is not None and np.isfinite(burnout_t)):
+    if shown or more_lines or (burnout_t is not None and np.isfinite(burnout_t)):
         ax.legend(loc=legend_loc)
     _set_time_axis(ax, t)
     if ylim_bottom is not None:
@@ -650,7 +680,7 @@ def plot_dynamic_pressure(t, q, path, max_q=None, *, burnout_t=None, apogee_time
                         legend_loc="upper center", burnout_t=burnout_t, more_marks=more)
 
 
-def plot_altitude(t, alt, path, apogee=None, *, burnout_t=None, dense=None):
+def plot_altitude(t, alt, path, apogee=None, *, burnout_t=None, dense=None, bodies=()):
     """Altitude (above the sphere, or the WGS 84 ellipsoid) vs time [km], with the apogee marked.
 
     Args:
@@ -661,6 +691,8 @@ def plot_altitude(t, alt, path, apogee=None, *, burnout_t=None, dense=None):
       burnout_t: optional burnout time [s].
       dense: optional ``(t_s, alt_m)`` of the dense output between the samples (e.g.
         ``NominalResult.dense_altitude``), drawn instead of straight lines between them.
+      bodies: each spent stage's ``(name, t_s, alt_m)`` from its separation, in its colour
+        (``BODY_TRACK_COLORS``).
     """
     mark = label = None
     if apogee is not None:
@@ -670,7 +702,10 @@ def plot_altitude(t, alt, path, apogee=None, *, burnout_t=None, dense=None):
         t, alt = dense
     return _time_series(t, np.asarray(alt, float) / 1e3, path, mark=mark, mark_label=label,
                         ylabel="Altitude (km)", title="Altitude variation",
-                        legend_loc="lower center", burnout_t=burnout_t, ylim_bottom=0.0)
+                        legend_loc="lower center", burnout_t=burnout_t, ylim_bottom=0.0,
+                        more_lines=[(tb, np.asarray(ab, float) / 1e3, f"{name} (spent)",
+                                     BODY_TRACK_COLORS[i % len(BODY_TRACK_COLORS)])
+                                    for i, (name, tb, ab) in enumerate(bodies)])
 
 
 def plot_thrust(t_thrust, thrust_n, t_mass, mass_kg, path, events=()):

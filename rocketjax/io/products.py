@@ -60,6 +60,10 @@ NOMINAL_FILES = (
 # Written besides NOMINAL_FILES when the scenario has an [aerodynamics] table (cd.png) or a [wind]
 # profile (wind.png).
 NOMINAL_OPTIONAL_FILES = ("cd.png", "wind.png")
+# each spent stage's layer (aabbggrr), in body order from the first spent stage; the same hues as
+# footprint.png's BODY_COLORS (io.maps) and ground_track.png's (io.plots), as CSS for GeoJSON
+_KML_BODY_COLORS = ("ff0c7ff5", "ff2ca02c", "ffbd6794", "ff4b568c", "ffc2772e", "ff22bdbc")
+_BODY_STROKES = ("#f57f0c", "#2ca02c", "#9467bd", "#8c564b", "#2e77c2", "#bcbd22")
 MAX_MAP_POINTS = 5000  # footprint.kml/.geojson carry the landed samples only up to this many
 MAX_HISTOGRAM_INPUTS = 1_000_000  # histograms.png draws the inputs of at most this many samples
 
@@ -91,6 +95,65 @@ def earth_note(earth: str) -> str:
 def _ends_on_ground(result) -> bool:
     """Whether the flight's last sample is a ground impact (landed or impact_powered)."""
     return result.doc["status"] in ("landed", "impact_powered")
+
+
+def body_tracks(result) -> list:
+    """Each spent stage's track of a ``report.NominalResult`` in the result's frame: a list of
+    ``(name, t [s], lat [deg], lon [deg], alt [m], impact)`` from its separation to its end
+    (``report.NominalFlight.body_histories``; stages that never separated left out), ``impact``
+    its ``(lat, lon, t)`` (the track's last point) when the body landed, else None. Latitudes as
+    the main track's (geocentric on the sphere, geodetic on WGS 84)."""
+    import jax
+    import jax.numpy as jnp
+
+    from rocketjax.analysis.report import _ecef_lla
+    from rocketjax.solver.flight import status_name
+
+    flight = result.flight
+    earth = result.scenario.solver.model.earth
+    out = []
+    for b, h in enumerate(getattr(flight, "body_histories", ()) or (), start=1):
+        if h is None or b >= len(flight.bodies) or len(h.t_s) < 1:
+            continue
+        body = flight.bodies[b]
+        theta = (np.asarray(h.theta_rad, float) if result.frame == "rotating"
+                 else np.full_like(np.asarray(h.t_s, float), flight.theta_out_rad))
+        _, lat, lon, _ = (np.asarray(x) for x in jax.device_get(
+            _ecef_lla(jnp.asarray(theta), jnp.asarray(h.r_eci_m), earth=earth)))
+        lat, lon = lat / np.pi * 180.0, lon / np.pi * 180.0
+        alt = np.asarray(h.alt_m, float)
+        t = np.asarray(h.t_s, float)
+        landed = status_name(int(body["status"])) in ("landed", "impact_powered")
+        impact = ((float(lat[-1]), float(lon[-1]), float(t[-1]))
+                  if landed and np.isfinite([lat[-1], lon[-1]]).all() else None)
+        out.append((body["name"], t, lat, lon, alt, impact))
+    return out
+
+
+def _body_track_items(tracks, frame) -> list:
+    """The spent stages' tracks (lines) and impact points of :func:`body_tracks` as map
+    features, each with the property ``body``; KML styles ``body<i>``."""
+    items = []
+    for i, (name, t, lat, lon, alt, impact) in enumerate(tracks):
+        ok = np.isfinite(lat) & np.isfinite(lon) & np.isfinite(alt) & np.isfinite(t)
+        idx = np.flatnonzero(ok)
+        if len(idx) >= 2:
+            props = {"name": f"{name} (spent)", "body": name, "phase": "spent", "frame": frame,
+                     "t_start_s": float(t[idx[0]]), "t_end_s": float(t[idx[-1]]),
+                     "max_alt_m": float(np.max(alt[idx])), "stroke": _BODY_STROKES[
+                         i % len(_BODY_STROKES)]}
+            items.append(Feature(f"{name} (spent)", "LineString",
+                                 np.stack([lon[idx], lat[idx], alt[idx]], axis=1), props,
+                                 f"body{i}", f"t = {t[idx[0]]:.3f} .. {t[idx[-1]]:.3f} s",
+                                 (("extrude", "0"), ("tessellate", "0"),
+                                  ("altitudeMode", "absolute")), digits=7))
+        if impact is not None:
+            la, lo, ti = impact
+            items.append(Feature(f"{name} impact", "Point", (lo, la),
+                                 {"name": f"{name} impact", "body": name, "t_s": ti,
+                                  "frame": frame}, f"body{i}pt", f"t = {ti:.3f} s",
+                                 (("altitudeMode", "clampToGround"),), digits=7))
+    return items
 
 
 def ground_track_document(result) -> Document:
@@ -131,10 +194,17 @@ def ground_track_document(result) -> Document:
                              digits=7))
     styles = (Style("powered", "ff2827d6", "4"), Style("coast", "ffb4771f", "3"),
               Style("launch", icon_color="ff00a000"), Style("landing", icon_color="ff000000"))
+    tracks = body_tracks(result)
+    items += _body_track_items(tracks, frame)
+    for i in range(len(tracks)):
+        styles += (Style(f"body{i}", _KML_BODY_COLORS[i % len(_KML_BODY_COLORS)], "2"),
+                   Style(f"body{i}pt", icon_color=_KML_BODY_COLORS[i % len(_KML_BODY_COLORS)]))
+    spent = (f"; each spent stage's track from its separation and its impact point "
+             f"({', '.join(t[0] for t in tracks)}; property body)") if tracks else ""
     return Document("rocketjax nominal flight", items, styles,
                     f"Ground track in the {frame} Earth-fixed frame; "
                     f"{earth_note(result.scenario.solver.model.earth)}; "
-                    f"status {result.doc['status']}")
+                    f"status {result.doc['status']}{spent}")
 
 
 def _physics_figures(result, out) -> list:
@@ -176,6 +246,7 @@ def write_nominal_files(result, out_dir) -> list:
     frame_word = "rotating frame" if frame == "rotating" else "seed report's frozen frame"
     gs = scenario.ground_station
     earth = scenario.solver.model.earth
+    tracks = body_tracks(result)
     paths = [
         plots.plot_eci_state(t, h.r_eci_m, h.v_eci_mps, out / "eci_state.png", burnout_t=tb),
         plots.plot_kepler(t, result.kepler_history(), out / "kepler_elements.png", burnout_t=tb),
@@ -188,7 +259,9 @@ def write_nominal_files(result, out_dir) -> list:
             title=f"Ground track ({frame_word}); " + (f"range {view.range_km:.1f} km"
                                                         if _ends_on_ground(result)
                                                         else f"no landing ({doc['status']})"),
-            latitude="geodetic" if earth == "wgs84" else "geocentric"),
+            latitude="geodetic" if earth == "wgs84" else "geocentric",
+            bodies=[(name, la, lo, None if imp is None else imp[:2])
+                    for name, _t, la, lo, _a, imp in tracks]),
         plots.plot_trajectory_3d(view.r_ecef_m, h.powered, out / "trajectory_3d.png",
                                  title=f"Trajectory in ECEF ({frame_word})",
                                  end_label="landing" if _ends_on_ground(result)
@@ -201,7 +274,8 @@ def write_nominal_files(result, out_dir) -> list:
                                     apogee_time_s=doc["apogee_time_s"]),
         plots.plot_altitude(t, alt, out / "altitude.png",
                             apogee=(doc["apogee_time_s"], doc["apogee_km"]), burnout_t=tb,
-                            dense=result.dense_altitude()),
+                            dense=result.dense_altitude(),
+                            bodies=[(name, tt, a) for name, tt, _la, _lo, a, _i in tracks]),
         plots.plot_density(t, alt, h.density_kgpm3, out / "density.png", burnout_t=tb,
                            model=scenario.solver.model.atmosphere),
         plots.plot_mach(t, h.mach, out / "mach.png", burnout_t=tb),
@@ -236,9 +310,6 @@ _KML_P_COLORS = {"mc": "ff800080", "linear": "ff808000"}  # ellipses of a given 
 
 
 _KML_ZONE_COLOR = "ff2a2aa5"  # the brown of the zones on footprint.png (aabbggrr)
-# each spent stage's layer (aabbggrr), in body order from the first spent stage; the same hues as
-# footprint.png's BODY_COLORS (io.maps)
-_KML_BODY_COLORS = ("ff0c7ff5", "ff2ca02c", "ffbd6794", "ff4b568c", "ffc2772e", "ff22bdbc")
 
 
 def _body_color(i: int) -> str:
