@@ -309,3 +309,35 @@ def test_seed_footprint_unchanged_plus_payload_body(tmp_path):
     zones = [_box("z", doc["mean_lat_deg"], doc["mean_lon_deg"], 0.5)]
     rows = zone_rows(res, zones)
     assert [r["body"] for r in rows] == ["payload"]
+
+
+def test_casualty_expectation_counts_the_spent_stage(bodies_footprint):
+    """--population: the booster's impacts count under by_body with its own casualty area."""
+    from rocketjax.analysis.risk import read_population_text
+    from rocketjax.cli.risk import casualty_of
+
+    _, result, _ = bodies_footprint
+    pay, boo = result.bodies
+    lat0 = min(pay["mean_lat_deg"], boo["mean_lat_deg"]) - 0.2
+    lon0 = min(pay["mean_lon_deg"], boo["mean_lon_deg"]) - 0.2
+    grid = read_population_text(
+        f"ncols 4\nnrows 4\nxllcorner {lon0}\nyllcorner {lat0}\ncellsize 0.2\n"
+        "NODATA_value -9999\n" + "100 100 100 100\n" * 4)
+    ce = casualty_of(result, grid, {"payload": 1.0, "booster": 3.0})
+    by = ce.doc["by_body"]
+    assert set(by) == {"payload", "booster"}
+    assert by["booster"]["n_impacts"] == boo["n_landed"]
+    assert by["booster"]["ec"] > 0 and by["payload"]["ec"] > 0
+    assert ce.doc["ec"] == pytest.approx(by["booster"]["ec"] + by["payload"]["ec"])
+
+
+def test_text_report_lists_spent_stages(bodies_footprint):
+    from rocketjax.cli.footprint import _text_report
+
+    _, result, _ = bodies_footprint
+    doc = {**result.to_dict(), "elapsed_s": 1.0}
+    text = _text_report(doc)
+    boo = result.bodies[1]
+    line = next(ln for ln in text.splitlines() if ln.strip().startswith("booster"))
+    assert f"CEP50 {boo['cep50_km']:.3f} km" in line
+    assert "linear:" in text

@@ -193,7 +193,8 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
     n = int(n_samples) * k
     stats = RunStats()
     chunks = run_batches(base, names, values_fn, n, chunk or min(n, 8192), _cfg(scenario, drag),
-                         devices=devices, store=store, stats=stats, guard=guard)
+                         devices=devices, store=store, stats=stats, guard=guard,
+                         bodies=False)  # the IIPs are the payload's: no spent stage flown
     lat = np.full(n, np.nan)
     lon = np.full(n, np.nan)
     for ch in chunks:

@@ -442,7 +442,7 @@ def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int 
     ins = {k: [] for k in names}
     stats = RunStats()
     for ch in run_batches(base, names, values_fn, n, chunk, cfg, progress=progress,
-                          devices=devices, stats=stats):
+                          devices=devices, stats=stats, bodies=False):  # the payload's zone
         for k in outs:
             outs[k].append(ch.outputs[k])
         for k in names:

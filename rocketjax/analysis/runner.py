@@ -190,6 +190,7 @@ def flyer(names: tuple, cfg: SolverConfig, batch: int, devices=None,
                               if f not in FlightParams._field_defaults))
     base = FlightParams(*(np.asarray(v, np.float64) for v in base))
     shapes = tuple(np.shape(v) for v in base)
+    bodies = bool(bodies) or len(body_names(cfg.model)) <= 1  # no spent stage: one function
     key = ("fly", names, cfg, shapes) + (() if bodies else ("payload only",))
     fl, fresh = shared_batch(key, lambda: partial(_kernel, names=names, cfg=cfg, bodies=bodies),
                              batch, devices)

@@ -291,6 +291,7 @@ def _text_report(doc) -> str:
         if lin.get("excluded_inputs"):  # an ensemble member has no derivative
             L.append(f"  linear covariance leaves out {', '.join(lin['excluded_inputs'])} (no "
                      "derivative; it flies member 0); the Monte Carlo footprint draws it")
+    L += body_lines(doc)
     est = doc.get("error_estimate")
     if est is not None:
         n_est = len(est["samples"])
@@ -317,6 +318,35 @@ def _text_report(doc) -> str:
     if doc.get("files"):
         L.append(f"  files: {', '.join(doc['files'])}")
     return "\n".join(L) + "\n"
+
+
+def body_lines(doc) -> list[str]:
+    """The text report's lines of the spent stages' footprints (none without spent stages)."""
+    spent = (doc.get("bodies") or [])[1:]
+    if not spent:
+        return []
+    L = ["  spent stages (each one's impact points; 1-sigma semi-axes of its Monte Carlo ellipse)"]
+    for b in spent:
+        counts = ", ".join(f"{k} {v:,}" for k, v in (b.get("status_counts") or {}).items() if v)
+        head = f"    {b['name'][:12]:<12}"
+        if b.get("mean_lat_deg") is not None:
+            el = b["ellipses"][0]
+            L.append(f"{head} {latlon_text(b['mean_lat_deg'], b['mean_lon_deg'])}  "
+                     f"{el['semi_major_km']:.3f} x {el['semi_minor_km']:.3f} km "
+                     f"({el['orientation_deg']:.1f} deg)  CEP50 {b['cep50_km']:.3f} km  R95 "
+                     f"{b['r95_km']:.3f} km  ({counts})")
+        elif doc.get("n_samples"):
+            L.append(f"{head} fewer than 3 impacts: no footprint statistics ({counts})")
+        lin = b.get("linear") or {}
+        if lin.get("cep50_km") is not None:
+            L.append(f"    {'':<12} linear: "
+                     f"{latlon_text(lin['mean_lat_deg'], lin['mean_lon_deg'])}  "
+                     f"{lin['ellipses'][0]['semi_major_km']:.3f} x "
+                     f"{lin['ellipses'][0]['semi_minor_km']:.3f} km  CEP50 "
+                     f"{lin['cep50_km']:.3f} km")
+        elif lin.get("error"):
+            L.append(f"    {'':<12} linear: {lin['error']}")
+    return L
 
 
 def _size(b: float) -> str:
