@@ -341,3 +341,68 @@ def test_text_report_lists_spent_stages(bodies_footprint):
     line = next(ln for ln in text.splitlines() if ln.strip().startswith("booster"))
     assert f"CEP50 {boo['cep50_km']:.3f} km" in line
     assert "linear:" in text
+
+
+def _differences(bodies_footprint):
+    """(names, per body (central differences of its landing in east/north km, its linear
+    Jacobian)) of the inputs about their mean, flown by fly_batch in one batch of 16 (the shape
+    of test_body_outputs_equal_fly_batch's, so its compiled function)."""
+    from rocketjax.analysis import dispersion
+    from rocketjax.analysis.linear import east_north_jacobian_km
+
+    scenario, result, _ = bodies_footprint
+    cfg = scenario.solver
+    spec = scenario.dispersion
+    names = spec.names()
+    mean = dispersion.input_mean(spec, scenario.params())
+    steps = {"azimuth_deg": 1e-3, "elevation_deg": 1e-3, "parachute.drogue.cd_area_m2": 1e-4,
+             "stage.booster.spent_cd": 1e-4}
+    rows = {k: np.full(16, float(mean[k])) for k in names}
+    for j, k in enumerate(names):
+        rows[k][2 * j] += steps[k]
+        rows[k][2 * j + 1] -= steps[k]
+    p, fields = with_inputs(scenario.params(), rows, cfg.model)
+    s = fly_batch(scenario.params(), {f: getattr(p, f) for f in fields}, cfg)
+    out = []
+    for b in (0, 1):
+        kb = s.bodies[b]
+        lat, lon = np.asarray(kb.landing_lat_deg), np.asarray(kb.landing_lon_deg)
+        d = np.stack([[(lat[2 * j] - lat[2 * j + 1]) / (2 * steps[k])
+                       for j, k in enumerate(names)],
+                      [(lon[2 * j] - lon[2 * j + 1]) / (2 * steps[k])
+                       for j, k in enumerate(names)]])
+        lin = result.bodies[b]["linear"]
+        fd = east_north_jacobian_km(d, ("landing_lat_deg", "landing_lon_deg"),
+                                    lin["mean_lat_deg"], cfg.model.earth)
+        out.append((fd, np.asarray(lin["jacobian_en_km"])))
+    return names, out
+
+
+def _rel(fd, jac, j):
+    return np.linalg.norm(fd[:, j] - jac[:, j]) / np.linalg.norm(jac[:, j])
+
+
+def test_body_linear_jacobian_against_differences(bodies_footprint):
+    """Each spent stage's linear Jacobian (forward mode through its separation state) against
+    central differences of its landing point: the booster's launch-angle columns (measured
+    2e-5, 1.5e-4) and the payload's drogue column (3e-7); a body's landing does not depend on
+    another body's drag (exact zeros both ways)."""
+    names, ((fd0, j0), (fd1, j1)) = _differences(bodies_footprint)
+    az, el = names.index("azimuth_deg"), names.index("elevation_deg")
+    drogue = names.index("parachute.drogue.cd_area_m2")
+    spent = names.index("stage.booster.spent_cd")
+    assert _rel(fd1, j1, az) < 1e-3 and _rel(fd1, j1, el) < 1e-3
+    assert _rel(fd0, j0, drogue) < 1e-5
+    assert np.all(j1[:, drogue] == 0) and np.all(fd1[:, drogue] == 0)
+    assert np.all(j0[:, spent] == 0) and np.all(fd0[:, spent] == 0)
+    assert np.linalg.norm(j1[:, spent]) > 1e-3
+
+
+@pytest.mark.xfail(strict=True, reason="kernel derivatives: the payload's landing wrt elevation is "
+                   "1.3 % off central differences with its drogue at apogee (1e-6 without the "
+                   "canopies), the booster's wrt its spent_cd 0.7 % with its canopy after 3 s "
+                   "(0.33 % without canopies)")
+def test_body_linear_jacobian_canopy_columns(bodies_footprint):
+    names, ((fd0, j0), (fd1, j1)) = _differences(bodies_footprint)
+    assert _rel(fd0, j0, names.index("elevation_deg")) < 1e-3
+    assert _rel(fd1, j1, names.index("stage.booster.spent_cd")) < 1e-3
