@@ -155,16 +155,16 @@ def test_distributed_chunk_bytes_carry_bodies(bodies_footprint):
         np.testing.assert_array_equal(back.outputs[k], ch.outputs[k])
 
 
-def test_invalid_sample_every_body_invalid():
+def test_invalid_sample_every_body_invalid(bodies_footprint):
     """A drawn sample that is not flown is invalid_input for every body (NaN outputs)."""
-    from pathlib import Path
-
     from rocketjax.analysis.dispersion import INVALID_INPUT
-    from rocketjax.scenario.loader import load_scenario
 
-    sc = load_scenario(Path(__file__).resolve().parents[1] / "tests/data/bodies_chute.toml")
-    rows = {"parachute.drogue.cd_area_m2": np.array([0.5, -1.0])}
-    got = runner.fly_rows(sc.params(), rows, sc.solver)
+    sc, result, _ = bodies_footprint
+    base = sc.params()
+    # the run's batched keys and block size: its compiled function
+    rows = {k: np.full(2, sc.input_value(base, k)) for k in result.samples.names}
+    rows["parachute.drogue.cd_area_m2"][1] = -1.0
+    got = runner.fly_rows(base, rows, sc.solver, pad_to=result.run.batch)
     assert got["status"][1] == INVALID_INPUT and got["status"][0] != INVALID_INPUT
     assert got["booster_status"][1] == INVALID_INPUT
     assert np.isnan(got["booster_landing_lat_deg"][1])
@@ -406,3 +406,43 @@ def test_body_linear_jacobian_canopy_columns(bodies_footprint):
     names, ((fd0, j0), (fd1, j1)) = _differences(bodies_footprint)
     assert _rel(fd0, j0, names.index("elevation_deg")) < 1e-3
     assert _rel(fd1, j1, names.index("stage.booster.spent_cd")) < 1e-3
+
+
+def test_cli_footprint_zones_per_body(bodies_footprint, tmp_path):
+    """The command line end to end: --zones with --probability and --out; the JSON bodies, zone
+    rows of every body and any, the files of every body; --resume loads every body's chunks."""
+    import contextlib
+    import io
+    from pathlib import Path
+
+    from rocketjax.cli import main
+
+    scenario, result, _ = bodies_footprint
+    pay, boo = result.bodies
+    zones = {"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"name": "pad"}, "geometry": {
+            "type": "Polygon", "coordinates": [[
+                [boo["mean_lon_deg"] - 0.01, boo["mean_lat_deg"] - 0.01],
+                [boo["mean_lon_deg"] + 0.01, boo["mean_lat_deg"] - 0.01],
+                [boo["mean_lon_deg"] + 0.01, boo["mean_lat_deg"] + 0.01],
+                [boo["mean_lon_deg"] - 0.01, boo["mean_lat_deg"] + 0.01],
+                [boo["mean_lon_deg"] - 0.01, boo["mean_lat_deg"] - 0.01]]]}}]}
+    (tmp_path / "z.geojson").write_text(json.dumps(zones))
+    scen = Path(__file__).resolve().parents[1] / "tests/data/bodies_chute.toml"
+    argv = ["footprint", scen, "--samples", "16", "--seed", "5", "--chunk", "8", "--zones",
+            tmp_path / "z.geojson", "--probability", "0.99", "--out", tmp_path / "run", "--json"]
+    for extra in ([], ["--resume"]):
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+            code = main([str(a) for a in argv + extra])
+        assert code == 0
+        doc = json.loads(out.getvalue())
+        assert [b["name"] for b in doc["bodies"]] == ["payload", "booster"]
+        assert doc["bodies"][1]["cep50_km"] == pytest.approx(boo["cep50_km"], rel=1e-12)
+        assert [e["probability"] for e in doc["bodies"][1]["ellipses"]][-1] == 0.99
+        assert [(r["body"], r["name"]) for r in doc["zones"]] == [
+            ("payload", "pad"), ("booster", "pad"), ("any", "pad")]
+        assert doc["zones"][2]["n_inside"] >= doc["zones"][1]["n_inside"] > 0
+    assert doc["n_resumed"] == 16
+    header = (tmp_path / "run" / "samples.csv").read_text().splitlines()[0].split(",")
+    assert "booster_landing_lat_deg" in header and "impact_speed_mps" in header
