@@ -37,7 +37,7 @@ IIP_SAMPLES = 40
 FP_SAMPLES = 300
 KEYS = ("cut_time_s", "landing_lat_deg", "landing_lon_deg", "range_km", "flight_time_s",
         "status")
-ZONE_KEYS = {"name", "n_inside", "n_unknown", "p_inside", "ci95_low", "ci95_high",
+ZONE_KEYS = {"name", "body", "n_inside", "n_unknown", "p_inside", "ci95_low", "ci95_high",
              "p_inside_linear"}
 
 
@@ -220,8 +220,8 @@ def test_zone_probabilities_against_a_direct_count(fp_run):
              for f in ZONES["features"]]
     impact = [r for r in rows if r["status"] in ("landed", "impact_powered")]
     unknown = sum(r["status"] not in ("landed", "impact_powered", "no_impact") for r in rows)
-    for z, g in zip(doc["zones"], geoms):
-        assert set(z) == ZONE_KEYS
+    for z, g in zip(doc["zones"], geoms, strict=True):  # the seed's model: the payload only
+        assert set(z) == ZONE_KEYS and z["body"] == "payload"
         k = sum(g.intersects(Point((r["landing_lon_deg"] + 180.0) % 360.0 - 180.0,
                                    r["landing_lat_deg"])) for r in impact)
         assert 0 < k < FP_SAMPLES  # the zones are where samples land (and miss)
