@@ -148,7 +148,7 @@ def _landing_jacobian_fn(names: tuple, cfg: SolverConfig, bodies: bool = False):
     through its separation state)."""
     def f(x, base):
         p, _ = with_inputs(base, {k: x[i] for i, k in enumerate(names)}, cfg.model)
-        s = fly(p, cfg, early_exit=True, stage_loop=True)
+        s = fly(p, cfg, early_exit=True, stage_loop=True, bodies=bodies)
         rows = [s.landing_lat_deg, s.landing_lon_deg]
         if bodies:
             for b in s.bodies[1:]:
