@@ -446,3 +446,15 @@ def test_cli_footprint_zones_per_body(bodies_footprint, tmp_path):
     assert doc["n_resumed"] == 16
     header = (tmp_path / "run" / "samples.csv").read_text().splitlines()[0].split(",")
     assert "booster_landing_lat_deg" in header and "impact_speed_mps" in header
+
+
+def test_untrustworthy_statuses():
+    """The zones' unknowns: no trustworthy outcome; an orbit, no lift-off or no impact within
+    the horizon is a trustworthy outcome that comes down nowhere (outside every zone)."""
+    from rocketjax.analysis.dispersion import INVALID_INPUT
+    from rocketjax.core import status as st
+    from rocketjax.core.common import untrustworthy
+
+    codes = np.array([st.LANDED, st.IMPACT_POWERED, st.NO_IMPACT, st.ORBIT, st.NO_LIFTOFF,
+                      st.NONFINITE, st.STEP_LIMIT, st.INACCURATE, INVALID_INPUT])
+    assert untrustworthy(codes).tolist() == [False] * 5 + [True] * 4

@@ -275,14 +275,22 @@ def _nominal(scenario, cfg, devices, batch=None, samples=None):
     """The nominal flight and the error estimate, in one block of the Monte Carlo run's compiled
     function: the nominal at full and half steps (its status judged by its estimate, as
     ``flight.fly_with_estimate`` judges it) and the first ``ESTIMATE_SAMPLES`` landed samples of
-    ``samples`` at half the steps. Returns (nominal dict, error_estimate dict or None, spent
-    stages: list of (nominal dict, largest landing estimate over the re-flown samples))."""
+    ``samples`` at half the steps, and for each spent stage the first ``ESTIMATE_SAMPLES``
+    samples in which it landed (mostly the same ones). Returns (nominal dict, error_estimate dict
+    or None, spent stages: list of (nominal dict, largest landing estimate over its re-flown
+    samples), the payload's nominal impact speed or None)."""
     base = scenario.params()
     names = sample_names(scenario.dispersion)
     batch = run_block_size(1, len(devices)) if batch is None else batch
+    spent_names = body_names(cfg.model)[1:]
+    own = {}  # body -> the samples re-flown for its estimate
     idx = np.zeros(0, np.int64)
     if samples is not None:
-        idx = np.flatnonzero(is_landed(samples.outputs["status"]))[:ESTIMATE_SAMPLES]
+        for b in ("payload",) + spent_names:
+            own[b] = np.flatnonzero(is_landed(
+                samples.outputs[body_field(b, "status")]))[:ESTIMATE_SAMPLES]
+        idx = np.unique(np.concatenate(list(own.values())))
+    at = {int(i): k for k, i in enumerate(idx)}  # sample -> its row among the re-flown
     picked = samples.rows(idx) if len(idx) else {k: np.zeros(0) for k in names}
     rows = {k: np.concatenate([[scenario.input_value(base, k)] * 2, picked[k]]) for k in names}
     scales = np.concatenate([[1.0, 0.5], np.full(len(idx), 0.5)])
@@ -300,7 +308,7 @@ def _nominal(scenario, cfg, devices, batch=None, samples=None):
                "max_q_pa": float(out["max_q_pa"][0]),
                "landing_error_estimate_m": float(nom_est["landing_m"][0])}
     spent = []
-    for b in body_names(cfg.model)[1:]:
+    for b in spent_names:
         be = _body_estimate({k: v[:1] for k, v in out.items()},
                             {k: v[1:2] for k, v in out.items()}, b)
         bst = int(be["status"][0])
@@ -314,16 +322,19 @@ def _nominal(scenario, cfg, devices, batch=None, samples=None):
         bnom["landing_error_estimate_m"] = v if np.isfinite(v) else None
         largest = None
         if samples is not None:
+            rows_b = [at[int(i)] for i in own[b]]
             largest = _largest(_body_estimate(
-                {k: np.asarray(v)[idx] for k, v in samples.outputs.items()},
-                {k: v[2:] for k, v in out.items()}, b)["landing_m"])
+                {k: np.asarray(v)[own[b]] for k, v in samples.outputs.items()},
+                {k: v[2:][rows_b] for k, v in out.items()}, b)["landing_m"])
         spent.append((bnom, largest))
     speed = (float(out["impact_speed_mps"][0])
              if "impact_speed_mps" in out and landed else None)
     if samples is None:
         return nominal, None, spent, speed
+    idx = own["payload"]
+    rows_p = [at[int(i)] for i in idx]
     est = _estimate({k: np.asarray(v)[idx] for k, v in samples.outputs.items()},
-                    {k: v[2:] for k, v in out.items()})
+                    {k: v[2:][rows_p] for k, v in out.items()})
     land = np.asarray(est["landing_m"], float)
     failed = [int(i) for i, v in zip(idx, land) if not np.isfinite(v)]
     largest = float(land.max()) if len(land) and not failed else None

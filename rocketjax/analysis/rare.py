@@ -57,7 +57,7 @@ from shapely.ops import nearest_points
 
 from rocketjax.analysis import dispersion, geodesy_host
 from rocketjax.analysis.dispersion import SAMPLE_BLOCK
-from rocketjax.core.common import has_impact_point, wrap_180_deg, wrap_360_deg
+from rocketjax.core.common import has_impact_point, untrustworthy, wrap_180_deg, wrap_360_deg
 
 __all__ = [
     "RARE_STREAM",
@@ -462,9 +462,7 @@ def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int 
     w = np.exp(log_phi - log_q) * (n / (M * per_member[sample_member]))
     status = outs["status"]
     impact = has_impact_point(status)
-    from rocketjax.core.status import NO_IMPACT
-
-    unknown = ~impact & (status != NO_IMPACT)
+    unknown = untrustworthy(status)  # an orbit, a no-lift-off or no impact: outside
     inside = impact & zone_contains(zone.geometry, outs["landing_lat_deg"],
                                     outs["landing_lon_deg"])
     finite = np.isfinite(outs["landing_lat_deg"]) & np.isfinite(outs["landing_lon_deg"])

@@ -117,7 +117,8 @@ def with_probabilities(result, probabilities):
 def zone_rows(result, zones):
     """The JSON ``zones`` of a footprint (``zones.zone_table``): every sample with a ground
     impact point counts where it hit, those without a trustworthy one (not flown, non-finite,
-    step limit, inaccurate) are unknown; the linear Gaussian is the result's, or computed here
+    step limit, inaccurate: ``common.untrustworthy``; an orbit or no lift-off is outside) are
+    unknown; the linear Gaussian is the result's, or computed here
     when the method had none. Runs past the samples kept in memory count the kept ones (the
     table says so in ``zones_subsample``).
 
@@ -128,9 +129,8 @@ def zone_rows(result, zones):
     from rocketjax.analysis.footprint import body_outputs
     from rocketjax.analysis.linear import linear_footprint
     from rocketjax.analysis.zones import any_body_zone_table, zone_table
-    from rocketjax.core.common import has_impact_point
+    from rocketjax.core.common import has_impact_point, untrustworthy
     from rocketjax.core.params import body_names
-    from rocketjax.solver.integrator import NO_IMPACT
 
     names = body_names(result.scenario.solver.model) or ("payload",)
     lin = result.linear
@@ -151,7 +151,7 @@ def zone_rows(result, zones):
         else:
             status, lat, lon, n = np.zeros(0, np.int32), np.zeros(0), np.zeros(0), 0
         impact = has_impact_point(status)
-        arrays.append((lat, lon, impact, ~impact & (status != NO_IMPACT)))
+        arrays.append((lat, lon, impact, untrustworthy(status)))
     earth = result.scenario.earth
     rows = []
     for b, (name, arr) in enumerate(zip(names, arrays)):

@@ -133,8 +133,7 @@ def _bodies(outputs, areas):
     """The bodies' impacts (``analysis.risk.RiskBody``) of a run's outputs (``OUTPUT_FIELDS``
     arrays and, for spent stages, their ``<body>_...`` columns), for :func:`body_names`."""
     from rocketjax.analysis.risk import RiskBody
-    from rocketjax.core.common import has_impact_point
-    from rocketjax.core.status import NO_IMPACT
+    from rocketjax.core.common import has_impact_point, untrustworthy
 
     out = []
     for name in body_names(outputs, areas):
@@ -143,7 +142,7 @@ def _bodies(outputs, areas):
         imp = has_impact_point(st)
         out.append(RiskBody(name, areas[name], np.asarray(outputs[pre + "landing_lat_deg"]),
                             np.asarray(outputs[pre + "landing_lon_deg"]), imp,
-                            ~imp & (st != NO_IMPACT)))
+                            untrustworthy(st)))
     return out
 
 

@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rocketjax.core.constants import R_EARTH_M
-from rocketjax.core.status import IMPACT_POWERED, LANDED
+from rocketjax.core.status import IMPACT_POWERED, LANDED, NO_IMPACT, NO_LIFTOFF, ORBIT
 
 __all__ = [
     "DEG",
@@ -25,6 +25,7 @@ __all__ = [
     "wrap_360_deg",
     "is_landed",
     "has_impact_point",
+    "untrustworthy",
     "to_east_north_km",
     "from_east_north_km",
     "surface_distance_km",
@@ -64,6 +65,15 @@ def has_impact_point(status):
     accepts coasting landings only (:func:`is_landed`).
     """
     return (status == LANDED) | (status == IMPACT_POWERED)
+
+
+def untrustworthy(status):
+    """Whether a flight has no trustworthy outcome: no ground impact point
+    (:func:`has_impact_point`) and none of the outcomes that come down nowhere (``no_impact``
+    within the horizon, ``orbit``, ``no_liftoff``): not flown, ``nonfinite``, ``step_limit``,
+    ``inaccurate``. The hazard zones count these samples unknown."""
+    return ~has_impact_point(status) & (status != NO_IMPACT) & (status != ORBIT) & (
+        status != NO_LIFTOFF)
 
 
 def _xp(*xs):
