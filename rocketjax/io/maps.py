@@ -369,7 +369,7 @@ def plot_footprint(path, result, zones=None):
     lat_c = doc.get("mean_lat_deg")
     if lat_c is None:
         lat_c = nom.get("landing_lat_deg") or float(np.mean(pts_lat))
-    title = "Landing footprint"
+    title = "Landing footprint" + (" (payload; the spent stages in colour)" if spent else "")
     if doc.get("n_samples"):
         title += f": {doc['n_landed']:,} of {doc['n_samples']:,} samples landed"
     if doc.get("cep50_km") is not None:
