@@ -458,3 +458,11 @@ def test_untrustworthy_statuses():
     codes = np.array([st.LANDED, st.IMPACT_POWERED, st.NO_IMPACT, st.ORBIT, st.NO_LIFTOFF,
                       st.NONFINITE, st.STEP_LIMIT, st.INACCURATE, INVALID_INPUT])
     assert untrustworthy(codes).tolist() == [False] * 5 + [True] * 4
+
+
+def test_run_estimate_counts_the_spent_stages():
+    from rocketjax.analysis.footprint import run_estimate
+
+    a, b = run_estimate(10**6, 3, True), run_estimate(10**6, 3, True, n_spent=2)
+    assert b["memory_bytes"] > a["memory_bytes"] and b["disk_bytes"] > a["disk_bytes"]
+    assert run_estimate(10**6, 3, True, n_spent=0) == a

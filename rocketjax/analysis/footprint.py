@@ -231,18 +231,27 @@ _BASE_BYTES = 620e6
 _KEPT_BYTES = {False: 300.0, True: 200.0}
 _INPUT_BYTES = 8.0
 _CSV_BYTES = 260.0
+# Each spent stage's BODY_FIELDS per sample, scaled from the payload's measured figures above by
+# the number of outputs (not measured on their own): in memory the kept outputs' share of
+# _KEPT_BYTES[True] (13 outputs), on disk its 6 columns of samples.csv (about 120 bytes) and 6
+# float64 in the chunk files.
+_BODY_KEPT_BYTES = 6.0 / 13.0 * _KEPT_BYTES[True]
+_BODY_DISK_BYTES = 120.0 + 6 * 8.0
 
 
-def run_estimate(n_samples: int, n_dispersed: int, store: bool) -> dict:
+def run_estimate(n_samples: int, n_dispersed: int, store: bool, n_spent: int = 0) -> dict:
     """Estimated peak memory and disk of a Monte Carlo run of ``n_samples`` (memory is bounded:
     past ``footprint_stats.SUBSAMPLE_MAX`` samples it no longer grows). ``store``: the run keeps
-    its chunk files (and so writes ``samples.csv``). Returns ``memory_bytes``, ``disk_bytes``
-    (0 without a store) and ``kept_samples``."""
+    its chunk files (and so writes ``samples.csv``); ``n_spent``: its spent stages (each one's
+    outputs per sample). Returns ``memory_bytes``, ``disk_bytes`` (0 without a store) and
+    ``kept_samples``."""
     from rocketjax.analysis.footprint_stats import SUBSAMPLE_MAX
 
     kept = min(int(n_samples), SUBSAMPLE_MAX)
-    disk = n_samples * (_CSV_BYTES + 8.0 * (len(OUTPUT_FIELDS) + n_dispersed)) if store else 0.0
-    per_sample = _KEPT_BYTES[bool(store)] + (0.0 if store else _INPUT_BYTES * n_dispersed)
+    disk = n_samples * (_CSV_BYTES + 8.0 * (len(OUTPUT_FIELDS) + n_dispersed)
+                        + n_spent * _BODY_DISK_BYTES) if store else 0.0
+    per_sample = (_KEPT_BYTES[bool(store)] + (0.0 if store else _INPUT_BYTES * n_dispersed)
+                  + n_spent * _BODY_KEPT_BYTES)
     return {"memory_bytes": _BASE_BYTES + kept * per_sample,
             "disk_bytes": disk, "kept_samples": kept}
 

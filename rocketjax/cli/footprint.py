@@ -356,9 +356,9 @@ def _size(b: float) -> str:
     return f"{b / 1e3:.0f} kB"
 
 
-def _cost_line(n: int, n_dispersed: int, store: bool) -> str:
+def _cost_line(n: int, n_dispersed: int, store: bool, n_spent: int = 0) -> str:
     """What a long run will hold, said before it starts (its time follows the first chunks)."""
-    est = run_estimate(n, n_dispersed, store)
+    est = run_estimate(n, n_dispersed, store, n_spent)
     text = (f"rocketjax: footprint of {n:,} samples: memory about "
             f"{_size(est['memory_bytes'])} at most")
     if n > footprint_stats.SUBSAMPLE_MAX:
@@ -478,7 +478,10 @@ def run(scenario, args) -> CommandResult:
             print(runstore.resume_line(out, runstore.finished_count(out, n, chunk), n),
                   file=sys.stderr, flush=True)
     if method != "linear" and n >= LONG_RUN_SAMPLES:
-        print(_cost_line(n, len(scenario.dispersion.names()) or 1, store is not None),
+        from rocketjax.core.params import body_names
+
+        print(_cost_line(n, len(scenario.dispersion.names()) or 1, store is not None,
+                         max(len(body_names(scenario.solver.model)) - 1, 0)),
               file=sys.stderr, flush=True)
     guard = runstore.long_run_guard(n, "flights", out, bool(getattr(args, "yes", False)))
     remote = None
