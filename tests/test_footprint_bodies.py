@@ -444,6 +444,11 @@ def test_cli_footprint_zones_per_body(bodies_footprint, tmp_path):
             ("payload", "pad"), ("booster", "pad"), ("any", "pad")]
         assert doc["zones"][2]["n_inside"] >= doc["zones"][1]["n_inside"] > 0
     assert doc["n_resumed"] == 16
+    g = json.loads((tmp_path / "run" / "footprint.geojson").read_text())
+    zf = next(f for f in g["features"] if f["properties"]["name"] == "pad")
+    assert zf["properties"]["body"] == "payload"
+    assert zf["properties"]["p_inside_by_body"] == {r["body"]: r["p_inside"]
+                                                     for r in doc["zones"]}
     header = (tmp_path / "run" / "samples.csv").read_text().splitlines()[0].split(",")
     assert "booster_landing_lat_deg" in header and "impact_speed_mps" in header
 

@@ -348,12 +348,16 @@ def _body_layer(result, entry, i: int, with_points: bool) -> Folder:
     return Folder(name, feats)
 
 
-def _zone_feature(zone, row) -> Feature:
+def _zone_feature(zone, row, others=None) -> Feature:
     """A hazard zone (``zones.Zone``) as a map feature, as given (holes kept, already split at
-    the antimeridian), with its row of the JSON ``zones`` table as properties."""
+    the antimeridian), with its (the payload's) row of the JSON ``zones`` table as properties;
+    ``others``: the zone's ``p_inside`` of the other bodies and ``any`` (body -> value), added as
+    ``p_inside_by_body`` when given."""
     polys = [[list(p.exterior.coords), *[list(r.coords) for r in p.interiors]]
              for p in getattr(zone.geometry, "geoms", [zone.geometry])]
     props = {"name": zone.name, **{k: v for k, v in row.items() if k != "name"}}
+    if others:
+        props["p_inside_by_body"] = {"payload": row["p_inside"], **others}
 
     def fmt(v):
         return "n/a" if v is None else f"{v:.4g}"
@@ -368,14 +372,19 @@ def _zone_feature(zone, row) -> Feature:
                 f"flights about the design point, beta {row['beta']:.3f}); plain Monte Carlo "
                 f"{row['mc']['n_inside']:,} impacts inside; linear Gaussian "
                 f"{fmt(row['p_inside_linear'])}")
+    if others:
+        desc += "; P(impact inside) of " + ", ".join(
+            f"{'any body' if b == 'any' else b} {fmt(v)}" for b, v in others.items())
     return Feature(zone.name, "Polygons", polys, props, "zone", desc, kml=(("tessellate", "1"),))
 
 
 def footprint_document(result, with_points: bool = True, zones=None, zone_rows=None) -> Document:
     """The ellipses (polygons), the nominal and mean landing points and, with ``with_points``,
     the landed samples of a ``footprint.MonteCarloResult`` as a map document; with ``zones``
-    (``zones.Zone``s) and their ``zone_rows`` (the JSON ``zones`` table, in zone order) also the
-    hazard zones, each with its impact probability."""
+    (``zones.Zone``s) and their ``zone_rows`` (the JSON ``zones`` table: the payload's rows in
+    zone order, then any other body's) also the hazard zones, each with its impact probability
+    (the payload's, and with spent stages each body's and any body's under
+    ``p_inside_by_body``)."""
     from rocketjax.io.maps import ellipse_label
 
     spent = (result.bodies or [])[1:]
@@ -393,8 +402,12 @@ def footprint_document(result, with_points: bool = True, zones=None, zone_rows=N
                              kml=(("tessellate", "1"),)))
     items = [Folder("ellipses", rings)]
     if zones:
-        items.append(Folder("hazard zones", [_zone_feature(z, r)
-                                             for z, r in zip(zones, zone_rows, strict=True)]))
+        own = [r for r in zone_rows if r.get("body", "payload") == "payload"]
+        others = [{r["body"]: r["p_inside"] for r in zone_rows
+                   if r["name"] == z.name and r.get("body", "payload") != "payload"}
+                  for z in zones]
+        items.append(Folder("hazard zones", [_zone_feature(z, r, o) for z, r, o
+                                             in zip(zones, own, others, strict=True)]))
     nom, stats = result.nominal, result.statistics
     if nom.get("landing_lat_deg") is not None:
         items.append(Feature("nominal landing", "Point",
@@ -463,8 +476,6 @@ def write_footprint_files(result, out_dir, zones=None, zone_rows=None) -> list:
                         input_nominal={k: result.scenario.input_value(sm.base, k)
                                        for k in inputs}, inputs_note=note)
         files.append("histograms.png")
-    if zone_rows is not None:  # the zone features carry the payload's rows
-        zone_rows = [r for r in zone_rows if r.get("body", "payload") == "payload"]
     doc = footprint_document(result, result.samples is not None
                              and result.samples.n <= MAX_MAP_POINTS,
                              zones if zone_rows is not None else None, zone_rows)
