@@ -29,7 +29,17 @@ def test_output_fields_per_body(bodies_footprint):
         f"booster_{f}" for f in BODY_COLUMNS)
     assert tuple(result.samples.outputs) == fields
     from rocketjax.scenario.loader import default_scenario
-    assert runner.output_fields(default_scenario().solver.model) == runner.OUTPUT_FIELDS
+    seed = default_scenario().solver.model
+    assert runner.output_fields(seed) == runner.OUTPUT_FIELDS
+    # a [vehicle] with a rail (mode vehicle, no canopy): the outputs it had before bodies; with
+    # a canopy the payload's impact speed too
+    vehicle = seed._replace(vehicle="vehicle")
+    assert body_names(vehicle) == ("payload",)
+    assert runner.output_fields(vehicle) == runner.OUTPUT_FIELDS
+    chute = vehicle._replace(parachutes=(("drogue", "payload", "apogee"),))
+    assert runner.output_fields(chute) == runner.OUTPUT_FIELDS + ("impact_speed_mps",)
+    assert runner.output_fields(model, bodies=False) == runner.OUTPUT_FIELDS + (
+        "impact_speed_mps",)
 
 
 def test_body_outputs_equal_fly_batch(bodies_footprint):

@@ -97,18 +97,17 @@ def body_field(body: str, field: str) -> str:
 
 
 def output_fields(model, bodies: bool = True) -> tuple:
-    """The per-sample outputs of a run of ``model`` (a ``ModelConfig``): ``OUTPUT_FIELDS``; with a
-    vehicle section (``params.body_names`` not empty) also the payload's ``impact_speed_mps`` and
-    (``bodies``) each spent stage's ``BODY_FIELDS`` as ``<body>_<field>``, in ``body_names``
-    order."""
+    """The per-sample outputs of a run of ``model`` (a ``ModelConfig``): ``OUTPUT_FIELDS``; with
+    spent stages (``params.body_names`` past the payload) or canopies also the payload's
+    ``impact_speed_mps``; and (``bodies``) each spent stage's ``BODY_FIELDS`` as
+    ``<body>_<field>``, in ``body_names`` order. A model without either (the seed's, or a
+    ``[vehicle]`` with a rail, guidance or ground height) has the outputs it had before bodies."""
     names = body_names(model)
-    if not names:
-        return OUTPUT_FIELDS
-    if not bodies:
-        return OUTPUT_FIELDS + ("impact_speed_mps",)
-    bodies = names
-    return OUTPUT_FIELDS + ("impact_speed_mps",) + tuple(
-        body_field(b, f) for b in bodies[1:] for f in BODY_FIELDS)
+    speed = len(names) > 1 or bool(getattr(model, "parachutes", ()))
+    out = OUTPUT_FIELDS + (("impact_speed_mps",) if speed else ())
+    if bodies:
+        out += tuple(body_field(b, f) for b in names[1:] for f in BODY_FIELDS)
+    return out
 
 
 class Chunk(NamedTuple):
@@ -172,8 +171,9 @@ def _kernel(base, vals, names, cfg, bodies=True):
 
     s = jax.vmap(one, in_axes=(batch_axes(fields), 0))(p, scale)
     out = tuple(getattr(s, f) for f in OUTPUT_FIELDS)
-    if s.bodies:  # the payload's impact speed, then every spent stage's BODY_FIELDS (if flown)
+    if "impact_speed_mps" in output_fields(cfg.model, bodies):  # the payload's
         out += (s.bodies[0].impact_speed_mps,)
+    if bodies:  # every spent stage's BODY_FIELDS
         out += tuple(getattr(b, f) for b in s.bodies[1:] for f in BODY_FIELDS)
     return out
 

@@ -65,10 +65,10 @@ def has_aero_table(base: FlightParams) -> bool:
 
 def body_columns(fields) -> tuple[str, ...]:
     """The columns of ``samples.csv`` after ``CSV_OUTPUT_COLUMNS``: the run's outputs
-    (``runner.output_fields``) beyond ``runner.OUTPUT_FIELDS``, in their order: with a vehicle
-    section the payload's ``impact_speed_mps``, then each spent stage's ``<body>_status``,
+    (``runner.output_fields``) beyond ``runner.OUTPUT_FIELDS``, in their order: with spent stages
+    or canopies the payload's ``impact_speed_mps``, then each spent stage's ``<body>_status``,
     ``<body>_landing_lat_deg``, ``<body>_landing_lon_deg``, ``<body>_range_km``,
-    ``<body>_flight_time_s``, ``<body>_impact_speed_mps``; none on the seed's model."""
+    ``<body>_flight_time_s``, ``<body>_impact_speed_mps``; none without either."""
     from rocketjax.analysis.runner import OUTPUT_FIELDS
 
     return tuple(k for k in fields if k not in OUTPUT_FIELDS)
