@@ -481,3 +481,40 @@ def test_run_estimate_counts_the_spent_stages():
     a, b = run_estimate(10**6, 3, True), run_estimate(10**6, 3, True, n_spent=2)
     assert b["memory_bytes"] > a["memory_bytes"] and b["disk_bytes"] > a["disk_bytes"]
     assert run_estimate(10**6, 3, True, n_spent=0) == a
+
+
+def test_bodies_past_the_kept_samples(bodies_footprint):
+    """Past the samples kept in memory each body keeps its running sums: its counts, mean and
+    covariance over every sample equal those of all the samples in memory."""
+    from rocketjax.analysis.footprint import footprint_bodies
+
+    scenario, result, out = bodies_footprint
+    sm = result.samples
+    chunks = list(sm.chunks())
+    part = runner.collect_samples(chunks, sm.n, scenario.params(), sm.names, sm.chunk,
+                                  max_kept=8, earth=scenario.earth)
+    assert part.n_kept == 8 and set(part.beyond_bodies) == {"booster"}
+    mc = mc_statistics(part.outputs, beyond=part.beyond, earth=scenario.earth)
+    entries = footprint_bodies(scenario, mc, part, result.nominal, None, [(None, None)], None,
+                               None)
+    full = result.bodies[1]
+    got = entries[1]
+    assert got["n_samples"] == full["n_samples"] == 16
+    assert got["n_landed"] == full["n_landed"]
+    assert got["status_counts"] == full["status_counts"]
+    assert got["mean_lat_deg"] == pytest.approx(full["mean_lat_deg"], abs=1e-12)
+    assert got["mean_lon_deg"] == pytest.approx(full["mean_lon_deg"], abs=1e-12)
+    # the covariance over every sample, in the map about the first samples' mean (as the
+    # payload's: footprint_stats.mc_statistics)
+    from rocketjax.analysis.footprint_stats import local_map
+
+    o = sm.outputs
+    landed = is_landed(o["booster_status"])
+    centre = part.beyond_bodies["booster"].centre
+    e, n = local_map(scenario.earth)[0](o["booster_landing_lat_deg"][landed],
+                                       o["booster_landing_lon_deg"][landed], *centre)
+    np.testing.assert_allclose(got["cov_en_km2"], np.cov(np.stack([e, n]), ddof=1),
+                               rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(got["cov_en_km2"], full["cov_en_km2"], rtol=1e-4)
+    assert got["subsample"]["n_samples"] == 8
+    assert got["subsample"]["covariance_map_centre_deg"] == list(centre)
