@@ -454,7 +454,7 @@ def _view_direction(r_km):
 
 
 def plot_trajectory_3d(r_ecef, powered_mask, path, *, title="Trajectory in ECEF",
-                       end_label="landing"):
+                       end_label="landing", bodies=()):
     """The 3-D trajectory in ECEF [km] over the spherical Earth, equal scale on every axis.
 
     Left: the whole Earth (as in the report, +-8000 km), viewed obliquely to the trajectory's
@@ -467,8 +467,16 @@ def plot_trajectory_3d(r_ecef, powered_mask, path, *, title="Trajectory in ECEF"
       path: output PNG.
       title: figure title.
       end_label: what the last point is called ("landing", or e.g. "end of flight").
+      bodies: each spent stage's ``(name, r_ecef (m, 3) [m])`` from its separation, dash-dotted
+        in its colour (``BODY_TRACK_COLORS``) in both views.
     """
     re_km = R_EARTH_M / 1e3
+    spent = []
+    for name, rb in bodies:
+        rb = plottable(np.asarray(rb, float) / 1e3)
+        rb = rb[np.all(np.isfinite(rb), axis=1)] if rb.ndim == 2 else rb[:0]
+        if len(rb) >= 2:
+            spent.append((name, rb))
     r = plottable(np.asarray(r_ecef, float) / 1e3)
     ok = np.all(np.isfinite(r), axis=1)
     powered = np.asarray(powered_mask, bool)[ok]
@@ -495,6 +503,9 @@ def plot_trajectory_3d(r_ecef, powered_mask, path, *, title="Trajectory in ECEF"
     if not empty:
         ax.plot(*r[0], marker="^", color="green", ls="none", zorder=5, label="launch")
         ax.plot(*r[-1], marker="X", color="black", ls="none", zorder=5, label=end_label)
+    for i, (name, rb) in enumerate(spent):
+        ax.plot(rb[:, 0], rb[:, 1], rb[:, 2], color=BODY_TRACK_COLORS[i % len(BODY_TRACK_COLORS)],
+                lw=1.4, ls="-.", zorder=3, label=f"{name} (spent)")
     _set_equal_3d(ax, (0.0, 0.0, 0.0), 8000.0)
     ax.view_init(elev=elev, azim=azim)
     ax.set_xlabel("X (km)")
@@ -541,6 +552,9 @@ def plot_trajectory_3d(r_ecef, powered_mask, path, *, title="Trajectory in ECEF"
         ax2.plot(x[-1], y[-1], "X", color="black", label=end_label)
     else:
         _no_data(ax2, "no finite position to draw")
+    for i, (name, rb) in enumerate(spent):
+        ax2.plot(rb @ e2, rb @ e1, color=BODY_TRACK_COLORS[i % len(BODY_TRACK_COLORS)], lw=1.3,
+                 ls="-.", label=f"{name} (spent)")
     ax2.set_xlim(x0, x1)
     ax2.set_ylim(y_bot, y_top)
     ax2.set_aspect("equal", adjustable="box")

@@ -99,10 +99,10 @@ def _ends_on_ground(result) -> bool:
 
 def body_tracks(result) -> list:
     """Each spent stage's track of a ``report.NominalResult`` in the result's frame: a list of
-    ``(name, t [s], lat [deg], lon [deg], alt [m], impact)`` from its separation to its end
-    (``report.NominalFlight.body_histories``; stages that never separated left out), ``impact``
-    its ``(lat, lon, t)`` (the track's last point) when the body landed, else None. Latitudes as
-    the main track's (geocentric on the sphere, geodetic on WGS 84)."""
+    ``(name, t [s], lat [deg], lon [deg], alt [m], impact, r_ecef (n, 3) [m])`` from its
+    separation to its end (``report.NominalFlight.body_histories``; stages that never separated
+    left out), ``impact`` its ``(lat, lon, t)`` (the track's last point) when the body landed,
+    else None. Latitudes as the main track's (geocentric on the sphere, geodetic on WGS 84)."""
     import jax
     import jax.numpy as jnp
 
@@ -118,7 +118,7 @@ def body_tracks(result) -> list:
         body = flight.bodies[b]
         theta = (np.asarray(h.theta_rad, float) if result.frame == "rotating"
                  else np.full_like(np.asarray(h.t_s, float), flight.theta_out_rad))
-        _, lat, lon, _ = (np.asarray(x) for x in jax.device_get(
+        r_ecef, lat, lon, _ = (np.asarray(x) for x in jax.device_get(
             _ecef_lla(jnp.asarray(theta), jnp.asarray(h.r_eci_m), earth=earth)))
         lat, lon = lat / np.pi * 180.0, lon / np.pi * 180.0
         alt = np.asarray(h.alt_m, float)
@@ -126,7 +126,7 @@ def body_tracks(result) -> list:
         landed = status_name(int(body["status"])) in ("landed", "impact_powered")
         impact = ((float(lat[-1]), float(lon[-1]), float(t[-1]))
                   if landed and np.isfinite([lat[-1], lon[-1]]).all() else None)
-        out.append((body["name"], t, lat, lon, alt, impact))
+        out.append((body["name"], t, lat, lon, alt, impact, r_ecef))
     return out
 
 
@@ -134,7 +134,7 @@ def _body_track_items(tracks, frame) -> list:
     """The spent stages' tracks (lines) and impact points of :func:`body_tracks` as map
     features, each with the property ``body``; KML styles ``body<i>``."""
     items = []
-    for i, (name, t, lat, lon, alt, impact) in enumerate(tracks):
+    for i, (name, t, lat, lon, alt, impact, _r) in enumerate(tracks):
         ok = np.isfinite(lat) & np.isfinite(lon) & np.isfinite(alt) & np.isfinite(t)
         idx = np.flatnonzero(ok)
         if len(idx) >= 2:
@@ -260,12 +260,13 @@ def write_nominal_files(result, out_dir) -> list:
                                                         if _ends_on_ground(result)
                                                         else f"no landing ({doc['status']})"),
             latitude="geodetic" if earth == "wgs84" else "geocentric",
-            bodies=[(name, la, lo, None if imp is None else imp[:2])
-                    for name, _t, la, lo, _a, imp in tracks]),
+            bodies=[(tr[0], tr[2], tr[3], None if tr[5] is None else tr[5][:2])
+                    for tr in tracks]),
         plots.plot_trajectory_3d(view.r_ecef_m, h.powered, out / "trajectory_3d.png",
                                  title=f"Trajectory in ECEF ({frame_word})",
                                  end_label="landing" if _ends_on_ground(result)
-                                 else "end of flight"),
+                                 else "end of flight",
+                                 bodies=[(tr[0], tr[6]) for tr in tracks]),
         plots.plot_tracking(t, view.az_deg, view.el_deg, out / "tracking.png", view.windows,
                             title=("Azimuth, elevation and slant range of the tracking antenna "
                                    f"({frame_word})"), slant_range_m=view.slant_range_m),
@@ -275,7 +276,7 @@ def write_nominal_files(result, out_dir) -> list:
         plots.plot_altitude(t, alt, out / "altitude.png",
                             apogee=(doc["apogee_time_s"], doc["apogee_km"]), burnout_t=tb,
                             dense=result.dense_altitude(),
-                            bodies=[(name, tt, a) for name, tt, _la, _lo, a, _i in tracks]),
+                            bodies=[(tr[0], tr[1], tr[4]) for tr in tracks]),
         plots.plot_density(t, alt, h.density_kgpm3, out / "density.png", burnout_t=tb,
                            model=scenario.solver.model.atmosphere),
         plots.plot_mach(t, h.mach, out / "mach.png", burnout_t=tb),
