@@ -351,6 +351,12 @@ def test_text_report_lists_spent_stages(bodies_footprint):
     line = next(ln for ln in text.splitlines() if ln.strip().startswith("booster"))
     assert f"CEP50 {boo['cep50_km']:.3f} km" in line
     assert "linear:" in text
+    # --method linear: no samples, the stage's name on its linear line
+    lin_only = {**doc, "n_samples": 0,
+                "bodies": [doc["bodies"][0], {**boo, "mean_lat_deg": None}]}
+    line = next(ln for ln in _text_report(lin_only).splitlines()
+                if ln.strip().startswith("booster"))
+    assert "linear:" in line
 
 
 def _differences(bodies_footprint):

@@ -329,23 +329,24 @@ def body_lines(doc) -> list[str]:
     for b in spent:
         counts = ", ".join(f"{k} {v:,}" for k, v in (b.get("status_counts") or {}).items() if v)
         head = f"    {b['name'][:12]:<12}"
+        lines = []
         if b.get("mean_lat_deg") is not None:
             el = b["ellipses"][0]
-            L.append(f"{head} {latlon_text(b['mean_lat_deg'], b['mean_lon_deg'])}  "
-                     f"{el['semi_major_km']:.3f} x {el['semi_minor_km']:.3f} km "
-                     f"({el['orientation_deg']:.1f} deg)  CEP50 {b['cep50_km']:.3f} km  R95 "
-                     f"{b['r95_km']:.3f} km  ({counts})")
+            lines.append(f" {latlon_text(b['mean_lat_deg'], b['mean_lon_deg'])}  "
+                         f"{el['semi_major_km']:.3f} x {el['semi_minor_km']:.3f} km "
+                         f"({el['orientation_deg']:.1f} deg)  CEP50 {b['cep50_km']:.3f} km  R95 "
+                         f"{b['r95_km']:.3f} km  ({counts})")
         elif doc.get("n_samples"):
-            L.append(f"{head} fewer than 3 impacts: no footprint statistics ({counts})")
+            lines.append(f" fewer than 3 impacts: no footprint statistics ({counts})")
         lin = b.get("linear") or {}
         if lin.get("cep50_km") is not None:
-            L.append(f"    {'':<12} linear: "
-                     f"{latlon_text(lin['mean_lat_deg'], lin['mean_lon_deg'])}  "
-                     f"{lin['ellipses'][0]['semi_major_km']:.3f} x "
-                     f"{lin['ellipses'][0]['semi_minor_km']:.3f} km  CEP50 "
-                     f"{lin['cep50_km']:.3f} km")
+            lines.append(f" linear: {latlon_text(lin['mean_lat_deg'], lin['mean_lon_deg'])}  "
+                         f"{lin['ellipses'][0]['semi_major_km']:.3f} x "
+                         f"{lin['ellipses'][0]['semi_minor_km']:.3f} km  CEP50 "
+                         f"{lin['cep50_km']:.3f} km")
         elif lin.get("error"):
-            L.append(f"    {'':<12} linear: {lin['error']}")
+            lines.append(f" linear: {lin['error']}")
+        L += [(head if i == 0 else " " * len(head)) + text for i, text in enumerate(lines)]
     return L
 
 
