@@ -102,51 +102,96 @@ def with_probabilities(result, probabilities):
     lin = result.linear
     if lin is not None and lin.get("ellipses"):
         lin = {**lin, "ellipses": with_probability_ellipses(lin["ellipses"], probabilities)}
-    return dataclasses.replace(result, statistics=stats, linear=lin)
+    bodies = None
+    if result.bodies is not None:  # every body's Monte Carlo and linear ellipses alike
+        bodies = []
+        for b in result.bodies:
+            b = {**b, "ellipses": with_probability_ellipses(b.get("ellipses"), probabilities)}
+            if b.get("linear") and b["linear"].get("ellipses"):
+                b["linear"] = {**b["linear"], "ellipses": with_probability_ellipses(
+                    b["linear"]["ellipses"], probabilities)}
+            bodies.append(b)
+    return dataclasses.replace(result, statistics=stats, linear=lin, bodies=bodies)
 
 
 def zone_rows(result, zones):
     """The JSON ``zones`` of a footprint (``zones.zone_table``): every sample with a ground
     impact point counts where it hit, those without a trustworthy one (not flown, non-finite,
-    step limit, inaccurate) are unknown; the linear Gaussian is the result's, or computed here
+    step limit, inaccurate: ``common.untrustworthy``; an orbit or no lift-off is outside) are
+    unknown; the linear Gaussian is the result's, or computed here
     when the method had none. Runs past the samples kept in memory count the kept ones (the
-    table says so in ``zones_subsample``)."""
-    from rocketjax.analysis.linear import linear_footprint
-    from rocketjax.analysis.zones import zone_table
-    from rocketjax.core.common import has_impact_point
-    from rocketjax.solver.integrator import NO_IMPACT
+    table says so in ``zones_subsample``).
 
+    The rows come per body, each with ``body``: the payload's first (in zone order, their keys
+    and values those of a scenario without spent stages), then each spent stage's (its own
+    impacts and its own linear Gaussian), then, with spent stages, ``any``
+    (``zones.any_body_zone_table``: inside when any body hit inside)."""
+    from rocketjax.analysis.footprint import body_outputs
+    from rocketjax.analysis.linear import linear_footprint
+    from rocketjax.analysis.zones import any_body_zone_table, zone_table
+    from rocketjax.core.common import has_impact_point, untrustworthy
+    from rocketjax.core.params import body_names
+
+    names = body_names(result.scenario.solver.model) or ("payload",)
     lin = result.linear
-    if lin is None:
-        lin = linear_footprint(result.scenario, result.scenario.solver)
-    if result.samples is not None:
-        o = result.samples.outputs
-        status = np.asarray(o["status"])
-        lat, lon = o["landing_lat_deg"], o["landing_lon_deg"]
-        n = len(status)
-    else:
-        status, lat, lon, n = np.zeros(0, np.int32), np.zeros(0), np.zeros(0), 0
-    impact = has_impact_point(status)
-    unknown = ~impact & (status != NO_IMPACT)
-    return zone_table(zones, lat, lon, impact, unknown, n, lin, earth=result.scenario.earth)
+    bodies_lin = [(b.get("linear") if b.get("linear") is not None else None)
+                  for b in (result.bodies or [])[1:]]
+    if lin is None or (len(names) > 1 and any(b is None for b in bodies_lin)):
+        fresh = linear_footprint(result.scenario, result.scenario.solver, bodies=True)
+        bodies_lin = fresh.pop("_bodies", [None] * (len(names) - 1))
+        lin = fresh if lin is None else lin
+    arrays = []
+    n = 0
+    for name in names:
+        if result.samples is not None:
+            o = body_outputs(result.samples.outputs, name)
+            status = np.asarray(o["status"])
+            lat, lon = o["landing_lat_deg"], o["landing_lon_deg"]
+            n = len(status)
+        else:
+            status, lat, lon, n = np.zeros(0, np.int32), np.zeros(0), np.zeros(0), 0
+        impact = has_impact_point(status)
+        arrays.append((lat, lon, impact, untrustworthy(status)))
+    earth = result.scenario.earth
+    rows = []
+    for b, (name, arr) in enumerate(zip(names, arrays)):
+        table = zone_table(zones, *arr, n, lin if b == 0 else bodies_lin[b - 1], earth=earth)
+        rows += [{"name": r["name"], "body": name, **r} for r in table]
+    if len(names) > 1:
+        rows += [{"name": r["name"], "body": "any", **r}
+                 for r in any_body_zone_table(zones, arrays, n)]
+    return rows
+
+
+def payload_zone_rows(rows):
+    """The payload's rows of a JSON ``zones`` table (zone order)."""
+    return None if rows is None else [r for r in rows if r.get("body", "payload") == "payload"]
 
 
 def zone_lines(doc) -> list[str]:
-    """The text report's lines of the zones table (none without zones)."""
+    """The text report's lines of the zones table (none without zones); a ``body`` column when
+    the rows come for several bodies."""
     rows = doc.get("zones")
     if rows is None:
         return []
     n = doc.get("zones_n_samples", doc["n_samples"])
+    several = any(z.get("body", "payload") != "payload" for z in rows)
+    body_head = f"{'body':<12} " if several else ""
     L = [f"  zones ({n:,} samples; 95 % Clopper-Pearson interval with the {rows[0]['n_unknown']:,}"
          " unknown impact(s) outside for the low and inside for the high bound)"
          if rows else "  zones: none",
-         f"    {'zone':<24} {'inside':>9} {'p_inside':>10} {'95 % interval':>23} "
+         f"    {'zone':<24} {body_head}{'inside':>9} {'p_inside':>10} {'95 % interval':>23} "
          f"{'linear':>10}"]
+    if several:
+        L[0] = (f"  zones ({n:,} samples, per body and any body; 95 % Clopper-Pearson interval "
+                "with each row's unknown impacts outside for the low and inside for the high "
+                "bound)")
     for z in rows:
         z = {**z, **z.get("mc", {})}  # --rare: the Monte Carlo counts here (cli.risk)
         p = "n/a" if z["p_inside"] is None else f"{z['p_inside']:.6f}"
         lin = "n/a" if z["p_inside_linear"] is None else f"{z['p_inside_linear']:.6f}"
-        L.append(f"    {z['name'][:24]:<24} {z['n_inside']:>9,} {p:>10} "
+        body = f"{z.get('body', 'payload')[:12]:<12} " if several else ""
+        L.append(f"    {z['name'][:24]:<24} {body}{z['n_inside']:>9,} {p:>10} "
                  f"[{z['ci95_low']:.6f}, {z['ci95_high']:.6f}] {lin:>10}")
     return L
 
@@ -246,6 +291,7 @@ def _text_report(doc) -> str:
         if lin.get("excluded_inputs"):  # an ensemble member has no derivative
             L.append(f"  linear covariance leaves out {', '.join(lin['excluded_inputs'])} (no "
                      "derivative; it flies member 0); the Monte Carlo footprint draws it")
+    L += body_lines(doc)
     est = doc.get("error_estimate")
     if est is not None:
         n_est = len(est["samples"])
@@ -274,6 +320,36 @@ def _text_report(doc) -> str:
     return "\n".join(L) + "\n"
 
 
+def body_lines(doc) -> list[str]:
+    """The text report's lines of the spent stages' footprints (none without spent stages)."""
+    spent = (doc.get("bodies") or [])[1:]
+    if not spent:
+        return []
+    L = ["  spent stages (each one's impact points; 1-sigma semi-axes of its Monte Carlo ellipse)"]
+    for b in spent:
+        counts = ", ".join(f"{k} {v:,}" for k, v in (b.get("status_counts") or {}).items() if v)
+        head = f"    {b['name'][:12]:<12}"
+        lines = []
+        if b.get("mean_lat_deg") is not None:
+            el = b["ellipses"][0]
+            lines.append(f" {latlon_text(b['mean_lat_deg'], b['mean_lon_deg'])}  "
+                         f"{el['semi_major_km']:.3f} x {el['semi_minor_km']:.3f} km "
+                         f"({el['orientation_deg']:.1f} deg)  CEP50 {b['cep50_km']:.3f} km  R95 "
+                         f"{b['r95_km']:.3f} km  ({counts})")
+        elif doc.get("n_samples"):
+            lines.append(f" fewer than 3 impacts: no footprint statistics ({counts})")
+        lin = b.get("linear") or {}
+        if lin.get("cep50_km") is not None:
+            lines.append(f" linear: {latlon_text(lin['mean_lat_deg'], lin['mean_lon_deg'])}  "
+                         f"{lin['ellipses'][0]['semi_major_km']:.3f} x "
+                         f"{lin['ellipses'][0]['semi_minor_km']:.3f} km  CEP50 "
+                         f"{lin['cep50_km']:.3f} km")
+        elif lin.get("error"):
+            lines.append(f" linear: {lin['error']}")
+        L += [(head if i == 0 else " " * len(head)) + text for i, text in enumerate(lines)]
+    return L
+
+
 def _size(b: float) -> str:
     for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
         if b >= scale:
@@ -281,9 +357,9 @@ def _size(b: float) -> str:
     return f"{b / 1e3:.0f} kB"
 
 
-def _cost_line(n: int, n_dispersed: int, store: bool) -> str:
+def _cost_line(n: int, n_dispersed: int, store: bool, n_spent: int = 0) -> str:
     """What a long run will hold, said before it starts (its time follows the first chunks)."""
-    est = run_estimate(n, n_dispersed, store)
+    est = run_estimate(n, n_dispersed, store, n_spent)
     text = (f"rocketjax: footprint of {n:,} samples: memory about "
             f"{_size(est['memory_bytes'])} at most")
     if n > footprint_stats.SUBSAMPLE_MAX:
@@ -403,7 +479,10 @@ def run(scenario, args) -> CommandResult:
             print(runstore.resume_line(out, runstore.finished_count(out, n, chunk), n),
                   file=sys.stderr, flush=True)
     if method != "linear" and n >= LONG_RUN_SAMPLES:
-        print(_cost_line(n, len(scenario.dispersion.names()) or 1, store is not None),
+        from rocketjax.core.params import body_names
+
+        print(_cost_line(n, len(scenario.dispersion.names()) or 1, store is not None,
+                         max(len(body_names(scenario.solver.model)) - 1, 0)),
               file=sys.stderr, flush=True)
     guard = runstore.long_run_guard(n, "flights", out, bool(getattr(args, "yes", False)))
     remote = None

@@ -60,6 +60,10 @@ NOMINAL_FILES = (
 # Written besides NOMINAL_FILES when the scenario has an [aerodynamics] table (cd.png) or a [wind]
 # profile (wind.png).
 NOMINAL_OPTIONAL_FILES = ("cd.png", "wind.png")
+# each spent stage's layer (aabbggrr), in body order from the first spent stage; the same hues as
+# footprint.png's BODY_COLORS (io.maps) and ground_track.png's (io.plots), as CSS for GeoJSON
+_KML_BODY_COLORS = ("ff0c7ff5", "ff2ca02c", "ffbd6794", "ff4b568c", "ffc2772e", "ff22bdbc")
+_BODY_STROKES = ("#f57f0c", "#2ca02c", "#9467bd", "#8c564b", "#2e77c2", "#bcbd22")
 MAX_MAP_POINTS = 5000  # footprint.kml/.geojson carry the landed samples only up to this many
 MAX_HISTOGRAM_INPUTS = 1_000_000  # histograms.png draws the inputs of at most this many samples
 
@@ -91,6 +95,65 @@ def earth_note(earth: str) -> str:
 def _ends_on_ground(result) -> bool:
     """Whether the flight's last sample is a ground impact (landed or impact_powered)."""
     return result.doc["status"] in ("landed", "impact_powered")
+
+
+def body_tracks(result) -> list:
+    """Each spent stage's track of a ``report.NominalResult`` in the result's frame: a list of
+    ``(name, t [s], lat [deg], lon [deg], alt [m], impact, r_ecef (n, 3) [m])`` from its
+    separation to its end (``report.NominalFlight.body_histories``; stages that never separated
+    left out), ``impact`` its ``(lat, lon, t)`` (the track's last point) when the body landed,
+    else None. Latitudes as the main track's (geocentric on the sphere, geodetic on WGS 84)."""
+    import jax
+    import jax.numpy as jnp
+
+    from rocketjax.analysis.report import _ecef_lla
+    from rocketjax.solver.flight import status_name
+
+    flight = result.flight
+    earth = result.scenario.solver.model.earth
+    out = []
+    for b, h in enumerate(getattr(flight, "body_histories", ()) or (), start=1):
+        if h is None or b >= len(flight.bodies) or len(h.t_s) < 1:
+            continue
+        body = flight.bodies[b]
+        theta = (np.asarray(h.theta_rad, float) if result.frame == "rotating"
+                 else np.full_like(np.asarray(h.t_s, float), flight.theta_out_rad))
+        r_ecef, lat, lon, _ = (np.asarray(x) for x in jax.device_get(
+            _ecef_lla(jnp.asarray(theta), jnp.asarray(h.r_eci_m), earth=earth)))
+        lat, lon = lat / np.pi * 180.0, lon / np.pi * 180.0
+        alt = np.asarray(h.alt_m, float)
+        t = np.asarray(h.t_s, float)
+        landed = status_name(int(body["status"])) in ("landed", "impact_powered")
+        impact = ((float(lat[-1]), float(lon[-1]), float(t[-1]))
+                  if landed and np.isfinite([lat[-1], lon[-1]]).all() else None)
+        out.append((body["name"], t, lat, lon, alt, impact, r_ecef))
+    return out
+
+
+def _body_track_items(tracks, frame) -> list:
+    """The spent stages' tracks (lines) and impact points of :func:`body_tracks` as map
+    features, each with the property ``body``; KML styles ``body<i>``."""
+    items = []
+    for i, (name, t, lat, lon, alt, impact, _r) in enumerate(tracks):
+        ok = np.isfinite(lat) & np.isfinite(lon) & np.isfinite(alt) & np.isfinite(t)
+        idx = np.flatnonzero(ok)
+        if len(idx) >= 2:
+            props = {"name": f"{name} (spent)", "body": name, "phase": "spent", "frame": frame,
+                     "t_start_s": float(t[idx[0]]), "t_end_s": float(t[idx[-1]]),
+                     "max_alt_m": float(np.max(alt[idx])), "stroke": _BODY_STROKES[
+                         i % len(_BODY_STROKES)]}
+            items.append(Feature(f"{name} (spent)", "LineString",
+                                 np.stack([lon[idx], lat[idx], alt[idx]], axis=1), props,
+                                 f"body{i}", f"t = {t[idx[0]]:.3f} .. {t[idx[-1]]:.3f} s",
+                                 (("extrude", "0"), ("tessellate", "0"),
+                                  ("altitudeMode", "absolute")), digits=7))
+        if impact is not None:
+            la, lo, ti = impact
+            items.append(Feature(f"{name} impact", "Point", (lo, la),
+                                 {"name": f"{name} impact", "body": name, "t_s": ti,
+                                  "frame": frame}, f"body{i}pt", f"t = {ti:.3f} s",
+                                 (("altitudeMode", "clampToGround"),), digits=7))
+    return items
 
 
 def ground_track_document(result) -> Document:
@@ -131,10 +194,17 @@ def ground_track_document(result) -> Document:
                              digits=7))
     styles = (Style("powered", "ff2827d6", "4"), Style("coast", "ffb4771f", "3"),
               Style("launch", icon_color="ff00a000"), Style("landing", icon_color="ff000000"))
+    tracks = body_tracks(result)
+    items += _body_track_items(tracks, frame)
+    for i in range(len(tracks)):
+        styles += (Style(f"body{i}", _KML_BODY_COLORS[i % len(_KML_BODY_COLORS)], "2"),
+                   Style(f"body{i}pt", icon_color=_KML_BODY_COLORS[i % len(_KML_BODY_COLORS)]))
+    spent = (f"; each spent stage's track from its separation and its impact point "
+             f"({', '.join(t[0] for t in tracks)}; property body)") if tracks else ""
     return Document("rocketjax nominal flight", items, styles,
                     f"Ground track in the {frame} Earth-fixed frame; "
                     f"{earth_note(result.scenario.solver.model.earth)}; "
-                    f"status {result.doc['status']}")
+                    f"status {result.doc['status']}{spent}")
 
 
 def _physics_figures(result, out) -> list:
@@ -176,6 +246,7 @@ def write_nominal_files(result, out_dir) -> list:
     frame_word = "rotating frame" if frame == "rotating" else "seed report's frozen frame"
     gs = scenario.ground_station
     earth = scenario.solver.model.earth
+    tracks = body_tracks(result)
     paths = [
         plots.plot_eci_state(t, h.r_eci_m, h.v_eci_mps, out / "eci_state.png", burnout_t=tb),
         plots.plot_kepler(t, result.kepler_history(), out / "kepler_elements.png", burnout_t=tb),
@@ -188,11 +259,14 @@ def write_nominal_files(result, out_dir) -> list:
             title=f"Ground track ({frame_word}); " + (f"range {view.range_km:.1f} km"
                                                         if _ends_on_ground(result)
                                                         else f"no landing ({doc['status']})"),
-            latitude="geodetic" if earth == "wgs84" else "geocentric"),
+            latitude="geodetic" if earth == "wgs84" else "geocentric",
+            bodies=[(tr[0], tr[2], tr[3], None if tr[5] is None else tr[5][:2])
+                    for tr in tracks]),
         plots.plot_trajectory_3d(view.r_ecef_m, h.powered, out / "trajectory_3d.png",
                                  title=f"Trajectory in ECEF ({frame_word})",
                                  end_label="landing" if _ends_on_ground(result)
-                                 else "end of flight"),
+                                 else "end of flight",
+                                 bodies=[(tr[0], tr[6]) for tr in tracks]),
         plots.plot_tracking(t, view.az_deg, view.el_deg, out / "tracking.png", view.windows,
                             title=("Azimuth, elevation and slant range of the tracking antenna "
                                    f"({frame_word})"), slant_range_m=view.slant_range_m),
@@ -201,7 +275,8 @@ def write_nominal_files(result, out_dir) -> list:
                                     apogee_time_s=doc["apogee_time_s"]),
         plots.plot_altitude(t, alt, out / "altitude.png",
                             apogee=(doc["apogee_time_s"], doc["apogee_km"]), burnout_t=tb,
-                            dense=result.dense_altitude()),
+                            dense=result.dense_altitude(),
+                            bodies=[(tr[0], tr[1], tr[4]) for tr in tracks]),
         plots.plot_density(t, alt, h.density_kgpm3, out / "density.png", burnout_t=tb,
                            model=scenario.solver.model.atmosphere),
         plots.plot_mach(t, h.mach, out / "mach.png", burnout_t=tb),
@@ -238,12 +313,52 @@ _KML_P_COLORS = {"mc": "ff800080", "linear": "ff808000"}  # ellipses of a given 
 _KML_ZONE_COLOR = "ff2a2aa5"  # the brown of the zones on footprint.png (aabbggrr)
 
 
-def _zone_feature(zone, row) -> Feature:
+def _body_color(i: int) -> str:
+    return _KML_BODY_COLORS[i % len(_KML_BODY_COLORS)]
+
+
+def _body_layer(result, entry, i: int, with_points: bool) -> Folder:
+    """A spent stage's layer of the footprint map: its Monte Carlo and linear ellipses, its
+    nominal and mean impact points and (``with_points``) every sample's impact point, each with
+    the property ``body``; KML style ``body<i>`` (``i`` from 0 for the first spent stage)."""
+    from rocketjax.io.maps import ellipse_label
+
+    name = entry["name"]
+    feats = []
+    for method, k, p, la, lo in result.body_rings(entry):
+        label = f"{name} {ellipse_label(method, k, p)}"
+        feats.append(Feature(label, "Polygon", np.stack([lo, la], axis=1),
+                             {"name": label, "body": name, "method": method, "sigma": k,
+                              "probability": p}, f"body{i}", kml=(("tessellate", "1"),)))
+    nom = entry.get("nominal") or {}
+    if nom.get("landing_lat_deg") is not None:
+        feats.append(Feature(f"{name} nominal impact", "Point",
+                             (nom["landing_lon_deg"], nom["landing_lat_deg"]),
+                             {"name": f"{name} nominal impact", "body": name}, f"body{i}pt"))
+    if entry.get("mean_lat_deg") is not None:
+        feats.append(Feature(f"{name} mean impact (Monte Carlo)", "Point",
+                             (entry["mean_lon_deg"], entry["mean_lat_deg"]),
+                             {"name": f"{name} mean impact (Monte Carlo)", "body": name},
+                             f"body{i}pt"))
+    pts = result.body_points(name) if with_points else None
+    if pts is not None:
+        feats += [Feature(f"{name} {int(j)}", "Point", (float(lo), float(la)),
+                          {"name": f"{name} sample {int(j)}", "body": name, "sample": int(j)},
+                          f"body{i}pt")
+                  for la, lo, j in zip(*pts)]
+    return Folder(name, feats)
+
+
+def _zone_feature(zone, row, others=None) -> Feature:
     """A hazard zone (``zones.Zone``) as a map feature, as given (holes kept, already split at
-    the antimeridian), with its row of the JSON ``zones`` table as properties."""
+    the antimeridian), with its (the payload's) row of the JSON ``zones`` table as properties;
+    ``others``: the zone's ``p_inside`` of the other bodies and ``any`` (body -> value), added as
+    ``p_inside_by_body`` when given."""
     polys = [[list(p.exterior.coords), *[list(r.coords) for r in p.interiors]]
              for p in getattr(zone.geometry, "geoms", [zone.geometry])]
     props = {"name": zone.name, **{k: v for k, v in row.items() if k != "name"}}
+    if others:
+        props["p_inside_by_body"] = {"payload": row["p_inside"], **others}
 
     def fmt(v):
         return "n/a" if v is None else f"{v:.4g}"
@@ -258,44 +373,65 @@ def _zone_feature(zone, row) -> Feature:
                 f"flights about the design point, beta {row['beta']:.3f}); plain Monte Carlo "
                 f"{row['mc']['n_inside']:,} impacts inside; linear Gaussian "
                 f"{fmt(row['p_inside_linear'])}")
+    if others:
+        desc += "; P(impact inside) of " + ", ".join(
+            f"{'any body' if b == 'any' else b} {fmt(v)}" for b, v in others.items())
     return Feature(zone.name, "Polygons", polys, props, "zone", desc, kml=(("tessellate", "1"),))
 
 
 def footprint_document(result, with_points: bool = True, zones=None, zone_rows=None) -> Document:
     """The ellipses (polygons), the nominal and mean landing points and, with ``with_points``,
     the landed samples of a ``footprint.MonteCarloResult`` as a map document; with ``zones``
-    (``zones.Zone``s) and their ``zone_rows`` (the JSON ``zones`` table, in zone order) also the
-    hazard zones, each with its impact probability."""
+    (``zones.Zone``s) and their ``zone_rows`` (the JSON ``zones`` table: the payload's rows in
+    zone order, then any other body's) also the hazard zones, each with its impact probability
+    (the payload's, and with spent stages each body's and any body's under
+    ``p_inside_by_body``)."""
     from rocketjax.io.maps import ellipse_label
+
+    spent = (result.bodies or [])[1:]
+
+    def props(d):  # with spent stages, every payload feature says its body too
+        return {**d, "body": "payload"} if spent else d
 
     rings = []
     for method, k, p, la, lo in result.ellipse_rings():
         label = ellipse_label(method, k, p)
         rings.append(Feature(label, "Polygon", np.stack([lo, la], axis=1),
-                             {"name": label, "method": method, "sigma": k, "probability": p},
+                             props({"name": label, "method": method, "sigma": k,
+                                    "probability": p}),
                              f"{method}{k}" if (method, k) in _KML_COLORS else f"{method}p",
                              kml=(("tessellate", "1"),)))
     items = [Folder("ellipses", rings)]
     if zones:
-        items.append(Folder("hazard zones", [_zone_feature(z, r)
-                                             for z, r in zip(zones, zone_rows, strict=True)]))
+        own = [r for r in zone_rows if r.get("body", "payload") == "payload"]
+        others = [{r["body"]: r["p_inside"] for r in zone_rows
+                   if r["name"] == z.name and r.get("body", "payload") != "payload"}
+                  for z in zones]
+        items.append(Folder("hazard zones", [_zone_feature(z, r, o) for z, r, o
+                                             in zip(zones, own, others, strict=True)]))
     nom, stats = result.nominal, result.statistics
     if nom.get("landing_lat_deg") is not None:
         items.append(Feature("nominal landing", "Point",
-                             (nom["landing_lon_deg"], nom["landing_lat_deg"])))
+                             (nom["landing_lon_deg"], nom["landing_lat_deg"]),
+                             props({"name": "nominal landing"}) if spent else None))
     if stats.get("mean_lat_deg") is not None:
         items.append(Feature("mean landing (Monte Carlo)", "Point",
-                             (stats["mean_lon_deg"], stats["mean_lat_deg"])))
+                             (stats["mean_lon_deg"], stats["mean_lat_deg"]),
+                             props({"name": "mean landing (Monte Carlo)"}) if spent else None))
     pts = result.landed_points() if with_points else None
     if pts is not None:
         items.append(Folder("samples", [
             Feature(str(int(i)), "Point", (float(lo), float(la)),
-                    {"name": f"sample {int(i)}", "sample": int(i)}, "pt")
+                    props({"name": f"sample {int(i)}", "sample": int(i)}), "pt")
             for la, lo, i in zip(*pts)]))
+    items += [_body_layer(result, entry, i, with_points) for i, entry in enumerate(spent)]
     styles = tuple(Style(f"{m}{k}", c, "2", poly_fill="0") for (m, k), c in _KML_COLORS.items())
     styles += tuple(Style(f"{m}p", c, "2", poly_fill="0") for m, c in _KML_P_COLORS.items())
     if zones:
         styles += (Style("zone", _KML_ZONE_COLOR, "2", poly_fill="0"),)
+    for i in range(len(spent)):
+        styles += (Style(f"body{i}", _body_color(i), "2", poly_fill="0"),
+                   Style(f"body{i}pt", icon_color=_body_color(i), icon_scale="0.4"))
     n = result.samples.n if result.samples is not None else 0
     if pts is not None:
         note = f"every landed sample of the {n:,} as a point"
@@ -304,9 +440,12 @@ def footprint_document(result, with_points: bool = True, zones=None, zone_rows=N
                 f"{MAX_MAP_POINTS:,} samples, and this one has {n:,} (samples.csv has them all)")
     else:
         note = "no Monte Carlo samples (linear covariance)"
+    layers = ("; the payload's layer (ellipses, samples), then one folder per spent stage "
+              f"({', '.join(e['name'] for e in spent)}): its ellipses and impact points, each "
+              "feature with the property body") if spent else ""
     return Document("rocketjax landing footprint", items,
                     styles + (Style("pt", icon_scale="0.4"),),
-                    f"Ellipses, nominal and mean landing; {note}; "
+                    f"Ellipses, nominal and mean landing; {note}{layers}; "
                     f"{earth_note(result.scenario.solver.model.earth)}")
 
 
