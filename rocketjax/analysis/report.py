@@ -49,8 +49,7 @@ from rocketjax.solver.flight import (
     ACCURACY_GOALS,
     FlightHistory,
     as_params,
-    fly_body_histories,
-    fly_history,
+    fly_histories,
     fly_with_estimate_jit,
     landing_in_frame,
     sidereal_angle_rad,
@@ -163,11 +162,11 @@ def fly_nominal(scenario) -> NominalFlight:
     bodies = tuple(dict({k: np.asarray(v) for k, v in b._asdict().items()}, name=name,
                         landing_error_estimate_m=float(e))
                    for name, b, e in zip(body_names(cfg.model), s.bodies, est.bodies_landing_m))
-    history = fly_history(p, cfg)
+    history, body_histories = fly_histories(p, cfg)  # one compiled function for every body
     theta_out = timescales.gast_deg(timescales.julian_day(scenario.epoch)) * DEG
     return NominalFlight(scenario, p, summary, history, float(theta_out),
                          {k: float(v) for k, v in est._asdict().items()
-                          if k != "bodies_landing_m"}, bodies, fly_body_histories(p, cfg))
+                          if k != "bodies_landing_m"}, bodies, body_histories)
 
 
 _track_jit = jax.jit(track_history, static_argnames=("earth",))

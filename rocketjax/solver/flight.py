@@ -381,7 +381,8 @@ def _along(fm, ti, yi, pieces, pi):
 
 
 def _history_arrays(y0, ph, fm, cfg, n_max, t0=0.0, alive=None):
-    """One flight's per-step arrays from ``y0`` at ``t0`` (see ``fly_history``)."""
+    """One flight's per-step arrays from ``y0`` at ``t0`` (see ``fly_history``), and its final
+    carry (with the states at its capture times)."""
     model = cfg.model
     c, hist = integrator.run(y0, ph, cfg, history=True, n_max=n_max, fm=fm,
                              t0=None if alive is None else t0, alive=alive)
@@ -395,34 +396,27 @@ def _history_arrays(y0, ph, fm, cfg, n_max, t0=0.0, alive=None):
     layer = pieces[fm.index["atmosphere"]]
     alt_end = integrator._height(tuple(r_land) + tuple(v_land), model)
     return (t, y, layer, powered, n_steps, along, y0, along0,
-            t_land, jnp.stack(r_land), jnp.stack(v_land), c_fin.n_steps, alt_end)
+            t_land, jnp.stack(r_land), jnp.stack(v_land), c_fin.n_steps, alt_end), c_fin
 
 
-@partial(jax.jit, static_argnames=("cfg", "n_max"))
-def _history(p, cfg, n_max):
+@partial(jax.jit, static_argnames=("cfg", "n_max", "bodies"))
+def _history(p, cfg, n_max, bodies=False):
+    """The main flight's history arrays and, with ``bodies``, each spent stage's (bottom first:
+    whether it separated, its separation time, its arrays), flown from the states the main
+    flight kept at its separations."""
     model = cfg.model
     ph = flight_physics(p, model)
-    return _history_arrays(initial_state(p, model), ph, dynamics.flight_model(ph, model), cfg,
-                           n_max)
-
-
-@partial(jax.jit, static_argnames=("cfg", "n_max"))
-def _body_histories(p, cfg, n_max):
-    """Each spent stage's history arrays (bottom first), after the main flight to its
-    separations, and whether it separated."""
-    model = cfg.model
-    ph = flight_physics(p, model)
-    fm = dynamics.flight_model(ph, model)
-    c, _ = integrator.run(initial_state(p, model), ph, cfg, n_max=n_max, fm=fm)
+    main, c = _history_arrays(initial_state(p, model), ph, dynamics.flight_model(ph, model),
+                              cfg, n_max)
     out = []
-    for b in range(1, len(params.body_names(model))):
+    for b in range(1, len(params.body_names(model)) if bodies else 1):
         bph, bmodel = dynamics.spent_physics(p, model, ph, b)
         got, y_sep = c.captured[b - 1]
         t_sep = ph.veh.separation_s[b - 1]
-        out.append((got, t_sep, _history_arrays(y_sep, bph, dynamics.flight_model(bph, bmodel),
-                                                cfg._replace(model=bmodel), n_max, t0=t_sep,
-                                                alive=got)))
-    return tuple(out)
+        arrays, _ = _history_arrays(y_sep, bph, dynamics.flight_model(bph, bmodel),
+                                    cfg._replace(model=bmodel), n_max, t0=t_sep, alive=got)
+        out.append((got, t_sep, arrays))
+    return main, tuple(out)
 
 
 def _as_history(arrays, p, cfg, area_m2, t0=0.0):
@@ -454,23 +448,31 @@ def fly_history(p, cfg=SolverConfig(), n_max=None):
     """
     p = as_params(p)
     n_max = integrator.max_steps(cfg) if n_max is None else n_max
-    return _as_history(jax.device_get(_history(p, cfg, n_max)), p, cfg, p.reference_area_m2)
+    main, _ = jax.device_get(_history(p, cfg, n_max))
+    return _as_history(main, p, cfg, p.reference_area_m2)
+
+
+def fly_histories(p, cfg=SolverConfig(), n_max=None):
+    """``fly_history`` of the flight and every spent stage's history from its separation to its
+    impact, in one compiled function: (``FlightHistory``, tuple of a ``FlightHistory`` per
+    spent stage, bottom first as ``FlightSummary.bodies[1:]``, its cd over its spent reference
+    area, or None for a stage the flight never separated; () without spent stages)."""
+    p = as_params(p)
+    n_max = integrator.max_steps(cfg) if n_max is None else n_max
+    names = params.body_names(cfg.model)[1:]
+    main, bodies = jax.device_get(_history(p, cfg, n_max, bool(names)))
+    out = []
+    for name, (got, t_sep, arrays) in zip(names, bodies):
+        area = np.asarray(p.stage_spent_reference_area_m2)[cfg.model.stage_names.index(name)]
+        out.append(_as_history(arrays, p, cfg, area, float(t_sep)) if bool(got) else None)
+    return _as_history(main, p, cfg, p.reference_area_m2), tuple(out)
 
 
 def fly_body_histories(p, cfg=SolverConfig(), n_max=None):
-    """Every spent stage's history from its separation to its impact (bottom first, as
-    ``FlightSummary.bodies[1:]``): a ``FlightHistory`` each (its cd over its spent reference
-    area), or None for a stage the flight never separated. () without spent stages."""
+    """Every spent stage's history (``fly_histories``'s second part)."""
     if len(params.body_names(cfg.model)) < 2:
         return ()
-    p = as_params(p)
-    n_max = integrator.max_steps(cfg) if n_max is None else n_max
-    out = []
-    names = params.body_names(cfg.model)[1:]
-    for name, (got, t_sep, arrays) in zip(names, jax.device_get(_body_histories(p, cfg, n_max))):
-        area = np.asarray(p.stage_spent_reference_area_m2)[cfg.model.stage_names.index(name)]
-        out.append(_as_history(arrays, p, cfg, area, float(t_sep)) if bool(got) else None)
-    return tuple(out)
+    return fly_histories(p, cfg, n_max)[1]
 
 
 def status_name(code):
@@ -495,5 +497,5 @@ def summary_outputs(s, outputs):
 
 __all__ = ["FlightSummary", "FlightHistory", "ErrorEstimate", "ACCURACY_GOALS", "fly", "fly_jit",
            "fly_with_estimate", "fly_with_estimate_jit", "fly_batch", "fly_history",
-           "fly_body_histories", "initial_state", "landing_in_frame", "batch_axes", "as_params",
-           "status_name", "summary_outputs"]
+           "fly_histories", "fly_body_histories", "initial_state", "landing_in_frame",
+           "batch_axes", "as_params", "status_name", "summary_outputs"]
