@@ -20,6 +20,9 @@ from rocketjax.core.params import body_names
 from rocketjax.reference.vehicle import reference_vehicle_flight
 from rocketjax.solver.flight import fly_with_estimate_jit
 
+# one process runs this module, so its shared fixtures compile once (pyproject: loadgroup)
+pytestmark = pytest.mark.xdist_group("bodies")
+
 SCEN = Path(__file__).resolve().parent.parent / "studies" / "scenarios"
 GOALS = (3.0, 0.01)  # landing [m], flight time [s] against the reference
 WIND = {"altitude_m": [0.0, 1500.0, 4000.0, 12000.0], "east_mps": [3.0, 8.0, 14.0, 30.0],

@@ -15,6 +15,9 @@ from rocketjax.core.inputs import with_inputs
 from rocketjax.core.params import body_names
 from rocketjax.solver.flight import fly_batch
 
+# one process runs this module, so its shared fixtures compile once (pyproject: loadgroup)
+pytestmark = pytest.mark.xdist_group("bodies_footprint")
+
 BODY_COLUMNS = ("status", "landing_lat_deg", "landing_lon_deg", "range_km", "flight_time_s",
                 "impact_speed_mps")
 

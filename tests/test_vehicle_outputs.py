@@ -18,6 +18,9 @@ from rocketjax.core.constants import OMEGA_EARTH_RAD_S
 from rocketjax.io import jsonfile, products
 from rocketjax.reference.vehicle import reference_vehicle_flight
 
+# one process runs this module, so its shared fixtures compile once (pyproject: loadgroup)
+pytestmark = pytest.mark.xdist_group("dart_nominal")
+
 SCEN = Path(__file__).resolve().parent.parent / "studies" / "scenarios"
 NEW_KEYS = ("bodies", "events", "rail_exit_time_s", "rail_exit_speed_mps",
             "rail_exit_air_speed_mps", "liftoff_thrust_to_weight", "max_acceleration_mps2",
