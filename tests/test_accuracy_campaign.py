@@ -96,6 +96,7 @@ def physics_rows():
     return accuracy_campaign.classify(jx, refs)
 
 
+@pytest.mark.slow  # 28 s of compiles; CI keeps the campaign without the random physics
 def test_no_false_result_with_random_physics(physics_rows):
     false = [r for r in physics_rows if r["class"] == "false"]
     assert not false, false

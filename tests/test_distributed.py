@@ -249,6 +249,7 @@ def test_child_report_is_found_among_other_output():
     assert _json_report("no document")[0] is None
 
 
+@pytest.mark.slow  # 16 s; CI keeps the other multi-process tests
 def test_text_report_alone_on_stdout_with_several_devices_per_process(scen, tmp_path):
     """Two devices per process start the runtime's CPU collectives (Gloo), whose C++ code writes
     "[Gloo] Rank 0 is connected ..." to the process's stdout file descriptor: stdout must hold

@@ -360,6 +360,7 @@ def test_rare_mixture_over_two_regions(near_linear):
     assert r.row["ci95_low"] <= p_lin <= r.row["ci95_high"]
 
 
+@pytest.mark.slow  # 21 s; CI keeps the other --rare tests
 def test_rare_stratifies_ensemble_members():
     """A two-member wind ensemble (calm, and a light westerly aloft): each member gets half the
     flights and its own design point, and the estimate is the mean of the members' linear
