@@ -634,8 +634,9 @@ def spent_physics(p, model, ph, b):
     i = model.stage_names.index(name)
     dtype = jnp.result_type(p.stage_dry_mass_kg, float)
     empty, none2 = jnp.zeros((0,), dtype), jnp.zeros((0, 0), dtype)
-    st = stack.Stack(*([empty] * 5), none2, none2, empty, empty, none2, none2,
-                     *([empty] * 6),
+    tables = ("aero_mach", "aero_cd", "thrust_time_s", "thrust_n")  # (S, M) / (S, K)
+    no_stage = {f: none2 if f in tables else empty for f in stack.Stack._fields[:17]}
+    st = stack.Stack(**no_stage,
                      payload_mass_kg=jnp.asarray(p.stage_dry_mass_kg, dtype)[i],
                      payload_cd=jnp.asarray(p.stage_spent_cd, dtype)[i],
                      payload_reference_area_m2=jnp.asarray(p.stage_spent_reference_area_m2,
