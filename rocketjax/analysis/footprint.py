@@ -125,9 +125,12 @@ class MonteCarloResult:
 
     def body_rings(self, body: dict, n_points: int = 145) -> list:
         """A ``bodies`` entry's ellipses as closed rings (as :meth:`ellipse_rings`)."""
+        return self._rings(body, body.get("linear"), n_points)
+
+    def _rings(self, mc: dict, linear: dict | None, n_points: int) -> list:
         earth = self.scenario.solver.model.earth
         out = []
-        for method, d in (("mc", body), ("linear", body.get("linear") or {})):
+        for method, d in (("mc", mc), ("linear", linear or {})):
             if d.get("cov_en_km2") is None or d.get("mean_lat_deg") is None:
                 continue
             for el in d["ellipses"]:
@@ -155,16 +158,7 @@ class MonteCarloResult:
         """Every ellipse as a closed ring on the map: a list of ``(method, sigma, probability, lat
         [deg], lon [deg])``, Monte Carlo first, then linear (mapped back with the scenario's
         Earth, ``footprint_stats.local_map``)."""
-        earth = self.scenario.solver.model.earth
-        out = []
-        for method, d in (("mc", self.statistics), ("linear", self.linear or {})):
-            if d.get("cov_en_km2") is None or d.get("mean_lat_deg") is None:
-                continue
-            for el in d["ellipses"]:
-                lat, lon = ellipse_ring(d["cov_en_km2"], el["sigma"], d["mean_lat_deg"],
-                                        d["mean_lon_deg"], n_points, earth)
-                out.append((method, el["sigma"], el["probability"], lat, lon))
-        return out
+        return self._rings(self.statistics, self.linear, n_points)
 
     def to_dict(self) -> dict:
         """The JSON document of ``rocketjax footprint`` (without ``files`` and ``elapsed_s``)."""

@@ -117,7 +117,7 @@ def height_rate(am, y) -> float:
     return ex * float(y[3]) + ey * float(y[4]) + ez * float(y[5])
 
 
-def _apogee_function(am):
+def apogee_function(am):
     """A function of (t, y) with the sign of dh/dt (the located apogee's event)."""
     if am.wgs84:
         up_of = am._up
@@ -251,7 +251,7 @@ class Canopies:
         if not waiting:
             return evs, kinds
         if not self.past_apogee:
-            ev = _apogee_function(am)
+            ev = apogee_function(am)
             ev.terminal, ev.direction = True, -1
             evs.append(ev)
             kinds.append("chute_apogee")
@@ -346,7 +346,7 @@ class BodyFlight:
         atol6 = self.rtol * np.array([R_EARTH_M] * 3 + [1.0e4] * 3)
         h = am.height_m(y[:3])
         j = bisect.bisect_right(am.breaks, h)
-        apogee_fn = _apogee_function(am)
+        apogee_fn = apogee_function(am)
         frame = am._frame
         self.ends.append((t, y.copy()))
         if h <= self.impact_h and height_rate(am, y) <= 0.0:

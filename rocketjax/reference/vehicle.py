@@ -720,15 +720,7 @@ class VehicleFlight:
             return height(t, y) - ground
 
         impact.terminal, impact.direction = True, -1
-        if am.wgs84:
-            up_of = am._up
-
-            def apogee(t, y):
-                ex, ey, ez = up_of(float(y[0]), float(y[1]), float(y[2]))
-                return ex * y[3] + ey * y[4] + ez * y[5]
-        else:
-            def apogee(t, y):
-                return y[0] * y[3] + y[1] * y[4] + y[2] * y[5]
+        apogee = bodies.apogee_function(am)
         apogee.terminal, apogee.direction = False, -1
         evs, kinds = [impact, apogee], ["impact", "apogee"]
 

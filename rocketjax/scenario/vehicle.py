@@ -522,9 +522,13 @@ def _increasing(source, where, vals):
 
 
 def _stage_name(source, i, table) -> str:
-    where = f"[[stage]] #{i + 1}"
+    return _table_name(source, f"[[stage]] #{i + 1}", table, "booster")
+
+
+def _table_name(source, where, table, example) -> str:
+    """The ``name`` of a [[stage]] or [[parachute]] table: required, [a-z0-9_]+, not reserved."""
     if "name" not in table:
-        raise _error(source, f"{where} needs a name (name = \"booster\", [a-z0-9_]+)")
+        raise _error(source, f"{where} needs a name (name = \"{example}\", [a-z0-9_]+)")
     name = table["name"]
     if not isinstance(name, str) or not NAME_RE.fullmatch(name):
         shown = sections._describe(name)
@@ -744,16 +748,7 @@ _TRIGGER_USAGE = ('"apogee", { altitude_m = X }, { after_s = X } or { after_burn
 
 def _parachute_name(source, i, table, taken):
     where = f"[[parachute]] #{i + 1}"
-    if "name" not in table:
-        raise _error(source, f"{where} needs a name (name = \"drogue\", [a-z0-9_]+)")
-    name = table["name"]
-    if not isinstance(name, str) or not NAME_RE.fullmatch(name):
-        shown = sections._describe(name)
-        raise _error(source, f"{where} name = {shown.removeprefix('string ')} must be "
-                             "lower-case letters, digits and _ ([a-z0-9_]+)")
-    if name in RESERVED_NAMES:
-        raise _error(source, f"{where} name = \"{name}\" is reserved (not one of "
-                             f"{', '.join(RESERVED_NAMES)})")
+    name = _table_name(source, where, table, "drogue")
     if name in taken:
         raise _error(source, f"{where} name = \"{name}\" is already the name of {taken[name]} "
                              "(stages and parachutes share one namespace)")
