@@ -31,6 +31,7 @@ sys.path.insert(0, str(HERE))
 from vehicle_accuracy import (  # noqa: E402
     TOLERANCES,
     TRUSTED,
+    batched_leaves,
     landing_distance_m,
     random_vehicles,
 )
@@ -75,7 +76,7 @@ def with_canopies(rng, data):
 
 
 def group(structure, n, seed):
-    from rocketjax.core.params import FlightParams, body_names, pad_vehicle_leaves
+    from rocketjax.core.params import body_names, pad_vehicle_leaves
     from rocketjax.reference import reference_vehicle_flight
     from rocketjax.scenario.loader import scenario_from_dict
     from rocketjax.solver.flight import fly_batch, status_name
@@ -88,11 +89,7 @@ def group(structure, n, seed):
     params = [pad_vehicle_leaves(p, curve_points=k) for p in params]
     cfg = scen[0].solver
     assert all(s.solver == cfg for s in scen)
-    fields = [f for f in FlightParams._fields
-              if any(not np.array_equal(getattr(p, f), getattr(params[0], f), equal_nan=True)
-                     for p in params)]
-    batched = {f: np.stack([np.asarray(getattr(p, f), np.float64) for p in params])
-               for f in fields}
+    batched = batched_leaves(params)
     t0 = time.perf_counter()
     jx, est = fly_batch(params[0], batched, cfg, error_estimate=True)
     jax_s = time.perf_counter() - t0

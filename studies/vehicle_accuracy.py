@@ -316,13 +316,25 @@ CAMPAIGN_STRUCTURES = (
 TRUSTED = ("landed", "impact_powered", "no_impact", "orbit", "no_liftoff")
 
 
+def batched_leaves(params) -> dict:
+    """``fly_batch``'s ``batched`` of several ``FlightParams`` (same shapes): every leaf that
+    differs between them, stacked."""
+    from rocketjax.core.params import FlightParams
+
+    fields = [f for f in FlightParams._fields
+              if any(not np.array_equal(getattr(p, f), getattr(params[0], f), equal_nan=True)
+                     for p in params)]
+    return {f: np.stack([np.asarray(getattr(p, f), np.float64) for p in params])
+            for f in fields}
+
+
 def campaign_group(structure: dict, n: int, seed: int) -> list[dict]:
     """Fly ``n`` random vehicles of one structure: rocketjax as one batch (tables padded to
     common sizes, one compiled kernel, with its error estimate), the reference one by one; a row
     per vehicle with its class: ``within`` (a trusted status equal to the reference's, within the
     goals), ``flagged`` (rocketjax says it could not: inaccurate, nonfinite, step_limit) or
     ``false``."""
-    from rocketjax.core.params import FlightParams, pad_vehicle_leaves
+    from rocketjax.core.params import pad_vehicle_leaves
     from rocketjax.reference import reference_vehicle_flight
     from rocketjax.scenario.loader import scenario_from_dict
     from rocketjax.solver.flight import fly_batch, status_name
@@ -337,11 +349,7 @@ def campaign_group(structure: dict, n: int, seed: int) -> list[dict]:
     if structure.get("nozzle"):
         cfg = cfg._replace(model=cfg.model._replace(pressure_thrust=True))
     assert all(s.solver._replace(model=cfg.model) == cfg for s in scen)
-    fields = [f for f in FlightParams._fields
-              if any(not np.array_equal(getattr(p, f), getattr(params[0], f), equal_nan=True)
-                     for p in params)]
-    batched = {f: np.stack([np.asarray(getattr(p, f), np.float64) for p in params])
-               for f in fields}
+    batched = batched_leaves(params)
     t0 = time.perf_counter()
     jx, est = fly_batch(params[0], batched, cfg, error_estimate=True)
     jax_s = time.perf_counter() - t0
