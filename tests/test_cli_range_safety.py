@@ -114,8 +114,12 @@ def test_iip_corridor_json(iip_run):
     cor = iip_run[0]["corridor"]
     assert cor["n_samples"] == IIP_SAMPLES and cor["seed"] == 5 and cor["sigma"] == 3.0
     assert len(cor["ellipses"]) == 5 and cor["envelope_parts"] >= 1
+    # the default check: with 60 powered steps the burnout cut's landings are estimated 2.8-3.1
+    # m off, so some of them miss the 3 m goal and are flagged (no impact point); none before
+    flagged = cor["check"]["n_inaccurate"]
+    assert cor["check"]["mode"] == "estimate" and 0 < flagged < IIP_SAMPLES
+    assert [e["n_impact"] for e in cor["ellipses"]] == [IIP_SAMPLES] * 4 + [IIP_SAMPLES - flagged]
     for e in cor["ellipses"]:
-        assert e["n_impact"] == IIP_SAMPLES
         w = np.linalg.eigvalsh(np.asarray(e["cov_en_km2"]))
         assert e["semi_major_km"] == pytest.approx(3.0 * math.sqrt(w[1]), rel=1e-9)
         assert e["semi_minor_km"] == pytest.approx(3.0 * math.sqrt(max(w[0], 0.0)), rel=1e-6,
@@ -173,7 +177,7 @@ def test_iip_corridor_resume_after_interrupt_is_identical(iip_run, files, tmp_pa
     out = tmp_path / "iip_resumed"
     argv = ["iip", files / "sc.toml", "--every-s", EVERY_S, "--samples", IIP_SAMPLES, "--seed", 5,
             "--chunk", 30, "--json", "--out", out]
-    interrupt_dispatch(3)
+    interrupt_dispatch(5)  # two dispatches per chunk: the flights, their check
     assert run_cli(argv)[0] == 130  # Ctrl-C
     done = sorted((out / "chunks").glob("chunk_*.npz"))
     assert 1 <= len(done) < -(-5 * IIP_SAMPLES // 30)

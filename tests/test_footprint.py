@@ -218,7 +218,7 @@ def test_samples_csv_columns_and_values(chunk_runs):
     text = (chunk_runs[7] / "samples.csv").read_text().splitlines()
     header = text[0].split(",")
     assert header == (["sample"] + list(CSV_INPUT_COLUMNS) + ["status"]
-                      + list(CSV_OUTPUT_COLUMNS))
+                      + list(CSV_OUTPUT_COLUMNS) + ["landing_error_indicator_m"])
     assert set(CSV_INPUT_COLUMNS) == set(NUMERIC_KEYS)
     assert len(text) == N + 1
     rows = read_samples_csv(chunk_runs[7] / "samples.csv")
@@ -227,6 +227,8 @@ def test_samples_csv_columns_and_values(chunk_runs):
     assert all(r["reference_area_m2"] == base.reference_area_m2 for r in rows)
     assert len({r["cd"] for r in rows}) == N  # dispersed
     assert all(r["status"] == "landed" for r in rows)
+    # every sample's half-step landing estimate (the default check), within the 3 m goal
+    assert all(0.0 < r["landing_error_indicator_m"] <= 3.0 for r in rows)
 
 
 def test_two_devices_identical_to_one(chunk_runs, small_toml, tmp_path):
@@ -529,14 +531,25 @@ def test_footprint_error_estimate_default_solver(tmp_path, capsys):
 def test_coarse_footprint_warns(tmp_path, capsys):
     coarse = tmp_path / "coarse.toml"  # 20 powered grid points, the cap loosened: 11 m off
     coarse.write_text("[solver]\npowered_steps = 20\ntime_scale_fraction = 2.0\n")
+    # the default check flies every sample again at half the steps: all 16 are flagged
     assert _run(["footprint", coarse, "--samples", 16, "--json"]) == 0
     captured = capsys.readouterr()
     doc = json.loads(captured.out)
+    assert doc["check"] == {"mode": "estimate", "n_inaccurate": 16}
+    assert doc["status_counts"]["inaccurate"] == 16 and doc["n_landed"] == 0
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rocketjax: warning: 16 of 16 samples flagged")
+    assert "time_scale_fraction" in lines[0]
+    assert doc["nominal"]["status"] == "inaccurate" and doc["nominal"]["landing_lat_deg"] is None
+    # without it the samples are reported landed, and the 8 re-flown samples' estimate warns
+    assert _run(["footprint", coarse, "--samples", 16, "--json", "--check", "off"]) == 0
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)
+    assert doc["check"] == {"mode": "off", "n_inaccurate": 0} and doc["n_landed"] == 16
     assert doc["landing_error_estimate_m"] > 3.0
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("rocketjax: warning:")
     assert "time_scale_fraction" in lines[0] and "3 m goal" in lines[0]
-    assert doc["nominal"]["status"] == "inaccurate" and doc["nominal"]["landing_lat_deg"] is None
 
 
 def test_memory_bounded_past_the_subsample(small_toml, tmp_path, monkeypatch):

@@ -20,6 +20,8 @@ pytestmark = pytest.mark.xdist_group("bodies_footprint")
 
 BODY_COLUMNS = ("status", "landing_lat_deg", "landing_lon_deg", "range_km", "flight_time_s",
                 "impact_speed_mps")
+# each body's landing error indicator, last (the check's estimate of every sample)
+INDICATORS = ("landing_error_indicator_m", "booster_landing_error_indicator_m")
 
 
 def test_output_fields_per_body(bodies_footprint):
@@ -29,20 +31,21 @@ def test_output_fields_per_body(bodies_footprint):
     fields = runner.output_fields(model)
     assert fields[:len(runner.OUTPUT_FIELDS)] == runner.OUTPUT_FIELDS
     assert fields[len(runner.OUTPUT_FIELDS):] == ("impact_speed_mps",) + tuple(
-        f"booster_{f}" for f in BODY_COLUMNS)
+        f"booster_{f}" for f in BODY_COLUMNS) + INDICATORS
     assert tuple(result.samples.outputs) == fields
     from rocketjax.scenario.loader import default_scenario
     seed = default_scenario().solver.model
-    assert runner.output_fields(seed) == runner.OUTPUT_FIELDS
+    assert runner.output_fields(seed) == runner.OUTPUT_FIELDS + INDICATORS[:1]
     # a [vehicle] with a rail (mode vehicle, no canopy): the outputs it had before bodies; with
     # a canopy the payload's impact speed too
     vehicle = seed._replace(vehicle="vehicle")
     assert body_names(vehicle) == ("payload",)
-    assert runner.output_fields(vehicle) == runner.OUTPUT_FIELDS
+    assert runner.output_fields(vehicle) == runner.OUTPUT_FIELDS + INDICATORS[:1]
     chute = vehicle._replace(parachutes=(("drogue", "payload", "apogee"),))
-    assert runner.output_fields(chute) == runner.OUTPUT_FIELDS + ("impact_speed_mps",)
+    assert runner.output_fields(chute) == runner.OUTPUT_FIELDS + ("impact_speed_mps",
+                                                                  INDICATORS[0])
     assert runner.output_fields(model, bodies=False) == runner.OUTPUT_FIELDS + (
-        "impact_speed_mps",)
+        "impact_speed_mps", INDICATORS[0])
 
 
 def test_body_outputs_equal_fly_batch(bodies_footprint):
@@ -118,7 +121,7 @@ def test_samples_csv_columns_per_body(bodies_footprint, tmp_path):
     write_samples_csv(tmp_path / "samples.csv", result.samples)
     with open(tmp_path / "samples.csv") as f:
         header = next(csv.reader(f))
-    tail = ["impact_speed_mps"] + [f"booster_{c}" for c in BODY_COLUMNS]
+    tail = ["impact_speed_mps"] + [f"booster_{c}" for c in BODY_COLUMNS] + list(INDICATORS)
     assert header[-len(tail):] == tail
     assert header.index("max_speed_mps") == len(header) - len(tail) - 1
     rows = read_samples_csv(tmp_path / "samples.csv")
@@ -306,7 +309,7 @@ def test_seed_footprint_unchanged_plus_payload_body(tmp_path):
                             source="seed-small")
     assert base.solver.model.vehicle == sc.solver.model.vehicle == "seed"
     res = monte_carlo(sc, 16, seed=1, progress=False)
-    assert tuple(res.samples.outputs) == runner.OUTPUT_FIELDS
+    assert tuple(res.samples.outputs) == runner.OUTPUT_FIELDS + INDICATORS[:1]
     assert [b["name"] for b in res.bodies] == ["payload"]
     for k in BODY_KEYS:
         if k != "percentiles":
@@ -316,7 +319,7 @@ def test_seed_footprint_unchanged_plus_payload_body(tmp_path):
     write_footprint_files(res, tmp_path)
     with open(tmp_path / "samples.csv") as f:
         header = tuple(next(csv.reader(f)))
-    assert header == csv_columns(res.samples.names)
+    assert header == csv_columns(res.samples.names) + INDICATORS[:1]
     g = json.loads((tmp_path / "footprint.geojson").read_text())
     assert all("body" not in f["properties"] for f in g["features"])
     zones = [_box("z", doc["mean_lat_deg"], doc["mean_lon_deg"], 0.5)]

@@ -56,7 +56,7 @@ def test_sweep_two_keys(small_toml, tmp_path, capsys):
     assert isinstance(doc["elapsed_s"], float)
     rows = read_samples_csv(out / "samples.csv")
     header = (out / "samples.csv").read_text().splitlines()[0].split(",")
-    assert header == list(CSV_COLUMNS)
+    assert header == list(CSV_COLUMNS) + ["landing_error_indicator_m"]
     assert [r["azimuth_deg"] for r in rows[:4]] == [0.0] * 3 + [90.0]
     assert [r["elevation_deg"] for r in rows[:3]] == [58.0, 60.0, 62.0]
     assert all(r["cd"] == 0.3 for r in rows)

@@ -33,6 +33,7 @@ from rocketjax.analysis import dispersion, footprint_stats
 from rocketjax.core.common import DEG, is_landed, to_east_north_km
 from rocketjax.core.inputs import with_inputs
 from rocketjax.core.params import host_params, input_leaf, input_value
+from rocketjax.core.status import INACCURATE
 from rocketjax.solver.flight import as_params, batch_axes, fly, fly_batch
 
 __all__ = ["RobustAimResult", "robust_aim", "wind_correction", "AIMED_KEYS"]
@@ -56,6 +57,7 @@ class RobustAimResult:
     mean_miss_m: float
     n_samples: int
     n_landed: int
+    n_flagged: int  # samples flagged inaccurate at the start, left out of every iteration
     iterations: int
     history: tuple  # mean miss at the start and after each accepted iteration [m]
     set_changes: int  # iterations at which the set of landing samples changed
@@ -150,15 +152,20 @@ def robust_aim(scenario, target_lat_deg: float, target_lon_deg: float, n_samples
         return np.asarray(r), np.asarray(jac), w > 0, float(mlat), float(mlon), lat, lon
 
     x = np.array([nominal.azimuth_deg, nominal.elevation_deg])
+    # The usable samples are fixed here, at the start: a sample the batch check flags
+    # (inaccurate at the nominal aim: fly_batch's half-step estimate) is left out of every
+    # iteration, so that no flag can make the objective jump between iterations.
+    rows = dict(zip(names[:-2], cols)) | {"azimuth_deg": x[0] + off[0],
+                                          "elevation_deg": x[1] + off[1]}
+    checked = jax.device_get(fly_batch(b, rows, cfg, extrema=False, bodies=False))
+    flagged = valid & (np.asarray(checked.status) == INACCURATE)
+    valid = valid & ~flagged
     t0 = time.perf_counter()
     ev = evaluate(x)
     compile_s = time.perf_counter() - t0
     # one forward batch of the same samples, for the cost ratio (its compilation excluded)
-    rows = dict(zip(names[:-2], cols)) | {"azimuth_deg": x[0] + off[0],
-                                          "elevation_deg": x[1] + off[1]}
-    jax.block_until_ready(fly_batch(b, rows, cfg, extrema=False))
     t0 = time.perf_counter()
-    jax.block_until_ready(fly_batch(b, rows, cfg, extrema=False))
+    jax.block_until_ready(fly_batch(b, rows, cfg, extrema=False, bodies=False, check="off"))
     forward_s = time.perf_counter() - t0
 
     t_iter = time.perf_counter()
@@ -209,7 +216,8 @@ def robust_aim(scenario, target_lat_deg: float, target_lon_deg: float, n_samples
     return RobustAimResult(
         status=status, azimuth_deg=float(x[0]) % 360.0, elevation_deg=float(x[1]),
         mean_lat_deg=mlat, mean_lon_deg=mlon, mean_miss_m=miss, n_samples=int(n_samples),
-        n_landed=int(landed.sum()), iterations=it, history=tuple(history), set_changes=changes,
+        n_landed=int(landed.sum()), n_flagged=int(flagged.sum()),
+        iterations=it, history=tuple(history), set_changes=changes,
         ellipses=ells, cov_en_km2=cov.tolist(), nominal=nominal, elapsed_s=elapsed,
         forward_batch_s=forward_s, compile_s=compile_s)
 

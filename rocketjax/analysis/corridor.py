@@ -31,6 +31,7 @@ from rocketjax.analysis.footprint_stats import ellipse_axes, ellipse_ring, mean_
 from rocketjax.analysis.runner import RunStats, run_batches, sample_names
 from rocketjax.core.common import has_impact_point
 from rocketjax.core.params import host_params
+from rocketjax.core.status import INACCURATE
 from rocketjax.solver.flight import fly_batch
 
 __all__ = ["IIPTrace", "cut_times", "stage_cut_times", "stage_burnouts_s", "iip_trace",
@@ -149,17 +150,19 @@ class IIPCorridor:
     envelope: list
     drag: bool
     n_resumed: int = 0  # flights (sample x cut time) loaded from a resumed run's chunks
+    check: dict | None = None  # how the flights were checked: mode, n_inaccurate (flights)
 
 
 def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float = 1.0,
                  drag: bool = False, chunk: int | None = None, devices=None,
-                 store=None, guard=None) -> IIPCorridor:
+                 store=None, guard=None, check=None) -> IIPCorridor:
     """The IIP corridor of ``n_samples`` Monte Carlo samples (the same draws as ``footprint``
     with that seed) at the nominal's cut times; see the module docstring. The flights are the
     (sample, cut time) pairs, sample-major, in chunks of ``chunk`` (default at most 8,192);
     ``store`` (``runner.ChunkStore``): finished chunks are saved there, and loaded instead of
     flown when present (a resumed run; the results do not depend on it); ``guard``: as
-    ``runner.run_batches``'s (a check of the projected time)."""
+    ``runner.run_batches``'s (a check of the projected time); ``check``: how every flight is
+    checked (``runner.run_batches``'s)."""
     from shapely.geometry import Polygon
     from shapely.ops import unary_union
 
@@ -194,10 +197,13 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
     stats = RunStats()
     chunks = run_batches(base, names, values_fn, n, chunk or min(n, 8192), _cfg(scenario, drag),
                          devices=devices, store=store, stats=stats, guard=guard,
-                         bodies=False)  # the IIPs are the payload's: no spent stage flown
+                         bodies=False,  # the IIPs are the payload's: no spent stage flown
+                         check=check)
     lat = np.full(n, np.nan)
     lon = np.full(n, np.nan)
+    n_inaccurate = 0
     for ch in chunks:
+        n_inaccurate += int(np.sum(ch.outputs["status"] == INACCURATE))
         sl = slice(ch.start, ch.start + ch.count)
         ok = has_impact_point(ch.outputs["status"])
         lat[sl] = np.where(ok, ch.outputs["landing_lat_deg"], np.nan)
@@ -234,7 +240,7 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
             x, y = g.exterior.coords.xy
             envelope.append((np.asarray(y), (np.asarray(x) + 180.0) % 360.0 - 180.0))
     return IIPCorridor(t, int(n_samples), int(seed), n_imp, mlat, mlon, cov, ells, envelope,
-                       drag, stats.n_loaded)
+                       drag, stats.n_loaded, {"mode": stats.check, "n_inaccurate": n_inaccurate})
 
 
 def _unwrapped(lon_deg, lon0_deg, lat_deg):

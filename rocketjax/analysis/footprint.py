@@ -48,11 +48,11 @@ from rocketjax.analysis.runner import (
     run_samples,
     sample_names,
 )
-from rocketjax.core.common import has_impact_point, is_landed, surface_distance_km
+from rocketjax.core.common import is_landed
 from rocketjax.core.params import body_names
+from rocketjax.solver import checks
+from rocketjax.solver.checks import ACCURACY_GOALS
 from rocketjax.solver.dispatch import run_block_size
-from rocketjax.solver.flight import ACCURACY_GOALS, RICHARDSON_RK4
-from rocketjax.solver.integrator import IMPACT_POWERED, INACCURATE, LANDED, NO_IMPACT
 
 __all__ = ["METHODS", "ESTIMATE_SAMPLES", "BODY_KEYS", "MonteCarloResult", "monte_carlo",
            "run_estimate", "body_outputs", "footprint_bodies"]
@@ -185,32 +185,21 @@ class MonteCarloResult:
         if self.bodies is not None:
             doc["bodies"] = self.bodies
         st = self.run
+        if self.samples is not None:
+            doc["check"] = {"mode": st.check,
+                            "n_inaccurate": int(doc.get("status_counts", {}).get("inaccurate", 0))}
         doc.update(n_devices=st.n_devices, chunk=st.chunk or None, compile_s=st.compile_s,
                    flights_per_s=st.flights_per_s, n_flown=st.n_flown, n_resumed=st.n_loaded)
         return doc
 
 
 def _estimate(full: dict, half: dict) -> dict:
-    """``flight.error_estimate`` and ``flight.judged_status`` on runner outputs, in NumPy (no
-    JAX dispatch on the host for a handful of flights): ``full`` and ``half`` map the output
-    names to (m,) arrays of the same flights at full and half steps. Returns ``landing_m``,
-    ``flight_time_s``, ``apogee_m`` and the judged ``status`` (INACCURATE where a trusted outcome
-    misses ``flight.ACCURACY_GOALS`` or the half-step flight ends otherwise)."""
-    k = RICHARDSON_RK4
-    fs, hs = np.asarray(full["status"]), np.asarray(half["status"])
-    impact = has_impact_point(fs) & (fs == hs)
-    with np.errstate(invalid="ignore"):
-        dist_m = 1e3 * surface_distance_km(full["landing_lat_deg"], full["landing_lon_deg"],
-                                           half["landing_lat_deg"], half["landing_lon_deg"])
-        est = {"landing_m": np.where(impact, k * dist_m, np.nan),
-               "flight_time_s": k * np.abs(full["flight_time_s"] - half["flight_time_s"]),
-               "apogee_m": k * 1e3 * np.abs(full["apogee_km"] - half["apogee_km"])}
-        g = ACCURACY_GOALS
-        miss = ((est["landing_m"] > g["landing_m"]) | (est["flight_time_s"] > g["flight_time_s"])
-                | (est["apogee_m"] > g["apogee_m"]) | (hs != fs))
-    trusted = (fs == LANDED) | (fs == IMPACT_POWERED) | (fs == NO_IMPACT)
-    est["status"] = np.where(trusted & miss, INACCURATE, fs).astype(np.int32)
-    return est
+    """The payload's half-step estimate (``checks.judge``) on runner outputs ``full`` and
+    ``half`` (the same flights at full and half steps): ``landing_m``, ``flight_time_s``,
+    ``apogee_m`` and the judged ``status``."""
+    est, status = checks.judge(full, half)
+    return {"landing_m": est["landing_m"], "flight_time_s": est["flight_time_s"],
+            "apogee_m": est["apogee_m"], "status": status["payload"]}
 
 
 # What a run holds, for run_estimate: an upper bound of the peak resident memory, fitted above
@@ -251,20 +240,10 @@ def run_estimate(n_samples: int, n_dispersed: int, store: bool, n_spent: int = 0
 
 
 def _body_estimate(full: dict, half: dict, body: str) -> dict:
-    """A spent stage's landing estimate and judged status (as ``flight.fly_with_estimate``
-    judges each body: by its own landing estimate) from runner outputs at full and half steps."""
-    fs = np.asarray(full[body_field(body, "status")])
-    hs = np.asarray(half[body_field(body, "status")])
-    impact = has_impact_point(fs) & (fs == hs)
-    with np.errstate(invalid="ignore"):
-        d = 1e3 * surface_distance_km(
-            full[body_field(body, "landing_lat_deg")], full[body_field(body, "landing_lon_deg")],
-            half[body_field(body, "landing_lat_deg")], half[body_field(body, "landing_lon_deg")])
-        land = np.where(impact, RICHARDSON_RK4 * d, np.nan)
-        miss = (land > ACCURACY_GOALS["landing_m"]) | (hs != fs)
-    trusted = (fs == LANDED) | (fs == IMPACT_POWERED) | (fs == NO_IMPACT)
-    return {"landing_m": land,
-            "status": np.where(trusted & miss, INACCURATE, fs).astype(np.int32)}
+    """A spent stage's landing estimate and judged status (``checks.judge``: by its own landing
+    estimate) from runner outputs at full and half steps."""
+    est, status = checks.judge(full, half, (body,))
+    return {"landing_m": est[body_field(body, "landing_m")], "status": status[body]}
 
 
 def _largest(land) -> float | None:
@@ -419,7 +398,7 @@ def footprint_bodies(scenario, mc: dict, samples, nominal: dict, estimate, spent
 def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "mc", *,
                 chunk: int | None = None, store: ChunkStore | None = None,
                 progress: bool | None = None, devices=None, remote=None,
-                guard=None) -> MonteCarloResult:
+                guard=None, check=None) -> MonteCarloResult:
     """The landing footprint of ``scenario`` under its ``[dispersion]``.
 
     Args:
@@ -437,6 +416,8 @@ def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "
       remote: chunks flown by other processes (``runner.run_batches``'s ``remote``; the
         command line's multi-process runs, ``rocketjax.cli.distributed``).
       guard: ``runner.run_batches``'s ``guard`` (a check of the projected time).
+      check: how every sample is checked (``runner.run_batches``'s ``check``: ``"estimate"``,
+        the default, ``"indicator"`` or ``"off"``).
     Returns:
       :class:`MonteCarloResult`.
     Raises:
@@ -458,7 +439,8 @@ def monte_carlo(scenario, n_samples: int = 10000, seed: int = 0, method: str = "
     if method in ("mc", "both"):
         chunk = max(1, min(default_chunk(n, devices) if chunk is None else int(chunk), n))
         chunks = run_samples(scenario, n, seed, chunk, cfg=cfg, store=store, progress=progress,
-                             stats=stats, devices=devices, remote=remote, guard=guard)
+                             stats=stats, devices=devices, remote=remote, guard=guard,
+                             check=check)
         samples = collect_samples(chunks, n, scenario.params(), sample_names(scenario.dispersion),
                                   chunk, store=store, earth=cfg.model.earth)
         mc = mc_statistics(samples.outputs, beyond=samples.beyond, earth=cfg.model.earth)

@@ -313,7 +313,8 @@ def _allocation(weights, n):
 
 
 def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int = 0,
-                          chunk: int | None = None, devices=None, cfg=None, progress=False):
+                          chunk: int | None = None, devices=None, cfg=None, progress=False,
+                          check=None):
     """The probability that a flight of ``scenario`` lands in ``zone`` (module docstring).
 
     Args:
@@ -322,6 +323,9 @@ def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int 
       n: importance samples (flights), at least the number of members.
       seed: the run's seed; ``zone_index``: folded into the key (each zone its own draws).
       chunk: flights per chunk (the results do not depend on it).
+      check: how every flight is checked (``runner.run_batches``'s ``check``): a flight it
+        flags ``inaccurate`` counts as a weighted unknown (outside the zone for the low bound,
+        inside for the high one), like every untrustworthy flight.
     Returns:
       :class:`RareResult`, or None when the zone holds the landing of u = 0 (plain Monte Carlo).
     """
@@ -442,7 +446,8 @@ def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int 
     ins = {k: [] for k in names}
     stats = RunStats()
     for ch in run_batches(base, names, values_fn, n, chunk, cfg, progress=progress,
-                          devices=devices, stats=stats, bodies=False):  # the payload's zone
+                          devices=devices, stats=stats, bodies=False,  # the payload's zone
+                          check=check):
         for k in outs:
             outs[k].append(ch.outputs[k])
         for k in names:

@@ -35,6 +35,8 @@ from rocketjax.core.params import (
     host_params,
     input_value,
 )
+from rocketjax.core.status import INACCURATE
+from rocketjax.solver import checks
 from rocketjax.solver.dispatch import (
     LANE_QUANTUM,
     LANES_PER_DEVICE,
@@ -101,7 +103,22 @@ def output_fields(model, bodies: bool = True) -> tuple:
     spent stages (``params.body_names`` past the payload) or canopies also the payload's
     ``impact_speed_mps``; and (``bodies``) each spent stage's ``BODY_FIELDS`` as
     ``<body>_<field>``, in ``body_names`` order. A model without either (the seed's, or a
-    ``[vehicle]`` with a rail, guidance or ground height) has the outputs it had before bodies."""
+    ``[vehicle]`` with a rail, guidance or ground height) has the outputs it had before bodies.
+    Last, each body's landing error indicator (``checks.indicator_field``: the payload's
+    ``landing_error_indicator_m``, then ``<body>_landing_error_indicator_m``; NaN where a run
+    was not checked, see :func:`run_batches`)."""
+    return _flown_fields(model, bodies) + tuple(
+        checks.indicator_field(b) for b in _bodies_flown(model, bodies))
+
+
+def _bodies_flown(model, bodies: bool = True) -> tuple:
+    """The bodies whose outputs a run carries: the payload, and (``bodies``) each spent stage."""
+    names = body_names(model)
+    return ("payload",) + (tuple(names[1:]) if bodies else ())
+
+
+def _flown_fields(model, bodies: bool = True) -> tuple:
+    """The outputs of the batch function: ``output_fields`` less the error indicators."""
     names = body_names(model)
     speed = len(names) > 1 or bool(getattr(model, "parachutes", ()))
     out = OUTPUT_FIELDS + (("impact_speed_mps",) if speed else ())
@@ -138,6 +155,9 @@ class RunStats:
     n_chunks: int = 0
     chunk: int = 0
     batch: int = 0  # compiled batch size (chunk rounded to the device count)
+    check: str = "off"  # how the flights were checked (run_batches' ``check``)
+    n_rechecked: int = 0  # flights flown again at half the steps by the check
+    n_flagged: int = 0  # ... and judged inaccurate by it (not by the integrator itself)
     n_devices: int = 1
 
     @property
@@ -171,7 +191,7 @@ def _kernel(base, vals, names, cfg, bodies=True):
 
     s = jax.vmap(one, in_axes=(batch_axes(fields), 0))(p, scale)
     out = tuple(getattr(s, f) for f in OUTPUT_FIELDS)
-    if "impact_speed_mps" in output_fields(cfg.model, bodies):  # the payload's
+    if "impact_speed_mps" in _flown_fields(cfg.model, bodies):  # the payload's
         out += (s.bodies[0].impact_speed_mps,)
     if bodies:  # every spent stage's BODY_FIELDS
         out += tuple(getattr(b, f) for b in s.bodies[1:] for f in BODY_FIELDS)
@@ -386,7 +406,7 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
                 devices=None, pad_to: int | None = None,
                 step_scales=None, indices=None, remote=None,
                 guard: Callable[[int, float], None] | None = None,
-                bodies: bool = True) -> Iterator[Chunk]:
+                bodies: bool = True, check: bool | None = None) -> Iterator[Chunk]:
     """Fly ``n`` flights in chunks of ``chunk``, yielding each finished :class:`Chunk` in order.
 
     Args:
@@ -412,10 +432,17 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
         ``cli.distributed``), used as it is (and saved to the store), or None to fly it here.
       bodies: False flies the payload only (no spent stage: their outputs left out), e.g. to
         measure what the spent stages cost.
-      guard: ``(flights left, flights per second) -> None``, called after every chunk flown
-        here from the second one on (the first carries the compilation; chunks loaded from the
-        store are not in the rate); it raises to stop the run, e.g. one projected too long.
-
+      check: how every flight is checked (``checks.RUN_CHECKS``; default ``"estimate"``, or
+        ``"off"`` when ``step_scales`` is given), through the same compiled function:
+        ``"estimate"`` flies it again at half the steps and judges it by that error estimate
+        (``checks.judge``: its status, each body's, ``inaccurate`` where a goal is missed; about
+        3 times the cost of the run alone); ``"indicator"`` flies it again at
+        ``checks.COARSE_STEP_SCALE`` times the steps (about 1.5 times), and only the flights
+        that screen picks (``checks.screen``) at half the steps, judged so (in blocks of
+        ``LANE_QUANTUM`` rows per device: one more compilation when any is picked); ``"off"``:
+        the integrator's own statuses. The landing error indicator of each body
+        (``landing_error_indicator_m``, ``<body>_landing_error_indicator_m``) is the estimate
+        that judged it: the half-step one, else the coarse indicator; NaN with ``"off"``.
     The outputs are ``output_fields(cfg.model)`` (each spent stage's too). Samples without a
     ground impact point (``common.has_impact_point``: status no_impact, nonfinite or step_limit)
     get NaN landing latitude, longitude and range, and so does each spent stage without one (by
@@ -445,8 +472,13 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
     base = FlightParams(*(np.asarray(v, np.float64) for v in base))
     base_vals = {k: input_value(base, k, cfg.model) for k in names}
     fields = output_fields(cfg.model, bodies)
+    flown_fields = _flown_fields(cfg.model, bodies)
+    checked_bodies = _bodies_flown(cfg.model, bodies)
+    check = checks.run_check(check, step_scales is None)
+    stats.check = check
     with_bodies = bodies
     bodies = body_names(cfg.model) if bodies else ()
+    refly = None  # the half-step flights' block function, compiled when first needed
 
     t_loop = time.perf_counter()
     compile_s = 0.0
@@ -476,8 +508,51 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
             if fresh:
                 compile_s += fl.compile_s
                 stats.compile_s += fl.compile_s
-        pending = fl.dispatch(base, flown, fill=tuple(base_vals[k] for k in names) + (1.0,))
-        return (i, s, c, inputs, valid, pending)
+        fill = tuple(base_vals[k] for k in names)
+        pending = fl.dispatch(base, flown, fill=fill + (1.0,))
+        other = None
+        if check != "off":
+            sc = checks.HALF_STEP_SCALE if check == "estimate" else checks.COARSE_STEP_SCALE
+            other = fl.dispatch(base, flown[:-1] + (flown[-1] * sc,), fill=fill + (sc,))
+        return (i, s, c, inputs, valid, (flown, pending, other))
+
+    def checked(res, flown, other):
+        """``res`` with the check's indicators and judged statuses (``check`` above)."""
+        nonlocal refly, compile_s
+        other = dict(zip(flown_fields, BlockedBatch.fetch(other)))
+        out = dict(res)
+        if check == "estimate":
+            est, judged = checks.judge(res, other, checked_bodies)
+            for b in checked_bodies:
+                out[body_field(b, "status")] = judged[b]
+                out[checks.indicator_field(b)] = est[body_field(b, "landing_m")]
+            stats.n_rechecked += len(judged["payload"])
+            stats.n_flagged += int(np.sum((judged["payload"] == INACCURATE)
+                                          & (res["status"] != INACCURATE)))
+            return out
+        ind, again = checks.screen(res, other, checked_bodies)
+        for b in checked_bodies:
+            out[checks.indicator_field(b)] = ind[body_field(b, "landing_m")]
+        idx = np.flatnonzero(again)
+        if not idx.size:
+            return out
+        if refly is None:
+            refly, fresh = flyer(names, cfg, LANE_QUANTUM * nd, devices, base, with_bodies)
+            if fresh:
+                compile_s += refly.compile_s
+                stats.compile_s += refly.compile_s
+        rows = tuple(col[idx] for col in flown[:-1]) + (flown[-1][idx] * checks.HALF_STEP_SCALE,)
+        half = dict(zip(flown_fields, refly(base, rows)))
+        est, judged = checks.judge({k: v[idx] for k, v in res.items()}, half, checked_bodies)
+        for b in checked_bodies:
+            st = out[body_field(b, "status")] = out[body_field(b, "status")].copy()
+            st[idx] = judged[b]
+            col = out[checks.indicator_field(b)] = out[checks.indicator_field(b)].copy()
+            col[idx] = est[body_field(b, "landing_m")]
+        stats.n_rechecked += idx.size
+        stats.n_flagged += int(np.sum((judged["payload"] == INACCURATE)
+                                      & (res["status"][idx] != INACCURATE)))
+        return out
 
     def finish_chunk(item):
         if isinstance(item, Chunk):
@@ -488,8 +563,12 @@ def run_batches(base: FlightParams, names: tuple, values_fn: Callable[[int, int]
                     store.save(item)
                 stats.n_remote += item.count
             return item
-        i, s, c, inputs, valid, pending = item
-        res = dict(zip(fields, (np.asarray(v) for v in BlockedBatch.fetch(pending))))
+        i, s, c, inputs, valid, (flown, pending, other) = item
+        res = dict(zip(flown_fields, (np.asarray(v) for v in BlockedBatch.fetch(pending))))
+        if other is not None:
+            res = checked(res, flown, other)
+        else:
+            res.update({checks.indicator_field(b): np.full(c, np.nan) for b in checked_bodies})
         for b in bodies or ("payload",):
             gone = ~has_impact_point(res[body_field(b, "status")])
             if gone.any():  # no landing point: the state at the horizon is not one
@@ -550,15 +629,16 @@ def sample_names(spec) -> tuple:
 def run_samples(scenario, n: int, seed: int, chunk: int | None = None, *,
                 cfg: SolverConfig | None = None, store: ChunkStore | None = None,
                 progress: bool | None = None, stats: RunStats | None = None,
-                devices=None, indices=None, remote=None, guard=None) -> Iterator[Chunk]:
+                devices=None, indices=None, remote=None, guard=None,
+                check=None) -> Iterator[Chunk]:
     """Monte Carlo flights of ``scenario`` under its dispersion, chunk by chunk (see module doc).
 
     Args:
       scenario: a ``Scenario``.
       n: number of samples; ``seed``: the run's seed; ``chunk``: flights per chunk (None: auto).
       cfg: solver settings (default ``scenario.solver``).
-      indices, remote, guard: as :func:`run_batches` (a share of the chunks; chunks flown
-        elsewhere; a check of the projected time).
+      indices, remote, guard, check: as :func:`run_batches` (a share of the chunks; chunks
+        flown elsewhere; a check of the projected time; how every flight is checked).
     Yields:
       :class:`Chunk` with ``inputs`` the values flown of every dispersed key.
     """
@@ -581,7 +661,8 @@ def run_samples(scenario, n: int, seed: int, chunk: int | None = None, *,
         def values_fn(s, c):
             return {"cd": np.full(c, float(base.cd))}
     return run_batches(base, names, values_fn, n, chunk, cfg, store=store, progress=progress,
-                       stats=stats, devices=devices, indices=indices, remote=remote, guard=guard)
+                       stats=stats, devices=devices, indices=indices, remote=remote, guard=guard,
+                       check=check)
 
 
 def fly_rows(base: FlightParams, rows: dict, cfg: SolverConfig, chunk: int = 1024,

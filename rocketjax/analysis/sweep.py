@@ -88,6 +88,8 @@ class SweepResult:
             "compile_s": self.run.compile_s,
             "flights_per_s": self.run.flights_per_s,
             "n_devices": self.run.n_devices,
+            "check": {"mode": self.run.check,
+                      "n_inaccurate": int(self.counts.get("inaccurate", 0))},
         }
         out = self.samples.outputs
         landed = is_landed(out["status"])
@@ -98,7 +100,7 @@ class SweepResult:
 
 
 def grid_sweep(scenario, grids, *, chunk: int | None = None, progress: bool | None = None,
-               devices=None) -> SweepResult:
+               devices=None, check=None) -> SweepResult:
     """Fly every combination of one or two grids of numeric inputs.
 
     Args:
@@ -108,6 +110,8 @@ def grid_sweep(scenario, grids, *, chunk: int | None = None, progress: bool | No
       chunk: flights per chunk (default ``runner.default_chunk``); it does not change results.
       progress: a progress bar on stderr (None: when stderr is a terminal).
       devices: default ``jax.devices()``.
+      check: how every flight is checked (``runner.run_batches``'s ``check``: ``"estimate"``,
+        the default, ``"indicator"`` or ``"off"``).
     Returns:
       :class:`SweepResult`.
     Raises:
@@ -132,7 +136,7 @@ def grid_sweep(scenario, grids, *, chunk: int | None = None, progress: bool | No
     stats = RunStats()
     chunks = run_batches(base, names, lambda s, c: {k: v[s:s + c] for k, v in values.items()},
                          n, chunk, scenario.solver, progress=progress, stats=stats,
-                         devices=devices)
+                         devices=devices, check=check)
     samples = collect_samples(chunks, n, base, names, chunk, max_kept=n)  # the grid is in memory
     return SweepResult(scenario, grids, values, samples, status_counts(samples.outputs["status"]),
                        stats)

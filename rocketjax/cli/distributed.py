@@ -475,10 +475,11 @@ def _deal(n_chunks: int, done, num_processes: int) -> dict:
     return {i: k % num_processes for k, i in enumerate(todo)}
 
 
-def _plan_of(scenario, n, seed, chunk, method, done) -> dict:
+def _plan_of(scenario, n, seed, chunk, method, done, check="estimate") -> dict:
     from rocketjax.scenario.loader import scenario_hash
 
     return {"n_samples": int(n), "seed": int(seed), "chunk": int(chunk), "method": method,
+            "check": check,
             "scenario_sha256": scenario_hash(scenario), "done": sorted(int(i) for i in done)}
 
 
@@ -487,7 +488,8 @@ class Coordinator:
     ``remote`` of ``runner.run_batches``), stops the run with one line when a process stops."""
 
     def __init__(self, cl: Cluster, link: _Link, scenario, n: int, seed: int, chunk: int,
-                 method: str, names, store: ChunkStore | None, out: Path | None):
+                 method: str, names, store: ChunkStore | None, out: Path | None,
+                 check: str = "estimate"):
         self.cl, self.link, self.store, self.out = cl, link, store, out
         self.names = tuple(names)
         self.n, self.chunk = int(n), int(chunk)
@@ -498,7 +500,7 @@ class Coordinator:
         self.owner = _deal(n_chunks, done, cl.num_processes)
         self.taken = set()
         self.beats = {}  # process -> (its last heartbeat, when it changed here)
-        link.put("plan", json.dumps(_plan_of(scenario, n, seed, chunk, method, done)))
+        link.put("plan", json.dumps(_plan_of(scenario, n, seed, chunk, method, done, check)))
 
     def __call__(self, index: int, start: int, count: int) -> Chunk | None:
         """Chunk ``index`` from the process that flew it (None: this process flies it)."""
@@ -570,8 +572,10 @@ def run_worker(scenario, args, cl: Cluster, link: _Link) -> CommandResult:
             raise RunFailed(f"{cl.name()}: {reason.decode(errors='replace')}")
 
     plan = json.loads(link.wait("plan", check))
-    mine = _plan_of(scenario, args.samples, args.seed, plan["chunk"], args.method, plan["done"])
-    for key, opt in (("n_samples", "--samples"), ("seed", "--seed"), ("method", "--method")):
+    mine = _plan_of(scenario, args.samples, args.seed, plan["chunk"], args.method, plan["done"],
+                    getattr(args, "check", "estimate"))
+    for key, opt in (("n_samples", "--samples"), ("seed", "--seed"), ("method", "--method"),
+                     ("check", "--check")):
         if mine[key] != plan[key]:
             msg = f"{cl.name()}: {opt} {mine[key]} differs from process 0's ({opt} {plan[key]})"
             link.put(f"error/{cl.process_id}", msg)
@@ -599,6 +603,7 @@ def run_worker(scenario, args, cl: Cluster, link: _Link) -> CommandResult:
     beat = threading.Thread(target=heartbeat, daemon=True)
     beat.start()
     chunks = run_samples(scenario, n, int(plan["seed"]), chunk, store=None, progress=False,
+                         check=plan.get("check", "estimate"),
                          stats=stats, devices=devices, indices=share)
     try:
         for k, ch in enumerate(chunks):

@@ -21,7 +21,15 @@ from rocketjax.analysis.runner import default_chunk, sample_names
 from rocketjax.cli import distributed, risk, runstore
 from rocketjax.cli.latlon import latlon_text
 from rocketjax.cli.runstore import prepare_run_store
-from rocketjax.cli.shell import CommandResult, UsageError, open_probability, positive_int
+from rocketjax.cli.shell import (
+    CommandResult,
+    UsageError,
+    add_check_argument,
+    check_lines,
+    check_warnings,
+    open_probability,
+    positive_int,
+)
 from rocketjax.io import products
 from rocketjax.io.jsonfile import write_json
 from rocketjax.io.products import write_footprint_files
@@ -57,6 +65,7 @@ def add_arguments(p) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run in --out DIR with the same arguments "
                         "(finished chunks are loaded, the rest flown)")
+    add_check_argument(p)
     runstore.add_arguments(p)
     add_range_safety_arguments(p)
     risk.add_arguments(p)  # --population, --rare (cli.risk)
@@ -202,7 +211,8 @@ def _prepare_store(out: Path, scenario, n, seed, chunk_arg, resume, devices, arg
                              default_chunk(n, devices), command="footprint",
                              outputs=("samples.csv", "summary.json"),
                              overwrite=bool(getattr(args, "overwrite", False)),
-                             arguments=runstore.run_arguments(args), files=files)
+                             arguments=runstore.run_arguments(args), files=files,
+                             extra={"check": (getattr(args, "check", "estimate"), "--check")})
 
 
 _PERCENTILE_ROWS = (("apogee_km", "km", 1.0, "{:12.3f}"), ("max_q_pa", "kPa", 1e-3, "{:12.3f}"),
@@ -304,6 +314,7 @@ def _text_report(doc) -> str:
             L.append(f"  error estimate (the first {n_est} landed samples at half the steps): "
                      f"largest landing {est['landing_error_estimate_m']:.3g} m "
                      f"(goal {est['goal_landing_m']:g} m)")
+    L += check_lines(doc.get("check"), "samples")
     L += zone_lines(doc)
     if doc.get("map_points_left_out"):
         L.append(f"  footprint.kml/.geojson: the {doc['n_samples']:,} sample points are left out "
@@ -489,10 +500,11 @@ def run(scenario, args) -> CommandResult:
     if cluster is not None:  # process 0 of several: the others fly their share of the chunks
         chunk = max(1, min(chunk or default_chunk(n, devices), n))
         remote = distributed.Coordinator(cluster, link, scenario, n, seed, chunk, method,
-                                         sample_names(scenario.dispersion), store, out)
+                                         sample_names(scenario.dispersion), store, out,
+                                         getattr(args, "check", "estimate"))
     result = monte_carlo(scenario, n, seed, method, chunk=chunk, store=store,
                          progress=getattr(args, "progress", None), devices=devices, remote=remote,
-                         guard=guard)
+                         guard=guard, check=getattr(args, "check", None))
     doc_extra = {}
     if remote is not None:
         remote.finish()
@@ -527,5 +539,7 @@ def run(scenario, args) -> CommandResult:
         text = head + "".join(f"{line}\n" for line in risk.text_lines(doc)) + sep + tail
     return CommandResult(json=doc, text=text, exit_code=0,
                          files=[str(out / f) for f in files] if out is not None else [],
-                         warnings=estimate_warnings(doc) + containment_warnings(doc)
+                         warnings=estimate_warnings(doc) + check_warnings(
+                             doc.get("check"), int(doc.get("n_samples") or 0), "samples")
+                         + containment_warnings(doc)
                          + risk_warnings)

@@ -21,7 +21,15 @@ import numpy as np
 from rocketjax.analysis.corridor import CORRIDOR_SIGMA, iip_corridor, iip_trace, stage_burnouts_s
 from rocketjax.cli import runstore
 from rocketjax.cli.latlon import lat_text, lon_text
-from rocketjax.cli.shell import CommandResult, UsageError, positive_float, positive_int
+from rocketjax.cli.shell import (
+    CommandResult,
+    UsageError,
+    add_check_argument,
+    check_lines,
+    check_warnings,
+    positive_float,
+    positive_int,
+)
 from rocketjax.core.common import DEG
 from rocketjax.io.jsonfile import write_json
 from rocketjax.io.products import write_iip_files
@@ -58,6 +66,7 @@ def add_arguments(p) -> None:
     p.add_argument("--chunk", metavar="C", type=positive_int("--chunk"), default=None,
                    help="flights (sample x cut time) per batch of the corridor, the unit of "
                         "--resume; the results do not depend on it (default: at most 8,192)")
+    add_check_argument(p)
     p.add_argument("--resume", action="store_true",
                    help="with --samples and --out DIR: continue an interrupted corridor run in "
                         "DIR with the same arguments (finished chunks are loaded, the rest "
@@ -100,7 +109,7 @@ def corridor_dict(cor) -> dict:
                      "semi_minor_km": e["semi_minor_km"] if e else None,
                      "orientation_deg": e["orientation_deg"] if e else None})
     return {"n_samples": cor.n_samples, "seed": cor.seed, "n_resumed": cor.n_resumed,
-            "sigma": CORRIDOR_SIGMA,
+            "check": cor.check, "sigma": CORRIDOR_SIGMA,
             "probability": 1.0 - math.exp(-0.5 * CORRIDOR_SIGMA ** 2),
             "envelope_parts": len(cor.envelope), "ellipses": rows}
 
@@ -142,6 +151,7 @@ def _text_report(doc) -> str:
         L.append(f"  corridor: {cor['n_samples']:,} Monte Carlo samples (seed {cor['seed']}), "
                  f"{cor['sigma']:g}-sigma ellipses ({100 * cor['probability']:.1f} %) of the IIP "
                  f"at each cut time; their envelope has {cor['envelope_parts']} part(s)")
+        L += check_lines(cor.get("check"), "corridor flights")
         if cor.get("n_resumed"):
             L.append(f"  resumed: {cor['n_resumed']:,} flights (sample x cut time) loaded from "
                      "the run's finished chunks")
@@ -227,7 +237,9 @@ def run(scenario, args) -> CommandResult:
             store, chunk, record = runstore.prepare_run_store(
                 out, scenario, n, seed, args.chunk, resume, min(rows, 8192), command="iip",
                 outputs=("iip.json",), extra={"every_s": (every_s, "--every-s"),
-                                              "drag": (drag, "--drag")}, rows=rows,
+                                              "drag": (drag, "--drag"),
+                                              "check": (getattr(args, "check", "estimate"),
+                                                        "--check")}, rows=rows,
                 overwrite=bool(getattr(args, "overwrite", False)),
                 arguments=runstore.run_arguments(args))
             if resume:
@@ -236,7 +248,7 @@ def run(scenario, args) -> CommandResult:
                       file=sys.stderr, flush=True)
         guard = runstore.long_run_guard(n, "flights", out, bool(getattr(args, "yes", False)))
         cor = iip_corridor(scenario, n, seed, every_s, drag, chunk=chunk, store=store,
-                           guard=guard)
+                           guard=guard, check=getattr(args, "check", None))
         doc["corridor"] = corridor_dict(cor)
         if record is not None:
             record["complete"] = True
@@ -249,5 +261,9 @@ def run(scenario, args) -> CommandResult:
     doc["elapsed_s"] = time.perf_counter() - t_start
     if out is not None:
         write_json(out / "iip.json", doc)
+    cor_doc = doc.get("corridor") or {}
+    n_flights = int(cor_doc.get("n_samples") or 0) * len(points)
     return CommandResult(json=doc, text=_text_report(doc), exit_code=0,
-                         files=[str(out / f) for f in files] if out is not None else [])
+                         files=[str(out / f) for f in files] if out is not None else [],
+                         warnings=check_warnings(cor_doc.get("check"), n_flights,
+                                                 "corridor flights (sample x cut time)"))

@@ -198,7 +198,8 @@ def finish(run: RiskRun | None, result, doc, zones, out, *, seed, chunk, devices
                                       "ci95_high")}
             try:
                 rr = rare_zone_probability(result.scenario, z, run.rare_samples, seed,
-                                           zone_index=i, chunk=chunk, devices=devices)
+                                           zone_index=i, chunk=chunk, devices=devices,
+                                           check=result.run.check)
             except ValueError as e:
                 raise UsageError(f"--rare: zone {z.name!r}: {e}") from None
             if rr is None:  # the zone holds the nominal landing: plain Monte Carlo

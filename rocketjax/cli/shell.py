@@ -161,3 +161,38 @@ def open_probability(name):
     """An argparse type: a probability strictly between 0 and 1, else an error naming ``name``."""
     return _checked(name, float, "a number", lambda v: 0.0 < v < 1.0,
                     "strictly between 0 and 1", lambda text, v: repr(text))
+
+
+CHECK_HELP = ("how every flight is checked: estimate (default; each flown again at half the "
+              "steps and judged by that error estimate, about 3 times the flights' cost), "
+              "indicator (each flown again at twice the steps, and at half the steps only those "
+              "whose indicator exceeds a third of a goal: about 1.5 times, but it can miss a "
+              "flight whose doubled steps happen to land near its own), or off (the "
+              "integrator's own checks only)")
+
+
+def add_check_argument(p) -> None:
+    """``--check estimate|indicator|off`` of the batch commands (``runner.run_batches``)."""
+    from rocketjax.solver.checks import RUN_CHECKS
+
+    p.add_argument("--check", choices=RUN_CHECKS, default="estimate", help=CHECK_HELP)
+
+
+def check_lines(check: dict | None, what: str = "flights") -> list[str]:
+    """The text report's line on a run's ``check`` block (none when it was off)."""
+    if not check or check["mode"] == "off":
+        return []
+    how = ("each flown again at half the steps" if check["mode"] == "estimate" else
+           "each flown again at twice the steps, above a third of a goal at half the steps")
+    return [f"  error check            {check['mode']} ({how}): {check['n_inaccurate']:,} "
+            f"{what} inaccurate"]
+
+
+def check_warnings(check: dict | None, n: int, what: str = "flights") -> list[str]:
+    """The one-line warning naming how many flights the run's check flagged."""
+    if not check or not check["n_inaccurate"]:
+        return []
+    return [f"{check['n_inaccurate']:,} of {n:,} {what} flagged inaccurate by the error check "
+            "(their error estimate misses an accuracy goal: landing 3 m, flight time 0.01 s, "
+            "apogee 2 m); they are left out of the statistics; finer [solver] settings (e.g. a "
+            "smaller time_scale_fraction or coast_step_s) bring them in"]

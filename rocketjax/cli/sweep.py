@@ -17,7 +17,13 @@ from rocketjax.analysis.sweep import (
     grid_sweep,
 )
 from rocketjax.cli.latlon import lat_text, lon_text
-from rocketjax.cli.shell import CommandResult, UsageError
+from rocketjax.cli.shell import (
+    CommandResult,
+    UsageError,
+    add_check_argument,
+    check_lines,
+    check_warnings,
+)
 from rocketjax.io.jsonfile import remove_stale_temporaries, write_json
 from rocketjax.io.products import write_sweep_files
 
@@ -36,6 +42,7 @@ def add_arguments(p) -> None:
                         "START = STOP) of a numeric [launch]/[vehicle] key, e.g. "
                         "elevation_deg=50:80:31; give it once or twice (every combination is "
                         "flown, the first key varying slowest)")
+    add_check_argument(p)
 
 
 def parse_grid(text: str, scenario=None) -> tuple[str, np.ndarray]:
@@ -126,7 +133,8 @@ def run(scenario, args) -> CommandResult:
     if n > MAX_POINTS:
         raise UsageError(f"--grid: {n} combinations, more than {MAX_POINTS}")
     result = grid_sweep(scenario, grids, chunk=getattr(args, "chunk", None),
-                        progress=getattr(args, "progress", None))
+                        progress=getattr(args, "progress", None),
+                        check=getattr(args, "check", None))
     out = Path(args.out) if getattr(args, "out", None) is not None else None
     if out is not None:
         remove_stale_temporaries(out, ("samples.csv", "summary.json"))
@@ -144,6 +152,7 @@ def run(scenario, args) -> CommandResult:
     if "range_km_min" in doc:
         lines.append(f"  range of landed flights {doc['range_km_min']:.3f} .. "
                      f"{doc['range_km_max']:.3f} km")
+    lines += check_lines(doc.get("check"))
     lines += grid_table(result)
     if stats.flights_per_s:
         lines.append(f"  {stats.flights_per_s:.0f} flights/s (compilation {stats.compile_s:.2f} s "
@@ -151,4 +160,5 @@ def run(scenario, args) -> CommandResult:
     lines.append(f"  elapsed {doc['elapsed_s']:.2f} s")
     if files:
         lines.append(f"  files: {', '.join(doc['files'])}")
-    return CommandResult(json=doc, text="\n".join(lines) + "\n", exit_code=0)
+    return CommandResult(json=doc, text="\n".join(lines) + "\n", exit_code=0,
+                         warnings=check_warnings(doc.get("check"), n))

@@ -302,7 +302,7 @@ def _robust(scenario, args, lat, lon, rng, tol_m, max_iter) -> CommandResult:
         "iterations": r.iterations,
         "mean_lat_deg": r.mean_lat_deg, "mean_lon_deg": r.mean_lon_deg,
         "mean_miss_m": r.mean_miss_m, "n_samples": r.n_samples, "n_landed": r.n_landed,
-        "seed": seed, "ellipses": r.ellipses, "cov_en_km2": r.cov_en_km2,
+        "n_flagged": r.n_flagged, "seed": seed, "ellipses": r.ellipses, "cov_en_km2": r.cov_en_km2,
         "history": list(r.history), "landing_set_changes": r.set_changes,
         "start_azimuth_deg": nom.azimuth_deg, "start_elevation_deg": nom.elevation_deg,
         "nominal_aim": {"status": nom.status, "azimuth_deg": nom.azimuth_deg,
@@ -333,6 +333,9 @@ def _robust(scenario, args, lat, lon, rng, tol_m, max_iter) -> CommandResult:
                      f"the set of landing samples changed at {r.set_changes} iteration(s); a "
                      "step that did not reduce the mean miss was rejected)" if r.set_changes
                      else "the same samples landed at every iteration)"))
+    if r.n_flagged:
+        lines.append(f"  {r.n_flagged:,} sample(s) flagged inaccurate at the start (their "
+                     "half-step error estimate misses a goal) are left out of every iteration")
     lines.append(f"  the nominal flight at these angles lands at "
                  f"{_fmt_latlon(land_lat, land_lon)}, miss {_fmt_miss(miss)}, flight status "
                  f"{flight_status}")

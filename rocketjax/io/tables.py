@@ -68,7 +68,8 @@ def body_columns(fields) -> tuple[str, ...]:
     (``runner.output_fields``) beyond ``runner.OUTPUT_FIELDS``, in their order: with spent stages
     or canopies the payload's ``impact_speed_mps``, then each spent stage's ``<body>_status``,
     ``<body>_landing_lat_deg``, ``<body>_landing_lon_deg``, ``<body>_range_km``,
-    ``<body>_flight_time_s``, ``<body>_impact_speed_mps``; none without either."""
+    ``<body>_flight_time_s``, ``<body>_impact_speed_mps``; last, each body's landing error
+    indicator (``landing_error_indicator_m``, then ``<body>_landing_error_indicator_m``)."""
     from rocketjax.analysis.runner import OUTPUT_FIELDS
 
     return tuple(k for k in fields if k not in OUTPUT_FIELDS)

@@ -21,6 +21,7 @@ from rocketjax.model import dynamics, frames, geodesy
 from rocketjax.model.dynamics import flight_physics
 from rocketjax.solver import bodies as body_summaries
 from rocketjax.solver import integrator
+from rocketjax.solver.checks import ACCURACY_GOALS, RICHARDSON_RK4
 
 
 class FlightSummary(NamedTuple):
@@ -223,9 +224,8 @@ def fly_cuts(p, cfg, cut_s, drag=False):
 
 
 # The accuracy goals a flight's error estimate is held against (landing point [m], flight time
-# [s], apogee [m]); a flight whose estimate exceeds any of them is reported INACCURATE.
-ACCURACY_GOALS = {"landing_m": 3.0, "flight_time_s": 0.01, "apogee_m": 2.0}
-RICHARDSON_RK4 = 16.0 / 15.0  # error of the full-step result from the half-step difference
+# [s], apogee [m]; ``checks.ACCURACY_GOALS``): a flight whose estimate exceeds any of them is
+# reported INACCURATE.
 
 
 class ErrorEstimate(NamedTuple):
@@ -288,12 +288,19 @@ def fly_with_estimate(p, cfg=SolverConfig(), *, extrema=True, n_max=None, bodies
         jnp.array([1.0, 0.5], jnp.result_type(float)))
     full = jax.tree_util.tree_map(lambda x: x[0], pair)
     half = jax.tree_util.tree_map(lambda x: x[1], pair)
+    return judged(full, half)
+
+
+def judged(full, half):
+    """(``full`` with its status judged by its error estimate, ``ErrorEstimate``) from the same
+    flight(s) at half the steps ``half`` (``FlightSummary``; any batch shape): the payload's
+    status by ``judged_status``, each spent stage's by its own landing estimate."""
     est = error_estimate(full, half)
     status = judged_status(full, half, est)
     if not full.bodies:
         return full._replace(status=status), est
     # each body judged by its own landing estimate; the payload's status is the flight's
-    dists, judged = [], []
+    dists, bodies = [], []
     for b, (fb, hb) in enumerate(zip(full.bodies, half.bodies)):
         impact = (((fb.status == integrator.LANDED) | (fb.status == integrator.IMPACT_POWERED))
                   & (fb.status == hb.status))
@@ -305,9 +312,12 @@ def fly_with_estimate(p, cfg=SolverConfig(), *, extrema=True, n_max=None, bodies
                    | (fb.status == integrator.NO_IMPACT))
         miss = (d > ACCURACY_GOALS["landing_m"]) | (hb.status != fb.status)
         st = status if b == 0 else jnp.where(trusted & miss, integrator.INACCURATE, fb.status)
-        judged.append(fb._replace(status=st.astype(jnp.int32)))
-    return (full._replace(status=status, bodies=tuple(judged)),
+        bodies.append(fb._replace(status=st.astype(jnp.int32)))
+    return (full._replace(status=status, bodies=tuple(bodies)),
             est._replace(bodies_landing_m=tuple(dists)))
+
+
+_judged_batch = jax.jit(jax.vmap(judged))  # over a batch's leading axis
 
 
 fly_with_estimate_jit = jax.jit(fly_with_estimate, static_argnames=("cfg", "extrema", "n_max",
@@ -322,37 +332,50 @@ def batch_axes(names):
     return FlightParams(*(0 if f in names else None for f in FlightParams._fields))
 
 
-@partial(jax.jit, static_argnames=("names", "cfg", "early_exit", "extrema", "estimate", "bodies"))
-def _fly_batch(p, names, cfg, early_exit, extrema=True, step_scale=1.0, estimate=False,
-               bodies=True):
-    if estimate:
-        fn = partial(fly_with_estimate, cfg=cfg, extrema=extrema, bodies=bodies)
-    else:
-        fn = partial(fly, cfg=cfg, early_exit=early_exit, extrema=extrema, step_scale=step_scale,
-                     bodies=bodies)
+@partial(jax.jit, static_argnames=("names", "cfg", "early_exit", "extrema", "bodies"))
+def _fly_batch(p, names, cfg, early_exit, extrema=True, step_scale=1.0, bodies=True):
+    fn = partial(fly, cfg=cfg, early_exit=early_exit, extrema=extrema, step_scale=step_scale,
+                 bodies=bodies)
     return jax.vmap(fn, in_axes=(batch_axes(names),))(p)
 
 
+BATCH_CHECKS = ("estimate", "off")  # fly_batch's ``check``
+
+
 def fly_batch(base, batched, cfg=SolverConfig(), *, early_exit=True, extrema=True,
-              step_scale=1.0, error_estimate=False, bodies=True):
+              step_scale=1.0, error_estimate=False, bodies=True, check="estimate"):
     """Fly many trajectories at once: ``vmap`` over the leaves named in ``batched``.
+
+    Every flight is checked by default: the batch is flown again at half the step sizes
+    (through the same compiled function) and each flight whose error estimate (16/15 of the
+    difference) misses an accuracy goal gets the status ``inaccurate``, as ``rocketjax nominal``
+    judges its flight. That costs about three times the batch alone; ``check="off"`` flies the
+    batch once, its statuses the integrator's own (its energy check only).
 
     Args:
       base: ``FlightParams`` giving the unbatched values.
       batched: mapping of field name -> (n,) array of values; the other fields come from ``base``.
       cfg: ``SolverConfig``.
       step_scale: multiplies every step size (see ``fly``).
-      error_estimate: also fly each at half the steps (``fly_with_estimate``).
+      error_estimate: also return each flight's ``ErrorEstimate``.
       bodies: also fly every spent stage (``FlightSummary.bodies``; see ``fly``).
+      check: ``"estimate"`` (default) or ``"off"`` (ignored with ``error_estimate``).
     Returns:
       ``FlightSummary`` whose leaves have a leading (n,) axis; with ``error_estimate``, the pair
       (``FlightSummary``, ``ErrorEstimate``).
     """
+    if check not in BATCH_CHECKS:
+        raise ValueError(f"check must be one of {', '.join(BATCH_CHECKS)}, not {check!r}")
     base = as_params(base)
     names = tuple(sorted(batched))
     p = base._replace(**{k: jnp.asarray(v, base.cd.dtype) for k, v in batched.items()})
-    return _fly_batch(p, names, cfg, early_exit, extrema, step_scale, bool(error_estimate),
-                      bool(bodies))
+    sc = jnp.asarray(step_scale, base.cd.dtype)  # traced: one compilation for both
+    full = _fly_batch(p, names, cfg, early_exit, extrema, sc, bool(bodies))
+    if check == "off" and not error_estimate:
+        return full
+    half = _fly_batch(p, names, cfg, early_exit, extrema, 0.5 * sc, bool(bodies))
+    out, est = _judged_batch(full, half)
+    return (out, est) if error_estimate else out
 
 
 class FlightHistory(NamedTuple):
