@@ -243,9 +243,11 @@ def worker(spec_path):
 
     out = {"rocketjax": str(Path(rj.__file__).parent), "n_devices": len(jax.devices())}
 
-    def footprint(sc, n):
+    def footprint(sc, n, check=None):
+        kw = {} if check is None else {"check": check}  # an earlier commit has no check
+
         def fn():
-            chunks = list(run_samples(sc, n, 0, stats=RunStats(), progress=False))
+            chunks = list(run_samples(sc, n, 0, stats=RunStats(), progress=False, **kw))
             keys = ("n_steps", "status")
             return n, {k: np.concatenate([c.outputs[k] for c in chunks]) for k in keys}
         return fn
@@ -256,7 +258,8 @@ def worker(spec_path):
         s = jax.device_get(rj.fly_jit(rj.as_params(sc.params()), sc.solver))
         out["nominal_steps"] = int(s.n_steps)
         out["nominal_landing"] = [float(s.landing_lat_deg), float(s.landing_lon_deg)]
-        out["runs"] = _fps_runs(rj, [("footprint", footprint(sc, spec["n"]))], 1)
+        out["runs"] = _fps_runs(rj, [("footprint", footprint(sc, spec["n"], spec.get("check")))],
+                                1)
     elif job == "small":
         sc = rj.default_scenario()
         out["runs"] = _fps_runs(rj, [(str(n), footprint(sc, n)) for n in spec["sizes"]],
@@ -343,6 +346,8 @@ def main(argv=None):
                     help="only the staged-vehicle rows (one pinned core, CPU time per step)")
     ap.add_argument("--bodies-only", action="store_true",
                     help="only what the bodies and the canopy steps cost (one pinned core)")
+    ap.add_argument("--check-only", action="store_true",
+                    help="only the default footprint under each --check mode against --commit")
     ap.add_argument("--out", default=str(HERE / "out" / "speed"), help="output folder")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -372,6 +377,15 @@ def main(argv=None):
             out.mkdir(parents=True, exist_ok=True)
             (out / "speed_bodies.json").write_text(json.dumps(res, indent=2) + "\n")
             (out / "speed_bodies.md").write_text(md)
+            print(md)
+            return 0
+        if args.check_only:
+            _checks_against_commit(res, args, n, reps, tmp)
+            md = "\n".join(_render_checks(res)) + "\n"
+            out = Path(args.out)
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "speed_checks.json").write_text(json.dumps(res, indent=2) + "\n")
+            (out / "speed_checks.md").write_text(md)
             print(md)
             return 0
         if args.staged_only:
@@ -422,6 +436,45 @@ def _against_commit(res, args, n, reps, tmp, ref_ll):
     res["small"] = run_worker({"job": "small", "sizes": [1000, 100_000], "reps": reps}, tmp)
     print("[speed] batch_jacobian", file=sys.stderr, flush=True)
     res["jacobian"] = run_worker({"job": "jacobian", "n": n, "reps": reps}, tmp)
+
+
+CHECK_SIDES = ("estimate", "indicator", "off")
+
+
+def _checks_against_commit(res, args, n, reps, tmp):
+    """The default footprint under each ``--check`` mode and at ``--commit`` (which has no
+    check), interleaved (into res["checks"]: side -> the flights/s of each process)."""
+    old = Path(tmp) / "old"
+    old.mkdir()
+    res["commit_rev"] = export_commit(args.commit, old)
+    rows = {s: [] for s in CHECK_SIDES + ("then",)}
+    for _ in range(reps):
+        for side in rows:
+            print(f"[speed] default footprint, {side}", file=sys.stderr, flush=True)
+            spec = {"job": "commit", "n": n, "side": side}
+            if side != "then":
+                spec["check"] = side
+            r = run_worker(spec, tmp, old if side == "then" else ROOT)
+            rows[side].append(r["runs"]["footprint"])
+    res["checks"] = rows
+
+
+def _render_checks(res):
+    rows = res["checks"]
+    then = rows["then"]
+    lines = [f"# The default footprint under each check against commit {res['commit_rev']} "
+             f"({res['n']:,} samples, best of {res['reps']} interleaved processes)", "",
+             "| tree | check | flights/s (each process) | best | mean steps | ratio to the commit "
+             "(interleaved pairs) |", "|---|---|---|---:|---:|---|"]
+    for side, rs in rows.items():
+        fps = [r["flights_per_s"] for r in rs]
+        pairs = [a / b["flights_per_s"] for a, b in zip(fps, then)]
+        tree, mode = (f"commit {res['commit_rev']}", "(none)") if side == "then" else (
+            "this checkout", side)
+        lines.append(f"| {tree} | {mode} | {', '.join(f'{x:,.0f}' for x in fps)} | "
+                     f"{max(fps):,.0f} | {rs[0]['mean_steps']:.1f} | "
+                     f"{', '.join(f'{x:.2f}' for x in pairs)} |")
+    return lines
 
 
 def render(res):

@@ -168,3 +168,62 @@ def test_smoothness_flags_by_class(cls):
     assert bool(locate.smooth_upto(flags, JUMP_ACCELERATION)) == (cls != JUMP_ACCELERATION)
     # a class no event has reads as the next stronger one
     assert (flags[KINK] is None) == (cls != KINK)
+
+
+def test_a_level_grazed_within_one_step_is_crossed():
+    """An apogee just above a level (or a dip just below one) that neither end of the step
+    shows: the cubic's turning point lies beyond it, so the step ends on its first crossing."""
+    h, v, a, dt, hi = 24_990.0, 20.0, -9.8, 5.0, 25_000.0  # apex 25,010.4 m at 2.04 s
+    end = h + dt * (v + 0.5 * a * dt)
+    assert end < hi  # the step's end alone shows no crossing
+    p = locate.predict_height(h, v, a, 0.0, dt, -jnp.inf, hi)
+    assert bool(p.up) and not bool(p.down)
+    first = (v - np.sqrt(v * v + 2 * a * (hi - h))) / -a  # the rising root
+    assert float(p.tau) == pytest.approx(first, rel=1e-12)
+    # below the level at the apex: no crossing; a dip through a lower level: crossed
+    assert not bool(locate.predict_height(h, v, a, 0.0, dt, -jnp.inf, 25_020.0).up)
+    q = locate.predict_height(11_010.0, -20.0, 9.8, 0.0, dt, 11_000.0, jnp.inf)
+    assert bool(q.down) and float(q.tau) == pytest.approx(
+        (20.0 - np.sqrt(400.0 - 2 * 9.8 * 10.0)) / 9.8, rel=1e-12)
+
+
+def test_grazing_apogee_flies_as_the_reference():
+    """A near-orbital flight whose apogee (25.011 km) grazes the seed atmosphere's 25 km join
+    (hypersonic low in the air: max q 33 MPa at burnout). Before the grazes were crossings the
+    kernel flew the arc above 25 km with the lower layer's formulas (29.6 m off, and the
+    reference likewise, 28 m from the converged kernel), or, where the aimed step ended within
+    its tolerance below the level, flew the return across it in one step (4.0 m off, by the
+    last bits of the inputs). Now at its default steps it lands 1.7 m from the reference,
+    whatever those bits, its own estimate says so, and at half the steps 0.11 m."""
+    from rocketjax.core.common import surface_distance_km
+    from rocketjax.reference.flight import reference_flight
+    from rocketjax.solver.flight import fly_with_estimate_jit
+
+    sc = rj.scenario_from_dict({
+        "vehicle": {"cd": 0.6632607310074112, "reference_area_m2": 0.014150052845328073,
+                    "exhaust_velocity_mps": 4333.773173166756,
+                    "initial_mass_kg": 2307.964108950067, "fuel_mass_kg": 2103.1804582214454,
+                    "mass_flow_kgps": 218.83456065093355},
+        "launch": {"epoch": "1910-03-26T23:58:50", "latitude_deg": 20.978807275651086,
+                   "longitude_deg": 41.46854481067362, "altitude_m": 204.36453507096013,
+                   "speed_mps": 3.3777020765975987, "azimuth_deg": 26.014107901766522,
+                   "elevation_deg": 16.16193582779669}})
+    p = rj.as_params(sc.params())
+    ref = reference_flight(sc.params())
+    assert 25.0 < ref["apogee_km"] < 25.02
+    half = jax.device_get(rj.fly(p, sc.solver, step_scale=0.5))
+    miss = 1e3 * float(surface_distance_km(ref["landing_lat_deg"], ref["landing_lon_deg"],
+                                           float(half.landing_lat_deg),
+                                           float(half.landing_lon_deg)))
+    assert miss < 0.2
+    s, est = jax.device_get(fly_with_estimate_jit(p, sc.solver))
+    full = 1e3 * float(surface_distance_km(ref["landing_lat_deg"], ref["landing_lon_deg"],
+                                           float(s.landing_lat_deg), float(s.landing_lon_deg)))
+    assert rj.status_name(s.status) == "landed" and 1.0 < full < 2.5
+    assert float(est.landing_m) == pytest.approx(full, rel=0.05)
+    # the last bits of the launch angle no longer decide between two answers
+    el = float(p.elevation_deg) + np.linspace(-1e-6, 1e-6, 9)
+    b = jax.device_get(rj.fly_batch(p, {"elevation_deg": el}, sc.solver, check="off"))
+    lat = np.asarray(b.landing_lat_deg)  # smooth in the angle: no jumps of metres
+    assert np.abs(np.diff(lat, 2)).max() < 1e-3 * np.abs(np.diff(lat)).max()
+    assert len(set(b.n_steps.tolist())) == 1

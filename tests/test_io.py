@@ -10,11 +10,13 @@ import pytest
 
 import rocketjax as rj
 from rocketjax.analysis.runner import ChunkStore
+from rocketjax.core.status import INACCURATE
 from rocketjax.io import geo, products, tables
 
 KML = "{http://www.opengis.net/kml/2.2}"
 # coarse: 20 powered grid points and the time-scale cap loosened twice, so that the flights
-# miss the accuracy goals
+# miss the accuracy goals (the batches below are about files, so they fly without the check that
+# would flag every one: check="off")
 SMALL = {"solver": {"powered_steps": 20, "coast_step_s": 4.0, "time_scale_fraction": 2.0}}
 
 
@@ -69,9 +71,9 @@ def antimeridian_run(tmp_path_factory):
     """A small footprint landing on the antimeridian, in memory and with a chunk store."""
     sc = rj.scenario_from_dict({**SMALL, "launch": {"longitude_deg": 121.6},
                                 "dispersion": {"azimuth_deg": 0.2, "elevation_deg": 0.02}})
-    mem = rj.monte_carlo(sc, 96, 4, "both", chunk=40)
+    mem = rj.monte_carlo(sc, 96, 4, "both", chunk=40, check="off")
     d = tmp_path_factory.mktemp("am")
-    stored = rj.monte_carlo(sc, 96, 4, "both", chunk=40, store=ChunkStore(d))
+    stored = rj.monte_carlo(sc, 96, 4, "both", chunk=40, store=ChunkStore(d), check="off")
     return sc, mem, stored, d
 
 
@@ -119,8 +121,15 @@ def test_entry_points_do_not_shadow_modules():
 
 def test_sweep_and_aim_results():
     sc = rj.scenario_from_dict(SMALL)
-    sw = rj.grid_sweep(sc, {"elevation_deg": np.array([55.0, 60.0, 65.0])})
+    sw = rj.grid_sweep(sc, {"elevation_deg": np.array([55.0, 60.0, 65.0])}, check="off")
     assert sw.to_dict()["n_samples"] == 3 and sw.counts["landed"] == 3
+    # checked, the coarse flights whose half-step estimate misses a goal are flagged
+    checked = rj.grid_sweep(sc, {"elevation_deg": np.array([55.0, 60.0, 65.0])})
+    out = checked.samples.outputs
+    flagged = out["status"] == INACCURATE
+    assert flagged.sum() >= 2 and checked.counts["inaccurate"] == flagged.sum()
+    assert checked.to_dict()["check"] == {"mode": "estimate", "n_inaccurate": int(flagged.sum())}
+    assert np.all(out["landing_error_indicator_m"][~flagged] <= 3.0)
     with pytest.raises(ValueError, match="azimuth_deg values must be in"):
         rj.grid_sweep(sc, [("azimuth_deg", [0.0, 400.0])])
     with pytest.raises(ValueError, match="swept twice"):

@@ -300,7 +300,7 @@ class _SeedModel:
         return _dynamic_pressure_pa(y, piece)
 
     def missed_crossing(self, sol, events, kinds, values):
-        return None  # the seed's integration as it always was
+        return _missed_crossing(sol, events, kinds, values)  # an apogee just above a layer
 
     def full(self):
         """The same physics as a full model (for the extra history columns)."""
@@ -320,6 +320,37 @@ def _finite_nodes(nodes, *values):
         v = np.asarray(v, dtype=np.float64)
         out.append(v[..., keep] if v.size else v)
     return out
+
+
+def _missed_crossing(sol, events, kinds, values):
+    """The earliest bound of the piece that the solution crossed and recrossed within one
+    step (so no step end saw it): at a located extremum of the height or the Mach number
+    beyond the bound. Returns ``(time, kind, value)`` of its first crossing, found on the
+    dense output, or None."""
+    checks = (("apogee", ("up", "down")), ("h_min", ("up", "down")),
+              ("mach_extremum", ("mach_up", "mach_down")))
+    best = None
+    for ext, bounds in checks:
+        if ext not in kinds:
+            continue
+        k_ext = kinds.index(ext)
+        for t_x, y_x in zip(sol.t_events[k_ext], sol.y_events[k_ext]):
+            for bound in bounds:
+                if bound not in kinds:
+                    continue
+                k = kinds.index(bound)
+                g, direction = events[k], events[k].direction
+                if direction * g(t_x, y_x) <= 0.0:
+                    continue
+                t_i = float(sol.t[max(np.searchsorted(sol.t, t_x, side="right") - 1, 0)])
+                if direction * g(t_i, sol.sol(t_i)) >= 0.0:
+                    t_c = t_i
+                else:
+                    t_c = brentq(lambda s: g(s, sol.sol(s)), t_i, float(t_x),
+                                 xtol=4 * np.finfo(float).eps, rtol=4 * np.finfo(float).eps)
+                if best is None or t_c < best[0]:
+                    best = (float(t_c), bound, values[k])
+    return best
 
 
 class _FullModel:
@@ -599,34 +630,7 @@ class _FullModel:
         return events, kinds, values
 
     def missed_crossing(self, sol, events, kinds, values):
-        """The earliest bound of the piece that the solution crossed and recrossed within one
-        step (so no step end saw it): at a located extremum of the height or the Mach number
-        beyond the bound. Returns ``(time, kind, value)`` of its first crossing, found on the
-        dense output, or None."""
-        checks = (("apogee", ("up", "down")), ("h_min", ("up", "down")),
-                  ("mach_extremum", ("mach_up", "mach_down")))
-        best = None
-        for ext, bounds in checks:
-            if ext not in kinds:
-                continue
-            k_ext = kinds.index(ext)
-            for t_x, y_x in zip(sol.t_events[k_ext], sol.y_events[k_ext]):
-                for bound in bounds:
-                    if bound not in kinds:
-                        continue
-                    k = kinds.index(bound)
-                    g, direction = events[k], events[k].direction
-                    if direction * g(t_x, y_x) <= 0.0:
-                        continue
-                    t_i = float(sol.t[max(np.searchsorted(sol.t, t_x, side="right") - 1, 0)])
-                    if direction * g(t_i, sol.sol(t_i)) >= 0.0:
-                        t_c = t_i
-                    else:
-                        t_c = brentq(lambda s: g(s, sol.sol(s)), t_i, float(t_x),
-                                     xtol=4 * np.finfo(float).eps, rtol=4 * np.finfo(float).eps)
-                    if best is None or t_c < best[0]:
-                        best = (float(t_c), bound, values[k])
-        return best
+        return _missed_crossing(sol, events, kinds, values)
 
     def next_piece(self, piece, kind: str, y):
         """The piece after crossing ``kind`` at state ``y``: the crossed bound by its direction;

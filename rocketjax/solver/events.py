@@ -88,9 +88,13 @@ def time_to_quadratic_level(d, v, a, dt):
     return jnp.clip(tau, 0.0, dt)
 
 
-def time_to_level(d, v, a, j, dt):
+def time_to_level(d, v, a, j, dt, graze=False, back=False):
     """First tau in (0, dt] with v tau + a tau^2 / 2 + j tau^3 / 6 = d (a crossing predicted
-    within the step from the altitude's first three time derivatives).
+    within the step from the altitude's first three time derivatives). ``graze`` (bool): the
+    level is reached and left again within the step (``predict_height``), so the first root
+    lies before the turning point and Newton starts from the quadratic's first root; ``back``:
+    the step starts on the level (within its tolerance) and the crossing wanted is the return
+    after the turning point, so Newton starts from the step's end.
 
     Four Newton iterations from the secant guess: the first three on gradient-stopped values, the
     last on the live ones. The values are those of four plain iterations; the tangent is that of
@@ -111,6 +115,10 @@ def time_to_level(d, v, a, j, dt):
     away = (d_ * v_ < 0) & (disc > 0) & (a_ * d_ > 0)
     root = (-v_ + jnp.sign(d_) * jnp.sqrt(jnp.where(away, disc, 0.0))) / _safe(a_)
     tau = jnp.where(away, jnp.clip(root, 0.0, dt_), tau)
+    w = v_ + jnp.sign(v_) * jnp.sqrt(jnp.where(disc > 0, disc, 0.0))
+    first = jnp.where(disc > 0, 2.0 * d_ / _safe(w), -v_ / _safe(a_))
+    tau = jnp.where(graze, jnp.clip(first, 0.0, dt_), tau)
+    tau = jnp.where(back, dt_, tau)
     for _ in range(3):
         tau = newton(tau, d_, v_, a_, j_, dt_)
     return newton(tau, d, v, a, j, dt)
@@ -135,13 +143,42 @@ def crossing_flags(value, rate, pred_end, lo, hi):
     return down, up
 
 
+def _cubic(h, hdot, hddot, hjerk, tau):
+    return h + tau * (hdot + tau * (0.5 * hddot + tau * hjerk / 6.0))
+
+
 def predict_height(h, hdot, hddot, hjerk, dt, lo, hi):
     """``Prediction`` of the height's crossing of (lo, hi) within ``dt``: the cubic h + h' tau +
-    h'' tau^2 / 2 + h''' tau^3 / 6 (``time_to_level``)."""
-    h_pred = h + dt * (hdot + dt * (0.5 * hddot + dt * hjerk / 6.0))
+    h'' tau^2 / 2 + h''' tau^3 / 6 (``time_to_level``). Two more crossings count that the
+    step's ends alone do not show:
+
+    * a level passed and passed back within the step (an apogee just above a level, a dip just
+      below one: the cubic at the quadratic's turning point -h' / h'' lies beyond it while both
+      ends do not); the step ends on the first crossing;
+    * a level the last step ended on, within its aim tolerance but on the far side (the piece
+      has changed: the flight counts as on the level), left and crossed back within the step
+      (the flight turns at an apogee just above it, or a dip just below it); the step ends on
+      that return.
+
+    A step over either evaluates some of its stages across the level with the formulas of the
+    other side: a near-orbital flight whose apogee of 25.011 km grazes the seed atmosphere's
+    25 km join landed 30 m off through the first, 4 m through the second."""
+    h_pred = _cubic(h, hdot, hddot, hjerk, dt)
     down, up = crossing_flags(h, hdot, h_pred, lo, hi)
+    t_turn = -hdot / _safe(hddot)
+    turns = (hdot * hddot < 0) & (t_turn > 0) & (t_turn < dt)
+    h_turn = _cubic(h, hdot, hddot, hjerk, jnp.clip(t_turn, 0.0, dt))
+    graze_up = turns & (hdot > 0) & (h < hi) & (h_turn > hi) & ~up & ~down
+    graze_down = turns & (hdot < 0) & (h > lo) & (h_turn < lo) & ~up & ~down
+    near = jnp.maximum(EVENT_TOL_M, WIND_AIM_TOL_S * jnp.abs(hdot))  # the widest aim tolerance
+    back_down = ((h <= lo) & (h > lo - near) & (hdot > 0) & (h_pred < lo) & ~up & ~down)
+    back_up = ((h >= hi) & (h < hi + near) & (hdot < 0) & (h_pred > hi) & ~up & ~down)
+    up = up | graze_up | back_up
+    down = down | graze_down | back_down
     level = jnp.where(down, lo, jnp.where(up, hi, 0.0))
-    return Prediction(lo, hi, down, up, time_to_level(level - h, hdot, hddot, hjerk, dt))
+    return Prediction(lo, hi, down, up, time_to_level(level - h, hdot, hddot, hjerk, dt,
+                                                      graze_up | graze_down,
+                                                      back_up | back_down))
 
 
 def predict_quadratic(x, xdot, xddot, dt, lo, hi):
