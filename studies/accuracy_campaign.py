@@ -13,10 +13,13 @@ every discontinuity), and sorts every flight into one of three classes:
   energy check says so, ``nonfinite``, ``step_limit``);
 * ``false``: a trustworthy status with a wrong status or values outside the goals. The goal is none.
 
-Two modes: ``estimate`` (default) flies every flight with its error estimate (the same flight at
-half the steps, as ``rocketjax nominal`` does), ``batch`` flies them as a footprint or a sweep flies
-its samples (``fly_batch`` without an estimate), so that ``flagged`` only comes from the statuses
-the integrator gives by itself. ``--near-orbital N`` adds N flights of the near-orbital class
+Three modes: ``estimate`` (default) flies every flight with its error estimate (the same flight at
+half the steps, as ``rocketjax nominal`` does: ``fly_batch(..., error_estimate=True)``), ``batch``
+flies them as a footprint or a sweep flies its samples (``fly_batch`` with its default check: the
+half-step estimate judges every flight, so the statuses are those of ``estimate``), and
+``unchecked`` as they flew before batches were checked (``check="off"``), so that ``flagged``
+only comes from the statuses the integrator gives by itself: what the step control alone
+achieves. ``--near-orbital N`` adds N flights of the near-orbital class
 (``NEAR_ORBITAL``: exhaust velocity 4,000-4,500 m/s, propellant fraction 0.86-0.92, elevation 5-45
 deg, the rest over ``RANGES``; hypersonic low in the air after burnout, long coasts, re-entry at
 6-7 km/s), where the step control is hardest.
@@ -25,7 +28,7 @@ Prints the classes, the landing-miss median / 90th / 99th percentile / maximum, 
 the time of each path, and writes every flight to ``studies/out/accuracy_campaign/flights.csv``.
 
     python3 studies/accuracy_campaign.py [--n 500] [--seed 2] [--workers 2]
-                                         [--near-orbital 500] [--mode estimate|batch]
+                                         [--near-orbital 500] [--mode estimate|batch|unchecked]
 """
 
 from __future__ import annotations
@@ -179,14 +182,44 @@ def _reference_one(data: dict) -> dict:
             "elapsed_s": time.perf_counter() - t0}
 
 
-def reference_flights(scenarios: list[dict], workers: int = 1) -> list[dict]:
-    """The reference flight of every scenario (in ``workers`` processes)."""
-    if workers <= 1:
-        return [_reference_one(d) for d in scenarios]
-    import multiprocessing
+def _reference_key() -> str:
+    """A hash of the reference path's sources (and the scenario layer it reads through): cached
+    reference flights are reused only while these are unchanged."""
+    import hashlib
 
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as ex:
-        return list(ex.map(_reference_one, scenarios, chunksize=4))
+    root = Path(__file__).resolve().parents[1] / "rocketjax"
+    h = hashlib.sha256()
+    for p in sorted(list((root / "reference").glob("*.py")) + list((root / "scenario").glob("*.py"))
+                    + list((root / "core").glob("*.py"))):
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def reference_flights(scenarios: list[dict], workers: int = 1, cache: Path | None = None
+                      ) -> list[dict]:
+    """The reference flight of every scenario (in ``workers`` processes). ``cache``: a folder
+    where they are kept (one JSON file per reference-source hash, keyed by the scenario), so a
+    second mode or study over the same draws flies none of them again."""
+    import json
+
+    store, path = {}, None
+    if cache is not None:
+        path = Path(cache) / f"reference_{_reference_key()}.json"
+        if path.exists():
+            store = json.loads(path.read_text())
+    todo = [d for d in scenarios if repr(d) not in store]
+    if workers <= 1 or len(todo) < 2:
+        got = [_reference_one(d) for d in todo]
+    else:
+        import multiprocessing
+
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as ex:
+            got = list(ex.map(_reference_one, todo, chunksize=4))
+    store.update({repr(d): r for d, r in zip(todo, got)})
+    if path is not None and todo:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(store))
+    return [store[repr(d)] for d in scenarios]
 
 
 def near_orbital_scenarios(n: int, seed: int) -> list[dict]:
@@ -194,14 +227,19 @@ def near_orbital_scenarios(n: int, seed: int) -> list[dict]:
     return draw_scenarios(n, seed + 7919, ranges=NEAR_ORBITAL)
 
 
-def jax_flights(scenarios: list[dict], cfg=None, mode: str = "estimate") -> dict:
+MODES = ("estimate", "batch", "unchecked")
+
+
+def jax_flights(scenarios: list[dict], cfg=None, mode: str = "estimate",
+                step_scale: float = 1.0) -> dict:
     """rocketjax flights of every scenario in one batch: with ``mode="estimate"`` each with its
     error estimate (the same flight at half the steps, ``fly_batch(..., error_estimate=True)``;
     the status is ``inaccurate`` where the estimate misses the accuracy goals), with
-    ``mode="batch"`` as a footprint or sweep flies them (``fly_batch`` alone; the ``est_*``
-    values NaN). A dict of NumPy arrays."""
-    if mode not in ("estimate", "batch"):
-        raise ValueError(f"mode must be 'estimate' or 'batch', not {mode!r}")
+    ``mode="batch"`` as a footprint or sweep flies them (``fly_batch`` with its default check),
+    with ``mode="unchecked"`` without the check (``check="off"``; the ``est_*`` values NaN in
+    both); ``step_scale`` multiplies every step. A dict of NumPy arrays."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {', '.join(MODES)}, not {mode!r}")
     import jax
 
     import rocketjax as rj
@@ -222,9 +260,11 @@ def jax_flights(scenarios: list[dict], cfg=None, mode: str = "estimate") -> dict
         batched = {f: np.array([np.asarray(getattr(p, f), np.float64) for p in ps])
                    for f in rj.FlightParams._fields}
         with_est = mode == "estimate"
-        jax.block_until_ready(rj.fly_batch(ps[0], batched, c, error_estimate=with_est))
+        kw = {"error_estimate": with_est, "check": "off" if mode == "unchecked" else "estimate",
+              "step_scale": step_scale}
+        jax.block_until_ready(rj.fly_batch(ps[0], batched, c, **kw))
         t0 = time.perf_counter()
-        out_b = jax.device_get(rj.fly_batch(ps[0], batched, c, error_estimate=with_est))
+        out_b = jax.device_get(rj.fly_batch(ps[0], batched, c, **kw))
         elapsed += time.perf_counter() - t0
         s, est = out_b if with_est else (out_b, None)
         res = {k: np.asarray(v) for k, v in s._asdict().items() if k != "bodies"}
@@ -309,14 +349,19 @@ def main(argv=None) -> int:
                     help="processes for the reference flights (default: one per core)")
     ap.add_argument("--near-orbital", type=int, default=0, metavar="N",
                     help="also N flights of the near-orbital class (default 0)")
-    ap.add_argument("--mode", choices=("estimate", "batch"), default="estimate",
+    ap.add_argument("--mode", choices=MODES, default="estimate",
                     help="estimate: every flight with its half-step error estimate (default); "
-                         "batch: as footprints and sweeps fly them, without it")
+                         "batch: as footprints and sweeps fly them (checked by that estimate); "
+                         "unchecked: without the check, the step control alone")
     ap.add_argument("--physics", action="store_true",
                     help="also draw the Earth, atmosphere, cd(Mach) table and wind")
     ap.add_argument("--solver", action="append", default=[], metavar="KEY=VALUE",
                     help="a [solver] setting to fly instead of the default (repeatable)")
     ap.add_argument("--out", default=str(Path(__file__).parent / "out" / "accuracy_campaign"))
+    ap.add_argument("--no-cache", action="store_true",
+                    help="fly every reference flight again (default: reuse those of the same "
+                         "draws under studies/out/reference_cache while the reference path's "
+                         "sources are unchanged)")
     args = ap.parse_args(argv)
 
     import rocketjax as rj
@@ -332,7 +377,8 @@ def main(argv=None) -> int:
     jx = jax_flights(scenarios, cfg, args.mode)
     t_jax_total = time.perf_counter() - t0
     t0 = time.perf_counter()
-    refs = reference_flights(scenarios, args.workers)
+    refs = reference_flights(scenarios, args.workers, None if args.no_cache else
+                             Path(args.out).parent / "reference_cache")
     t_ref = time.perf_counter() - t0
     rows = classify(jx, refs)
     s = summarise(rows)

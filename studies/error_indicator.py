@@ -1,26 +1,30 @@
-"""Per-flight error indicators against the true landing miss: the half-step error estimate and an
-embedded one from RK4's own stages.
+"""Per-flight error indicators against the true landing miss: the half-step estimate (the batch
+check's default), the doubled-step indicator (``--check indicator``), and optionally the embedded
+one from RK4's own stages.
 
-Random flights of the accuracy campaign (``accuracy_campaign.draw_scenarios``, and its near-orbital
-class), each flown by the default solver and by the reference path; for every flight that both
-land, the true miss is set beside
+Random flights of the accuracy campaign (``accuracy_campaign.draw_scenarios`` and its
+near-orbital class), each flown by the default solver (``fly_batch(..., check="off")``) at its
+steps, at half and at twice them, and by the reference path; for every flight that lands on all
+of them, the true miss (against the reference) is set beside
 
-* the half-step estimate (``fly_batch(..., error_estimate=True)``: the same flight at half the
-  steps, 16/15 of the distance between the two landings), which costs about twice the flight;
-* an embedded indicator that would cost almost nothing: RK4 with the next step's first stage
-  (first same as last) carries a third-order solution whose difference from RK4's,
-  h / 6 (k4 - k1_next), estimates the local error of that third-order solution. Summed over the
-  steps as |position error| + t_go |velocity error| (t_go the integrator's time-to-go estimate:
-  a velocity error grows into a landing error over the time still to fly), it is the candidate
-  for a per-flight indicator. Recomputed here from each step of ``fly_history`` (same states,
-  same modes), not by the integrator.
+* the half-step estimate: 16/15 of the landing distance to the same flight at half the steps
+  (what ``fly_batch``, footprints and sweeps judge every flight by), which costs about twice the
+  flight;
+* the doubled-step indicator: 1/15 of the landing distance to the same flight at twice the steps
+  (about half the flight's cost), with its screen: above a third of a goal (landing 1 m, flight
+  time 0.0033 s, apogee 0.67 m) or another status at doubled steps, the flight is flown again at
+  half the steps and judged by that estimate;
+* with ``--embedded``, the third-order (FSAL) indicator that RK4 carries with the next step's
+  first stage, h / 6 (k4 - k1_next), summed over the steps as |position error| + t_go |velocity
+  error| (t_go the integrator's time-to-go estimate), recomputed from each step of
+  ``fly_history`` (slow: one history per flight).
 
-Prints the ratio indicator / true miss (minimum, percentiles, maximum, over the flights that miss
-by more than ``--floor`` metres), what a screen "re-fly at half the steps above a third of the
-3 m goal" would re-fly and leave unflagged, and writes the scatter figure
-``indicator_vs_miss.png`` and ``flights.csv`` under ``--out``.
+Prints each indicator's ratio to the true miss (minimum, percentiles, maximum, over the flights
+that miss by more than ``--floor`` metres), how many misses above the 3 m goal each leaves
+unflagged, writes the scatter figure ``indicator_vs_miss.png`` and ``flights.csv`` under
+``--out``. The reference flights are cached as the accuracy campaign caches them.
 
-    python3 studies/error_indicator.py [--n 150] [--near-orbital 150] [--seed 5]
+    python3 studies/error_indicator.py [--n 1000] [--near-orbital 1000] [--seed 2] [--embedded]
 """
 
 from __future__ import annotations
@@ -105,41 +109,63 @@ def embedded_indicator(p, cfg, errors, n_pad) -> float:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=150, help="flights of the general draw")
-    ap.add_argument("--near-orbital", type=int, default=150,
+    ap.add_argument("--n", type=int, default=1000, help="flights of the general draw")
+    ap.add_argument("--near-orbital", type=int, default=1000,
                     help="flights of the near-orbital class")
-    ap.add_argument("--seed", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=2)
     ap.add_argument("--floor", type=float, default=0.3,
                     help="ratios over flights that miss by more than this [m] (default 0.3)")
-    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--embedded", action="store_true",
+                    help="also the embedded (FSAL) indicator (one history per flight: slow)")
+    ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(HERE / "out" / "error_indicator"))
     args = ap.parse_args(argv)
 
     import rocketjax as rj
-    from rocketjax.solver import integrator
+    from rocketjax.solver import checks, integrator
 
     cfg = rj.SolverConfig()
     scen = (accuracy_campaign.draw_scenarios(args.n, args.seed)
             + accuracy_campaign.near_orbital_scenarios(args.near_orbital, args.seed))
     kind = ["general"] * args.n + ["near-orbital"] * args.near_orbital
     t0 = time.perf_counter()
-    jx = accuracy_campaign.jax_flights(scen, cfg)  # with the half-step estimate
-    raw = accuracy_campaign.jax_flights(scen, cfg, mode="batch")
-    refs = accuracy_campaign.reference_flights(scen, args.workers)
-    errors = _stage_errors_fn()
+    fl = {sc: accuracy_campaign.jax_flights(scen, cfg, mode="unchecked", step_scale=sc)
+          for sc in (1.0, 0.5, checks.COARSE_STEP_SCALE)}
+    refs = accuracy_campaign.reference_flights(scen, args.workers, HERE / "out" /
+                                               "reference_cache")
+    errors = _stage_errors_fn() if args.embedded else None
     n_pad = integrator.max_steps(cfg)
+    goal = checks.ACCURACY_GOALS
+    full, half, coarse = fl[1.0], fl[0.5], fl[checks.COARSE_STEP_SCALE]
+
+    def dist(a, b, i):
+        return float(accuracy_campaign.surface_distance_m(
+            a["landing_lat_deg"][i], a["landing_lon_deg"][i], b["landing_lat_deg"][i],
+            b["landing_lon_deg"][i]))
+
     rows = []
-    for i, (d, ref) in enumerate(zip(scen, refs)):
-        if ref["status"] != "landed" or rj.status_name(raw["status"][i]) != "landed":
+    for i, ref in enumerate(refs):
+        sts = {rj.status_name(x["status"][i]) for x in (full, half, coarse)}
+        if ref["status"] != "landed" or sts != {"landed"}:
             continue
-        _, p = accuracy_campaign.scenario_and_params(d)
         miss = float(accuracy_campaign.landing_distance_m(
-            ref["landing_lat_deg"], ref["landing_lon_deg"], raw["landing_lat_deg"][i],
-            raw["landing_lon_deg"][i]))
-        rows.append({"index": i, "class": kind[i], "miss_m": miss,
-                     "half_step_estimate_m": float(jx["est_landing_m"][i]),
-                     "embedded_indicator_m": embedded_indicator(p, cfg, errors, n_pad),
-                     "n_steps": int(raw["n_steps"][i])})
+            ref["landing_lat_deg"], ref["landing_lon_deg"], full["landing_lat_deg"][i],
+            full["landing_lon_deg"][i]))
+        k = checks.RICHARDSON_COARSE
+        ind = k * dist(full, coarse, i)
+        screened = (ind > goal["landing_m"] / 3
+                    or k * abs(full["flight_time_s"][i] - coarse["flight_time_s"][i])
+                    > goal["flight_time_s"] / 3
+                    or k * 1e3 * abs(full["apogee_km"][i] - coarse["apogee_km"][i])
+                    > goal["apogee_m"] / 3)
+        row = {"index": i, "class": kind[i], "miss_m": miss,
+               "half_step_estimate_m": checks.RICHARDSON_RK4 * dist(full, half, i),
+               "doubled_step_indicator_m": ind, "screened": int(screened),
+               "n_steps": int(full["n_steps"][i])}
+        if errors is not None:
+            _, p = accuracy_campaign.scenario_and_params(scen[i])
+            row["embedded_indicator_m"] = embedded_indicator(p, cfg, errors, n_pad)
+        rows.append(row)
     elapsed = time.perf_counter() - t0
 
     out = Path(args.out)
@@ -150,30 +176,41 @@ def main(argv=None) -> int:
         w.writerows(rows)
 
     miss = np.array([r["miss_m"] for r in rows])
-    est = np.array([r["half_step_estimate_m"] for r in rows])
-    emb = np.array([r["embedded_indicator_m"] for r in rows])
     big = miss > args.floor
-    print(f"error indicators: {len(rows)} flights landed on both paths ({args.n} general, "
+    print(f"error indicators: {len(rows)} flights landed on every path ({args.n} general, "
           f"{args.near_orbital} near-orbital drawn, seed {args.seed}); {big.sum()} miss by more "
           f"than {args.floor} m, {(miss > GOAL_M).sum()} by more than {GOAL_M} m; {elapsed:.0f} s")
-    for name, ind in (("half-step estimate", est), ("embedded (FSAL) indicator", emb)):
+    shown = [("half-step estimate", "half_step_estimate_m", "o"),
+             ("doubled-step indicator", "doubled_step_indicator_m", "s")]
+    if errors is not None:
+        shown.append(("embedded (FSAL) indicator", "embedded_indicator_m", "x"))
+    for name, key, _ in shown:
+        ind = np.array([r[key] for r in rows])
         r = ind[big] / miss[big]
-        screen = ind > GOAL_M / 3
-        unflagged = (miss > GOAL_M) & ~screen
-        print(f"  {name}: indicator / true miss: min {r.min():.3g}, 1st pct "
-              f"{np.percentile(r, 1):.3g}, median {np.median(r):.3g}, 99th pct "
-              f"{np.percentile(r, 99):.3g}, max {r.max():.3g}; above a third of the goal "
-              f"(to re-fly at half the steps): {screen.mean():.1%} of the flights; misses above "
-              f"the goal not caught so: {unflagged.sum()}")
+        line = (f"  {name}: indicator / true miss: min {r.min():.3g}, 1st pct "
+                f"{np.percentile(r, 1):.3g}, median {np.median(r):.3g}, 99th pct "
+                f"{np.percentile(r, 99):.3g}, max {r.max():.3g}")
+        if key == "half_step_estimate_m":
+            wrong = ((miss > GOAL_M) & (ind <= GOAL_M)).sum()
+            line += f"; misses above the goal it calls within: {wrong}"
+        else:
+            screen = (np.array([r_["screened"] for r_ in rows], bool)
+                      if key == "doubled_step_indicator_m" else ind > GOAL_M / 3)
+            line += (f"; screened (flown again at half the steps): {screen.mean():.1%} of the "
+                     f"flights; misses above the goal not screened: "
+                     f"{((miss > GOAL_M) & ~screen).sum()}")
+        print(line)
 
     from rocketjax.io.plots import new_figure, save_figure
 
     fig = new_figure((6.4, 5.2), layout="constrained")
     ax = fig.add_subplot()
-    lo = max(1e-4, float(np.nanmin(miss[miss > 0])) / 2)
-    hi = float(np.nanmax(np.concatenate([miss, est, emb]))) * 2
-    for ind, lab, mk in ((est, "half-step estimate", "o"), (emb, "embedded (FSAL) indicator", "x")):
-        ax.scatter(np.maximum(miss, lo), np.maximum(ind, lo), s=12, marker=mk, label=lab)
+    vals = np.concatenate([miss] + [np.array([r[k] for r in rows]) for _, k, _ in shown])
+    lo = max(1e-4, float(np.nanmin(vals[vals > 0])) / 2)
+    hi = float(np.nanmax(vals)) * 2
+    for lab, key, mk in shown:
+        ax.scatter(np.maximum(miss, lo), np.maximum([r[key] for r in rows], lo), s=10,
+                   marker=mk, label=lab, alpha=0.7)
     xs = np.array([lo, hi])
     ax.plot(xs, xs, "k-", lw=0.8, label="indicator = miss")
     ax.plot(xs, xs / 3, "k--", lw=0.8, label="indicator = miss / 3")

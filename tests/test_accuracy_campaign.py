@@ -37,10 +37,24 @@ def test_no_false_result(rows):
 
 
 def test_no_false_result_in_batch_mode(campaign):
-    """Flown as a footprint or a sweep flies its samples (no half-step estimate), the general
-    draw is still never wrong."""
+    """Flown as a footprint or a sweep flies its samples (fly_batch, checked by default), the
+    general and the near-orbital draws are never wrong, and the statuses are those of the
+    error estimate's."""
+    scenarios, near, refs, refs_near = campaign
+    for sc, rf in ((scenarios, refs), (near, refs_near)):
+        jx = accuracy_campaign.jax_flights(sc, mode="batch")
+        batch = accuracy_campaign.classify(jx, rf)
+        false = [r for r in batch if r["class"] == "false"]
+        assert not false, false
+        est = accuracy_campaign.jax_flights(sc)
+        assert (jx["status"] == est["status"]).all()
+
+
+def test_no_false_result_unchecked(campaign):
+    """Without the check (as batches flew before it), the general draw is still never wrong:
+    the step control alone holds it."""
     scenarios, _, refs, _ = campaign
-    batch = accuracy_campaign.classify(accuracy_campaign.jax_flights(scenarios, mode="batch"),
+    batch = accuracy_campaign.classify(accuracy_campaign.jax_flights(scenarios, mode="unchecked"),
                                        refs)
     false = [r for r in batch if r["class"] == "false"]
     assert not false, false
@@ -48,13 +62,13 @@ def test_no_false_result_in_batch_mode(campaign):
 
 def test_near_orbital_class_with_its_estimate(campaign):
     """The near-orbital class: no false result with the error estimate, and with the time-to-go
-    term of the cap almost all within the goals even without it (batch mode)."""
+    term of the cap almost all within the goals even without it (unchecked)."""
     _, near, _, refs = campaign
     est = accuracy_campaign.classify(accuracy_campaign.jax_flights(near), refs)
     false = [r for r in est if r["class"] == "false"]
     assert not false, false
     batch = accuracy_campaign.summarise(accuracy_campaign.classify(
-        accuracy_campaign.jax_flights(near, mode="batch"), refs))
+        accuracy_campaign.jax_flights(near, mode="unchecked"), refs))
     assert batch["within"] >= 0.97 * N_NEAR, batch
 
 

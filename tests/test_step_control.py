@@ -313,3 +313,32 @@ def test_the_turn_term_leaves_the_seed_alone(monkeypatch):
     old = jax.device_get(rj.fly(rj.as_params(BASE), CFG))
     assert int(s.n_steps) == int(old.n_steps) == 635
     assert float(s.landing_lat_deg) == float(old.landing_lat_deg)
+
+
+# A near-vertical flight (elevation 89.6 deg) of a light, draggy vehicle (terminal speed about
+# 18 m/s near its 2.76 km apogee): at the apogee the air speed and with it every rate of the cap
+# vanish, so one step of 3.9 s spanned the fall from rest to nearly the terminal speed (the
+# relaxation rate growing from 0 to 1.1/s within it) and the flight time came out 0.757 s off;
+# the cap's drag-onset floor (integrator.DRAG_ONSET) holds those steps.
+DRAG_ONSET_FLIGHT = {
+    "vehicle": {"cd": 1.1156378251661865, "reference_area_m2": 1.860858116150758,
+                "exhaust_velocity_mps": 3201.6258289831367, "initial_mass_kg": 199.03964112503715,
+                "fuel_mass_kg": 156.71367911087378, "mass_flow_kgps": 8.70016138942354},
+    "launch": {"epoch": "1951-04-25T19:24:04", "latitude_deg": -25.396888539660072,
+               "longitude_deg": -8.61444170751787, "altitude_m": 3.8693600858026764,
+               "speed_mps": 2.62786569117618, "azimuth_deg": 345.2091960551734,
+               "elevation_deg": 89.6047756614957}}
+
+
+def test_fall_from_an_apogee_at_rest_needs_the_onset_floor(monkeypatch):
+    p = rj.scenario_from_dict(DRAG_ONSET_FLIGHT).params()
+    ref = reference_flight(p)
+    s = jax.device_get(rj.fly(rj.as_params(p), CFG))
+    assert rj.status_name(s.status) == ref["status"] == "landed"
+    assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
+                  s.landing_lon_deg) < 0.01
+    assert abs(s.flight_time_s - ref["flight_time_s"]) < 0.01 * ACCURACY_GOALS["flight_time_s"]
+    monkeypatch.setattr(integrator, "DRAG_ONSET", 0.0)
+    old = jax.device_get(rj.fly(rj.as_params(p), CFG))
+    assert abs(old.flight_time_s - ref["flight_time_s"]) > 50 * ACCURACY_GOALS["flight_time_s"]
+    assert old.n_steps < s.n_steps

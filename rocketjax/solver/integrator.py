@@ -91,6 +91,11 @@ BLOCK_STEPS = 16
 # Fractions of the drag relaxation, density-change and burn time scales that one step may span
 # (see _time_scale_step), and the drag acceleration above which steps shrink further [m/s^2].
 STEP_FRACTIONS = (0.125, 0.25, 0.05)
+# The drag relaxation rate is at least DRAG_ONSET sqrt(k G_ONSET_MPS2) (k = rho cd A / (2 m)):
+# a vehicle falling from rest (an apogee of a near-vertical flight) reaches its terminal speed,
+# where the rate is 2 sqrt(k g), within about 1 / sqrt(k g).
+DRAG_ONSET = 0.5
+G_ONSET_MPS2 = 9.80665
 DRAG_REF_MPS2 = 100.0
 # Below this drag acceleration [m/s^2] the density-change rate is weighed by
 # (D / DRAG_LOW_MPS2)^(1/4), but it is kept at least DRAG_LOW_FLOOR times the seed's Glenn fit's
@@ -344,6 +349,12 @@ def _time_scale_step(t, cur, aux, m, fraction, model, y, dy):
         aux.rho_kgpm3, aux.drho_dh, aux.u_mps, aux.half_cd_area_m2))
     mass = lax.stop_gradient(m.mass0_kg - m.mass_rate_kgps * t)
     lam = 2.0 * half_cda * rho * u / mass
+    # the drag's onset from (near) rest in a coast: the relaxation rate is 2 k u (D = k u^2),
+    # 0 at u = 0, but within a step from rest the speed grows by g dt, and with it the rate, to
+    # its terminal 2 sqrt(k g): the rates are at least DRAG_ONSET sqrt(k g) over the drag's
+    # fraction (under thrust the graded schedule and the turn-over term hold the steps)
+    onset = jnp.where(lax.stop_gradient(m.mass_rate_kgps) > 0, 0.0,
+                      DRAG_ONSET * jnp.sqrt(half_cda * rho / mass * G_ONSET_MPS2))
     dens = jnp.abs(lax.stop_gradient(cur.hdot) * drho) / jnp.where(rho > 0, rho, 1.0)
     burn = lax.stop_gradient(m.mass_rate_kgps) / mass
     f_drag, f_dens, f_burn = STEP_FRACTIONS
@@ -359,7 +370,7 @@ def _time_scale_step(t, cur, aux, m, fraction, model, y, dy):
         lax.stop_gradient(cur.hdot) * glenn_log_density_rate(lax.stop_gradient(cur.h))))
     dens = jnp.maximum(dens * jnp.clip(drag_4 * DRAG_LOW_MPS2 ** -0.25, 0.0, 1.0),
                        DRAG_LOW_FLOOR * glenn)
-    rate = lam / f_drag + dens / f_dens + burn / f_burn
+    rate = jnp.maximum(lam / f_drag + dens / f_dens + burn / f_burn, onset / f_drag)
     rate = jnp.maximum(rate, _turn_rate(cur, aux, m, mass, y, dy) / TURN_FRACTION)
     # D^(1/4) over the larger of DRAG_REF_MPS2^(1/4) and (DRAG_TIME_REF_MPS / t_go)^(1/4)
     weight = jnp.maximum(DRAG_REF_MPS2 ** -0.25,
