@@ -8,6 +8,7 @@ import pytest
 
 import rocketjax as rj
 from rocketjax.analysis.runner import RunStats, run_batches
+from rocketjax.core.constants import R_EARTH_M
 from rocketjax.core.status import IMPACT_POWERED, INACCURATE, LANDED, NO_IMPACT, ORBIT
 from rocketjax.solver import checks
 from rocketjax.solver.flight import fly_with_estimate_jit
@@ -28,7 +29,7 @@ def _outputs(status, lat, lon, ft=0.0, apo=100.0):
 
 
 def test_judge_and_screen_on_host_outputs():
-    deg_m = 1.0 / 111194.9  # about a metre of latitude on the sphere, in degrees
+    deg_m = 180.0 / (np.pi * R_EARTH_M)  # a metre of latitude on the sphere, in degrees
     full = _outputs([LANDED, LANDED, IMPACT_POWERED, ORBIT, LANDED, NO_IMPACT],
                     [0.0] * 6, [0.0] * 6)
     # half steps: 1 m, 4 m, 4 m, 4 m away; one lands as impact_powered; flight time off 0.02 s
@@ -78,7 +79,9 @@ def test_estimate_mode_judges_each_flight_as_its_error_estimate(coarse_runs):
     assert (out["status"] == want).all()
     assert 0 < (want == INACCURATE).sum() < N  # the coarse steps flag some, not all
     est = np.array([float(e.landing_m) for _, e in own])
-    np.testing.assert_allclose(out["landing_error_indicator_m"], est, rtol=1e-9, atol=1e-9)
+    # (a flight in a block and alone differ in their last bits: the estimate, a difference of
+    # two landings, to 1e-6 m)
+    np.testing.assert_allclose(out["landing_error_indicator_m"], est, rtol=1e-5, atol=1e-6)
     # flagged flights have no landing point; the counts say how many were flagged
     assert np.isnan(out["landing_lat_deg"][want == INACCURATE]).all()
     assert st.check == "estimate" and st.n_flagged == (want == INACCURATE).sum()
@@ -117,7 +120,7 @@ def test_fly_batch_checks_every_flight(coarse_runs):
                                          error_estimate=True))
     assert (np.asarray(s2.status) == np.asarray(s.status)).all()
     np.testing.assert_allclose(np.asarray(e2.landing_m),
-                               [float(e.landing_m) for _, e in own], rtol=1e-9, atol=1e-9)
+                               [float(e.landing_m) for _, e in own], rtol=1e-5, atol=1e-6)
     raw = jax.device_get(rj.fly_batch(p, {"elevation_deg": el}, sc.solver, check="off"))
     assert (np.asarray(raw.status) == runs["off"][0]["status"]).all()
     with pytest.raises(ValueError, match="check must be one of"):
