@@ -222,3 +222,36 @@ def test_derivatives_through_the_canopies_against_reference_differences():
             assert jac[i, j] == pytest.approx(fd[i], rel=2e-3), (i, j)
         if j == 1:
             assert np.all(jac[:2, 1] == 0.0)
+
+
+@pytest.mark.slow  # compiles the staged cut flight vmapped over samples (about 30 s)
+def test_staged_corridor_cuts_every_sample():
+    """``iip --samples`` of a staged vehicle: each sample (footprint's draws, stage inputs set by
+    name) cut at the nominal's cut times is the sample's own ``fly_cuts``; the corridor's
+    statistics are those of these IIPs."""
+    from rocketjax.analysis import dispersion
+    from rocketjax.analysis.corridor import (
+        _staged_cuts,
+        iip_corridor,
+        stage_burnouts_s,
+        stage_cut_times,
+    )
+    from rocketjax.core.inputs import with_inputs
+    from rocketjax.solver.flight import fly_cuts
+
+    d = tomllib.loads((SCEN / "two_stage_dart.toml").read_text())
+    sc = rj.scenario_from_dict(d, source=str(SCEN / "dart.toml"))
+    base = sc.params()
+    t = stage_cut_times(stage_burnouts_s(sc), 6.0)
+    lat, lon, bad = _staged_cuts(sc, base, t, 3, 5, False, chunk=2)
+    assert bad == 0 and lat.shape == (3, len(t))
+    draws = dispersion.sample_inputs(sc.dispersion, base, 5, 0, 3)
+    for i in range(3):
+        q, _ = with_inputs(rj.as_params(base), {k: v[i] for k, v in draws.items()},
+                           sc.solver.model)
+        st, la, lo, _, _ = jax.device_get(fly_cuts(q, sc.solver, jax.numpy.asarray(t)))
+        np.testing.assert_allclose(lat[i], la, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(lon[i], lo, rtol=0, atol=1e-9)
+    cor = iip_corridor(sc, 3, 5, 6.0, chunk=2)
+    assert list(cor.n_impact) == [3] * len(t) and cor.check["mode"] == "off"
+    np.testing.assert_allclose(cor.cut_time_s, t)

@@ -22,17 +22,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import partial
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from rocketjax.analysis import dispersion
 from rocketjax.analysis.footprint_stats import ellipse_axes, ellipse_ring, mean_point
 from rocketjax.analysis.runner import RunStats, run_batches, sample_names
 from rocketjax.core.common import has_impact_point
-from rocketjax.core.params import host_params
+from rocketjax.core.params import host_params, input_value
 from rocketjax.core.status import INACCURATE
-from rocketjax.solver.flight import fly_batch
+from rocketjax.solver.flight import as_params, fly_batch
 
 __all__ = ["IIPTrace", "cut_times", "stage_cut_times", "stage_burnouts_s", "iip_trace",
            "IIPCorridor", "iip_corridor"]
@@ -162,17 +164,19 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
     ``store`` (``runner.ChunkStore``): finished chunks are saved there, and loaded instead of
     flown when present (a resumed run; the results do not depend on it); ``guard``: as
     ``runner.run_batches``'s (a check of the projected time); ``check``: how every flight is
-    checked (``runner.run_batches``'s)."""
-    from shapely.geometry import Polygon
-    from shapely.ops import unary_union
-
-    from rocketjax.core.common import to_east_north_km
-
-    if scenario.solver.model.vehicle != "seed":
-        raise ValueError("an IIP corridor (iip --samples) of a vehicle with [[stage]], "
-                         "[guidance], a rail or a ground height is not supported yet: the "
-                         "nominal IIPs are")
+    checked (``runner.run_batches``'s). A staged vehicle's corridor cuts every sample at the
+    nominal's cut times (``fly_cut``, vmapped over samples and cuts, in blocks of ``chunk``
+    samples, default 256): no chunks are kept and its flights are not checked beyond the
+    integrator's energy check."""
     base = host_params(scenario.params())
+    if scenario.solver.model.vehicle != "seed":
+        if store is not None:
+            raise ValueError("a staged vehicle's IIP corridor keeps no chunks (no --resume)")
+        t = stage_cut_times(stage_burnouts_s(scenario, base), every_s)
+        lat, lon, n_inaccurate = _staged_cuts(scenario, base, t, int(n_samples), seed, drag,
+                                              chunk)
+        return _corridor(t, lat, lon, base, int(n_samples), seed, drag, 0,
+                         {"mode": "off", "n_inaccurate": n_inaccurate})
     t = cut_times(base.fuel_mass_kg / base.mass_flow_kgps, every_s)
     k = len(t)
     spec = scenario.dispersion
@@ -209,7 +213,66 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
         lat[sl] = np.where(ok, ch.outputs["landing_lat_deg"], np.nan)
         lon[sl] = np.where(ok, ch.outputs["landing_lon_deg"], np.nan)
     lat, lon = lat.reshape(n_samples, k), lon.reshape(n_samples, k)
+    return _corridor(t, lat, lon, base, int(n_samples), seed, drag, stats.n_loaded,
+                     {"mode": stats.check, "n_inaccurate": n_inaccurate})
 
+
+def _staged_cuts(scenario, base, t, n_samples, seed, drag, chunk=None):
+    """(lat, lon) (n_samples, K) of a staged vehicle's IIPs: every sample of the scenario's
+    dispersion (the draws of ``footprint``) cut at every nominal cut time ``t`` (``fly_cut``,
+    vmapped over the samples and the cut times), NaN without an impact point or for an invalid
+    draw; and the number of cut flights ``inaccurate`` by the energy check."""
+    from rocketjax.core.inputs import with_inputs
+    from rocketjax.solver.flight import fly_cuts
+
+    cfg = scenario.solver
+    spec = scenario.dispersion
+    names = spec.names()
+    k = len(t)
+    lat = np.full((n_samples, k), np.nan)
+    lon = np.full((n_samples, k), np.nan)
+    if not names:  # no dispersion: every sample is the nominal
+        st, la, lo, _, _ = (np.asarray(x) for x in jax.device_get(
+            fly_cuts(as_params(base), cfg, jnp.asarray(t), bool(drag))))
+        ok = has_impact_point(st)
+        lat[:] = np.where(ok, la, np.nan)
+        lon[:] = np.where(ok, lo, np.nan)
+        return lat, lon, int(np.sum(st == INACCURATE)) * n_samples
+    block = int(chunk) if chunk else 256
+
+    @partial(jax.jit, static_argnames=("drag",))
+    def cuts(cols, ts, drag):
+        def one(vals):
+            q, _ = with_inputs(as_params(base), dict(zip(names, vals)), cfg.model)
+            return fly_cuts(q, cfg, ts, drag)
+        return jax.vmap(one)(cols)
+
+    n_bad = 0
+    for s in range(0, n_samples, block):
+        c = min(block, n_samples - s)
+        draws = dispersion.sample_inputs(spec, base, seed, s, c)
+        valid = dispersion.valid_mask(draws, base)
+        cols = [np.where(valid, draws[n], float(input_value(base, n, cfg.model)))
+                for n in names]
+        pad = block - c  # one compiled shape: the last block padded with its last row
+        cols = tuple(jnp.asarray(np.concatenate([v, np.repeat(v[-1:], pad)])) for v in cols)
+        st, la, lo, _, _ = (np.asarray(x)[:c] for x in jax.device_get(
+            cuts(cols, jnp.asarray(t), bool(drag))))
+        ok = has_impact_point(st) & valid[:, None]
+        lat[s:s + c] = np.where(ok, la, np.nan)
+        lon[s:s + c] = np.where(ok, lo, np.nan)
+        n_bad += int(np.sum((st == INACCURATE) & valid[:, None]))
+    return lat, lon, n_bad
+
+
+def _corridor(t, lat, lon, base, n_samples, seed, drag, n_resumed, check) -> IIPCorridor:
+    """The corridor's statistics from the IIPs (lat, lon) (n_samples, K) at the cut times t."""
+    from shapely.geometry import Polygon
+    from shapely.ops import unary_union
+
+    from rocketjax.core.common import to_east_north_km
+
+    k = len(t)
     mlat, mlon = np.full(k, np.nan), np.full(k, np.nan)
     cov = np.full((k, 2, 2), np.nan)
     n_imp = np.zeros(k, int)
@@ -240,7 +303,7 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
             x, y = g.exterior.coords.xy
             envelope.append((np.asarray(y), (np.asarray(x) + 180.0) % 360.0 - 180.0))
     return IIPCorridor(t, int(n_samples), int(seed), n_imp, mlat, mlon, cov, ells, envelope,
-                       drag, stats.n_loaded, {"mode": stats.check, "n_inaccurate": n_inaccurate})
+                       drag, n_resumed, check)
 
 
 def _unwrapped(lon_deg, lon0_deg, lat_deg):

@@ -203,10 +203,9 @@ def run(scenario, args) -> CommandResult:
     p = scenario.params()
     staged = scenario.solver.model.vehicle != "seed"
     if staged:
-        if args.samples is not None:
-            raise UsageError("--samples: an IIP corridor of a vehicle with [[stage]], "
-                             "[guidance], a rail or a ground height is not supported yet (the "
-                             "nominal IIPs are: leave --samples out)")
+        if getattr(args, "resume", False):
+            raise UsageError("--resume: a staged vehicle's corridor keeps no chunks to resume "
+                             "(run it again)")
         burnout_s = float(stage_burnouts_s(scenario)[-1])
     else:
         burnout_s = float(p.fuel_mass_kg) / float(p.mass_flow_kgps)
@@ -232,7 +231,7 @@ def run(scenario, args) -> CommandResult:
                              "corridor holds every impact point in memory): fewer samples or a "
                              "larger --every-s")
         store, chunk = None, args.chunk
-        if out is not None:  # the chunks are kept, for --resume
+        if out is not None and not staged:  # the chunks are kept, for --resume
             rows = n * len(points)
             store, chunk, record = runstore.prepare_run_store(
                 out, scenario, n, seed, args.chunk, resume, min(rows, 8192), command="iip",
@@ -247,7 +246,8 @@ def run(scenario, args) -> CommandResult:
                                            "flights (sample x cut time)"),
                       file=sys.stderr, flush=True)
         guard = runstore.long_run_guard(n, "flights", out, bool(getattr(args, "yes", False)))
-        cor = iip_corridor(scenario, n, seed, every_s, drag, chunk=chunk, store=store,
+        cor = iip_corridor(scenario, n, seed, every_s, drag, chunk=None if staged else chunk,
+                           store=store,
                            guard=guard, check=getattr(args, "check", None))
         doc["corridor"] = corridor_dict(cor)
         if record is not None:
