@@ -179,12 +179,23 @@ def test_a_level_grazed_within_one_step_is_crossed():
     p = locate.predict_height(h, v, a, 0.0, dt, -jnp.inf, hi)
     assert bool(p.up) and not bool(p.down)
     first = (v - np.sqrt(v * v + 2 * a * (hi - h))) / -a  # the rising root
-    assert float(p.tau) == pytest.approx(first, rel=1e-12)
+    # approached: the step ends at 0.9 of it, and the next one locates it from close by
+    assert float(p.tau) == pytest.approx(locate.CLIMB_APPROACH_FRACTION * first, rel=1e-12)
+    close = locate.predict_height(hi - 0.005, 0.5, a, 0.0, dt, -jnp.inf, hi)
+    assert bool(close.up) and float(close.tau) < locate.CLIMB_APPROACH_S
+    assert float(close.tau) == pytest.approx(
+        (0.5 - np.sqrt(0.25 + 2 * a * 0.005)) / -a, rel=1e-9)
     # below the level at the apex: no crossing; a dip through a lower level: crossed
     assert not bool(locate.predict_height(h, v, a, 0.0, dt, -jnp.inf, 25_020.0).up)
     q = locate.predict_height(11_010.0, -20.0, 9.8, 0.0, dt, 11_000.0, jnp.inf)
     assert bool(q.down) and float(q.tau) == pytest.approx(
-        (20.0 - np.sqrt(400.0 - 2 * 9.8 * 10.0)) / 9.8, rel=1e-12)
+        locate.CLIMB_APPROACH_FRACTION * (20.0 - np.sqrt(400.0 - 2 * 9.8 * 10.0)) / 9.8,
+        rel=1e-12)
+    # an apogee predicted just below a level (within 5 % of the rise): the step ends at 0.9 of
+    # the turning point, where the next prediction is short and sure
+    near = locate.predict_height(h, v, a, 0.0, dt, -jnp.inf, 25_010.6)
+    assert bool(near.up) and float(near.tau) == pytest.approx(
+        locate.CLIMB_APPROACH_FRACTION * v / -a, rel=1e-12)
 
 
 def test_grazing_apogee_flies_as_the_reference():

@@ -41,6 +41,9 @@ from rocketjax.model.events import (
 EVENT_TOL_M = 1e-3  # an aimed step ending this close to its level counts as on it [m]
 MACH_TOL = 1e-6  # the same for a cd(Mach) node [-]
 WIND_AIM_TOL_S = 1e-4  # the same for a wind node, in time: EVENT_TOL_M or |h'| times this
+# A turning point of the height predicted this close below a level (above one), as a fraction of
+# the rise to it, ends the step there (``predict_height``)
+GRAZE_MARGIN = 0.05
 MAX_AIMS = 4  # consecutive event-cut steps after which the scheduled step is taken instead
 
 # Quantities known again at the next step's start (from its derivatives), not at the step's end.
@@ -117,7 +120,12 @@ def time_to_level(d, v, a, j, dt, graze=False, back=False):
     tau = jnp.where(away, jnp.clip(root, 0.0, dt_), tau)
     w = v_ + jnp.sign(v_) * jnp.sqrt(jnp.where(disc > 0, disc, 0.0))
     first = jnp.where(disc > 0, 2.0 * d_ / _safe(w), -v_ / _safe(a_))
-    tau = jnp.where(graze, jnp.clip(first, 0.0, dt_), tau)
+    # towards the level with a turning point inside the step and the secant guess past it (the
+    # level crossed shortly before the turn): Newton from there would run to the step's end, so
+    # it starts from the quadratic's first root too
+    t_turn = -v_ / _safe(a_)
+    past = (d_ * v_ > 0) & (v_ * a_ < 0) & (t_turn > 0) & (t_turn < dt_) & (tau > t_turn)
+    tau = jnp.where(graze | past, jnp.clip(first, 0.0, dt_), tau)
     tau = jnp.where(back, dt_, tau)
     for _ in range(3):
         tau = newton(tau, d_, v_, a_, j_, dt_)
@@ -162,23 +170,45 @@ def predict_height(h, hdot, hddot, hjerk, dt, lo, hi):
 
     A step over either evaluates some of its stages across the level with the formulas of the
     other side: a near-orbital flight whose apogee of 25.011 km grazes the seed atmosphere's
-    25 km join landed 30 m off through the first, 4 m through the second."""
+    25 km join landed 30 m off through the first, 4 m through the second. A turning point
+    predicted within ``GRAZE_MARGIN`` of the rise short of a level ends the step there (a
+    coast up a rail whose top the vehicle barely passes: predicted 6 cm short of the rail's
+    end, it passed it by 30 cm). A crossing in a step with a turning point is approached
+    (``CLIMB_APPROACH_*``), not aimed at from afar."""
     h_pred = _cubic(h, hdot, hddot, hjerk, dt)
     down, up = crossing_flags(h, hdot, h_pred, lo, hi)
     t_turn = -hdot / _safe(hddot)
     turns = (hdot * hddot < 0) & (t_turn > 0) & (t_turn < dt)
     h_turn = _cubic(h, hdot, hddot, hjerk, jnp.clip(t_turn, 0.0, dt))
-    graze_up = turns & (hdot > 0) & (h < hi) & (h_turn > hi) & ~up & ~down
-    graze_down = turns & (hdot < 0) & (h > lo) & (h_turn < lo) & ~up & ~down
+    graze_up = turns & (hdot > 0) & (h < hi) & (h_turn > hi) & ~up
+    graze_down = turns & (hdot < 0) & (h > lo) & (h_turn < lo) & ~down
+    # a turning point predicted just short of a level (within GRAZE_MARGIN of the rise): the
+    # prediction over that long a time may be the wrong side of it, so the step ends at the
+    # turning point, from where the next prediction is short and sure
+    rise = jnp.abs(h_turn - h)
+    near_up = (turns & (hdot > 0) & (h < hi) & ~(h_turn > hi)
+               & (h_turn > hi - GRAZE_MARGIN * rise) & ~up)
+    near_down = (turns & (hdot < 0) & (h > lo) & ~(h_turn < lo)
+                 & (h_turn < lo + GRAZE_MARGIN * rise) & ~down)
     near = jnp.maximum(EVENT_TOL_M, WIND_AIM_TOL_S * jnp.abs(hdot))  # the widest aim tolerance
     back_down = ((h <= lo) & (h > lo - near) & (hdot > 0) & (h_pred < lo) & ~up & ~down)
     back_up = ((h >= hi) & (h < hi + near) & (hdot < 0) & (h_pred > hi) & ~up & ~down)
-    up = up | graze_up | back_up
-    down = down | graze_down | back_down
+    # a graze comes before the turning point, so before any crossing of the other level after it
+    first_up = graze_up | near_up
+    first_down = graze_down | near_down
+    up = ((up | back_up) & ~first_down) | first_up
+    down = ((down | back_down) & ~first_up) | first_down
     level = jnp.where(down, lo, jnp.where(up, hi, 0.0))
-    return Prediction(lo, hi, down, up, time_to_level(level - h, hdot, hddot, hjerk, dt,
-                                                      graze_up | graze_down,
-                                                      back_up | back_down))
+    tau = time_to_level(level - h, hdot, hddot, hjerk, dt, graze_up | graze_down,
+                        back_up | back_down)
+    tau = jnp.where(near_up | near_down, t_turn, tau)
+    # a crossing in a step that turns (a graze, or a level reached shortly before or after the
+    # turning point) is approached like a turn of h' (CLIMB_APPROACH_*): the step ends short of
+    # the crossing predicted over so long a time, and the next one, from close by, locates it
+    # (aimed at directly, such a step ended centimetres past a rail's end, 0.004 s late)
+    tau = jnp.where((up | down) & turns & (tau > CLIMB_APPROACH_S),
+                    CLIMB_APPROACH_FRACTION * tau, tau)
+    return Prediction(lo, hi, down, up, tau)
 
 
 def predict_quadratic(x, xdot, xddot, dt, lo, hi):
