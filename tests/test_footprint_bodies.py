@@ -530,3 +530,141 @@ def test_bodies_past_the_kept_samples(bodies_footprint):
     np.testing.assert_allclose(got["cov_en_km2"], full["cov_en_km2"], rtol=1e-4)
     assert got["subsample"]["n_samples"] == 8
     assert got["subsample"]["covariance_map_centre_deg"] == list(centre)
+
+
+# ---------------------------------------------------------------------------------------------
+# --rare per body: a spent stage's design point on its own landing and exact Jacobian
+
+
+def _far_ring(lin, k_sigma, toward=None):
+    """(lon, lat) ring of a box beyond ``k_sigma`` along the major axis of a linear footprint
+    (``lin``: ``cov_en_km2``, ``mean_lat_deg``, ``mean_lon_deg``), 6 sigma deep, +-4 wide; the
+    axis's sign toward the (east, north) [km] point ``toward`` when given."""
+    import math
+
+    from rocketjax.core.common import from_east_north_km
+
+    w, v = np.linalg.eigh(np.asarray(lin["cov_en_km2"]))
+    s, sm = math.sqrt(w[1]), math.sqrt(w[0])
+    major = v[:, 1] if toward is None or v[:, 1] @ toward >= 0 else -v[:, 1]
+    ring = []
+    for a, b in ((k_sigma, -4), (k_sigma + 6, -4), (k_sigma + 6, 4), (k_sigma, 4),
+                 (k_sigma, -4)):
+        e, n = a * s * major + b * max(sm, 0.3 * s) * v[:, 0]
+        la, lo = from_east_north_km(e, n, lin["mean_lat_deg"], lin["mean_lon_deg"])
+        ring.append((float(lo), float(la)))
+    return ring
+
+
+def test_rare_spent_stage_agrees_with_plain_monte_carlo(bodies_footprint):
+    """The booster's impact probability of a box beyond 2.4 sigma of its own linear footprint
+    (P ~ 8e-3): 400 importance samples about its design point (found on its own landing's
+    exact Jacobian) against 3,000 plain flights; the two 95 % intervals overlap, importance
+    sampling's standard error is under half the plain one's, the design point's beta is the
+    linear one's to 2 %."""
+    import math
+
+    from shapely.geometry import Polygon
+
+    from rocketjax.analysis.rare import rare_zone_probability, zone_contains
+    from rocketjax.analysis.zones import Zone, clopper_pearson, gaussian_zone_probability
+
+    sc, result, _ = bodies_footprint
+    lin = result.bodies[1]["linear"]
+    zone = Zone("pad", Polygon(_far_ring(lin, 2.4)))
+    p_lin = gaussian_zone_probability(zone.geometry, lin["mean_lat_deg"], lin["mean_lon_deg"],
+                                      lin["cov_en_km2"])
+    assert 3e-3 < p_lin < 2e-2
+    r = rare_zone_probability(sc, zone, 400, 5, body="booster", check="off")
+    row = r.row
+    assert row["body"] == "booster" and row["method"] == "importance_sampling"
+    assert row["beta"] == pytest.approx(2.4, rel=0.02)
+    assert row["design_points"][0]["converged"]
+    assert set(row["design_point"]) == set(sc.dispersion.names())
+    # the samples count the booster's own landing and status
+    assert np.array_equal(r.samples["inside"].astype(bool),
+                          zone_contains(zone.geometry, r.samples["landing_lat_deg"],
+                                        r.samples["landing_lon_deg"]))
+    n = 3000
+    mc = monte_carlo(sc, n, seed=5, method="mc", progress=False, check="off")
+    o = mc.samples.outputs
+    k = int(np.count_nonzero(zone_contains(zone.geometry, o["booster_landing_lat_deg"],
+                                           o["booster_landing_lon_deg"])))
+    lo, hi = clopper_pearson(k, n)
+    assert k > 5
+    assert row["ci95_low"] <= hi and lo <= row["ci95_high"], (row["p_inside"], k / n)
+    assert row["standard_error"] < 0.5 * math.sqrt(k / n * (1 - k / n) / n)
+    with pytest.raises(ValueError, match="no body 'sustainer'"):
+        rare_zone_probability(sc, zone, 10, 5, body="sustainer")
+
+
+def _scenario_path():
+    from pathlib import Path
+
+    return Path(__file__).resolve().parents[1] / "tests/data/bodies_chute.toml"
+
+
+def _run_cli(argv):
+    import contextlib
+    import io
+
+    from rocketjax.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in argv])
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_cli_rare_per_body(bodies_footprint, tmp_path):
+    """--rare on the command line estimates every body's row: the booster's by importance
+    sampling about its own design point (its plain Monte Carlo under ``mc``), the payload's by
+    plain Monte Carlo (the zone holds its nominal landing), the ``any`` row plain Monte Carlo;
+    rare.csv names the body of every sample."""
+    from shapely.geometry import MultiPoint, Polygon
+
+    from rocketjax.analysis.zones import gaussian_zone_probability
+    from rocketjax.core.common import to_east_north_km
+
+    sc, result, _ = bodies_footprint
+    boo, pay = result.bodies[1]["linear"], result.bodies[0]["linear"]
+    e, n = to_east_north_km(pay["mean_lat_deg"], pay["mean_lon_deg"], boo["mean_lat_deg"],
+                            boo["mean_lon_deg"])
+    ring = _far_ring(boo, 2.4, toward=np.array([float(e), float(n)]))
+    la, lo = pay["mean_lat_deg"], pay["mean_lon_deg"]
+    # the box beyond the booster's 2.4 sigma and the payload's landing, in one convex polygon
+    hull = MultiPoint(ring + [(lo - 0.02, la - 0.02), (lo + 0.02, la - 0.02),
+                              (lo + 0.02, la + 0.02), (lo - 0.02, la + 0.02)]).convex_hull
+    p_lin = gaussian_zone_probability(hull, boo["mean_lat_deg"], boo["mean_lon_deg"],
+                                      boo["cov_en_km2"])
+    assert 3e-3 < p_lin < 2e-2
+    coords = [list(c) for c in Polygon(hull).exterior.coords]
+    (tmp_path / "z.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"name": "corridor"},
+         "geometry": {"type": "Polygon", "coordinates": [coords]}}]}))
+    code, out, err = _run_cli(["footprint", _scenario_path(), "--samples", 16, "--seed", 5,
+                              "--chunk", 8, "--zones", tmp_path / "z.geojson", "--rare",
+                              "--rare-samples", 200, "--check", "off", "--json", "--out",
+                              tmp_path / "out"])
+    assert code == 0, err
+    doc = json.loads(out)
+    rows = {r["body"]: r for r in doc["zones"]}
+    assert list(rows) == ["payload", "booster", "any"]
+    p, b, a = rows["payload"], rows["booster"], rows["any"]
+    assert p["method"] == "monte_carlo" and p["beta"] == 0.0 and p["p_inside"] == 1.0
+    assert b["method"] == "importance_sampling" and b["n_rare_samples"] == 200
+    assert b["ci95_low"] <= p_lin <= b["ci95_high"]
+    assert b["beta"] == pytest.approx(2.4, rel=0.02)
+    assert set(b["mc"]) == {"n_inside", "n_unknown", "p_inside", "ci95_low", "ci95_high"}
+    assert "method" not in a and a["p_inside"] == 1.0  # any body: plain Monte Carlo
+    assert doc["rare"]["bodies"] == ["payload", "booster"]
+    with open(tmp_path / "out" / "rare.csv") as f:
+        table = list(csv.DictReader(f))
+    assert len(table) == 200 and {(t["zone"], t["body"]) for t in table} == {
+        ("corridor", "booster")}
+    w = np.array([float(t["weight"]) * int(t["inside"]) for t in table])
+    assert w.sum() / 200 == pytest.approx(b["p_inside"], rel=1e-12)
+    from rocketjax.cli.risk import text_lines
+
+    text = "\n".join(text_lines(doc))  # the text report's --rare lines
+    assert "corridor (booster)" in text and "corridor (payload)" in text

@@ -37,6 +37,14 @@ Per zone and member:
 
 A zone that holds the landing of ``u = 0`` (the nominal, or the uniform inputs' midpoints) has its
 design point there: plain Monte Carlo is the right estimator, and the zone falls back to it.
+
+Every body the same way (``body``): the payload, or a spent stage, whose design point is that of
+its own landing point (its landing's rows of the same forward-mode Jacobian, through its
+separation state: ``linear``'s compiled Jacobian of every body), its zone distance measured about
+its own landing of ``u = 0``, its importance samples flown with every body (``bodies=True``) and
+counted by its own status and landing. The payload's estimate is the one it was before bodies:
+it flies the payload only, with the same draws; a spent stage's draws fold its body index into
+the zone's key.
 """
 
 from __future__ import annotations
@@ -58,6 +66,7 @@ from shapely.ops import nearest_points
 from rocketjax.analysis import dispersion, geodesy_host
 from rocketjax.analysis.dispersion import SAMPLE_BLOCK
 from rocketjax.core.common import has_impact_point, untrustworthy, wrap_180_deg, wrap_360_deg
+from rocketjax.core.inputs import with_inputs
 
 __all__ = [
     "RARE_STREAM",
@@ -314,7 +323,7 @@ def _allocation(weights, n):
 
 def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int = 0,
                           chunk: int | None = None, devices=None, cfg=None, progress=False,
-                          check=None):
+                          check=None, body: str = "payload"):
     """The probability that a flight of ``scenario`` lands in ``zone`` (module docstring).
 
     Args:
@@ -326,11 +335,14 @@ def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int 
       check: how every flight is checked (``runner.run_batches``'s ``check``): a flight it
         flags ``inaccurate`` counts as a weighted unknown (outside the zone for the low bound,
         inside for the high one), like every untrustworthy flight.
+      body: whose landing counts: ``"payload"`` or a spent stage's name (``params.body_names``;
+        module docstring).
     Returns:
       :class:`RareResult`, or None when the zone holds the landing of u = 0 (plain Monte Carlo).
     """
     from rocketjax.analysis.linear import _landing_jacobian_fn, east_north_jacobian_km
     from rocketjax.analysis.runner import RunStats, default_chunk, run_batches, sample_names
+    from rocketjax.core.params import body_names
     from rocketjax.solver.flight import as_params
 
     t0 = time.perf_counter()
@@ -345,14 +357,22 @@ def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int 
     n = int(n)
     if n < M:
         raise ValueError(f"--rare needs at least one flight per ensemble member ({M})")
-    jac_fn = _landing_jacobian_fn(lm.names, cfg)
+    bodies = body_names(cfg.model) or ("payload",)
+    if body not in bodies:
+        raise ValueError(f"no body {body!r} (the bodies: {', '.join(bodies)})")
+    b_idx = bodies.index(body)
+    spent = b_idx > 0
+    jac_fn = _landing_jacobian_fn(lm.names, cfg, spent)
     g_tol = 1e-4  # km: 0.1 m off the boundary
 
     def flight(u, member):
         vals = lm.values(u, member)
-        p = base._replace(**{k: float(v[0]) for k, v in vals.items()})
+        # a stage's or canopy's input sets its column (the same as _replace for the others)
+        p, _ = with_inputs(base, {k: float(v[0]) for k, v in vals.items()}, cfg.model)
         x = jnp.array([float(vals[k][0]) for k in lm.names], jnp.float64)
         jac, s = jac_fn(x, as_params(p))
+        if spent:  # the spent stage's rows and its own landing
+            return np.asarray(jac)[2 * b_idx:2 * b_idx + 2], s.bodies[b_idx]
         return np.asarray(jac), s
 
     parts = list(getattr(zone.geometry, "geoms", [zone.geometry]))
@@ -428,6 +448,8 @@ def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int 
     sample_member = comp_member[stratum]
     key = jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(seed), RARE_STREAM),
                              zone_index)
+    if spent:  # each body its own draws (the payload's as before bodies)
+        key = jax.random.fold_in(key, b_idx)
 
     def latent(s, c):
         return centres[stratum[s:s + c]] + latent_draws(key, s, c, lm.dim)
@@ -445,11 +467,12 @@ def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int 
     outs = {"status": [], "landing_lat_deg": [], "landing_lon_deg": []}
     ins = {k: [] for k in names}
     stats = RunStats()
+    pre = f"{body}_" if spent else ""  # the body's own output columns (runner.output_fields)
     for ch in run_batches(base, names, values_fn, n, chunk, cfg, progress=progress,
-                          devices=devices, stats=stats, bodies=False,  # the payload's zone
+                          devices=devices, stats=stats, bodies=spent,  # the payload: alone
                           check=check):
         for k in outs:
-            outs[k].append(ch.outputs[k])
+            outs[k].append(ch.outputs[pre + k])
         for k in names:
             ins[k].append(np.asarray(ch.inputs[k]))
     t_fly = time.perf_counter() - t1
@@ -498,6 +521,7 @@ def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int 
     for d in uniq:
         d.inputs = {k: float(v[0]) for k, v in lm.values(d.u, d.member).items()}
     row = {
+        "body": body,
         "method": "importance_sampling",
         "n_rare_samples": n,
         "p_inside": p,

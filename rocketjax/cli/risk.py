@@ -191,17 +191,24 @@ def finish(run: RiskRun | None, result, doc, zones, out, *, seed, chunk, devices
     if run.rare:
         from rocketjax.analysis.rare import rare_zone_probability
 
-        rows = [r for r in doc.get("zones") or [] if r.get("body", "payload") == "payload"]
+        # every body's rows (the payload's first, then each spent stage's, each in zone order);
+        # the rows of "any" body stay plain Monte Carlo
+        rows = [r for r in doc.get("zones") or [] if r.get("body", "payload") != "any"]
         rare_tables = []
-        for i, (z, row) in enumerate(zip(zones, rows)):
+        seen: dict = {}  # body -> its rows so far: the zone's index
+        for row in rows:
+            body = row.get("body", "payload")
+            i = seen[body] = seen.get(body, -1) + 1
+            z = zones[i]
+            who = "" if body == "payload" else f" ({body})"
             mc = {k: row[k] for k in ("n_inside", "n_unknown", "p_inside", "ci95_low",
                                       "ci95_high")}
             try:
                 rr = rare_zone_probability(result.scenario, z, run.rare_samples, seed,
                                            zone_index=i, chunk=chunk, devices=devices,
-                                           check=result.run.check)
+                                           check=result.run.check, body=body)
             except ValueError as e:
-                raise UsageError(f"--rare: zone {z.name!r}: {e}") from None
+                raise UsageError(f"--rare: zone {z.name!r}{who}: {e}") from None
             if rr is None:  # the zone holds the nominal landing: plain Monte Carlo
                 row.update(method="monte_carlo", effective_samples=float(doc["n_samples"]),
                            n_untrustworthy=row["n_unknown"], design_point=_origin_inputs(
@@ -209,16 +216,18 @@ def finish(run: RiskRun | None, result, doc, zones, out, *, seed, chunk, devices
                 continue
             row.update(rr.row)
             row["mc"] = mc
-            rare_tables.append((z.name, rr.samples))
+            rare_tables.append((z.name, body, rr.samples))
             if any(d["n_samples"] and not d["converged"] for d in rr.row["design_points"]):
-                warnings.append(f"zone {z.name!r}: the design-point search did not converge; "
+                warnings.append(f"zone {z.name!r}{who}: the design-point search did not "
+                                "converge; "
                                 "the estimate stays unbiased (its weights are exact) but its "
                                 "interval may be wide")
             if rr.row["effective_samples"] < ESS_WARN:
-                warnings.append(f"zone {z.name!r}: only {rr.row['effective_samples']:.0f} "
+                warnings.append(f"zone {z.name!r}{who}: only {rr.row['effective_samples']:.0f} "
                                 "effective samples inside: the normal interval is rough; more "
                                 "--rare-samples tighten it")
         doc["rare"] = {"n_samples_per_zone": run.rare_samples,
+                       "bodies": list(dict.fromkeys(r.get("body", "payload") for r in rows)),
                        "method": "design point by HL-RF with an Armijo step on exact landing "
                                  "gradients; importance sampling from unit normals about the "
                                  "design points (balance-heuristic weights, members stratified)",
@@ -252,14 +261,17 @@ def text_lines(doc) -> list[str]:
                      f"{b['ec']:.4g}  [{b['ec_ci95_low']:.4g}, {b['ec_ci95_high']:.4g}]")
     if doc.get("rare"):
         L.append("  zones by importance sampling (--rare)")
-        for z in doc.get("zones") or []:
-            if z.get("body", "payload") != "payload":  # --rare aims at the payload's zones
+        rows = doc.get("zones") or []
+        several = any(z.get("body", "payload") != "payload" for z in rows)
+        for z in rows:
+            if z.get("body", "payload") == "any":  # plain Monte Carlo only
                 continue
+            name = z["name"][:24] if not several else f"{z['name'][:24]} ({z['body']})"
             if z.get("method") == "monte_carlo":
-                L.append(f"    {z['name'][:24]:<24} holds the nominal landing: plain Monte "
+                L.append(f"    {name:<24} holds the nominal landing: plain Monte "
                          f"Carlo {z['p_inside']:.6g}")
                 continue
-            L.append(f"    {z['name'][:24]:<24} {z['p_inside']:.4g}  95 % [{z['ci95_low']:.4g}"
+            L.append(f"    {name:<24} {z['p_inside']:.4g}  95 % [{z['ci95_low']:.4g}"
                      f", {z['ci95_high']:.4g}]  beta {z['beta']:.3f}  ESS "
                      f"{z['effective_samples']:.0f}  ({z['n_rare_samples']:,} flights)")
     return L

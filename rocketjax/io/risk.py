@@ -90,22 +90,25 @@ def plot_risk(path, grid, ce, zones=None):
 
 
 def write_rare_csv(path, tables) -> None:
-    """rare.csv: every importance sample of every zone: ``zone``, ``sample``, the inputs flown,
-    the latent coordinates ``u_<key>``, ``component`` (its design point), ``status``, landing,
-    ``inside``, ``untrustworthy``, ``weight`` (p(u) / q(u))."""
+    """rare.csv: every importance sample of every zone and body: ``zone``, ``body``, ``sample``,
+    the inputs flown, the latent coordinates ``u_<key>``, ``component`` (its design point),
+    ``status``, landing (the body's own), ``inside``, ``untrustworthy``, ``weight`` (p(u) /
+    q(u)). ``tables``: (zone, body, samples) or (zone, samples) (the payload's)."""
     from rocketjax.analysis.dispersion import INVALID_INPUT
     from rocketjax.core.status import STATUS_NAMES
 
     names = {**STATUS_NAMES, INVALID_INPUT: "invalid_input"}
     header = None
     cols = None
-    for zone, s in tables:
+    for t in tables:
+        zone, body, s = t if len(t) == 3 else (t[0], "payload", t[1])
         keys = list(s)
         if header is None:
-            header = ["zone"] + keys
+            header = ["zone", "body"] + keys
             cols = {k: [] for k in header}
         n = len(s["sample"])
         cols["zone"] += [zone] * n
+        cols["body"] += [body] * n
         for k in keys:
             v = np.asarray(s[k])
             if k == "status":
