@@ -668,3 +668,43 @@ def test_cli_rare_per_body(bodies_footprint, tmp_path):
 
     text = "\n".join(text_lines(doc))  # the text report's --rare lines
     assert "corridor (booster)" in text and "corridor (payload)" in text
+
+
+def test_cli_rare_spent_stage_without_design_point(bodies_footprint, monkeypatch):
+    """A spent stage's row without a design point (its origin flight does not come down) keeps
+    its plain Monte Carlo values with ``rare_error`` and a warning; the payload's is bad input."""
+    from types import SimpleNamespace
+
+    from shapely.geometry import box
+
+    from rocketjax.analysis import rare
+    from rocketjax.analysis.zones import Zone
+    from rocketjax.cli import risk
+    from rocketjax.cli.shell import UsageError
+
+    sc, _, _ = bodies_footprint
+
+    def fake(scenario, zone, n, seed, *, body="payload", **kw):
+        if body == "booster" or kw.get("zone_index") == 1:
+            raise ValueError("the flight of the latent origin has no landing point")
+        return None  # the payload's zone holds its nominal landing
+
+    monkeypatch.setattr(rare, "rare_zone_probability", fake)
+    mc = {"n_inside": 3, "n_unknown": 0, "p_inside": 0.1875, "ci95_low": 0.04,
+          "ci95_high": 0.45, "p_inside_linear": 0.2}
+    doc = {"n_samples": 16, "zones": [{"name": "z", "body": b, **mc}
+                                      for b in ("payload", "booster", "any")]}
+    result = SimpleNamespace(scenario=sc, run=SimpleNamespace(check="off"))
+    run = risk.RiskRun(rare=True, rare_samples=8)
+    zones = [Zone("z", box(0, 0, 1, 1))]
+    files, warnings = risk.finish(run, result, doc, zones, None, seed=0, chunk=8, devices=None)
+    p, b, a = doc["zones"]
+    assert p["method"] == "monte_carlo" and p["mc"]["n_inside"] == 3
+    assert "method" not in b and b["rare_error"].startswith("the flight of the latent origin")
+    assert b["p_inside"] == 0.1875 and "method" not in a
+    assert any("'z' (booster)" in w and "plain Monte Carlo" in w for w in warnings)
+    doc2 = {"n_samples": 16, "zones": [{"name": "z", "body": "payload", **mc},
+                                       {"name": "y", "body": "payload", **mc}]}
+    with pytest.raises(UsageError, match="zone 'y'"):
+        risk.finish(run, result, doc2, zones + [Zone("y", box(0, 0, 1, 1))], None, seed=0,
+                    chunk=8, devices=None)

@@ -379,7 +379,9 @@ def rare_zone_probability(scenario, zone, n: int, seed: int, *, zone_index: int 
     # the reference landing: u = 0 of member 0 (the map's centre)
     jac0, s0 = flight(np.zeros(lm.dim), 0)
     if not has_impact_point(int(s0.status)):
-        raise ValueError("the flight of the latent origin has no landing point: no design point")
+        whose = f" of the {body}" if spent else ""
+        raise ValueError(f"the flight of the latent origin has no landing point{whose}: no "
+                         "design point")
     lat0, lon0 = float(s0.landing_lat_deg), float(s0.landing_lon_deg)
     dists = [_PartDistance(p, lat0, lon0, earth) for p in parts]
     dps: list[DesignPoint] = []

@@ -208,7 +208,14 @@ def finish(run: RiskRun | None, result, doc, zones, out, *, seed, chunk, devices
                                            zone_index=i, chunk=chunk, devices=devices,
                                            check=result.run.check, body=body)
             except ValueError as e:
-                raise UsageError(f"--rare: zone {z.name!r}{who}: {e}") from None
+                if body == "payload":
+                    raise UsageError(f"--rare: zone {z.name!r}: {e}") from None
+                # a spent stage without a design point (e.g. its origin flight does not come
+                # down): its row keeps the plain Monte Carlo count, and says why
+                row["rare_error"] = str(e)
+                warnings.append(f"--rare: zone {z.name!r}{who}: {e}; its row keeps the plain "
+                                "Monte Carlo count")
+                continue
             if rr is None:  # the zone holds the nominal landing: plain Monte Carlo
                 row.update(method="monte_carlo", effective_samples=float(doc["n_samples"]),
                            n_untrustworthy=row["n_unknown"], design_point=_origin_inputs(
