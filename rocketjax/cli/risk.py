@@ -45,9 +45,11 @@ def add_arguments(p) -> None:
     p.add_argument("--rare", action="store_true",
                    help="with --zones: each zone's probability by importance sampling about "
                         "its design point (exact gradients), for probabilities too small for "
-                        "plain Monte Carlo; with --out, rare.csv")
+                        "plain Monte Carlo, for every body (the payload and each spent stage); "
+                        "with --out, rare.csv")
     p.add_argument("--rare-samples", metavar="M", type=positive_int("--rare-samples"),
-                   default=None, help="importance samples per zone (default: --samples)")
+                   default=None, help="importance samples per zone and body (default: "
+                                      "--samples)")
 
 
 @dataclass
