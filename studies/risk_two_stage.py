@@ -31,8 +31,9 @@ It prints, side by side in one run:
 Every flight is checked as ``--check`` says (default ``off``: the integrator's own statuses; the
 command line's default ``estimate`` flies every flight again at half the steps, about 3 times the
 cost, plain Monte Carlo and importance sampling alike, so the cost ratios stay about the same).
-The default sizes keep the run to a few minutes on a 2-core machine with a warm compilation
-cache (the three bodies' landing Jacobian compiles in about 2 minutes on an empty one).
+The default sizes keep the run to a few minutes on a shared 2-core machine: 312 s with an empty
+compilation cache (each of the two landing Jacobians, every body's and the payload's alone, about
+70 s to compile), 113 to 193 s with a warm one.
 Writes risk_two_stage.json under ``--out``.
 """
 
