@@ -116,14 +116,14 @@ def time_to_level(d, v, a, j, dt, graze=False, back=False):
     # would lead Newton to the root behind, so start from the quadratic's forward root instead.
     disc = v_ * v_ + 2.0 * a_ * d_
     away = (d_ * v_ < 0) & (disc > 0) & (a_ * d_ > 0)
-    root = (-v_ + jnp.sign(d_) * jnp.sqrt(jnp.where(away, disc, 0.0))) / _safe(a_)
+    sq = jnp.sqrt(jnp.where(disc > 0, disc, 0.0))
+    root = (-v_ + jnp.sign(d_) * sq) / _safe(a_)
     tau = jnp.where(away, jnp.clip(root, 0.0, dt_), tau)
-    w = v_ + jnp.sign(v_) * jnp.sqrt(jnp.where(disc > 0, disc, 0.0))
-    first = jnp.where(disc > 0, 2.0 * d_ / _safe(w), -v_ / _safe(a_))
     # towards the level with a turning point inside the step and the secant guess past it (the
     # level crossed shortly before the turn): Newton from there would run to the step's end, so
     # it starts from the quadratic's first root too
     t_turn = -v_ / _safe(a_)
+    first = jnp.where(disc > 0, 2.0 * d_ / _safe(v_ + jnp.sign(v_) * sq), t_turn)
     past = (d_ * v_ > 0) & (v_ * a_ < 0) & (t_turn > 0) & (t_turn < dt_) & (tau > t_turn)
     tau = jnp.where(graze | past, jnp.clip(first, 0.0, dt_), tau)
     tau = jnp.where(back, dt_, tau)
@@ -178,18 +178,18 @@ def predict_height(h, hdot, hddot, hjerk, dt, lo, hi):
     h_pred = _cubic(h, hdot, hddot, hjerk, dt)
     down, up = crossing_flags(h, hdot, h_pred, lo, hi)
     t_turn = -hdot / _safe(hddot)
-    turns = (hdot * hddot < 0) & (t_turn > 0) & (t_turn < dt)
-    h_turn = _cubic(h, hdot, hddot, hjerk, jnp.clip(t_turn, 0.0, dt))
-    graze_up = turns & (hdot > 0) & (h < hi) & (h_turn > hi) & ~up
-    graze_down = turns & (hdot < 0) & (h > lo) & (h_turn < lo) & ~down
+    turns = (hdot * hddot < 0) & (t_turn < dt)  # a turning point of the quadratic in the step
+    h_turn = h + 0.5 * hdot * t_turn  # the quadratic's extremum
+    rise = jnp.abs(h_turn - h)
+    apex = turns & (hdot > 0) & (h < hi) & ~up
+    dip = turns & (hdot < 0) & (h > lo) & ~down
+    graze_up = apex & (h_turn > hi)
+    graze_down = dip & (h_turn < lo)
     # a turning point predicted just short of a level (within GRAZE_MARGIN of the rise): the
     # prediction over that long a time may be the wrong side of it, so the step ends at the
     # turning point, from where the next prediction is short and sure
-    rise = jnp.abs(h_turn - h)
-    near_up = (turns & (hdot > 0) & (h < hi) & ~(h_turn > hi)
-               & (h_turn > hi - GRAZE_MARGIN * rise) & ~up)
-    near_down = (turns & (hdot < 0) & (h > lo) & ~(h_turn < lo)
-                 & (h_turn < lo + GRAZE_MARGIN * rise) & ~down)
+    near_up = apex & ~graze_up & (h_turn > hi - GRAZE_MARGIN * rise)
+    near_down = dip & ~graze_down & (h_turn < lo + GRAZE_MARGIN * rise)
     near = jnp.maximum(EVENT_TOL_M, WIND_AIM_TOL_S * jnp.abs(hdot))  # the widest aim tolerance
     back_down = ((h <= lo) & (h > lo - near) & (hdot > 0) & (h_pred < lo) & ~up & ~down)
     back_up = ((h >= hi) & (h < hi + near) & (hdot < 0) & (h_pred > hi) & ~up & ~down)
@@ -208,6 +208,9 @@ def predict_height(h, hdot, hddot, hjerk, dt, lo, hi):
     # (aimed at directly, such a step ended centimetres past a rail's end, 0.004 s late)
     tau = jnp.where((up | down) & turns & (tau > CLIMB_APPROACH_S),
                     CLIMB_APPROACH_FRACTION * tau, tau)
+    # computed once: without the barrier XLA's fusions recompute all of this in each of the
+    # step's uses of the prediction (the seed's flights 12 % slower per step)
+    down, up, tau = lax.optimization_barrier((down, up, tau))
     return Prediction(lo, hi, down, up, tau)
 
 
