@@ -372,21 +372,11 @@ def main(argv=None):
                 side: run_worker({"job": "canopy", "n": 512, "pin": True, "reps": max(reps, 2),
                                   "boost": side == "settled-canopy rule"}, tmp, n_devices=1)
                 for side in ("settled-canopy rule", "accuracy cap alone")}
-            md = "\n".join(_render_bodies(res)) + "\n"
-            out = Path(args.out)
-            out.mkdir(parents=True, exist_ok=True)
-            (out / "speed_bodies.json").write_text(json.dumps(res, indent=2) + "\n")
-            (out / "speed_bodies.md").write_text(md)
-            print(md)
+            _write_report(res, "\n".join(_render_bodies(res)) + "\n", args.out, "speed_bodies")
             return 0
         if args.check_only:
             _checks_against_commit(res, args, n, reps, tmp)
-            md = "\n".join(_render_checks(res)) + "\n"
-            out = Path(args.out)
-            out.mkdir(parents=True, exist_ok=True)
-            (out / "speed_checks.json").write_text(json.dumps(res, indent=2) + "\n")
-            (out / "speed_checks.md").write_text(md)
-            print(md)
+            _write_report(res, "\n".join(_render_checks(res)) + "\n", args.out, "speed_checks")
             return 0
         if args.staged_only:
             res["staged_pinned"] = run_worker({"job": "staged", "n": PINNED_N, "pin": True,
@@ -402,12 +392,7 @@ def main(argv=None):
         res["physics_pinned"] = physics_pinned(tmp, reps=max(reps, PINNED_REPS))
     res["loadavg_end"] = os.getloadavg()
     res["total_s"] = time.perf_counter() - t0
-    md = render(res)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "speed.json").write_text(json.dumps(res, indent=2) + "\n")
-    (out / "speed.md").write_text(md)
-    print(md)
+    _write_report(res, render(res), args.out, "speed")
     return 0
 
 
@@ -436,6 +421,16 @@ def _against_commit(res, args, n, reps, tmp, ref_ll):
     res["small"] = run_worker({"job": "small", "sizes": [1000, 100_000], "reps": reps}, tmp)
     print("[speed] batch_jacobian", file=sys.stderr, flush=True)
     res["jacobian"] = run_worker({"job": "jacobian", "n": n, "reps": reps}, tmp)
+
+
+def _write_report(res, md, out, name):
+    """The raw figures as ``name``.json and the markdown report as ``name``.md under ``out``,
+    and the report on stdout."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{name}.json").write_text(json.dumps(res, indent=2) + "\n")
+    (out / f"{name}.md").write_text(md)
+    print(md)
 
 
 CHECK_SIDES = ("estimate", "indicator", "off")

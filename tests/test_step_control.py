@@ -260,18 +260,25 @@ NEAR_ORBITAL = {
                "elevation_deg": 35.39056179050325}}
 
 
+def _with_and_without(monkeypatch, data, constant, off):
+    """(reference flight, the kernel's flight, the kernel's flight with ``integrator.<constant>``
+    set to ``off``) of the scenario ``data``."""
+    params = rj.scenario_from_dict(data).params()
+    ref = reference_flight(params)
+    p = rj.as_params(params)
+    s = jax.device_get(rj.fly(p, CFG))
+    monkeypatch.setattr(integrator, constant, off)
+    return ref, s, jax.device_get(rj.fly(p, CFG))
+
+
 def test_near_orbital_climb_needs_the_time_to_go_term(monkeypatch):
-    p = rj.scenario_from_dict(NEAR_ORBITAL).params()
-    ref = reference_flight(p)
-    s = jax.device_get(rj.fly(rj.as_params(p), CFG))
+    ref, s, old = _with_and_without(monkeypatch, NEAR_ORBITAL, "DRAG_TIME_REF_MPS", float("inf"))
     miss = miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
                   s.landing_lon_deg)
     assert rj.status_name(s.status) == ref["status"] == "landed"
     assert miss < ACCURACY_GOALS["landing_m"]
     assert abs(s.flight_time_s - ref["flight_time_s"]) < ACCURACY_GOALS["flight_time_s"]
     assert abs(s.apogee_km - ref["apogee_km"]) * 1e3 < ACCURACY_GOALS["apogee_m"]
-    monkeypatch.setattr(integrator, "DRAG_TIME_REF_MPS", float("inf"))
-    old = jax.device_get(rj.fly(rj.as_params(p), CFG))
     assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], old.landing_lat_deg,
                   old.landing_lon_deg) > 5 * ACCURACY_GOALS["landing_m"]
     assert old.n_steps < s.n_steps
@@ -291,16 +298,12 @@ SLOW_LAUNCH = {
 
 
 def test_slow_launch_turn_over_needs_the_turn_term(monkeypatch):
-    p = rj.scenario_from_dict(SLOW_LAUNCH).params()
-    ref = reference_flight(p)
-    s = jax.device_get(rj.fly(rj.as_params(p), CFG))
+    ref, s, old = _with_and_without(monkeypatch, SLOW_LAUNCH, "TURN_FRACTION", float("inf"))
     assert rj.status_name(s.status) == ref["status"] == "landed"
     assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
                   s.landing_lon_deg) < ACCURACY_GOALS["landing_m"]
     assert abs(s.flight_time_s - ref["flight_time_s"]) < ACCURACY_GOALS["flight_time_s"]
     assert abs(s.apogee_km - ref["apogee_km"]) * 1e3 < ACCURACY_GOALS["apogee_m"]
-    monkeypatch.setattr(integrator, "TURN_FRACTION", float("inf"))
-    old = jax.device_get(rj.fly(rj.as_params(p), CFG))
     assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], old.landing_lat_deg,
                   old.landing_lon_deg) > 5 * ACCURACY_GOALS["landing_m"]
     assert old.n_steps < s.n_steps
@@ -331,14 +334,10 @@ DRAG_ONSET_FLIGHT = {
 
 
 def test_fall_from_an_apogee_at_rest_needs_the_onset_floor(monkeypatch):
-    p = rj.scenario_from_dict(DRAG_ONSET_FLIGHT).params()
-    ref = reference_flight(p)
-    s = jax.device_get(rj.fly(rj.as_params(p), CFG))
+    ref, s, old = _with_and_without(monkeypatch, DRAG_ONSET_FLIGHT, "DRAG_ONSET", 0.0)
     assert rj.status_name(s.status) == ref["status"] == "landed"
     assert miss_m(ref["landing_lat_deg"], ref["landing_lon_deg"], s.landing_lat_deg,
                   s.landing_lon_deg) < 0.01
     assert abs(s.flight_time_s - ref["flight_time_s"]) < 0.01 * ACCURACY_GOALS["flight_time_s"]
-    monkeypatch.setattr(integrator, "DRAG_ONSET", 0.0)
-    old = jax.device_get(rj.fly(rj.as_params(p), CFG))
     assert abs(old.flight_time_s - ref["flight_time_s"]) > 50 * ACCURACY_GOALS["flight_time_s"]
     assert old.n_steps < s.n_steps

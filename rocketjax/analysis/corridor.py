@@ -34,6 +34,7 @@ from rocketjax.analysis.runner import RunStats, run_batches, sample_names
 from rocketjax.core.common import has_impact_point
 from rocketjax.core.params import host_params, input_value
 from rocketjax.core.status import INACCURATE
+from rocketjax.solver.checks import check_block
 from rocketjax.solver.flight import as_params, fly_batch
 
 __all__ = ["IIPTrace", "cut_times", "stage_cut_times", "stage_burnouts_s", "iip_trace",
@@ -176,7 +177,7 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
         lat, lon, n_inaccurate = _staged_cuts(scenario, base, t, int(n_samples), seed, drag,
                                               chunk)
         return _corridor(t, lat, lon, base, int(n_samples), seed, drag, 0,
-                         {"mode": "off", "n_inaccurate": n_inaccurate})
+                         check_block("off", n_inaccurate))
     t = cut_times(base.fuel_mass_kg / base.mass_flow_kgps, every_s)
     k = len(t)
     spec = scenario.dispersion
@@ -214,7 +215,7 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
         lon[sl] = np.where(ok, ch.outputs["landing_lon_deg"], np.nan)
     lat, lon = lat.reshape(n_samples, k), lon.reshape(n_samples, k)
     return _corridor(t, lat, lon, base, int(n_samples), seed, drag, stats.n_loaded,
-                     {"mode": stats.check, "n_inaccurate": n_inaccurate})
+                     check_block(stats.check, n_inaccurate))
 
 
 def _staged_cuts(scenario, base, t, n_samples, seed, drag, chunk=None):

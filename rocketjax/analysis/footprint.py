@@ -186,8 +186,8 @@ class MonteCarloResult:
             doc["bodies"] = self.bodies
         st = self.run
         if self.samples is not None:
-            doc["check"] = {"mode": st.check,
-                            "n_inaccurate": int(doc.get("status_counts", {}).get("inaccurate", 0))}
+            doc["check"] = checks.check_block(
+                st.check, doc.get("status_counts", {}).get("inaccurate", 0))
         doc.update(n_devices=st.n_devices, chunk=st.chunk or None, compile_s=st.compile_s,
                    flights_per_s=st.flights_per_s, n_flown=st.n_flown, n_resumed=st.n_loaded)
         return doc

@@ -20,6 +20,7 @@ from rocketjax.analysis.runner import RunStats, Samples, collect_samples, defaul
 from rocketjax.core.common import is_landed
 from rocketjax.core.params import NUMERIC_KEYS
 from rocketjax.scenario.ranges import NUMERIC_RANGES, vehicle_range
+from rocketjax.solver.checks import check_block
 
 __all__ = ["MAX_GRIDS", "MAX_POINTS", "SweepResult", "check_grid_key", "check_grid_values",
            "grid_values", "grid_sweep"]
@@ -88,8 +89,7 @@ class SweepResult:
             "compile_s": self.run.compile_s,
             "flights_per_s": self.run.flights_per_s,
             "n_devices": self.run.n_devices,
-            "check": {"mode": self.run.check,
-                      "n_inaccurate": int(self.counts.get("inaccurate", 0))},
+            "check": check_block(self.run.check, self.counts.get("inaccurate", 0)),
         }
         out = self.samples.outputs
         landed = is_landed(out["status"])

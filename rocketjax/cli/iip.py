@@ -247,8 +247,7 @@ def run(scenario, args) -> CommandResult:
                       file=sys.stderr, flush=True)
         guard = runstore.long_run_guard(n, "flights", out, bool(getattr(args, "yes", False)))
         cor = iip_corridor(scenario, n, seed, every_s, drag, chunk=None if staged else chunk,
-                           store=store,
-                           guard=guard, check=getattr(args, "check", None))
+                           store=store, guard=guard, check=getattr(args, "check", None))
         doc["corridor"] = corridor_dict(cor)
         if record is not None:
             record["complete"] = True

@@ -29,7 +29,7 @@ from rocketjax.core.status import IMPACT_POWERED, INACCURATE, LANDED, NO_IMPACT
 
 __all__ = ["RUN_CHECKS", "run_check", "ACCURACY_GOALS", "COARSE_STEP_SCALE",
            "HALF_STEP_SCALE", "SCREEN_FRACTION", "RICHARDSON_RK4", "RICHARDSON_COARSE",
-           "INDICATOR_FIELD", "indicator_field",
+           "INDICATOR_FIELD", "indicator_field", "check_block",
            "estimates", "screen", "judge"]
 
 ACCURACY_GOALS = {"landing_m": 3.0, "flight_time_s": 0.01, "apogee_m": 2.0}
@@ -57,6 +57,12 @@ def run_check(check, default_on: bool = True) -> str:
 def indicator_field(body: str = "payload") -> str:
     """The output name of a body's landing error indicator (``<body>_...`` for a spent stage)."""
     return INDICATOR_FIELD if body == "payload" else f"{body}_{INDICATOR_FIELD}"
+
+
+def check_block(mode: str, n_inaccurate) -> dict:
+    """The JSON ``check`` block of a batch run: how its flights were checked (``mode``) and how
+    many have the status ``inaccurate`` (flagged by the check or by the energy check)."""
+    return {"mode": mode, "n_inaccurate": int(n_inaccurate)}
 
 
 def _name(body, field):
