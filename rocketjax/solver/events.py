@@ -161,8 +161,8 @@ def predict_height(h, hdot, hddot, hjerk, dt, lo, hi):
     step's ends alone do not show:
 
     * a level passed and passed back within the step (an apogee just above a level, a dip just
-      below one: the cubic at the quadratic's turning point -h' / h'' lies beyond it while both
-      ends do not); the step ends on the first crossing;
+      below one: the quadratic's extremum h - h'^2 / (2 h''), at -h' / h'', lies beyond it
+      while both ends do not); the step ends on the first crossing;
     * a level the last step ended on, within its aim tolerance but on the far side (the piece
       has changed: the flight counts as on the level), left and crossed back within the step
       (the flight turns at an apogee just above it, or a dip just below it); the step ends on
