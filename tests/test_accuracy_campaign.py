@@ -26,9 +26,16 @@ def campaign():
 
 
 @pytest.fixture(scope="module")
-def rows(campaign):
-    scenarios, _, refs, _ = campaign
-    return accuracy_campaign.classify(accuracy_campaign.jax_flights(scenarios), refs)
+def estimated(campaign):
+    """Both draws flown with their error estimates (``jax_flights``' estimate mode), once."""
+    scenarios, near, _, _ = campaign
+    return accuracy_campaign.jax_flights(scenarios), accuracy_campaign.jax_flights(near)
+
+
+@pytest.fixture(scope="module")
+def rows(campaign, estimated):
+    _, _, refs, _ = campaign
+    return accuracy_campaign.classify(estimated[0], refs)
 
 
 def test_no_false_result(rows):
@@ -36,17 +43,16 @@ def test_no_false_result(rows):
     assert not false, false
 
 
-def test_no_false_result_in_batch_mode(campaign):
+def test_no_false_result_in_batch_mode(campaign, estimated):
     """Flown as a footprint or a sweep flies its samples (fly_batch, checked by default), the
     general and the near-orbital draws are never wrong, and the statuses are those of the
     error estimate's."""
     scenarios, near, refs, refs_near = campaign
-    for sc, rf in ((scenarios, refs), (near, refs_near)):
+    for sc, rf, est in ((scenarios, refs, estimated[0]), (near, refs_near, estimated[1])):
         jx = accuracy_campaign.jax_flights(sc, mode="batch")
         batch = accuracy_campaign.classify(jx, rf)
         false = [r for r in batch if r["class"] == "false"]
         assert not false, false
-        est = accuracy_campaign.jax_flights(sc)
         assert (jx["status"] == est["status"]).all()
 
 
@@ -60,11 +66,11 @@ def test_no_false_result_unchecked(campaign):
     assert not false, false
 
 
-def test_near_orbital_class_with_its_estimate(campaign):
+def test_near_orbital_class_with_its_estimate(campaign, estimated):
     """The near-orbital class: no false result with the error estimate, and with the time-to-go
     term of the cap almost all within the goals even without it (unchecked)."""
     _, near, _, refs = campaign
-    est = accuracy_campaign.classify(accuracy_campaign.jax_flights(near), refs)
+    est = accuracy_campaign.classify(estimated[1], refs)
     false = [r for r in est if r["class"] == "false"]
     assert not false, false
     batch = accuracy_campaign.summarise(accuracy_campaign.classify(
