@@ -563,6 +563,14 @@ class FlightModel:
         """Their (value, rate, second rate) at a step start, gradient-stopped: none."""
         return {}
 
+    def phases(self):
+        """The flight's phases for the integrator's early-exit loop: a tuple of (model, in_phase)
+        pairs flown one after the other, ``in_phase(pieces)`` the condition that keeps a flight
+        in its phase (None for the last). A phase's model may leave out what cannot happen after
+        it (a rail's constraint once off the rail), so the later steps do not pay for it; every
+        phase's model computes the same values wherever both apply. One phase here."""
+        return ((self, None),)
+
 
 # ---------------------------------------------------------------------------------------------
 # A staged vehicle ([[stage]], or [vehicle] flown as one stage)
@@ -851,6 +859,7 @@ class StackFlightModel(FlightModel):
                                                jnp.where(t < cut_s, cut_s, jnp.inf)),
                              end=lambda _t, _y: jnp.asarray(NO_IMPACT, jnp.int32)))
         self._own_events = tuple(evs)
+        self.on_rail_phase = ph.rail is not None  # mode() may select the rail's constraint
         self.state = None
         self.events = self._own_events
         if ph.canopies is not None:
@@ -879,6 +888,18 @@ class StackFlightModel(FlightModel):
         below = [self.piece(pieces, f"canopy_altitude_{k}") == 0 if kind == "altitude"
                  else True for k, kind in enumerate(cn.kinds)]
         return canopies.advance(cn, state, t, jax.lax.stop_gradient(hdot) <= 0, below)
+
+    def phases(self):
+        """A rail launch flies in two phases: on the rail (the constrained right-hand side
+        selected by the rail's piece), then the free flight, whose model leaves the rail's
+        branch out of its right-hand side (its trigonometry made a rail launch's every later
+        step cost two and a half times a free one's). Without a rail, one phase."""
+        if self.ph.rail is None:
+            return ((self, None),)
+        free = copy.copy(self)
+        free.on_rail_phase = False
+        i = self.index["rail"]
+        return ((self, lambda pieces: pieces[i] == 0), (free, None))
 
     def capture_times(self):
         """The separations of the stages that fly on as bodies: the integrator keeps the state
@@ -943,11 +964,11 @@ class StackFlightModel(FlightModel):
             half_cd_area_m2=c["half"], aero=aero,
             mass0_kg=c["b0"] - c["b1"] * c["t0"], mass_rate_kgps=-c["b1"],
             # on a rail the direction is held: no turn of the air-relative velocity to resolve
-            thrust_n=(c["a0"] if ph.rail is None else
+            thrust_n=(c["a0"] if not self.on_rail_phase else
                       jnp.where(self.piece(pieces, "rail") == 0, 0.0, c["a0"])),
             guidance=None if ph.guidance is None else _guidance_piece(t, ph.guidance),
-            rail=None if ph.rail is None else (self.piece(pieces, "rail") == 0, t < ph.rail[3],
-                                               ph.rail[0], ph.rail[1]),
+            rail=None if not self.on_rail_phase else (self.piece(pieces, "rail") == 0,
+                                                      t < ph.rail[3], ph.rail[0], ph.rail[1]),
             canopy=(None if ph.canopies is None
                     else canopies.counting(ph.canopies, self.state, t)))
 

@@ -26,8 +26,6 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from rocketjax.model import air
-
 
 class StackPieces(NamedTuple):
     """The vehicle's pieces in time (P pieces, P - 1 breaks). Piece j holds for breaks[j - 1]
@@ -154,6 +152,14 @@ def stack_pieces(st, model, cd_scale):
                        stack(burnouts), stack(separations))
 
 
+# At most this many pieces are selected row by row (``constants_at``); more are gathered. A batch
+# whose stage inputs are drawn has its own table per flight: the row-by-row select of a
+# two-stage vehicle's 7 pieces then cost it twice the step time of the gather (XLA's fusions
+# evaluate the select chain in each of its uses), while a shared table of a single stage's 3
+# pieces selects faster than it gathers.
+UNROLL_PIECES = 4
+
+
 def piece_at(t, sp):
     """The piece index at time ``t`` (int32): the number of breaks <= t."""
     return jnp.sum(jnp.asarray(t >= sp.breaks, jnp.int32)).astype(jnp.int32)
@@ -171,7 +177,7 @@ def constants_at(t, sp):
     """The constants of the piece at time ``t``: name -> value (``CONSTS``), one row gathered."""
     j = piece_at(t, sp)
     n = sp.consts.shape[0]
-    if n <= air.UNROLL_NODES:
+    if n <= UNROLL_PIECES:
         row = sp.consts[0]
         for r in range(1, n):
             row = jnp.where(j == r, sp.consts[r], row)

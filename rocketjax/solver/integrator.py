@@ -674,18 +674,23 @@ def run(y0, ph, cfg, *, early_exit=True, history=False, n_max=None, extrema=True
         return lax.scan(body, c0, None, length=n_max)
 
     n_blocks = -(-n_max // BLOCK_STEPS)
+    # the model's phases (``FlightModel.phases``) one after the other, each in blocks until its
+    # condition fails at a block's end (under vmap: for every flight), the budget shared
+    state = (jnp.asarray(0), c0)
+    for fm_k, in_phase in fm.phases():
+        def cond(state, in_phase=in_phase):
+            i, c = state
+            go = (i < n_blocks) & (c.status == FLYING)
+            return go if in_phase is None else go & in_phase(c.pieces)
 
-    def cond(state):
-        i, c = state
-        return (i < n_blocks) & (c.status == FLYING)
+        def block(state, fm_k=fm_k):
+            i, c = state
+            c, _ = lax.scan(lambda c, _: (step(c, fm_k, cfg, extrema, step_scale, stage_loop),
+                                          None), c, None, length=BLOCK_STEPS)
+            return i + 1, c
 
-    def block(state):
-        i, c = state
-        c, _ = lax.scan(body, c, None, length=BLOCK_STEPS)
-        return i + 1, c
-
-    _, c = lax.while_loop(cond, block, (jnp.asarray(0), c0))
-    return c, None
+        state = lax.while_loop(cond, block, state)
+    return state[1], None
 
 
 def finish(c, ph, cfg, extrema=True, step_scale=1.0, fm=None):
