@@ -24,9 +24,10 @@ the machine's load hits both sides alike. Rows:
   physics changes the trajectory); on all cores, then again on one pinned core (one XLA device,
   4,096 flights, best of at least 8), where the machine's drift matters least: those are the
   rows to quote;
-* ``--staged-only``: the staged-vehicle kernel on one pinned core, CPU time per RK4 step: the
-  sounding rocket as one constant-thrust ``[[stage]]`` and the two-stage dart of
-  studies/scenarios (10- and 30-point thrust curves, a rail) against the sounding rocket's
+* ``--staged-only``: the staged-vehicle kernel on one pinned core, CPU time per flight and per
+  RK4 step, unchecked: the sounding rocket as one constant-thrust ``[[stage]]`` (also off an 8 m
+  rail with its thrust scale drawn), the two-stage dart of studies/scenarios (10- and 30-point
+  thrust curves, a rail) and the M1670 solid rocket, against the sounding rocket's
   ``[vehicle]`` (the single constant-thrust stage of the seed's model);
 * ``--bodies-only``: what the bodies cost, on one pinned core: the two-stage dart's batch with its
   two spent stages flown to impact against the payload's flight alone (``fly_batch(...,
@@ -112,10 +113,17 @@ def staged_variants():
                      "mass_flow_kgps": v["mass_flow_kgps"],
                      "exhaust_velocity_mps": v["exhaust_velocity_mps"]}]
     one["payload"] = {"mass_kg": 0.0}
+    # the same stage off an 8 m rail from rest, its thrust scale drawn (a table per flight)
+    one_rail = {k: dict(v) for k, v in one.items() if k != "stage"}
+    one_rail["stage"] = one["stage"]
+    one_rail["launch"].update(speed_mps=0.0, rail_length_m=8.0)
+    one_rail["dispersion"]["stage.motor.thrust_scale"] = 0.02
     return {
         "sounding rocket": SOUNDING,
         "staged: the same vehicle as one constant-thrust [[stage]]": one,
+        "staged: that stage off an 8 m rail, its thrust scale drawn": one_rail,
         "staged: two-stage dart (10- and 30-point curves, 8 m rail)": dart,
+        "staged: solid M1670 (.eng curve, 5.2 m rail)": HERE / "scenarios" / "solid_m1670.toml",
     }
 
 
@@ -292,8 +300,10 @@ def worker(spec_path):
     elif job in ("physics", "staged"):
         tasks = []
         for name, d in (variants() if job == "physics" else staged_variants()).items():
-            sc = rj.scenario_from_dict(d)
-            tasks.append((name, footprint(sc, spec["n"])))
+            sc = rj.load_scenario(str(d)) if isinstance(d, Path) else rj.scenario_from_dict(d)
+            # the kernel's own cost: the staged rows fly unchecked (an earlier commit's
+            # physics rows had no check to turn off)
+            tasks.append((name, footprint(sc, spec["n"], "off" if job == "staged" else None)))
         out["runs"] = _fps_runs(rj, tasks, spec["reps"])
     Path(spec["out"]).write_text(json.dumps(out, indent=2) + "\n")
 
@@ -537,12 +547,15 @@ def _render_staged(res):
     ref = runs["sounding rocket"]
     lines = [f"## Staged vehicles (one pinned core, {PINNED_N:,} flights, best of "
              f"{max(res['reps'], PINNED_REPS)}; per step against the sounding rocket's [vehicle])",
-             "", "| scenario | mean steps | CPU ns per flight-step | wall ns per flight-step | "
-             "cost per step (CPU) |", "|---|---:|---:|---:|---:|"]
+             "", "| scenario | mean steps | CPU us per flight | CPU ns per flight-step | "
+             "wall ns per flight-step | cost per step (CPU) |", "|---|---:|---:|---:|---:|---:|"]
     for name, r in runs.items():
-        lines.append(f"| {name} | {r['mean_steps']:.1f} | {r['cpu_ns_per_step']:.1f} | "
-                     f"{r['ns_per_step']:.1f} | "
+        lines.append(f"| {name} | {r['mean_steps']:.1f} | "
+                     f"{1e-3 * r['cpu_ns_per_step'] * r['mean_steps']:.1f} | "
+                     f"{r['cpu_ns_per_step']:.1f} | {r['ns_per_step']:.1f} | "
                      f"{r['cpu_ns_per_step'] / ref['cpu_ns_per_step']:.2f}x |")
+    lines += ["", "Every staged row flies with `check=\"off\"` (the kernel alone; a batch's "
+              "default check flies it again at half the steps)."]
     return lines
 
 

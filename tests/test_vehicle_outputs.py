@@ -121,9 +121,33 @@ def test_rail_exit_and_liftoff_against_the_history(dart):
     t_lo = next(e["time_s"] for e in doc["events"] if e["name"] == "liftoff")
     assert 0.0 < t_lo < doc["rail_exit_time_s"]
     assert (speed[t < t_lo] < 1e-9).all() and (speed[t > t_lo] > 0).all()
-    # the thrust at lift-off just beats the weight's component along the rail
+    # the thrust to weight at the rail's exit (the rail departure's): the thrust there over the
+    # weight there, well above the lift-off's (where the thrust just beats the weight's
+    # component along the rail, about sin(elevation) of it)
+    vh = vehicle_outputs.vehicle_history(res.flight)
     tw = doc["liftoff_thrust_to_weight"]
-    assert tw == pytest.approx(math.sin(math.radians(d["launch"]["elevation_deg"])), rel=5e-3)
+    assert tw == pytest.approx(float(vh.thrust_right_n[k]) / (float(vh.mass_right_kg[k]) * G0),
+                               rel=1e-12)
+    assert tw > 5.0 * math.sin(math.radians(d["launch"]["elevation_deg"]))
+
+
+def test_rail_steps(dart):
+    """On the rail the graded grid is skipped (the direction is held: no turn-over to resolve):
+    steps of at most RAIL_STEP_S, shorter at the thrust curve's points, the lift-off and the
+    rail's end (approached in halves), then the grid again from the rail's exit on."""
+    from rocketjax.solver import integrator
+
+    doc, h = dart[1].doc, dart[1].flight.history
+    t = np.asarray(h.t_s, float)
+    k = int(np.flatnonzero(t == doc["rail_exit_time_s"])[0])
+    dt = np.diff(t[:k + 1])
+    assert (dt <= integrator.RAIL_STEP_S * (1 + 1e-12)).all()
+    assert 10 <= k <= 25  # the grid alone took 195 steps to the rail's end
+    # after the exit the powered grid's own points (graded from the booster's ignition)
+    n, p = 400, 3.5
+    grid = 4.0 * (np.arange(1, n + 1) / n) ** p
+    after = t[k + 1:k + 4]
+    assert all(np.min(np.abs(grid - x)) < 1e-12 for x in after)
 
 
 def test_vehicle_outputs_against_the_reference(dart):
@@ -267,7 +291,9 @@ def test_a_vehicle_on_a_rail_over_raised_ground():
         assert ev[name]["speed_mps"] == pytest.approx(
             _ground_speed(h.r_eci_m[k], h.v_eci_mps[k]), rel=1e-12)
     assert doc["rail_exit_speed_mps"] == ev["rail.exit"]["speed_mps"] > 0
-    assert doc["liftoff_thrust_to_weight"] == pytest.approx(40.0 * 2200.0 / (600.0 * G0),
+    # at the rail's exit: the constant thrust over the mass left there
+    m_exit = 600.0 - 40.0 * doc["rail_exit_time_s"]
+    assert doc["liftoff_thrust_to_weight"] == pytest.approx(40.0 * 2200.0 / (m_exit * G0),
                                                             rel=1e-12)
     assert doc["apogee_above_ground_m"] == pytest.approx(doc["apogee_km"] * 1e3 - 20.0,
                                                          abs=1e-9)

@@ -340,7 +340,7 @@ def bodies_outputs(flight):
 def vehicle_outputs(flight, status) -> dict:
     """The vehicle's keys of ``rocketjax nominal``'s JSON (docs/outputs.md): ``events``,
     ``rail_exit_time_s``, ``rail_exit_speed_mps``, ``rail_exit_air_speed_mps`` (None without a
-    rail), ``liftoff_thrust_to_weight`` (at the lift-off with a rail, else at t = 0),
+    rail), ``liftoff_thrust_to_weight`` (at the rail's exit, else at the first ignition),
     ``max_acceleration_mps2``, ``max_mach``, ``apogee_above_ground_m``, ``impact_speed_mps``
     (None without a ground impact point). Values that do not apply are None (JSON null), so
     a document of a flight that landed holds finite numbers only."""
@@ -355,10 +355,13 @@ def vehicle_outputs(flight, status) -> dict:
         u_exit = float(h.air_speed_mps[k_exit])
     else:
         t_exit = v_exit = u_exit = None
-    k_tw = 0
+    # thrust over weight with a rail at its exit (the rail departure's: at the lift-off itself
+    # the thrust just beats the weight's component along the rail), else at the first ignition
     if rail:
-        lo = next((e for e in events if e["name"] == "liftoff"), None)
-        k_tw = _sample_at(h.t_s, lo["time_s"]) if lo is not None else None
+        k_tw = k_exit
+    else:
+        ign = next((e for e in events if e["name"].endswith(".ignition")), None)
+        k_tw = 0 if ign is None else _sample_at(h.t_s, ign["time_s"])
     if k_tw is None:
         tw = None
     else:

@@ -563,6 +563,11 @@ class FlightModel:
         """Their (value, rate, second rate) at a step start, gradient-stopped: none."""
         return {}
 
+    def on_rail(self, pieces):
+        """Whether the flight is on its launch rail (a bool), or None where this model never
+        is (no rail, or a phase after it)."""
+        return None
+
     def phases(self):
         """The flight's phases for the integrator's early-exit loop: a tuple of (model, in_phase)
         pairs flown one after the other, ``in_phase(pieces)`` the condition that keeps a flight
@@ -888,6 +893,11 @@ class StackFlightModel(FlightModel):
         below = [self.piece(pieces, f"canopy_altitude_{k}") == 0 if kind == "altitude"
                  else True for k, kind in enumerate(cn.kinds)]
         return canopies.advance(cn, state, t, jax.lax.stop_gradient(hdot) <= 0, below)
+
+    def on_rail(self, pieces):
+        if not self.on_rail_phase:
+            return None
+        return self.piece(pieces, "rail") == 0
 
     def phases(self):
         """A rail launch flies in two phases: on the rail (the constrained right-hand side

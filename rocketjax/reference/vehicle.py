@@ -834,9 +834,10 @@ class VehicleFlight:
         if len(sol.t_events[0]):
             s = L
             y6 = self.rail_state_eci(t, s, v)
-            _, _, vair, _, _, _ = self.rail_accel(t, s, v, piece, burning, clamped)
+            _, _, vair, fthr, _, _ = self.rail_accel(t, s, v, piece, burning, clamped)
             self.rail_exit = {"time_s": t, "speed_mps": v,
-                              "air_speed_mps": float(np.linalg.norm(vair))}
+                              "air_speed_mps": float(np.linalg.norm(vair)),
+                              "thrust_to_weight": fthr / (self.sched.mass(t, 0) * 9.80665)}
             self._event("rail.exit", t, y6)
             return status, t, y6, s, v, False
         if len(sol.t_events[1]):
@@ -916,7 +917,10 @@ class VehicleFlight:
             "rail_exit_air_speed_mps": (self.rail_exit["air_speed_mps"] if self.rail_exit
                                         else math.nan),
             "liftoff_time_s": self.liftoff_t if self.liftoff_t is not None else math.nan,
-            "liftoff_thrust_to_weight": getattr(self, "liftoff_tw", math.nan),
+            # with a rail, at its exit (at the lift-off itself the thrust just beats the weight's
+            # component along the rail)
+            "liftoff_thrust_to_weight": (self.rail_exit["thrust_to_weight"] if self.rail_exit
+                                         else math.nan),
             "r_eci_end_m": y_f[:3],
             "v_eci_end_mps": y_f[3:],
             "n_segments": len(self.segments),

@@ -127,6 +127,14 @@ TURN_FRACTION = 0.02
 # lowest value since burnout by more than this means the integration has failed: the flight
 # stops with status INACCURATE [J/kg].
 ENERGY_GAIN_TOL_JPKG = 1.0
+# On a launch rail the steps are at most RAIL_STEP_S long [s] (the graded grid's finer first
+# steps resolve a turn-over that the rail's held direction does not have): the two-stage dart's
+# rail exit then agrees with the reference path's to 4e-10 s (9.5e-8 s with 0.06 s steps), in 16
+# steps instead of the grid's 195. A height level predicted more than RAIL_APPROACH_S ahead is
+# approached in steps of RAIL_APPROACH_FRACTION of its predicted time (see step).
+RAIL_STEP_S = 0.02
+RAIL_APPROACH_S = 0.02
+RAIL_APPROACH_FRACTION = 0.5
 
 
 class Extrema(NamedTuple):
@@ -417,9 +425,11 @@ def _events(fm, cfg):
                               end=lambda _t, _y: NO_IMPACT),)
 
 
-def _schedule(c, cur, hddot, powered, fm, cfg, step_scale):
+def _schedule(c, cur, hddot, powered, fm, cfg, step_scale, rail=None):
     """The scheduled step end: the powered grid point (graded, from the burnout time) or the
-    coast step's end (the long one where the step stays high). Returns (t_target, n_eff)."""
+    coast step's end (the long one where the step stays high); on a rail (``rail``: the
+    model's ``on_rail``) RAIL_STEP_S on.
+    Returns (t_target, n_eff)."""
     n_eff = cfg.powered_steps / step_scale  # powered grid points (800 at half steps)
     frac = jnp.minimum(c.k + 1, n_eff).astype(c.t.dtype) / n_eff
     du = cfg.upper_coast_step_s * step_scale
@@ -429,7 +439,22 @@ def _schedule(c, cur, hddot, powered, fm, cfg, step_scale):
     graded = vecmath.pow_positive(frac, cfg.grading_exponent)  # (k / n)^p, exactly 1 at n
     origin, length = fm.grid(c.t)
     t_burn = length * graded if origin is None else origin + length * graded
-    return jnp.where(powered, t_burn, c.t + dt_coast), n_eff
+    t_end = jnp.where(powered, t_burn, c.t + dt_coast)
+    if rail is not None:  # on a rail: no turn-over to resolve, the grid is skipped (see step)
+        t_end = jnp.where(rail, c.t + RAIL_STEP_S * step_scale, t_end)
+    return t_end, n_eff
+
+
+def _grid_index(t, fm, cfg, n_eff):
+    """The powered grid's index k at time ``t``: its next point (k + 1) is the first after
+    ``t`` (for a step that skipped points: the rail's)."""
+    origin, length = fm.grid(t)
+    x = jnp.clip((t - origin) / jnp.where(length > 0, length, 1.0), 0.0, 1.0)
+    p = cfg.grading_exponent
+    k = jnp.floor(n_eff * vecmath.pow_positive(x, 1.0 / p))
+    k = jnp.where(origin + length * vecmath.pow_positive(jnp.minimum(k + 1.0, n_eff) / n_eff, p)
+                  <= t, k + 1.0, k)
+    return lax.stop_gradient(jnp.clip(k, 0.0, n_eff - 1.0)).astype(jnp.int32)
 
 
 def _height_jerk(c, cur, hddot, smooth_h):
@@ -493,7 +518,12 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
 
     # The scheduled step, its end moved onto the next time event (burnout, the horizon): the
     # step then ends on it exactly.
-    t_grid, n_eff = _schedule(c, cur, hddot, powered, fm, cfg, step_scale)
+    # On a rail the direction is held: the graded grid's fine first steps (which resolve the
+    # turn-over of a launch at speed) are not needed there; the steps are RAIL_STEP_S, or shorter
+    # where the time scales or the events (the thrust curve's points, lift-off, the rail's end)
+    # bound them.
+    rail = fm.on_rail(c.pieces)
+    t_grid, n_eff = _schedule(c, cur, hddot, powered, fm, cfg, step_scale, rail)
     t_target = locate.next_time(events, start.levels, t_grid)
     dt_sched = t_target - c.t
 
@@ -518,11 +548,24 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     derivs.update(fm.start_derivatives(c.t, m, aux, cur.hdot))
     loc = locate.locate(events, start.levels, derivs, dt_free,
                         cfg.locate_events & (start.aims < MAX_AIMS))
+    if rail is not None:
+        # The rail's end is approached, not aimed at from afar: a crossing predicted more than
+        # RAIL_APPROACH_S ahead ends the step at RAIL_APPROACH_FRACTION of its predicted time,
+        # as a cut step (no aim). Over the long steps a rail allows, the cubic (its jerk from the
+        # last step) misplaced the end of a thrust curve's ramp by a fifth of the step, and a
+        # step that overshoots the end flies the rail's constraint past it.
+        approach = rail & loc.event & (loc.tau > RAIL_APPROACH_S)
+        loc = loc._replace(event=loc.event & ~approach,
+                           took={q: f & ~approach for q, f in loc.took.items()})
+        dt_free = jnp.where(approach, RAIL_APPROACH_FRACTION * loc.tau, dt_free)
+        cut = cut | approach
     dt = jnp.where(loc.event, loc.tau, dt_free)
 
     y_new = _rk4(c.t, c.y, k1, dt, m, fm, stage_loop)
     t_new = jnp.where(loc.event | cut, c.t + dt, t_target)
     k_new = jnp.where(powered & ~loc.event & ~cut & ~(t_target < t_grid), c.k + 1, c.k)
+    if rail is not None:
+        k_new = jnp.where(rail & powered, _grid_index(t_new, fm, cfg, n_eff), k_new)
 
     # What the new state has passed: the carried pieces, the ends, the changes.
     after = locate.after_step(events, start.levels, loc, start.pieces, c.t, t_new, y_new,
