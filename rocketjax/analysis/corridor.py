@@ -16,6 +16,12 @@ batch of flights over that fuel mass (:func:`iip_trace`):
 time, the mean IIP, its east/north covariance about the mean and its 3-sigma ellipse, and the
 corridor they sweep (the union of the convex hulls of successive ellipses, ``shapely``). Cut
 times: every ``every_s`` seconds from 0, and burnout.
+
+A staged vehicle's cut is ``flight.fly_cut`` (the flight to the cut, then the stack coasting
+down): the nominal's cut times flown as one batch, and in the corridor every sample cut at the
+nominal's cut times. Every cut flight is checked as the other batches are (``solver.checks``):
+flown again at half the step sizes through the same compiled function, a cut whose error
+estimate misses a goal (landing point 3 m, impact time 0.01 s) is ``inaccurate`` and left out.
 """
 
 from __future__ import annotations
@@ -34,7 +40,14 @@ from rocketjax.analysis.runner import RunStats, run_batches, sample_names
 from rocketjax.core.common import has_impact_point
 from rocketjax.core.params import host_params, input_value
 from rocketjax.core.status import INACCURATE
-from rocketjax.solver.checks import check_block
+from rocketjax.solver.checks import (
+    COARSE_STEP_SCALE,
+    HALF_STEP_SCALE,
+    check_block,
+    judge,
+    run_check,
+    screen,
+)
 from rocketjax.solver.flight import as_params, fly_batch
 
 __all__ = ["IIPTrace", "cut_times", "stage_cut_times", "stage_burnouts_s", "iip_trace",
@@ -102,19 +115,24 @@ class IIPTrace:
                  "status": status_name(self.status[i])} for i in range(len(self.cut_time_s))]
 
 
-def iip_trace(scenario, every_s: float = 1.0, drag: bool = False, params=None) -> IIPTrace:
+def iip_trace(scenario, every_s: float = 1.0, drag: bool = False, params=None,
+              check: str = "estimate") -> IIPTrace:
     """The IIPs of the scenario's nominal flight (or of ``params``) at every cut time.
 
     One vmapped batch over the cut times' fuel masses. The status of a cut is the flight's:
     ``landed`` (came down unpowered), ``no_impact`` (in orbit at the horizon), or a failure.
+    ``check``: ``"estimate"`` (default; ``"indicator"`` reads the same here) flies every cut
+    again at half the step sizes through the same compiled function and gives a cut whose error
+    estimate misses an accuracy goal (landing point 3 m, impact time 0.01 s) the status
+    ``inaccurate`` (no impact point); ``"off"``: the integrator's own statuses.
     """
+    check = run_check(check)
     if scenario.solver.model.vehicle != "seed":  # a cut of the staged vehicle's thrust
-        from rocketjax.solver.flight import as_params, fly_cuts
+        from rocketjax.solver.flight import as_params
 
         q = as_params(params if params is not None else scenario.params())
         t = stage_cut_times(stage_burnouts_s(scenario, q), every_s)
-        st, lat, lon, rng, tf = (np.asarray(x) for x in jax.device_get(
-            fly_cuts(q, scenario.solver, jax.numpy.asarray(t), bool(drag))))
+        st, lat, lon, rng, tf = _nominal_cuts(q, scenario.solver, t, drag, check)
         nan = np.where(has_impact_point(st), 1.0, np.nan)
         return IIPTrace(t, lat * nan, lon * nan, rng * nan, tf * nan, st, drag)
     p = host_params(params if params is not None else scenario.params())
@@ -123,12 +141,39 @@ def iip_trace(scenario, every_s: float = 1.0, drag: bool = False, params=None) -
     fuel = np.minimum(p.mass_flow_kgps * t, p.fuel_mass_kg)
     fuel[-1] = p.fuel_mass_kg  # burnout exactly
     s = jax.device_get(fly_batch(p, {"fuel_mass_kg": fuel}, _cfg(scenario, drag), extrema=False,
-                                         bodies=False))
+                                 bodies=False, check="off" if check == "off" else "estimate"))
     st = np.asarray(s.status)
     ok = has_impact_point(st)
     nan = np.where(ok, 1.0, np.nan)
     return IIPTrace(t, np.asarray(s.landing_lat_deg) * nan, np.asarray(s.landing_lon_deg) * nan,
                     np.asarray(s.range_km) * nan, np.asarray(s.flight_time_s) * nan, st, drag)
+
+
+def _nominal_cuts(q, cfg, t, drag, check):
+    """(status, lat, lon, range, impact time) (K,) of one staged flight ``q`` cut at the times
+    ``t`` (``fly_cuts``); unless ``check`` is ``"off"`` each cut flown again at half the steps in
+    the same batch (the step scale a traced input) and judged (``checks.judge``)."""
+    from rocketjax.solver.flight import fly_cuts
+
+    if check == "off":
+        return tuple(np.asarray(x) for x in jax.device_get(
+            fly_cuts(q, cfg, jnp.asarray(t), bool(drag))))
+    k = len(t)  # the cut times at 1 and at half the steps, as one batch
+    st, lat, lon, rng, tf = (np.asarray(x) for x in jax.device_get(
+        fly_cuts(q, cfg, jnp.asarray(np.tile(t, 2)), bool(drag),
+                 jnp.asarray(np.repeat([1.0, HALF_STEP_SCALE], k)))))
+    _, judged = judge(_cut_outputs(st[:k], lat[:k], lon[:k], tf[:k]),
+                      _cut_outputs(st[k:], lat[k:], lon[k:], tf[k:]))
+    return judged["payload"], lat[:k], lon[:k], rng[:k], tf[:k]
+
+
+def _cut_outputs(status, lat, lon, impact_s) -> dict:
+    """Cut flights' outputs as ``checks`` reads them (flattened; no apogee: NaN)."""
+    status = np.asarray(status).reshape(-1)
+    return {"status": status, "landing_lat_deg": np.asarray(lat, float).reshape(-1),
+            "landing_lon_deg": np.asarray(lon, float).reshape(-1),
+            "flight_time_s": np.asarray(impact_s, float).reshape(-1),
+            "apogee_km": np.full(status.shape, np.nan)}
 
 
 @dataclass
@@ -167,17 +212,19 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
     ``runner.run_batches``'s (a check of the projected time); ``check``: how every flight is
     checked (``runner.run_batches``'s). A staged vehicle's corridor cuts every sample at the
     nominal's cut times (``fly_cut``, vmapped over samples and cuts, in blocks of ``chunk``
-    samples, default 256): no chunks are kept and its flights are not checked beyond the
-    integrator's energy check."""
+    samples, default 256; no chunks are kept), checked as the other batches are through the
+    same compiled function (``_staged_cuts``): a cut flight judged ``inaccurate`` is left out
+    of the statistics."""
     base = host_params(scenario.params())
     if scenario.solver.model.vehicle != "seed":
         if store is not None:
             raise ValueError("a staged vehicle's IIP corridor keeps no chunks (no --resume)")
+        check = run_check(check)
         t = stage_cut_times(stage_burnouts_s(scenario, base), every_s)
         lat, lon, n_inaccurate = _staged_cuts(scenario, base, t, int(n_samples), seed, drag,
-                                              chunk)
+                                              chunk, check)
         return _corridor(t, lat, lon, base, int(n_samples), seed, drag, 0,
-                         check_block("off", n_inaccurate))
+                         check_block(check, n_inaccurate))
     t = cut_times(base.fuel_mass_kg / base.mass_flow_kgps, every_s)
     k = len(t)
     spec = scenario.dispersion
@@ -218,11 +265,20 @@ def iip_corridor(scenario, n_samples: int = 1000, seed: int = 0, every_s: float 
                      check_block(stats.check, n_inaccurate))
 
 
-def _staged_cuts(scenario, base, t, n_samples, seed, drag, chunk=None):
+def _staged_cuts(scenario, base, t, n_samples, seed, drag, chunk=None, check="off"):
     """(lat, lon) (n_samples, K) of a staged vehicle's IIPs: every sample of the scenario's
     dispersion (the draws of ``footprint``) cut at every nominal cut time ``t`` (``fly_cut``,
-    vmapped over the samples and the cut times), NaN without an impact point or for an invalid
-    draw; and the number of cut flights ``inaccurate`` by the energy check."""
+    vmapped over the samples and the cut times, in blocks of ``chunk`` samples), NaN without an
+    impact point or for an invalid draw; and the number of cut flights ``inaccurate``.
+
+    ``check`` (``checks.RUN_CHECKS``) as ``runner.run_batches``'s, each cut flight (the flight
+    to the cut and its coast to impact) judged on its landing point and impact time:
+    ``"estimate"`` flies every block again at half the step sizes through the same compiled
+    function (the step scale is a traced input) and a cut whose half-step estimate misses a goal
+    is ``inaccurate``; ``"indicator"`` flies it again at twice the steps and the samples with a
+    cut that screen picks (``checks.screen``) once more at half the steps (the same function),
+    judged so; ``"off"``: the integrator's own statuses (its energy check), flown as before the
+    check (the step scale not an input)."""
     from rocketjax.core.inputs import with_inputs
     from rocketjax.solver.flight import fly_cuts
 
@@ -232,22 +288,41 @@ def _staged_cuts(scenario, base, t, n_samples, seed, drag, chunk=None):
     k = len(t)
     lat = np.full((n_samples, k), np.nan)
     lon = np.full((n_samples, k), np.nan)
+    ts = jnp.asarray(t)
     if not names:  # no dispersion: every sample is the nominal
-        st, la, lo, _, _ = (np.asarray(x) for x in jax.device_get(
-            fly_cuts(as_params(base), cfg, jnp.asarray(t), bool(drag))))
+        st, la, lo, _, _ = _nominal_cuts(as_params(base), cfg, t, drag, check)
         ok = has_impact_point(st)
         lat[:] = np.where(ok, la, np.nan)
         lon[:] = np.where(ok, lo, np.nan)
         return lat, lon, int(np.sum(st == INACCURATE)) * n_samples
     block = int(chunk) if chunk else 256
 
-    @partial(jax.jit, static_argnames=("drag",))
-    def cuts(cols, ts, drag):
-        def one(vals):
-            q, _ = with_inputs(as_params(base), dict(zip(names, vals)), cfg.model)
-            return fly_cuts(q, cfg, ts, drag)
-        return jax.vmap(one)(cols)
+    if check == "off":
+        @partial(jax.jit, static_argnames=("drag",))
+        def off(cols, ts, drag):
+            def one(vals):
+                q, _ = with_inputs(as_params(base), dict(zip(names, vals)), cfg.model)
+                return fly_cuts(q, cfg, ts, drag)
+            return jax.vmap(one)(cols)
 
+        def cuts(cols, scale):
+            return off(cols, ts, bool(drag))
+    else:
+        q0 = as_params(base)
+
+        def cuts(cols, scale):
+            return _scaled_block(q0, cols, ts, jnp.asarray(scale, jnp.float64), tuple(names),
+                                 cfg, bool(drag))
+
+    def padded(cols):  # one compiled shape: a block padded with its last row
+        return tuple(jnp.asarray(np.concatenate([v, np.repeat(v[-1:], block - len(v))]))
+                     for v in cols)
+
+    def host(out, c):
+        st, la, lo, _, tf = (np.asarray(x)[:c] for x in jax.device_get(out))
+        return st, la, lo, tf
+
+    other_scale = HALF_STEP_SCALE if check == "estimate" else COARSE_STEP_SCALE
     n_bad = 0
     for s in range(0, n_samples, block):
         c = min(block, n_samples - s)
@@ -255,15 +330,48 @@ def _staged_cuts(scenario, base, t, n_samples, seed, drag, chunk=None):
         valid = dispersion.valid_mask(draws, base)
         cols = [np.where(valid, draws[n], float(input_value(base, n, cfg.model)))
                 for n in names]
-        pad = block - c  # one compiled shape: the last block padded with its last row
-        cols = tuple(jnp.asarray(np.concatenate([v, np.repeat(v[-1:], pad)])) for v in cols)
-        st, la, lo, _, _ = (np.asarray(x)[:c] for x in jax.device_get(
-            cuts(cols, jnp.asarray(t), bool(drag))))
+        dev = padded(cols)
+        full = cuts(dev, 1.0)
+        other = cuts(dev, other_scale) if check != "off" else None
+        st, la, lo, tf = host(full, c)
+        if other is not None:
+            f = _cut_outputs(st, la, lo, tf)
+            o = _cut_outputs(*host(other, c))
+            if check == "estimate":
+                st = judge(f, o)[1]["payload"].reshape(c, k)
+            else:
+                again = screen(f, o)[1].reshape(c, k)
+                rows = np.flatnonzero(again.any(axis=1))  # samples with a cut to judge
+                if rows.size:
+                    h = _cut_outputs(*host(cuts(padded([v[rows] for v in cols]),
+                                                HALF_STEP_SCALE), rows.size))
+                    pick = again[rows].reshape(-1)
+                    judged = judge({key: v.reshape(c, k)[rows].reshape(-1)[pick]
+                                    for key, v in f.items()},
+                                   {key: v[pick] for key, v in h.items()})[1]["payload"]
+                    sub = st[rows]
+                    sub[again[rows]] = judged
+                    st = st.copy()
+                    st[rows] = sub
         ok = has_impact_point(st) & valid[:, None]
         lat[s:s + c] = np.where(ok, la, np.nan)
         lon[s:s + c] = np.where(ok, lo, np.nan)
         n_bad += int(np.sum((st == INACCURATE) & valid[:, None]))
     return lat, lon, n_bad
+
+
+@partial(jax.jit, static_argnames=("names", "cfg", "drag"))
+def _scaled_block(q, cols, ts, scale, names, cfg, drag):
+    """``fly_cuts`` of every sample of a block (``cols``: the columns of the inputs ``names``
+    set on ``q``) at the cut times ``ts``, every step size times ``scale`` (traced: the check's
+    flights go through this one compiled function, shared by the runs of one scenario)."""
+    from rocketjax.core.inputs import with_inputs
+    from rocketjax.solver.flight import fly_cuts
+
+    def one(vals):
+        p, _ = with_inputs(q, dict(zip(names, vals)), cfg.model)
+        return fly_cuts(p, cfg, ts, drag, jnp.full(ts.shape, scale))
+    return jax.vmap(one)(cols)
 
 
 def _corridor(t, lat, lon, base, n_samples, seed, drag, n_resumed, check) -> IIPCorridor:

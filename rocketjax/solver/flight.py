@@ -188,28 +188,36 @@ fly_jit = jax.jit(fly, static_argnames=("cfg", "early_exit", "n_max", "extrema",
                                         "bodies"))
 
 
-def fly_cut(p, cfg, cut_s, drag=False):
+def fly_cut(p, cfg, cut_s, drag=False, step_scale=1.0, n_max=None):
     """The instantaneous impact point of a staged vehicle's thrust cut at ``cut_s``: the flight
     to the cut, then the stack as it is there (its mass, no thrust, no later ignition,
     separation or canopy trigger) flown to the ground, without drag (the vacuum IIP) or with
     the stack's drag at the cut (``drag``). An impact before the cut is its own IIP.
+    ``step_scale`` multiplies every step size of both flights (0.5: the same cut at half the
+    steps, for its error estimate); it may be traced, so one compiled function serves both
+    (``n_max``, static: the iteration budget of each flight, default as ``fly``'s).
 
     Returns:
       (status, landing lat [deg], landing lon [deg], range [km], impact time [s]).
     """
     model = cfg.model
+    if n_max is None:
+        concrete = isinstance(step_scale, (int, float))
+        n_max = integrator.max_steps(cfg, step_scale if concrete else 0.5)
     ph = flight_physics(p, model)
     fm = dynamics.StackFlightModel(ph, model, cut_s=cut_s)
     started = cut_s > 0  # a cut at lift-off: the stack as it stands
-    c, _ = integrator.run(initial_state(p, model), ph, cfg, fm=fm, extrema=False, alive=started)
+    c, _ = integrator.run(initial_state(p, model), ph, cfg, fm=fm, extrema=False, alive=started,
+                          step_scale=step_scale, n_max=n_max)
     cph = dynamics.coast_physics(ph, c.t, drag)
     cmodel = model._replace(rail=False, pressure_thrust=False, stage_thrust=(), parachutes=())
     ccfg = cfg._replace(model=cmodel)
     cfm = dynamics.flight_model(cph, cmodel)
     cut = (c.status == integrator.NO_IMPACT) | ~started
-    cc, _ = integrator.run(c.y, cph, ccfg, fm=cfm, extrema=False, t0=c.t, alive=cut)
-    c, t_main, r_main, _ = integrator.finish(c, ph, cfg, False, fm=fm)
-    cc, t_coast, r_coast, _ = integrator.finish(cc, cph, ccfg, False, fm=cfm)
+    cc, _ = integrator.run(c.y, cph, ccfg, fm=cfm, extrema=False, t0=c.t, alive=cut,
+                           step_scale=step_scale, n_max=n_max)
+    c, t_main, r_main, _ = integrator.finish(c, ph, cfg, False, step_scale, fm=fm)
+    cc, t_coast, r_coast, _ = integrator.finish(cc, cph, ccfg, False, step_scale, fm=cfm)
     status = jnp.where(cut, cc.status, c.status)
     t_land = jnp.where(cut, t_coast, t_main)
     r_land = jnp.stack([jnp.where(cut, a, b) for a, b in zip(r_coast, r_main)])
@@ -218,9 +226,14 @@ def fly_cut(p, cfg, cut_s, drag=False):
 
 
 @partial(jax.jit, static_argnames=("cfg", "drag"))
-def fly_cuts(p, cfg, cut_s, drag=False):
-    """``fly_cut`` of every cut time of ``cut_s`` (n,) (vmapped)."""
-    return jax.vmap(lambda t: fly_cut(p, cfg, t, drag))(cut_s)
+def fly_cuts(p, cfg, cut_s, drag=False, step_scale=None):
+    """``fly_cut`` of every cut time of ``cut_s`` (n,) (vmapped). ``step_scale``: None flies
+    them at the solver's steps; else an (n,) array (traced) of each cut's step scale, e.g. the
+    cut times twice, at 1 and at 0.5, for their error estimates in one compiled function."""
+    if step_scale is None:
+        return jax.vmap(lambda t: fly_cut(p, cfg, t, drag))(cut_s)
+    n_max = integrator.max_steps(cfg, 0.5)
+    return jax.vmap(lambda t, sc: fly_cut(p, cfg, t, drag, sc, n_max))(cut_s, step_scale)
 
 
 # The accuracy goals a flight's error estimate is held against (landing point [m], flight time
