@@ -252,6 +252,101 @@ def test_staged_corridor_cuts_every_sample():
         st, la, lo, _, _ = jax.device_get(fly_cuts(q, sc.solver, jax.numpy.asarray(t)))
         np.testing.assert_allclose(lat[i], la, rtol=0, atol=1e-9)
         np.testing.assert_allclose(lon[i], lo, rtol=0, atol=1e-9)
-    cor = iip_corridor(sc, 3, 5, 6.0, chunk=2)
-    assert list(cor.n_impact) == [3] * len(t) and cor.check["mode"] == "off"
+    cor = iip_corridor(sc, 3, 5, 6.0, chunk=2, check="off")
+    assert list(cor.n_impact) == [3] * len(t) and cor.check == {"mode": "off", "n_inaccurate": 0}
     np.testing.assert_allclose(cor.cut_time_s, t)
+
+
+COARSE_SOLVER = {"powered_steps": 20, "grading_exponent": 1.0, "coast_step_s": 10.0,
+                 "upper_coast_step_s": 60.0, "time_scale_fraction": 2.0, "locate_events": False}
+
+
+@pytest.mark.slow  # compiles the staged cut flight four ways (about 2 minutes on two cores)
+def test_staged_corridor_checked(tmp_path):
+    """``iip --samples`` of a staged vehicle is checked as the other batches: on [solver]
+    settings coarse enough (impact not located, 20 uniform powered steps) that some cut flights
+    miss a goal, the default check flags exactly the cuts whose own half-step flight (each
+    sample flown on its own) puts them more than 3 m or 0.01 s off, leaves them out of the
+    corridor, and leaves every other IIP as the unchecked run has it (to rounding); the indicator
+    flags a subset, judged the same; the nominal trace is judged the same way; the command
+    line reports the count in JSON, text and stderr."""
+    import contextlib
+    import io
+    import json
+
+    from rocketjax.analysis import dispersion
+    from rocketjax.analysis.corridor import (
+        _staged_cuts,
+        iip_corridor,
+        iip_trace,
+        stage_burnouts_s,
+        stage_cut_times,
+    )
+    from rocketjax.cli import main
+    from rocketjax.core.inputs import with_inputs
+    from rocketjax.core.status import INACCURATE
+    from rocketjax.solver.flight import fly_cuts
+
+    d = tomllib.loads((SCEN / "two_stage_dart.toml").read_text())
+    d["solver"] = COARSE_SOLVER
+    sc = rj.scenario_from_dict(d, source=str(SCEN / "dart.toml"))
+    base = sc.params()
+    t = stage_cut_times(stage_burnouts_s(sc), 6.0)
+    n, k = 4, len(t)
+    lat0, lon0, bad0 = _staged_cuts(sc, base, t, n, 5, False, chunk=n, check="off")
+    assert bad0 == 0 and np.all(np.isfinite(lat0))  # the energy check sees nothing
+    cor = iip_corridor(sc, n, 5, 6.0)  # the default: the half-step estimate
+    lat, lon, bad = _staged_cuts(sc, base, t, n, 5, False, check="estimate")
+    flagged = ~np.isfinite(lat)
+    assert cor.check == {"mode": "estimate", "n_inaccurate": bad} and bad == flagged.sum()
+    assert 0 < bad < n * k
+    assert list(cor.n_impact) == list(n - flagged.sum(axis=0))
+    # every IIP kept is the unchecked run's (to rounding: the step scale is an input there)
+    print("kept vs unchecked, max |d lat|, |d lon| [deg]:",
+          np.max(np.abs(lat - lat0)[~flagged]), np.max(np.abs(lon - lon0)[~flagged]))
+    np.testing.assert_allclose(lat[~flagged], lat0[~flagged], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(lon[~flagged], lon0[~flagged], rtol=0, atol=1e-9)
+    # the judgement against each sample's own flights at full and at half the steps
+    draws = dispersion.sample_inputs(sc.dispersion, base, 5, 0, n)
+    half = jax.numpy.full(k, 0.5)
+    for i in range(n):
+        q, _ = with_inputs(rj.as_params(base), {a: v[i] for a, v in draws.items()},
+                           sc.solver.model)
+        st, la, lo, _, tf = (np.asarray(x) for x in jax.device_get(
+            fly_cuts(q, sc.solver, jax.numpy.asarray(t), False, jax.numpy.ones(k))))
+        st2, la2, lo2, _, tf2 = (np.asarray(x) for x in jax.device_get(
+            fly_cuts(q, sc.solver, jax.numpy.asarray(t), False, half)))
+        miss_m = 16 / 15 * 1e3 * surface_distance_km(la, lo, la2, lo2)
+        off = (miss_m > GOALS[0]) | (16 / 15 * np.abs(tf - tf2) > GOALS[1]) | (st != st2)
+        np.testing.assert_array_equal(flagged[i], off)
+        np.testing.assert_allclose(lat0[i], la, rtol=0, atol=1e-9)
+    # the indicator: a subset, each judged by the same half-step estimate
+    lat_i, _, bad_i = _staged_cuts(sc, base, t, n, 5, False, check="indicator")
+    flagged_i = ~np.isfinite(lat_i)
+    assert 0 < bad_i == flagged_i.sum() and np.all(flagged[flagged_i])
+    np.testing.assert_allclose(lat_i[~flagged_i], lat0[~flagged_i], rtol=0, atol=1e-9)
+    # the nominal trace: judged by default, the integrator's own statuses with check off
+    tr, tr0 = iip_trace(sc, 6.0), iip_trace(sc, 6.0, check="off")
+    assert np.all(tr0.status == 1) and np.any(tr.status == INACCURATE)  # 1: landed
+    kept = tr.status != INACCURATE
+    np.testing.assert_allclose(tr.landing_lat_deg[kept], tr0.landing_lat_deg[kept], rtol=0,
+                               atol=1e-9)
+    # the command line (the same compiled functions): JSON, text and warning
+    path = tmp_path / "coarse.toml"
+    path.write_text((SCEN / "two_stage_dart.toml").read_text() + "\n[solver]\n" + "\n".join(
+        f"{a} = {str(v).lower()}" for a, v in COARSE_SOLVER.items()) + "\n")
+    runs = {}
+    for extra in ([], ["--json"]):
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main(["iip", str(path), "--every-s", "6", "--samples", str(n), "--seed", "5"]
+                        + extra)
+        assert code == 0, err.getvalue()
+        runs[bool(extra)] = out.getvalue(), err.getvalue()
+    doc = json.loads(runs[True][0])
+    assert doc["corridor"]["check"] == cor.check
+    assert doc["check"] == {"mode": "estimate", "n_inaccurate": int(np.sum(~kept))}
+    text, err = runs[False]
+    assert f"{bad:,} corridor flights inaccurate" in text
+    assert f"{bad:,} of {n * k:,} corridor flights (sample x cut time) flagged" in err
+    assert f"of {k:,} nominal cut flights flagged" in err

@@ -33,6 +33,7 @@ from rocketjax.cli.shell import (
 from rocketjax.core.common import DEG
 from rocketjax.io.jsonfile import write_json
 from rocketjax.io.products import write_iip_files
+from rocketjax.solver.checks import check_block, run_check
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "corridor_dict"]
 
@@ -124,6 +125,7 @@ def _text_report(doc) -> str:
          f"and burnout at {doc['burnout_time_s']:.3f} s; {doc['earth']} Earth)"]
     counts = ", ".join(f"{k} {v}" for k, v in doc["status_counts"].items())
     L.append(f"  cut times              {len(doc['points'])} ({counts})")
+    L += check_lines(doc.get("check"), "nominal cut flights")
     pts = doc["points"]
     cor = doc.get("corridor")
     rows = range(len(pts))
@@ -214,14 +216,17 @@ def run(scenario, args) -> CommandResult:
                          f"burnout at {burnout_s:.3f} s")
     out = Path(args.out) if args.out is not None else None
     resume = bool(getattr(args, "resume", False))
-    trace = iip_trace(scenario, every_s, drag)
+    check = run_check(getattr(args, "check", None))
+    trace_check = "off" if check == "off" else "estimate"  # one small batch: always the estimate
+    trace = iip_trace(scenario, every_s, drag, check=trace_check)
     points = trace.points()
     counts: dict = {}
     for q in points:
         counts[q["status"]] = counts.get(q["status"], 0) + 1
     doc = {"scenario": scenario.source, "every_s": every_s, "drag": drag,
            "earth": scenario.earth, "burnout_time_s": burnout_s,
-           "n_points": len(points), "status_counts": counts, "points": points}
+           "n_points": len(points), "status_counts": counts,
+           "check": check_block(trace_check, counts.get("inaccurate", 0)), "points": points}
     cor = record = None
     if args.samples is not None:
         n = int(args.samples)
@@ -247,7 +252,7 @@ def run(scenario, args) -> CommandResult:
                       file=sys.stderr, flush=True)
         guard = runstore.long_run_guard(n, "flights", out, bool(getattr(args, "yes", False)))
         cor = iip_corridor(scenario, n, seed, every_s, drag, chunk=None if staged else chunk,
-                           store=store, guard=guard, check=getattr(args, "check", None))
+                           store=store, guard=guard, check=check)
         doc["corridor"] = corridor_dict(cor)
         if record is not None:
             record["complete"] = True
@@ -264,5 +269,6 @@ def run(scenario, args) -> CommandResult:
     n_flights = int(cor_doc.get("n_samples") or 0) * len(points)
     return CommandResult(json=doc, text=_text_report(doc), exit_code=0,
                          files=[str(out / f) for f in files] if out is not None else [],
-                         warnings=check_warnings(cor_doc.get("check"), n_flights,
-                                                 "corridor flights (sample x cut time)"))
+                         warnings=check_warnings(doc["check"], len(points), "nominal cut flights")
+                         + check_warnings(cor_doc.get("check"), n_flights,
+                                          "corridor flights (sample x cut time)"))
