@@ -336,17 +336,25 @@ def test_staged_corridor_checked(tmp_path):
     path.write_text((SCEN / "two_stage_dart.toml").read_text() + "\n[solver]\n" + "\n".join(
         f"{a} = {str(v).lower()}" for a, v in COARSE_SOLVER.items()) + "\n")
     runs = {}
-    for extra in ([], ["--json"]):
+    for extra in ([], ["--json"], ["--json", "--check", "indicator"],
+                  ["--json", "--check", "off"]):
         out, err = io.StringIO(), io.StringIO()
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             code = main(["iip", str(path), "--every-s", "6", "--samples", str(n), "--seed", "5"]
                         + extra)
         assert code == 0, err.getvalue()
-        runs[bool(extra)] = out.getvalue(), err.getvalue()
-    doc = json.loads(runs[True][0])
+        runs[" ".join(extra)] = out.getvalue(), err.getvalue()
+    doc = json.loads(runs["--json"][0])
     assert doc["corridor"]["check"] == cor.check
     assert doc["check"] == {"mode": "estimate", "n_inaccurate": int(np.sum(~kept))}
-    text, err = runs[False]
+    text, err = runs[""]
     assert f"{bad:,} corridor flights inaccurate" in text
     assert f"{bad:,} of {n * k:,} corridor flights (sample x cut time) flagged" in err
     assert f"of {k:,} nominal cut flights flagged" in err
+    doc = json.loads(runs["--json --check indicator"][0])
+    assert doc["corridor"]["check"] == {"mode": "indicator", "n_inaccurate": bad_i}
+    assert doc["check"]["mode"] == "estimate"  # the nominal's cuts: always the estimate
+    doc, err = runs["--json --check off"]
+    doc = json.loads(doc)
+    assert doc["check"] == doc["corridor"]["check"] == {"mode": "off", "n_inaccurate": 0}
+    assert doc["status_counts"] == {"landed": k} and err == ""
