@@ -49,7 +49,7 @@ def full_steps_only(sc, n, every_s):
     base = host_params(sc.params())
     t = jnp.asarray(corridor.stage_cut_times(corridor.stage_burnouts_s(sc, base), every_s))
     names = tuple(sc.dispersion.names())
-    block = min(256, n)
+    block = -(-n // -(-n // 256))  # the checked corridor's blocks
     out = None
     for s in range(0, n, block):
         c = min(block, n - s)

@@ -269,8 +269,8 @@ def _staged_cuts(scenario, base, t, n_samples, seed, drag, chunk=None, check="of
     """(lat, lon) (n_samples, K) of a staged vehicle's IIPs: every sample of the scenario's
     dispersion (the draws of ``footprint``) cut at every nominal cut time ``t`` (``fly_cut``,
     vmapped over the samples and the cut times, in blocks of ``chunk`` samples, default 256; a
-    checked run at most ``n_samples``), NaN without an impact point or for an invalid draw; and
-    the number of cut flights ``inaccurate``.
+    checked run in equal blocks of at most that), NaN without an impact point or for an invalid
+    draw; and the number of cut flights ``inaccurate``.
 
     ``check`` (``checks.RUN_CHECKS``) as ``runner.run_batches``'s, each cut flight (the flight
     to the cut and its coast to impact) judged on its landing point and impact time:
@@ -297,8 +297,8 @@ def _staged_cuts(scenario, base, t, n_samples, seed, drag, chunk=None, check="of
         lon[:] = np.where(ok, lo, np.nan)
         return lat, lon, int(np.sum(st == INACCURATE)) * n_samples
     block = int(chunk) if chunk else 256
-    if check != "off":  # (off: the block shape it always had, so the same bits)
-        block = min(block, n_samples)
+    if check != "off":  # equal blocks of at most that (off: the shape it always had, same bits)
+        block = -(-n_samples // -(-n_samples // block))
 
     if check == "off":
         @partial(jax.jit, static_argnames=("drag",))
