@@ -261,7 +261,7 @@ COARSE_SOLVER = {"powered_steps": 20, "grading_exponent": 1.0, "coast_step_s": 1
                  "upper_coast_step_s": 60.0, "time_scale_fraction": 2.0, "locate_events": False}
 
 
-@pytest.mark.slow  # compiles the staged cut flight four ways (about 2 minutes on two cores)
+@pytest.mark.slow  # compiles the staged cut flight 4 ways: 190 s with an empty cache, 40-65 s warm
 def test_staged_corridor_checked(tmp_path):
     """``iip --samples`` of a staged vehicle is checked as the other batches: on [solver]
     settings coarse enough (impact not located, 20 uniform powered steps) that some cut flights
