@@ -22,13 +22,21 @@ only comes from the statuses the integrator gives by itself: what the step contr
 achieves. ``--near-orbital N`` adds N flights of the near-orbital class
 (``NEAR_ORBITAL``: exhaust velocity 4,000-4,500 m/s, propellant fraction 0.86-0.92, elevation 5-45
 deg, the rest over ``RANGES``; hypersonic low in the air after burnout, long coasts, re-entry at
-6-7 km/s), where the step control is hardest.
+6-7 km/s), where the step control is hardest. ``--staged N`` adds N random staged vehicles
+(``vehicle_accuracy.random_vehicles`` over its ``CAMPAIGN_STRUCTURES``, a quarter of them each:
+1-3 stages, constant thrust and random thrust curves, rails, launches at speed and at rest under
+random guidance tables, nozzle exit areas, ground heights, WGS84 + 1976 + winds), each structure
+one padded batch, against the reference's ``reference_vehicle_flight``; for them ``orbit`` and
+``no_liftoff`` are trustworthy statuses too (``vehicle_accuracy.TRUSTED``).
 
 Prints the classes, the landing-miss median / 90th / 99th percentile / maximum, steps per flight and
-the time of each path, and writes every flight to ``studies/out/accuracy_campaign/flights.csv``.
+the time of each path, and writes every flight to ``studies/out/accuracy_campaign/flights.csv``
+(its ``kind``: ``general``, ``near_orbital`` or ``staged``, and a staged vehicle's structure in
+``group``).
 
     python3 studies/accuracy_campaign.py [--n 500] [--seed 2] [--workers 2]
-                                         [--near-orbital 500] [--mode estimate|batch|unchecked]
+                                         [--near-orbital 500] [--staged 100]
+                                         [--mode estimate|batch|unchecked]
 """
 
 from __future__ import annotations
@@ -44,6 +52,9 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import vehicle_accuracy  # noqa: E402
 
 # The input ranges of the campaign. Masses, burn times and areas log-uniform (they span decades),
 # the launch speed log-uniform from 0.1 m/s (any speed above 0 is accepted), the rest uniform.
@@ -172,10 +183,15 @@ def scenario_and_params(data: dict):
 
 def _reference_one(data: dict) -> dict:
     from rocketjax.reference.flight import reference_flight
+    from rocketjax.reference.vehicle import reference_vehicle_flight
 
     t0 = time.perf_counter()
     s, p = scenario_and_params(data)
-    ref = reference_flight(p, model=s.solver.model)
+    if "stage" in data:  # a staged vehicle: the reference's own reading of its sections
+        ref = reference_vehicle_flight(p, data, model=s.solver.model,
+                                       max_time_s=s.solver.max_flight_time_s)
+    else:
+        ref = reference_flight(p, model=s.solver.model)
     keep = ("status", "landing_lat_deg", "landing_lon_deg", "flight_time_s", "apogee_km",
             "max_q_pa", "max_speed_mps")
     return {**{k: ref[k] for k in keep}, "earth": s.earth,
@@ -227,7 +243,49 @@ def near_orbital_scenarios(n: int, seed: int) -> list[dict]:
     return draw_scenarios(n, seed + 7919, ranges=NEAR_ORBITAL)
 
 
+# The staged vehicles' stream: another than the general and near-orbital draws of the same seed.
+STAGED_SEED_OFFSET = 104729
+
+
+def _staged_counts(n: int) -> list[int]:
+    k = len(vehicle_accuracy.CAMPAIGN_STRUCTURES)
+    return [n // k + (j < n % k) for j in range(k)]
+
+
+def staged_scenarios(n: int, seed: int) -> list[dict]:
+    """``n`` random staged vehicles (``vehicle_accuracy.random_vehicles``), spread evenly over
+    ``vehicle_accuracy.CAMPAIGN_STRUCTURES`` (the first structures take the remainder), each
+    structure its own stream, so a smaller ``n`` draws the first vehicles of a larger one."""
+    out = []
+    for j, (structure, k) in enumerate(zip(vehicle_accuracy.CAMPAIGN_STRUCTURES,
+                                           _staged_counts(n))):
+        out += vehicle_accuracy.random_vehicles(k, seed + STAGED_SEED_OFFSET + 1000 * j,
+                                                structure)
+    return out
+
+
+def staged_groups(n: int) -> list[str]:
+    """The structure (``vehicle_accuracy.structure_label``) of each vehicle of
+    ``staged_scenarios(n, seed)``."""
+    return [vehicle_accuracy.structure_label(structure)
+            for structure, k in zip(vehicle_accuracy.CAMPAIGN_STRUCTURES, _staged_counts(n))
+            for _ in range(k)]
+
+
 MODES = ("estimate", "batch", "unchecked")
+# a staged vehicle's tables padded to the batch's sizes (only their presence is static)
+PADDED = ("stage_thrust_time_s", "stage_thrust_n", "guidance_time_s", "guidance_elevation_deg",
+          "guidance_azimuth_deg")
+
+
+def _batch_key(sc, p):
+    """The static choices of a flight: one batch per key."""
+    model = sc.solver.model
+    if model.vehicle != "stages":
+        return (model, tuple(np.shape(v) for v in p))
+    shapes = tuple((np.shape(v)[:-1], np.size(v) > 0) if f in PADDED else np.shape(v)
+                   for f, v in zip(p._fields, p))
+    return (model._replace(pressure_thrust=False), shapes)
 
 
 def jax_flights(scenarios: list[dict], cfg=None, mode: str = "estimate",
@@ -237,7 +295,8 @@ def jax_flights(scenarios: list[dict], cfg=None, mode: str = "estimate",
     the status is ``inaccurate`` where the estimate misses the accuracy goals), with
     ``mode="batch"`` as a footprint or sweep flies them (``fly_batch`` with its default check),
     with ``mode="unchecked"`` without the check (``check="off"``; the ``est_*`` values NaN in
-    both); ``step_scale`` multiplies every step. A dict of NumPy arrays."""
+    both); ``step_scale`` multiplies every step. Staged vehicles batch by structure, their
+    tables padded (``vehicle_accuracy.padded_batch``). A dict of NumPy arrays."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {', '.join(MODES)}, not {mode!r}")
     import jax
@@ -248,17 +307,21 @@ def jax_flights(scenarios: list[dict], cfg=None, mode: str = "estimate",
     cfg = cfg or rj.SolverConfig()
     drawn = [scenario_and_params(d) for d in scenarios]
     # one batch per model and table shapes (a static choice); without --physics a single batch
+    # (and one per structure of the staged vehicles)
     groups: dict = {}
     for i, (sc, p) in enumerate(drawn):
-        key = (sc.solver.model, tuple(np.shape(v) for v in p))
-        groups.setdefault(key, []).append(i)
+        groups.setdefault(_batch_key(sc, p), []).append(i)
     out: dict = {}
     elapsed = 0.0
     for (model, _), idx in groups.items():
         ps = [drawn[i][1] for i in idx]
-        c = cfg._replace(model=model)
-        batched = {f: np.array([np.asarray(getattr(p, f), np.float64) for p in ps])
-                   for f in rj.FlightParams._fields}
+        if model.vehicle == "stages":
+            c, ps, batched = vehicle_accuracy.padded_batch(
+                [cfg._replace(model=drawn[i][0].solver.model) for i in idx], ps)
+        else:
+            c = cfg._replace(model=model)
+            batched = {f: np.array([np.asarray(getattr(p, f), np.float64) for p in ps])
+                       for f in rj.FlightParams._fields}
         with_est = mode == "estimate"
         kw = {"error_estimate": with_est, "check": "off" if mode == "unchecked" else "estimate",
               "step_scale": step_scale}
@@ -299,29 +362,39 @@ def landing_distance_m(lat0, lon0, lat1, lon1, earth="sphere"):
     return surface_distance_m(lat0, lon0, lat1, lon1)
 
 
-def classify(jx: dict, refs: list[dict]) -> list[dict]:
-    """One row per flight: both paths' values, the differences and the class."""
+def classify(jx: dict, refs: list[dict], kinds: list[str] | None = None,
+             groups: list[str] | None = None) -> list[dict]:
+    """One row per flight: both paths' values, the differences and the class. ``kinds``: each
+    flight's draw (``general`` where not given; ``staged`` ones trust ``orbit`` and
+    ``no_liftoff`` too, compared by flight time and apogee), ``groups`` a staged one's
+    structure."""
     import rocketjax as rj
 
     rows = []
     for i, ref in enumerate(refs):
+        kind = kinds[i] if kinds else "general"
+        trusted = vehicle_accuracy.TRUSTED if kind == "staged" else TRUSTED
         status = rj.status_name(jx["status"][i])
         miss = float(landing_distance_m(ref["landing_lat_deg"], ref["landing_lon_deg"],
                                         jx["landing_lat_deg"][i], jx["landing_lon_deg"][i],
                                         ref.get("earth", "sphere")))
         dt = abs(float(jx["flight_time_s"][i]) - ref["flight_time_s"])
         dapo = abs(float(jx["apogee_km"][i]) - ref["apogee_km"]) * 1e3
-        if status not in TRUSTED:
+        if status not in trusted:
             cls = "flagged"
         elif status != ref["status"]:
             cls = "false"
         elif status == "no_impact":
             cls = "within" if dapo <= TOLERANCES["apogee_m"] else "false"
+        elif status in ("orbit", "no_liftoff"):  # no landing point
+            ok = dt <= TOLERANCES["flight_time_s"] and dapo <= TOLERANCES["apogee_m"]
+            cls = "within" if ok else "false"
         else:
             ok = (miss <= TOLERANCES["landing_m"] and dt <= TOLERANCES["flight_time_s"]
                   and dapo <= TOLERANCES["apogee_m"])
             cls = "within" if ok else "false"
-        rows.append({"index": i, "class": cls, "status": status, "ref_status": ref["status"],
+        rows.append({"index": i, "kind": kind, "group": groups[i] if groups else "",
+                     "class": cls, "status": status, "ref_status": ref["status"],
                      "miss_m": miss, "d_flight_time_s": dt, "d_apogee_m": dapo,
                      "n_steps": int(jx["n_steps"][i]), "est_landing_m": jx["est_landing_m"][i],
                      "est_apogee_m": jx["est_apogee_m"][i],
@@ -349,6 +422,9 @@ def main(argv=None) -> int:
                     help="processes for the reference flights (default: one per core)")
     ap.add_argument("--near-orbital", type=int, default=0, metavar="N",
                     help="also N flights of the near-orbital class (default 0)")
+    ap.add_argument("--staged", type=int, default=0, metavar="N",
+                    help="also N random staged vehicles, a quarter of each structure of "
+                         "vehicle_accuracy.CAMPAIGN_STRUCTURES (default 0)")
     ap.add_argument("--mode", choices=MODES, default="estimate",
                     help="estimate: every flight with its half-step error estimate (default); "
                          "batch: as footprints and sweeps fly them (checked by that estimate); "
@@ -371,8 +447,16 @@ def main(argv=None) -> int:
         key, _, value = item.partition("=")
         solver[key] = type(getattr(rj.SolverConfig(), key))(value)
     cfg = rj.SolverConfig(**solver)
+    if min(args.n, args.near_orbital, args.staged) < 0 or not (args.n + args.near_orbital
+                                                                + args.staged):
+        print("error: --n, --near-orbital and --staged must be >= 0, not all 0", file=sys.stderr)
+        return 2
     scenarios = draw_scenarios(args.n, args.seed, args.physics)
     scenarios += near_orbital_scenarios(args.near_orbital, args.seed)
+    scenarios += staged_scenarios(args.staged, args.seed)
+    kinds = (["general"] * args.n + ["near_orbital"] * args.near_orbital
+             + ["staged"] * args.staged)
+    groups = [""] * (args.n + args.near_orbital) + staged_groups(args.staged)
     t0 = time.perf_counter()
     jx = jax_flights(scenarios, cfg, args.mode)
     t_jax_total = time.perf_counter() - t0
@@ -380,7 +464,7 @@ def main(argv=None) -> int:
     refs = reference_flights(scenarios, args.workers, None if args.no_cache else
                              Path(args.out).parent / "reference_cache")
     t_ref = time.perf_counter() - t0
-    rows = classify(jx, refs)
+    rows = classify(jx, refs, kinds, groups)
     s = summarise(rows)
 
     out = Path(args.out)
@@ -393,7 +477,8 @@ def main(argv=None) -> int:
 
     print(f"accuracy campaign: {s['n']} random scenarios (seed {args.seed}"
           f"{', random physics beyond the seed' if args.physics else ''}"
-          f"{f', {args.near_orbital} of them near-orbital' if args.near_orbital else ''}), "
+          f"{f', {args.near_orbital} of them near-orbital' if args.near_orbital else ''}"
+          f"{f', {args.staged} staged vehicles' if args.staged else ''}), "
           f"rocketjax {rj.__version__} default solver, {args.mode} mode, vs the reference path")
     print(f"  within tolerance  {s['within']:5d}  ({100 * s['within'] / s['n']:.1f} %)")
     print(f"  flagged           {s['flagged']:5d}  ({100 * s['flagged'] / s['n']:.1f} %)")
@@ -401,6 +486,17 @@ def main(argv=None) -> int:
     print(f"  landing miss (both landed): median {s['miss_median_m']:.3g} m, 90th "
           f"{s['miss_p90_m']:.3g} m, 99th {s['miss_p99_m']:.3g} m, max {s['miss_max_m']:.3g} m")
     print(f"  RK4 steps per flight: mean {s['steps_mean']:.0f}, max {s['steps_max']}")
+    if len(set(kinds)) > 1 or args.staged:
+        labels = [(k, "") for k in ("general", "near_orbital", "staged") if k in kinds]
+        labels += [("staged", g) for g in dict.fromkeys(groups) if g]
+        for kind, group in labels:
+            k = summarise([r for r in rows if r["kind"] == kind
+                           and (not group or r["group"] == group)])
+            print(f"  {kind + (f' ({group})' if group else ''):38s} {k['n']:5d}: within "
+                  f"{k['within']} ({100 * k['within'] / k['n']:.1f} %), flagged {k['flagged']}"
+                  f", false {k['false']}; miss median {k['miss_median_m']:.3g} m, 99th "
+                  f"{k['miss_p99_m']:.3g} m, max {k['miss_max_m']:.3g} m; steps mean "
+                  f"{k['steps_mean']:.0f}, max {k['steps_max']}")
     print(f"  time: rocketjax ({args.mode} mode) {jx['elapsed_s']:.2f} s in {jx['n_batches']} "
           f"batch(es) (with compilation {t_jax_total:.1f} s); reference {t_ref:.1f} s on "
           f"{args.workers} workers")
@@ -410,9 +506,15 @@ def main(argv=None) -> int:
     print("  rocketjax statuses: " + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())))
     for r in rows:
         if r["class"] == "false":
-            print(f"  false #{r['index']}: {r['status']} (reference {r['ref_status']}), miss "
-                  f"{r['miss_m']:.3g} m, dt {r['d_flight_time_s']:.3g} s, apogee "
-                  f"{r['d_apogee_m']:.3g} m")
+            where = r["kind"] + (f", {r['group']}" if r["group"] else "")
+            print(f"  false #{r['index']} ({where}): {r['status']} (reference "
+                  f"{r['ref_status']}), miss {r['miss_m']:.3g} m, dt "
+                  f"{r['d_flight_time_s']:.3g} s, apogee {r['d_apogee_m']:.3g} m, estimate "
+                  f"{r['est_landing_m']:.3g} m")
+        elif r["class"] == "flagged" and r["kind"] == "staged":
+            print(f"  flagged #{r['index']} (staged, {r['group']}): {r['status']} (reference "
+                  f"{r['ref_status']}), miss {r['miss_m']:.3g} m, estimate "
+                  f"{r['est_landing_m']:.3g} m")
     return 0
 
 

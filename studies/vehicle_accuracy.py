@@ -328,28 +328,44 @@ def batched_leaves(params) -> dict:
             for f in fields}
 
 
+def structure_label(structure: dict) -> str:
+    """A campaign structure's short name: its thrust forms and launch ("curve+constant speed")."""
+    return "+".join(structure["forms"]) + f" {structure['launch']}"
+
+
+def padded_batch(solvers, params):
+    """One batch of staged vehicles that share a structure: (``SolverConfig`` to fly them with,
+    their ``FlightParams`` with the thrust curves and guidance tables padded to common sizes,
+    ``fly_batch``'s ``batched``). ``solvers``: each vehicle's ``SolverConfig``; they may differ
+    only in ``pressure_thrust``, flown wherever one has it (a stage without a nozzle area has no
+    pressure term either way)."""
+    from rocketjax.core.params import pad_vehicle_leaves
+
+    k = max(np.shape(p.stage_thrust_time_s)[-1] for p in params)
+    g = max(np.size(p.guidance_time_s) for p in params)
+    params = [pad_vehicle_leaves(p, curve_points=k, guidance_points=g or None) for p in params]
+    cfg = solvers[0]
+    if any(s.model.pressure_thrust for s in solvers):
+        cfg = cfg._replace(model=cfg.model._replace(pressure_thrust=True))
+    if not all(s._replace(model=s.model._replace(pressure_thrust=cfg.model.pressure_thrust))
+               == cfg for s in solvers):
+        raise ValueError("the vehicles of one batch must share their structure")
+    return cfg, params, batched_leaves(params)
+
+
 def campaign_group(structure: dict, n: int, seed: int) -> list[dict]:
     """Fly ``n`` random vehicles of one structure: rocketjax as one batch (tables padded to
     common sizes, one compiled kernel, with its error estimate), the reference one by one; a row
     per vehicle with its class: ``within`` (a trusted status equal to the reference's, within the
     goals), ``flagged`` (rocketjax says it could not: inaccurate, nonfinite, step_limit) or
     ``false``."""
-    from rocketjax.core.params import pad_vehicle_leaves
     from rocketjax.reference import reference_vehicle_flight
     from rocketjax.scenario.loader import scenario_from_dict
     from rocketjax.solver.flight import fly_batch, status_name
 
     drawn = random_vehicles(n, seed, structure)
     scen = [scenario_from_dict(d) for d in drawn]
-    params = [s.params() for s in scen]
-    k = max(np.shape(p.stage_thrust_time_s)[-1] for p in params)
-    g = max(np.size(p.guidance_time_s) for p in params)
-    params = [pad_vehicle_leaves(p, curve_points=k, guidance_points=g or None) for p in params]
-    cfg = scen[0].solver
-    if structure.get("nozzle"):
-        cfg = cfg._replace(model=cfg.model._replace(pressure_thrust=True))
-    assert all(s.solver._replace(model=cfg.model) == cfg for s in scen)
-    batched = batched_leaves(params)
+    cfg, params, batched = padded_batch([s.solver for s in scen], [s.params() for s in scen])
     t0 = time.perf_counter()
     jx, est = fly_batch(params[0], batched, cfg, error_estimate=True)
     jax_s = time.perf_counter() - t0
@@ -358,7 +374,7 @@ def campaign_group(structure: dict, n: int, seed: int) -> list[dict]:
         ref = reference_vehicle_flight(s.params(), data, model=s.solver.model,
                                        max_time_s=cfg.max_flight_time_s)
         st = status_name(int(jx.status[i]))
-        row = {"group": "+".join(structure["forms"]) + f" {structure['launch']}",
+        row = {"group": structure_label(structure),
                "seed": seed, "index": i,
                "status": st, "ref_status": ref["status"], "n_steps": int(jx.n_steps[i]),
                "flight_time_s": abs(float(jx.flight_time_s[i]) - ref["flight_time_s"]),
