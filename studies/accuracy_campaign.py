@@ -422,9 +422,9 @@ def main(argv=None) -> int:
                     help="processes for the reference flights (default: one per core)")
     ap.add_argument("--near-orbital", type=int, default=0, metavar="N",
                     help="also N flights of the near-orbital class (default 0)")
-    ap.add_argument("--staged", type=int, default=0, metavar="N",
+    ap.add_argument("--staged", type=int, default=100, metavar="N",
                     help="also N random staged vehicles, a quarter of each structure of "
-                         "vehicle_accuracy.CAMPAIGN_STRUCTURES (default 0)")
+                         "vehicle_accuracy.CAMPAIGN_STRUCTURES (default 100; 0: none)")
     ap.add_argument("--mode", choices=MODES, default="estimate",
                     help="estimate: every flight with its half-step error estimate (default); "
                          "batch: as footprints and sweeps fly them (checked by that estimate); "

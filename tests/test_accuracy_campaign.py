@@ -122,3 +122,57 @@ def test_no_false_result_with_random_physics(physics_rows):
     assert not false, false
     s = accuracy_campaign.summarise(physics_rows)
     assert s["within"] >= 0.95 * s["n"], s
+
+
+# The staged vehicles (the study's --staged draw: vehicle_accuracy's random vehicles, a quarter of
+# each of its four structures).
+N_STAGED = 24
+
+
+def _staged(group=None):
+    """The vehicles of ``staged_scenarios(N_STAGED, SEED)`` (of one structure: ``group``)."""
+    drawn = accuracy_campaign.staged_scenarios(N_STAGED, SEED)
+    groups = accuracy_campaign.staged_groups(N_STAGED)
+    return [d for d, g in zip(drawn, groups) if group in (None, g)]
+
+
+def _no_false_staged(scenarios):
+    """Flown with their error estimates (the statuses a batch's default check gives) and
+    without the check: never wrong, most within the goals."""
+    refs = accuracy_campaign.reference_flights(scenarios, workers=1)
+    kinds = ["staged"] * len(scenarios)
+    est = accuracy_campaign.jax_flights(scenarios)
+    for mode, jx in (("estimate", est),
+                     ("unchecked", accuracy_campaign.jax_flights(scenarios, mode="unchecked"))):
+        rows = accuracy_campaign.classify(jx, refs, kinds)
+        false = [r for r in rows if r["class"] == "false"]
+        assert not false, (mode, false)
+        # (one of the six of the CI test ends step_limit: flagged, not wrong)
+        assert accuracy_campaign.summarise(rows)["within"] >= 0.8 * len(scenarios), mode
+    return est
+
+
+def test_staged_draw_spreads_over_the_structures():
+    drawn = accuracy_campaign.staged_scenarios(10, SEED)
+    groups = accuracy_campaign.staged_groups(10)
+    assert [len(d["stage"]) for d in drawn] == [1, 1, 1, 2, 2, 2, 3, 3, 2, 2]
+    assert len(set(groups)) == 4
+    # a smaller draw is the first vehicles of each structure of a larger one
+    small = accuracy_campaign.staged_scenarios(4, SEED)
+    assert small == [drawn[0], drawn[3], drawn[6], drawn[8]]
+
+
+def test_no_false_result_on_staged_vehicles():
+    """One structure (a single stage on a random thrust curve, a rail, a ground height: the
+    cheapest kernel to compile) as one batch."""
+    scenarios = _staged("curve rail")
+    assert len(scenarios) == N_STAGED // 4
+    assert all("rail_length_m" in d["launch"] and "earth" in d for d in scenarios)
+    assert _no_false_staged(scenarios)["n_batches"] == 1
+
+
+@pytest.mark.slow  # four structures, four compiled batches
+def test_no_false_result_on_staged_vehicles_of_every_structure():
+    """1-3 stages, constant thrust and curves, rails, launches at speed and at rest under
+    guidance tables, nozzle exit areas, ground heights, WGS84 + 1976 + winds."""
+    assert _no_false_staged(_staged())["n_batches"] == 4
