@@ -1,7 +1,8 @@
 """A small accuracy campaign (studies/accuracy_campaign.py, another seed than the study's): random
-vehicles and launches over the whole input range, rocketjax with its error estimates against the
-reference path. No flight may be reported as trustworthy (landed, impact_powered, no_impact) and
-be outside the accuracy goals."""
+vehicles and launches over the whole input range, and random staged vehicles, rocketjax with its
+error estimates against the reference path. No flight may be reported as trustworthy (landed,
+impact_powered, no_impact; for staged vehicles orbit and no_liftoff too) and be outside the
+accuracy goals."""
 
 import sys
 from pathlib import Path
@@ -128,6 +129,23 @@ def test_no_false_result_with_random_physics(physics_rows):
 # each of its four structures).
 N_STAGED = 24
 
+# A draw of the study (--n 0 --staged 400 --seed 2, flight 64): a 0.1 s motor pushes the vehicle
+# about 2 m up its 12.7 m rail, where it slows to rest after burnout. The reference holds it there
+# (the speed along the rail is never negative) and ends it no_liftoff; the kernel lets it slide
+# back down the rail and reports it landed at the launch point.
+REST_AGAIN_ON_RAIL = {
+    "stage": [{"name": "s1", "dry_mass_kg": 0.091, "cd": 0.243, "reference_area_m2": 0.145042,
+               "propellant_mass_kg": 0.5, "separates": False,
+               "thrust_time_s": [0.0, 0.002457, 0.009513, 0.022739, 0.034660, 0.042362,
+                                 0.055252, 0.068219, 0.090438, 0.100624],
+               "thrust_n": [0.0, 8654.086, 11881.165, 13691.308, 10873.702, 15743.178,
+                            11189.285, 14608.338, 13254.026, 0.0]}],
+    "payload": {"mass_kg": 158.1298, "cd": 0.494, "reference_area_m2": 0.101529},
+    "launch": {"latitude_deg": 62.9413, "longitude_deg": 14.3742, "azimuth_deg": 199.542,
+               "elevation_deg": 86.692, "rail_length_m": 12.651},
+    "earth": {"ground_height_m": 1226.7},
+}
+
 
 def _staged(group=None):
     """The vehicles of ``staged_scenarios(N_STAGED, SEED)`` (of one structure: ``group``)."""
@@ -136,20 +154,35 @@ def _staged(group=None):
     return [d for d, g in zip(drawn, groups) if group in (None, g)]
 
 
-def _no_false_staged(scenarios):
+def _staged_rows(scenarios):
     """Flown with their error estimates (the statuses a batch's default check gives) and
-    without the check: never wrong, most within the goals."""
+    without the check, as one batch per structure: {mode: rows}, and the estimate mode's
+    flights."""
     refs = accuracy_campaign.reference_flights(scenarios, workers=1)
     kinds = ["staged"] * len(scenarios)
     est = accuracy_campaign.jax_flights(scenarios)
-    for mode, jx in (("estimate", est),
-                     ("unchecked", accuracy_campaign.jax_flights(scenarios, mode="unchecked"))):
-        rows = accuracy_campaign.classify(jx, refs, kinds)
+    unchecked = accuracy_campaign.jax_flights(scenarios, mode="unchecked")
+    return {"estimate": accuracy_campaign.classify(est, refs, kinds),
+            "unchecked": accuracy_campaign.classify(unchecked, refs, kinds)}, est
+
+
+def _assert_no_false(rows_by_mode):
+    """Never wrong, most within the goals (one of the six of the CI test ends step_limit:
+    flagged, not wrong)."""
+    for mode, rows in rows_by_mode.items():
         false = [r for r in rows if r["class"] == "false"]
         assert not false, (mode, false)
-        # (one of the six of the CI test ends step_limit: flagged, not wrong)
-        assert accuracy_campaign.summarise(rows)["within"] >= 0.8 * len(scenarios), mode
-    return est
+        assert accuracy_campaign.summarise(rows)["within"] >= 0.8 * len(rows), mode
+
+
+@pytest.fixture(scope="module")
+def curve_rail():
+    """One structure (a single stage on a random thrust curve, a rail, a ground height: the
+    cheapest kernel to compile) and ``REST_AGAIN_ON_RAIL`` last, as one batch."""
+    scenarios = _staged("curve rail")
+    assert len(scenarios) == N_STAGED // 4
+    assert all("rail_length_m" in d["launch"] and "earth" in d for d in scenarios)
+    return _staged_rows(scenarios + [REST_AGAIN_ON_RAIL])
 
 
 def test_staged_draw_spreads_over_the_structures():
@@ -162,17 +195,25 @@ def test_staged_draw_spreads_over_the_structures():
     assert small == [drawn[0], drawn[3], drawn[6], drawn[8]]
 
 
-def test_no_false_result_on_staged_vehicles():
-    """One structure (a single stage on a random thrust curve, a rail, a ground height: the
-    cheapest kernel to compile) as one batch."""
-    scenarios = _staged("curve rail")
-    assert len(scenarios) == N_STAGED // 4
-    assert all("rail_length_m" in d["launch"] and "earth" in d for d in scenarios)
-    assert _no_false_staged(scenarios)["n_batches"] == 1
+def test_no_false_result_on_staged_vehicles(curve_rail):
+    rows, est = curve_rail
+    assert est["n_batches"] == 1
+    _assert_no_false({mode: r[:-1] for mode, r in rows.items()})
+
+
+@pytest.mark.xfail(strict=True, reason="the kernel lets a vehicle at rest again on its rail "
+                                       "slide back down it")
+def test_vehicle_at_rest_again_on_its_rail_ends_no_liftoff(curve_rail):
+    rows, _ = curve_rail
+    for mode, r in rows.items():
+        assert r[-1]["ref_status"] == "no_liftoff"
+        assert (r[-1]["status"], r[-1]["class"]) == ("no_liftoff", "within"), mode
 
 
 @pytest.mark.slow  # four structures, four compiled batches
 def test_no_false_result_on_staged_vehicles_of_every_structure():
     """1-3 stages, constant thrust and curves, rails, launches at speed and at rest under
     guidance tables, nozzle exit areas, ground heights, WGS84 + 1976 + winds."""
-    assert _no_false_staged(_staged())["n_batches"] == 4
+    rows, est = _staged_rows(_staged())
+    assert est["n_batches"] == 4
+    _assert_no_false(rows)
