@@ -308,3 +308,49 @@ def test_random_vehicles_are_valid_and_fly():
             assert r["events"][-1]["altitude_m"] == pytest.approx(s.params().ground_height_m,
                                                                   abs=1e-6)
     assert all(counts.values())
+
+
+# Launched at 5.7 m/s from 1 mm above the ground, its first stage's curve from 0 thrust under a
+# nozzle pressure loss: it climbs 1.6 m, sinks back and passes through the ground at 1.37 s, then
+# (had the ground not been there) its thrust would have carried it up again within the same
+# solver step. A draw of the accuracy campaign's staged vehicles.
+SINKS_THROUGH_THE_GROUND = {
+    "atmosphere": {"model": "ussa1976"}, "earth": {"model": "wgs84"},
+    "guidance": {"azimuth_deg": [142.273, 140.959, 140.636],
+                 "elevation_deg": [83.415, 75.421, 71.565], "time_s": [0.0, 34.5466, 39.4552]},
+    "launch": {"azimuth_deg": 141.542, "elevation_deg": 80.13, "latitude_deg": -55.655,
+               "longitude_deg": 99.3724, "speed_mps": 5.679},
+    "payload": {"cd": 0.224, "mass_kg": 47.7181, "reference_area_m2": 0.060992},
+    "stage": [{"cd": 0.409, "dry_mass_kg": 7.3788, "name": "s1", "nozzle_exit_area_m2": 0.016268,
+               "propellant_mass_kg": 49.824, "reference_area_m2": 0.127688,
+               "separation_delay_s": 0.812,
+               "thrust_n": [0.0, 3554.98, 7557.843, 4771.258, 6557.788, 6278.874],
+               "thrust_time_s": [0.0, 1.301284, 2.526427, 2.61837, 5.719684, 19.076736]},
+              {"cd": 0.543, "dry_mass_kg": 4.0703, "exhaust_velocity_mps": 3007.706,
+               "ignition_delay_s": 2.417, "mass_flow_kgps": 0.634103, "name": "s2",
+               "nozzle_exit_area_m2": 0.002585, "propellant_mass_kg": 22.1137,
+               "reference_area_m2": 0.087131, "separates": True}],
+    "wind": {"altitude_m": [0.0, 3000.0, 10000.0, 20000.0],
+             "east_mps": [-18.94, 16.11, 4.69, -6.03], "north_mps": [15.89, -6.7, -16.98, -18.47]},
+}
+
+
+def test_a_powered_flight_that_sinks_through_the_ground_within_a_step_impacts_there():
+    """The impact is the first descent through the ground even where the solver's step ends
+    both lie above it: status impact_powered at that crossing, the height above the ground
+    never negative before it."""
+    data = SINKS_THROUGH_THE_GROUND
+    s = scenario_from_dict(data)
+    veh = rv.read_vehicle(data, s.params())
+    flight = rv.VehicleFlight(s.params(), s.solver.model, veh)
+    flight.fly()
+    assert flight.status == "impact_powered"
+    t_f = flight.segments[-1].t1
+    assert 1.3 < t_f < 1.45
+    heights = [flight.air_model.height_m(seg.state(t)[:3]) for seg in flight.segments
+               for t in np.linspace(seg.t0, seg.t1, 200)]
+    assert min(heights) > -1e-7 and abs(heights[-1]) < 1e-7
+    assert max(heights) == pytest.approx(1.59, abs=0.01)  # the climb before it sinks back
+    r = rv.reference_vehicle_flight(s.params(), data, model=s.solver.model)
+    assert r["status"] == "impact_powered" and r["flight_time_s"] == t_f
+    assert r["events"][-1]["name"] == "payload.impact"

@@ -609,12 +609,19 @@ class VehicleFlight:
                 raise RuntimeError(f"reference integration failed at t={t}: {sol.message}")
             hit = None
             for k, kind in enumerate(kinds):
-                if kind != "apogee" and len(sol.t_events[k]):
+                if kind not in ("apogee", "lowest") and len(sol.t_events[k]):
                     hit = kind
                     break
+            t_dip = self._missed_impact(sol, kinds.index("lowest"))
+            if t_dip is not None:  # a dip through the ground inside one step: the impact
+                keep = sol.t < t_dip
+                sol.t = np.append(sol.t[keep], t_dip)
+                sol.y = np.column_stack([sol.y[:, keep], sol.sol(t_dip)])
+                hit = "impact"
             k_apo = kinds.index("apogee")
             for te, ye in zip(sol.t_events[k_apo], sol.y_events[k_apo]):
-                self.apogees.append((float(te), np.array(ye)))
+                if t_dip is None or te < t_dip:
+                    self.apogees.append((float(te), np.array(ye)))
             self.segments.append(_Seg(sol.t, sol.y, sol.sol, piece, n_sep, False))
             t = float(sol.t[-1])
             y = np.array(sol.y[:, -1])
@@ -706,6 +713,25 @@ class VehicleFlight:
                       "inclination_deg": math.degrees(math.acos(hvec[2] / np.linalg.norm(hvec)))}
         return perigee > ORBIT_PERIGEE_M
 
+    def _missed_impact(self, sol, k_low):
+        """The first descent through the ground inside one step of ``sol`` (below it and back
+        above before the step's end, so the impact event, which compares the steps' ends, does
+        not see it): its time, or None. Found at a located lowest point below the ground, the
+        crossing between the last step end before it and it."""
+        frame = self.air_model._frame
+
+        def above(t):
+            y = sol.sol(t)
+            return frame(float(y[0]), float(y[1]), float(y[2]))[0] - self.impact_h
+
+        for t_low in sol.t_events[k_low]:
+            if above(t_low) < 0.0:
+                t_a = float(sol.t[sol.t <= t_low][-1])
+                if above(t_a) < 0.0:  # (the impact event has it)
+                    return None
+                return brentq(above, t_a, float(t_low), xtol=1e-13, rtol=1e-15)
+        return None
+
     def _free_events(self, piece, n_sep, burning, clamped=False):
         am = self.air_model
         j, p = piece
@@ -722,7 +748,11 @@ class VehicleFlight:
         impact.terminal, impact.direction = True, -1
         apogee = bodies.apogee_function(am)
         apogee.terminal, apogee.direction = False, -1
-        evs, kinds = [impact, apogee], ["impact", "apogee"]
+        # the lowest points (dh/dt from - to +): where one lies below the ground, the flight
+        # passed through it inside a step, whose ends the impact event alone sees
+        lowest = bodies.apogee_function(am)
+        lowest.terminal, lowest.direction = False, 1
+        evs, kinds = [impact, apogee, lowest], ["impact", "apogee", "lowest"]
 
         def crossing(fun, level, direction, kind):
             def ev(t, y):
