@@ -147,6 +147,22 @@ REST_AGAIN_ON_RAIL = {
 }
 
 
+# A strong motor whose last thrust-curve piece tapers to 0 N over 9.4 s (drawn by the campaign:
+# --staged 800 --seed 21, flight 116): the time-scale cap took the mass's tangent at the piece's
+# start, which reached 0 kg before the piece's end, and the steps shrank to 4e-10 s there
+# (step_limit at 15,248 steps, 12.4996 s of the 12.5047 s burn); the reference lands it at 82 s.
+TAPERED_CURVE = {
+    "stage": [{"name": "s1", "dry_mass_kg": 1.6121, "propellant_mass_kg": 12.1192, "cd": 0.554,
+               "reference_area_m2": 0.036545, "separates": False,
+               "thrust_time_s": [0.0, 1.701058, 3.120685, 12.504698],
+               "thrust_n": [2118.554, 2864.536, 3607.611, 0.0]}],
+    "payload": {"mass_kg": 6.343, "cd": 0.55, "reference_area_m2": 0.025582},
+    "launch": {"latitude_deg": 1.6458, "longitude_deg": 52.3169, "azimuth_deg": 262.718,
+               "elevation_deg": 65.843, "rail_length_m": 9.884},
+    "earth": {"ground_height_m": 1840.89},
+}
+
+
 def _staged(group=None):
     """The vehicles of ``staged_scenarios(N_STAGED, SEED)`` (of one structure: ``group``)."""
     drawn = accuracy_campaign.staged_scenarios(N_STAGED, SEED)
@@ -167,8 +183,7 @@ def _staged_rows(scenarios):
 
 
 def _assert_no_false(rows_by_mode):
-    """Never wrong, most within the goals (one of the six of the CI test ends step_limit:
-    flagged, not wrong)."""
+    """Never wrong, most within the goals (a flagged flight is not wrong)."""
     for mode, rows in rows_by_mode.items():
         false = [r for r in rows if r["class"] == "false"]
         assert not false, (mode, false)
@@ -178,11 +193,12 @@ def _assert_no_false(rows_by_mode):
 @pytest.fixture(scope="module")
 def curve_rail():
     """One structure (a single stage on a random thrust curve, a rail, a ground height: the
-    cheapest kernel to compile) and ``REST_AGAIN_ON_RAIL`` last, as one batch."""
+    cheapest kernel to compile), then ``TAPERED_CURVE`` and ``REST_AGAIN_ON_RAIL``, as one
+    batch."""
     scenarios = _staged("curve rail")
     assert len(scenarios) == N_STAGED // 4
     assert all("rail_length_m" in d["launch"] and "earth" in d for d in scenarios)
-    return _staged_rows(scenarios + [REST_AGAIN_ON_RAIL])
+    return _staged_rows(scenarios + [TAPERED_CURVE, REST_AGAIN_ON_RAIL])
 
 
 def test_staged_draw_spreads_over_the_structures():
@@ -198,16 +214,25 @@ def test_staged_draw_spreads_over_the_structures():
 def test_no_false_result_on_staged_vehicles(curve_rail):
     rows, est = curve_rail
     assert est["n_batches"] == 1
-    _assert_no_false({mode: r[:-1] for mode, r in rows.items()})
+    _assert_no_false({mode: r[:-2] for mode, r in rows.items()})
 
 
-@pytest.mark.xfail(strict=True, reason="the kernel lets a vehicle at rest again on its rail "
-                                       "slide back down it")
 def test_vehicle_at_rest_again_on_its_rail_ends_no_liftoff(curve_rail):
+    """A 0.1 s motor moves the vehicle up its rail, which it never leaves: it comes to rest
+    there (its speed along the rail never below 0), no_liftoff at the stop (it slid back down
+    the rail before and 'landed' at the launch point)."""
     rows, _ = curve_rail
     for mode, r in rows.items():
         assert r[-1]["ref_status"] == "no_liftoff"
         assert (r[-1]["status"], r[-1]["class"]) == ("no_liftoff", "within"), mode
+
+
+def test_a_thrust_curve_tapering_to_zero_lands(curve_rail):
+    rows, _ = curve_rail
+    for mode, r in rows.items():
+        assert r[-2]["ref_status"] == "landed"
+        assert (r[-2]["status"], r[-2]["class"]) == ("landed", "within"), mode
+        assert r[-2]["n_steps"] < 1000
 
 
 @pytest.mark.slow  # four structures, four compiled batches

@@ -42,6 +42,7 @@ from rocketjax.core.constants import (
 from rocketjax.core.status import (
     FLYING,
     IMPACT_POWERED,
+    INACCURATE,
     LANDED,
     NO_IMPACT,
     NO_LIFTOFF,
@@ -568,6 +569,10 @@ class FlightModel:
         is (no rail, or a phase after it)."""
         return None
 
+    def rail_stop(self, t_new, y_new, pieces):
+        """The status a step's end on a rail gives (FLYING: none), or None without a rail."""
+        return None
+
     def phases(self):
         """The flight's phases for the integrator's early-exit loop: a tuple of (model, in_phase)
         pairs flown one after the other, ``in_phase(pieces)`` the condition that keeps a flight
@@ -742,8 +747,10 @@ def flight_model(ph, model):
 
 class StackMode(NamedTuple):
     """What the right-hand side needs of a staged vehicle's piece in time (``stages``), selected
-    once per step. ``mass0_kg - mass_rate_kgps * t`` is the mass's tangent at the step start (for
-    the time-scale cap); the right-hand side uses the piece's quadratic."""
+    once per step. ``mass0_kg - mass_rate_kgps * t`` is the mass's tangent at the step's start
+    (for the time-scale cap: taken at the piece's start instead, the tangent of a long curve
+    piece whose mass flow tapers to 0 reached 0 kg before the piece's end, and the steps
+    shrank to nothing there); the right-hand side uses the piece's quadratic."""
 
     atm: tuple
     wind: tuple
@@ -759,7 +766,7 @@ class StackMode(NamedTuple):
     aero: tuple  # the lowest stage's cd(Mach) ramps (nodes, cd, slope, width), or None
     mass0_kg: float
     mass_rate_kgps: float
-    thrust_n: float  # the thrust at the piece's time origin, before the pressure term (for the
+    thrust_n: float  # the thrust at the step's start, before the pressure term (for the
     #                  time-scale cap's turn rate) [N]
     guidance: tuple = None  # (on, t0, el0, el rate, az0, az rate) of the guidance piece, or None
     rail: tuple = None  # (on the rail, at rest, u_ecef, theta0) of a rail launch, or None
@@ -899,6 +906,19 @@ class StackFlightModel(FlightModel):
             return None
         return self.piece(pieces, "rail") == 0
 
+    def rail_stop(self, t_new, y_new, pieces):
+        """The end of a flight that moves back down its rail after the lift-off (its speed
+        along the rail never falls below 0: it comes to rest there): ``no_liftoff`` after the
+        last burnout (it stays at rest; ``integrator.finish`` moves its end back to the stop),
+        ``inaccurate`` before it (a rest again under thrust is not flown); else FLYING. None
+        where this model never is on a rail."""
+        if not self.on_rail_phase:
+            return None
+        hdot = height_rate(y_new[:3], y_new[3:], self.model)
+        back = (self.piece(pieces, "rail") == 0) & (t_new > self.ph.rail[3]) & (hdot < -1e-9)
+        return jnp.where(back, jnp.where(t_new >= self.sp.last_burnout_s, NO_LIFTOFF,
+                                         INACCURATE), FLYING)
+
     def phases(self):
         """A rail launch flies in two phases: on the rail (the constrained right-hand side
         selected by the rail's piece), then the free flight, whose model leaves the rail's
@@ -962,6 +982,8 @@ class StackFlightModel(FlightModel):
     def mode(self, pieces, powered, t=None):
         ph = self.ph
         c = stages.constants_at(t, self.sp)
+        tau = t - c["t0"]
+        thrust = c["a0"] + c["a1"] * tau  # at t, before the pressure term
         aero = None
         if self.mach_table:
             stage = c["stage"].astype(jnp.int32)
@@ -972,10 +994,13 @@ class StackFlightModel(FlightModel):
             t0=c["t0"], thrust0_n=c["a0"], thrust1_nps=c["a1"], mass_c0=c["b0"],
             mass_c1=c["b1"], mass_c2=c["b2"], exit_area_m2=c["ae"], pressure_thrust_n=c["pa"],
             half_cd_area_m2=c["half"], aero=aero,
-            mass0_kg=c["b0"] - c["b1"] * c["t0"], mass_rate_kgps=-c["b1"],
+            # the mass's tangent at t (mass0 - rate t = m(t)), written so that a piece without a
+            # quadratic term (constant thrust) gives exactly b0 - b1 t0 and -b1
+            mass0_kg=c["b0"] - c["b1"] * c["t0"] + c["b2"] * tau * (tau - 2.0 * t),
+            mass_rate_kgps=-(c["b1"] + 2.0 * c["b2"] * tau),
             # on a rail the direction is held: no turn of the air-relative velocity to resolve
-            thrust_n=(c["a0"] if not self.on_rail_phase else
-                      jnp.where(self.piece(pieces, "rail") == 0, 0.0, c["a0"])),
+            thrust_n=(thrust if not self.on_rail_phase else
+                      jnp.where(self.piece(pieces, "rail") == 0, 0.0, thrust)),
             guidance=None if ph.guidance is None else _guidance_piece(t, ph.guidance),
             rail=None if not self.on_rail_phase else (self.piece(pieces, "rail") == 0,
                                                       t < ph.rail[3], ph.rail[0], ph.rail[1]),

@@ -54,6 +54,7 @@ from rocketjax.core.status import (  # noqa: F401  (re-exported: integrator.LAND
     INACCURATE,
     LANDED,
     NO_IMPACT,
+    NO_LIFTOFF,
     NONFINITE,
     STATUS_NAMES,
     STEP_LIMIT,
@@ -321,7 +322,7 @@ def _turn_rate(cur, aux, m, mass, y, dy):
     cx, cy, cz = uy * arz - uz * ary, uz * arx - ux * arz, ux * ary - uy * arx
     u2 = _safe(ux * ux + uy * uy + uz * uz)
     turn = jnp.sqrt(cx * cx + cy * cy + cz * cz) / u2
-    sigma = lax.stop_gradient(m.thrust_n) / mass / jnp.sqrt(u2)  # StackMode: at the piece's origin
+    sigma = lax.stop_gradient(m.thrust_n) / mass / jnp.sqrt(u2)
     s2 = sigma * sigma
     x = turn * s2 * s2
     # a staged vehicle's thrust that does not follow u (on the rail: thrust_n is 0 there; under a
@@ -571,6 +572,9 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     after = locate.after_step(events, start.levels, loc, start.pieces, c.t, t_new, y_new,
                               _height(y_new, model), cur.hdot)
     status = jnp.where(energy_rose, INACCURATE, after.status)
+    if rail is not None:  # moving back down the rail: it comes to rest there
+        stop = fm.rail_stop(t_new, y_new, after.pieces)
+        status = jnp.where((status == FLYING) & rail, stop, status)
     # One reduction over the new state (finite iff every component is; no overflow at these scales).
     status = jnp.where(jnp.isfinite(sum(y_new)), status, NONFINITE)
     burn = after.time_crossed["burnout"]
@@ -746,7 +750,7 @@ def finish(c, ph, cfg, extrema=True, step_scale=1.0, fm=None):
     fm = fm.bind(c.mstate)
     powered = fm.powered(c.t)
     k1, aux = fm.rhs(c.t, c.y, fm.mode(c.pieces, powered, c.t))
-    cur, _ = _point(c.t, c.y, k1, aux, model)
+    cur, hddot = _point(c.t, c.y, k1, aux, model)
     smooth = c.smooth[1] if c.smooth[1] is not None else c.smooth[0]
     ext = _update_extrema(c.ext, c.prev, cur, smooth, True) if extrema else c.ext
     burnout_y = _captured_burnout(c)
@@ -758,6 +762,11 @@ def finish(c, ph, cfg, extrema=True, step_scale=1.0, fm=None):
     g = fm.ground_height_m
     h_rel = cur.h if isinstance(g, float) and g == 0.0 else cur.h - g
     dt = jnp.where(impact & (cur.hdot < 0), -h_rel / _safe(cur.hdot), 0.0)
+    if fm.rail_stop(c.t, c.y, c.pieces) is not None:
+        # a vehicle that came to rest on its rail after the lift-off (``rail_stop``): the end
+        # moved back onto the stop, h' = 0 (a last linear correction of h')
+        stopped = (c.status == NO_LIFTOFF) & (cur.hdot < -1e-9) & (hddot < 0)
+        dt = jnp.where(stopped, -cur.hdot / _safe(hddot), dt)
     r_land = tuple(c.y[i] + dt * c.y[i + 3] for i in range(3))
     v_land = tuple(c.y[i + 3] + dt * k1[i + 3] for i in range(3))
     status = jnp.where(c.status == FLYING, STEP_LIMIT, c.status)
