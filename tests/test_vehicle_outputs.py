@@ -223,7 +223,7 @@ def test_text_and_thrust_png(dart, tmp_path):
     assert "Events (time, altitude, speed relative to the ground):" in text
     for e in res.doc["events"]:
         assert e["name"] in text
-    assert "Rail exit at" in text and "thrust-to-weight at lift-off" in text
+    assert "Rail exit at" in text and "thrust-to-weight there" in text
     paths = products.write_nominal_files(res, tmp_path)
     assert tmp_path / "thrust.png" in paths
     assert (tmp_path / "thrust.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

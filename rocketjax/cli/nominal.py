@@ -150,9 +150,9 @@ def format_vehicle(doc: dict) -> list[str]:
         lines.append(f"Rail exit at {t_exit:.3f} s: speed "
                      f"{_with_unit(doc['rail_exit_speed_mps'], '.2f', 'm/s')} relative to the "
                      f"ground, {_with_unit(doc['rail_exit_air_speed_mps'], '.2f', 'm/s')} to "
-                     f"the air; thrust-to-weight at lift-off {tw}")
+                     f"the air; thrust-to-weight there {tw}")
     else:
-        lines.append(f"Thrust-to-weight at t = 0: {tw}")
+        lines.append(f"Thrust-to-weight at the first ignition: {tw}")
     acc = doc["max_acceleration_mps2"]
     g = (f" ({acc / 9.80665:.2f} g0)" if acc is not None and math.isfinite(acc) else "")
     impact = doc["impact_speed_mps"]

@@ -596,7 +596,7 @@ class StackPhysics(NamedTuple):
     ground_height_m: float
     guidance: tuple  # (time_s, elevation_rad, azimuth_rad) (G,) with the launch offsets, or None
     rail: tuple = None  # (u_ecef (3,), sidereal angle at t = 0 [rad], exit height [m], lift-off
-    #                     time [s]) of a rail launch, or None
+    #                     time [s], start height [m]) of a rail launch, or None
     canopies: object = None  # the body's parachutes (``canopies.Canopies``), or None
 
 
@@ -669,7 +669,7 @@ def spent_physics(p, model, ph, b):
 
 
 def _rail(p, model, ph):
-    """(u_ecef, theta0, exit height, lift-off time) of the rail: its direction (the launch
+    """(u_ecef, theta0, exit height, lift-off time, start height) of the rail: its direction (the
     azimuth and elevation in the site's east-north-up frame), the height of its end, and the
     first time a . u > 0 at rest, a = F u / m + g - omega x (omega x r) at the launch point
     (F with the pressure term of the launch point's air; drag at rest left out), each thrust
@@ -685,8 +685,12 @@ def _rail(p, model, ph):
     el, az = p.elevation_deg * DEG, p.azimuth_deg * DEG
     u = enu @ jnp.stack([jnp.cos(el) * jnp.sin(az), jnp.cos(el) * jnp.cos(az), jnp.sin(el)])
     r1 = r0 + p.rail_length_m * u
-    h_exit = (geodesy.geodetic_height_m(tuple(r1)) if model.earth == "wgs84"
-              else jnp.linalg.norm(r1) - R_EARTH_M)
+
+    def height(r):
+        return (geodesy.geodetic_height_m(tuple(r)) if model.earth == "wgs84"
+                else jnp.linalg.norm(r) - R_EARTH_M)
+
+    h_exit = height(r1)
     g0, _ = gravity_and_height(r0[0], r0[1], r0[2], model)
     w2 = OMEGA_EARTH_RAD_S * OMEGA_EARTH_RAD_S
     c = (g0[0] + w2 * r0[0]) * u[0] + (g0[1] + w2 * r0[1]) * u[1] + g0[2] * u[2]
@@ -709,7 +713,7 @@ def _rail(p, model, ph):
         width = ends[j] - t0
         tau = _first_rise(c0, c1, c2, width)
         t_lo = jnp.where(jnp.isfinite(tau), t0 + tau, t_lo)
-    return u, p.gmst0_deg * DEG, h_exit, t_lo
+    return u, p.gmst0_deg * DEG, h_exit, t_lo, height(r0)
 
 
 def _first_rise(c0, c1, c2, width):
@@ -772,6 +776,20 @@ class StackMode(NamedTuple):
     rail: tuple = None  # (on the rail, at rest, u_ecef, theta0) of a rail launch, or None
     canopy: tuple = None  # (0.5 cd_area of the counting canopy, 0 with none at full; the time
     #                       it reached full drag) of a body with parachutes, or None
+
+
+# A vehicle on its rail whose height falls faster than this [m/s] after the lift-off has come to
+# rest on the rail (``StackFlightModel.rail_stop``): far above the rounding of h' at rest (1e-8
+# m/s), far below any slide back (g sin(elevation) per second).
+RAIL_BACK_MPS = 1e-6
+RAIL_BACK_TOL_M = 1e-3  # ... and moved back below its start by this much, under thrust [m]
+
+
+def _height_of(r, model):
+    """The height of the position ``r`` (3-tuple) [m] above the sphere or the ellipsoid."""
+    if model.earth == "wgs84":
+        return geodesy.geodetic_height_m(tuple(r))
+    return jnp.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]) - R_EARTH_M
 
 
 def _in_orbit(y, model):
@@ -906,18 +924,27 @@ class StackFlightModel(FlightModel):
             return None
         return self.piece(pieces, "rail") == 0
 
+    def at_rest(self, t):
+        """Whether a rail launch is still at rest before its lift-off at ``t``."""
+        return t < self.ph.rail[3]
+
     def rail_stop(self, t_new, y_new, pieces):
         """The end of a flight that moves back down its rail after the lift-off (its speed
         along the rail never falls below 0: it comes to rest there): ``no_liftoff`` after the
-        last burnout (it stays at rest; ``integrator.finish`` moves its end back to the stop),
-        ``inaccurate`` before it (a rest again under thrust is not flown); else FLYING. None
+        last burnout (it stays at rest; ``integrator.finish`` moves its end back to the stop);
+        ``inaccurate`` before it where it has moved back below its start by RAIL_BACK_TOL_M (a
+        rest again under thrust is not flown; a tail wind's drag just after the lift-off, left
+        out of the lift-off's time, moves it back by micrometres only); else FLYING. None
         where this model never is on a rail."""
         if not self.on_rail_phase:
             return None
-        hdot = height_rate(y_new[:3], y_new[3:], self.model)
-        back = (self.piece(pieces, "rail") == 0) & (t_new > self.ph.rail[3]) & (hdot < -1e-9)
-        return jnp.where(back, jnp.where(t_new >= self.sp.last_burnout_s, NO_LIFTOFF,
-                                         INACCURATE), FLYING)
+        r, v = y_new[:3], y_new[3:]
+        hdot = height_rate(r, v, self.model)
+        back = ((self.piece(pieces, "rail") == 0) & (t_new > self.ph.rail[3])
+                & (hdot < -RAIL_BACK_MPS))
+        below = _height_of(r, self.model) < self.ph.rail[4] - RAIL_BACK_TOL_M
+        return jnp.where(back & (t_new >= self.sp.last_burnout_s), NO_LIFTOFF,
+                         jnp.where(back & below, INACCURATE, FLYING))
 
     def phases(self):
         """A rail launch flies in two phases: on the rail (the constrained right-hand side

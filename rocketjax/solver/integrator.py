@@ -61,7 +61,7 @@ from rocketjax.core.status import (  # noqa: F401  (re-exported: integrator.LAND
 )
 from rocketjax.model import canopies, geodesy
 from rocketjax.model.atmosphere import log_density_rate as glenn_log_density_rate
-from rocketjax.model.dynamics import flight_model, height_rate
+from rocketjax.model.dynamics import RAIL_BACK_MPS, flight_model, height_rate
 from rocketjax.model.events import (
     CLIMB,
     HEIGHT,
@@ -441,8 +441,10 @@ def _schedule(c, cur, hddot, powered, fm, cfg, step_scale, rail=None):
     origin, length = fm.grid(c.t)
     t_burn = length * graded if origin is None else origin + length * graded
     t_end = jnp.where(powered, t_burn, c.t + dt_coast)
-    if rail is not None:  # on a rail: no turn-over to resolve, the grid is skipped (see step)
-        t_end = jnp.where(rail, c.t + RAIL_STEP_S * step_scale, t_end)
+    if rail is not None:  # on a rail: no turn-over to resolve, the grid is skipped (see step);
+        # at rest before the lift-off (a TIME event) one step
+        dt_rail = jnp.where(fm.at_rest(c.t), cfg.coast_step_s, RAIL_STEP_S) * step_scale
+        t_end = jnp.where(rail, c.t + dt_rail, t_end)
     return t_end, n_eff
 
 
@@ -765,7 +767,7 @@ def finish(c, ph, cfg, extrema=True, step_scale=1.0, fm=None):
     if fm.rail_stop(c.t, c.y, c.pieces) is not None:
         # a vehicle that came to rest on its rail after the lift-off (``rail_stop``): the end
         # moved back onto the stop, h' = 0 (a last linear correction of h')
-        stopped = (c.status == NO_LIFTOFF) & (cur.hdot < -1e-9) & (hddot < 0)
+        stopped = (c.status == NO_LIFTOFF) & (cur.hdot < -RAIL_BACK_MPS) & (hddot < 0)
         dt = jnp.where(stopped, -cur.hdot / _safe(hddot), dt)
     r_land = tuple(c.y[i] + dt * c.y[i + 3] for i in range(3))
     v_land = tuple(c.y[i + 3] + dt * k1[i + 3] for i in range(3))
