@@ -7,7 +7,8 @@ is the same whatever batch it flies in. The step is the shortest of:
 * the schedule: while powered, ``powered_steps`` grid points graded as t_k = t_b (k / n)^p, so
   burnout t_b lies on the grid exactly and the first steps resolve the turn-over at lift-off; in
   coast, ``coast_step_s``, or ``upper_coast_step_s`` where the step stays above
-  ``upper_altitude_m``;
+  ``upper_altitude_m``; on a launch rail (whose held direction has no turn-over to resolve)
+  ``RAIL_STEP_S``, the rail's end approached in halves (``RAIL_APPROACH_*``);
 * the time-scale cap (``_time_scale_step``): a fraction of the flight's shortest time scale, from
   the drag relaxation rate rho u cd A / m, the rate at which the density changes along the climb or
   sink, and (powered) the rate at which the propellant burns; it shrinks further where the drag
@@ -764,7 +765,7 @@ def finish(c, ph, cfg, extrema=True, step_scale=1.0, fm=None):
     g = fm.ground_height_m
     h_rel = cur.h if isinstance(g, float) and g == 0.0 else cur.h - g
     dt = jnp.where(impact & (cur.hdot < 0), -h_rel / _safe(cur.hdot), 0.0)
-    if fm.rail_stop(c.t, c.y, c.pieces) is not None:
+    if fm.on_rail(c.pieces) is not None:
         # a vehicle that came to rest on its rail after the lift-off (``rail_stop``): the end
         # moved back onto the stop, h' = 0 (a last linear correction of h')
         stopped = (c.status == NO_LIFTOFF) & (cur.hdot < -RAIL_BACK_MPS) & (hddot < 0)
