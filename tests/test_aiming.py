@@ -76,6 +76,7 @@ def _reference_aim(p, model, target, az, el, h=1e-4):
     return x
 
 
+@pytest.mark.slow  # 17-29 s of CI's time (cold); run with -m slow
 def test_wind_correction_against_reference_aims():
     sc = rj.scenario_from_dict({
         "vehicle": {"initial_mass_kg": 600.0, "fuel_mass_kg": 400.0, "mass_flow_kgps": 40.0,

@@ -187,6 +187,7 @@ def test_staged_vacuum_iip_against_the_reference():
     assert checked >= 8
 
 
+@pytest.mark.slow  # 17-29 s of CI's time (cold); run with -m slow
 def test_derivatives_through_the_canopies_against_reference_differences():
     """Forward-mode derivatives through a canopy's apogee trigger (its time moves with the
     flight: the CLIMB crossing's implicit tangent) and through a spent stage's separation state

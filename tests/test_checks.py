@@ -127,6 +127,7 @@ def test_fly_batch_checks_every_flight(coarse_runs):
         rj.fly_batch(p, {"elevation_deg": el}, sc.solver, check="indicator")
 
 
+@pytest.mark.slow  # 17-29 s of CI's time (cold); run with -m slow
 def test_robust_aim_leaves_out_the_samples_flagged_at_the_start():
     from rocketjax.analysis.aiming import robust_aim
 

@@ -146,6 +146,7 @@ def test_wind_correction_equals_the_library(robust, files):
     assert "Wind correction" in robust.text
 
 
+@pytest.mark.slow  # 17-29 s of CI's time (cold); run with -m slow
 def test_robust_iteration_limit_exits_4(files):
     r = _run(["target", str(files / "wind.toml"), "--lat", str(TARGET[0]), "--lon",
               str(TARGET[1]), "--robust", "--samples", str(N), "--seed", str(SEED),
