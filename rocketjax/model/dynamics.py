@@ -685,12 +685,8 @@ def _rail(p, model, ph):
     el, az = p.elevation_deg * DEG, p.azimuth_deg * DEG
     u = enu @ jnp.stack([jnp.cos(el) * jnp.sin(az), jnp.cos(el) * jnp.cos(az), jnp.sin(el)])
     r1 = r0 + p.rail_length_m * u
-
-    def height(r):
-        return (geodesy.geodetic_height_m(tuple(r)) if model.earth == "wgs84"
-                else jnp.linalg.norm(r) - R_EARTH_M)
-
-    h_exit = height(r1)
+    h_exit = (geodesy.geodetic_height_m(tuple(r1)) if model.earth == "wgs84"
+              else jnp.linalg.norm(r1) - R_EARTH_M)
     g0, _ = gravity_and_height(r0[0], r0[1], r0[2], model)
     w2 = OMEGA_EARTH_RAD_S * OMEGA_EARTH_RAD_S
     c = (g0[0] + w2 * r0[0]) * u[0] + (g0[1] + w2 * r0[1]) * u[1] + g0[2] * u[2]
@@ -713,7 +709,7 @@ def _rail(p, model, ph):
         width = ends[j] - t0
         tau = _first_rise(c0, c1, c2, width)
         t_lo = jnp.where(jnp.isfinite(tau), t0 + tau, t_lo)
-    return u, p.gmst0_deg * DEG, h_exit, t_lo, height(r0)
+    return u, p.gmst0_deg * DEG, h_exit, t_lo, height_of(tuple(r0), model)
 
 
 def _first_rise(c0, c1, c2, width):
@@ -785,7 +781,7 @@ RAIL_BACK_MPS = 1e-6
 RAIL_BACK_TOL_M = 1e-3  # ... and moved back below its start by this much, under thrust [m]
 
 
-def _height_of(r, model):
+def height_of(r, model):
     """The height of the position ``r`` (3-tuple) [m] above the sphere or the ellipsoid."""
     if model.earth == "wgs84":
         return geodesy.geodetic_height_m(tuple(r))
@@ -942,7 +938,7 @@ class StackFlightModel(FlightModel):
         hdot = height_rate(r, v, self.model)
         back = ((self.piece(pieces, "rail") == 0) & (t_new > self.ph.rail[3])
                 & (hdot < -RAIL_BACK_MPS))
-        below = _height_of(r, self.model) < self.ph.rail[4] - RAIL_BACK_TOL_M
+        below = height_of(r, self.model) < self.ph.rail[4] - RAIL_BACK_TOL_M
         return jnp.where(back & (t_new >= self.sp.last_burnout_s), NO_LIFTOFF,
                          jnp.where(back & below, INACCURATE, FLYING))
 

@@ -62,7 +62,7 @@ from rocketjax.core.status import (  # noqa: F401  (re-exported: integrator.LAND
 )
 from rocketjax.model import canopies, geodesy
 from rocketjax.model.atmosphere import log_density_rate as glenn_log_density_rate
-from rocketjax.model.dynamics import RAIL_BACK_MPS, flight_model, height_rate
+from rocketjax.model.dynamics import RAIL_BACK_MPS, flight_model, height_of, height_rate
 from rocketjax.model.events import (
     CLIMB,
     HEIGHT,
@@ -254,10 +254,7 @@ def _mach_rate(y, dy, aux, hdot, m, fm):
 
 def _height(y, model):
     """Height of the position of state ``y`` [m] (above the sphere, or the ellipsoid)."""
-    x, yy, z = y[0], y[1], y[2]
-    if model.earth == "wgs84":
-        return geodesy.geodetic_height_m((x, yy, z))
-    return jnp.sqrt(x * x + yy * yy + z * z) - R_EARTH_M
+    return height_of(y[:3], model)
 
 
 def _hermite_max(t0, f0, d0, t1, f1, d1, smooth):
