@@ -609,7 +609,7 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
         energy_min=(c.energy_min if fm.wind else sel(
             jnp.where(coasting, jnp.minimum(c.energy_min, energy), jnp.inf), c.energy_min)),
         mstate=None if mstate is None else jax.tree_util.tree_map(sel, mstate, c.mstate),
-        captured=_capture(c, fm, active, t_new, y_new),
+        captured=_capture(c, fm),
     )
 
 
@@ -623,13 +623,16 @@ def _climb_rate(c, model):
     return hdot
 
 
-def _capture(c, fm, active, t_new, y_new):
-    """``Carry.captured`` after a step to ``t_new``: the state of the step that reached each
-    capture time (every one is a schedule time, so that step ends on it)."""
+def _capture(c, fm):
+    """``Carry.captured`` with the state at each capture time taken in: every one is a schedule
+    time, so the step that reaches it ends on it, and the next step starts there (taken one
+    iteration late, so that the select reads carry values only, as the burnout state is; XLA
+    fused the whole step into each state component's select when it read the step's end; the
+    last one is taken by ``finish``)."""
     out = []
     for t_cap, (got, y_cap) in zip(fm.capture_times(), c.captured):
-        hit = active & ~got & (t_new >= t_cap)
-        out.append((got | hit, tuple(jnp.where(hit, a, b) for a, b in zip(y_new, y_cap))))
+        hit = ~got & (c.t >= t_cap)
+        out.append((got | hit, tuple(jnp.where(hit, a, b) for a, b in zip(c.y, y_cap))))
     return tuple(out)
 
 
@@ -772,5 +775,5 @@ def finish(c, ph, cfg, extrema=True, step_scale=1.0, fm=None):
     status = jnp.where(c.status == FLYING, STEP_LIMIT, c.status)
     status = jnp.where(rose & (status != NONFINITE), INACCURATE, status)
     c = c._replace(ext=ext, burnout_y=burnout_y, burn_pending=jnp.zeros_like(c.burn_pending),
-                   status=status.astype(jnp.int32))
+                   status=status.astype(jnp.int32), captured=_capture(c, fm))
     return c, c.t + dt, r_land, v_land
