@@ -556,6 +556,11 @@ class FlightModel:
         """The state at a step's start ``t``, from the carried pieces and the height rate."""
         return state
 
+    def time_piece(self, t):
+        """The index of the model's piece in time at ``t`` that the integrator carries
+        (``Carry.tpiece``; a staged vehicle's), or None."""
+        return None
+
     def capture_times(self):
         """Times at which the integrator keeps the flight's state (a tuple of scalars)."""
         return ()
@@ -858,15 +863,14 @@ class StackFlightModel(FlightModel):
             evs.append(Event("liftoff", TIME, KINK,
                              levels=lambda t: (jnp.where(t < t_lo, -jnp.inf, t_lo),
                                                jnp.where(t < t_lo, t_lo, jnp.inf))))
-        evs.append(Event("stages", TIME, JUMP_ACCELERATION,
-                         levels=lambda t: (-jnp.inf, stages.constants_at(t, sp)["next_s"])))
+        self._piece = None  # (piece, its time) of ``at_piece``
+        evs.append(None)  # "stages" (``_piece_events``)
         if model.pressure_thrust:  # the clamp max(F + (p_ref - p) A_e, 0): a kink where it acts
             evs.append(Event("thrust_zero", THRUST, KINK,
                              levels=lambda f: (jnp.where(f >= 0, 0.0, -jnp.inf),
                                                jnp.where(f >= 0, jnp.inf, 0.0))))
         if sp.curve.shape[-1] > 0:
-            evs.append(Event("thrust_curve", TIME, KINK,
-                             levels=lambda t: (-jnp.inf, stages.constants_at(t, sp)["next_c"])))
+            evs.append(None)  # "thrust_curve" (``_piece_events``)
         if ph.guidance is not None:  # its ends switch the direction; its points are kinks
             tg = ph.guidance[0]
             evs.append(Event("guidance_ends", TIME, JUMP_ACCELERATION,
@@ -884,7 +888,8 @@ class StackFlightModel(FlightModel):
                              levels=lambda t: (jnp.where(t < cut_s, -jnp.inf, cut_s),
                                                jnp.where(t < cut_s, cut_s, jnp.inf)),
                              end=lambda _t, _y: jnp.asarray(NO_IMPACT, jnp.int32)))
-        self._own_events = tuple(evs)
+        pieces = iter(self._piece_events())
+        self._own_events = tuple(next(pieces) if e is None else e for e in evs)
         self.on_rail_phase = ph.rail is not None  # mode() may select the rail's constraint
         self.state = None
         self.events = self._own_events
@@ -892,6 +897,49 @@ class StackFlightModel(FlightModel):
             self.state = canopies.initial_state(ph.canopies, jnp.result_type(g, float))
             self.events = self._own_events + canopies.events(ph.canopies, self.state)
         self.index = {e.name: i for i, e in enumerate(self.events)}
+
+    def _piece_events(self):
+        """The TIME events of the pieces in time: the schedule's times ("stages") and the thrust
+        curves' points ("thrust_curve"), the next of each from the piece's constants."""
+        evs = [Event("stages", TIME, JUMP_ACCELERATION,
+                     levels=lambda t: (-jnp.inf, self._consts(t)["next_s"]))]
+        if self.sp.curve.shape[-1] > 0:
+            evs.append(Event("thrust_curve", TIME, KINK,
+                             levels=lambda t: (-jnp.inf, self._consts(t)["next_c"])))
+        return evs
+
+    def _consts(self, t):
+        """The constants of the piece at ``t`` (``stages.constants_at``): of the bound piece
+        (``at_piece``) at its own time, or the piece after it; else found among the breaks."""
+        if self._piece is None:
+            return stages.constants_at(t, self.sp)
+        j, t_j = self._piece
+        if t is not t_j:
+            j = stages.next_piece(j, t, self.sp)
+        return stages.constants_at(None, self.sp, j)
+
+    def time_piece(self, t):
+        """The index of the piece in time at ``t`` (int32), which the integrator carries from
+        step to step (``at_piece``, ``next_piece``) instead of finding it among every break each
+        step (a comparison with each of the dart's 62 breaks, and their copy, took a sixth of its
+        step)."""
+        return stages.piece_at(t, self.sp)
+
+    def at_piece(self, j, t):
+        """This model with the piece ``j`` known to hold at the time ``t`` (a step's start)."""
+        fm = copy.copy(self)
+        fm._piece = (j, t)
+        own = list(self._own_events)
+        for e in fm._piece_events():
+            own[self.index[e.name]] = e
+        fm._own_events = tuple(own)
+        fm.events = fm._own_events + self.events[len(self._own_events):]
+        return fm
+
+    def next_piece(self, t):
+        """The piece at ``t`` after the bound one (``at_piece``; ``t`` at most one break time
+        later)."""
+        return stages.next_piece(self._piece[0], t, self.sp)
 
     def initial_state(self):
         return self.state
@@ -968,7 +1016,7 @@ class StackFlightModel(FlightModel):
         return status
 
     def powered(self, t):
-        return stages.constants_at(t, self.sp)["bt"] > 0
+        return self._consts(t)["bt"] > 0
 
     def _gas(self):
         return (air.GLENN_GAS_CONSTANT_J_PER_KG_K if self.model.atmosphere == "glenn"
@@ -999,12 +1047,12 @@ class StackFlightModel(FlightModel):
         return self.sp.last_burnout_s
 
     def grid(self, t):
-        c = stages.constants_at(t, self.sp)
+        c = self._consts(t)
         return c["bs"], c["bt"]
 
     def mode(self, pieces, powered, t=None):
         ph = self.ph
-        c = stages.constants_at(t, self.sp)
+        c = self._consts(t)
         tau = t - c["t0"]
         thrust = c["a0"] + c["a1"] * tau  # at t, before the pressure term
         aero = None

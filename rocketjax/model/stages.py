@@ -48,9 +48,11 @@ class StackPieces(NamedTuple):
 # table) [m^2]; the burning stage's ignition and burn time (the powered grid; 0 outside a burn)
 # [s]; the lowest stage's index (S: the payload alone).
 CONSTS = ("t0", "a0", "a1", "b0", "b1", "b2", "ae", "pa", "half", "bs", "bt", "stage", "next_s",
-          "next_c")
-# (the last two: the next schedule time and the next curve point after the piece's start, +inf
-# where there is none: the TIME events' levels, one gather per step with the rest)
+          "next_c", "after")
+# (next_s, next_c: the next schedule time and the next curve point after the piece's start, +inf
+# where there is none: the TIME events' levels, one gather per step with the rest; the earlier
+# of the two is the piece's end. after: the piece at its end, the number of breaks at or before
+# it, so that coincident breaks (a delay of 0, a curve's repeated points) are passed at once)
 
 
 def _trapezoid(u, f):
@@ -131,6 +133,12 @@ def stack_pieces(st, model, cd_scale):
             piece(t_sep, i + 1, False, b0=above[i + 1])
     p["half"] = [half[i] for i in stage]
     p["stage"] = [zero + i for i in stage]
+    after = [zero + len(breaks)]  # the last piece has no end
+    if breaks:
+        brk = jnp.stack(breaks)
+        n_at = jnp.sum(brk[None, :] <= brk[:, None], axis=1, dtype=jnp.int32).astype(dtype)
+        after = [n_at[j] for j in range(len(breaks))] + after
+    p["after"] = after
     # piece j starts at break j - 1 and ends at break j: its next break of each kind is the first
     # of that kind at index >= j
     inf = zero + jnp.inf
@@ -162,7 +170,16 @@ UNROLL_PIECES = 4
 
 def piece_at(t, sp):
     """The piece index at time ``t`` (int32): the number of breaks <= t."""
-    return jnp.sum(jnp.asarray(t >= sp.breaks, jnp.int32)).astype(jnp.int32)
+    return jnp.sum(jnp.asarray(t >= sp.breaks, jnp.int32), dtype=jnp.int32)
+
+
+def next_piece(j, t, sp):
+    """The piece at time ``t`` from the piece ``j`` at an earlier time, where no more than one
+    break time lies between the two (a step ends on the next break: the TIME events): the piece
+    at the end of ``j`` once ``t`` has reached it, else ``j``."""
+    c = constants_at(None, sp, j)
+    end = jnp.minimum(c["next_s"], c["next_c"])
+    return jnp.where(t >= end, c["after"].astype(jnp.int32), j)
 
 
 def next_after(t, times):
@@ -173,9 +190,10 @@ def next_after(t, times):
             jnp.min(jnp.where(times > t, times, jnp.inf)))
 
 
-def constants_at(t, sp):
-    """The constants of the piece at time ``t``: name -> value (``CONSTS``), one row gathered."""
-    j = piece_at(t, sp)
+def constants_at(t, sp, j=None):
+    """The constants of the piece at time ``t`` (or of the piece ``j``, int32, where given):
+    name -> value (``CONSTS``), one row gathered."""
+    j = piece_at(t, sp) if j is None else j
     n = sp.consts.shape[0]
     if n <= UNROLL_PIECES:
         row = sp.consts[0]

@@ -185,6 +185,7 @@ class Carry(NamedTuple):
     energy_min: float  # lowest rotating-frame energy since burnout (inf while powered) [J/kg]
     mstate: object = None  # the model's own state (``FlightModel.initial_state``), or None
     captured: tuple = ()  # per ``FlightModel.capture_times``: (reached, 6-tuple state there)
+    tpiece: object = None  # the model's piece in time at t (``FlightModel.time_piece``), or None
 
 
 def max_steps(cfg, step_scale=1.0):
@@ -488,6 +489,8 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
     if mstate is not None:  # the model's state at the step's start (a canopy's trigger)
         mstate = fm.advance_state(mstate, c.t, c.pieces, _climb_rate(c, model))
         fm = fm.bind(mstate)
+    if c.tpiece is not None:
+        fm = fm.at_piece(c.tpiece, c.t)
     events = _events(fm, cfg)
     # Capture the burnout state one iteration late, so the select reads only carry values.
     burnout_y = _captured_burnout(c)
@@ -610,6 +613,7 @@ def step(c, fm, cfg, extrema=True, step_scale=1.0, stage_loop=False):
             jnp.where(coasting, jnp.minimum(c.energy_min, energy), jnp.inf), c.energy_min)),
         mstate=None if mstate is None else jax.tree_util.tree_map(sel, mstate, c.mstate),
         captured=_capture(c, fm),
+        tpiece=None if c.tpiece is None else sel(fm.next_piece(t_new), c.tpiece),
     )
 
 
@@ -677,7 +681,8 @@ def initial_carry(y0, fm, cfg, t0=None):
                  aims=jnp.asarray(0, jnp.int32), prev=p0, ext=ext,
                  burnout_y=y0, burn_pending=jnp.asarray(False),
                  energy_min=jnp.asarray(jnp.inf, dtype), mstate=fm.initial_state(),
-                 captured=tuple((jnp.asarray(False), y0) for _ in fm.capture_times()))
+                 captured=tuple((jnp.asarray(False), y0) for _ in fm.capture_times()),
+                 tpiece=fm.time_piece(t0))
 
 
 def run(y0, ph, cfg, *, early_exit=True, history=False, n_max=None, extrema=True,
