@@ -13,7 +13,7 @@ import pytest
 
 import rocketjax as rj
 from rocketjax.core.common import surface_distance_km
-from rocketjax.model import dynamics
+from rocketjax.model import dynamics, stages
 from rocketjax.reference.vehicle import reference_vehicle_flight
 from rocketjax.scenario import vehicle as vehicle_sections
 
@@ -110,6 +110,25 @@ def test_stage_events_are_declared():
     # ignition, burnout, separation of each stage (the kick stage separates too)
     assert sp.schedule.shape == (9,) and np.all(np.diff(np.asarray(sp.schedule)) >= 0)
     assert float(sp.last_burnout_s) == float(sp.schedule[-2])
+
+
+def test_the_carried_piece_follows_the_breaks():
+    """The piece in time the integrator carries from step to step (``stages.next_piece`` from
+    the piece before) is the one found among every break, across coincident breaks: the
+    booster's 10-point curve padded to the sustainer's 30 points, a separation at an ignition
+    without delay, the payload's separation at the sustainer's burnout."""
+    d = _dart()
+    d["stage"][1]["ignition_delay_s"] = 0.0
+    sc = rj.scenario_from_dict(d)
+    sp = dynamics.flight_physics(rj.as_params(sc.params()), sc.solver.model).veh
+    b = np.asarray(sp.breaks)
+    assert np.sum(np.diff(b) == 0) >= 20
+    # every break and the midpoints between: at most one break time from one to the next
+    ts = np.unique(np.concatenate([b, 0.5 * (b[1:] + b[:-1]), [0.0, b[-1] + 1.0]]))
+    j = stages.piece_at(jnp.asarray(0.0), sp)
+    for t in ts:
+        j = stages.next_piece(j, jnp.asarray(t), sp)
+        assert int(j) == int(stages.piece_at(jnp.asarray(t), sp)) == np.sum(b <= t)
 
 
 @pytest.mark.slow

@@ -745,9 +745,13 @@ def flight_physics(p, model):
     return stack_physics_from_params(p, model)
 
 
-def flight_model(ph, model):
-    """The ``FlightModel`` of a flight's physics."""
-    return StackFlightModel(ph, model) if isinstance(ph, StackPhysics) else FlightModel(ph, model)
+def flight_model(ph, model, captures=True):
+    """The ``FlightModel`` of a flight's physics; ``captures`` False: a staged vehicle's keeps no
+    state at its separations (``capture_times``: none; for a flight whose spent stages are not
+    flown)."""
+    if isinstance(ph, StackPhysics):
+        return StackFlightModel(ph, model, captures=captures)
+    return FlightModel(ph, model)
 
 
 class StackMode(NamedTuple):
@@ -831,10 +835,12 @@ class StackFlightModel(FlightModel):
     the ground at ``ground_height_m``; the atmosphere's and the wind's pieces; every node of the
     stages' cd(Mach) tables."""
 
-    def __init__(self, ph, model, cut_s=None):
+    def __init__(self, ph, model, cut_s=None, captures=True):
         """``cut_s``: None, or a time at which the flight ends (status NO_IMPACT; the thrust
-        cut of an instantaneous impact point, the rest flown by ``coast_physics``)."""
+        cut of an instantaneous impact point, the rest flown by ``coast_physics``).
+        ``captures``: keep the state at each separation (``capture_times``)."""
         self.ph, self.model = ph, model
+        self.captures = captures
         self.wind, self.mach_table = has_wind(ph), ph.aero is not None
         sp = ph.veh
         self.sp = sp
@@ -1004,7 +1010,9 @@ class StackFlightModel(FlightModel):
 
     def capture_times(self):
         """The separations of the stages that fly on as bodies: the integrator keeps the state
-        at each."""
+        at each (none without ``captures``)."""
+        if not self.captures:
+            return ()
         return tuple(self.sp.separation_s[b] for b in range(self.sp.separation_s.shape[-1]))
 
     def _at_last_burnout(self, y):

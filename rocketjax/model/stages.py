@@ -133,11 +133,12 @@ def stack_pieces(st, model, cd_scale):
             piece(t_sep, i + 1, False, b0=above[i + 1])
     p["half"] = [half[i] for i in stage]
     p["stage"] = [zero + i for i in stage]
-    after = [zero + len(breaks)]  # the last piece has no end
-    if breaks:
-        brk = jnp.stack(breaks)
-        n_at = jnp.sum(brk[None, :] <= brk[:, None], axis=1, dtype=jnp.int32).astype(dtype)
-        after = [n_at[j] for j in range(len(breaks))] + after
+    # the breaks are nondecreasing: the piece at break j's time is the one after the last break
+    # at that time (the last two pieces: the last)
+    nb = len(breaks)
+    after = [zero + nb] * min(nb + 1, 2)
+    for j in range(nb - 2, -1, -1):
+        after.insert(0, jnp.where(breaks[j + 1] > breaks[j], zero + j + 1, after[0]))
     p["after"] = after
     # piece j starts at break j - 1 and ends at break j: its next break of each kind is the first
     # of that kind at index >= j

@@ -139,7 +139,8 @@ def fly(p, cfg=SolverConfig(), *, early_exit=True, n_max=None, extrema=True, ste
       ``FlightSummary``.
     """
     ph = flight_physics(p, cfg.model)
-    fm = dynamics.flight_model(ph, cfg.model)
+    # without the spent stages' flights, no state is kept at their separations
+    fm = dynamics.flight_model(ph, cfg.model, captures=bodies)
     if n_max is None:
         concrete = isinstance(step_scale, (int, float))
         n_max = integrator.max_steps(cfg, step_scale if concrete else 0.5)
