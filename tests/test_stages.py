@@ -13,7 +13,7 @@ import pytest
 
 import rocketjax as rj
 from rocketjax.core.common import surface_distance_km
-from rocketjax.model import dynamics, stages
+from rocketjax.model import dynamics, stack, stages
 from rocketjax.reference.vehicle import reference_vehicle_flight
 from rocketjax.scenario import vehicle as vehicle_sections
 
@@ -129,6 +129,35 @@ def test_the_carried_piece_follows_the_breaks():
     for t in ts:
         j = stages.next_piece(j, jnp.asarray(t), sp)
         assert int(j) == int(stages.piece_at(jnp.asarray(t), sp)) == np.sum(b <= t)
+
+
+def test_a_batch_that_draws_stage_inputs_gathers_the_same_rows():
+    """A batch whose stage inputs are drawn has a piece table per flight, and gathers its rows
+    (``stages.gathered_pieces``, chosen by ``per_flight_tables`` from the drawn leaves): the
+    same constants as the select of a shared table's few rows."""
+    assert stages.per_flight_tables(("stage_thrust_scale", "azimuth_deg"))
+    assert stages.per_flight_tables(("cd_scale",))
+    assert not stages.per_flight_tables(("azimuth_deg", "elevation_deg", "rail_length_m"))
+    sc = rj.scenario_from_dict(_vehicle())
+    p = rj.as_params(sc.params())
+    scales = jnp.linspace(0.9, 1.1, 5)
+
+    def rows(scale, j):
+        st = stack.stack_from_params(p._replace(initial_mass_kg=600.0 * scale),
+                                              sc.solver.model)
+        sp = stages.stack_pieces(st, sc.solver.model, p.cd_scale)
+        return stages.constants_at(None, sp, j)
+
+    assert 1 < len(dynamics.flight_physics(p, sc.solver.model).veh.burning) \
+        <= stages.UNROLL_PIECES
+    js = jnp.arange(5, dtype=jnp.int32) % 3
+    selected = jax.vmap(rows)(scales, js)
+    with stages.gathered_pieces():
+        gathered = jax.vmap(rows)(scales, js)
+    assert not stages._GATHERED[0]
+    for k in stages.CONSTS:
+        np.testing.assert_array_equal(selected[k], gathered[k])
+    assert len(set(np.asarray(selected["b0"]).tolist())) == 5  # a table per flight
 
 
 @pytest.mark.slow

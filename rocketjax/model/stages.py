@@ -22,6 +22,7 @@ acceleration) and the thrust curves' interior points (a kink). Static: the numbe
 their thrust forms, the curves' point counts.
 """
 
+import contextlib
 from typing import NamedTuple
 
 import jax.numpy as jnp
@@ -165,8 +166,42 @@ def stack_pieces(st, model, cd_scale):
 # whose stage inputs are drawn has its own table per flight: the row-by-row select of a
 # two-stage vehicle's 7 pieces then cost it twice the step time of the gather (XLA's fusions
 # evaluate the select chain in each of its uses), while a shared table of a single stage's 3
-# pieces selects faster than it gathers.
+# pieces selects faster than it gathers. A batch that draws stage inputs gathers every table
+# (``gathered_pieces``): a single stage's step, its thrust scale drawn, 157 -> 143 ns (179 -> 143
+# off a rail), where a shared table's select is 100 against the gather's 121.
 UNROLL_PIECES = 4
+_GATHERED = [False]
+
+
+@contextlib.contextmanager
+def gathered_pieces(on=True):
+    """Within it, ``constants_at`` gathers every table's row (a trace-time choice: for a batch
+    whose flights each have their own table, ``per_flight_tables``). The values are the same
+    either way."""
+    before = _GATHERED[0]
+    _GATHERED[0] = bool(on)
+    try:
+        yield
+    finally:
+        _GATHERED[0] = before
+
+
+# The parameter leaves that the pieces' constants are computed from: a batch that draws one of
+# them has a table per flight.
+TABLE_LEAVES = frozenset(
+    ["stage_" + f for f in ("dry_mass_kg", "propellant_mass_kg", "cd", "cd_scale",
+                            "reference_area_m2", "mass_flow_kgps", "exhaust_velocity_mps",
+                            "thrust_time_s", "thrust_n", "thrust_scale", "isp_scale",
+                            "nozzle_exit_area_m2", "reference_pressure_pa", "ignition_delay_s",
+                            "separation_delay_s")]
+    + ["payload_mass_kg", "payload_cd", "payload_reference_area_m2", "cd_scale",
+       "initial_mass_kg", "fuel_mass_kg", "cd", "reference_area_m2", "mass_flow_kgps",
+       "exhaust_velocity_mps"])
+
+
+def per_flight_tables(names):
+    """Whether a batch that draws the leaves ``names`` has a piece table per flight."""
+    return any(n in TABLE_LEAVES for n in names)
 
 
 def piece_at(t, sp):
@@ -196,7 +231,7 @@ def constants_at(t, sp, j=None):
     name -> value (``CONSTS``), one row gathered."""
     j = piece_at(t, sp) if j is None else j
     n = sp.consts.shape[0]
-    if n <= UNROLL_PIECES:
+    if n <= UNROLL_PIECES and not _GATHERED[0]:
         row = sp.consts[0]
         for r in range(1, n):
             row = jnp.where(j == r, sp.consts[r], row)

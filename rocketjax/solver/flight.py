@@ -17,7 +17,7 @@ from rocketjax.core import params
 from rocketjax.core.common import DEG, wrap_180_deg
 from rocketjax.core.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from rocketjax.core.params import FlightParams, ModelConfig, SolverConfig
-from rocketjax.model import dynamics, frames, geodesy
+from rocketjax.model import dynamics, frames, geodesy, stages
 from rocketjax.model.dynamics import flight_physics
 from rocketjax.solver import bodies as body_summaries
 from rocketjax.solver import integrator
@@ -350,7 +350,8 @@ def batch_axes(names):
 def _fly_batch(p, names, cfg, early_exit, extrema=True, step_scale=1.0, bodies=True):
     fn = partial(fly, cfg=cfg, early_exit=early_exit, extrema=extrema, step_scale=step_scale,
                  bodies=bodies)
-    return jax.vmap(fn, in_axes=(batch_axes(names),))(p)
+    with stages.gathered_pieces(stages.per_flight_tables(names)):
+        return jax.vmap(fn, in_axes=(batch_axes(names),))(p)
 
 
 BATCH_CHECKS = ("estimate", "off")  # fly_batch's ``check``
