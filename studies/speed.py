@@ -191,6 +191,21 @@ def _bodies_runs(rj, spec):
     return runs
 
 
+def _kernel_only(rj, sc, n):
+    """``fly_batch`` of ``sc``'s dispersed batch of ``n``, the payload alone (its spent stages
+    not flown: every step counted is one the batch flies), unchecked."""
+    import jax
+    import numpy as np
+
+    leaves = _batch(rj, sc, n)
+
+    def go():
+        s = jax.device_get(rj.fly_batch(sc.params(), leaves, sc.solver, bodies=False,
+                                        check="off"))
+        return n, {"n_steps": np.asarray(s.n_steps), "status": np.asarray(s.status)}
+    return go
+
+
 def _canopy_run(rj, spec):
     """The recovered sounding rocket with (``spec["boost"]``) or without the settled-canopy step
     rule: steps per minute under each canopy, flights per second, the landings' misses."""
@@ -304,6 +319,8 @@ def worker(spec_path):
             # the kernel's own cost: the staged rows fly unchecked (an earlier commit's
             # physics rows had no check to turn off)
             tasks.append((name, footprint(sc, spec["n"], "off" if job == "staged" else None)))
+            if job == "staged":  # the payload's kernel alone: fly_batch, no spent stage flown
+                tasks.append(("kernel: " + name, _kernel_only(rj, sc, spec["n"])))
         out["runs"] = _fps_runs(rj, tasks, spec["reps"])
     Path(spec["out"]).write_text(json.dumps(out, indent=2) + "\n")
 
@@ -550,12 +567,16 @@ def _render_staged(res):
              "", "| scenario | mean steps | CPU us per flight | CPU ns per flight-step | "
              "wall ns per flight-step | cost per step (CPU) |", "|---|---:|---:|---:|---:|---:|"]
     for name, r in runs.items():
+        base = runs.get("kernel: sounding rocket", ref) if name.startswith("kernel: ") else ref
         lines.append(f"| {name} | {r['mean_steps']:.1f} | "
                      f"{1e-3 * r['cpu_ns_per_step'] * r['mean_steps']:.1f} | "
                      f"{r['cpu_ns_per_step']:.1f} | {r['ns_per_step']:.1f} | "
-                     f"{r['cpu_ns_per_step'] / ref['cpu_ns_per_step']:.2f}x |")
+                     f"{r['cpu_ns_per_step'] / base['cpu_ns_per_step']:.2f}x |")
     lines += ["", "Every staged row flies with `check=\"off\"` (the kernel alone; a batch's "
-              "default check flies it again at half the steps)."]
+              "default check flies it again at half the steps). The footprint runner's rows "
+              "fly every spent stage too (their steps are not counted); the `kernel:` rows are "
+              "`fly_batch` of the same batch with the payload alone, against the sounding "
+              "rocket's `kernel:` row."]
     return lines
 
 

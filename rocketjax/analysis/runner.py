@@ -36,6 +36,7 @@ from rocketjax.core.params import (
     input_value,
 )
 from rocketjax.core.status import INACCURATE
+from rocketjax.model import stages
 from rocketjax.solver import checks
 from rocketjax.solver.dispatch import (
     LANE_QUANTUM,
@@ -189,7 +190,9 @@ def _kernel(base, vals, names, cfg, bodies=True):
     def one(q, sc):
         return fly(q, cfg, early_exit=True, step_scale=sc, n_max=n_max, bodies=bodies)
 
-    s = jax.vmap(one, in_axes=(batch_axes(fields), 0))(p, scale)
+    # a batch that draws stage inputs gathers its pieces' rows (``stages.gathered_pieces``)
+    with stages.gathered_pieces(stages.per_flight_tables(fields)):
+        s = jax.vmap(one, in_axes=(batch_axes(fields), 0))(p, scale)
     out = tuple(getattr(s, f) for f in OUTPUT_FIELDS)
     if "impact_speed_mps" in _flown_fields(cfg.model, bodies):  # the payload's
         out += (s.bodies[0].impact_speed_mps,)
