@@ -870,13 +870,13 @@ class StackFlightModel(FlightModel):
                              levels=lambda t: (jnp.where(t < t_lo, -jnp.inf, t_lo),
                                                jnp.where(t < t_lo, t_lo, jnp.inf))))
         self._piece = None  # (piece, its time) of ``at_piece``
-        evs.append(None)  # "stages" (``_piece_events``)
+        stage_event, *curve_event = self._piece_events()
+        evs.append(stage_event)
         if model.pressure_thrust:  # the clamp max(F + (p_ref - p) A_e, 0): a kink where it acts
             evs.append(Event("thrust_zero", THRUST, KINK,
                              levels=lambda f: (jnp.where(f >= 0, 0.0, -jnp.inf),
                                                jnp.where(f >= 0, jnp.inf, 0.0))))
-        if sp.curve.shape[-1] > 0:
-            evs.append(None)  # "thrust_curve" (``_piece_events``)
+        evs += curve_event  # the thrust curves' points, where there are any
         if ph.guidance is not None:  # its ends switch the direction; its points are kinks
             tg = ph.guidance[0]
             evs.append(Event("guidance_ends", TIME, JUMP_ACCELERATION,
@@ -894,8 +894,7 @@ class StackFlightModel(FlightModel):
                              levels=lambda t: (jnp.where(t < cut_s, -jnp.inf, cut_s),
                                                jnp.where(t < cut_s, cut_s, jnp.inf)),
                              end=lambda _t, _y: jnp.asarray(NO_IMPACT, jnp.int32)))
-        pieces = iter(self._piece_events())
-        self._own_events = tuple(next(pieces) if e is None else e for e in evs)
+        self._own_events = tuple(evs)
         self.on_rail_phase = ph.rail is not None  # mode() may select the rail's constraint
         self.state = None
         self.events = self._own_events

@@ -27,6 +27,8 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+from rocketjax.model.stack import Stack
+
 
 class StackPieces(NamedTuple):
     """The vehicle's pieces in time (P pieces, P - 1 breaks). Piece j holds for breaks[j - 1]
@@ -189,11 +191,7 @@ def gathered_pieces(on=True):
 # The parameter leaves that the pieces' constants are computed from: a batch that draws one of
 # them has a table per flight.
 TABLE_LEAVES = frozenset(
-    ["stage_" + f for f in ("dry_mass_kg", "propellant_mass_kg", "cd", "cd_scale",
-                            "reference_area_m2", "mass_flow_kgps", "exhaust_velocity_mps",
-                            "thrust_time_s", "thrust_n", "thrust_scale", "isp_scale",
-                            "nozzle_exit_area_m2", "reference_pressure_pa", "ignition_delay_s",
-                            "separation_delay_s")]
+    ["stage_" + f for f in Stack._fields[:17]]  # the ``[[stage]]`` leaves (``stack_from_params``)
     + ["payload_mass_kg", "payload_cd", "payload_reference_area_m2", "cd_scale",
        "initial_mass_kg", "fuel_mass_kg", "cd", "reference_area_m2", "mass_flow_kgps",
        "exhaust_velocity_mps"])
