@@ -706,11 +706,11 @@ def _rail(p, model, ph):
                else air.STANDARD_GAS_CONSTANT_J_PER_KG_K)
         p0 = rho0 * gas * temp0
     ends = list(sp.breaks) + [jnp.inf]
-    for j in range(k.shape[0] - 1, -1, -1):  # the first piece with a root wins
-        t0 = k[j, col["t0"]]
-        c0 = k[j, col["a0"]] + k[j, col["pa"]] - k[j, col["ae"]] * p0 + c * k[j, col["b0"]]
-        c1 = k[j, col["a1"]] + c * k[j, col["b1"]]
-        c2 = c * k[j, col["b2"]]
+    for j in range(k.shape[1] - 1, -1, -1):  # the first piece with a root wins
+        t0 = k[col["t0"], j]
+        c0 = k[col["a0"], j] + k[col["pa"], j] - k[col["ae"], j] * p0 + c * k[col["b0"], j]
+        c1 = k[col["a1"], j] + c * k[col["b1"], j]
+        c2 = c * k[col["b2"], j]
         width = ends[j] - t0
         tau = _first_rise(c0, c1, c2, width)
         t_lo = jnp.where(jnp.isfinite(tau), t0 + tau, t_lo)
@@ -1004,6 +1004,14 @@ class StackFlightModel(FlightModel):
             return ((self, None),)
         free = copy.copy(self)
         free.on_rail_phase = False
+        # the rail's end and the lift-off lie behind the free flight: their events keep their
+        # places (and carried pieces) with levels that no step can cross, which the event
+        # logic leaves out (the dart's free steps 151 -> ... ns)
+        own = list(self._own_events)
+        for name in ("rail", "liftoff"):
+            own[self.index[name]] = own[self.index[name]]._replace(levels=fixed_levels())
+        free._own_events = tuple(own)
+        free.events = free._own_events + self.events[len(self._own_events):]
         i = self.index["rail"]
         return ((self, lambda pieces: pieces[i] == 0), (free, None))
 

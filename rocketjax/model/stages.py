@@ -37,7 +37,7 @@ class StackPieces(NamedTuple):
     breaks: jnp.ndarray  # (P - 1,) nondecreasing [s]
     schedule: jnp.ndarray  # (B,) the schedule's breaks (ignitions, burnouts, separations) [s]
     curve: jnp.ndarray  # (C,) the curves' interior points [s] (C may be 0)
-    consts: jnp.ndarray  # (P, len(CONSTS)) each piece's constants, in the order of CONSTS
+    consts: jnp.ndarray  # (len(CONSTS), P) the pieces' constants, a row per name of CONSTS
     burning: tuple  # (P,) static bools: thrust on in the piece
     stage: tuple  # (P,) static ints: the lowest stage's index (S: the payload alone)
     last_burnout_s: jnp.ndarray  # () the last stage's burnout [s]
@@ -45,7 +45,7 @@ class StackPieces(NamedTuple):
     separation_s: jnp.ndarray = None  # (B,) each separating stage's separation, bottom first [s]
 
 
-# The constants of a piece (``StackPieces.consts`` columns): its time origin t0 [s]; thrust
+# The constants of a piece (``StackPieces.consts`` rows): its time origin t0 [s]; thrust
 # a0 + a1 (t - t0) [N, N/s]; mass b0 + b1 (t - t0) + b2 (t - t0)^2 [kg, kg/s, kg/s^2]; A_e and
 # p_ref A_e while burning, else 0 [m^2, N]; 0.5 cd A x the scales (0.5 A x the scales with a
 # table) [m^2]; the burning stage's ignition and burn time (the powered grid; 0 outside a burn)
@@ -153,7 +153,10 @@ def stack_pieces(st, model, cd_scale):
                 nxt = breaks[j]
             col.insert(0, nxt)
         p[key] = col
-    consts = jnp.stack([jnp.stack(p[k]) for k in CONSTS], axis=-1)
+    # a row per constant: a batch's table per flight is then (flights, constant, piece), and
+    # each constant gathered at the flights' pieces is one contiguous vector (the rows of a
+    # (flights, piece, constant) table were read with a stride in every use)
+    consts = jnp.stack([jnp.stack(p[k]) for k in CONSTS])
 
     def stack(times):
         return jnp.stack(times) if times else jnp.zeros((0,), dtype)
@@ -228,14 +231,15 @@ def constants_at(t, sp, j=None):
     """The constants of the piece at time ``t`` (or of the piece ``j``, int32, where given):
     name -> value (``CONSTS``), one row gathered."""
     j = piece_at(t, sp) if j is None else j
-    n = sp.consts.shape[0]
+    k = sp.consts
+    n = k.shape[1]
     if n <= UNROLL_PIECES and not _GATHERED[0]:
-        row = sp.consts[0]
+        row = k[:, 0]
         for r in range(1, n):
-            row = jnp.where(j == r, sp.consts[r], row)
-    else:
-        row = sp.consts[jnp.clip(j, 0, n - 1)]
-    return dict(zip(CONSTS, (row[i] for i in range(len(CONSTS)))))
+            row = jnp.where(j == r, k[:, r], row)
+        return dict(zip(CONSTS, (row[i] for i in range(len(CONSTS)))))
+    jj = jnp.clip(j, 0, n - 1)
+    return {name: k[i][jj] for i, name in enumerate(CONSTS)}
 
 
 def aero_rows(st, model):
