@@ -1004,14 +1004,6 @@ class StackFlightModel(FlightModel):
             return ((self, None),)
         free = copy.copy(self)
         free.on_rail_phase = False
-        # the rail's end and the lift-off lie behind the free flight: their events keep their
-        # places (and carried pieces) with levels that no step can cross, which the event
-        # logic leaves out (the dart's free steps 151 -> ... ns)
-        own = list(self._own_events)
-        for name in ("rail", "liftoff"):
-            own[self.index[name]] = own[self.index[name]]._replace(levels=fixed_levels())
-        free._own_events = tuple(own)
-        free.events = free._own_events + self.events[len(self._own_events):]
         i = self.index["rail"]
         return ((self, lambda pieces: pieces[i] == 0), (free, None))
 

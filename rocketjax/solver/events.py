@@ -374,7 +374,7 @@ def at_start(events, pieces, t, values, aim, aims):
 def next_time(events, levels, t_end):
     """A step's scheduled end ``t_end`` moved onto the next time event before it."""
     for i, e in enumerate(events):
-        if e.on == TIME and not _is_inf(levels[i][1]):
+        if e.on == TIME:
             t_end = jnp.minimum(t_end, levels[i][1])
     return t_end
 
@@ -432,14 +432,6 @@ def after_step(events, levels, loc, pieces, t, t_new, y_new, h_new, hdot):
     status, crossed, unchanged, time_crossed = FLYING, False, [], {}
     for i, e in enumerate(events):
         lo_p, hi_p = levels[i]
-        if _is_inf(lo_p) and _is_inf(hi_p) and e.on in (HEIGHT, TIME):
-            # levels that never move from -inf, +inf (an event behind this phase): nothing
-            # is passed; the flags keep their structure
-            if e.on == TIME:
-                time_crossed[e.name] = jnp.asarray(False)
-            if e.end is None:
-                unchanged.append((e.jump, jnp.asarray(True)))
-            continue
         if e.on == HEIGHT:
             if e.end is not None:
                 hit = end_reached(lo_p, hi_p, ph, aimed, h_new)
