@@ -638,13 +638,8 @@ def coast_physics(ph, t_cut, drag):
     c = stages.constants_at(t_cut, ph.veh)
     tau = t_cut - c["t0"]
     mass = c["b0"] + tau * (c["b1"] + tau * c["b2"])
-    zero, inf = 0.0 * mass, jnp.inf + 0.0 * mass
-    row = {k: zero for k in stages.CONSTS}
-    row.update(t0=t_cut + zero, b0=mass, half=c["half"] if drag else zero, stage=c["stage"],
-               next_s=inf, next_c=inf)
-    consts = jnp.stack([row[k] for k in stages.CONSTS])[None, :]
-    empty = jnp.zeros((0,), mass.dtype)
-    sp = stages.StackPieces(empty, empty, empty, consts, (False,), (0,), zero, empty, empty)
+    sp = stages.one_piece(mass.dtype, t_cut, mass, c["half"] if drag else 0.0 * mass,
+                          c["stage"])
     return StackPhysics(sp, ph.air, ph.aero if drag else None, ph.ground_height_m, None)
 
 
@@ -696,8 +691,6 @@ def _rail(p, model, ph):
     w2 = OMEGA_EARTH_RAD_S * OMEGA_EARTH_RAD_S
     c = (g0[0] + w2 * r0[0]) * u[0] + (g0[1] + w2 * r0[1]) * u[1] + g0[2] * u[2]
     t_lo = jnp.inf
-    k = sp.consts
-    col = {n: i for i, n in enumerate(stages.CONSTS)}
     p0 = 0.0
     if model.pressure_thrust:
         rho0, _, temp0 = atm_eval(p.altitude_m, atm_constants(atm_piece_of(p.altitude_m, ph, model),
@@ -706,11 +699,12 @@ def _rail(p, model, ph):
                else air.STANDARD_GAS_CONSTANT_J_PER_KG_K)
         p0 = rho0 * gas * temp0
     ends = list(sp.breaks) + [jnp.inf]
-    for j in range(k.shape[1] - 1, -1, -1):  # the first piece with a root wins
-        t0 = k[col["t0"], j]
-        c0 = k[col["a0"], j] + k[col["pa"], j] - k[col["ae"], j] * p0 + c * k[col["b0"], j]
-        c1 = k[col["a1"], j] + c * k[col["b1"], j]
-        c2 = c * k[col["b2"], j]
+    for j in range(len(sp.group) - 1, -1, -1):  # the first piece with a root wins
+        k = stages.piece_constants(sp, j)
+        t0 = k["t0"]
+        c0 = k["a0"] + k["pa"] - k["ae"] * p0 + c * k["b0"]
+        c1 = k["a1"] + c * k["b1"]
+        c2 = c * k["b2"]
         width = ends[j] - t0
         tau = _first_rise(c0, c1, c2, width)
         t_lo = jnp.where(jnp.isfinite(tau), t0 + tau, t_lo)
