@@ -290,8 +290,10 @@ def constants_at(t, sp, j=None):
     """The constants of the piece at time ``t`` (or of the piece ``j``, int32, where given):
     name -> value (``CONSTS``): selected row by row among a few pieces, else the piece's point
     and its group's constants gathered and combined."""
-    j = piece_at(t, sp) if j is None else j
     n = len(sp.group)
+    if n == 1:  # a body without thrust, or a cut's coast: its one piece, nothing to find
+        return piece_constants(sp, 0)
+    j = piece_at(t, sp) if j is None else j
     if n <= UNROLL_PIECES and not _GATHERED[0]:
         rows = [piece_constants(sp, r) for r in range(n)]
         out = dict(rows[0])
