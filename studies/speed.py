@@ -206,6 +206,20 @@ def _kernel_only(rj, sc, n):
     return go
 
 
+def _every_body_steps(rj, sc, n):
+    """The mean over ``sc``'s dispersed batch of ``n`` of the RK4 steps of every body a
+    footprint flies (the payload and each spent stage), from one unchecked ``fly_batch``; the
+    payload's alone where an earlier commit's ``FlightSummary`` has no bodies."""
+    import jax
+    import numpy as np
+
+    s = jax.device_get(rj.fly_batch(sc.params(), _batch(rj, sc, n), sc.solver, check="off"))
+    steps = np.asarray(s.n_steps, float)
+    for body in (getattr(s, "bodies", None) or ())[1:]:
+        steps = steps + np.asarray(body.n_steps)
+    return float(np.mean(steps))
+
+
 def _canopy_run(rj, spec):
     """The recovered sounding rocket with (``spec["boost"]``) or without the settled-canopy step
     rule: steps per minute under each canopy, flights per second, the landings' misses."""
@@ -313,15 +327,20 @@ def worker(spec_path):
     elif job == "canopy":
         out.update(_canopy_run(rj, spec))
     elif job in ("physics", "staged"):
-        tasks = []
+        tasks, scenarios = [], {}
         for name, d in (variants() if job == "physics" else staged_variants()).items():
             sc = rj.load_scenario(str(d)) if isinstance(d, Path) else rj.scenario_from_dict(d)
+            scenarios[name] = sc
             # the kernel's own cost: the staged rows fly unchecked (an earlier commit's
             # physics rows had no check to turn off)
             tasks.append((name, footprint(sc, spec["n"], "off" if job == "staged" else None)))
             if job == "staged":  # the payload's kernel alone: fly_batch, no spent stage flown
                 tasks.append(("kernel: " + name, _kernel_only(rj, sc, spec["n"])))
         out["runs"] = _fps_runs(rj, tasks, spec["reps"])
+        if job == "staged":  # the runner's rows: every body's steps, the spent stages' too
+            for name, sc in scenarios.items():
+                out["runs"][name]["mean_steps_every_body"] = _every_body_steps(rj, sc,
+                                                                               spec["n"])
     Path(spec["out"]).write_text(json.dumps(out, indent=2) + "\n")
 
 
@@ -565,18 +584,29 @@ def _render_staged(res):
     lines = [f"## Staged vehicles (one pinned core, {PINNED_N:,} flights, best of "
              f"{max(res['reps'], PINNED_REPS)}; per step against the sounding rocket's [vehicle])",
              "", "| scenario | mean steps | CPU us per flight | CPU ns per flight-step | "
-             "wall ns per flight-step | cost per step (CPU) |", "|---|---:|---:|---:|---:|---:|"]
+             "wall ns per flight-step | cost per step (CPU) | mean steps, every body | "
+             "CPU ns per step, every body | cost per step, every body |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for name, r in runs.items():
         base = runs.get("kernel: sounding rocket", ref) if name.startswith("kernel: ") else ref
-        lines.append(f"| {name} | {r['mean_steps']:.1f} | "
-                     f"{1e-3 * r['cpu_ns_per_step'] * r['mean_steps']:.1f} | "
-                     f"{r['cpu_ns_per_step']:.1f} | {r['ns_per_step']:.1f} | "
-                     f"{r['cpu_ns_per_step'] / base['cpu_ns_per_step']:.2f}x |")
+        row = (f"| {name} | {r['mean_steps']:.1f} | "
+               f"{1e-3 * r['cpu_ns_per_step'] * r['mean_steps']:.1f} | "
+               f"{r['cpu_ns_per_step']:.1f} | {r['ns_per_step']:.1f} | "
+               f"{r['cpu_ns_per_step'] / base['cpu_ns_per_step']:.2f}x |")
+        every = r.get("mean_steps_every_body")
+        if every:
+            ns = r["cpu_ns_per_step"] * r["mean_steps"] / every
+            ns_ref = ref["cpu_ns_per_step"] * ref["mean_steps"] / ref["mean_steps_every_body"]
+            row += f" {every:.1f} | {ns:.1f} | {ns / ns_ref:.2f}x |"
+        else:
+            row += " | | |"
+        lines.append(row)
     lines += ["", "Every staged row flies with `check=\"off\"` (the kernel alone; a batch's "
               "default check flies it again at half the steps). The footprint runner's rows "
-              "fly every spent stage too (their steps are not counted); the `kernel:` rows are "
-              "`fly_batch` of the same batch with the payload alone, against the sounding "
-              "rocket's `kernel:` row."]
+              "fly every spent stage too: their \"per step\" columns count the payload's steps "
+              "alone, the \"every body\" columns every body's (the spent stages' steps from "
+              "one `fly_batch` of the same batch); the `kernel:` rows are `fly_batch` of the "
+              "same batch with the payload alone, against the sounding rocket's `kernel:` row."]
     return lines
 
 

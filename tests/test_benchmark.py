@@ -102,3 +102,20 @@ def test_benchmark_physics_rows_render():
     assert "one pinned core, 1,024 flights" in md and "best of 4" in md
     assert "| seed, 50-level wind | 8 | 2.0 | 62500000.0 | 1.25x | 1.25x |" in md
     assert md.count("| 1.00x | 1.00x |") == len(runs) - 1
+
+
+def test_speed_staged_rows_render():
+    """studies/speed.py --staged-only: the runner's rows count every body's steps in their own
+    columns (the spent stages' flights are in the time), the kernel rows the payload's alone."""
+    s = _study("speed")
+    names = list(s.staged_variants())
+    run = {"n": 10, "mean_steps": 100.0, "wall_s": 1.0, "flights_per_s": 10.0,
+           "ns_per_step": 100.0, "cpu_ns_per_step": 100.0, "mean_steps_every_body": 100.0}
+    runs = {name: dict(run) for name in names}
+    dart = names[3]
+    runs[dart].update(cpu_ns_per_step=200.0, mean_steps_every_body=160.0)
+    runs["kernel: " + dart] = {k: v for k, v in run.items() if k != "mean_steps_every_body"}
+    md = "\n".join(s._render_staged({"reps": 1, "staged_pinned": {"runs": runs}}))
+    # 200 ns per payload step over 100 steps is 125 ns per step of every body's 160
+    assert f"| {dart} | 100.0 | 20.0 | 200.0 | 100.0 | 2.00x | 160.0 | 125.0 | 1.25x |" in md
+    assert f"| kernel: {dart} | 100.0 | 10.0 | 100.0 | 100.0 | 1.00x | | | |" in md
