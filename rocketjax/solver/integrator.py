@@ -90,6 +90,10 @@ BUDGET_STEP_S = 1.0  # the iteration budget allows coast steps this short on ave
 # ends, rounded up to whole blocks. 64 rounded the seed footprint's 645 steps up to 704; 16 costs
 # no measurable overhead per step on one device and is the fastest on two (8 was slower there).
 BLOCK_STEPS = 16
+# The same for a phase that ends on a condition (``FlightModel.phases``: a rail launch's phase
+# on its rail): the batch's flights past its end fly on in that phase's dearer steps until the
+# block's end. A rail exit takes 8-20 steps; 16 -> 4 saved 3-9 % of a rail launch's flight.
+PHASE_BLOCK_STEPS = 4
 # Fractions of the drag relaxation, density-change and burn time scales that one step may span
 # (see _time_scale_step), and the drag acceleration above which steps shrink further [m/s^2].
 STEP_FRACTIONS = (0.125, 0.25, 0.05)
@@ -735,14 +739,14 @@ def run(y0, ph, cfg, *, early_exit=True, history=False, n_max=None, extrema=True
     for fm_k, in_phase in fm.phases():
         def cond(state, in_phase=in_phase):
             i, c = state
-            go = (i < n_blocks) & (c.status == FLYING)
+            go = (i < n_blocks * BLOCK_STEPS) & (c.status == FLYING)
             return go if in_phase is None else go & in_phase(c.pieces)
 
-        def block(state, fm_k=fm_k):
+        def block(state, fm_k=fm_k, n=BLOCK_STEPS if in_phase is None else PHASE_BLOCK_STEPS):
             i, c = state
             c, _ = lax.scan(lambda c, _: (step(c, fm_k, cfg, extrema, step_scale, stage_loop),
-                                          None), c, None, length=BLOCK_STEPS)
-            return i + 1, c
+                                          None), c, None, length=n)
+            return i + n, c
 
         state = lax.while_loop(cond, block, state)
     return state[1], None
