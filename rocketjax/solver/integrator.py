@@ -732,14 +732,14 @@ def run(y0, ph, cfg, *, early_exit=True, history=False, n_max=None, extrema=True
     if history or not early_exit:
         return lax.scan(body, c0, None, length=n_max)
 
-    n_blocks = -(-n_max // BLOCK_STEPS)
+    budget = -(-n_max // BLOCK_STEPS) * BLOCK_STEPS  # whole blocks
     # the model's phases (``FlightModel.phases``) one after the other, each in blocks until its
     # condition fails at a block's end (under vmap: for every flight), the budget shared
     state = (jnp.asarray(0), c0)
     for fm_k, in_phase in fm.phases():
         def cond(state, in_phase=in_phase):
             i, c = state
-            go = (i < n_blocks * BLOCK_STEPS) & (c.status == FLYING)
+            go = (i < budget) & (c.status == FLYING)
             return go if in_phase is None else go & in_phase(c.pieces)
 
         def block(state, fm_k=fm_k, n=BLOCK_STEPS if in_phase is None else PHASE_BLOCK_STEPS):
